@@ -1,0 +1,11 @@
+"""Policies for ContactForce-v0: the paper's analytic controllers and learned SB3 agents.
+
+Every policy has SB3's interface, ``predict(observation, state=None, episode_start=None,
+deterministic=True) -> (action, state)`` and ``reset()``, and acts only through the
+environment's observation (read by ``observation_names``) and its public action mappings.
+"""
+
+from .analytic import POLICIES, Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from .base import Policy
+
+__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StabilityWarning", "POLICIES"]

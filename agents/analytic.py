@@ -1,0 +1,174 @@
+"""The paper's analytic force laws as policies (design.md §2).
+
+They read only the observation, by the environment's ``observation_names``, and act through the
+environment's public action mapping (``v_to_action``, ``gains_to_action``).  All act in
+``residual`` mode (v of eq. 7); ``ReactionCompensation`` with constant gains can also act in
+``gains`` mode, where the environment applies the same law.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+
+from rcforce_gym import control
+from rcforce_gym.env import GAIN_RANGES
+
+from .base import Policy
+
+#: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m agents.tuning`` on the regulation
+#: scenario (17 x 17 log grid, CF 1e-5..0.1, CI 1e-4..1; objective overshoot/100 + |ef(tc+1 s)|/fd
+#: = 0.621: overshoot 59.1 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_results.csv.
+PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0
+#: The nominal wall stiffness (N/m) every analytic policy assumes unless told otherwise.
+NOMINAL_STIFFNESS = 150.0
+
+
+class StabilityWarning(UserWarning):
+    """Gains outside the stability bound of design.md §2."""
+
+
+class _AnalyticPolicy(Policy):
+    def __init__(self, env):
+        base = getattr(env, "unwrapped", env)
+        self._env = base
+        if base.action_mode != self.action_mode:
+            raise ValueError(
+                f"{type(self).__name__} acts in {self.action_mode!r} mode but the environment's action_mode is "
+                f"{base.action_mode!r}; make the env with action_mode={self.action_mode!r}"
+            )
+        self._idx = {n: i for i, n in enumerate(base.observation_names)}
+
+    def _obs(self, observation, *names):
+        """Columns of ``observation`` (..., n_obs) by name, as float64 arrays (..., len(names))."""
+        o = np.asarray(observation, dtype=np.float64)
+        return o[..., [self._idx[n] for n in names]]
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.v_to_action(self.v(observation)), state
+
+    def v_to_action(self, v):
+        return self._env.v_to_action(v)
+
+    def v(self, observation) -> np.ndarray:
+        """The force law's v (N), shape (..., 2)."""
+        raise NotImplementedError
+
+
+class PositionOnly(_AnalyticPolicy):
+    """Plain inverse-dynamics position control with full compensation: v = 0."""
+
+    name = "position_only"
+
+    def v(self, observation):
+        return np.zeros(np.shape(observation)[:-1] + (2,))
+
+
+class Parallel(_AnalyticPolicy):
+    """Chiaverini–Sciavicco parallel force/position control in the paper's loop.
+
+    v = Kp (CF ef + CI ∫ef): the PI force action shifts the position reference by
+    CF ef + CI ∫ef (m).  The parallel scheme uses no stiffness estimate.
+
+    Args:
+        env: the environment (residual mode).
+        cf: proportional force gain CF, m/N.
+        ci: integral force gain CI, m/(N s).
+    """
+
+    name = "parallel"
+
+    def __init__(self, env, cf: float = PARALLEL_CF, ci: float = PARALLEL_CI):
+        super().__init__(env)
+        if not (np.isfinite(cf) and cf >= 0 and np.isfinite(ci) and ci > 0):
+            raise ValueError(f"Parallel needs cf >= 0 (m/N) and ci > 0 (m/(N s)), got cf={cf!r}, ci={ci!r}")
+        self.cf, self.ci = float(cf), float(ci)
+
+    def v(self, observation):
+        ef = self._obs(observation, "ef_x", "ef_y")
+        int_ef = self._obs(observation, "int_ef_x", "int_ef_y")
+        return control.parallel_v(ef, int_ef, self.cf, self.ci, self._env.position_gains)
+
+
+class ReactionCompensation(_AnalyticPolicy):
+    """The paper's reaction-compensation force law (eq. 8 with the switch σ).
+
+    v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef, σ = 1 − exp(−(f/0.5 N)²) per direction.
+
+    Args:
+        env: the environment, in ``residual`` mode (the policy computes v) or ``gains`` mode
+            (the policy sends its constant gains; the environment applies the law with its own
+            ``stiffness_estimate``, which must then equal this policy's).
+        kfp: force proportional gain (1).  Paper: 1000.
+        kfv: force damping gain (s).  Paper: 5.
+        kfi: force integral gain (1/s).  Paper: 6000.
+        stiffness_estimate: K̂e (N/m), the law's estimate of the wall stiffness; default 150.
+
+    Warns:
+        StabilityWarning: if kfi exceeds the stability bound of design.md §2 for K̂e.
+    """
+
+    name = "reaction_compensation"
+
+    def __init__(
+        self,
+        env,
+        kfp: float = control.PAPER_KFP,
+        kfv: float = control.PAPER_KFV,
+        kfi: float = control.PAPER_KFI,
+        stiffness_estimate: float = NOMINAL_STIFFNESS,
+    ):
+        base = getattr(env, "unwrapped", env)
+        self.action_mode = "gains" if base.action_mode == "gains" else "residual"
+        super().__init__(env)
+        for name, g in (("kfp", kfp), ("kfv", kfv), ("kfi", kfi), ("stiffness_estimate", stiffness_estimate)):
+            if not (np.isfinite(g) and g > 0):
+                raise ValueError(f"ReactionCompensation: {name} must be finite and > 0, got {g!r}")
+        self.kfp, self.kfv, self.kfi = float(kfp), float(kfv), float(kfi)
+        self.stiffness_estimate = float(stiffness_estimate)
+        bound = control.max_stable_kfi(self.kfp, self.kfv, self.stiffness_estimate, base.position_gains)
+        if self.kfi >= bound:
+            warnings.warn(
+                f"kfi = {self.kfi:g} 1/s is outside the stability bound kfi < (kv + ke kfv)(kp + ke kfp)/(ka ke) "
+                f"= {bound:g} 1/s (design.md §2, ke = K̂e = {self.stiffness_estimate:g} N/m): the force will diverge",
+                StabilityWarning,
+                stacklevel=2,
+            )
+        if self.action_mode == "gains":
+            if not np.isclose(base.stiffness_estimate, self.stiffness_estimate, rtol=1e-12):
+                raise ValueError(
+                    f"in gains mode the environment applies the law with its own stiffness_estimate "
+                    f"({base.stiffness_estimate:g} N/m), not this policy's ({self.stiffness_estimate:g} N/m); make the "
+                    "env with stiffness_estimate equal to the policy's"
+                )
+            for name, g, (lo, hi) in zip(("kfp", "kfv", "kfi"), (kfp, kfv, kfi), GAIN_RANGES):
+                if not lo <= g <= hi:
+                    raise ValueError(f"gains mode: {name} must be in [{lo:g}, {hi:g}], got {g:g}")
+            self._gains_action = base.gains_to_action([self.kfp, self.kfv, self.kfi])
+
+    def env_kwargs(self):
+        kw = {"action_mode": self.action_mode}
+        if self.action_mode == "gains":
+            kw["stiffness_estimate"] = self.stiffness_estimate
+        return kw
+
+    def v(self, observation):
+        ef = self._obs(observation, "ef_x", "ef_y")
+        int_ef = self._obs(observation, "int_ef_x", "int_ef_y")
+        fdot_des = self._obs(observation, "f_dot_des_x", "f_dot_des_y")
+        xdot = self._obs(observation, "x_dot", "y_dot")
+        sigma = control.contact_switch(self._obs(observation, "f_x", "f_y"))
+        return control.reaction_compensation_v(
+            ef, int_ef, fdot_des, xdot, sigma, self.kfp, self.kfv, self.kfi, self.stiffness_estimate
+        )
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        if self.action_mode == "gains":
+            shape = np.shape(observation)[:-1] + (3,)
+            return np.broadcast_to(self._gains_action, shape).copy(), state
+        return super().predict(observation, state, episode_start, deterministic)
+
+
+#: name → class, for command lines
+POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation)}

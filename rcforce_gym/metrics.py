@@ -1,0 +1,162 @@
+"""The metrics of design.md §4, computed the same way for every policy from an episode's record.
+
+An episode record is a dict of equal-length per-step arrays, built by :func:`record_from_infos`
+from the environment's ``info`` dicts (the one returned by ``reset`` first, then one per
+``step``).  Forces are the true normal force on the wall (N, the x component); the tangential
+direction is y.  Every metric is a float, or None where it is undefined (no contact, never
+settled), so that no NaN reaches a saved file.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+#: settling band: ±2 % of the desired force (design.md §4)
+SETTLING_BAND = 0.02
+#: steady-state window: the last 0.2 s of the episode (design.md §4)
+STEADY_STATE_WINDOW = 0.2
+#: the force error is read one second after contact (paper §3.1: "after a period of one time unit")
+ERROR_DELAY = 1.0
+
+METRIC_NAMES = (
+    "contact_time_s",
+    "peak_force_N",
+    "overshoot_pct",
+    "force_error_1s_N",
+    "settling_time_s",
+    "steady_state_error_N",
+    "steady_state_error_pct",
+    "rms_force_error_N",
+    "rms_tangential_error_m",
+    "peak_torque_Nm",
+    "effort_N2m2s",
+    "contact_losses",
+    "clipped_fraction",
+    "episode_length_s",
+    "terminated",
+)
+
+RECORD_KEYS = ("time", "force", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
+
+
+def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
+    """Stack the env's per-step ``info`` dicts into arrays (time (n,), force (n,), ...).
+
+    ``force`` is ``info["force_true"]`` (the physical force) where present, else ``info["force"]``.
+    """
+    def stack(key):
+        return np.array([np.asarray(i[key], dtype=float) for i in infos])
+
+    force_key = "force_true" if "force_true" in infos[0] else "force"
+    rec = {
+        "time": stack("time"),
+        "force": stack(force_key)[:, 0],
+        "force_desired": stack("force_desired")[:, 0],
+        "position": stack("position"),
+        "position_desired": stack("position_desired"),
+        "torque": stack("torque"),
+        "contact": stack("contact").astype(bool),
+        "clipped": stack("clipped").astype(bool),
+    }
+    rec["terminated"] = bool(infos[-1].get("sim_unstable", False) or infos[-1].get("unsafe_force", False))
+    return rec
+
+
+def _none_if_nan(x):
+    return None if x is None or not np.isfinite(x) else float(x)
+
+
+def settling_time(time, force, force_desired, start_index: int, band: float = SETTLING_BAND):
+    """Time (s) after ``time[start_index]`` from which |f − fd| ≤ band·|fd| holds to the end.
+
+    None if the last sample is outside the band (the signal never settles).
+    """
+    err = np.abs(force[start_index:] - force_desired[start_index:])
+    tol = band * np.abs(force_desired[start_index:])
+    outside = np.nonzero(err > tol)[0]
+    if outside.size == 0:
+        return 0.0
+    last = outside[-1]
+    if last == err.size - 1:
+        return None
+    return float(time[start_index + last + 1] - time[start_index])
+
+
+def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
+    """All metrics of design.md §4 for one episode record.
+
+    - contact_time_s: first time a contact force is sensed (s).
+    - peak_force_N: largest normal force after contact.
+    - overshoot_pct: 100 (peak − fd)/fd with fd the desired force at contact; for a time-varying
+      fd, 100 max(f − fd)/fd(tc).  0 if the force never exceeds fd.
+    - force_error_1s_N: |fd − f| at tc + 1 s (None if the episode is shorter).
+    - settling_time_s: time after contact into the ±2 % band for good (None if never).
+    - steady_state_error_N / _pct: mean of fd − f over the last 0.2 s, and 100 |.|/fd.
+    - rms_force_error_N: RMS of fd − f from contact on.
+    - rms_tangential_error_m: RMS of y_des − y from contact on (whole episode without contact).
+    - peak_torque_Nm: largest |τ_i|; effort_N2m2s: Σ ‖τ‖² Δt.
+    - contact_losses: contact → no-contact transitions after first contact.
+    - clipped_fraction: fraction of steps whose command was clipped.
+    """
+    t = np.asarray(record["time"], dtype=float)
+    f = np.asarray(record["force"], dtype=float)
+    fd = np.asarray(record["force_desired"], dtype=float)
+    pos, pos_d = np.asarray(record["position"], dtype=float), np.asarray(record["position_desired"], dtype=float)
+    tau = np.asarray(record["torque"], dtype=float)
+    contact = np.asarray(record["contact"], dtype=bool)
+    dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
+    out: dict[str, float | None] = {k: None for k in METRIC_NAMES}
+    out["peak_torque_Nm"] = float(np.max(np.abs(tau))) if tau.size else 0.0
+    out["effort_N2m2s"] = float(np.sum(np.square(tau)) * dt)
+    out["clipped_fraction"] = float(np.mean(record["clipped"][1:])) if t.size > 1 else 0.0
+    out["episode_length_s"] = float(t[-1] - t[0])
+    out["terminated"] = float(bool(record.get("terminated", False)))
+    e_t = pos_d[:, 1] - pos[:, 1]
+
+    hits = np.nonzero(contact)[0]
+    if hits.size == 0:
+        out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t**2)))
+        out["contact_losses"] = 0.0
+        return out
+    c = int(hits[0])
+    tc = t[c]
+    after = slice(c, None)
+    target = fd[c] if fd[c] > 0 else float(np.max(fd))
+    err = fd - f
+    peak = float(np.max(f[after]))
+    out["contact_time_s"] = float(tc)
+    out["peak_force_N"] = peak
+    out["overshoot_pct"] = float(max(0.0, 100.0 * np.max(f[after] - fd[after]) / target)) if target > 0 else None
+    k1 = np.searchsorted(t, tc + ERROR_DELAY - 0.5 * dt)
+    out["force_error_1s_N"] = float(abs(err[k1])) if k1 < t.size else None
+    out["settling_time_s"] = settling_time(t, f, fd, c) if target > 0 else None
+    window = t >= t[-1] - STEADY_STATE_WINDOW + 0.5 * dt
+    window &= t >= tc
+    if np.any(window):
+        sse = float(np.mean(err[window]))
+        out["steady_state_error_N"] = sse
+        out["steady_state_error_pct"] = 100.0 * abs(sse) / target if target > 0 else None
+    out["rms_force_error_N"] = float(np.sqrt(np.mean(err[after] ** 2)))
+    out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t[after] ** 2)))
+    out["contact_losses"] = float(np.sum(contact[c:-1] & ~contact[c + 1 :]))
+    return {k: _none_if_nan(v) for k, v in out.items()}
+
+
+def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
+    """Mean, std, min and max of each metric over episodes (None values left out; count kept)."""
+    agg = {}
+    for name in METRIC_NAMES:
+        vals = np.array([m[name] for m in per_episode if m.get(name) is not None], dtype=float)
+        if vals.size == 0:
+            agg[name] = {"mean": None, "std": None, "min": None, "max": None, "n": 0}
+        else:
+            agg[name] = {
+                "mean": float(vals.mean()),
+                "std": float(vals.std()),
+                "min": float(vals.min()),
+                "max": float(vals.max()),
+                "n": int(vals.size),
+            }
+    return agg
