@@ -34,11 +34,11 @@ GAIN_RANGES = ((100.0, 1.0e4), (0.5, 50.0), (600.0, 6.0e4))
 
 #: Default ranges of ``randomize=True`` (see :class:`Randomization`).
 DEFAULT_RANDOMIZATION = dict(
-    wall_position=(1.1, 1.3),
+    wall_position=(1.1, 1.25),
     wall_stiffness=(50.0, 600.0),
-    force_target=(10.0, 30.0),
+    force_target=(10.0, 20.0),
     start_offset=0.05,
-    force_noise_std=(0.0, 0.2),
+    force_noise_std=(0.0, 0.05),
 )
 
 OBSERVATION_NAMES = (
@@ -56,6 +56,37 @@ OBSERVATION_NAMES = (
     "int_ef_x", "int_ef_y",          # ∫ ef dt since the start, N s
     "contact",                       # 1 while a contact force is sensed, else 0
 )  # fmt: skip
+
+#: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
+MAX_JOINT_RATE = 200.0
+#: Range (N) of the force sensor per axis; readings saturate there, as a real F/T sensor's do.
+SENSOR_RANGE = 1.0e4
+#: Largest target force (N) the environment accepts.
+MAX_FORCE_TARGET = 1000.0
+
+
+def _bounds(*pairs):
+    return {name: rng for names, rng in pairs for name in names}
+
+
+#: Observation bounds and why they hold: angles are wrapped to [−π, π]; joint rates end the episode
+#: above 200 rad/s, so the tip speed is below l1·200 + l2·400 = 600 m/s; positions lie within the
+#: 2 m reach; the references are those of the tasks; the sensor saturates at ±1e4 N; fd is at most
+#: 1.25 × 1000 N and ḟd at most 2π × 250 N/s; ∫ef over 4 s of |ef| ≤ 1.2e4 N stays below 1e5 N s.
+OBSERVATION_BOUNDS = _bounds(
+    (("q1", "q2"), (-np.pi, np.pi)),
+    (("q1_dot", "q2_dot"), (-MAX_JOINT_RATE, MAX_JOINT_RATE)),
+    (("x", "y", "x_des", "y_des"), (-2.0, 2.0)),
+    (("x_dot", "y_dot"), (-600.0, 600.0)),
+    (("x_dot_des", "y_dot_des"), (-10.0, 10.0)),
+    (("x_ddot_des", "y_ddot_des"), (-100.0, 100.0)),
+    (("f_x", "f_y"), (-SENSOR_RANGE, SENSOR_RANGE)),
+    (("f_des_x", "f_des_y"), (-2000.0, 2000.0)),
+    (("f_dot_des_x", "f_dot_des_y"), (-1.0e4, 1.0e4)),
+    (("ef_x", "ef_y"), (-2.0e4, 2.0e4)),
+    (("int_ef_x", "int_ef_y"), (-1.0e5, 1.0e5)),
+    (("contact",), (0.0, 1.0)),
+)
 
 REWARD_TERMS = ("force", "position", "torque", "termination")
 
@@ -160,7 +191,7 @@ class ContactForceEnv(gym.Env):
 
     | index | name | unit |
     |---|---|---|
-    | 0–1 | q1, q2 (joint angles) | rad |
+    | 0–1 | q1, q2 (joint angles, wrapped to [−π, π]) | rad |
     | 2–3 | q1_dot, q2_dot | rad/s |
     | 4–5 | x, y (tip) | m |
     | 6–7 | x_dot, y_dot | m/s |
@@ -174,7 +205,8 @@ class ContactForceEnv(gym.Env):
     | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, 1 ms) | N s |
     | 24 | contact: 1 while the sensed normal force exceeds the contact threshold | – |
 
-    Positions and references have finite bounds (the arm's reach); the rest are unbounded.
+    Every entry has a finite physical bound (``OBSERVATION_BOUNDS`` says why each holds): angles
+    are wrapped to [−π, π], the force sensor saturates at ±1e4 N.
 
     ## Rewards
 
@@ -214,13 +246,13 @@ class ContactForceEnv(gym.Env):
     | ``wall_position`` | 1.2 | m | (1.02, 1.75 − force_target/wall_stiffness) | x0 of the wall plane |
     | ``wall_stiffness`` | 150.0 | N/m | (0, 1e5] | ke of the wall |
     | ``stiffness_estimate`` | None | N/m | (0, 1e5] | K̂e of the gains-mode law; None = ``wall_stiffness`` |
-    | ``force_target`` | 20.0 | N | (0, force_limit) | desired contact force |
+    | ``force_target`` | 20.0 | N | (0, min(force_limit, 1000)) | desired contact force |
     | ``frame_skip`` | 1 | control steps | 1 … 100 | control steps per ``step`` |
     | ``torque_limit`` | None | N m | (0, ∞) or None | symmetric actuator saturation; None = ideal |
     | ``force_noise_std`` | 0.0 | N | [0, 10] | std of white Gaussian sensor noise per axis |
     | ``randomize`` | False | – | False, True or dict of :class:`Randomization` fields | per-reset randomization |
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
-    | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed force that counts as contact (plus 5 noise std) |
+    | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
     | ``render_mode`` | None | – | None, "rgb_array", "human" | rendering |
     """
 
@@ -252,7 +284,7 @@ class ContactForceEnv(gym.Env):
         self.task = TASKS[task]
         self.force_limit = _check_range("force_limit", force_limit, 0.0, np.inf, high_open=False)
         self.wall_stiffness = _check_range("wall_stiffness", wall_stiffness, 0.0, 1e5, high_open=False)
-        self.force_target = _check_range("force_target", force_target, 0.0, self.force_limit)
+        self.force_target = _check_range("force_target", force_target, 0.0, min(self.force_limit, MAX_FORCE_TARGET))
         self.wall_position = _check_range(
             "wall_position", wall_position, MIN_WALL_POSITION, MAX_REACH_X - self.force_target / self.wall_stiffness
         )
@@ -303,7 +335,8 @@ class ContactForceEnv(gym.Env):
             if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
                 raise ValueError(f"randomize['{name}'] must be a finite (low, high) with low <= high, got {(lo, hi)}")
         _check_range("randomize['wall_stiffness'] low", r.wall_stiffness[0], 0.0, 1e5, high_open=False)
-        _check_range("randomize['force_target'] low", r.force_target[0], 0.0, self.force_limit)
+        _check_range("randomize['force_target'] low", r.force_target[0], 0.0, min(self.force_limit, MAX_FORCE_TARGET))
+        _check_range("randomize['force_target'] high", r.force_target[1], 0.0, min(self.force_limit, MAX_FORCE_TARGET))
         _check_range("randomize['force_noise_std'] low", r.force_noise_std[0], 0.0, 10.0, low_open=False)
         _check_range("randomize['force_noise_std'] high", r.force_noise_std[1], 0.0, 10.0, low_open=False, high_open=False)
         _check_range("randomize['start_offset']", r.start_offset, 0.0, 0.2, low_open=False)
@@ -317,12 +350,9 @@ class ContactForceEnv(gym.Env):
         return r
 
     def _make_observation_space(self) -> spaces.Box:
-        low = np.full(len(OBSERVATION_NAMES), -np.inf, dtype=np.float32)
-        high = np.full(len(OBSERVATION_NAMES), np.inf, dtype=np.float32)
-        reach = sum(LINK_LENGTHS)
-        for name in ("x", "y", "x_des", "y_des"):
-            low[self._obs_index[name]], high[self._obs_index[name]] = -reach, reach
-        low[self._obs_index["contact"]], high[self._obs_index["contact"]] = 0.0, 1.0
+        """Finite physical bounds, each one a guarantee (see OBSERVATION_BOUNDS)."""
+        low = np.array([OBSERVATION_BOUNDS[n][0] for n in OBSERVATION_NAMES], dtype=np.float32)
+        high = np.array([OBSERVATION_BOUNDS[n][1] for n in OBSERVATION_NAMES], dtype=np.float32)
         return spaces.Box(low, high, dtype=np.float32)
 
     # --- action mappings (public: analytic policies act in physical units through them) -----------
@@ -412,7 +442,7 @@ class ContactForceEnv(gym.Env):
                 if not np.all(np.isfinite(torque)):
                     stable = False
                     break
-                stable = self.physics.step(torque) and float(np.abs(self.physics.data.qvel).max()) < 200.0
+                stable = self.physics.step(torque) and float(np.abs(self.physics.data.qvel).max()) < MAX_JOINT_RATE
                 if not stable:
                     break
             if not stable:
@@ -460,9 +490,9 @@ class ContactForceEnv(gym.Env):
         self._last_position = p.tip_position()
         self._true_force = p.wall_force()
         noise = self.np_random.normal(0.0, self._noise_std, size=2) if self._noise_std > 0 else np.zeros(2)
-        self._sensed_force = self._true_force + noise
+        self._sensed_force = np.clip(self._true_force + noise, -SENSOR_RANGE, SENSOR_RANGE)
         t = self._step_count * CONTROL_PERIOD
-        self._contact = bool(self._sensed_force[0] > self.contact_threshold + 5.0 * self._noise_std)
+        self._contact = bool(self._sensed_force[0] > self.contact_threshold + 3.0 * self._noise_std)
         if self._contact and self._contact_time is None:
             self._contact_time = t
         self._x_des, self._xdot_des, self._xddot_des = self.task.motion_reference(t, TARGET_POSITION)
@@ -472,8 +502,9 @@ class ContactForceEnv(gym.Env):
 
     def _observation(self) -> np.ndarray:
         p = self.physics
+        angles = np.mod(p.joint_positions() + np.pi, 2.0 * np.pi) - np.pi
         parts = (
-            p.joint_positions(), p.joint_velocities(), p.tip_position(), p.tip_velocity(),
+            angles, p.joint_velocities(), p.tip_position(), p.tip_velocity(),
             self._x_des, self._xdot_des, self._xddot_des, self._sensed_force, self._f_des,
             self._fdot_des, self._force_error, self._force_error_integral, [float(self._contact)],
         )  # fmt: skip
@@ -559,13 +590,12 @@ class ContactForceEnv(gym.Env):
         viewer = self._renderer._get_viewer(self.render_mode)
         force = float(self._true_force[0])
         if force > 1e-3:
-            # the wall's reaction on the tip, along −x: 1 cm of arrow per newton
+            # the wall's reaction on the tip, along −x: 2.5 cm of arrow per newton
             tip = np.append(self.physics.tip_position(), 0.05)
-            rot = np.zeros(9)
-            mujoco.mju_quat2Mat(rot, np.array([np.cos(-np.pi / 4), 0.0, np.sin(-np.pi / 4), 0.0]))
+            rot = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).ravel()  # geom z along −x
             viewer.add_marker(
                 type=mujoco.mjtGeom.mjGEOM_ARROW, pos=tip, mat=rot,
-                size=np.array([0.015, 0.015, 0.01 * force]), rgba=np.array([0.9, 0.1, 0.1, 1.0]),
+                size=np.array([0.02, 0.02, 0.025 * force]), rgba=np.array([0.9, 0.1, 0.1, 1.0]),
             )  # fmt: skip
         return self._renderer.render(self.render_mode)
 

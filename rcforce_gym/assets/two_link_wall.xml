@@ -25,6 +25,10 @@
     <flag contact="disable"/>
   </option>
 
+  <!-- fixed scene size: the far wall-spring anchor would otherwise make MuJoCo's automatic
+       extent 1e5 m and push the near clipping plane past the arm -->
+  <statistic extent="2" center="0.75 0.5 0"/>
+
   <visual>
     <global offwidth="640" offheight="480"/>
   </visual>
@@ -39,7 +43,7 @@
   </default>
 
   <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256" rgb1="0.92 0.92 0.92" rgb2="0.85 0.85 0.85"/>
+    <texture name="grid" type="2d" builtin="checker" width="256" height="256" rgb1="0.8 0.8 0.8" rgb2="0.7 0.7 0.7"/>
     <material name="grid" texture="grid" texrepeat="8 8"/>
   </asset>
 
@@ -47,7 +51,7 @@
     <light name="key_light" pos="0.8 0.8 4" dir="0 0 -1" directional="true"/>
     <!-- framing camera: looks along -z at the arm's workspace and the wall -->
     <camera name="side_view" pos="0.75 0.55 4.2" xyaxes="1 0 0 0 1 0" fovy="45"/>
-    <geom name="backdrop" type="plane" pos="0.75 0.5 -0.1" size="2 2 0.1" material="grid" contype="0" conaffinity="0"/>
+    <geom name="backdrop" type="plane" pos="0.75 0.5 -0.1" size="4 4 0.1" material="grid" contype="0" conaffinity="0"/>
     <geom name="base" type="cylinder" size="0.06 0.02" contype="0" conaffinity="0" mass="0" rgba="0.2 0.2 0.2 1"/>
 
     <!-- wall plane x = x0 = 1.2 m (paper §3.1); the box's face at x0 is the contact plane -->
@@ -76,7 +80,7 @@
   <tendon>
     <!-- the wall spring: ke = 150 N/m (paper §3.1); springlength = "L0 L1" is a dead-band,
          L0 = anchor distance from the wall plane, L1 far beyond any reachable length -->
-    <spatial name="wall_spring" stiffness="150" damping="0" springlength="100000 300000" rgba="0 0 0 0">
+    <spatial name="wall_spring" stiffness="150" damping="0" springlength="100000 300000" group="3">
       <site site="tip"/>
       <site site="wall_anchor"/>
     </spatial>

@@ -1,0 +1,228 @@
+"""ContactForce-v0: API conformance, determinism, the inner loop, the wall, bad input."""
+
+import inspect
+import pickle
+import re
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env as gym_check_env
+from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import rcforce_gym
+from rcforce_gym.env import ContactForceEnv
+from agents import ReactionCompensation
+
+MODES = ("residual", "torque", "gains")
+TASKS = ("regulation", "tracking")
+
+
+@pytest.mark.parametrize("mode", MODES)
+@pytest.mark.parametrize("task", TASKS)
+def test_checkers_pass_without_warnings(mode, task):
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(gym.make("ContactForce-v0", action_mode=mode, task=task).unwrapped, skip_render_check=True)
+        sb3_check_env(ContactForceEnv(action_mode=mode, task=task), warn=True)
+
+
+def _episode(env, seed, actions):
+    obs, info = env.reset(seed=seed)
+    out = [(obs, 0.0, info)]
+    for a in actions:
+        obs, r, te, tr, info = env.step(a)
+        out.append((obs, r, info))
+        if te or tr:
+            break
+    return out
+
+
+def _same(a, b):
+    for (o1, r1, i1), (o2, r2, i2) in zip(a, b, strict=True):
+        assert np.array_equal(o1, o2) and r1 == r2
+        assert i1.keys() == i2.keys()
+        for k in i1:
+            assert np.array_equal(np.asarray(i1[k]), np.asarray(i2[k])), k
+
+
+def test_same_seed_same_episode_bit_for_bit():
+    env = gym.make("ContactForce-v0", randomize=True, action_mode="torque")
+    actions = np.random.default_rng(3).uniform(-1, 1, (300, 2))
+    _same(_episode(env, 7, actions), _episode(env, 7, actions))
+    other = _episode(env, 8, actions)
+    assert not np.array_equal(other[0][0], _episode(env, 7, actions)[0][0])
+
+
+def test_env_pickles_and_runs_in_vector_envs():
+    env = gym.make("ContactForce-v0")
+    env.reset(seed=0)
+    clone = pickle.loads(pickle.dumps(env))
+    o1, *_ = env.step(np.zeros(2))
+    o2, *_ = clone.step(np.zeros(2))
+    assert np.array_equal(o1, o2)
+
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    # "module:id" makes each worker process import rcforce_gym and so register the id
+    venv = make_vec_env("rcforce_gym:ContactForce-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv)
+    obs = venv.reset()
+    for _ in range(5):
+        obs, rew, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+    assert obs.shape == (2, len(rcforce_gym.OBSERVATION_NAMES)) and np.all(np.isfinite(obs))
+    venv.close()
+
+    genv = gym.make_vec("ContactForce-v0", num_envs=2, vectorization_mode="sync")
+    obs, _ = genv.reset(seed=0)
+    obs, rew, te, tr, _ = genv.step(np.zeros((2, 2), dtype=np.float32))
+    assert obs.shape == (2, len(rcforce_gym.OBSERVATION_NAMES))
+    genv.close()
+
+
+def test_reward_terms_sum_to_the_reward_and_info_is_complete():
+    env = gym.make("ContactForce-v0", action_mode="gains", frame_skip=5)
+    env.reset(seed=0)
+    for _ in range(100):
+        _, r, *_, info = env.step(env.action_space.sample())
+        terms = [v for k, v in info.items() if k.startswith("reward_")]
+        assert len(terms) == 4 and r == pytest.approx(sum(terms), abs=1e-12)
+        for key in ("time", "force", "force_desired", "position", "position_desired", "torque", "contact",
+                    "clipped", "sim_unstable"):
+            assert key in info
+        assert np.asarray(info["force"]).shape == (2,) and np.asarray(info["torque"]).shape == (2,)
+
+
+def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
+    """Residual action 0: Ka ëp + Kv ėp + Kp ep = 0 within 1 mm up to contact; then 45 N."""
+    env = gym.make("ContactForce-v0")
+    obs, info = env.reset(seed=0)
+    x0 = info["position"]
+    ep0 = np.array([1.5, 0.886]) - x0
+    wn = 10.0  # rad/s: kp/ka = 100, kv/ka = 20, critically damped
+    worst = 0.0
+    done = False
+    while not done:
+        obs, _, te, tr, info = env.step(np.zeros(2))
+        done = te or tr
+        if info["contact_time"] is None:
+            t = info["time"]
+            expected = np.array([1.5, 0.886]) - ep0 * (1 + wn * t) * np.exp(-wn * t)
+            worst = max(worst, np.linalg.norm(info["position"] - expected))
+    assert worst < 1e-3
+    assert info["force_true"][0] == pytest.approx(150.0 * (1.5 - 1.2), rel=0.01)
+
+
+def test_wall_force_through_the_impact():
+    """Regulation scenario: sensed = ke (x − x0)⁺ within 0.05 N at every step, never pulling."""
+    env = gym.make("ContactForce-v0")
+    pol = ReactionCompensation(env)
+    obs, info = env.reset(seed=0)
+    done, n_contact = False, 0
+    while not done:
+        obs, _, te, tr, info = env.step(pol.predict(obs)[0])
+        done = te or tr
+        spring = 150.0 * max(0.0, info["position"][0] - 1.2)
+        assert abs(info["force_true"][0] - spring) < 0.05
+        assert info["force_true"][0] >= 0.0
+        if spring == 0.0:
+            assert info["force_true"][0] == 0.0
+        n_contact += spring > 0
+    assert n_contact > 1500
+    assert env.unwrapped.physics.warning_count() == 0
+
+
+def test_random_actions_raise_no_mujoco_warning():
+    for mode in MODES:
+        env = gym.make("ContactForce-v0", action_mode=mode)
+        env.reset(seed=1)
+        env.action_space.seed(1)
+        done = False
+        while not done:
+            *_, te, tr, info = env.step(env.action_space.sample())
+            done = te or tr
+        assert env.unwrapped.physics.warning_count() == 0, mode
+
+
+def test_bad_actions():
+    env = gym.make("ContactForce-v0")
+    obs0, _ = env.reset(seed=0)
+    for bad in ([np.nan, 0.0], [0.0, np.inf]):
+        with pytest.raises(ValueError, match="finite"):
+            env.step(np.array(bad))
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(3))
+    # the env is untouched and usable
+    assert env.unwrapped._step_count == 0
+    obs, r, te, tr, info = env.step(np.array([5.0, 0.0]))
+    assert info["clipped"] and np.isfinite(r) and np.all(np.isfinite(obs))
+    obs, r, te, tr, info = env.step(np.zeros(2))
+    assert not info["clipped"]
+
+
+@pytest.mark.parametrize(
+    "kwargs, argument",
+    [
+        ({"action_mode": "velocity"}, "action_mode"),
+        ({"task": "juggling"}, "task"),
+        ({"wall_stiffness": 0.0}, "wall_stiffness"),
+        ({"wall_stiffness": -150.0}, "wall_stiffness"),
+        ({"stiffness_estimate": -1.0}, "stiffness_estimate"),
+        ({"wall_position": 2.5}, "wall_position"),
+        ({"wall_position": 0.9}, "wall_position"),
+        ({"force_noise_std": -0.1}, "force_noise_std"),
+        ({"frame_skip": 0}, "frame_skip"),
+        ({"torque_limit": -5.0}, "torque_limit"),
+        ({"force_target": float("nan")}, "force_target"),
+        ({"randomize": {"wall_stiffnes": (1, 2)}}, "randomize"),
+        ({"randomize": {"wall_position": (1.1, 1.7)}}, "randomize"),
+    ],
+)
+def test_bad_constructor_arguments_name_the_argument_and_range(kwargs, argument):
+    with pytest.raises(ValueError, match=re.escape(argument)) as err:
+        gym.make("ContactForce-v0", **kwargs)
+    assert re.search(r"must|valid", str(err.value))
+
+
+def test_documented_defaults_match_the_signature():
+    """The Arguments table of the class docstring states the real defaults (design.md §5)."""
+    doc = ContactForceEnv.__doc__
+    sig = inspect.signature(ContactForceEnv.__init__)
+    rows = dict(re.findall(r"^\s*\| ``(\w+)`` \| ([^|]+) \|", doc, flags=re.M))
+    for name, param in sig.parameters.items():
+        if name == "self":
+            continue
+        assert name in rows, f"{name} missing from the docstring's Arguments table"
+        assert rows[name].strip().strip("`") == repr(param.default).replace("'", '"'), name
+
+
+def test_frame_skip_and_episode_length():
+    env = gym.make("ContactForce-v0", task="tracking", frame_skip=10)
+    env.reset(seed=0)
+    n, done = 0, False
+    while not done:
+        *_, te, tr, info = env.step(np.zeros(2))
+        n += 1
+        done = te or tr
+    assert tr and n == 400 and info["time"] == pytest.approx(4.0)
+
+
+def test_unsafe_force_terminates_without_nan():
+    env = gym.make("ContactForce-v0", action_mode="torque", force_limit=25.0, force_target=5.0)
+    env.reset(seed=0)
+    done = False
+    while not done:
+        obs, r, te, tr, info = env.step(np.array([0.0, -1.0]))  # elbow driven into the wall
+        done = te or tr
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+    assert te and info["unsafe_force"] and info["reward_termination"] < 0
+
+
+def test_rgb_array_render_shows_the_scene():
+    env = gym.make("ContactForce-v0", render_mode="rgb_array")
+    obs, _ = env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    assert frame.std() > 10  # not a blank image
+    env.close()
