@@ -1,0 +1,158 @@
+"""The paper's analytic controllers acting through the environment's public interface."""
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rcforce_gym  # noqa: F401
+from rcforce_gym import control
+from rcforce_gym.rollout import evaluate, run_episode
+from agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from agents.tuning import PAPER_PAIR, objective, parallel_ci_bound
+
+
+@pytest.fixture(scope="module")
+def regulation():
+    """Metrics and records of the three baselines on the regulation scenario (seed 0)."""
+    return {cls.name: evaluate(cls, {"task": "regulation"}, [0])[0] for cls in (PositionOnly, Parallel, ReactionCompensation)}
+
+
+def test_reaction_compensation_regulates_as_the_paper_says(regulation):
+    m = regulation["reaction_compensation"].metrics
+    assert m["overshoot_pct"] < 10.0
+    assert m["settling_time_s"] is not None and m["settling_time_s"] < 0.5
+    assert m["steady_state_error_pct"] < 0.1
+    assert m["contact_losses"] == 0 and m["clipped_fraction"] == 0
+
+
+def test_tuned_parallel_regulates_and_reaction_compensation_beats_it_as_in_the_paper(regulation):
+    par, rc = regulation["parallel"].metrics, regulation["reaction_compensation"].metrics
+    assert par["steady_state_error_pct"] < 2.0 and par["settling_time_s"] is not None
+    reduction = (par["overshoot_pct"] - rc["overshoot_pct"]) / par["overshoot_pct"]
+    assert reduction >= 0.47  # paper §3.2: "overshoot has been reduced by 47 %"
+    assert rc["force_error_1s_N"] <= par["force_error_1s_N"]
+
+
+def test_position_only_pushes_to_ke_times_the_reference_depth(regulation):
+    m = regulation["position_only"].metrics
+    assert m["steady_state_error_N"] == pytest.approx(20.0 - 150.0 * 0.3, rel=0.01)
+
+
+def test_residual_and_gains_routes_give_the_same_episode():
+    results = []
+    for mode in ("residual", "gains"):
+        env = gym.make("ContactForce-v0", action_mode=mode)
+        results.append(run_episode(env, ReactionCompensation(env), seed=0))
+    a, b = (r.record for r in results)
+    for key in ("force", "position", "torque"):
+        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-9)
+
+
+def test_force_error_follows_the_linear_third_order_model():
+    """After the switch is on, fd − f obeys eq. 10 in the consistent form of design.md §2.
+
+    z = ∫ef: (ka/ke) z''' + (kv/ke + kfv) z'' + (kp/ke + kfp) z' + kfi z = φd, with
+    φd = kp (x0 − xd) + kp fd/ke for the regulation scenario.  The comparison starts 30 ms after
+    contact, when the fast poles (−360, −404 1/s, sampled at ω·dt ≈ 0.4 so off the continuous
+    model by design) have decayed by e^−10; the slow pole (−6.2 1/s, ω·dt = 0.006) is then
+    the response, and sampling and float32 observations keep the two within 1 % of the error at
+    the start (measured: 0.12 %).
+    """
+    env = gym.make("ContactForce-v0")
+    pol = ReactionCompensation(env)
+    idx = {n: i for i, n in enumerate(env.unwrapped.observation_names)}
+    obs, _ = env.reset(seed=0)
+    observations, done = [obs], False
+    while not done:
+        obs, _, te, tr, info = env.step(pol.predict(obs)[0])
+        observations.append(obs)
+        done = te or tr
+    o = np.array(observations, dtype=float)
+    ka, kv, kp, ke, kfp, kfv, kfi = 1.0, 20.0, 100.0, 150.0, 1000.0, 5.0, 6000.0
+    xd, x0, fd = 1.5, 1.2, 20.0
+    k1 = int(round((info["contact_time"] + 0.03) / 1e-3))
+    assert control.contact_switch(o[k1, idx["f_x"]]) > 0.999
+    state0 = np.array([o[k1, idx["int_ef_x"]], fd - o[k1, idx["f_x"]], -ke * o[k1, idx["x_dot"]]])
+    a3, a2, a1, a0 = ka / ke, kv / ke + kfv, kp / ke + kfp, kfi
+    phi = kp * (x0 - xd) + kp * fd / ke
+    A = np.array([[0, 1, 0], [0, 0, 1], [-a0 / a3, -a1 / a3, -a2 / a3]])
+    w, V = np.linalg.eig(A)
+    eq = np.array([phi / a0, 0.0, 0.0])
+    c = np.linalg.solve(V, state0 - eq)
+    t = np.arange(o.shape[0] - k1) * 1e-3
+    model = ((V[None] * (np.exp(np.outer(t, w)) * c)[:, None, :]).sum(-1).real + eq)[:, 1]
+    simulated = fd - o[k1:, idx["f_x"]]
+    assert np.max(np.abs(model - simulated)) < 0.01 * abs(state0[1])
+
+
+def test_gains_either_side_of_the_stability_bound():
+    kfp, kfv = 10.0, 0.1  # a low bound (373 1/s), far from the 1 ms sampling limit
+    bound = control.max_stable_kfi(kfp, kfv, 150.0)
+    env = gym.make("ContactForce-v0", force_limit=np.inf)
+    stable = run_episode(env, ReactionCompensation(env, kfp=kfp, kfv=kfv, kfi=0.5 * bound), seed=0)
+    m = stable.metrics
+    assert not m["terminated"] and abs(m["steady_state_error_pct"]) < 1.0
+    with pytest.warns(StabilityWarning, match="stability bound"):
+        unstable_policy = ReactionCompensation(env, kfp=kfp, kfv=kfv, kfi=1.25 * bound)
+    obs, _ = env.reset(seed=0)
+    done = False
+    while not done:
+        obs, r, te, tr, info = env.step(unstable_policy.predict(obs)[0])
+        done = te or tr
+        assert np.all(np.isfinite(obs)) and np.isfinite(r)
+        assert all(np.all(np.isfinite(np.asarray(v, dtype=float))) for k, v in info.items() if k != "contact_time")
+    assert te and info["sim_unstable"]
+
+
+def test_paper_gains_are_within_the_bound_and_do_not_warn():
+    env = gym.make("ContactForce-v0")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ReactionCompensation(env)
+    assert control.PAPER_KFI < control.max_stable_kfi(control.PAPER_KFP, control.PAPER_KFV, 150.0)
+
+
+def test_stiffness_sensitivity_behaves_as_section_3_4_describes():
+    """Paper §3.4: K̂e off by up to ±40 %.
+
+    Checked here: every case settles; below 20 % the overshoot moves by under half a point (the
+    paper: "too small to be recorded"); for an underestimate, overshoot grows and convergence gets
+    faster as the error grows (the paper's two trends).  The paper's "not above 15 % at 40 %" is
+    not asserted: here −40 % gives about 21 % (evaluate.py reports the claim beside the figure).
+    """
+    m = {
+        err: evaluate(lambda env: ReactionCompensation(env, stiffness_estimate=150.0 * (1 + err)), {}, [0])[0].metrics
+        for err in (-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
+    }
+    for err, mm in m.items():
+        assert not mm["terminated"] and mm["settling_time_s"] is not None, err
+        assert mm["overshoot_pct"] < 30.0, err
+    for err in (-0.1, 0.1):
+        assert abs(m[err]["overshoot_pct"] - m[0.0]["overshoot_pct"]) < 0.5
+    under = [m[e] for e in (-0.2, -0.3, -0.4)]
+    assert under[0]["overshoot_pct"] < under[1]["overshoot_pct"] < under[2]["overshoot_pct"]
+    assert m[-0.4]["settling_time_s"] < m[-0.2]["settling_time_s"] < m[0.0]["settling_time_s"]
+
+
+def test_policies_batch_and_refuse_the_wrong_mode():
+    env = gym.make("ContactForce-v0")
+    obs, _ = env.reset(seed=0)
+    batch = np.stack([obs, obs, obs])
+    for cls in (PositionOnly, Parallel, ReactionCompensation):
+        pol = cls(env)
+        single, _ = pol.predict(obs)
+        many, _ = pol.predict(batch)
+        assert single.shape == (2,) and many.shape == (3, 2) and np.allclose(many, single)
+    with pytest.raises(ValueError, match="action_mode"):
+        Parallel(gym.make("ContactForce-v0", action_mode="torque"))
+    with pytest.raises(ValueError, match="stiffness_estimate"):
+        ReactionCompensation(gym.make("ContactForce-v0", action_mode="gains"), stiffness_estimate=100.0)
+
+
+def test_tuning_objective_and_the_papers_pair():
+    assert objective({"terminated": 0.0, "overshoot_pct": 50.0, "force_error_1s_N": 2.0}) == pytest.approx(0.6)
+    assert objective({"terminated": 1.0, "overshoot_pct": 5.0, "force_error_1s_N": 0.0}) == np.inf
+    # the paper's (0.001, 0.7) read as (CF, CI) lies beyond parallel's stability limit in this loop
+    assert PAPER_PAIR[1] > parallel_ci_bound(PAPER_PAIR[0])
