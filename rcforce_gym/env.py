@@ -229,6 +229,15 @@ class ContactForceEnv(gym.Env):
     starts uniformly within ±``start_offset`` m of (1, 1) and the wall, stiffness, target force
     and sensor noise are drawn from their ranges at every reset.
 
+    ## Info
+
+    Every step: ``time`` (s), ``force`` (sensed) and ``force_true`` (N, 2-vectors), ``force_desired``
+    (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
+    (s or None), ``clipped``, ``sim_unstable``, ``unsafe_force``, the episode's ``wall_position``,
+    ``wall_stiffness`` and ``force_target``, ``gains`` (gains mode), and ``reward_<term>`` for each
+    reward term (they sum to the reward).  With ``frame_skip > 1``, ``substeps`` lists the record
+    of every 1 ms control step of the ``step`` (time, forces, positions, torque, contact, clipped).
+
     ## Episode End
 
     - Truncation at the task's length: 2 s (regulation) or 4 s (tracking) of 1 ms control steps.
@@ -428,6 +437,7 @@ class ContactForceEnv(gym.Env):
         stable, unsafe = True, False
         torque = np.zeros(2)
         rewards = self._zero_rewards()
+        substeps = [] if self.frame_skip > 1 else None
         for _ in range(self.frame_skip):
             if self.action_mode == "gains":
                 v_command = self._gains_law_v(self._last_obs)
@@ -454,6 +464,8 @@ class ContactForceEnv(gym.Env):
             step_rewards = self._rewards(torque)
             for k in rewards:
                 rewards[k] += step_rewards[k]
+            if substeps is not None:
+                substeps.append(self._info(torque, clipped, step_rewards, brief=True))
             if unsafe:
                 break
         terminated = unsafe or not stable
@@ -468,6 +480,8 @@ class ContactForceEnv(gym.Env):
             info["position"] = self._last_position.copy()
         info["sim_unstable"] = not stable
         info["unsafe_force"] = bool(unsafe)
+        if substeps:
+            info["substeps"] = substeps
         if self.render_mode == "human":
             self.render()
         return self._last_obs.copy(), reward, bool(terminated), bool(truncated), info
@@ -552,8 +566,8 @@ class ContactForceEnv(gym.Env):
             "termination": 0.0,
         }
 
-    def _info(self, torque, clipped: bool, rewards: dict[str, float]) -> dict[str, Any]:
-        p = self.physics
+    def _info(self, torque, clipped: bool, rewards: dict[str, float], brief: bool = False) -> dict[str, Any]:
+        """The step's info; ``brief`` gives only the per-control-step record of ``info["substeps"]``."""
         info = {
             "time": self._step_count * CONTROL_PERIOD,
             "force": self._sensed_force.copy(),
@@ -563,8 +577,12 @@ class ContactForceEnv(gym.Env):
             "position_desired": self._x_des.copy(),
             "torque": np.asarray(torque, dtype=float).copy(),
             "contact": bool(self._contact),
-            "contact_time": self._contact_time,
             "clipped": bool(clipped),
+        }
+        if brief:
+            return info
+        info |= {
+            "contact_time": self._contact_time,
             "sim_unstable": False,
             "unsafe_force": False,
             "wall_position": self._wall_position,

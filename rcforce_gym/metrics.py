@@ -45,9 +45,15 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
     """Stack the env's per-step ``info`` dicts into arrays (time (n,), force (n,), ...).
 
     ``force`` is ``info["force_true"]`` (the physical force) where present, else ``info["force"]``.
+    With ``frame_skip > 1`` each step's ``info["substeps"]`` (one entry per 1 ms control step) is
+    used instead of the step's own info, so every policy is measured at the same 1 ms resolution.
     """
+    steps = []
+    for info in infos:
+        steps.extend(info.get("substeps") or [info])
+
     def stack(key):
-        return np.array([np.asarray(i[key], dtype=float) for i in infos])
+        return np.array([np.asarray(i[key], dtype=float) for i in steps])
 
     force_key = "force_true" if "force_true" in infos[0] else "force"
     rec = {

@@ -1,0 +1,349 @@
+"""The benchmark: every policy on the same scenarios and seeds, the same metrics, the paper's claims.
+
+``evaluate.py`` is a thin command line over :func:`run_benchmark`.  Policies are described by
+:class:`PolicySpec` (picklable, so episodes can run in worker processes); scenarios by
+:class:`Scenario`.  Every episode goes through :func:`rcforce_gym.rollout.run_episode` and
+:func:`rcforce_gym.metrics.episode_metrics`, whatever the policy.
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from rcforce_gym.metrics import METRIC_NAMES, aggregate
+
+from .analytic import NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
+
+#: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
+SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
+QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
+#: held-out seeds of the randomized benchmark (training uses seeds below 100 000)
+HELD_OUT_SEED = 1_000_000
+#: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
+OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
+#: metrics shown in the printed table
+TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_force_error_N",
+                 "rms_tangential_error_m", "peak_torque_Nm", "terminated")  # fmt: skip
+#: scenarios whose per-step records are kept for the plots
+PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity")
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """How to build a policy in a worker process.
+
+    Attributes:
+        name: label in tables, files and plots.
+        kind: "position_only", "parallel", "reaction_compensation" or "learned".
+        params: constructor arguments (analytic) or {"path": run folder or model file} (learned).
+    """
+
+    name: str
+    kind: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def has_stiffness_estimate(self) -> bool:
+        """True for policies whose force law uses K̂e (RC, and gains-mode learned agents)."""
+        return self.kind == "reaction_compensation" or (self.kind == "learned" and self.params.get("mode") == "gains")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One evaluation setting.
+
+    Attributes:
+        name: e.g. "regulation", "sensitivity_-40", "randomized".
+        group: "regulation", "tracking", "sensitivity", "randomized" or "randomized_ood".
+        env_kwargs: environment arguments (task, randomize, ...).
+        seeds: one episode per seed.
+        stiffness_error: K̂e = 150 (1 + error) for the policies that have an estimate; None = nominal.
+    """
+
+    name: str
+    group: str
+    env_kwargs: dict[str, Any]
+    seeds: tuple[int, ...]
+    stiffness_error: float | None = None
+
+
+def baseline_specs() -> list[PolicySpec]:
+    """The paper's analytic controllers, with their default (paper or tuned) gains."""
+    return [
+        PolicySpec("position_only", "position_only"),
+        PolicySpec("parallel", "parallel"),
+        PolicySpec("reaction_compensation", "reaction_compensation"),
+    ]
+
+
+def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
+    """A spec for a saved agent (a run folder or an SB3 model file)."""
+    from .learned import load_agent
+
+    agent = load_agent(path, name=name)  # fails early, naming the file, if it cannot be loaded
+    return PolicySpec(agent.name, "learned", {"path": str(path), "mode": agent.action_mode, "name": agent.name})
+
+
+def shipped_agent_dirs() -> list[Path]:
+    """Run folders of the agents that ship with the repository (``agents/trained/*``)."""
+    root = Path(__file__).parent / "trained"
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []
+
+
+def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
+    """Regulation, tracking, stiffness sensitivity, randomized (held-out) and out-of-range."""
+    errors = QUICK_SENSITIVITY_ERRORS if quick else SENSITIVITY_ERRORS
+    held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
+    ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
+    return [
+        Scenario("regulation", "regulation", {"task": "regulation"}, (0,)),
+        Scenario("tracking", "tracking", {"task": "tracking"}, (0,)),
+        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation"}, (0,), e) for e in errors),
+        Scenario("randomized", "randomized", {"task": "regulation", "randomize": True}, held_out),
+        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
+    ]
+
+
+def _build(spec: PolicySpec, env, stiffness_estimate: float):
+    if spec.kind == "position_only":
+        return PositionOnly(env, **spec.params)
+    if spec.kind == "parallel":
+        return Parallel(env, **spec.params)
+    if spec.kind == "reaction_compensation":
+        return ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind == "learned":
+        from .learned import load_agent
+
+        return load_agent(spec.params["path"], name=spec.params.get("name"))
+    raise ValueError(f"unknown policy kind {spec.kind!r}")
+
+
+def _env_kwargs(spec: PolicySpec, scenario: Scenario, stiffness_estimate: float) -> dict[str, Any]:
+    kwargs = dict(scenario.env_kwargs)
+    if spec.kind == "learned":
+        from .learned import load_agent
+
+        kwargs.update(load_agent(spec.params["path"]).env_kwargs())
+        if spec.params.get("mode") == "gains":
+            kwargs["stiffness_estimate"] = stiffness_estimate
+    else:
+        kwargs["action_mode"] = "residual"
+    return kwargs
+
+
+def run_job(spec: PolicySpec, scenario: Scenario) -> list[dict[str, Any]]:
+    """All episodes of one policy on one scenario: rows of metrics (and records where plotted)."""
+    import gymnasium as gym
+
+    import rcforce_gym  # noqa: F401
+    from rcforce_gym.rollout import run_episode
+
+    khat = NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
+    env = gym.make("ContactForce-v0", **_env_kwargs(spec, scenario, khat))
+    try:
+        policy = _build(spec, env, khat)
+        rows = []
+        for seed in scenario.seeds:
+            res = run_episode(env, policy, seed)
+            row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": seed,
+                   "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
+                   "episode_return": res.episode_return, **res.metrics}  # fmt: skip
+            if scenario.group in PLOTTED_GROUPS:
+                row["record"] = res.record
+            rows.append(row)
+        return rows
+    finally:
+        env.close()
+
+
+def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
+    """Every (policy, scenario) pair; sensitivity only for the policies with a stiffness estimate."""
+    return [(p, s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
+
+
+def run_benchmark(specs, scenarios, workers: int = 2, progress: bool = True) -> list[dict[str, Any]]:
+    """Run every job (in ``workers`` processes) and return its rows in a fixed order."""
+    from tqdm import tqdm
+
+    jobs = jobs_for(specs, scenarios)
+    total = sum(len(s.seeds) for _, s in jobs)
+    bar = tqdm(total=total, desc="episodes", unit="ep", disable=not progress)
+    results: list[list[dict]] = [None] * len(jobs)  # type: ignore[list-item]
+    if workers <= 1:
+        for i, (p, s) in enumerate(jobs):
+            results[i] = run_job(p, s)
+            bar.update(len(s.seeds))
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = {pool.submit(run_job, p, s): i for i, (p, s) in enumerate(jobs)}
+            from concurrent.futures import as_completed
+
+            for fut in as_completed(futures):
+                i = futures[fut]
+                results[i] = fut.result()
+                bar.update(len(jobs[i][1].seeds))
+    bar.close()
+    return [row for rows in results for row in rows]
+
+
+# --- summaries -----------------------------------------------------------------------------------
+def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean, std, min, max of each metric per (policy, scenario)."""
+    out = []
+    keys = list(dict.fromkeys((r["policy"], r["scenario"]) for r in rows))
+    for policy, scenario in keys:
+        group = [r for r in rows if r["policy"] == policy and r["scenario"] == scenario]
+        out.append({"policy": policy, "scenario": scenario, "episodes": len(group),
+                    "metrics": aggregate(group)})  # fmt: skip
+    return out
+
+
+def _find(aggs, policy, scenario, metric, stat="mean"):
+    for a in aggs:
+        if a["policy"] == policy and a["scenario"] == scenario:
+            return a["metrics"][metric][stat]
+    return None
+
+
+def _record(rows, policy, scenario):
+    for r in rows:
+        if r["policy"] == policy and r["scenario"] == scenario and "record" in r:
+            return r["record"]
+    return None
+
+
+def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Each claim of the paper's §3: the paper's figure, the measured one, whether it holds."""
+    aggs = aggregates(rows)
+    claims = []
+
+    def reduction(metric):
+        a, b = _find(aggs, "parallel", "regulation", metric), _find(aggs, "reaction_compensation", "regulation", metric)
+        return None if a in (None, 0) or b is None else (a - b) / a, a, b
+
+    red, a, b = reduction("overshoot_pct")
+    if red is not None:
+        claims.append({"section": "3.2", "claim": "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)",
+                       "paper": 0.47, "measured": red, "detail": f"A = {a:.2f} %, B = {b:.2f} %", "holds": bool(red >= 0.47)})
+    red, a, b = reduction("force_error_1s_N")
+    if red is not None:
+        claims.append({"section": "3.2", "claim": "force error one second after contact reduced by 6 %",
+                       "paper": 0.06, "measured": red, "detail": f"A = {a:.4f} N, B = {b:.4f} N", "holds": bool(red >= 0.06)})
+    a = _find(aggs, "parallel", "tracking", "rms_force_error_N")
+    b = _find(aggs, "reaction_compensation", "tracking", "rms_force_error_N")
+    if a is not None and b is not None:
+        claims.append({"section": "3.3", "claim": "reaction compensation tracks the force better than parallel (Figs. 5, 6)",
+                       "paper": None, "measured": (a - b) / a, "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N",
+                       "holds": bool(b < a)})  # fmt: skip
+
+    nominal = _record(rows, "reaction_compensation", "regulation")
+    sens = {r["scenario"]: r for r in rows if r["policy"] == "reaction_compensation" and r["group"] == "sensitivity"}
+    small = [s for s in sens.values() if abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) < 0.2 - 1e-9]
+    if nominal is not None and small:
+        fd = float(np.max(nominal["force_desired"]))
+        dev = max(float(np.max(np.abs(s["record"]["force"] - nominal["force"]))) for s in small)
+        claims.append({"section": "3.4", "claim": "below 20 % stiffness error the difference in the force trajectory is too small to record",
+                       "paper": None, "measured": dev, "detail": f"largest |f - f_nominal| over the episode: {dev:.3f} N "
+                       f"({100 * dev / fd:.2f} % of fd; 'too small' taken as under 1 %)", "holds": bool(dev < 0.01 * fd)})  # fmt: skip
+    at40 = [s for s in sens.values() if abs(abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) - 0.4) < 1e-9]
+    if at40:
+        worst = max(s["overshoot_pct"] for s in at40)
+        detail = ", ".join(f"{s['scenario']}: {s['overshoot_pct']:.1f} %" for s in at40)
+        claims.append({"section": "3.4", "claim": "at 40 % stiffness error the overshoot does not exceed 15 %",
+                       "paper": 15.0, "measured": worst, "detail": detail, "holds": bool(worst <= 15.0)})
+    nominal_settle = _find(aggs, "reaction_compensation", "regulation", "settling_time_s")
+    for sign, label in ((-1, "underestimated"), (1, "overestimated")):
+        seq = sorted((abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1), s["settling_time_s"]) for s in sens.values()
+                     if np.sign(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) == sign)  # fmt: skip
+        if nominal_settle is None or len(seq) < 2 or any(t is None for _, t in seq):
+            continue
+        times = [nominal_settle] + [t for _, t in seq]
+        faster = all(b_ <= a_ + 1e-9 for a_, b_ in zip(times, times[1:]))
+        detail = ", ".join([f"0 %: {nominal_settle:.3f} s"] + [f"{100 * e:.0f} %: {t:.3f} s" for e, t in seq])
+        claims.append({"section": "3.4", "claim": f"convergence is faster as the stiffness error grows (K̂e {label})",
+                       "paper": None, "measured": times[-1] - times[0], "detail": f"settling times {detail}",
+                       "holds": bool(faster)})  # fmt: skip
+    return claims
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (np.floating, np.integer)):
+        return _clean(value.item())
+    return value
+
+
+def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any]:
+    """The JSON document of a benchmark run (no NaN anywhere)."""
+    episodes = [{k: _clean(v) for k, v in r.items() if k != "record"} for r in rows]
+    return {"config": config, "metric_names": list(METRIC_NAMES), "episodes": episodes,
+            "aggregates": aggregates(episodes), "paper_claims": paper_claims(rows)}  # fmt: skip
+
+
+def write_outputs(doc: dict[str, Any], out: Path) -> None:
+    """metrics.json (the whole document) and metrics.csv (episodes, then mean/std rows)."""
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
+    cols = ["policy", "scenario", "group", "seed", "stiffness_estimate", "episode_return", *METRIC_NAMES]
+    with open(out / "metrics.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["row", *cols], extrasaction="ignore")
+        w.writeheader()
+        for e in doc["episodes"]:
+            w.writerow({"row": "episode", **{k: ("" if e.get(k) is None else e.get(k)) for k in cols}})
+        for a in doc["aggregates"]:
+            for stat in ("mean", "std"):
+                vals = {m: a["metrics"][m][stat] for m in METRIC_NAMES}
+                w.writerow({"row": stat, "policy": a["policy"], "scenario": a["scenario"],
+                            **{k: ("" if v is None else v) for k, v in vals.items()}})  # fmt: skip
+
+
+def print_report(doc: dict[str, Any]) -> None:
+    """The policy × scenario × metric table and the paper's claims, with rich."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = Console(width=max(160, Console().width))
+    table = Table(title="ContactForce-v0 benchmark (means over episodes)", show_lines=False)
+    table.add_column("scenario")
+    table.add_column("policy")
+    table.add_column("n", justify="right")
+    for m in TABLE_METRICS:
+        table.add_column(m, justify="right")
+    last = None
+    for a in sorted(doc["aggregates"], key=lambda a: (a["scenario"], a["policy"])):
+        if last is not None and a["scenario"] != last:
+            table.add_section()
+        last = a["scenario"]
+        cells = []
+        for m in TABLE_METRICS:
+            v = a["metrics"][m]["mean"]
+            cells.append("–" if v is None else f"{v:.4g}")
+        table.add_row(a["scenario"], a["policy"], str(a["episodes"]), *cells)
+    console.print(table)
+    claims = Table(title="The paper's claims (§3)")
+    for col in ("§", "claim", "paper", "measured", "holds", "detail"):
+        claims.add_column(col)
+    for c in doc["paper_claims"]:
+        paper = "–" if c["paper"] is None else f"{c['paper']:g}"
+        claims.add_row(c["section"], c["claim"], paper, f"{c['measured']:.4g}",
+                       "[green]yes[/]" if c["holds"] else "[red]no[/]", c["detail"])  # fmt: skip
+    console.print(claims)
+
+
+def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds, workers: int = 1) -> dict[str, Any]:
+    """A trained agent beside the analytic baselines on one scenario (the end of ``train.py``)."""
+    specs = [*baseline_specs(), learned_spec(run)]
+    scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds))
+    rows = run_benchmark(specs, [scenario], workers=workers)
+    doc = summary(rows, {"scenario": env_kwargs, "seeds": list(scenario.seeds)})
+    print_report(doc)
+    return doc

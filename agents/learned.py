@@ -1,0 +1,130 @@
+"""Learned agents: a saved SB3 model and its VecNormalize statistics as a common-interface policy."""
+
+from __future__ import annotations
+
+import json
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .base import Policy
+
+ALGORITHMS = ("sac", "td3", "ppo")
+#: files of a run folder (see ``agents.training``)
+MODEL_FILE, BEST_MODEL_FILE = "model.zip", "best_model.zip"
+STATS_FILE, BEST_STATS_FILE = "vecnormalize.pkl", "best_vecnormalize.pkl"
+AGENT_FILE = "agent.json"
+
+
+def algorithm_class(name: str):
+    """The SB3 class of ``name`` ("sac", "td3" or "ppo")."""
+    import stable_baselines3 as sb3
+
+    classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
+    if name not in classes:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
+    return classes[name]
+
+
+class LearnedPolicy(Policy):
+    """An SB3 model with the observation normalisation it was trained with.
+
+    Args:
+        model: a loaded SB3 model.
+        obs_normalizer: a ``VecNormalize`` (its statistics only are used) or None.
+        env_kwargs: the environment arguments the agent acts in (action mode, frame skip).
+        name: label in tables and plots.
+    """
+
+    def __init__(self, model, obs_normalizer=None, env_kwargs: dict[str, Any] | None = None, name: str = "learned"):
+        self.model = model
+        self.obs_normalizer = obs_normalizer
+        self._env_kwargs = dict(env_kwargs or {})
+        self.action_mode = self._env_kwargs.get("action_mode", "residual")
+        self.name = name
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(observation, dtype=np.float32)
+        if self.obs_normalizer is not None and self.obs_normalizer.norm_obs:
+            obs = self.obs_normalizer.normalize_obs(obs).astype(np.float32)
+        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+
+    def env_kwargs(self) -> dict[str, Any]:
+        return dict(self._env_kwargs)
+
+
+def _load_stats(path: Path):
+    try:
+        with open(path, "rb") as fh:
+            stats = pickle.load(fh)
+    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
+        raise ValueError(f"VecNormalize statistics file {path} is corrupt or not a VecNormalize pickle: {err}") from None
+    if not hasattr(stats, "normalize_obs"):
+        raise ValueError(f"{path} does not hold VecNormalize statistics (got {type(stats).__name__})")
+    return stats
+
+
+def load_agent(path: str | Path, algo: str | None = None, name: str | None = None, best: bool = True) -> LearnedPolicy:
+    """Load a trained agent as a policy.
+
+    Args:
+        path: a run folder of ``train.py`` (holding agent.json, model.zip or best_model.zip and the
+            VecNormalize statistics) or a model ``.zip`` (any SB3 model; statistics are taken from
+            ``vecnormalize.pkl`` beside it, if there).
+        algo: "sac", "td3" or "ppo"; read from agent.json when omitted, else each is tried.
+        name: label; defaults to agent.json's name or the folder name.
+        best: in a run folder, prefer the EvalCallback's best model (with its statistics).
+
+    Raises:
+        FileNotFoundError: naming the missing file.
+        ValueError: naming a corrupt file.
+    """
+    path = Path(path)
+    meta: dict[str, Any] = {}
+    if path.is_dir():
+        folder = path
+        meta_file = folder / AGENT_FILE
+        if meta_file.exists():
+            try:
+                meta = json.loads(meta_file.read_text())
+            except json.JSONDecodeError as err:
+                raise ValueError(f"agent file {meta_file} is not valid JSON: {err}") from None
+        candidates = [(BEST_MODEL_FILE, BEST_STATS_FILE)] if best else []
+        candidates.append((MODEL_FILE, STATS_FILE))
+        for model_name, stats_name in candidates:
+            if (folder / model_name).exists():
+                model_file, stats_file = folder / model_name, folder / stats_name
+                if not stats_file.exists():
+                    stats_file = folder / STATS_FILE
+                break
+        else:
+            raise FileNotFoundError(f"no {MODEL_FILE} or {BEST_MODEL_FILE} in {folder}; train one with train.py --out")
+    else:
+        if not path.exists():
+            raise FileNotFoundError(f"model file {path} does not exist")
+        model_file, folder = path, path.parent
+        stats_file = folder / STATS_FILE
+        if (folder / AGENT_FILE).exists():
+            meta = json.loads((folder / AGENT_FILE).read_text())
+    if not zipfile.is_zipfile(model_file):
+        raise ValueError(f"model file {model_file} is corrupt or not an SB3 .zip archive")
+    algos = [algo or meta.get("algo")] if (algo or meta.get("algo")) else list(ALGORITHMS)
+    model, errors = None, []
+    for a in algos:
+        try:
+            model = algorithm_class(a).load(model_file, device="cpu")
+            break
+        except Exception as err:  # noqa: BLE001 - report every failed try below
+            errors.append(f"{a}: {err}")
+    if model is None:
+        raise ValueError(f"could not load model file {model_file} ({'; '.join(errors)})")
+    stats = _load_stats(stats_file) if stats_file.exists() else None
+    env_kwargs = meta.get("env_kwargs", {"action_mode": _guess_mode(model)})
+    return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name)
+
+
+def _guess_mode(model) -> str:
+    return "gains" if model.action_space.shape == (3,) else "residual"

@@ -1,0 +1,182 @@
+"""Figures a reader of the paper recognises (Figs. 2–7), plus the randomized benchmark."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+#: line style per baseline; learned agents get thin solid lines in other colours
+STYLES = {
+    "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
+    "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
+    "reaction_compensation": dict(color="tab:red", ls="-", lw=1.8, label="reaction compensation (solid)"),
+}
+LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan")
+
+
+def _style(policy: str, order: list[str]) -> dict[str, Any]:
+    if policy in STYLES:
+        return dict(STYLES[policy])
+    learned = [p for p in order if p not in STYLES]
+    return dict(color=LEARNED_COLORS[learned.index(policy) % len(LEARNED_COLORS)], ls="-", lw=1.1, label=policy)
+
+
+def _records(rows, scenario):
+    return {r["policy"]: r["record"] for r in rows if r["scenario"] == scenario and "record" in r}
+
+
+def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
+    """Figs. 2 and 4: the tip's path in the plane, regulation and tracking."""
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), sharey=True)
+    order = list(dict.fromkeys(r["policy"] for r in rows))
+    for ax, scenario, title in zip(axes, ("regulation", "tracking"), ("Regulation (Fig. 2)", "Tracking (Fig. 4)")):
+        recs = _records(rows, scenario)
+        for policy, rec in recs.items():
+            st = _style(policy, order)
+            ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+        if recs:
+            ref = next(iter(recs.values()))["position_desired"]
+            ax.plot(ref[:, 0], ref[:, 1], "k+", ms=9, mew=1.5, label="reference", markevery=max(1, len(ref) // 40))
+            start = next(iter(recs.values()))["position"][0]
+            ax.plot(*start, "ko", ms=5, label="start")
+        ax.axvline(wall_position, color="saddlebrown", lw=3, alpha=0.6, label=f"wall x0 = {wall_position} m")
+        ax.set(title=title, xlabel="x (m)", xlim=(0.95, 1.6))
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("y (m)")
+    axes[1].legend(fontsize=8, loc="lower left")
+    fig.tight_layout()
+    path = out / "path.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_regulation_force(rows, out: Path) -> Path:
+    """Fig. 3: contact force in regulation, parallel dashed, reaction compensation solid."""
+    recs = _records(rows, "regulation")
+    order = list(dict.fromkeys(r["policy"] for r in rows))
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    for policy, rec in recs.items():
+        if policy == "position_only":
+            continue  # 45 N: off the scale of the comparison
+        ax.plot(rec["time"], rec["force"], **_style(policy, order))
+    if recs:
+        rec = next(iter(recs.values()))
+        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.8, alpha=0.6, label="desired force fd")
+    ax.set(title="Contact force regulation (Fig. 3)", xlabel="time (s)", ylabel="normal force f (N)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    path = out / "regulation_force.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_tracking_force(rows, out: Path) -> Path:
+    """Figs. 5 and 6: force tracking, one panel per controller."""
+    recs = {p: r for p, r in _records(rows, "tracking").items() if p != "position_only"}
+    order = list(dict.fromkeys(r["policy"] for r in rows))
+    n = max(1, len(recs))
+    fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n + 0.6), sharex=True, squeeze=False)
+    for ax, (policy, rec) in zip(axes[:, 0], recs.items()):
+        st = _style(policy, order)
+        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7, label="desired fd")
+        ax.plot(rec["time"], rec["force"], **st)
+        ax.set(ylabel="f (N)", title=st["label"])
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8, loc="lower right")
+    axes[-1, 0].set_xlabel("time (s)")
+    fig.suptitle("Force tracking (Figs. 5 and 6)")
+    fig.tight_layout()
+    path = out / "tracking_force.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:
+    """Fig. 7: reaction compensation's force for erroneous K̂e, magnified on the transient."""
+    sens = sorted(
+        (r for r in rows if r["group"] == "sensitivity" and r["policy"] == policy and "record" in r),
+        key=lambda r: r["stiffness_estimate"],
+    )
+    nominal = _records(rows, "regulation").get(policy)
+    fig, ax = plt.subplots(figsize=(8, 4.6))
+    cmap = plt.get_cmap("coolwarm")
+    tc = None
+    for r in sens:
+        err = r["stiffness_estimate"] / 150.0 - 1.0
+        rec = r["record"]
+        ax.plot(rec["time"], rec["force"], color=cmap(0.5 + err / 0.9), lw=1.3, label=f"K̂e error {100 * err:+.0f} %")
+        tc = r["contact_time_s"] if tc is None else tc
+    if nominal is not None:
+        ax.plot(nominal["time"], nominal["force"], color="k", lw=1.8, label="exact K̂e")
+        fd = float(np.max(nominal["force_desired"]))
+        ax.axhline(fd, color="k", lw=0.6, ls=":")
+        ax.set_ylim(0.7 * fd, 1.3 * fd)
+    if tc is not None:
+        ax.set_xlim(tc, tc + 0.3)
+    ax.set(title="Sensitivity to the stiffness estimate, transient magnified (Fig. 7)",
+           xlabel="time (s)", ylabel="normal force f (N)")  # fmt: skip
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8, ncol=2)
+    fig.tight_layout()
+    path = out / "sensitivity.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_randomized(rows, out: Path) -> Path:
+    """Randomized benchmark: RMS force error and overshoot per policy, held-out and out-of-range."""
+    order = list(dict.fromkeys(r["policy"] for r in rows))
+    groups = [g for g in ("randomized", "randomized_ood") if any(r["group"] == g for r in rows)]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
+    width = 0.8 / max(1, len(groups))
+    for ax, metric, label in zip(axes, ("rms_force_error_N", "overshoot_pct"), ("RMS force error (N)", "overshoot (%)")):
+        for gi, group in enumerate(groups):
+            for pi, policy in enumerate(order):
+                vals = [r[metric] for r in rows if r["group"] == group and r["policy"] == policy and r[metric] is not None]
+                if not vals:
+                    continue
+                x = pi + (gi - (len(groups) - 1) / 2) * width
+                ax.bar(x, np.mean(vals), width * 0.9, color=_style(policy, order)["color"],
+                       alpha=1.0 if gi == 0 else 0.45, edgecolor="k", lw=0.5)  # fmt: skip
+                ax.plot(np.full(len(vals), x), vals, "k.", ms=3, alpha=0.6)
+        ax.set_xticks(range(len(order)), [p.replace("_", "\n") for p in order], fontsize=8)
+        ax.set_ylabel(label)
+        ax.set_yscale("symlog", linthresh=1.0)  # position only reaches hundreds; keep the rest readable
+        ax.grid(alpha=0.3, axis="y")
+    axes[0].set_title("held-out walls (solid) · out-of-range walls (pale)")
+    axes[1].set_title("dots: single episodes, bars: means")
+    fig.suptitle("Randomized benchmark: every policy keeps K̂e = 150 N/m")
+    fig.tight_layout()
+    path = out / "randomized.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def plot_all(rows, out: Path) -> list[Path]:
+    """Every figure whose scenarios were run."""
+    out.mkdir(parents=True, exist_ok=True)
+    groups = {r["group"] for r in rows}
+    made = []
+    if {"regulation", "tracking"} & groups:
+        made.append(plot_paths(rows, out))
+    if "regulation" in groups:
+        made.append(plot_regulation_force(rows, out))
+    if "tracking" in groups:
+        made.append(plot_tracking_force(rows, out))
+    if "sensitivity" in groups:
+        made.append(plot_sensitivity(rows, out))
+    if {"randomized", "randomized_ood"} & groups:
+        made.append(plot_randomized(rows, out))
+    return made

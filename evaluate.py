@@ -1,0 +1,85 @@
+"""Evaluate every policy, analytic and learned, on the same scenarios, seeds and metrics.
+
+    python evaluate.py                      # all baselines + shipped agents, all scenarios
+    python evaluate.py --quick --out tmp    # a 30-second version
+    python evaluate.py --model runs/sac_gains_regulation_rand_s0 --scenarios randomized
+
+Writes to --out: metrics.json (config, versions, one record per policy, scenario and episode,
+aggregates, the paper's claims), metrics.csv and the PNG figures; prints the table and claims.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import asdict
+from pathlib import Path
+
+from agents.evaluation import (
+    baseline_specs,
+    default_scenarios,
+    learned_spec,
+    print_report,
+    run_benchmark,
+    shipped_agent_dirs,
+    summary,
+    write_outputs,
+)
+from agents.plots import plot_all
+from agents.training import package_versions
+
+GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood")
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
+    ap.add_argument("--policies", nargs="*", default=None,
+                    help="policy names to run (default: every baseline and every shipped agent)")
+    ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
+    ap.add_argument("--episodes", type=int, default=10, help="episodes of each randomized split (default: 10)")
+    ap.add_argument("--model", action="append", default=[], metavar="PATH",
+                    help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable")
+    ap.add_argument("--out", default="results", help="output folder (default: results)")
+    ap.add_argument("--quick", action="store_true", help="2 randomized episodes, 4 sensitivity cases (about 30 s)")
+    ap.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    ap.add_argument("--no-plots", action="store_true", help="skip the figures")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+
+    episodes = 2 if args.quick else args.episodes
+    specs = baseline_specs()
+    try:
+        specs += [learned_spec(p) for p in shipped_agent_dirs()]
+        specs += [learned_spec(p) for p in args.model]
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    if args.policies:
+        known = {s.name for s in specs}
+        unknown = set(args.policies) - known
+        if unknown:
+            ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
+        specs = [s for s in specs if s.name in args.policies]
+    scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]
+
+    rows = run_benchmark(specs, scenarios, workers=args.workers)
+    config = {
+        "command": sys.argv if argv is None else ["evaluate.py", *argv],
+        "policies": [asdict(s) for s in specs],
+        "scenarios": [asdict(s) for s in scenarios],
+        "episodes": episodes,
+        "quick": args.quick,
+        "versions": package_versions(),
+    }
+    doc = summary(rows, config)
+    out = Path(args.out)
+    write_outputs(doc, out)
+    figures = [] if args.no_plots else plot_all(rows, out)
+    print_report(doc)
+    print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}" + "".join(f", {f}" for f in figures))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
