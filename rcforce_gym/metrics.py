@@ -74,20 +74,24 @@ def _none_if_nan(x):
     return None if x is None or not np.isfinite(x) else float(x)
 
 
-def settling_time(time, force, force_desired, start_index: int, band: float = SETTLING_BAND):
+def settling_time(time, force, force_desired, start_index: int, band: float = SETTLING_BAND,
+                  hold: float = STEADY_STATE_WINDOW):
     """Time (s) after ``time[start_index]`` from which |f − fd| ≤ band·|fd| holds to the end.
 
-    None if the last sample is outside the band (the signal never settles).
+    None (never settles) unless the signal stays in the band for at least the last ``hold``
+    seconds (0.2 s, the steady-state window), so a signal merely passing through the band at the
+    end of the episode does not count as settled.
     """
+    t = time[start_index:]
     err = np.abs(force[start_index:] - force_desired[start_index:])
     tol = band * np.abs(force_desired[start_index:])
     outside = np.nonzero(err > tol)[0]
     if outside.size == 0:
         return 0.0
     last = outside[-1]
-    if last == err.size - 1:
+    if last == err.size - 1 or t[-1] - t[last + 1] < hold - 1e-9:
         return None
-    return float(time[start_index + last + 1] - time[start_index])
+    return float(t[last + 1] - t[0])
 
 
 def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:

@@ -1,0 +1,76 @@
+"""evaluate.py end to end: files, schema, no NaN, determinism."""
+
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from rcforce_gym.metrics import METRIC_NAMES
+
+ROOT = Path(__file__).resolve().parents[1]
+FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("eval") / "tmp"
+    cmd = [sys.executable, "evaluate.py", "--quick", "--out", str(out)]
+    first = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert first.returncode == 0, first.stderr[-3000:]
+    text = (out / "metrics.json").read_text()
+    second = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert second.returncode == 0, second.stderr[-3000:]
+    return out, text, first.stdout
+
+
+def test_quick_run_writes_every_file(quick_run):
+    out, _, stdout = quick_run
+    for name in ("metrics.json", "metrics.csv", *FIGURES):
+        assert (out / name).stat().st_size > 1000, name
+    assert "paper's claims" in stdout.lower() or "claims" in stdout
+
+
+def test_metrics_json_schema_and_no_nan(quick_run):
+    out, text, _ = quick_run
+    assert "NaN" not in text and "Infinity" not in text
+    doc = json.loads(text)
+    assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names"}
+    assert "versions" in doc["config"] and doc["config"]["quick"] is True
+    policies = {e["policy"] for e in doc["episodes"]}
+    assert {"position_only", "parallel", "reaction_compensation"} <= policies
+    groups = {e["group"] for e in doc["episodes"]}
+    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood"}
+    for e in doc["episodes"]:
+        assert set(METRIC_NAMES) <= set(e)
+        assert isinstance(e["seed"], int)
+    for a in doc["aggregates"]:
+        assert set(a["metrics"]) == set(METRIC_NAMES)
+    claims = {c["section"] for c in doc["paper_claims"]}
+    assert claims == {"3.2", "3.3", "3.4"}
+    for c in doc["paper_claims"]:
+        assert isinstance(c["holds"], bool) and isinstance(c["measured"], float)
+
+
+def test_metrics_csv_matches_json(quick_run):
+    out, text, _ = quick_run
+    doc = json.loads(text)
+    with open(out / "metrics.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    episodes = [r for r in rows if r["row"] == "episode"]
+    assert len(episodes) == len(doc["episodes"])
+    assert {r["row"] for r in rows} == {"episode", "mean", "std"}
+    assert "nan" not in (out / "metrics.csv").read_text().lower()
+
+
+def test_two_runs_give_identical_metrics_json(quick_run):
+    out, text, _ = quick_run
+    assert (out / "metrics.json").read_text() == text
+
+
+def test_bad_model_path_is_a_clear_error(tmp_path):
+    res = subprocess.run([sys.executable, "evaluate.py", "--quick", "--model", str(tmp_path / "nope.zip"),
+                          "--out", str(tmp_path / "o")], cwd=ROOT, capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert res.returncode != 0 and "nope.zip" in res.stderr

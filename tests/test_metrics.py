@@ -1,0 +1,111 @@
+"""The metrics module against signals whose answers are known by hand."""
+
+import numpy as np
+import pytest
+
+from rcforce_gym.metrics import METRIC_NAMES, aggregate, episode_metrics, record_from_infos, settling_time
+
+DT = 1e-3
+
+
+def _record(t, f, fd, y=None, yd=None, tau=None, contact=None):
+    n = t.size
+    y = np.zeros(n) if y is None else y
+    yd = np.zeros(n) if yd is None else yd
+    return {
+        "time": t,
+        "force": f,
+        "force_desired": fd,
+        "position": np.stack([np.ones(n), y], axis=1),
+        "position_desired": np.stack([np.ones(n), yd], axis=1),
+        "torque": np.zeros((n, 2)) if tau is None else tau,
+        "contact": f > 0.1 if contact is None else contact,
+        "clipped": np.zeros(n, bool),
+    }
+
+
+def second_order_step(zeta=0.3, wn=20.0, tc=0.2, target=20.0, duration=2.0):
+    """f = 0 before tc, then the unit-step response of a second-order system scaled by target."""
+    t = np.arange(0, duration + DT / 2, DT)
+    s = np.clip(t - tc, 0, None)
+    wd = wn * np.sqrt(1 - zeta**2)
+    phi = np.arccos(zeta)
+    step = 1 - np.exp(-zeta * wn * s) * np.sin(wd * s + phi) / np.sqrt(1 - zeta**2)
+    f = np.where(t >= tc, target * step, 0.0)
+    fd = np.where(t >= tc, target, 0.0)
+    return t, f, fd
+
+
+def test_second_order_step_overshoot_and_settling():
+    zeta, wn, tc = 0.3, 20.0, 0.2
+    t, f, fd = second_order_step(zeta, wn, tc)
+    # the first sample of contact has f = 0 (< threshold), so contact is sensed one step later
+    m = episode_metrics(_record(t, f, fd, contact=t >= tc))
+    expected_overshoot = 100 * np.exp(-zeta * np.pi / np.sqrt(1 - zeta**2))  # 37.23 %
+    assert m["overshoot_pct"] == pytest.approx(expected_overshoot, rel=1e-3)
+    assert m["peak_force_N"] == pytest.approx(20 * (1 + expected_overshoot / 100), rel=1e-3)
+    assert m["contact_time_s"] == pytest.approx(tc, abs=DT)
+    # settling into ±2 %: the last time the envelope-bounded response leaves the band
+    err = np.abs(f - fd)
+    outside = np.nonzero((err > 0.02 * 20) & (t >= tc))[0]
+    assert m["settling_time_s"] == pytest.approx(t[outside[-1] + 1] - tc, abs=1e-12)
+    # and the exponential envelope bounds it: −ln(0.02 √(1−ζ²))/(ζ ωn) = 0.66 s
+    envelope = -np.log(0.02 * np.sqrt(1 - zeta**2)) / (zeta * wn)
+    assert 0.7 * envelope < m["settling_time_s"] <= envelope
+    # the steady-state window starts 1.6 s after contact: the envelope there bounds the mean error
+    assert abs(m["steady_state_error_N"]) < 20 * np.exp(-zeta * wn * 1.6) / np.sqrt(1 - zeta**2)
+    assert m["force_error_1s_N"] == pytest.approx(abs(fd - f)[np.searchsorted(t, tc + 1.0 - DT / 2)], abs=1e-12)
+
+
+def test_sinusoid_rms_errors():
+    t = np.arange(0, 4 + DT / 2, DT)
+    fd = np.full(t.size, 20.0)
+    f = 20.0 + 3.0 * np.sin(2 * np.pi * 1.0 * t)  # contact from the start
+    y, yd = 0.01 * np.sin(2 * np.pi * 0.5 * t), np.zeros(t.size)
+    m = episode_metrics(_record(t, f, fd, y=y, yd=yd))
+    assert m["rms_force_error_N"] == pytest.approx(3.0 / np.sqrt(2), rel=1e-3)
+    assert m["rms_tangential_error_m"] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
+    assert m["overshoot_pct"] == pytest.approx(100 * 3 / 20, rel=1e-6)
+
+
+def test_a_signal_that_never_settles():
+    t = np.arange(0, 2 + DT / 2, DT)
+    fd = np.full(t.size, 20.0)
+    f = 20.0 + 2.0 * np.sin(2 * np.pi * 3 * t)  # ±10 % forever
+    m = episode_metrics(_record(t, f, fd))
+    assert m["settling_time_s"] is None
+    assert settling_time(t, f, fd, 0) is None
+
+
+def test_an_episode_with_no_contact():
+    t = np.arange(0, 2 + DT / 2, DT)
+    m = episode_metrics(_record(t, np.zeros(t.size), np.zeros(t.size), y=np.full(t.size, 0.1)))
+    for key in ("contact_time_s", "peak_force_N", "overshoot_pct", "force_error_1s_N", "settling_time_s",
+                "steady_state_error_N", "rms_force_error_N"):
+        assert m[key] is None, key
+    assert m["contact_losses"] == 0 and m["rms_tangential_error_m"] == pytest.approx(0.1)
+    assert set(m) == set(METRIC_NAMES)
+
+
+def test_torque_effort_contact_losses_and_clipping():
+    t = np.arange(0, 1 + DT / 2, DT)
+    tau = np.tile([3.0, -4.0], (t.size, 1))
+    contact = np.ones(t.size, bool)
+    contact[[300, 301, 700]] = False  # two losses
+    rec = _record(t, np.full(t.size, 20.0), np.full(t.size, 20.0), tau=tau, contact=contact)
+    rec["clipped"][1:101] = True
+    m = episode_metrics(rec)
+    assert m["peak_torque_Nm"] == 4.0
+    assert m["effort_N2m2s"] == pytest.approx(25.0 * t.size * DT)
+    assert m["contact_losses"] == 2
+    assert m["clipped_fraction"] == pytest.approx(100 / (t.size - 1))
+
+
+def test_record_from_infos_expands_substeps_and_aggregate_skips_none():
+    base = dict(force_true=np.array([0.0, 0]), force_desired=np.zeros(2), position=np.ones(2),
+                position_desired=np.ones(2), torque=np.zeros(2), contact=False, clipped=False)  # fmt: skip
+    infos = [dict(base, time=0.0), dict(base, time=0.002, substeps=[dict(base, time=0.001), dict(base, time=0.002)])]
+    rec = record_from_infos(infos)
+    assert np.allclose(rec["time"], [0.0, 0.001, 0.002])
+    agg = aggregate([{"overshoot_pct": 1.0}, {"overshoot_pct": None}, {"overshoot_pct": 3.0}])
+    assert agg["overshoot_pct"]["mean"] == 2.0 and agg["overshoot_pct"]["n"] == 2

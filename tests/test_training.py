@@ -1,0 +1,86 @@
+"""train.py's machinery on tiny budgets: every algorithm trains, saves, reloads, reproduces."""
+
+import json
+import pickle
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from agents.learned import load_agent
+from agents.training import TrainConfig, load_hyperparams, resolve, train
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = {
+    "sac": {"learning_starts": 50, "batch_size": 32, "buffer_size": 1000},
+    "td3": {"learning_starts": 50, "batch_size": 32, "buffer_size": 1000},
+    "ppo": {"n_steps": 64, "batch_size": 32, "n_epochs": 1},
+}
+
+
+def _tiny(algo, out, seed=0, name=None, mode="gains"):
+    cfg = TrainConfig(algo=algo, action_mode=mode, timesteps=150, seed=seed, n_envs=1, out=str(out), name=name,
+                      overrides=TINY[algo], eval_freq=100, eval_episodes=1, checkpoint_freq=100,
+                      progress_bar=False)  # fmt: skip
+    return train(cfg)
+
+
+@pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
+def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
+    run = _tiny(algo, tmp_path)
+    for name in ("config.yml", "agent.json", "model.zip", "vecnormalize.pkl", "best_model.zip", "evaluations.npz"):
+        assert (run / name).exists(), name
+    meta = json.loads((run / "agent.json").read_text())
+    assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
+    agent = load_agent(run)
+    assert agent.action_mode == "gains" and agent.env_kwargs()["frame_skip"] == 10
+    obs = np.zeros(25, dtype=np.float32)
+    action, _ = agent.predict(obs)
+    assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+
+
+def test_same_seed_same_parameters(tmp_path):
+    a = load_agent(_tiny("sac", tmp_path, name="a"), best=False).model.policy.state_dict()
+    b = load_agent(_tiny("sac", tmp_path, name="b"), best=False).model.policy.state_dict()
+    c = load_agent(_tiny("sac", tmp_path, seed=1, name="c"), best=False).model.policy.state_dict()
+    assert all(torch.equal(a[k], b[k]) for k in a)
+    assert not all(torch.equal(a[k], c[k]) for k in a)
+
+
+def test_hyperparameters_resolve_from_yaml_and_overrides():
+    hp = load_hyperparams("sac", "residual")
+    assert hp["policy"] == "MlpPolicy" and hp["env_kwargs"]["action_mode"] == "residual"
+    conf = resolve(TrainConfig(algo="td3", action_mode="torque", overrides={"learning_rate": 0.01},
+                               env_overrides={"torque_limit": 50.0}))  # fmt: skip
+    assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_limit"] == 50.0
+    with pytest.raises(ValueError, match="algorithm"):
+        resolve(TrainConfig(algo="dqn"))
+
+
+def test_loader_errors_name_the_file(tmp_path):
+    with pytest.raises(FileNotFoundError, match="missing.zip"):
+        load_agent(tmp_path / "missing.zip")
+    bad = tmp_path / "bad.zip"
+    bad.write_bytes(b"not a zip")
+    with pytest.raises(ValueError, match="bad.zip"):
+        load_agent(bad)
+    run = _tiny("sac", tmp_path, name="r")
+    (run / "best_vecnormalize.pkl").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
+        load_agent(run)
+    (run / "best_vecnormalize.pkl").write_bytes(pickle.dumps({"not": "stats"}))
+    with pytest.raises(ValueError, match="VecNormalize"):
+        load_agent(run)
+
+
+@pytest.mark.slow
+def test_rl_zoo_trains_the_env(tmp_path):
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "ContactForce-v0", "--gym-packages",
+           "rcforce_gym", "--conf-file", str(ROOT / "agents/hyperparams/sac_gains.yml"), "-n", "600",
+           "--log-folder", str(tmp_path), "--eval-freq", "-1", "-params", "learning_starts:100"]  # fmt: skip
+    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
+    assert res.returncode == 0, res.stderr[-3000:]
+    assert list(tmp_path.rglob("ContactForce-v0.zip"))
