@@ -47,10 +47,19 @@ def task_space_acceleration(x_des, xdot_des, xddot_des, x, xdot, gains: Position
     return xddot_des + (gains.kv * ep_dot + gains.kp * ep) / gains.ka
 
 
+def inverse_2x2(matrix):
+    """Inverse of (..., 2, 2) matrices by the adjugate: exact and much cheaper than np.linalg for 2x2."""
+    m = np.asarray(matrix, dtype=float)
+    adj = np.empty_like(m)
+    adj[..., 0, 0], adj[..., 1, 1] = m[..., 1, 1], m[..., 0, 0]
+    adj[..., 0, 1], adj[..., 1, 0] = -m[..., 0, 1], -m[..., 1, 0]
+    det = m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
+    return adj / det[..., None, None]
+
+
 def operational_inertia(mass_matrix, jacobian):
     """Λ = (J M⁻¹ Jᵀ)⁻¹ (kg), the tip's apparent inertia."""
-    m_inv_jt = np.linalg.solve(mass_matrix, np.swapaxes(jacobian, -1, -2))
-    return np.linalg.inv(jacobian @ m_inv_jt)
+    return inverse_2x2(jacobian @ inverse_2x2(mass_matrix) @ np.swapaxes(jacobian, -1, -2))
 
 
 def compensation_force(sensed_force, v, mass_matrix, jacobian, gains: PositionGains = PositionGains()):
@@ -65,7 +74,7 @@ def compensation_force(sensed_force, v, mass_matrix, jacobian, gains: PositionGa
 
 def inverse_dynamics_torque(mass_matrix, bias_torques, jacobian, jdot_qdot, accel, h):
     """τ = M J⁻¹ (a − J̇ q̇) + C q̇ + G + Jᵀ h (N m), paper eqs. 2 and 5."""
-    alpha = np.linalg.solve(jacobian, (accel - jdot_qdot)[..., None])
+    alpha = inverse_2x2(jacobian) @ (accel - jdot_qdot)[..., None]
     return (
         (mass_matrix @ alpha)[..., 0]
         + bias_torques

@@ -20,11 +20,12 @@ ANCHOR_DISTANCE = 1.0e5
 #: Height (m) of the anchor; the tangential leak of the wall force is |y - ANCHOR_HEIGHT| / L0.
 ANCHOR_HEIGHT = 0.886
 
-_WARNINGS_THAT_MEAN_UNSTABLE = (
-    mujoco.mjtWarning.mjWARN_BADQACC,
-    mujoco.mjtWarning.mjWARN_BADQPOS,
-    mujoco.mjtWarning.mjWARN_BADQVEL,
-    mujoco.mjtWarning.mjWARN_BADCTRL,
+# MuJoCo warnings that mean the simulation went unstable (it resets its data silently on them)
+_BADQACC, _BADQPOS, _BADQVEL, _BADCTRL = (
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADCTRL),
 )
 
 
@@ -56,6 +57,8 @@ class ArmWallPhysics:
         self._s_tip_pos, self._s_tip_vel = adr("tip_pos"), adr("tip_vel")
         self._s_spring = adr("wall_spring_length")
         self.timestep = float(m.opt.timestep)
+        self._jacp = np.zeros((3, m.nv))  # scratch for mj_jacSite / mj_jacDot
+        self._full_mass = np.zeros((m.nv, m.nv))
         self.set_wall(wall_position, wall_stiffness)
 
     # --- configuration -------------------------------------------------------------------------
@@ -82,13 +85,16 @@ class ArmWallPhysics:
         (MuJoCo silently resets its data after a bad acceleration, so its counters are checked).
         """
         d = self.data
-        before = [d.warning[w].number for w in _WARNINGS_THAT_MEAN_UNSTABLE]
+        before = self._instability_warnings()
         d.ctrl[:] = torque
         for _ in range(n_steps):
             mujoco.mj_step(self.model, d)
-        after = [d.warning[w].number for w in _WARNINGS_THAT_MEAN_UNSTABLE]
-        finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
-        return finite and after == before
+        finite = bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
+        return finite and self._instability_warnings() == before
+
+    def _instability_warnings(self) -> int:
+        w = self.data.warning
+        return w[_BADQACC].number + w[_BADQPOS].number + w[_BADQVEL].number + w[_BADCTRL].number
 
     def warning_count(self) -> int:
         """Total number of MuJoCo warnings of any kind since the last ``set_state``."""
@@ -117,22 +123,19 @@ class ArmWallPhysics:
 
     def jacobian(self) -> np.ndarray:
         """Task Jacobian J (2x2, m/rad) of the tip: ẋ = J q̇."""
-        jacp = np.zeros((3, self.model.nv))
-        mujoco.mj_jacSite(self.model, self.data, jacp, None, self._tip)
-        return jacp[:2].copy()
+        mujoco.mj_jacSite(self.model, self.data, self._jacp, None, self._tip)
+        return self._jacp[:2].copy()
 
     def jacobian_dot_qdot(self) -> np.ndarray:
         """J̇ q̇ (m/s²): the tip acceleration at zero joint acceleration."""
-        jacp = np.zeros((3, self.model.nv))
-        mujoco.mj_jacDot(self.model, self.data, jacp, None, self.data.site_xpos[self._tip], self._link2)
-        return jacp[:2] @ self.data.qvel
+        mujoco.mj_jacDot(self.model, self.data, self._jacp, None, self.data.site_xpos[self._tip], self._link2)
+        return self._jacp[:2] @ self.data.qvel
 
     # --- dynamics -------------------------------------------------------------------------------
     def mass_matrix(self) -> np.ndarray:
         """Joint-space inertia M(q) (2x2, kg m²)."""
-        full = np.zeros((self.model.nv, self.model.nv))
-        mujoco.mj_fullM(self.model, self.data, full)
-        return full
+        mujoco.mj_fullM(self.model, self.data, self._full_mass)
+        return self._full_mass.copy()
 
     def bias_torques(self) -> np.ndarray:
         """C(q, q̇) q̇ + G(q) (N m): Coriolis, centrifugal and gravity torques."""
