@@ -466,8 +466,8 @@ class ContactForceEnv(gym.Env):
                 rewards[k] += step_rewards[k]
             if substeps is not None:
                 substeps.append(self._info(torque, clipped, step_rewards, brief=True))
-            if unsafe:
-                break
+            if unsafe or self._step_count >= self._episode_steps:
+                break  # a frame_skip that does not divide the episode ends it on time
         terminated = unsafe or not stable
         if terminated:
             rewards["termination"] = -self.reward_weights.termination

@@ -206,6 +206,13 @@ def test_frame_skip_and_episode_length():
         n += 1
         done = te or tr
     assert tr and n == 400 and info["time"] == pytest.approx(4.0)
+    env = gym.make("ContactForce-v0", frame_skip=3)  # 3 does not divide 2000
+    env.reset(seed=0)
+    done = False
+    while not done:
+        *_, te, tr, info = env.step(np.zeros(2))
+        done = te or tr
+    assert info["time"] == pytest.approx(2.0) and len(info["substeps"]) == 2
 
 
 def test_unsafe_force_terminates_without_nan():
@@ -226,3 +233,13 @@ def test_rgb_array_render_shows_the_scene():
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
     assert frame.std() > 10  # not a blank image
     env.close()
+
+
+def test_gymnasium_wrappers_work():
+    env = gym.wrappers.RecordEpisodeStatistics(gym.make("ContactForce-v0", frame_skip=20))
+    env.reset(seed=0)
+    done = False
+    while not done:
+        *_, te, tr, info = env.step(np.zeros(2))
+        done = te or tr
+    assert info["episode"]["l"] == 100 and np.isfinite(info["episode"]["r"])
