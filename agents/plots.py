@@ -27,6 +27,14 @@ def _style(policy: str, order: list[str]) -> dict[str, Any]:
     return dict(color=LEARNED_COLORS[learned.index(policy) % len(LEARNED_COLORS)], ls="-", lw=1.1, label=policy)
 
 
+def _save(fig, out: Path, name: str) -> Path:
+    fig.tight_layout()
+    path = out / name
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
 def _records(rows, scenario):
     return {r["policy"]: r["record"] for r in rows if r["scenario"] == scenario and "record" in r}
 
@@ -50,11 +58,7 @@ def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("y (m)")
     axes[1].legend(fontsize=8, loc="lower left")
-    fig.tight_layout()
-    path = out / "path.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "path.png")
 
 
 def plot_regulation_force(rows, out: Path) -> Path:
@@ -72,11 +76,7 @@ def plot_regulation_force(rows, out: Path) -> Path:
     ax.set(title="Contact force regulation (Fig. 3)", xlabel="time (s)", ylabel="normal force f (N)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    path = out / "regulation_force.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "regulation_force.png")
 
 
 def plot_tracking_force(rows, out: Path) -> Path:
@@ -94,11 +94,7 @@ def plot_tracking_force(rows, out: Path) -> Path:
         ax.legend(fontsize=8, loc="lower right")
     axes[-1, 0].set_xlabel("time (s)")
     fig.suptitle("Force tracking (Figs. 5 and 6)")
-    fig.tight_layout()
-    path = out / "tracking_force.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "tracking_force.png")
 
 
 def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:
@@ -127,11 +123,7 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
            xlabel="time (s)", ylabel="normal force f (N)")  # fmt: skip
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8, ncol=2)
-    fig.tight_layout()
-    path = out / "sensitivity.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "sensitivity.png")
 
 
 def plot_randomized(rows, out: Path) -> Path:
@@ -157,11 +149,7 @@ def plot_randomized(rows, out: Path) -> Path:
     axes[0].set_title("held-out walls (solid) · out-of-range walls (pale)")
     axes[1].set_title("dots: single episodes, bars: means")
     fig.suptitle("Randomized benchmark: every policy keeps K̂e = 150 N/m")
-    fig.tight_layout()
-    path = out / "randomized.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, out, "randomized.png")
 
 
 def plot_all(rows, out: Path) -> list[Path]:
