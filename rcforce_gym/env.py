@@ -423,7 +423,6 @@ class ContactForceEnv(gym.Env):
         self._contact_time = None
         self._force_error_integral = np.zeros(2)
         self._gains = np.array([control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI])
-        self._terminated = False
 
     def step(self, action):
         action = self._validate_action(action)
@@ -433,6 +432,8 @@ class ContactForceEnv(gym.Env):
             v_command = self.action_to_v(action)
         elif self.action_mode == "gains":
             self._gains = self.action_to_gains(action)
+        else:
+            joint_torque = self.action_to_torque(action)
 
         stable, unsafe = True, False
         torque = np.zeros(2)
@@ -443,7 +444,7 @@ class ContactForceEnv(gym.Env):
                 v_command = self._gains_law_v(self._last_obs)
             for _ in range(self._servo_steps):
                 if self.action_mode == "torque":
-                    torque = self.action_to_torque(action)
+                    torque = joint_torque
                 else:
                     torque = self._servo_torque(v_command)
                 if self.torque_limit is not None:
