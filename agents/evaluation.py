@@ -266,9 +266,10 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         if nominal_settle is None or len(seq) < 2 or any(t is None for _, t in seq):
             continue
         times = [nominal_settle] + [t for _, t in seq]
-        faster = all(b_ <= a_ + 1e-9 for a_, b_ in zip(times, times[1:]))
+        # non-increasing within one 1 ms control step, the resolution of the settling time
+        faster = all(b_ <= a_ + 1e-3 + 1e-9 for a_, b_ in zip(times, times[1:]))
         detail = ", ".join([f"0 %: {nominal_settle:.3f} s"] + [f"{100 * e:.0f} %: {t:.3f} s" for e, t in seq])
-        claims.append({"section": "3.4", "claim": f"convergence is faster as the stiffness error grows (K̂e {label})",
+        claims.append({"section": "3.4", "claim": f"convergence is faster as the stiffness error grows (K̂e {label}; 1 ms tolerance)",
                        "paper": None, "measured": times[-1] - times[0], "detail": f"settling times {detail}",
                        "holds": bool(faster)})  # fmt: skip
     return claims

@@ -99,6 +99,7 @@ class RewardWeights:
     force_scale: float = 2.0  #: N
     position: float = 0.3
     position_scale: float = 0.02  #: m
+    position_range: float = 0.2  #: m
     torque: float = 0.1
     torque_scale: float = 200.0  #: N m
     termination: float = 50.0
@@ -215,13 +216,15 @@ class ContactForceEnv(gym.Env):
     - ``reward_force`` = 0.6 / (1 + (e_f / 2 N)²), e_f = f_goal − f_x with the true normal
       force; f_goal is fd after contact and the target force before it, so staying off the wall
       is not free.
-    - ``reward_position`` = 0.3 / (1 + (e_t / 0.02 m)²), e_t = y_des − y, the error along the wall.
+    - ``reward_position`` = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t = y_des − y,
+      the error along the wall: a kernel for precision and a linear cost that keeps a gradient far
+      from the reference (without it an agent in residual mode learned to leave the reference).
     - ``reward_torque`` = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact
       transient costs little and sustained large torque costs up to 0.1 per step.
     - ``reward_termination`` = −50 on the step that ends the episode for an unsafe force or an
       unstable simulation, else 0.
 
-    Per-step reward lies in [−50.1, 0.9].
+    Per-step reward lies in [−50.4, 0.9].
 
     ## Starting State
 
@@ -562,7 +565,9 @@ class ContactForceEnv(gym.Env):
         u = float(np.sum(np.square(torque))) / w.torque_scale**2
         return {
             "force": float(w.force / (1.0 + e_f * e_f)),
-            "position": float(w.position / (1.0 + e_t * e_t)),
+            # a kernel for precision plus a linear cost (clipped at 0.2 m) that keeps a gradient
+            # far from the reference, so that an agent cannot trade the wall direction for force
+            "position": float(w.position * (1.0 / (1.0 + e_t * e_t) - min(abs(e_t) * w.position_scale / w.position_range, 1.0))),
             "torque": float(-w.torque * u / (1.0 + u)),
             "termination": 0.0,
         }
