@@ -89,7 +89,8 @@ def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
     from .learned import load_agent
 
     agent = load_agent(path, name=name)  # fails early, naming the file, if it cannot be loaded
-    return PolicySpec(agent.name, "learned", {"path": str(path), "mode": agent.action_mode, "name": agent.name})
+    params = {"path": str(path), "mode": agent.action_mode, "name": agent.name, "env_kwargs": agent.env_kwargs()}
+    return PolicySpec(agent.name, "learned", params)
 
 
 def shipped_agent_dirs() -> list[Path]:
@@ -129,9 +130,7 @@ def _build(spec: PolicySpec, env, stiffness_estimate: float):
 def _env_kwargs(spec: PolicySpec, scenario: Scenario, stiffness_estimate: float) -> dict[str, Any]:
     kwargs = dict(scenario.env_kwargs)
     if spec.kind == "learned":
-        from .learned import load_agent
-
-        kwargs.update(load_agent(spec.params["path"]).env_kwargs())
+        kwargs.update(spec.params["env_kwargs"])
         if spec.params.get("mode") == "gains":
             kwargs["stiffness_estimate"] = stiffness_estimate
     else:
