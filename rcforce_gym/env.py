@@ -213,9 +213,9 @@ class ContactForceEnv(gym.Env):
 
     r = reward_force + reward_position + reward_torque + reward_termination, each in ``info``:
 
-    - ``reward_force`` = 0.6 / (1 + (e_f / 2 N)²), e_f = f_goal − f_x with the true normal
-      force; f_goal is fd after contact and the target force before it, so staying off the wall
-      is not free.
+    - ``reward_force`` = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_x
+      with the true normal force; f_goal is fd after contact and the target force before it, so
+      staying off the wall is not free, and the wide kernel rewards approaching it.
     - ``reward_position`` = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t = y_des − y,
       the error along the wall: a kernel for precision and a linear cost that keeps a gradient far
       from the reference (without it an agent in residual mode learned to leave the reference).
@@ -561,10 +561,13 @@ class ContactForceEnv(gym.Env):
         w = self.reward_weights
         goal = self._f_des[0] if self._contact_time is not None else self._force_target
         e_f = (goal - self._true_force[0]) / w.force_scale
+        e_f_wide = (goal - self._true_force[0]) / self._force_target
         e_t = (self._x_des[1] - self.physics.tip_position()[1]) / w.position_scale
         u = float(np.sum(np.square(torque))) / w.torque_scale**2
         return {
-            "force": float(w.force / (1.0 + e_f * e_f)),
+            # a 2 N kernel for precision and one as wide as the target force, which rewards
+            # approaching the wall from afar (before contact e_f is the whole target)
+            "force": float(w.force * 0.5 * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_f_wide * e_f_wide))),
             # a kernel for precision plus a linear cost (clipped at 0.2 m) that keeps a gradient
             # far from the reference, so that an agent cannot trade the wall direction for force
             "position": float(w.position * (1.0 / (1.0 + e_t * e_t) - min(abs(e_t) * w.position_scale / w.position_range, 1.0))),
