@@ -11,6 +11,7 @@ from __future__ import annotations
 import csv
 import json
 import math
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -121,8 +122,11 @@ def _build(spec: PolicySpec, env, stiffness_estimate: float):
     if spec.kind == "reaction_compensation":
         return ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
     if spec.kind == "learned":
+        import torch
+
         from .learned import load_agent
 
+        torch.set_num_threads(1)  # small networks: threads only contend with the other worker
         return load_agent(spec.params["path"], name=spec.params.get("name"))
     raise ValueError(f"unknown policy kind {spec.kind!r}")
 
@@ -181,7 +185,8 @@ def run_benchmark(specs, scenarios, workers: int = 2, progress: bool = True) -> 
             results[i] = run_job(p, s)
             bar.update(len(s.seeds))
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        # spawn, not fork: a forked child of a process that has run torch can deadlock in OpenMP
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = {pool.submit(run_job, p, s): i for i, (p, s) in enumerate(jobs)}
             for fut in as_completed(futures):
                 i = futures[fut]

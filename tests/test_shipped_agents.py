@@ -11,7 +11,7 @@ EPISODES = 10
 
 
 def test_the_tuning_and_replacing_agents_ship():
-    assert TUNING_AGENT in SHIPPED and "sac_residual_randomized" in SHIPPED, sorted(SHIPPED)
+    assert TUNING_AGENT in SHIPPED and "ppo_residual_randomized" in SHIPPED, sorted(SHIPPED)
     for path in SHIPPED.values():
         size = sum(f.stat().st_size for f in path.iterdir())
         assert size < 2_000_000, f"{path} is {size} bytes: ship only the best model and its statistics"

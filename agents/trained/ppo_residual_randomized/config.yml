@@ -1,8 +1,8 @@
-name: sac_residual_regulation_rand_s0
-algo: sac
+name: ppo_residual_rand_s0
+algo: ppo
 seed: 0
-timesteps: 100000
-n_envs: 1
+timesteps: 200000
+n_envs: 4
 env_id: ContactForce-v0
 env_kwargs:
   action_mode: residual
@@ -11,22 +11,22 @@ env_kwargs:
   randomize: true
 hyperparams:
   policy: MlpPolicy
-  n_timesteps: 100000
+  n_timesteps: 200000
+  n_envs: 4
+  n_steps: 512
+  batch_size: 128
+  n_epochs: 10
   learning_rate: 0.0003
-  buffer_size: 300000
-  batch_size: 256
-  gamma: 0.98
-  tau: 0.02
-  learning_starts: 2000
-  train_freq: 1
-  gradient_steps: 1
-  ent_coef: auto
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
   normalize: true
-  n_envs: 1
   policy_kwargs:
     net_arch:
     - 64
     - 64
+    log_std_init: -2.0
 eval_freq: 5000
 eval_episodes: 5
 checkpoint_freq: 25000
