@@ -522,7 +522,7 @@ class ContactForceEnv(gym.Env):
         p = self.physics
         angles = np.mod(p.joint_positions() + np.pi, 2.0 * np.pi) - np.pi
         parts = (
-            angles, p.joint_velocities(), p.tip_position(), p.tip_velocity(),
+            angles, p.joint_velocities(), self._last_position, p.tip_velocity(),
             self._x_des, self._xdot_des, self._xddot_des, self._sensed_force, self._f_des,
             self._fdot_des, self._force_error, self._force_error_integral, [float(self._contact)],
         )  # fmt: skip
@@ -562,7 +562,7 @@ class ContactForceEnv(gym.Env):
         goal = self._f_des[0] if self._contact_time is not None else self._force_target
         e_f = (goal - self._true_force[0]) / w.force_scale
         e_f_wide = (goal - self._true_force[0]) / self._force_target
-        e_t = (self._x_des[1] - self.physics.tip_position()[1]) / w.position_scale
+        e_t = (self._x_des[1] - self._last_position[1]) / w.position_scale
         u = float(np.sum(np.square(torque))) / w.torque_scale**2
         return {
             # a 2 N kernel for precision and one as wide as the target force, which rewards

@@ -57,8 +57,8 @@ def evaluate(
 
     Args:
         policy: a policy with ``predict``, or a callable that builds one from the env.
-        env_kwargs: arguments of ``gymnasium.make("ContactForce-v0", **env_kwargs)``; a policy's
-            own ``env_kwargs()`` (its action mode) is merged underneath.
+        env_kwargs: arguments of ``gymnasium.make("ContactForce-v0", **env_kwargs)``, including
+            the action mode the policy acts in (a policy's ``env_kwargs()`` says which).
         seeds: one episode per seed.
         progress: called after every episode (a progress bar's update).
     """

@@ -58,10 +58,6 @@ class Task:
             np.array([amp * w * np.cos(w * s), 0.0]),
         )
 
-    def peak_force_reference(self, force_target: float) -> float:
-        """The largest fd (N) the task asks for."""
-        return force_target * (1.0 + self.force_amplitude_ratio)
-
 
 TASKS = {
     # paper §3.2: step to (1.5, 0.886) m, 20 N once in contact, 2 s
