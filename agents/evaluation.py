@@ -144,27 +144,19 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario, stiffness_estimate: float)
 
 def run_job(spec: PolicySpec, scenario: Scenario) -> list[dict[str, Any]]:
     """All episodes of one policy on one scenario: rows of metrics (and records where plotted)."""
-    import gymnasium as gym
-
-    import rcforce_gym  # noqa: F401
-    from rcforce_gym.rollout import run_episode
+    from rcforce_gym.rollout import evaluate
 
     khat = NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
-    env = gym.make("ContactForce-v0", **_env_kwargs(spec, scenario, khat))
-    try:
-        policy = _build(spec, env, khat)
-        rows = []
-        for seed in scenario.seeds:
-            res = run_episode(env, policy, seed)
-            row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": seed,
-                   "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
-                   "episode_return": res.episode_return, **res.metrics}  # fmt: skip
-            if scenario.group in PLOTTED_GROUPS:
-                row["record"] = res.record
-            rows.append(row)
-        return rows
-    finally:
-        env.close()
+    results = evaluate(lambda env: _build(spec, env, khat), _env_kwargs(spec, scenario, khat), scenario.seeds)
+    rows = []
+    for res in results:
+        row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": res.seed,
+               "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
+               "episode_return": res.episode_return, **res.metrics}  # fmt: skip
+        if scenario.group in PLOTTED_GROUPS:
+            row["record"] = res.record
+        rows.append(row)
+    return rows
 
 
 def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:

@@ -83,15 +83,9 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
         ValueError: naming a corrupt file.
     """
     path = Path(path)
-    meta: dict[str, Any] = {}
+    folder = path if path.is_dir() else path.parent
+    meta = _read_meta(folder)
     if path.is_dir():
-        folder = path
-        meta_file = folder / AGENT_FILE
-        if meta_file.exists():
-            try:
-                meta = json.loads(meta_file.read_text())
-            except json.JSONDecodeError as err:
-                raise ValueError(f"agent file {meta_file} is not valid JSON: {err}") from None
         candidates = [(BEST_MODEL_FILE, BEST_STATS_FILE)] if best else []
         candidates.append((MODEL_FILE, STATS_FILE))
         for model_name, stats_name in candidates:
@@ -105,10 +99,7 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
     else:
         if not path.exists():
             raise FileNotFoundError(f"model file {path} does not exist")
-        model_file, folder = path, path.parent
-        stats_file = folder / STATS_FILE
-        if (folder / AGENT_FILE).exists():
-            meta = json.loads((folder / AGENT_FILE).read_text())
+        model_file, stats_file = path, folder / STATS_FILE
     if not zipfile.is_zipfile(model_file):
         raise ValueError(f"model file {model_file} is corrupt or not an SB3 .zip archive")
     algos = [algo or meta.get("algo")] if (algo or meta.get("algo")) else list(ALGORITHMS)
@@ -126,5 +117,17 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
     return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name)
 
 
+def _read_meta(folder: Path) -> dict[str, Any]:
+    """agent.json of a run folder, or {} where there is none."""
+    meta_file = folder / AGENT_FILE
+    if not meta_file.exists():
+        return {}
+    try:
+        return json.loads(meta_file.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"agent file {meta_file} is not valid JSON: {err}") from None
+
+
 def _guess_mode(model) -> str:
+    # without agent.json a 2-D action cannot tell residual from torque: residual, the env default
     return "gains" if model.action_space.shape == (3,) else "residual"
