@@ -12,8 +12,8 @@ import warnings
 
 import numpy as np
 
-from rcforce_gym import control
-from rcforce_gym.env import GAIN_RANGES
+from rcforce_gym import control, sensor
+from rcforce_gym.actions import GAIN_RANGES
 
 from .base import Policy
 
@@ -47,6 +47,12 @@ class _AnalyticPolicy(Policy):
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         return self.v_to_action(self.v(observation)), state
+
+    @staticmethod
+    def _batch(observation) -> tuple[np.ndarray, tuple[int, ...]]:
+        """``observation`` as a (N, n_obs) batch, and the leading shape to give the result back."""
+        o = np.asarray(observation, dtype=np.float64)
+        return o.reshape(-1, o.shape[-1]), o.shape[:-1]
 
     def v_to_action(self, v):
         return self._env.v_to_action(v)
@@ -106,7 +112,9 @@ class ReactionCompensation(_AnalyticPolicy):
         stiffness_estimate: K̂e (N/m), the law's estimate of the wall stiffness; default 150.
 
     Warns:
-        StabilityWarning: if kfi exceeds the stability bound of design.md §2 for K̂e.
+        StabilityWarning: if kfi exceeds the stability bound of design.md §2 for K̂e, or if the
+            loop sampled at the environment's control rate (with its sensor delay and filter) is
+            unstable (:func:`rcforce_gym.control.sampled_force_loop_poles`).
     """
 
     name = "reaction_compensation"
@@ -127,14 +135,7 @@ class ReactionCompensation(_AnalyticPolicy):
                 raise ValueError(f"ReactionCompensation: {name} must be finite and > 0, got {g!r}")
         self.kfp, self.kfv, self.kfi = float(kfp), float(kfv), float(kfi)
         self.stiffness_estimate = float(stiffness_estimate)
-        bound = control.max_stable_kfi(self.kfp, self.kfv, self.stiffness_estimate, base.position_gains)
-        if self.kfi >= bound:
-            warnings.warn(
-                f"kfi = {self.kfi:g} 1/s is outside the stability bound kfi < (kv + ke kfv)(kp + ke kfp)/(ka ke) "
-                f"= {bound:g} 1/s (design.md §2, ke = K̂e = {self.stiffness_estimate:g} N/m): the force will diverge",
-                StabilityWarning,
-                stacklevel=2,
-            )
+        self._warn_if_unstable(base)
         if self.action_mode == "gains":
             if not np.isclose(base.stiffness_estimate, self.stiffness_estimate, rtol=1e-12):
                 raise ValueError(
@@ -147,6 +148,41 @@ class ReactionCompensation(_AnalyticPolicy):
                     raise ValueError(f"gains mode: {name} must be in [{lo:g}, {hi:g}], got {g:g}")
             self._gains_action = base.gains_to_action([self.kfp, self.kfv, self.kfi])
 
+    def _warn_if_unstable(self, env) -> None:
+        """StabilityWarning if the gains fail the continuous bound, or the loop as sampled at the env's rate."""
+        g = env.position_gains
+        bound = control.max_stable_kfi(self.kfp, self.kfv, self.stiffness_estimate, g)
+        if self.kfi >= bound:
+            warnings.warn(
+                f"kfi = {self.kfi:g} 1/s is outside the stability bound kfi < (kv + ke kfv)(kp + ke kfp)/(ka ke) "
+                f"= {bound:g} 1/s (design.md §2, ke = K̂e = {self.stiffness_estimate:g} N/m): the force will diverge",
+                StabilityWarning,
+                stacklevel=3,
+            )
+            return
+        fixed = env.config.fixed
+        period = env.control_period
+        delay, cutoff = fixed["sensor_delay"], fixed["force_filter_hz"]
+        alpha = 1.0 if cutoff is None else float(sensor.filter_coefficient(cutoff, period))
+        poles = control.sampled_force_loop_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, period,
+                                                 gains=g, sensor_delay=delay, filter_alpha=alpha)  # fmt: skip
+        radius = float(np.max(np.abs(poles)))
+        if radius >= 1.0:
+            longest = control.max_stable_period(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, gains=g,
+                                                sensor_delay=delay, filter_hz=cutoff)  # fmt: skip
+            need = f"a control rate above {1.0 / longest:.0f} Hz" if longest > 0 else "a faster sensor"
+            sensing = f", a sensor delay of {delay} steps" if delay else ""
+            sensing += f", a {cutoff:g} Hz sensor low-pass" if cutoff is not None else ""
+            warnings.warn(
+                f"at {1.0 / period:g} Hz (control period {1000 * period:g} ms{sensing}) these gains' force loop, sampled "
+                f"once per period with the torque held, is unstable: a pole at |z| = {radius:.3f} > 1 "
+                f"(rcforce_gym.control.sampled_force_loop_poles, K̂e = {self.stiffness_estimate:g} N/m; their "
+                f"continuous poles {np.round(np.sort(control.force_dynamics_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, g).real), 1).tolist()} 1/s "
+                f"are too fast for the sampling). They need {need}.",
+                StabilityWarning,
+                stacklevel=3,
+            )
+
     def env_kwargs(self):
         kw = {"action_mode": self.action_mode}
         if self.action_mode == "gains":
@@ -154,14 +190,13 @@ class ReactionCompensation(_AnalyticPolicy):
         return kw
 
     def v(self, observation):
-        ef = self._obs(observation, "ef_x", "ef_y")
-        int_ef = self._obs(observation, "int_ef_x", "int_ef_y")
-        fdot_des = self._obs(observation, "f_dot_des_x", "f_dot_des_y")
-        xdot = self._obs(observation, "x_dot", "y_dot")
-        sigma = control.contact_switch(self._obs(observation, "f_x", "f_y"))
-        return control.reaction_compensation_v(
-            ef, int_ef, fdot_des, xdot, sigma, self.kfp, self.kfv, self.kfi, self.stiffness_estimate
-        )
+        o, lead = self._batch(observation)
+        cols = lambda *names: self._obs(o, *names)  # noqa: E731
+        gains = (np.full(o.shape[0], g) for g in (self.kfp, self.kfv, self.kfi, self.stiffness_estimate))
+        v = control.reaction_compensation_v(cols("ef_x", "ef_y"), cols("int_ef_x", "int_ef_y"),
+                                            cols("f_dot_des_x", "f_dot_des_y"), cols("x_dot", "y_dot"),
+                                            cols("f_x", "f_y"), *gains)  # fmt: skip
+        return v.reshape(lead + (2,))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         if self.action_mode == "gains":

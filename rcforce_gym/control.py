@@ -1,8 +1,9 @@
-"""The paper's control laws as small pure numpy functions (design.md §2).
+"""The paper's control laws as small pure functions (design.md §2), and their stability.
 
-Every function broadcasts over leading batch dimensions: task-space vectors have shape
-(..., 2), matrices (..., 2, 2), gains are scalars or arrays that broadcast against them.
-Units: positions m, velocities m/s, forces N, torques N m, time s.
+Units: positions m, velocities m/s, forces N, torques N m, time s.  Each law is a compiled
+per-env helper (``*_at``, :mod:`._jit`), which the environment's core calls, and a batch
+function over N envs (task vectors (N, 2), matrices (N, 2, 2), per-env gains (N,), float64);
+``parallel_v`` is plain numpy.
 
 Inverse-dynamics position loop (paper eqs. 2–5):
 
@@ -13,13 +14,25 @@ Inverse-dynamics position loop (paper eqs. 2–5):
 Partial reaction compensation in the form consistent for any Ka (design.md §2):
 
     h = f + Λ Ka⁻¹ v,   Λ = (J M⁻¹ Jᵀ)⁻¹   ⇒   Ka ëp + Kv ėp + Kp ep = −v
+
+Since Jᵀ Λ = M J⁻¹ for this arm's square Jacobian, the servo computes
+τ = M J⁻¹ (a − J̇ q̇ + Ka⁻¹ v) + C q̇ + G + Jᵀ f: the same torque with one 2×2 solve and no
+inverse of M (tests hold it to the textbook form within 1e-9).
+
+Stability: :func:`max_stable_kfi` is the continuous bound of design.md §2;
+:func:`sampled_force_loop_poles` the poles of the loop as it runs, sampled once per control
+period with the torque held, through the force sensor's filter and delay.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import vectorize
+
+from ._jit import jit
 
 
 @dataclass(frozen=True)
@@ -40,73 +53,114 @@ PAPER_KFP, PAPER_KFV, PAPER_KFI = 1000.0, 5.0, 6000.0
 SWITCH_FORCE = 0.5
 
 
-def task_space_acceleration(x_des, xdot_des, xddot_des, x, xdot, gains: PositionGains = PositionGains()):
-    """Commanded tip acceleration a (m/s²) of paper eq. 4."""
-    ep = np.asarray(x_des) - x
-    ep_dot = np.asarray(xdot_des) - xdot
-    return xddot_des + (gains.kv * ep_dot + gains.kp * ep) / gains.ka
+@jit
+def _switch(force, switch_force):
+    return 1.0 - math.exp(-((force / switch_force) ** 2))
 
 
-def inverse_2x2(matrix):
-    """Inverse of (..., 2, 2) matrices by the adjugate: exact and much cheaper than np.linalg for 2x2."""
-    m = np.asarray(matrix, dtype=float)
-    adj = np.empty_like(m)
-    adj[..., 0, 0], adj[..., 1, 1] = m[..., 1, 1], m[..., 0, 0]
-    adj[..., 0, 1], adj[..., 1, 0] = -m[..., 0, 1], -m[..., 1, 0]
-    det = m[..., 0, 0] * m[..., 1, 1] - m[..., 0, 1] * m[..., 1, 0]
-    return adj / det[..., None, None]
-
-
-def operational_inertia(mass_matrix, jacobian):
-    """Λ = (J M⁻¹ Jᵀ)⁻¹ (kg), the tip's apparent inertia."""
-    return inverse_2x2(jacobian @ inverse_2x2(mass_matrix) @ np.swapaxes(jacobian, -1, -2))
-
-
-def compensation_force(sensed_force, v, mass_matrix, jacobian, gains: PositionGains = PositionGains()):
-    """h = f + Λ Ka⁻¹ v (N): the part of the sensed force the loop compensates, shifted by v.
-
-    v = 0 gives full compensation (h = f, an infinitely stiff arm); any v turns eq. 6 into
-    Ka ëp + Kv ėp + Kp ep = −v.
-    """
-    lam = operational_inertia(mass_matrix, jacobian)
-    return sensed_force + (lam @ (np.asarray(v)[..., None] / gains.ka))[..., 0]
-
-
-def inverse_dynamics_torque(mass_matrix, bias_torques, jacobian, jdot_qdot, accel, h):
-    """τ = M J⁻¹ (a − J̇ q̇) + C q̇ + G + Jᵀ h (N m), paper eqs. 2 and 5."""
-    alpha = inverse_2x2(jacobian) @ (accel - jdot_qdot)[..., None]
-    return (
-        (mass_matrix @ alpha)[..., 0]
-        + bias_torques
-        + (np.swapaxes(jacobian, -1, -2) @ np.asarray(h)[..., None])[..., 0]
-    )
-
-
-def contact_switch(sensed_force, switch_force: float = SWITCH_FORCE):
+@vectorize(["float64(float64)"], cache=True)
+def contact_switch(sensed_force):
     """σ ∈ [0, 1) per direction: 1 − exp(−(f/f_s)²), smooth, ≈ 0 in free motion, ≈ 1 in contact.
 
-    With f_s = 0.5 N, σ > 0.999 from 1.3 N on; the free direction (no force) keeps σ = 0 and so
-    pure position control (paper §2.2: "(almost) zero ... when there is no force error").
+    A ufunc of the sensed force (N), any shape.  With f_s = 0.5 N, σ > 0.999 from 1.3 N on; the
+    free direction (no force) keeps σ = 0 and so pure position control (paper §2.2: "(almost)
+    zero ... when there is no force error").
     """
-    return 1.0 - np.exp(-np.square(np.asarray(sensed_force) / switch_force))
+    return _switch(sensed_force, SWITCH_FORCE)
 
 
-def reaction_compensation_v(force_error, force_error_integral, fdot_des, xdot, sigma, kfp, kfv, kfi, stiffness_estimate):
-    """v = Kfp ef + Kfv σ (ḟd − K̂e ẋ) + Kfi ∫ef (N), paper eq. 8 with the switch σ.
+@jit
+def commanded_acceleration_at(position, velocity, x_des, xdot_des, xddot_des, v, ka, kv, kp):
+    """One arm's a + Ka⁻¹ v (m/s², 2 values): eq. 4's commanded tip acceleration shifted by eq. 7's v.
 
-    Gains: kfp (1), kfv (s), kfi (1/s); stiffness_estimate K̂e (N/m), the same in every direction
-    (the law does not know the wall's direction; σ confines the damping to the loaded one).
+    Arguments are (2,) arrays (m, m/s, m, m/s, m/s², N) and the position gains (kg, N s/m, N/m).
     """
-    kfp, kfv, kfi = (np.asarray(g, dtype=float)[..., None] for g in (kfp, kfv, kfi))
-    khat = np.asarray(stiffness_estimate, dtype=float)[..., None]
-    return kfp * force_error + kfv * sigma * (fdot_des - khat * xdot) + kfi * force_error_integral
+    u0 = xddot_des[0] + (kv * (xdot_des[0] - velocity[0]) + kp * (x_des[0] - position[0]) + v[0]) / ka
+    u1 = xddot_des[1] + (kv * (xdot_des[1] - velocity[1]) + kp * (x_des[1] - position[1]) + v[1]) / ka
+    return u0, u1
+
+
+@jit
+def servo_at(m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, f0, f1):
+    """One arm's servo torques (N m, 2 values): τ = M J⁻¹ (u − J̇ q̇) + C q̇ + G + Jᵀ f.
+
+    M = [[m00, m01], [m01, m11]] (kg m²), b = C q̇ + G (N m), J and J̇ q̇ as
+    :func:`rcforce_gym.physics.tip_jacobian_at` gives them, u = a + Ka⁻¹ v (m/s², from
+    :func:`commanded_acceleration_at`), f the sensed force (N).  This is eqs. 2 and 5 with the
+    partial compensation h = f + Λ Ka⁻¹ v (see the module docstring).
+    """
+    r0, r1 = u0 - jd0, u1 - jd1
+    det = j00 * j11 - j01 * j10
+    alpha0 = (j11 * r0 - j01 * r1) / det
+    alpha1 = (j00 * r1 - j10 * r0) / det
+    return (m00 * alpha0 + m01 * alpha1 + b0 + j00 * f0 + j10 * f1,
+            m01 * alpha0 + m11 * alpha1 + b1 + j01 * f0 + j11 * f1)  # fmt: skip
+
+
+@jit
+def servo_torque(mass_matrix, bias_torques, jacobian, jdot_qdot, position, velocity, x_des, xdot_des, xddot_des,
+                 sensed_force, v, ka, kv, kp):  # fmt: skip
+    """The servo's joint torques (N, 2), N m, for N arms (eqs. 2–5 with h = f + Λ Ka⁻¹ v).
+
+    Args:
+        mass_matrix: M (N, 2, 2), kg m².
+        bias_torques: C q̇ + G (N, 2), N m.
+        jacobian, jdot_qdot: J (N, 2, 2), m/rad, and J̇ q̇ (N, 2), m/s².
+        position, velocity: measured tip x (N, 2), m, and ẋ, m/s.
+        x_des, xdot_des, xddot_des: the motion reference (N, 2): m, m/s, m/s².
+        sensed_force: f (N, 2), N, the force the tip exerts on the wall as sensed.
+        v: the input of eq. 7 (N, 2), N.
+        ka, kv, kp: the position gains (kg, N s/m, N/m).
+    """
+    n = position.shape[0]
+    tau = np.empty((n, 2))
+    for i in range(n):
+        u0, u1 = commanded_acceleration_at(position[i], velocity[i], x_des[i], xdot_des[i], xddot_des[i], v[i], ka, kv, kp)
+        m, j, jd, f = mass_matrix[i], jacobian[i], jdot_qdot[i], sensed_force[i]
+        tau[i, 0], tau[i, 1] = servo_at(m[0, 0], m[0, 1], m[1, 1], bias_torques[i, 0], bias_torques[i, 1], j[0, 0],
+                                        j[0, 1], j[1, 0], j[1, 1], jd[0], jd[1], u0, u1, f[0], f[1])  # fmt: skip
+    return tau
+
+
+@jit
+def reaction_compensation_at(ef0, ef1, int_ef0, int_ef1, fdot0, fdot1, xdot0, xdot1, f0, f1, kfp, kfv, kfi, stiffness_estimate):
+    """One arm's v (N, 2 values) of eq. 8: Kfp ef + Kfv σ (ḟd − K̂e ẋ) + Kfi ∫ef, σ = contact_switch(f)."""
+    s0, s1 = _switch(f0, SWITCH_FORCE), _switch(f1, SWITCH_FORCE)
+    v0 = kfp * ef0 + kfv * s0 * (fdot0 - stiffness_estimate * xdot0) + kfi * int_ef0
+    v1 = kfp * ef1 + kfv * s1 * (fdot1 - stiffness_estimate * xdot1) + kfi * int_ef1
+    return v0, v1
+
+
+@jit
+def reaction_compensation_v(force_error, force_error_integral, fdot_des, xdot, sensed_force, kfp, kfv, kfi,
+                            stiffness_estimate):  # fmt: skip
+    """v = Kfp ef + Kfv σ (ḟd − K̂e ẋ) + Kfi ∫ef (N, 2), N: paper eq. 8 with the switch σ.
+
+    Args:
+        force_error, force_error_integral: ef (N, 2), N, and ∫ef, N s.
+        fdot_des: ḟd (N, 2), N/s.
+        xdot: tip velocity (N, 2), m/s.
+        sensed_force: f (N, 2), N, which sets σ = contact_switch(f) per direction.
+        kfp, kfv, kfi: gains (N,): kfp (1), kfv (s), kfi (1/s).
+        stiffness_estimate: K̂e (N,), N/m, the same in every direction (the law does not know the
+            wall's direction; σ confines the damping to the loaded one).
+    """
+    n = force_error.shape[0]
+    v = np.empty((n, 2))
+    for i in range(n):
+        v[i, 0], v[i, 1] = reaction_compensation_at(
+            force_error[i, 0], force_error[i, 1], force_error_integral[i, 0], force_error_integral[i, 1],
+            fdot_des[i, 0], fdot_des[i, 1], xdot[i, 0], xdot[i, 1], sensed_force[i, 0], sensed_force[i, 1],
+            kfp[i], kfv[i], kfi[i], stiffness_estimate[i],
+        )  # fmt: skip
+    return v
 
 
 def parallel_v(force_error, force_error_integral, cf, ci, gains: PositionGains = PositionGains()):
-    """v = Kp (CF ef + CI ∫ef) (N): Chiaverini–Sciavicco's PI force action in this loop.
+    """v = Kp (CF ef + CI ∫ef) (…, 2), N: Chiaverini–Sciavicco's PI force action in this loop.
 
     It is the parallel scheme's shift of the position reference by CF ef + CI ∫ef (m), expressed
-    as the input of eq. 7.  CF in m/N, CI in m/(N s).
+    as the input of eq. 7.  CF in m/N, CI in m/(N s); scalars or arrays that broadcast.
     """
     cf, ci = (np.asarray(g, dtype=float)[..., None] for g in (cf, ci))
     return gains.kp * (cf * force_error + ci * force_error_integral)
@@ -117,6 +171,7 @@ def max_stable_kfi(kfp, kfv, stiffness, gains: PositionGains = PositionGains()):
 
     ka s³ + (kv + ke kfv) s² + (kp + ke kfp) s + ke kfi  is Hurwitz  ⇔
     kfi < (kv + ke kfv)(kp + ke kfp) / (ka ke)      (with kfi, kfv, kfp ≥ 0, ke > 0).
+    This is the continuous-time bound; at a finite control rate see :func:`sampled_force_loop_poles`.
     """
     return (gains.kv + stiffness * kfv) * (gains.kp + stiffness * kfp) / (gains.ka * stiffness)
 
@@ -124,3 +179,89 @@ def max_stable_kfi(kfp, kfv, stiffness, gains: PositionGains = PositionGains()):
 def force_dynamics_poles(kfp, kfv, kfi, stiffness, gains: PositionGains = PositionGains()):
     """Roots (1/s) of ka s³ + (kv + ke kfv) s² + (kp + ke kfp) s + ke kfi."""
     return np.roots([gains.ka, gains.kv + stiffness * kfv, gains.kp + stiffness * kfp, stiffness * kfi])
+
+
+#: Apparent inverse mass (1/kg) of the tip along the wall normal at the nominal contact pose,
+#: n·J M⁻¹ Jᵀ n at the tip (1.2, 0.9544) m (the arm of design.md §1).
+NOMINAL_INVERSE_MASS = 2.9408
+
+
+def sampled_force_loop_poles(kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness=None,
+                             gains: PositionGains = PositionGains(), inverse_mass: float = NOMINAL_INVERSE_MASS,
+                             sensor_delay: int = 0, filter_alpha: float = 1.0) -> np.ndarray:  # fmt: skip
+    """Poles (z-plane) of reaction compensation along the wall normal as the environment runs it.
+
+    The model: the controller samples x, ẋ and the sensed force once per control period T and
+    holds the servo's torque; between samples the tip obeys ẍ = u_k − μ ke x (μ = ``inverse_mass``,
+    the apparent inverse mass along the normal, ke x the wall force growing while the compensation
+    μ f_k is held), integrated exactly.  The sensor low-pass y_k = y_{k−1} + α (ke x_k − y_{k−1})
+    and a delay of ``sensor_delay`` control steps feed the law; ∫ef is the rectangle rule of the
+    environment.  The loop is stable iff every pole lies inside the unit circle.
+
+    Args:
+        kfp, kfv, kfi: the law's gains; stiffness_estimate: its K̂e, N/m.
+        period: control period T, s.
+        wall_stiffness: the true ke, N/m (default K̂e).
+        gains: the position loop's gains.
+        inverse_mass: μ, 1/kg.
+        sensor_delay: d, control steps.
+        filter_alpha: α of the sensor's low-pass (1 = none).
+    """
+    ke = stiffness_estimate if wall_stiffness is None else wall_stiffness
+    ka, kv, kp = gains.ka, gains.kv, gains.kp
+    mu, t, d = inverse_mass, period, int(sensor_delay)
+    w0 = math.sqrt(mu * ke)
+    c, s = math.cos(w0 * t), math.sin(w0 * t)
+    phi = np.array([[c, s / w0], [-w0 * s, c]])
+    gam = np.array([(1.0 - c) / w0**2, s / w0])
+    # state z = [x, ẋ, I, y_k, y_{k-1}, …, y_{k-d}]; the law reads the sensed s = y_{k-d}
+    size = 4 + d
+    sensed = 3 + d
+    # u_k = a_k + v_k / ka + μ s_k, all linear in z_k (references and fd only shift the equilibrium)
+    u = np.zeros(size)
+    u[0] = -kp / ka
+    u[1] = -kv / ka - kfv * stiffness_estimate / ka
+    u[2] = kfi / ka
+    u[sensed] += -kfp / ka + mu
+    a = np.zeros((size, size))
+    a[0:2, 0:2] = phi
+    a[0:2, :] += np.outer(gam, u)
+    # new filter output from the new position, then the delay line shifts
+    a[3, :] = filter_alpha * ke * a[0, :]
+    a[3, 3] += 1.0 - filter_alpha
+    for j in range(1, d + 1):
+        a[3 + j, 3 + j - 1] = 1.0
+    # ∫ef gains T (fd − s_{k+1}): s_{k+1} is row 3 + d of the new state
+    a[2, :] = -t * a[sensed, :]
+    a[2, 2] += 1.0
+    return np.linalg.eigvals(a)
+
+
+def sampled_loop_stable(*args, **kwargs) -> bool:
+    """True if every pole of :func:`sampled_force_loop_poles` (same arguments) lies inside |z| < 1."""
+    return bool(np.max(np.abs(sampled_force_loop_poles(*args, **kwargs))) < 1.0)
+
+
+def max_stable_period(kfp, kfv, kfi, stiffness_estimate, wall_stiffness=None, gains: PositionGains = PositionGains(),
+                      inverse_mass: float = NOMINAL_INVERSE_MASS, sensor_delay: int = 0, filter_hz: float | None = None,
+                      longest: float = 0.1) -> float:  # fmt: skip
+    """The longest control period (s) below which the sampled loop is stable, by bisection.
+
+    The filter is given by its cutoff (Hz), so its α follows the period.  Returns ``longest`` if the
+    loop is stable up to it, 0 if it is unstable at every period tried (down to 1 µs).
+    """
+
+    def stable(period):
+        alpha = 1.0 if filter_hz is None else -math.expm1(-2.0 * math.pi * filter_hz * period)
+        return sampled_loop_stable(kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness, gains, inverse_mass,
+                                   sensor_delay, alpha)  # fmt: skip
+
+    if stable(longest):
+        return longest
+    lo, hi = 1e-6, longest
+    if not stable(lo):
+        return 0.0
+    for _ in range(60):
+        mid = math.sqrt(lo * hi)
+        lo, hi = (mid, hi) if stable(mid) else (lo, mid)
+    return lo

@@ -1,69 +1,19 @@
-"""ContactForce-v0: the environment class (task logic, actions, reward) over :mod:`.physics`."""
+"""ContactForce-v0, one environment: the core (:mod:`.core`) with N = 1 behind Gymnasium's ``Env`` API."""
 
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
-from . import control
-from .physics import ArmWallPhysics
-from .tasks import START_POSITION, TARGET_POSITION, TASKS
-
-#: Control period (s): the policy acts, the force law runs and an observation is made every 1 ms.
-CONTROL_PERIOD = 0.001
-#: Link lengths (m), design.md §1; used for inverse kinematics of the start pose and reach checks.
-LINK_LENGTHS = (1.0, 1.0)
-#: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
-MIN_WALL_POSITION = 1.02
-MAX_REACH_X = 1.75
-
-#: Largest |v| (N) in residual mode; the paper's law peaks near 2.0e4 N on the default scenario.
-RESIDUAL_V_MAX = 3.0e4
-#: Scale (N) of the residual mapping's linear region around v = 0 (see ``action_to_v``).
-RESIDUAL_V_SOFT = 20.0
-#: Largest |τ| (N m) in torque mode when ``torque_limit`` is None.
-TORQUE_ACTION_MAX = 100.0
-#: Gains mode ranges (kfp (1), kfv (s), kfi (1/s)): a decade either side of the paper's gains,
-#: log-uniform, so action 0 is the paper's (1000, 5, 6000).
-GAIN_RANGES = ((100.0, 1.0e4), (0.5, 50.0), (600.0, 6.0e4))
-
-#: Default ranges of ``randomize=True`` (see :class:`Randomization`).
-DEFAULT_RANDOMIZATION = dict(
-    wall_position=(1.1, 1.25),
-    wall_stiffness=(50.0, 600.0),
-    force_target=(10.0, 20.0),
-    start_offset=0.05,
-    force_noise_std=(0.0, 0.05),
-)
-
-OBSERVATION_NAMES = (
-    "q1", "q2",                      # joint angles, rad
-    "q1_dot", "q2_dot",              # joint rates, rad/s
-    "x", "y",                        # tip position, m
-    "x_dot", "y_dot",                # tip velocity, m/s
-    "x_des", "y_des",                # desired tip position, m
-    "x_dot_des", "y_dot_des",        # desired tip velocity, m/s
-    "x_ddot_des", "y_ddot_des",      # desired tip acceleration, m/s²
-    "f_x", "f_y",                    # sensed force on the wall, N
-    "f_des_x", "f_des_y",            # desired force, N
-    "f_dot_des_x", "f_dot_des_y",    # desired force rate, N/s
-    "ef_x", "ef_y",                  # force error fd − f, N
-    "int_ef_x", "int_ef_y",          # ∫ ef dt since the start, N s
-    "contact",                       # 1 while a contact force is sensed, else 0
-)  # fmt: skip
-
-#: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
-MAX_JOINT_RATE = 200.0
-#: Range (N) of the force sensor per axis; readings saturate there, as a real F/T sensor's do.
-SENSOR_RANGE = 1.0e4
-#: Largest target force (N) the environment accepts.
-MAX_FORCE_TARGET = 1000.0
-
+from . import actions
+from .config import make_config
+from .core import OBSERVATION_NAMES, ContactForceCore, StepResult
+from .sensor import SENSOR_RANGE
+from .reward import REWARD_TERMS
 
 def _bounds(*pairs):
     return {name: rng for names, rng in pairs for name in names}
@@ -75,7 +25,7 @@ def _bounds(*pairs):
 #: 1.25 × 1000 N and ḟd at most 2π × 250 N/s; ∫ef over 4 s of |ef| ≤ 1.2e4 N stays below 1e5 N s.
 OBSERVATION_BOUNDS = _bounds(
     (("q1", "q2"), (-np.pi, np.pi)),
-    (("q1_dot", "q2_dot"), (-MAX_JOINT_RATE, MAX_JOINT_RATE)),
+    (("q1_dot", "q2_dot"), (-200.0, 200.0)),
     (("x", "y", "x_des", "y_des"), (-2.0, 2.0)),
     (("x_dot", "y_dot"), (-600.0, 600.0)),
     (("x_dot_des", "y_dot_des"), (-10.0, 10.0)),
@@ -88,69 +38,98 @@ OBSERVATION_BOUNDS = _bounds(
     (("contact",), (0.0, 1.0)),
 )
 
-REWARD_TERMS = ("force", "position", "torque", "termination")
+
+def observation_space() -> spaces.Box:
+    """The single env's observation space: finite physical bounds, each one a guarantee."""
+    low = np.array([OBSERVATION_BOUNDS[n][0] for n in OBSERVATION_NAMES], dtype=np.float32)
+    high = np.array([OBSERVATION_BOUNDS[n][1] for n in OBSERVATION_NAMES], dtype=np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
 
 
-@dataclass(frozen=True)
-class RewardWeights:
-    """Weights and scales of the dense reward (see :class:`ContactForceEnv`)."""
+def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool = False) -> np.ndarray:
+    """``action`` as a float64 array of ``shape``, or ValueError saying what was given.
 
-    force: float = 0.6
-    force_scale: float = 2.0  #: N
-    position: float = 0.3
-    position_scale: float = 0.02  #: m
-    position_range: float = 0.2  #: m
-    torque: float = 0.1
-    torque_scale: float = 200.0  #: N m
-    termination: float = 50.0
+    Only real numeric arrays pass (bool, int, float; not strings, objects, datetimes or masked
+    arrays), and only finite values.  With ``env_axis`` the first axis indexes envs, and a
+    non-finite value names its env.
+    """
+    if isinstance(action, np.ma.MaskedArray):
+        raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
+    kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"
+    if kind not in "biuf":
+        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}")
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape} in {mode!r} mode, got shape {a.shape}")
+    finite = np.isfinite(a)
+    if not finite.all():
+        if env_axis:
+            bad = np.flatnonzero(~finite.reshape(a.shape[0], -1).all(axis=1)).tolist()
+            raise ValueError(f"action of envs {bad} is not finite: {a[bad]}; no env's state changed")
+        raise ValueError(f"action must be finite, got {a}; the environment's state is unchanged")
+    return a
 
 
-@dataclass(frozen=True)
-class Randomization:
-    """Ranges drawn uniformly at every reset when ``randomize`` is set.
+class PhysicalActions:
+    """The public action mappings of both faces: analytic policies act in N, N m and gains through them.
 
-    Attributes:
-        wall_position: (low, high) of x0, m.
-        wall_stiffness: (low, high) of ke, N/m.
-        force_target: (low, high) of the target force, N.
-        start_offset: half-width of a square around (1, 1) m where the tip starts, m.
-        force_noise_std: (low, high) of the sensor noise standard deviation, N.
+    Needs ``self.core`` (a :class:`~rcforce_gym.core.ContactForceCore`) and ``self.config``.
     """
 
-    wall_position: tuple[float, float] = DEFAULT_RANDOMIZATION["wall_position"]
-    wall_stiffness: tuple[float, float] = DEFAULT_RANDOMIZATION["wall_stiffness"]
-    force_target: tuple[float, float] = DEFAULT_RANDOMIZATION["force_target"]
-    start_offset: float = DEFAULT_RANDOMIZATION["start_offset"]
-    force_noise_std: tuple[float, float] = DEFAULT_RANDOMIZATION["force_noise_std"]
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Name of every observation entry (see the Observation Space table)."""
+        return OBSERVATION_NAMES
+
+    @property
+    def position_gains(self):
+        """The servo's position gains (ka kg, kv N s/m, kp N/m)."""
+        return self.config.position_gains
+
+    @property
+    def stiffness_estimate(self) -> float:
+        """K̂e (N/m) of the gains-mode law, unless a reset option overrides it."""
+        return self.config.fixed["stiffness_estimate"]
+
+    @property
+    def control_period(self) -> float:
+        """T, s: one control step."""
+        return self.config.control_period
+
+    @property
+    def torque_action_max(self) -> float:
+        """τ (N m) of a torque action of 1: ``torque_limit`` or 100 N m."""
+        return self.core.torque_max
+
+    def action_to_v(self, action) -> np.ndarray:
+        """Residual action in [−1, 1]² → v (N): v = v_s sinh(a asinh(v_max / v_s))."""
+        return actions.action_to_v(action)
+
+    def v_to_action(self, v) -> np.ndarray:
+        """Inverse of :meth:`action_to_v`; |v| > 3e4 N maps outside [−1, 1] (and is clipped)."""
+        return actions.v_to_action(v)
+
+    def action_to_torque(self, action) -> np.ndarray:
+        """Torque action in [−1, 1]² → joint torques (N m)."""
+        return actions.action_to_torque(action, self.torque_action_max)
+
+    def torque_to_action(self, torque) -> np.ndarray:
+        """Inverse of :meth:`action_to_torque`."""
+        return actions.torque_to_action(torque, self.torque_action_max)
+
+    def action_to_gains(self, action) -> np.ndarray:
+        """Gains action in [−1, 1]³ → (kfp, kfv, kfi), log-uniform on ``GAIN_RANGES``."""
+        return actions.action_to_gains(action)
+
+    def gains_to_action(self, gains) -> np.ndarray:
+        """Inverse of :meth:`action_to_gains`; gains must be positive."""
+        return actions.gains_to_action(gains)
 
 
-def inverse_kinematics(tip: tuple[float, float]) -> np.ndarray:
-    """Joint angles (rad) that put the tip at ``tip`` (m), elbow-down branch (q2 > 0)."""
-    l1, l2 = LINK_LENGTHS
-    x, y = tip
-    c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    if not -1.0 < c2 < 1.0:
-        raise ValueError(f"tip position {tip} m is outside the arm's reach ({abs(l1 - l2)}, {l1 + l2}) m")
-    q2 = np.arccos(c2)
-    q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-    return np.array([q1, q2])
-
-
-def _check_range(name: str, value: float, low: float, high: float, low_open=True, high_open=True) -> float:
-    """Return float(value) or raise ValueError naming the argument and its valid range."""
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    ok = np.isfinite(v) or (high == np.inf and v == np.inf and not high_open)
-    ok = ok and (v > low if low_open else v >= low) and (v < high if high_open else v <= high)
-    if not ok:
-        lb, rb = "(" if low_open else "[", ")" if high_open else "]"
-        raise ValueError(f"{name} must be in {lb}{low}, {high}{rb}, got {value!r}")
-    return v
-
-
-class ContactForceEnv(gym.Env):
+class ContactForceEnv(PhysicalActions, gym.Env):
     """Two-link arm against a compliant wall: regulate the contact force while tracking position.
 
     ## Description
@@ -159,15 +138,18 @@ class ContactForceEnv(gym.Env):
     Reaction Compensation" (§3.1): links of 1 m and 1 kg (uniform rods), base at the origin,
     gravity along −y.  Its tip starts at rest at (1, 1) m, moves towards (1.5, 0.886) m and meets
     a compliant wall at x = x0 (1.2 m) whose reaction is the paper's massless linear spring
-    f = ke (x − x0)⁺ (150 N/m), computed by MuJoCo inside its own step.  Once a contact force is
-    sensed the desired force switches from 0 to its target (20 N) along the wall normal; the
-    tip must keep tracking its reference along the wall.
+    f = ke (x − x0)⁺ (150 N/m), computed by MuJoCo inside its own step and exactly normal to the
+    wall.  Once a contact force is sensed the desired force switches from 0 to its target (20 N)
+    along the wall normal; the tip must keep tracking its reference along the wall.
 
     The environment contains the paper's inverse-dynamics position loop (eqs. 2–5, Ka = 1 kg,
-    Kv = 20 N s/m, Kp = 100 N/m) as a servo that runs at every 0.5 ms physics step, and the
-    partial reaction compensation h = f + Λ Ka⁻¹ v that makes the error dynamics
-    Ka ëp + Kv ėp + Kp ep = −v (design.md §2).  The policy acts every 1 ms control step
-    (``frame_skip`` control steps per ``step``).
+    Kv = 20 N s/m, Kp = 100 N/m) as a servo, and the partial reaction compensation
+    h = f + Λ Ka⁻¹ v that makes the error dynamics Ka ëp + Kv ėp + Kp ep = −v (design.md §2).
+    The policy, the force law, the force sensor and the servo all run once per control step
+    (``control_frequency``, 1 kHz by default); the servo's torque is held over the step (a digital
+    controller's zero-order hold) while MuJoCo integrates it with RK4 in physics steps of at most
+    1 ms.  Every measurement describes the state after the physics step (design.md §1).
+    ``frame_skip`` control steps make one ``step``.
 
     ## Action Space
 
@@ -184,7 +166,8 @@ class ContactForceEnv(gym.Env):
     ``stiffness_estimate`` K̂e, computed from the very observation vector the agent receives.
     The inverse maps (``v_to_action``, ``torque_to_action``, ``gains_to_action``) let analytic
     policies work in physical units.  Actions outside [−1, 1] are clipped and flagged in
-    ``info["clipped"]``; a non-finite action raises ``ValueError`` and changes nothing.
+    ``info["clipped"]``; an action that is not a finite real array of the right shape raises
+    ``ValueError`` and changes nothing.
 
     ## Observation Space
 
@@ -199,55 +182,61 @@ class ContactForceEnv(gym.Env):
     | 8–9 | x_des, y_des | m |
     | 10–11 | x_dot_des, y_dot_des | m/s |
     | 12–13 | x_ddot_des, y_ddot_des | m/s² |
-    | 14–15 | f_x, f_y: sensed force the tip exerts on the wall (with sensor noise) | N |
+    | 14–15 | f_x, f_y: the force sensor's reading of the force the tip exerts on the wall | N |
     | 16–17 | f_des_x, f_des_y | N |
     | 18–19 | f_dot_des_x, f_dot_des_y | N/s |
-    | 20–21 | ef_x, ef_y = fd − f | N |
-    | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, 1 ms) | N s |
+    | 20–21 | ef_x, ef_y = fd − f (sensed) | N |
+    | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, one control period) | N s |
     | 24 | contact: 1 while the sensed normal force exceeds the contact threshold | – |
 
-    Every entry has a finite physical bound (``OBSERVATION_BOUNDS`` says why each holds): angles
-    are wrapped to [−π, π], the force sensor saturates at ±1e4 N.
+    The force, ef and ∫ef come from the force sensor model (bias, noise, saturation at ±1e4 N,
+    low-pass, delay: see ``rcforce_gym.sensor``); the reward and the metrics use the true force.
+    Every entry has a finite physical bound (``OBSERVATION_BOUNDS`` says why each holds).
 
     ## Rewards
 
-    r = reward_force + reward_position + reward_torque + reward_termination, each in ``info``:
+    Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−0.4, 0.9]:
 
-    - ``reward_force`` = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_x
+    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n
       with the true normal force; f_goal is fd after contact and the target force before it, so
       staying off the wall is not free, and the wide kernel rewards approaching it.
-    - ``reward_position`` = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t = y_des − y,
-      the error along the wall: a kernel for precision and a linear cost that keeps a gradient far
-      from the reference (without it an agent in residual mode learned to leave the reference).
-    - ``reward_torque`` = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact
-      transient costs little and sustained large torque costs up to 0.1 per step.
-    - ``reward_termination`` = −50 on the step that ends the episode for an unsafe force or an
-      unstable simulation, else 0.
+    - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
+      along the wall: a kernel for precision and a linear cost that keeps a gradient far from the
+      reference.
+    - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
+      little and sustained large torque costs up to 0.1.
 
-    Per-step reward lies in [−50.4, 0.9].
+    The reward of a ``step`` is the **mean** over its ``frame_skip`` control steps, so its range
+    [−0.4, 0.9] does not depend on ``frame_skip``; on the step that ends the episode for an unsafe
+    force or an unstable simulation, ``reward_termination`` = −50 is added.  The terms are in
+    ``info`` and sum to the reward.
 
     ## Starting State
 
-    At rest, tip at (1, 1) m, elbow-down branch (q = (0, π/2) rad).  With ``randomize`` the tip
-    starts uniformly within ±``start_offset`` m of (1, 1) and the wall, stiffness, target force
-    and sensor noise are drawn from their ranges at every reset.
+    At rest, tip at (1, 1) m, elbow-down branch (q = (0, π/2) rad).  ``randomize`` draws the keys
+    it names (or a default set) at every reset; ``reset(options=...)`` overrides any per-episode
+    parameter for one episode (``wall_position``, ``wall_stiffness``, ``stiffness_estimate``,
+    ``force_target``, ``force_noise_std``, ``force_bias``, ``sensor_delay``, ``force_filter_hz``,
+    ``start_position``), validated like the constructor's arguments.
 
     ## Info
 
     Every step: ``time`` (s), ``force`` (sensed) and ``force_true`` (N, 2-vectors), ``force_desired``
     (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
     (s or None), ``clipped``, ``sim_unstable``, ``unsafe_force``, the episode's ``wall_position``,
-    ``wall_stiffness`` and ``force_target``, ``gains`` (gains mode), and ``reward_<term>`` for each
-    reward term (they sum to the reward).  With ``frame_skip > 1``, ``substeps`` lists the record
-    of every 1 ms control step of the ``step`` (time, forces, positions, torque, contact, clipped).
+    ``wall_stiffness``, ``wall_normal`` and ``force_target``, ``gains`` (gains mode), and
+    ``reward_<term>`` for each reward term (they sum to the reward).  With ``frame_skip > 1``,
+    ``substeps`` lists the record of every control step of the ``step`` (time, forces, positions,
+    torque, contact, clipped).
 
     ## Episode End
 
-    - Truncation at the task's length: 2 s (regulation) or 4 s (tracking) of 1 ms control steps.
+    - Truncation at the task's length: 2 s (regulation) or 4 s (tracking) of control steps.
     - Termination when the true normal force exceeds ``force_limit`` (``info["unsafe_force"]``)
       or the simulation is unstable (``info["sim_unstable"]``: a non-finite state or torque,
       a joint rate above 200 rad/s, or a MuJoCo instability warning).  The observation returned
       then is the last finite one; no NaN ever reaches an observation or a reward.
+    - ``step`` after the end (or before the first ``reset``) raises ``gymnasium.error.ResetNeeded``.
 
     ## Arguments
 
@@ -260,15 +249,32 @@ class ContactForceEnv(gym.Env):
     | ``stiffness_estimate`` | None | N/m | (0, 1e5] | K̂e of the gains-mode law; None = ``wall_stiffness`` |
     | ``force_target`` | 20.0 | N | (0, min(force_limit, 1000)) | desired contact force |
     | ``frame_skip`` | 1 | control steps | 1 … 100 | control steps per ``step`` |
+    | ``control_frequency`` | 1000.0 | Hz | [10, 10000] | rate of the policy, force law, sensor and servo |
+    | ``physics_timestep`` | None | s | (0, 0.001], dividing the control period | MuJoCo's step; None = the largest ≤ 1 ms that divides the control period |
+    | ``integrator`` | ``"RK4"`` | – | "RK4", "Euler", "implicitfast" | MuJoCo's integrator |
     | ``torque_limit`` | None | N m | (0, ∞) or None | symmetric actuator saturation; None = ideal |
     | ``force_noise_std`` | 0.0 | N | [0, 10] | std of white Gaussian sensor noise per axis |
-    | ``randomize`` | False | – | False, True or dict of :class:`Randomization` fields | per-reset randomization |
+    | ``force_bias`` | (0.0, 0.0) | N | each in [−100, 100] | constant sensor offset (x, y) |
+    | ``sensor_delay`` | 0 | control steps | 0 … 100 | pure delay of the force reading |
+    | ``force_filter_hz`` | None | Hz | (0, 1e6] or None | cutoff of the sensor's first-order low-pass; None = off |
+    | ``randomize`` | False | – | False, True or a dict of ranges | per-reset randomization (``rcforce_gym.parameters``) |
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
-    | ``render_mode`` | None | – | None, "rgb_array", "human" | rendering |
+    | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
+    | ``width`` | 640 | px | ≥ 1 | render width |
+    | ``height`` | 480 | px | ≥ 1 | render height |
+    | ``camera_name`` | None | – | a camera of the model | render camera; None (and no camera_id) = ``"side_view"`` |
+    | ``camera_id`` | None | – | a camera index | render camera by index (not with camera_name) |
+    | ``default_camera_config`` | None | – | dict of MjvCamera fields | free camera (``camera_id=-1``) setup, as in Reacher-v5 |
+
+    ``randomize=True`` draws the wall position (1.1–1.25 m), stiffness (50–600 N/m), target force
+    (10–20 N), start (±5 cm) and sensor noise (0–0.05 N); a dict draws only the keys it names
+    (any of ``rcforce_gym.parameters.RANDOMIZABLE``: add ``force_bias``, ``sensor_delay``,
+    ``force_filter_hz``, ...).  The gains-mode law keeps ``stiffness_estimate`` (default: the
+    constructor's ``wall_stiffness``) whatever wall is drawn.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}
 
     def __init__(
         self,
@@ -279,328 +285,105 @@ class ContactForceEnv(gym.Env):
         stiffness_estimate: float | None = None,
         force_target: float = 20.0,
         frame_skip: int = 1,
+        control_frequency: float = 1000.0,
+        physics_timestep: float | None = None,
+        integrator: str = "RK4",
         torque_limit: float | None = None,
         force_noise_std: float = 0.0,
+        force_bias: tuple[float, float] = (0.0, 0.0),
+        sensor_delay: int = 0,
+        force_filter_hz: float | None = None,
         randomize: bool | dict = False,
         force_limit: float = 200.0,
         contact_threshold: float = 0.1,
         render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str | None = None,
+        camera_id: int | None = None,
+        default_camera_config: dict[str, Any] | None = None,
     ):
-        if action_mode not in ("residual", "torque", "gains"):
-            raise ValueError(f"action_mode must be one of 'residual', 'torque', 'gains', got {action_mode!r}")
-        if task not in TASKS:
-            raise ValueError(f"task must be one of {sorted(TASKS)}, got {task!r}")
-        if render_mode not in (None, *self.metadata["render_modes"]):
-            raise ValueError(f"render_mode must be None, 'rgb_array' or 'human', got {render_mode!r}")
-        self.action_mode = action_mode
-        self.task = TASKS[task]
-        self.force_limit = _check_range("force_limit", force_limit, 0.0, np.inf, high_open=False)
-        self.wall_stiffness = _check_range("wall_stiffness", wall_stiffness, 0.0, 1e5, high_open=False)
-        self.force_target = _check_range("force_target", force_target, 0.0, min(self.force_limit, MAX_FORCE_TARGET))
-        self.wall_position = _check_range(
-            "wall_position", wall_position, MIN_WALL_POSITION, MAX_REACH_X - self.force_target / self.wall_stiffness
-        )
-        self.stiffness_estimate = (
-            self.wall_stiffness
-            if stiffness_estimate is None
-            else _check_range("stiffness_estimate", stiffness_estimate, 0.0, 1e5, high_open=False)
-        )
-        if isinstance(frame_skip, bool) or not isinstance(frame_skip, (int, np.integer)) or not 1 <= frame_skip <= 100:
-            raise ValueError(f"frame_skip must be an integer in [1, 100], got {frame_skip!r}")
-        self.frame_skip = int(frame_skip)
-        self.torque_limit = None if torque_limit is None else _check_range("torque_limit", torque_limit, 0.0, np.inf)
-        self.force_noise_std = _check_range("force_noise_std", force_noise_std, 0.0, 10.0, low_open=False, high_open=False)
-        self.contact_threshold = _check_range("contact_threshold", contact_threshold, 0.0, self.force_target)
-        self.randomization = self._parse_randomize(randomize)
+        self.config = make_config(
+            action_mode=action_mode, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
+            stiffness_estimate=stiffness_estimate, force_target=force_target, frame_skip=frame_skip,
+            control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,
+            torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,
+            sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
+            force_limit=force_limit, contact_threshold=contact_threshold,
+        )  # fmt: skip
+        from .rendering import RenderSettings
+
+        self._render_settings = RenderSettings.make(render_mode, width, height, camera_name, camera_id,
+                                                    default_camera_config, self.metadata["render_modes"])  # fmt: skip
         self.render_mode = render_mode
-        self.reward_weights = RewardWeights()
-        self.position_gains = control.PositionGains()
-
-        self.physics = ArmWallPhysics(self.wall_position, self.wall_stiffness)
-        self._servo_steps = int(round(CONTROL_PERIOD / self.physics.timestep))
-        self._episode_steps = int(round(self.task.duration / CONTROL_PERIOD))
-        self.observation_names = OBSERVATION_NAMES
-        self._obs_index = {n: i for i, n in enumerate(OBSERVATION_NAMES)}
-        self.observation_space = self._make_observation_space()
-        n_act = 3 if action_mode == "gains" else 2
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_act,), dtype=np.float32)
+        self.core = ContactForceCore(self.config, 1)
+        c = self.config
+        self.action_mode = c.action_mode
+        self.task = c.task
+        self.frame_skip = c.frame_skip
+        self.torque_limit = c.torque_limit
+        self.force_limit = c.force_limit
+        self.contact_threshold = c.contact_threshold
+        self.reward_weights = c.reward_weights
+        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
+        self.observation_space = observation_space()
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
         self._renderer = None
-        self._reset_episode_state()
+        self._ended = None  # None before the first reset, else whether the episode has ended
 
-    # --- argument handling -------------------------------------------------------------------------
-    def _parse_randomize(self, randomize) -> Randomization | None:
-        if randomize is False or randomize is None:
-            return None
-        if randomize is True:
-            r = Randomization()
-        elif isinstance(randomize, dict):
-            unknown = set(randomize) - set(Randomization.__dataclass_fields__)
-            if unknown:
-                raise ValueError(
-                    f"randomize has unknown keys {sorted(unknown)}; valid keys: {sorted(Randomization.__dataclass_fields__)}"
-                )
-            r = Randomization(**{**asdict(Randomization()), **randomize})
-        else:
-            raise ValueError(f"randomize must be False, True or a dict of ranges, got {randomize!r}")
-        for name in ("wall_position", "wall_stiffness", "force_target", "force_noise_std"):
-            lo, hi = getattr(r, name)
-            if not (np.isfinite(lo) and np.isfinite(hi) and lo <= hi):
-                raise ValueError(f"randomize['{name}'] must be a finite (low, high) with low <= high, got {(lo, hi)}")
-        _check_range("randomize['wall_stiffness'] low", r.wall_stiffness[0], 0.0, 1e5, high_open=False)
-        _check_range("randomize['force_target'] low", r.force_target[0], 0.0, min(self.force_limit, MAX_FORCE_TARGET))
-        _check_range("randomize['force_target'] high", r.force_target[1], 0.0, min(self.force_limit, MAX_FORCE_TARGET))
-        _check_range("randomize['force_noise_std'] low", r.force_noise_std[0], 0.0, 10.0, low_open=False)
-        _check_range("randomize['force_noise_std'] high", r.force_noise_std[1], 0.0, 10.0, low_open=False, high_open=False)
-        _check_range("randomize['start_offset']", r.start_offset, 0.0, 0.2, low_open=False)
-        _check_range("randomize['wall_position'] low", r.wall_position[0], MIN_WALL_POSITION + r.start_offset, np.inf)
-        worst = r.wall_position[1] + r.force_target[1] / r.wall_stiffness[0]
-        if worst >= MAX_REACH_X:
-            raise ValueError(
-                "randomize: wall_position high + force_target high / wall_stiffness low must be < "
-                f"{MAX_REACH_X} m (the arm's reach at the contact height), got {worst:.3f} m"
-            )
-        return r
-
-    def _make_observation_space(self) -> spaces.Box:
-        """Finite physical bounds, each one a guarantee (see OBSERVATION_BOUNDS)."""
-        low = np.array([OBSERVATION_BOUNDS[n][0] for n in OBSERVATION_NAMES], dtype=np.float32)
-        high = np.array([OBSERVATION_BOUNDS[n][1] for n in OBSERVATION_NAMES], dtype=np.float32)
-        return spaces.Box(low, high, dtype=np.float32)
-
-    # --- action mappings (public: analytic policies act in physical units through them) -----------
-    def action_to_v(self, action) -> np.ndarray:
-        """Residual action in [−1, 1]² → v (N): v = v_s sinh(a asinh(v_max / v_s))."""
-        k = np.arcsinh(RESIDUAL_V_MAX / RESIDUAL_V_SOFT)
-        return RESIDUAL_V_SOFT * np.sinh(np.asarray(action, dtype=float) * k)
-
-    def v_to_action(self, v) -> np.ndarray:
-        """Inverse of :meth:`action_to_v`; |v| > 3e4 N maps outside [−1, 1] (and is clipped)."""
-        k = np.arcsinh(RESIDUAL_V_MAX / RESIDUAL_V_SOFT)
-        return np.arcsinh(np.asarray(v, dtype=float) / RESIDUAL_V_SOFT) / k
+    # --- properties users expect ---------------------------------------------------------------
+    @property
+    def dt(self) -> float:
+        """Simulated time of one ``step``: control period × ``frame_skip``, s."""
+        return self.config.control_period * self.config.frame_skip
 
     @property
-    def torque_action_max(self) -> float:
-        """τ (N m) of a torque action of 1: ``torque_limit`` or 100 N m."""
-        return self.torque_limit if self.torque_limit is not None else TORQUE_ACTION_MAX
-
-    def action_to_torque(self, action) -> np.ndarray:
-        """Torque action in [−1, 1]² → joint torques (N m)."""
-        return np.asarray(action, dtype=float) * self.torque_action_max
-
-    def torque_to_action(self, torque) -> np.ndarray:
-        """Inverse of :meth:`action_to_torque`."""
-        return np.asarray(torque, dtype=float) / self.torque_action_max
-
-    def action_to_gains(self, action) -> np.ndarray:
-        """Gains action in [−1, 1]³ → (kfp, kfv, kfi), log-uniform on ``GAIN_RANGES``."""
-        lo, hi = np.log(np.array(GAIN_RANGES)).T
-        return np.exp(lo + (np.asarray(action, dtype=float) + 1.0) * 0.5 * (hi - lo))
-
-    def gains_to_action(self, gains) -> np.ndarray:
-        """Inverse of :meth:`action_to_gains`; gains must be positive."""
-        lo, hi = np.log(np.array(GAIN_RANGES)).T
-        return 2.0 * (np.log(np.asarray(gains, dtype=float)) - lo) / (hi - lo) - 1.0
+    def physics(self):
+        """The :class:`rcforce_gym.physics.ArmWallPhysics` behind this env (one simulation)."""
+        return self.core.physics
 
     # --- gymnasium API -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        start = np.array(START_POSITION)
-        self._wall_position, self._wall_stiffness = self.wall_position, self.wall_stiffness
-        self._force_target, self._noise_std = self.force_target, self.force_noise_std
-        if self.randomization is not None:
-            r, rng = self.randomization, self.np_random
-            self._wall_position = float(rng.uniform(*r.wall_position))
-            self._wall_stiffness = float(rng.uniform(*r.wall_stiffness))
-            self._force_target = float(rng.uniform(*r.force_target))
-            self._noise_std = float(rng.uniform(*r.force_noise_std))
-            start = start + rng.uniform(-r.start_offset, r.start_offset, size=2)
-        self.physics.set_wall(self._wall_position, self._wall_stiffness)
-        self.physics.set_state(inverse_kinematics(tuple(start)), np.zeros(2))
-        self._reset_episode_state()
-        self._measure()
-        self._last_obs = self._observation()
-        return self._last_obs.copy(), self._info(np.zeros(2), False, self._zero_rewards())
-
-    def _reset_episode_state(self):
-        self._step_count = 0
-        self._contact_time = None
-        self._force_error_integral = np.zeros(2)
-        self._gains = np.array([control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI])
+        self.core.rngs[0] = self.np_random  # the core draws from the env's own generator
+        self.core.reset(options=options)
+        self._ended = False
+        return self.core.now["obs"][0].copy(), self._info(None)
 
     def step(self, action):
-        action = self._validate_action(action)
-        clipped = bool(np.any(np.abs(action) > 1.0))
-        action = np.clip(action, -1.0, 1.0)
-        if self.action_mode == "residual":
-            v_command = self.action_to_v(action)
-        elif self.action_mode == "gains":
-            self._gains = self.action_to_gains(action)
-        else:
-            joint_torque = self.action_to_torque(action)
-
-        stable, unsafe = True, False
-        torque = np.zeros(2)
-        rewards = self._zero_rewards()
-        substeps = [] if self.frame_skip > 1 else None
-        for _ in range(self.frame_skip):
-            if self.action_mode == "gains":
-                v_command = self._gains_law_v(self._last_obs)
-            for _ in range(self._servo_steps):
-                if self.action_mode == "torque":
-                    torque = joint_torque
-                else:
-                    torque = self._servo_torque(v_command)
-                if self.torque_limit is not None:
-                    clipped |= bool(np.any(np.abs(torque) > self.torque_limit))
-                    torque = np.clip(torque, -self.torque_limit, self.torque_limit)
-                if not np.all(np.isfinite(torque)):
-                    stable = False
-                    break
-                stable = self.physics.step(torque) and float(np.abs(self.physics.data.qvel).max()) < MAX_JOINT_RATE
-                if not stable:
-                    break
-            if not stable:
-                break
-            self._step_count += 1
-            self._measure()
-            self._last_obs = self._observation()
-            unsafe = self._true_force[0] > self.force_limit
-            step_rewards = self._rewards(torque)
-            for k in rewards:
-                rewards[k] += step_rewards[k]
-            if substeps is not None:
-                substeps.append(self._info(torque, clipped, step_rewards, brief=True))
-            if unsafe or self._step_count >= self._episode_steps:
-                break  # a frame_skip that does not divide the episode ends it on time
-        terminated = unsafe or not stable
-        if terminated:
-            rewards["termination"] = -self.reward_weights.termination
-            torque = np.where(np.isfinite(torque), torque, 0.0)
-        truncated = (not terminated) and self._step_count >= self._episode_steps
-        reward = float(sum(rewards.values()))
-        info = self._info(torque, clipped, rewards)
-        if not stable:
-            # MuJoCo may have reset or poisoned its data: report the last finite measurement
-            info["position"] = self._last_position.copy()
-        info["sim_unstable"] = not stable
-        info["unsafe_force"] = bool(unsafe)
-        if substeps:
-            info["substeps"] = substeps
+        if self._ended is None:
+            raise ResetNeeded("call reset() before step()")
+        if self._ended:
+            raise ResetNeeded("the episode has ended (terminated or truncated): call reset() before step()")
+        a = validate_actions(action, self.action_space.shape, self.action_mode)
+        result = self.core.step(a[None], record=self.frame_skip > 1)
+        terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
+        self._ended = terminated or truncated
+        info = self._info(result)
         if self.render_mode == "human":
             self.render()
-        return self._last_obs.copy(), reward, bool(terminated), bool(truncated), info
+        return result.observation[0], float(result.reward[0]), terminated, truncated, info
 
-    def _validate_action(self, action) -> np.ndarray:
-        try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"action must be a numeric array of shape {self.action_space.shape}, got {action!r}") from None
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape} in {self.action_mode!r} mode, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {a}; the environment's state is unchanged")
-        return a
-
-    # --- the control pipeline ---------------------------------------------------------------------
-    def _measure(self):
-        """Sense the wall force, update contact, references, force error and its integral."""
-        p = self.physics
-        self._last_position = p.tip_position()
-        self._true_force = p.wall_force()
-        noise = self.np_random.normal(0.0, self._noise_std, size=2) if self._noise_std > 0 else np.zeros(2)
-        self._sensed_force = np.clip(self._true_force + noise, -SENSOR_RANGE, SENSOR_RANGE)
-        t = self._step_count * CONTROL_PERIOD
-        self._contact = bool(self._sensed_force[0] > self.contact_threshold + 3.0 * self._noise_std)
-        if self._contact and self._contact_time is None:
-            self._contact_time = t
-        self._x_des, self._xdot_des, self._xddot_des = self.task.motion_reference(t, TARGET_POSITION)
-        self._f_des, self._fdot_des = self.task.force_reference(t, self._contact_time, self._force_target)
-        self._force_error = self._f_des - self._sensed_force
-        self._force_error_integral = self._force_error_integral + self._force_error * CONTROL_PERIOD
-
-    def _observation(self) -> np.ndarray:
-        p = self.physics
-        angles = np.mod(p.joint_positions() + np.pi, 2.0 * np.pi) - np.pi
-        parts = (
-            angles, p.joint_velocities(), self._last_position, p.tip_velocity(),
-            self._x_des, self._xdot_des, self._xddot_des, self._sensed_force, self._f_des,
-            self._fdot_des, self._force_error, self._force_error_integral, [float(self._contact)],
-        )  # fmt: skip
-        return np.concatenate(parts).astype(np.float32)
-
-    def _gains_law_v(self, obs: np.ndarray) -> np.ndarray:
-        """The reaction-compensation law of the gains mode, from the agent's own observation."""
-        o = obs.astype(np.float64)
-        i = self._obs_index
-        f = o[i["f_x"] : i["f_y"] + 1]
-        return control.reaction_compensation_v(
-            o[i["ef_x"] : i["ef_y"] + 1],
-            o[i["int_ef_x"] : i["int_ef_y"] + 1],
-            o[i["f_dot_des_x"] : i["f_dot_des_y"] + 1],
-            o[i["x_dot"] : i["y_dot"] + 1],
-            control.contact_switch(f),
-            *self._gains,
-            self.stiffness_estimate,
+    def _info(self, result: StepResult | None) -> dict[str, Any]:
+        core = self.core
+        info = _record_at(core.record_of(), 0)
+        contact_time = float(core.contact_time[0]) if core.force_phase[0] else None
+        p = core.params
+        info.update(
+            contact_time=contact_time,
+            sim_unstable=bool(result is not None and result.sim_unstable[0]),
+            unsafe_force=bool(result is not None and result.unsafe_force[0]),
+            wall_position=float(p["wall_position"][0]),
+            wall_stiffness=float(p["wall_stiffness"][0]),
+            wall_normal=core.normal[0].copy(),
+            force_target=float(p["force_target"][0]),
         )
-
-    def _servo_torque(self, v: np.ndarray) -> np.ndarray:
-        """The inverse-dynamics position loop with partial compensation, at the physics rate."""
-        p = self.physics
-        mass, jac = p.mass_matrix(), p.jacobian()
-        accel = control.task_space_acceleration(
-            self._x_des, self._xdot_des, self._xddot_des, p.tip_position(), p.tip_velocity(), self.position_gains
-        )
-        h = control.compensation_force(self._sensed_force, v, mass, jac, self.position_gains)
-        return control.inverse_dynamics_torque(mass, p.bias_torques(), jac, p.jacobian_dot_qdot(), accel, h)
-
-    # --- reward and info ---------------------------------------------------------------------------
-    def _zero_rewards(self) -> dict[str, float]:
-        return {k: 0.0 for k in REWARD_TERMS}
-
-    def _rewards(self, torque: np.ndarray) -> dict[str, float]:
-        w = self.reward_weights
-        goal = self._f_des[0] if self._contact_time is not None else self._force_target
-        e_f = (goal - self._true_force[0]) / w.force_scale
-        e_f_wide = (goal - self._true_force[0]) / self._force_target
-        e_t = (self._x_des[1] - self._last_position[1]) / w.position_scale
-        u = float(np.sum(np.square(torque))) / w.torque_scale**2
-        return {
-            # a 2 N kernel for precision and one as wide as the target force, which rewards
-            # approaching the wall from afar (before contact e_f is the whole target)
-            "force": float(w.force * 0.5 * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_f_wide * e_f_wide))),
-            # a kernel for precision plus a linear cost (clipped at 0.2 m) that keeps a gradient
-            # far from the reference, so that an agent cannot trade the wall direction for force
-            "position": float(w.position * (1.0 / (1.0 + e_t * e_t) - min(abs(e_t) * w.position_scale / w.position_range, 1.0))),
-            "torque": float(-w.torque * u / (1.0 + u)),
-            "termination": 0.0,
-        }
-
-    def _info(self, torque, clipped: bool, rewards: dict[str, float], brief: bool = False) -> dict[str, Any]:
-        """The step's info; ``brief`` gives only the per-control-step record of ``info["substeps"]``."""
-        info = {
-            "time": self._step_count * CONTROL_PERIOD,
-            "force": self._sensed_force.copy(),
-            "force_true": self._true_force.copy(),
-            "force_desired": self._f_des.copy(),
-            "position": self._last_position.copy(),
-            "position_desired": self._x_des.copy(),
-            "torque": np.asarray(torque, dtype=float).copy(),
-            "contact": bool(self._contact),
-            "clipped": bool(clipped),
-        }
-        if brief:
-            return info
-        info |= {
-            "contact_time": self._contact_time,
-            "sim_unstable": False,
-            "unsafe_force": False,
-            "wall_position": self._wall_position,
-            "wall_stiffness": self._wall_stiffness,
-            "force_target": self._force_target,
-        }
         if self.action_mode == "gains":
-            info["gains"] = self._gains.copy()
-        info.update({f"reward_{k}": v for k, v in rewards.items()})
+            info["gains"] = core.gains[0].copy()
+        terms = np.zeros(4) if result is None else result.reward_terms[0]
+        info.update({f"reward_{k}": float(v) for k, v in zip(REWARD_TERMS, terms)})
+        if result is not None and result.substeps:
+            info["substeps"] = [_record_at(core.record_of(now), 0) for now in result.substeps[: int(result.substep_count[0])]]
         return info
 
     # --- rendering ---------------------------------------------------------------------------------
@@ -608,25 +391,36 @@ class ContactForceEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array' or 'human' to make()")
             return None
+        if self._ended is None:
+            raise ResetNeeded("call reset() before render()")
         if self._renderer is None:
-            from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
+            from .rendering import SceneRenderer
 
-            self._renderer = MujocoRenderer(
-                self.physics.model, self.physics.data, width=640, height=480, camera_name="side_view"
-            )
-        viewer = self._renderer._get_viewer(self.render_mode)
-        force = float(self._true_force[0])
-        if force > 1e-3:
-            # the wall's reaction on the tip, along −x: 2.5 cm of arrow per newton
-            tip = np.append(self.physics.tip_position(), 0.05)
-            rot = np.array([[0.0, 0.0, -1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0]]).ravel()  # geom z along −x
-            viewer.add_marker(
-                type=mujoco.mjtGeom.mjGEOM_ARROW, pos=tip, mat=rot,
-                size=np.array([0.02, 0.02, 0.025 * force]), rgba=np.array([0.9, 0.1, 0.1, 1.0]),
-            )  # fmt: skip
-        return self._renderer.render(self.render_mode)
+            self._renderer = SceneRenderer(self.core.physics, self._render_settings)
+        return self._renderer.render(self.render_mode, sim=0)
 
     def close(self):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        state["_renderer"] = None  # ctypes pointers of the GL context do not pickle; a new one is made on demand
+        return state
+
+
+def _record_at(rec: dict[str, np.ndarray], i: int) -> dict[str, Any]:
+    """Env i's per-control-step record as plain Python values and fresh arrays."""
+    return {
+        "time": float(rec["time"][i]),
+        "force": rec["force"][i].copy(),
+        "force_true": rec["force_true"][i].copy(),
+        "force_desired": rec["force_desired"][i].copy(),
+        "position": rec["position"][i].copy(),
+        "position_desired": rec["position_desired"][i].copy(),
+        "torque": rec["torque"][i].copy(),
+        "contact": bool(rec["contact"][i]),
+        "clipped": bool(rec["clipped"][i]),
+    }
+

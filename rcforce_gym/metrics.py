@@ -1,10 +1,10 @@
 """The metrics of design.md §4, computed the same way for every policy from an episode's record.
 
-An episode record is a dict of equal-length per-step arrays, built by :func:`record_from_infos`
-from the environment's ``info`` dicts (the one returned by ``reset`` first, then one per
-``step``).  Forces are the true normal force on the wall (N, the x component); the tangential
-direction is y.  Every metric is a float, or None where it is undefined (no contact, never
-settled), so that no NaN reaches a saved file.
+An episode record is a dict of equal-length per-control-step arrays, built by :func:`make_record`
+(:func:`record_from_infos` from a single env's ``info`` dicts, the batched rollout from a vector
+env's).  Forces are the true force along the wall normal (N); the tangential error is the
+reference error along the wall (m): x and y for the paper's wall.  Every metric is a float, or
+None where it is undefined (no contact, never settled), so that no NaN reaches a saved file.
 """
 
 from __future__ import annotations
@@ -41,12 +41,43 @@ METRIC_NAMES = (
 RECORD_KEYS = ("time", "force", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
 
 
-def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
-    """Stack the env's per-step ``info`` dicts into arrays (time (n,), force (n,), ...).
+def make_record(time, force_true, force_desired, position, position_desired, torque, contact, clipped,
+                terminated: bool, wall_normal=(1.0, 0.0)) -> dict[str, np.ndarray]:
+    """An episode record from per-control-step arrays in the world frame (n steps).
 
-    ``force`` is ``info["force_true"]`` (the physical force) where present, else ``info["force"]``.
-    With ``frame_skip > 1`` each step's ``info["substeps"]`` (one entry per 1 ms control step) is
-    used instead of the step's own info, so every policy is measured at the same 1 ms resolution.
+    Args:
+        time: (n,) s; force_true, force_desired: (n, 2) N, the true force on the wall and fd;
+        position, position_desired: (n, 2) m; torque: (n, 2) N m; contact, clipped: (n,) bool;
+        terminated: the episode ended unsafe or unstable; wall_normal: the wall's unit normal.
+
+    The record keeps the forces along the wall normal (``force``, ``force_desired``, N) and the
+    reference error along the wall tangent (``tangential_error``, m): the wall's frame, which is
+    x and y for the paper's wall.
+    """
+    normal = np.asarray(wall_normal, dtype=float)
+    tangent = np.array([-normal[1], normal[0]])
+    position, position_desired = np.asarray(position, dtype=float), np.asarray(position_desired, dtype=float)
+    return {
+        "time": np.asarray(time, dtype=float),
+        "force": np.asarray(force_true, dtype=float) @ normal,
+        "force_desired": np.asarray(force_desired, dtype=float) @ normal,
+        "position": position,
+        "position_desired": position_desired,
+        "tangential_error": (position_desired - position) @ tangent,
+        "torque": np.asarray(torque, dtype=float),
+        "contact": np.asarray(contact, dtype=bool),
+        "clipped": np.asarray(clipped, dtype=bool),
+        "terminated": bool(terminated),
+        "wall_normal": normal,
+    }
+
+
+def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
+    """An episode record from the single env's ``info`` dicts (the one ``reset`` returns first).
+
+    The force is ``info["force_true"]`` (the physical force) where present, else ``info["force"]``.
+    With ``frame_skip > 1`` each step's ``info["substeps"]`` (one entry per control step) is used
+    instead of the step's own info, so every policy is measured at the control rate.
     """
     steps = []
     for info in infos:
@@ -56,18 +87,10 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         return np.array([np.asarray(i[key], dtype=float) for i in steps])
 
     force_key = "force_true" if "force_true" in infos[0] else "force"
-    rec = {
-        "time": stack("time"),
-        "force": stack(force_key)[:, 0],
-        "force_desired": stack("force_desired")[:, 0],
-        "position": stack("position"),
-        "position_desired": stack("position_desired"),
-        "torque": stack("torque"),
-        "contact": stack("contact").astype(bool),
-        "clipped": stack("clipped").astype(bool),
-    }
-    rec["terminated"] = bool(infos[-1].get("sim_unstable", False) or infos[-1].get("unsafe_force", False))
-    return rec
+    terminated = bool(infos[-1].get("sim_unstable", False) or infos[-1].get("unsafe_force", False))
+    return make_record(stack("time"), stack(force_key), stack("force_desired"), stack("position"),
+                       stack("position_desired"), stack("torque"), stack("contact"), stack("clipped"), terminated,
+                       infos[0].get("wall_normal", (1.0, 0.0)))  # fmt: skip
 
 
 def _none_if_nan(x):
@@ -105,7 +128,8 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     - settling_time_s: time after contact into the ±2 % band for good (None if never).
     - steady_state_error_N / _pct: mean of fd − f over the last 0.2 s, and 100 |.|/fd.
     - rms_force_error_N: RMS of fd − f from contact on.
-    - rms_tangential_error_m: RMS of y_des − y from contact on (whole episode without contact).
+    - rms_tangential_error_m: RMS of the reference error along the wall from contact on (whole
+      episode without contact).
     - peak_torque_Nm: largest |τ_i|; effort_N2m2s: Σ ‖τ‖² Δt.
     - contact_losses: contact → no-contact transitions after first contact.
     - clipped_fraction: fraction of steps whose command was clipped.
@@ -113,7 +137,6 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     t = np.asarray(record["time"], dtype=float)
     f = np.asarray(record["force"], dtype=float)
     fd = np.asarray(record["force_desired"], dtype=float)
-    pos, pos_d = np.asarray(record["position"], dtype=float), np.asarray(record["position_desired"], dtype=float)
     tau = np.asarray(record["torque"], dtype=float)
     contact = np.asarray(record["contact"], dtype=bool)
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
@@ -123,7 +146,7 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["clipped_fraction"] = float(np.mean(record["clipped"][1:])) if t.size > 1 else 0.0
     out["episode_length_s"] = float(t[-1] - t[0])
     out["terminated"] = float(bool(record.get("terminated", False)))
-    e_t = pos_d[:, 1] - pos[:, 1]
+    e_t = np.asarray(record["tangential_error"], dtype=float)
 
     hits = np.nonzero(contact)[0]
     if hits.size == 0:

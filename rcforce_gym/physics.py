@@ -1,32 +1,81 @@
-"""Physics queries on the MuJoCo model of the arm and the wall, apart from any task logic.
+"""Physics queries on N simulations of the arm and the wall, apart from any task logic.
 
-Every quantity is in SI units in the world frame of ``assets/two_link_wall.xml``: the arm moves in
-the x-y plane, so task-space vectors are 2-vectors (x, y) in m, m/s or N and joint vectors are
-(shoulder, elbow) in rad, rad/s or N m.  Every method returns a fresh array, never a view of
-``MjData``.
+:class:`ArmWallPhysics` steps N copies of ``assets/two_link_wall.xml`` on MuJoCo's batch executor
+(:class:`mujoco.batch.Batch`: a C++ thread pool, the GIL released, bit-identical results at any
+thread count).  Every query returns a fresh array with a leading simulation axis, in SI units in
+the world frame: task-space vectors are (N, 2) arrays (x, y) in m, m/s or N, joint vectors (N, 2)
+(shoulder, elbow) in rad, rad/s or N m, matrices (N, 2, 2).
+
+**Every query describes the current state.**  ``mj_step`` runs its forward pass (sensors
+included) first and integrates last, so after it ``sensordata`` describes the state *before* the
+step and the other derived fields RK4's last stage (design.md §1).  :meth:`ArmWallPhysics.step`
+therefore asks the batch for ``stage=mjSTAGE_VEL`` after the last substep: MuJoCo's position and
+velocity stages and their sensors (mj_fwdPosition, mj_sensorPos, mj_fwdVelocity, mj_sensorVel)
+run once more at the new state.  That is the cheapest correct way: the acceleration stage, which
+a full ``mj_forward`` would add, computes nothing that is read here (the wall force is a function
+of the penetration, a position-stage quantity), and it would use controls that are not applied.
+Measured: about 2 µs of the 13 µs of an RK4 step with it.
+
+Quantities that MuJoCo does not batch come from closed-form functions of the current q and q̇
+(:func:`jacobian`, :func:`jacobian_dot_qdot`); tests hold them to MuJoCo's own ``mj_jacSite`` and
+``mj_jacDot`` within 1e-9 after every step.
 """
 
 from __future__ import annotations
 
+import math
+import os
+import warnings
 from importlib import resources
+from typing import NamedTuple
 
 import mujoco
 import numpy as np
+from mujoco.batch import Batch
+
+from ._jit import jit
 
 MODEL_FILE = "two_link_wall.xml"
-
-#: Distance (m) from the wall plane to the spring's anchor along the wall normal, as in the XML.
-ANCHOR_DISTANCE = 1.0e5
-#: Height (m) of the anchor; the tangential leak of the wall force is |y - ANCHOR_HEIGHT| / L0.
-ANCHOR_HEIGHT = 0.886
+#: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
+#: from (1, 1) to (1.5, 0.886) m crosses the nominal wall x0 = 1.2 m.  A tilted wall turns about it.
+WALL_PIVOT_HEIGHT = 0.9544
+#: Integrators the environment offers (MuJoCo's names).
+INTEGRATORS = {"RK4": mujoco.mjtIntegrator.mjINT_RK4, "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}  # fmt: skip
 
 # MuJoCo warnings that mean the simulation went unstable (it resets its data silently on them)
-_BADQACC, _BADQPOS, _BADQVEL, _BADCTRL = (
-    int(mujoco.mjtWarning.mjWARN_BADQACC),
-    int(mujoco.mjtWarning.mjWARN_BADQPOS),
-    int(mujoco.mjtWarning.mjWARN_BADQVEL),
-    int(mujoco.mjtWarning.mjWARN_BADCTRL),
+_INSTABILITY_WARNINGS = sorted(
+    int(w)
+    for w in (
+        mujoco.mjtWarning.mjWARN_BADQACC,
+        mujoco.mjtWarning.mjWARN_BADQPOS,
+        mujoco.mjtWarning.mjWARN_BADQVEL,
+        mujoco.mjtWarning.mjWARN_BADCTRL,
+    )
 )
+# they are contiguous in mjtWarning: a range of indices selects them
+assert _INSTABILITY_WARNINGS == list(range(_INSTABILITY_WARNINGS[0], _INSTABILITY_WARNINGS[-1] + 1))
+_WARN_FIRST, _WARN_STOP = _INSTABILITY_WARNINGS[0], _INSTABILITY_WARNINGS[-1] + 1
+_STAGE_VEL = int(mujoco.mjtStage.mjSTAGE_VEL)
+_STAGE_NONE = int(mujoco.mjtStage.mjSTAGE_NONE)
+
+
+class MujocoWarning(RuntimeWarning):
+    """A warning MuJoCo raised (routed here instead of stdout and ``MUJOCO_LOG.TXT``)."""
+
+
+def _route_mujoco_warnings() -> None:
+    """Send MuJoCo's warnings to Python's ``warnings`` instead of stdout and a log file.
+
+    MuJoCo otherwise prints each warning and appends it to ``MUJOCO_LOG.TXT`` in the working
+    folder.  The handler is process-wide; it is installed only if none is set, so a user's own
+    handler wins.
+    """
+    if mujoco.get_mju_user_warning() is None:
+        mujoco.set_mju_user_warning(lambda msg: warnings.warn(f"MuJoCo: {msg}", MujocoWarning, stacklevel=2))
+
+
+_route_mujoco_warnings()
 
 
 def model_path() -> str:
@@ -34,124 +83,377 @@ def model_path() -> str:
     return str(resources.files("rcforce_gym") / "assets" / MODEL_FILE)
 
 
-class ArmWallPhysics:
-    """The two-link arm and the compliant wall: state, kinematics, dynamics and the wall force.
+def default_threads() -> int:
+    """Every core this process may use."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
 
-    Args:
-        wall_position: x0 of the wall plane, m.
-        wall_stiffness: ke of the wall spring, N/m.
+
+class Measurement(NamedTuple):
+    """What the joint encoders and the position sensors read (each (N, 2)), and the true wall force.
+
+    Attributes:
+        q: joint angles, rad.
+        qdot: joint rates, rad/s.
+        position: tip position, m.
+        velocity: tip velocity, m/s.
+        wall_force: force the tip exerts on the wall (true, noiseless), N; along the wall normal.
     """
 
-    def __init__(self, wall_position: float = 1.2, wall_stiffness: float = 150.0):
-        self.model = mujoco.MjModel.from_xml_path(model_path())
-        self.data = mujoco.MjData(self.model)
-        m = self.model
-        self._tip = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "tip")
-        self._anchor = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SITE, "wall_anchor")
-        self._spring = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_TENDON, "wall_spring")
-        self._link2 = m.site_bodyid[self._tip]
-        self._wall_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "wall")
-        self._wall_geom_offset = m.geom_pos[self._wall_geom, 0] - 1.2
-        adr = lambda name: m.sensor_adr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_SENSOR, name)]
-        self._s_qpos, self._s_qvel = adr("shoulder_pos"), adr("shoulder_vel")
+    q: np.ndarray
+    qdot: np.ndarray
+    position: np.ndarray
+    velocity: np.ndarray
+    wall_force: np.ndarray
+
+
+class Dynamics(NamedTuple):
+    """The arm's dynamics at the current state (for the inverse-dynamics servo).
+
+    Attributes:
+        mass_matrix: M(q), (N, 2, 2), kg m².
+        bias_torques: C(q, q̇) q̇ + G(q), (N, 2), N m.
+        jacobian: J(q) of the tip, (N, 2, 2), m/rad.
+        jacobian_dot_qdot: J̇ q̇, (N, 2), m/s².
+    """
+
+    mass_matrix: np.ndarray
+    bias_torques: np.ndarray
+    jacobian: np.ndarray
+    jacobian_dot_qdot: np.ndarray
+
+
+@jit
+def tip_jacobian_at(q1, q2, qdot1, qdot2, l1, l2):
+    """One arm's J (as j00, j01, j10, j11, m/rad) and J̇ q̇ (as jd0, jd1, m/s²) at (q, q̇).
+
+    With θ = (q1, q1 + q2) the link angles and r_i = l_i (cos θ_i, sin θ_i) the link vectors,
+    column j of J is ẑ × (r_j + … + r_2), and J̇ q̇ = −Σ_i ω_i² r_i with ω = (q̇1, q̇1 + q̇2).
+    """
+    t2 = q1 + q2
+    x1, y1 = l1 * math.cos(q1), l1 * math.sin(q1)
+    x2, y2 = l2 * math.cos(t2), l2 * math.sin(t2)
+    w1, w2 = qdot1 * qdot1, (qdot1 + qdot2) * (qdot1 + qdot2)
+    return -(y1 + y2), -y2, x1 + x2, x2, -(x1 * w1 + x2 * w2), -(y1 * w1 + y2 * w2)
+
+
+@jit
+def mass_at(sparse_row, index):
+    """One arm's M (as m00, m01, m11, kg m²) from MuJoCo's sparse inertia row and its dense index map."""
+    return sparse_row[index[0]], sparse_row[index[1]], sparse_row[index[3]]
+
+
+@jit
+def sensors_at(sensordata_row, adr, stiffness, normal):
+    """One arm's encoders, tip position and velocity sensors, and the wall force, from its sensor row.
+
+    Returns q1, q2 (rad), q̇1, q̇2 (rad/s), x, y (m), ẋ, ẏ (m/s), f_x, f_y (N): the wall force
+    ke d⁺ n of the penetration sensor d (m), along the wall normal n.
+    """
+    s, a = sensordata_row, adr
+    magnitude = stiffness * max(s[a[4]], 0.0)
+    return (s[a[0]], s[a[0] + 1], s[a[1]], s[a[1] + 1], s[a[2]], s[a[2] + 1], s[a[3]], s[a[3] + 1],
+            magnitude * normal[0], magnitude * normal[1])  # fmt: skip
+
+
+@jit
+def arm_jacobians(q, qdot, l1, l2):
+    """J(q) (N, 2, 2), m/rad, and J̇ q̇ (N, 2), m/s², of N arms: q, q̇ (N, 2); link lengths l1, l2, m."""
+    n = q.shape[0]
+    jac = np.empty((n, 2, 2))
+    jdq = np.empty((n, 2))
+    for i in range(n):
+        jac[i, 0, 0], jac[i, 0, 1], jac[i, 1, 0], jac[i, 1, 1], jdq[i, 0], jdq[i, 1] = tip_jacobian_at(
+            q[i, 0], q[i, 1], qdot[i, 0], qdot[i, 1], l1, l2
+        )
+    return jac, jdq
+
+
+@jit
+def _stable(warning, qvel, baseline):
+    """(N,) bool: no new instability warning since ``baseline`` (updated in place) and a finite q̇.
+
+    A non-finite state shows in q̇ (q follows from q̇); NaN fails every comparison.
+    """
+    n = qvel.shape[0]
+    ok = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        count = 0
+        for w in range(_WARN_FIRST, _WARN_STOP):
+            count += warning[i, w, 1]
+        ok[i] = count == baseline[i] and abs(qvel[i, 0]) < np.inf and abs(qvel[i, 1]) < np.inf
+        baseline[i] = count
+    return ok
+
+
+@jit
+def _measure(sensordata, adr, stiffness, normal):
+    n = sensordata.shape[0]
+    out = np.empty((5, n, 2))
+    for i in range(n):
+        r = sensors_at(sensordata[i], adr, stiffness[i], normal[i])
+        for j in range(5):
+            out[j, i, 0], out[j, i, 1] = r[2 * j], r[2 * j + 1]
+    return out
+
+
+def _batched(a) -> np.ndarray:
+    return np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 2))
+
+
+def jacobian(q, link_lengths=(1.0, 1.0)) -> np.ndarray:
+    """Tip Jacobian J(q) (…, 2, 2) of the planar two-link arm, m/rad: ẋ = J q̇."""
+    q = np.asarray(q, dtype=float)
+    return arm_jacobians(_batched(q), np.zeros((q.size // 2, 2)), *link_lengths)[0].reshape(q.shape + (2,))
+
+
+def jacobian_dot_qdot(q, qdot, link_lengths=(1.0, 1.0)) -> np.ndarray:
+    """J̇ q̇ (…, 2), m/s²: the tip's acceleration at zero joint acceleration (centripetal terms)."""
+    q = np.asarray(q, dtype=float)
+    return arm_jacobians(_batched(q), _batched(qdot), *link_lengths)[1].reshape(q.shape)
+
+
+def _load_model(timestep: float, integrator: str) -> mujoco.MjModel:
+    model = mujoco.MjModel.from_xml_path(model_path())
+    model.opt.timestep = timestep
+    model.opt.integrator = INTEGRATORS[integrator]
+    # the wall frame is turned per simulation: MuJoCo must not take it as aligned with the world
+    site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
+    model.site_sameframe[site] = 0
+    return model
+
+
+class ArmWallPhysics:
+    """N simulations of the two-link arm and its compliant wall, stepped as one batch.
+
+    Args:
+        num_sims: N, the number of simulations.
+        timestep: physics step, s (at most the control period; the environment chooses it).
+        integrator: "RK4" (default), "Euler" or "implicitfast".
+        nthread: threads of the batch executor; None = 1 for a single simulation, else every core.
+    """
+
+    def __init__(self, num_sims: int = 1, timestep: float = 0.001, integrator: str = "RK4", nthread: int | None = None):
+        self.num_sims = int(num_sims)
+        self.timestep = float(timestep)
+        self.integrator = integrator
+        self.nthread = int(nthread) if nthread is not None else (1 if self.num_sims == 1 else default_threads())
+        self._build()
+        n = self.num_sims
+        self.wall_point = np.tile([1.2, WALL_PIVOT_HEIGHT], (n, 1))
+        self.wall_normal = np.tile([1.0, 0.0], (n, 1))
+        self.wall_stiffness = np.full(n, 150.0)
+        self.set_walls(None, self.wall_point, np.zeros(n), self.wall_stiffness)
+
+    def _build(self) -> None:
+        model = _load_model(self.timestep, self.integrator)
+        self.model = model
+        ids = lambda kind, name: mujoco.mj_name2id(model, kind, name)  # noqa: E731
+        self._tip = ids(mujoco.mjtObj.mjOBJ_SITE, "tip")
+        self._wall_site = ids(mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
+        self._wall_geom = ids(mujoco.mjtObj.mjOBJ_GEOM, "wall")
+        self._wall_actuator = ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "wall_spring")
+        self._link2 = ids(mujoco.mjtObj.mjOBJ_BODY, "link2")
+        #: (l1, l2), m: the arm's link lengths, read from the model
+        self.link_lengths = (float(model.body_pos[self._link2, 0]), float(model.site_pos[self._tip, 0]))
+        # the visual slab's offset from the wall frame (its face lies on the plane)
+        self._wall_geom_offset = model.geom_pos[self._wall_geom, :2] - model.site_pos[self._wall_site, :2]
+        adr = lambda name: int(model.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, name)])  # noqa: E731
+        self._s_q, self._s_qdot = adr("shoulder_pos"), adr("shoulder_vel")
         self._s_tip_pos, self._s_tip_vel = adr("tip_pos"), adr("tip_vel")
-        self._s_spring = adr("wall_spring_length")
-        self.timestep = float(m.opt.timestep)
-        self._jacp = np.zeros((3, m.nv))  # scratch for mj_jacSite / mj_jacDot
-        self._full_mass = np.zeros((m.nv, m.nv))
-        self.set_wall(wall_position, wall_stiffness)
+        self._s_depth = adr("wall_penetration")
+        self._sensor_addresses = np.array([self._s_q, self._s_qdot, self._s_tip_pos, self._s_tip_vel, self._s_depth])
+
+        self.batch = b = Batch(model, self.num_sims, nthread=self.nthread)
+        self._warning_baseline = np.zeros(self.num_sims, dtype=np.int64)
+        self._qpos, self._qvel, self._ctrl = b.bind("qpos"), b.bind("qvel"), b.bind("ctrl")
+        self._sensordata, self._qfrc_bias, self._sparse_mass = b.bind("sensordata"), b.bind("qfrc_bias"), b.bind("M")
+        self._site_pos, self._site_quat = b.expand("site_pos"), b.expand("site_quat")
+        self._geom_pos, self._geom_quat = b.expand("geom_pos"), b.expand("geom_quat")
+        self._biasprm = b.expand("actuator_biasprm")
+        # the dense inertia from MuJoCo's sparse lower triangle (CSR rows of M_rownnz, M_colind)
+        dense_to_sparse = np.zeros((model.nv, model.nv), dtype=np.int64)
+        for row in range(model.nv):
+            for k in range(model.M_rowadr[row], model.M_rowadr[row] + model.M_rownnz[row]):
+                dense_to_sparse[row, model.M_colind[k]] = dense_to_sparse[model.M_colind[k], row] = k
+        self._mass_index = dense_to_sparse.ravel()
+
+    # --- pickling: the batch is a C++ object; its state rows and per-simulation fields travel ----
+    def __getstate__(self):
+        keep = ("num_sims", "timestep", "integrator", "nthread", "wall_point", "wall_normal", "wall_stiffness")
+        state = {k: getattr(self, k) for k in keep}
+        state["rows"] = self.batch.state.copy()
+        return state
+
+    def __setstate__(self, state):
+        rows = state.pop("rows")
+        self.__dict__.update(state)
+        self._build()
+        angles = np.arctan2(self.wall_normal[:, 1], self.wall_normal[:, 0])
+        self.set_walls(None, self.wall_point, angles, self.wall_stiffness)
+        self.batch.state[:] = rows
+        self.batch.forward(stage=_STAGE_VEL)
 
     # --- configuration -------------------------------------------------------------------------
-    def set_wall(self, position: float, stiffness: float) -> None:
-        """Move the wall plane to x = ``position`` (m) and set its stiffness (N/m)."""
-        m = self.model
-        m.site_pos[self._anchor] = (position + ANCHOR_DISTANCE, ANCHOR_HEIGHT, 0.0)
-        m.tendon_stiffness[self._spring] = stiffness
-        m.geom_pos[self._wall_geom, 0] = position + self._wall_geom_offset
-        self.wall_position = float(position)
-        self.wall_stiffness = float(stiffness)
+    def set_walls(self, ids, point, normal_angle, stiffness) -> None:
+        """Place the wall of simulations ``ids`` (None = all).
 
-    def set_state(self, qpos: np.ndarray, qvel: np.ndarray) -> None:
-        """Set joint angles (rad) and rates (rad/s), clear controls and warnings, recompute."""
-        mujoco.mj_resetData(self.model, self.data)
-        self.data.qpos[:] = qpos
-        self.data.qvel[:] = qvel
-        mujoco.mj_forward(self.model, self.data)
-
-    def step(self, torque: np.ndarray, n_steps: int = 1) -> bool:
-        """Hold joint torques ``torque`` (N m) for ``n_steps`` physics steps.
-
-        Returns True if the simulation stayed finite and MuJoCo raised no instability warning
-        (MuJoCo silently resets its data after a bad acceleration, so its counters are checked).
+        Args:
+            ids: simulation indices, or None for all.
+            point: a point of the wall plane, (n, 2), m (its frame's origin).
+            normal_angle: angle of the wall normal from +x about +z, (n,), rad (0: the paper's wall).
+            stiffness: ke, (n,), N/m.
         """
-        d = self.data
-        before = self._instability_warnings()
-        d.ctrl[:] = torque
-        for _ in range(n_steps):
-            mujoco.mj_step(self.model, d)
-        finite = bool(np.isfinite(d.qpos).all() and np.isfinite(d.qvel).all())
-        return finite and self._instability_warnings() == before
+        sel = slice(None) if ids is None else np.asarray(ids)
+        angle = np.asarray(normal_angle, dtype=float)
+        point = np.asarray(point, dtype=float)
+        normal = np.stack([np.cos(angle), np.sin(angle)], axis=-1)
+        quat = np.stack([np.cos(angle / 2), np.zeros_like(angle), np.zeros_like(angle), np.sin(angle / 2)], axis=-1)
+        self._site_pos[sel, self._wall_site, :2] = point
+        self._site_quat[sel, self._wall_site] = quat
+        self._biasprm[sel, self._wall_actuator, 1] = -np.asarray(stiffness, dtype=float)
+        # the visual slab keeps its place in the wall frame
+        c, s = normal[..., 0:1], normal[..., 1:2]
+        off = self._wall_geom_offset
+        self._geom_pos[sel, self._wall_geom, :2] = point + np.concatenate([c * off[0] - s * off[1], s * off[0] + c * off[1]], axis=-1)
+        self._geom_quat[sel, self._wall_geom] = quat
+        self.wall_point[sel] = point
+        self.wall_normal[sel] = normal
+        self.wall_stiffness[sel] = stiffness
 
-    def _instability_warnings(self) -> int:
-        w = self.data.warning
-        return w[_BADQACC].number + w[_BADQPOS].number + w[_BADQVEL].number + w[_BADCTRL].number
+    def set_state(self, ids, qpos, qvel) -> None:
+        """Reset simulations ``ids`` (None = all) to joint angles ``qpos`` and rates ``qvel`` (n, 2).
 
-    def warning_count(self) -> int:
-        """Total number of MuJoCo warnings of any kind since the last ``set_state``."""
-        return int(sum(self.data.warning[i].number for i in range(mujoco.mjtWarning.mjNWARNING)))
+        Time, controls and warning counters restart from zero; every query is then current.
+        """
+        ids = None if ids is None else np.asarray(ids, dtype=np.int64)
+        sel = slice(None) if ids is None else ids
+        self.batch.reset(ids, stage=_STAGE_NONE)
+        self._qpos[sel] = qpos
+        self._qvel[sel] = qvel
+        self.batch.forward(ids, stage=_STAGE_VEL)
+        self._reset_warning_baseline()
 
-    # --- state and kinematics ------------------------------------------------------------------
+    # --- stepping ----------------------------------------------------------------------------------
+    def step(self, torque: np.ndarray, n_steps: int = 1, ids=None) -> np.ndarray:
+        """Hold joint torques ``torque`` (N, 2), N m, for ``n_steps`` physics steps.
+
+        Only simulations ``ids`` move (None = all).  Afterwards every query describes the new
+        state (``stage=mjSTAGE_VEL``).  Returns (N,) bool: the simulation stayed finite and MuJoCo
+        raised no instability warning (MuJoCo silently resets its data after a bad acceleration,
+        so its counters are checked).  ``torque`` must be finite.
+        """
+        if ids is None:
+            self._ctrl[:, :2] = torque
+        else:
+            self._ctrl[ids, :2] = torque[ids]
+        self.batch.step(ids, nstep=n_steps, stage=_STAGE_VEL)
+        return _stable(self.batch.warning, self._qvel, self._warning_baseline)
+
+    def _reset_warning_baseline(self) -> None:
+        self._warning_baseline = np.add.reduce(self.batch.warning[:, _WARN_FIRST:_WARN_STOP, 1], axis=1).astype(np.int64)
+
+    def warning_count(self) -> np.ndarray:
+        """Number of MuJoCo warnings of any kind per simulation since its last ``set_state``, (N,)."""
+        return self.batch.warning[:, :, 1].sum(axis=1)
+
+    # --- queries (current state) ---------------------------------------------------------------
     @property
-    def time(self) -> float:
-        return float(self.data.time)
+    def time(self) -> np.ndarray:
+        """Simulated time of each simulation, (N,), s."""
+        return self.batch.bind("time").copy()
 
     def joint_positions(self) -> np.ndarray:
-        """q (rad), from the joint position sensors."""
-        return self.data.sensordata[self._s_qpos : self._s_qpos + 2].copy()
+        """q (N, 2), rad, from the joint position sensors."""
+        return self._sensordata[:, self._s_q : self._s_q + 2].copy()
 
     def joint_velocities(self) -> np.ndarray:
-        """q̇ (rad/s), from the joint velocity sensors."""
-        return self.data.sensordata[self._s_qvel : self._s_qvel + 2].copy()
+        """q̇ (N, 2), rad/s, from the joint velocity sensors."""
+        return self._sensordata[:, self._s_qdot : self._s_qdot + 2].copy()
 
     def tip_position(self) -> np.ndarray:
-        """x = (x, y) of the end effector (m)."""
-        return self.data.sensordata[self._s_tip_pos : self._s_tip_pos + 2].copy()
+        """x (N, 2) of the end effector, m."""
+        return self._sensordata[:, self._s_tip_pos : self._s_tip_pos + 2].copy()
 
     def tip_velocity(self) -> np.ndarray:
-        """ẋ of the end effector (m/s)."""
-        return self.data.sensordata[self._s_tip_vel : self._s_tip_vel + 2].copy()
+        """ẋ (N, 2) of the end effector, m/s."""
+        return self._sensordata[:, self._s_tip_vel : self._s_tip_vel + 2].copy()
 
-    def jacobian(self) -> np.ndarray:
-        """Task Jacobian J (2x2, m/rad) of the tip: ẋ = J q̇."""
-        mujoco.mj_jacSite(self.model, self.data, self._jacp, None, self._tip)
-        return self._jacp[:2].copy()
+    def penetration(self) -> np.ndarray:
+        """d (N,), m: how far the tip lies beyond the wall plane along its normal (< 0 in front)."""
+        return self._sensordata[:, self._s_depth].copy()
 
-    def jacobian_dot_qdot(self) -> np.ndarray:
-        """J̇ q̇ (m/s²): the tip acceleration at zero joint acceleration."""
-        mujoco.mj_jacDot(self.model, self.data, self._jacp, None, self.data.site_xpos[self._tip], self._link2)
-        return self._jacp[:2] @ self.data.qvel
+    def wall_force(self) -> np.ndarray:
+        """Force (N, 2), N, that the end effector exerts on the wall: ke d⁺ along the wall normal.
 
-    # --- dynamics -------------------------------------------------------------------------------
+        This is MuJoCo's own wall force (the actuator's clamped affine bias −ke d, read here from
+        its length at the current state rather than from ``actuator_force``, which only the
+        acceleration stage computes).  Zero before contact and never pulling.
+        """
+        depth = self._sensordata[:, self._s_depth]
+        return (self.wall_stiffness * np.maximum(depth, 0.0))[:, None] * self.wall_normal
+
+    def measure(self) -> Measurement:
+        """Everything the environment senses at the current state, as one :class:`Measurement`."""
+        return Measurement(*_measure(self._sensordata, self._sensor_addresses, self.wall_stiffness, self.wall_normal))
+
+    @property
+    def sensordata(self) -> np.ndarray:
+        """MuJoCo's sensor rows (N, nsensordata), live and read-only; read by kernels with :func:`sensors_at`."""
+        return self._sensordata
+
+    @property
+    def sensor_addresses(self) -> np.ndarray:
+        """Addresses in a sensor row of q, q̇, the tip position, its velocity and the penetration."""
+        return self._sensor_addresses
+
+    @property
+    def sparse_mass(self) -> np.ndarray:
+        """MuJoCo's sparse inertia rows (N, nM), live and read-only; read with :func:`mass_at`."""
+        return self._sparse_mass
+
+    @property
+    def mass_index(self) -> np.ndarray:
+        """Index map of the dense 2×2 inertia (row-major) into a sparse row."""
+        return self._mass_index
+
+    @property
+    def bias(self) -> np.ndarray:
+        """MuJoCo's C q̇ + G rows (N, 2), live and read-only."""
+        return self._qfrc_bias
+
     def mass_matrix(self) -> np.ndarray:
-        """Joint-space inertia M(q) (2x2, kg m²)."""
-        mujoco.mj_fullM(self.model, self.data, self._full_mass)
-        return self._full_mass.copy()
+        """Joint-space inertia M(q) (N, 2, 2), kg m², MuJoCo's (current at the new state)."""
+        return self._sparse_mass[:, self._mass_index].reshape(self.num_sims, 2, 2)
 
     def bias_torques(self) -> np.ndarray:
-        """C(q, q̇) q̇ + G(q) (N m): Coriolis, centrifugal and gravity torques."""
-        return self.data.qfrc_bias.copy()
+        """C(q, q̇) q̇ + G(q) (N, 2), N m: Coriolis, centrifugal and gravity torques (MuJoCo's)."""
+        return self._qfrc_bias.copy()
 
-    # --- the wall -----------------------------------------------------------------------------
-    def wall_force(self) -> np.ndarray:
-        """Force (N) the end effector exerts on the wall, from the spring-length sensor.
+    def jacobian(self, q: np.ndarray | None = None) -> np.ndarray:
+        """Tip Jacobian J (N, 2, 2), m/rad, closed form at the current q (or at ``q``)."""
+        return jacobian(self.joint_positions() if q is None else q, self.link_lengths)
 
-        The magnitude is MuJoCo's own passive spring force ke·(L0 − L)⁺ and the direction is the
-        tendon's (from the tip to the anchor, +x within 1e-5 rad).  Positive x means pushing.
-        Zero before contact and never pulling.
-        """
-        m = self.model
-        length = self.data.sensordata[self._s_spring]
-        rest = m.tendon_lengthspring[self._spring, 0]
-        magnitude = m.tendon_stiffness[self._spring] * max(0.0, rest - length)
-        direction = self.data.site_xpos[self._anchor, :2] - self.data.site_xpos[self._tip, :2]
-        return magnitude * direction / np.linalg.norm(direction)
+    def jacobian_dot_qdot(self, q: np.ndarray | None = None, qdot: np.ndarray | None = None) -> np.ndarray:
+        """J̇ q̇ (N, 2), m/s², closed form at the current state (or at ``q``, ``qdot``)."""
+        q = self.joint_positions() if q is None else q
+        qdot = self.joint_velocities() if qdot is None else qdot
+        return jacobian_dot_qdot(q, qdot, self.link_lengths)
+
+    def dynamics(self) -> Dynamics:
+        """M, bias, J and J̇ q̇ at the current state."""
+        jac, jdq = arm_jacobians(self.joint_positions(), self.joint_velocities(), *self.link_lengths)
+        return Dynamics(self.mass_matrix(), self._qfrc_bias.copy(), jac, jdq)
+
+    # --- one simulation as plain MuJoCo objects (rendering, debugging) -------------------------
+    def mj_model(self, sim: int = 0, model: mujoco.MjModel | None = None) -> mujoco.MjModel:
+        """Simulation ``sim``'s model with its own wall, for rendering or any mj_ function."""
+        return self.batch.get_model(sim, model)
+
+    def mj_data(self, sim: int = 0, data: mujoco.MjData | None = None, model: mujoco.MjModel | None = None) -> mujoco.MjData:
+        """Simulation ``sim``'s state as an MjData, its derived fields computed (mj_forward)."""
+        data = self.batch.get_data(sim, data)
+        mujoco.mj_forward(self.mj_model(sim) if model is None else model, data)
+        return data

@@ -1,20 +1,47 @@
-"""Task logic: the scenarios of design.md §3 as references xd, ẋd, ẍd, fd, ḟd.
+"""Task logic: the scenarios of design.md §3 as references xd, ẋd, ẍd, fd, ḟd for N envs at once.
 
-References are functions of the control time t (s) and the contact time tc (s, None before the
-force phase starts).  Forces are 2-vectors in N along (x, y); the wall normal is +x, so the
-desired force the end effector exerts on the wall is (fd, 0).
+References are functions of each env's control time t (N,), s, and its contact time tc (N,), s
+(the force phase starts once contact is sensed).  They are laid out in the wall's frame: the
+desired force is the target magnitude along the wall normal n, and the motion reference runs
+along the wall tangent t̂ = (−n_y, n_x).  For the paper's wall (n = +x) the desired force is
+(fd, 0) and the tracking sinusoid runs along y.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ._jit import jit
+from .physics import WALL_PIVOT_HEIGHT
 
 #: Start of the tip (m) in every scenario (paper §3.2).
 START_POSITION = (1.0, 1.0)
 #: Desired tip position (m) of the regulation scenario, also the tracking scenario's mean.
 TARGET_POSITION = (1.5, 0.886)
+#: The nominal wall's pivot (m): x0 = 1.2 m at the height where the regulation path crosses it.
+NOMINAL_WALL_POINT = (1.2, WALL_PIVOT_HEIGHT)
+
+
+def wall_axes(normal_angle) -> tuple[np.ndarray, np.ndarray]:
+    """Unit normal n and tangent t̂ = (−n_y, n_x) of walls turned by ``normal_angle`` (N,), rad: (N, 2) each."""
+    a = np.asarray(normal_angle, dtype=float)
+    c, s = np.cos(a), np.sin(a)
+    return np.stack([c, s], axis=-1), np.stack([-s, c], axis=-1)
+
+
+def reference_target(normal_angle) -> np.ndarray:
+    """The motion reference's centre (N, 2), m: (1.5, 0.886) turned with the wall about its pivot.
+
+    For a wall turned by θ about the nominal pivot, the target keeps its place in the wall's
+    frame: 0.3 m behind the plane, 0.0684 m below the pivot along the tangent.
+    """
+    normal, tangent = wall_axes(normal_angle)
+    rel = np.subtract(TARGET_POSITION, NOMINAL_WALL_POINT)
+    # rel in the nominal frame is (along n0 = x, along t0 = y)
+    return np.add(NOMINAL_WALL_POINT, rel[0] * normal + rel[1] * tangent)
 
 
 @dataclass(frozen=True)
@@ -24,7 +51,7 @@ class Task:
     Attributes:
         name: "regulation" or "tracking".
         duration: episode length, s.
-        position_amplitude: amplitude of the sinusoid in y, m (0 for regulation).
+        position_amplitude: amplitude of the sinusoid along the wall tangent, m (0 for regulation).
         position_frequency: its frequency, Hz.
         force_amplitude_ratio: amplitude of the force sinusoid as a fraction of the target force.
         force_frequency: its frequency, Hz.
@@ -37,26 +64,65 @@ class Task:
     force_amplitude_ratio: float = 0.0
     force_frequency: float = 0.0
 
-    def motion_reference(self, t: float, target=TARGET_POSITION):
-        """(xd, ẋd, ẍd) at time t: m, m/s, m/s²."""
-        w = 2.0 * np.pi * self.position_frequency
-        a = self.position_amplitude
-        xd = np.array([target[0], target[1] + a * np.sin(w * t)])
-        xd_dot = np.array([0.0, a * w * np.cos(w * t)])
-        xd_ddot = np.array([0.0, -a * w * w * np.sin(w * t)])
-        return xd, xd_dot, xd_ddot
+    @property
+    def parameters(self) -> np.ndarray:
+        """(amplitude m, frequency Hz, force amplitude ratio, force frequency Hz), for :func:`references_at`."""
+        return np.array([self.position_amplitude, self.position_frequency, self.force_amplitude_ratio,
+                         self.force_frequency])  # fmt: skip
 
-    def force_reference(self, t: float, contact_time: float | None, force_target: float):
-        """(fd, ḟd) at time t: N, N/s; zero until contact is sensed (paper §3.1)."""
-        if contact_time is None:
-            return np.zeros(2), np.zeros(2)
-        w = 2.0 * np.pi * self.force_frequency
-        amp = self.force_amplitude_ratio * force_target
-        s = t - contact_time
-        return (
-            np.array([force_target + amp * np.sin(w * s), 0.0]),
-            np.array([amp * w * np.cos(w * s), 0.0]),
-        )
+    def references(self, t, contact_time, force_phase, force_target, target, normal, tangent):
+        """The references of N envs at their control times ``t`` (N,), s.
+
+        Args:
+            t: control time (N,), s.
+            contact_time: when contact was first sensed (N,), s (any value before).
+            force_phase: (N,) bool: contact has been sensed.
+            force_target: the episode's target normal force (N,), N.
+            target: the motion reference's centre (N, 2), m.
+            normal, tangent: the wall's unit normal and tangent (N, 2).
+
+        Returns:
+            xd, ẋd, ẍd (N, 2): m, m/s, m/s²; fd, ḟd (N, 2): N, N/s (fd n and ḟd n); and the
+            desired normal force fd (N,), N.  The force is zero until contact is sensed.
+        """
+        return _references(t, contact_time, force_phase, force_target, target, normal, tangent, self.parameters)
+
+
+@jit
+def references_at(t, contact_time, force_phase, force_target, target, normal, tangent, task, xd, xd_dot, xd_ddot, fd,
+                  fd_dot):  # fmt: skip
+    """One env's references at control time t (s), written into the (2,) arrays xd … ḟd; returns fd (N).
+
+    ``task`` is :attr:`Task.parameters`.  The motion is the centre ``target`` plus a sinusoid along
+    the wall ``tangent``; the force is off until contact (``force_phase``), then the target plus
+    a sinusoid from the ``contact_time`` on, along the wall ``normal``.
+    """
+    wp, wf = 2.0 * math.pi * task[1], 2.0 * math.pi * task[3]
+    s, c = math.sin(wp * t), math.cos(wp * t)
+    along, speed, accel = task[0] * s, task[0] * wp * c, -task[0] * wp * wp * s
+    magnitude = rate = 0.0
+    if force_phase:
+        phase = wf * (t - contact_time)
+        magnitude = force_target * (1.0 + task[2] * math.sin(phase))
+        rate = force_target * task[2] * wf * math.cos(phase)
+    for k in range(2):
+        xd[k] = target[k] + along * tangent[k]
+        xd_dot[k] = speed * tangent[k]
+        xd_ddot[k] = accel * tangent[k]
+        fd[k] = magnitude * normal[k]
+        fd_dot[k] = rate * normal[k]
+    return magnitude
+
+
+@jit
+def _references(t, contact_time, force_phase, force_target, target, normal, tangent, task):
+    n = t.shape[0]
+    xd, xd_dot, xd_ddot = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
+    fd, fd_dot, fd_n = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
+    for i in range(n):
+        fd_n[i] = references_at(t[i], contact_time[i], force_phase[i], force_target[i], target[i], normal[i], tangent[i],
+                                task, xd[i], xd_dot[i], xd_ddot[i], fd[i], fd_dot[i])  # fmt: skip
+    return xd, xd_dot, xd_ddot, fd, fd_dot, fd_n
 
 
 TASKS = {

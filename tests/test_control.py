@@ -1,36 +1,67 @@
-"""The pure control laws: broadcasting, the consistent eq. 7 and the stability bound."""
+"""The control laws: the servo against the textbook eqs. 2–7, the stability bound, the sampled loop."""
 
 import numpy as np
+import pytest
 
 from rcforce_gym import control
 
 
-def test_laws_broadcast_over_a_batch():
+def _inv(m):
+    return np.linalg.inv(m)
+
+
+def textbook_torque(mass, bias, jac, jdq, accel, f, v, ka):
+    """τ = M J⁻¹ (a − J̇q̇) + bias + Jᵀ h with h = f + Λ Ka⁻¹ v, Λ = (J M⁻¹ Jᵀ)⁻¹ (design.md §2), as written."""
+    lam = _inv(jac @ _inv(mass) @ jac.T)
+    h = f + lam @ v / ka
+    return mass @ _inv(jac) @ (accel - jdq) + bias + jac.T @ h
+
+
+def _random_case(rng):
+    c = rng.uniform(-0.5, 0.5)
+    mass = np.array([[2.0 + c, 0.5 + c / 2], [0.5 + c / 2, 0.33]])
+    jac = rng.normal(size=(2, 2)) + 2 * np.eye(2)
+    return mass, jac, *(rng.normal(size=2) for _ in range(8))
+
+
+def test_servo_is_the_textbook_inverse_dynamics_with_partial_compensation():
     rng = np.random.default_rng(1)
-    n = 5
-    mass = np.array([[[2.0 + c, 0.5 + c / 2], [0.5 + c / 2, 0.33]] for c in rng.uniform(-0.5, 0.5, n)])
-    jac = rng.normal(size=(n, 2, 2)) + 2 * np.eye(2)
-    f, v = rng.normal(size=(n, 2)), rng.normal(size=(n, 2))
-    h = control.compensation_force(f, v, mass, jac)
-    tau = control.inverse_dynamics_torque(mass, f, jac, v, f, h)
-    vr = control.reaction_compensation_v(f, v, f, v, np.ones((n, 2)), np.full(n, 1000.0), 5.0, 6000.0, 150.0)
-    assert h.shape == tau.shape == vr.shape == (n, 2)
+    n = 20
+    cases = [_random_case(rng) for _ in range(n)]
+    mass, jac, bias, jdq, x, xdot, xd, xd_dot, xd_ddot, f = (np.array([c[k] for c in cases]) for k in range(10))
+    v = rng.normal(size=(n, 2)) * 50
+    gains = control.PositionGains(ka=2.5, kv=20.0, kp=100.0)
+    tau = control.servo_torque(mass, bias, jac, jdq, x, xdot, xd, xd_dot, xd_ddot, f, v, gains.ka, gains.kv, gains.kp)
     for i in range(n):
-        np.testing.assert_allclose(h[i], control.compensation_force(f[i], v[i], mass[i], jac[i]), rtol=1e-12)
-        np.testing.assert_allclose(vr[i], control.reaction_compensation_v(f[i], v[i], f[i], v[i], 1.0, 1000.0, 5.0, 6000.0, 150.0))
+        accel = xd_ddot[i] + (gains.kv * (xd_dot[i] - xdot[i]) + gains.kp * (xd[i] - x[i])) / gains.ka
+        expected = textbook_torque(mass[i], bias[i], jac[i], jdq[i], accel, f[i], v[i], gains.ka)
+        np.testing.assert_allclose(tau[i], expected, rtol=1e-9, atol=1e-9)
 
 
 def test_partial_compensation_gives_eq7_for_any_ka():
-    """With h = f + Λ Ka⁻¹ v the tip acceleration is a − Ka⁻¹ v exactly (eq. 6 → eq. 7)."""
+    """With h = f + Λ Ka⁻¹ v the tip acceleration is a + Ka⁻¹ v, so Ka ëp + Kv ėp + Kp ep = −v (eq. 6 → 7)."""
     gains = control.PositionGains(ka=2.5, kv=20.0, kp=100.0)
-    mass = np.array([[3.1, 0.9], [0.9, 0.4]])
-    jac = np.array([[-0.7, -0.3], [1.2, 0.6]])
-    f, v, a = np.array([12.0, 0.5]), np.array([-40.0, 8.0]), np.array([0.3, -1.1])
-    h = control.compensation_force(f, v, mass, jac, gains)
-    # ẍ = a + J M⁻¹ Jᵀ (h − f)  (paper §2.2)
-    xddot = a + jac @ np.linalg.solve(mass, jac.T @ (h - f))
-    # so ëp = ẍd − ẍ gives Ka ëp + Kv ėp + Kp ep = −v
-    np.testing.assert_allclose(gains.ka * (xddot - a), v, rtol=1e-12)
+    mass = np.array([[[3.1, 0.9], [0.9, 0.4]]])
+    jac = np.array([[[-0.7, -0.3], [1.2, 0.6]]])
+    bias, jdq = np.array([[1.0, -2.0]]), np.array([[0.2, 0.1]])
+    x, xdot, xd, xd_dot, xd_ddot = (np.array([v]) for v in ([1.1, 0.9], [0.3, -0.2], [1.5, 0.886], [0.0, 0.1], [0.0, -0.3]))
+    f, v = np.array([[12.0, 0.5]]), np.array([[-40.0, 8.0]])
+    tau = control.servo_torque(mass, bias, jac, jdq, x, xdot, xd, xd_dot, xd_ddot, f, v, gains.ka, gains.kv, gains.kp)[0]
+    # the arm's response with the true force equal to the sensed one: M q̈ + bias + Jᵀ f = τ
+    qddot = np.linalg.solve(mass[0], tau - bias[0] - jac[0].T @ f[0])
+    xddot = jac[0] @ qddot + jdq[0]
+    ep, ep_dot, ep_ddot = xd[0] - x[0], xd_dot[0] - xdot[0], xd_ddot[0] - xddot
+    np.testing.assert_allclose(gains.ka * ep_ddot + gains.kv * ep_dot + gains.kp * ep, -v[0], rtol=1e-10, atol=1e-10)
+
+
+def test_reaction_compensation_law():
+    ef, int_ef, fdot, xdot, f = (np.array([[a, b]]) for a, b in ((2.0, 0.1), (0.3, -0.01), (5.0, 0.0), (0.01, 0.2), (18.0, 0.0)))
+    v = control.reaction_compensation_v(ef, int_ef, fdot, xdot, f, np.array([1000.0]), np.array([5.0]),
+                                        np.array([6000.0]), np.array([150.0]))[0]  # fmt: skip
+    sigma = 1.0 - np.exp(-((f[0] / control.SWITCH_FORCE) ** 2))
+    expected = 1000.0 * ef[0] + 5.0 * sigma * (fdot[0] - 150.0 * xdot[0]) + 6000.0 * int_ef[0]
+    np.testing.assert_allclose(v, expected, rtol=1e-12)
+    assert sigma[1] == 0.0  # the free direction gets no damping
 
 
 def test_stability_bound_and_poles_agree():
@@ -45,3 +76,43 @@ def test_stability_bound_and_poles_agree():
 def test_contact_switch_is_off_in_free_motion_and_on_in_contact():
     s = control.contact_switch(np.array([0.0, 0.05, 1.5, 20.0]))
     assert s[0] == 0.0 and s[1] < 0.011 and s[2] > 0.999 and s[3] == 1.0
+
+
+def test_sampled_loop_tends_to_the_continuous_poles():
+    """As the period shrinks, ln(z)/T of the sampled model's poles approach the continuous roots."""
+    kfp, kfv, kfi, ke = 1000.0, 5.0, 6000.0, 150.0
+    period = 1e-6
+    z = control.sampled_force_loop_poles(kfp, kfv, kfi, ke, period)
+    s = np.sort(np.log(z.astype(complex)).real / period)
+    # the three force poles, plus the filter state's pole at z = 0 (α = 1: no memory) removed
+    s = s[np.isfinite(s)][-3:]
+    np.testing.assert_allclose(s, np.sort(control.force_dynamics_poles(kfp, kfv, kfi, ke).real), rtol=0.02)
+
+
+def test_sampled_loop_bound_matches_the_continuous_bound_at_fast_sampling():
+    kfp, kfv, ke = 10.0, 0.1, 150.0
+    bound = control.max_stable_kfi(kfp, kfv, ke)
+    assert control.sampled_loop_stable(kfp, kfv, 0.95 * bound, ke, 1e-5)
+    assert not control.sampled_loop_stable(kfp, kfv, 1.05 * bound, ke, 1e-5)
+
+
+def test_paper_gains_lose_stability_between_500_and_250_hz_and_delay_costs_rate():
+    """The paper's gains: stable sampled at 500 Hz, unstable at 250 Hz; a sensor delay needs a faster loop."""
+    kfp, kfv, kfi, ke = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI, 150.0
+    assert control.sampled_loop_stable(kfp, kfv, kfi, ke, 1 / 500)
+    assert not control.sampled_loop_stable(kfp, kfv, kfi, ke, 1 / 250)
+    longest = control.max_stable_period(kfp, kfv, kfi, ke)
+    assert 1 / 500 < longest < 1 / 250
+    assert control.max_stable_period(kfp, kfv, kfi, ke, sensor_delay=1) < longest
+
+
+@pytest.mark.parametrize("mu", [control.NOMINAL_INVERSE_MASS])
+def test_nominal_inverse_mass_is_the_arms_at_the_contact_pose(mu):
+    from rcforce_gym.core import inverse_kinematics
+    from rcforce_gym.physics import ArmWallPhysics
+
+    p = ArmWallPhysics(1)
+    p.set_state(None, inverse_kinematics([[1.2, 0.9544]]), np.zeros((1, 2)))
+    dyn = p.dynamics()
+    lam_inv = dyn.jacobian[0] @ np.linalg.solve(dyn.mass_matrix[0], dyn.jacobian[0].T)
+    assert lam_inv[0, 0] == pytest.approx(mu, rel=1e-4)

@@ -1,5 +1,6 @@
-"""ContactForce-v0: API conformance, determinism, the inner loop, the wall, bad input."""
+"""ContactForce-v0: API conformance, determinism, the inner loop, the wall, control rates, bad input."""
 
+import copy
 import inspect
 import pickle
 import re
@@ -8,12 +9,13 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rcforce_gym
-from rcforce_gym.env import ContactForceEnv
 from agents import ReactionCompensation
+from rcforce_gym.env import ContactForceEnv
 
 MODES = ("residual", "torque", "gains")
 TASKS = ("regulation", "tracking")
@@ -48,20 +50,23 @@ def _same(a, b):
 
 
 def test_same_seed_same_episode_bit_for_bit():
-    env = gym.make("ContactForce-v0", randomize=True, action_mode="torque")
+    env = gym.make("ContactForce-v0", randomize=True, action_mode="torque", force_noise_std=0.05)
     actions = np.random.default_rng(3).uniform(-1, 1, (300, 2))
     _same(_episode(env, 7, actions), _episode(env, 7, actions))
     other = _episode(env, 8, actions)
     assert not np.array_equal(other[0][0], _episode(env, 7, actions)[0][0])
 
 
-def test_env_pickles_and_runs_in_vector_envs():
-    env = gym.make("ContactForce-v0")
+def test_env_pickles_and_deepcopies_even_after_rendering_and_runs_in_vector_envs():
+    env = gym.make("ContactForce-v0", render_mode="rgb_array")
     env.reset(seed=0)
-    clone = pickle.loads(pickle.dumps(env))
-    o1, *_ = env.step(np.zeros(2))
-    o2, *_ = clone.step(np.zeros(2))
-    assert np.array_equal(o1, o2)
+    env.render()
+    for clone in (pickle.loads(pickle.dumps(env)), copy.deepcopy(env)):
+        o1, *_ = env.step(np.zeros(2))
+        o2, *_ = clone.step(np.zeros(2))
+        assert np.array_equal(o1, o2)
+        env.reset(seed=0)
+        env.render()
 
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.vec_env import SubprocVecEnv
@@ -85,17 +90,23 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
     env = gym.make("ContactForce-v0", action_mode="gains", frame_skip=5)
     env.reset(seed=0)
     for _ in range(100):
-        _, r, *_, info = env.step(env.action_space.sample())
+        _, r, te, tr, info = env.step(env.action_space.sample())
         terms = [v for k, v in info.items() if k.startswith("reward_")]
         assert len(terms) == 4 and r == pytest.approx(sum(terms), abs=1e-12)
-        for key in ("time", "force", "force_desired", "position", "position_desired", "torque", "contact",
-                    "clipped", "sim_unstable"):
+        dense = r - info["reward_termination"]
+        assert -0.4 - 1e-12 <= dense <= 0.9 + 1e-12  # the mean over the control steps of the step
+        if te or tr:
+            env.reset()
+            continue
+        for key in ("time", "force", "force_true", "force_desired", "position", "position_desired", "torque", "contact",
+                    "clipped", "sim_unstable", "unsafe_force", "wall_normal", "gains"):  # fmt: skip
             assert key in info
         assert np.asarray(info["force"]).shape == (2,) and np.asarray(info["torque"]).shape == (2,)
+        assert len(info["substeps"]) == 5 and info["substeps"][-1]["time"] == info["time"]
 
 
 def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
-    """Residual action 0: Ka ëp + Kv ėp + Kp ep = 0 within 1 mm up to contact; then 45 N."""
+    """Residual action 0: Ka ëp + Kv ėp + Kp ep = 0 within 1 mm up to contact (1 kHz servo); then 45 N."""
     env = gym.make("ContactForce-v0")
     obs, info = env.reset(seed=0)
     x0 = info["position"]
@@ -115,7 +126,7 @@ def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
 
 
 def test_wall_force_through_the_impact():
-    """Regulation scenario: sensed = ke (x − x0)⁺ within 0.05 N at every step, never pulling."""
+    """Regulation scenario: the force is ke (x − x0)⁺ at every step (measured now, not a step late)."""
     env = gym.make("ContactForce-v0")
     pol = ReactionCompensation(env)
     obs, info = env.reset(seed=0)
@@ -124,13 +135,11 @@ def test_wall_force_through_the_impact():
         obs, _, te, tr, info = env.step(pol.predict(obs)[0])
         done = te or tr
         spring = 150.0 * max(0.0, info["position"][0] - 1.2)
-        assert abs(info["force_true"][0] - spring) < 0.05
-        assert info["force_true"][0] >= 0.0
-        if spring == 0.0:
-            assert info["force_true"][0] == 0.0
+        assert abs(info["force_true"][0] - spring) < 1e-9
+        assert info["force_true"][1] == 0.0
         n_contact += spring > 0
-    assert n_contact > 1500
-    assert env.unwrapped.physics.warning_count() == 0
+    assert n_contact > 1800
+    assert env.unwrapped.physics.warning_count()[0] == 0
 
 
 def test_random_actions_raise_no_mujoco_warning():
@@ -142,23 +151,72 @@ def test_random_actions_raise_no_mujoco_warning():
         while not done:
             *_, te, tr, info = env.step(env.action_space.sample())
             done = te or tr
-        assert env.unwrapped.physics.warning_count() == 0, mode
+        assert env.unwrapped.physics.warning_count()[0] == 0, mode
 
 
-def test_bad_actions():
+def test_control_rates_run_and_the_paper_gains_warn_below_their_sampled_bound():
+    for hz, stable in ((500.0, True), (250.0, False)):
+        env = gym.make("ContactForce-v0", control_frequency=hz)
+        assert env.unwrapped.dt == pytest.approx(1 / hz) and env.metadata["render_fps"] == round(hz)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            pol = ReactionCompensation(env)
+        messages = [str(w.message) for w in caught]
+        if stable:
+            assert not messages
+        else:
+            assert any("sampled once per period" in m and "385 Hz" in m for m in messages), messages
+        obs, info = env.reset(seed=0)
+        n, done = 0, False
+        while not done:
+            obs, _, te, tr, info = env.step(pol.predict(obs)[0])
+            n, done = n + 1, te or tr
+        assert te != stable
+        if stable:
+            assert n == 1000 and info["time"] == pytest.approx(2.0)
+            assert info["force_true"][0] == pytest.approx(20.0, abs=0.01)
+
+
+def test_physics_substeps_when_the_control_period_is_long():
+    env = gym.make("ContactForce-v0", control_frequency=300.0).unwrapped
+    assert env.config.substeps == 4 and env.config.physics_timestep == pytest.approx(1 / 1200)
+    with pytest.raises(ValueError, match="physics_timestep"):
+        gym.make("ContactForce-v0", physics_timestep=0.0003)  # does not divide 1 ms
+
+
+def test_bad_actions_are_refused_and_change_nothing():
     env = gym.make("ContactForce-v0")
-    obs0, _ = env.reset(seed=0)
-    for bad in ([np.nan, 0.0], [0.0, np.inf]):
-        with pytest.raises(ValueError, match="finite"):
-            env.step(np.array(bad))
-    with pytest.raises(ValueError, match="shape"):
-        env.step(np.zeros(3))
-    # the env is untouched and usable
-    assert env.unwrapped._step_count == 0
+    env.reset(seed=0)
+    before = env.unwrapped.core.now.copy()
+    bad = ([np.nan, 0.0], [0.0, np.inf], np.zeros(3), None, "0.5", ["0.1", "0.2"], [10**400, 0],
+           np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[D]"), np.ma.masked_array([0.1, 0.2], mask=[0, 1]),
+           [[0.1, 0.2]], {"a": 1})  # fmt: skip
+    for action in bad:
+        with pytest.raises(ValueError, match="action"):
+            env.step(action)
+    assert env.unwrapped.core.now.tobytes() == before.tobytes()
+    assert env.unwrapped.core.step_count[0] == 0
     obs, r, te, tr, info = env.step(np.array([5.0, 0.0]))
     assert info["clipped"] and np.isfinite(r) and np.all(np.isfinite(obs))
     obs, r, te, tr, info = env.step(np.zeros(2))
     assert not info["clipped"]
+
+
+def test_step_before_reset_or_after_the_end_raises():
+    env = ContactForceEnv(frame_skip=100)
+    with pytest.raises(ResetNeeded):
+        env.step(np.zeros(2))
+    with pytest.raises(ResetNeeded):
+        ContactForceEnv(render_mode="rgb_array").render()
+    env.reset(seed=0)
+    done = False
+    while not done:
+        *_, te, tr, _ = env.step(np.zeros(2))
+        done = te or tr
+    with pytest.raises(ResetNeeded, match="reset"):
+        env.step(np.zeros(2))
+    env.reset()
+    env.step(np.zeros(2))
 
 
 @pytest.mark.parametrize(
@@ -166,23 +224,34 @@ def test_bad_actions():
     [
         ({"action_mode": "velocity"}, "action_mode"),
         ({"task": "juggling"}, "task"),
+        ({"task": ["regulation"]}, "task"),
         ({"wall_stiffness": 0.0}, "wall_stiffness"),
         ({"wall_stiffness": -150.0}, "wall_stiffness"),
+        ({"wall_stiffness": "150"}, "wall_stiffness"),
         ({"stiffness_estimate": -1.0}, "stiffness_estimate"),
+        ({"stiffness_estimate": True}, "stiffness_estimate"),
         ({"wall_position": 2.5}, "wall_position"),
         ({"wall_position": 0.9}, "wall_position"),
         ({"force_noise_std": -0.1}, "force_noise_std"),
         ({"frame_skip": 0}, "frame_skip"),
+        ({"frame_skip": 2.0}, "frame_skip"),
         ({"torque_limit": -5.0}, "torque_limit"),
         ({"force_target": float("nan")}, "force_target"),
+        ({"control_frequency": 5.0}, "control_frequency"),
+        ({"integrator": "leapfrog"}, "integrator"),
+        ({"sensor_delay": 1.5}, "sensor_delay"),
+        ({"force_filter_hz": 0.0}, "force_filter_hz"),
+        ({"force_bias": (0.1,)}, "force_bias"),
         ({"randomize": {"wall_stiffnes": (1, 2)}}, "randomize"),
         ({"randomize": {"wall_position": (1.1, 1.7)}}, "randomize"),
+        ({"width": 0}, "width"),
+        ({"render_mode": "ascii"}, "render_mode"),
     ],
 )
 def test_bad_constructor_arguments_name_the_argument_and_range(kwargs, argument):
     with pytest.raises(ValueError, match=re.escape(argument)) as err:
         gym.make("ContactForce-v0", **kwargs)
-    assert re.search(r"must|valid", str(err.value))
+    assert re.search(r"must|valid|unknown", str(err.value))
 
 
 def test_documented_defaults_match_the_signature():
@@ -199,6 +268,7 @@ def test_documented_defaults_match_the_signature():
 
 def test_frame_skip_and_episode_length():
     env = gym.make("ContactForce-v0", task="tracking", frame_skip=10)
+    assert env.unwrapped.dt == pytest.approx(0.01) and env.metadata["render_fps"] == 100
     env.reset(seed=0)
     n, done = 0, False
     while not done:
@@ -223,15 +293,20 @@ def test_unsafe_force_terminates_without_nan():
         obs, r, te, tr, info = env.step(np.array([0.0, -1.0]))  # elbow driven into the wall
         done = te or tr
         assert np.all(np.isfinite(obs)) and np.isfinite(r)
-    assert te and info["unsafe_force"] and info["reward_termination"] < 0
+    assert te and info["unsafe_force"] and info["reward_termination"] == -50.0
 
 
-def test_rgb_array_render_shows_the_scene():
-    env = gym.make("ContactForce-v0", render_mode="rgb_array")
-    obs, _ = env.reset(seed=0)
+def test_rgb_and_depth_renders_show_the_scene():
+    env = gym.make("ContactForce-v0", render_mode="rgb_array", width=320, height=240)
+    env.reset(seed=0)
     frame = env.render()
-    assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8
+    assert frame.shape == (240, 320, 3) and frame.dtype == np.uint8
     assert frame.std() > 10  # not a blank image
+    env.close()
+    env = gym.make("ContactForce-v0", render_mode="depth_array", width=160, height=120)
+    env.reset(seed=0)
+    depth = env.render()
+    assert depth.shape == (120, 160) and depth.dtype == np.float32 and depth.std() > 0
     env.close()
 
 

@@ -7,26 +7,29 @@
   both joints rotate about +z.  q1 is measured from +x, q2 is link 2 relative to link 1.
 
   The wall is the paper's massless, undamped, frictionless linear spring
-  f = ke (x - x0) for x > x0, zero otherwise.  MuJoCo computes it inside its own step as the
-  passive force of a spatial tendon from the tip site to an anchor site far out along +x
-  (design.md §1): stiffness = ke, dead-band springlength = "L0 L1" with L0 the anchor's
-  distance from the wall plane, so the spring acts only when the tendon is shorter than L0,
-  i.e. when the tip is beyond the wall.  The tangential leak is |y - y_anchor| / L0 of the
-  normal force (below 1e-5 of it here).  Nothing collides: every geom has contype 0.
-  The environment moves the anchor and rewrites stiffness and L0 when the wall is randomized.
+  f = ke d for a penetration d > 0 of the tip beyond the wall plane, zero otherwise.  MuJoCo
+  computes it inside its own step (at every RK4 stage) as the force of an actuator with a site
+  transmission: site = the tip, refsite = the wall frame, gear along the frame's x axis (the wall
+  normal, into the wall).  Its length is then exactly d = n . (p_tip - p_wall), its moment arm is
+  n^T J_tip, and its force is affine in its length, bias = -ke d, clamped by forcerange to
+  (-inf, 0]: the wall pushes back along -n with ke d when d > 0 and never pulls.  The force has no
+  tangential part at all (a tendon to a far anchor has one of |y - y_anchor| / L0, design.md §1),
+  no mass and no contact solver.  Its control input has gain 0: nothing but the tip moves it.
+  The environment moves and turns the wall frame, and sets ke, per simulation.
+  Nothing collides: every geom has contype 0.
 -->
 <mujoco model="two_link_wall">
   <compiler angle="radian" autolimits="true"/>
-  <!-- physics step 0.5 ms, half the 1 ms control period of design.md §1: the environment's
-       inverse-dynamics servo runs at every physics step.  At 1 ms RK4 misses the reaction-
-       compensation transient (overshoot 12.9 % against 2.7 % converged); 0.5 ms is within
-       0.05 points of the converged value.  Gravity 9.81 m/s² along -y (design.md §1). -->
-  <option timestep="0.0005" integrator="RK4" gravity="0 -9.81 0">
-    <flag contact="disable"/>
+  <!-- physics step 1 ms = the default control period, RK4: the convergence study in the README
+       (benchmarks/convergence.py) puts RC overshoot within 0.01 points of the converged value at
+       1 ms.  The environment sets the step from its control_frequency and physics_timestep.
+       Gravity 9.81 m/s² along -y (design.md §1).  Contacts and the constraint solver are off:
+       the model has no contact, limit, friction-loss or equality constraint (turn constraint
+       back on if you add joint limits or friction loss). -->
+  <option timestep="0.001" integrator="RK4" gravity="0 -9.81 0">
+    <flag contact="disable" constraint="disable"/>
   </option>
 
-  <!-- fixed scene size: the far wall-spring anchor would otherwise make MuJoCo's automatic
-       extent 1e5 m and push the near clipping plane past the arm -->
   <statistic extent="2" center="0.75 0.5 0"/>
 
   <visual>
@@ -54,11 +57,12 @@
     <geom name="backdrop" type="plane" pos="0.75 0.5 -0.1" size="4 4 0.1" material="grid" contype="0" conaffinity="0"/>
     <geom name="base" type="cylinder" size="0.06 0.02" contype="0" conaffinity="0" mass="0" rgba="0.2 0.2 0.2 1"/>
 
-    <!-- wall plane x = x0 = 1.2 m (paper §3.1); the box's face at x0 is the contact plane -->
-    <geom name="wall" type="box" pos="1.225 0.5 0" size="0.025 1.2 0.05" contype="0" conaffinity="0" mass="0" rgba="0.55 0.35 0.2 0.6"/>
-    <!-- anchor of the wall spring: L0 = 1e5 m out along the wall normal (+x), at the
-         regulation scenario's contact height y = 0.886 m (paper §3.2) -->
-    <site name="wall_anchor" pos="100001.2 0.886 0" size="0.01"/>
+    <!-- the wall frame: origin on the wall plane x = x0 = 1.2 m (paper §3.1) at the height where
+         the regulation scenario's tip meets it, x axis along the wall normal into the wall.
+         The environment moves it (wall_position) and turns it about z (wall_normal_angle). -->
+    <site name="wall_frame" pos="1.2 0.9544 0" size="0.01" rgba="0.55 0.35 0.2 0"/>
+    <!-- visual slab behind the contact plane; the environment keeps it in the wall frame -->
+    <geom name="wall" type="box" pos="1.225 0.9544 0" size="0.025 1.2 0.05" contype="0" conaffinity="0" mass="0" rgba="0.55 0.35 0.2 0.6"/>
 
     <body name="link1" childclass="link">
       <joint name="shoulder"/>
@@ -71,25 +75,20 @@
         <!-- l2 = 1 m, m2 = 1 kg, same rod model -->
         <inertial pos="0.5 0 0" mass="1.0" diaginertia="1e-6 0.0833333333333333 0.0833333333333333"/>
         <geom name="link2_geom" fromto="0 0 0 1 0 0" rgba="0.3 0.6 0.8 1"/>
-        <!-- the end effector is the tip of link 2 (a point: contact starts exactly at x0) -->
+        <!-- the end effector is the tip of link 2 (a point: contact starts exactly at the plane) -->
         <site name="tip" pos="1 0 0" size="0.035" rgba="0.9 0.2 0.2 1"/>
       </body>
     </body>
   </worldbody>
 
-  <tendon>
-    <!-- the wall spring: ke = 150 N/m (paper §3.1); springlength = "L0 L1" is a dead-band,
-         L0 = anchor distance from the wall plane, L1 far beyond any reachable length -->
-    <spatial name="wall_spring" stiffness="150" damping="0" springlength="100000 300000" group="3">
-      <site site="tip"/>
-      <site site="wall_anchor"/>
-    </spatial>
-  </tendon>
-
   <actuator>
     <!-- ideal joint torque sources (N m); limits, when wanted, are applied by the environment -->
     <motor name="shoulder_motor" joint="shoulder" gear="1"/>
     <motor name="elbow_motor" joint="elbow" gear="1"/>
+    <!-- the wall spring: ke = 150 N/m (paper §3.1) in biasprm[1] = -ke; length = penetration -->
+    <general name="wall_spring" site="tip" refsite="wall_frame" gear="1 0 0 0 0 0"
+             gaintype="fixed" gainprm="0" biastype="affine" biasprm="0 -150 0"
+             forcelimited="true" forcerange="-1e12 0"/>
   </actuator>
 
   <sensor>
@@ -99,7 +98,7 @@
     <jointvel name="elbow_vel" joint="elbow"/>
     <framepos name="tip_pos" objtype="site" objname="tip"/>
     <framelinvel name="tip_vel" objtype="site" objname="tip"/>
-    <!-- the wall-spring length: the sensed force is ke (L0 - L)+ along the tendon -->
-    <tendonpos name="wall_spring_length" tendon="wall_spring"/>
+    <!-- the penetration d (m) of the tip beyond the wall plane: the wall force is ke d+ -->
+    <actuatorpos name="wall_penetration" actuator="wall_spring"/>
   </sensor>
 </mujoco>

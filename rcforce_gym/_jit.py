@@ -1,0 +1,60 @@
+"""The compiler of the per-env arithmetic: numba, with the options every kernel shares.
+
+The environment's arrays are small (N = 1 for the single env), where numpy's per-call overhead,
+about 1 µs, dominates: a control step of the servo, the sensor, the references and the reward is
+some 250 numpy calls.  So each module writes its per-env arithmetic as small compiled helpers
+(``jit``), and the core runs two kernels per control step, one before MuJoCo's step (the
+controller) and one after it (sensing, observation, reward), each a loop over the envs that calls
+those helpers.
+
+Caching: kernels are compiled on first use and cached beside the source (``cache=True``).
+numba invalidates a cached kernel when its own source file changes, not when a helper it calls
+from another module does; :func:`invalidate_stale_cache` therefore drops the package's cache
+whenever any of its source files has changed since it was written.  ``fastmath`` stays off, so
+results are IEEE-exact and reproducible bit for bit.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+from numba import njit
+
+_PACKAGE = Path(__file__).resolve().parent
+_STAMP = "numba-kernels.stamp"
+
+
+def source_stamp() -> str:
+    """A hash of every Python source file of the package."""
+    digest = hashlib.sha256()
+    for path in sorted(_PACKAGE.glob("*.py")):
+        digest.update(path.name.encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
+def invalidate_stale_cache() -> None:
+    """Delete the package's cached kernels if its sources changed since they were compiled."""
+    cache = _PACKAGE / "__pycache__"
+    stamp = source_stamp()
+    stamp_file = cache / _STAMP
+    try:
+        if stamp_file.read_text() == stamp:
+            return
+    except OSError:
+        pass
+    try:
+        for pattern in ("*.nbi", "*.nbc"):
+            for path in cache.glob(pattern):
+                path.unlink(missing_ok=True)
+        cache.mkdir(exist_ok=True)
+        stamp_file.write_text(stamp)
+    except OSError:  # a read-only install: numba caches elsewhere, and an upgrade rewrites every file
+        pass
+
+
+invalidate_stale_cache()
+
+#: decorator of every kernel and helper: compiled on first call, cached, GIL released
+jit = njit(cache=True, nogil=True, fastmath=False, error_model="numpy")

@@ -1,0 +1,169 @@
+"""The environment's configuration: every constructor argument, validated once.
+
+:func:`make_config` turns the keyword arguments of ``ContactForce-v0`` into an :class:`EnvConfig`
+(or raises ``ValueError`` naming the argument, its valid range and, for a combination, the fix).
+The single env, the vector env and the SB3 adapter all build their core from one.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+from . import control
+from .parameters import (
+    EPISODE_PARAMETERS,
+    MAX_FORCE_TARGET,
+    Spec,
+    check_combination,
+    check_start,
+    parse_randomize,
+    real_number,
+    worst_case,
+)
+from .physics import INTEGRATORS
+from .reward import RewardWeights
+from .tasks import TASKS, Task
+
+ACTION_MODES = ("residual", "torque", "gains")
+#: Longest physics step (s): the physics runs in substeps when the control period is longer.
+MAX_PHYSICS_TIMESTEP = 0.001
+CONTROL_FREQUENCY = Spec("Hz", 10.0, 10000.0)
+FRAME_SKIP = Spec("control steps", 1, 100, integer=True)
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """Validated arguments of one ``ContactForce-v0`` (see :class:`rcforce_gym.env.ContactForceEnv`).
+
+    ``fixed`` holds the per-episode physical parameters used when they are not randomized;
+    ``ranges`` the randomized ones (see :func:`rcforce_gym.parameters.parse_randomize`).
+    """
+
+    action_mode: str
+    task: Task
+    fixed: dict[str, Any]
+    ranges: dict[str, Any]
+    frame_skip: int
+    control_frequency: float
+    physics_timestep: float
+    integrator: str
+    torque_limit: float | None
+    force_limit: float
+    contact_threshold: float
+    reward_weights: RewardWeights = field(default_factory=RewardWeights)
+    position_gains: control.PositionGains = field(default_factory=control.PositionGains)
+
+    @property
+    def control_period(self) -> float:
+        """T, s: the policy, the force law, the sensor and the servo run once per control step."""
+        return 1.0 / self.control_frequency
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control step."""
+        return int(round(self.control_period / self.physics_timestep))
+
+    @property
+    def episode_steps(self) -> int:
+        """Control steps of one episode."""
+        return int(round(self.task.duration * self.control_frequency))
+
+    @property
+    def n_actions(self) -> int:
+        return 3 if self.action_mode == "gains" else 2
+
+
+def _choice(name, value, options):
+    if not isinstance(value, str) or value not in options:
+        raise ValueError(f"{name} must be one of {', '.join(repr(o) for o in options)}, got {value!r}")
+    return value
+
+
+def physics_step_for(period: float, requested: float | None) -> float:
+    """The physics step (s): the requested one, which must divide the control period, or the
+    largest step of at most 1 ms that does."""
+    if requested is None:
+        return period / math.ceil(period / MAX_PHYSICS_TIMESTEP - 1e-9)
+    dt = Spec("s", 0.0, MAX_PHYSICS_TIMESTEP, low_open=True).check("physics_timestep", requested)
+    ratio = period / dt
+    if dt > period + 1e-15 or abs(ratio - round(ratio)) > 1e-6:
+        raise ValueError(f"physics_timestep ({dt:g} s) must divide the control period 1/control_frequency "
+                         f"({period:g} s) into a whole number of substeps")  # fmt: skip
+    return period / round(ratio)
+
+
+def make_config(
+    action_mode: str = "residual",
+    task: str = "regulation",
+    wall_position: float = 1.2,
+    wall_stiffness: float = 150.0,
+    stiffness_estimate: float | None = None,
+    force_target: float = 20.0,
+    frame_skip: int = 1,
+    control_frequency: float = 1000.0,
+    physics_timestep: float | None = None,
+    integrator: str = "RK4",
+    torque_limit: float | None = None,
+    force_noise_std: float = 0.0,
+    force_bias: tuple[float, float] = (0.0, 0.0),
+    sensor_delay: int = 0,
+    force_filter_hz: float | None = None,
+    randomize: bool | dict = False,
+    force_limit: float = 200.0,
+    contact_threshold: float = 0.1,
+) -> EnvConfig:
+    """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
+    action_mode = _choice("action_mode", action_mode, ACTION_MODES)
+    task = _choice("task", task, tuple(TASKS))
+    force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
+    spec = EPISODE_PARAMETERS
+    fixed = {
+        "wall_position": spec["wall_position"].check("wall_position", wall_position),
+        "wall_stiffness": spec["wall_stiffness"].check("wall_stiffness", wall_stiffness),
+        "wall_normal_angle": 0.0,
+        "force_target": spec["force_target"].check("force_target", force_target),
+        "force_noise_std": spec["force_noise_std"].check("force_noise_std", force_noise_std),
+        "force_bias": spec["force_bias"].check("force_bias", force_bias),
+        "sensor_delay": spec["sensor_delay"].check("sensor_delay", sensor_delay),
+        "force_filter_hz": spec["force_filter_hz"].check("force_filter_hz", force_filter_hz),
+    }
+    fixed["stiffness_estimate"] = (
+        fixed["wall_stiffness"] if stiffness_estimate is None
+        else spec["stiffness_estimate"].check("stiffness_estimate", stiffness_estimate)
+    )  # fmt: skip
+    contact_threshold = Spec("N", 0.0, MAX_FORCE_TARGET, low_open=True, high_open=True).check(
+        "contact_threshold", contact_threshold
+    )
+    check_combination(fixed, force_limit, contact_threshold)
+    ranges = parse_randomize(randomize)
+    if ranges:
+        check_combination(worst_case(fixed, ranges), force_limit, contact_threshold, where="randomize")
+        if "force_target" in ranges:
+            low = dict(fixed, force_target=ranges["force_target"][0])
+            check_combination(low, force_limit, contact_threshold, where="randomize (lowest force_target)")
+    wall_low = ranges["wall_position"][0] if "wall_position" in ranges else fixed["wall_position"]
+    check_start(wall_low, ranges.get("start_offset", 0.0), where="randomize" if ranges else "")
+
+    frame_skip = FRAME_SKIP.check("frame_skip", frame_skip)
+    control_frequency = CONTROL_FREQUENCY.check("control_frequency", control_frequency)
+    period = 1.0 / control_frequency
+    dt = physics_step_for(period, physics_timestep)
+    integrator = _choice("integrator", integrator, tuple(INTEGRATORS))
+    if torque_limit is not None:
+        torque_limit = Spec("N m", 0.0, math.inf, low_open=True, high_open=True).check("torque_limit", torque_limit)
+    real_number("force_limit", force_limit)
+    return EnvConfig(
+        action_mode=action_mode,
+        task=TASKS[task],
+        fixed=fixed,
+        ranges=ranges,
+        frame_skip=frame_skip,
+        control_frequency=control_frequency,
+        physics_timestep=dt,
+        integrator=integrator,
+        torque_limit=torque_limit,
+        force_limit=force_limit,
+        contact_threshold=contact_threshold,
+    )

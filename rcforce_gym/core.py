@@ -1,0 +1,484 @@
+"""The one simulation core of ContactForce-v0: N environments stepped together on arrays.
+
+A value flows one way (design.md §5): action → action map → force law → servo → MuJoCo →
+sensor → observation, reward.  Every stage is a small module of pure array functions
+(:mod:`.actions`, :mod:`.control`, :mod:`.physics`, :mod:`.sensor`, :mod:`.tasks`, :mod:`.reward`);
+this module holds the per-env state and runs them in order.  The single env
+(:class:`rcforce_gym.env.ContactForceEnv`) is this core with N = 1; the vector env and the SB3
+adapter are views of it with any N: no step logic is written twice.
+
+Per-env randomness: env i draws from its own ``numpy.random.Generator``, seeded at reset exactly as
+Gymnasium seeds a single env, so env i of a batch reset with seed s replays the single env reset
+with seed s + i, bit for bit.  Sensor noise is drawn from that generator in blocks of
+``NOISE_BLOCK`` control steps per env, so a Python loop over envs runs once per block.
+
+The per-env arithmetic runs in two compiled kernels per control step (:mod:`._jit`): the
+controller (force law, servo, torque limit) before MuJoCo's step and the observer (sensor,
+contact, references, observation, reward, episode end) after it, each a loop over the envs that
+calls the modules' per-env helpers.  The state they work on lives in structured arrays, one
+record per env: ``now`` (what the last control step measured and computed), ``ep`` (the
+episode's derived parameters and progress) and a per-step scratch record.  A kernel writes an
+env's record only while that env runs, so an env that has stopped keeps its last observation.
+Everything handed out (observations, records) is a copy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import seeding
+
+from . import actions, control, physics, reward, sensor, tasks
+from ._jit import jit
+from .config import EnvConfig
+from .parameters import EPISODE_PARAMETERS, Spec, check_combination, draw
+from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
+from .tasks import START_POSITION, reference_target, wall_axes
+
+#: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
+MAX_JOINT_RATE = 200.0
+#: Control steps of sensor noise drawn at once per env.
+NOISE_BLOCK = 256
+#: Link lengths (m), design.md §1; for the inverse kinematics of the start pose.
+LINK_LENGTHS = (1.0, 1.0)
+#: A start position given in ``reset(options=...)``: within the arm's reach, in front of the wall.
+START_SPEC = Spec("m", -2.0, 2.0, vector=True)
+
+OBSERVATION_NAMES = (
+    "q1", "q2",                      # joint angles, rad
+    "q1_dot", "q2_dot",              # joint rates, rad/s
+    "x", "y",                        # tip position, m
+    "x_dot", "y_dot",                # tip velocity, m/s
+    "x_des", "y_des",                # desired tip position, m
+    "x_dot_des", "y_dot_des",        # desired tip velocity, m/s
+    "x_ddot_des", "y_ddot_des",      # desired tip acceleration, m/s²
+    "f_x", "f_y",                    # sensed force on the wall, N
+    "f_des_x", "f_des_y",            # desired force, N
+    "f_dot_des_x", "f_dot_des_y",    # desired force rate, N/s
+    "ef_x", "ef_y",                  # force error fd − f (sensed), N
+    "int_ef_x", "int_ef_y",          # ∫ ef dt since the start, N s
+    "contact",                       # 1 while a contact force is sensed, else 0
+)  # fmt: skip
+OBS_INDEX = {n: i for i, n in enumerate(OBSERVATION_NAMES)}
+#: One record per env of what the last control step measured and computed (SI units).
+NOW_DTYPE = np.dtype([
+    ("q", "f8", 2), ("qdot", "f8", 2), ("position", "f8", 2), ("velocity", "f8", 2), ("wall_force", "f8", 2),
+    ("sensed", "f8", 2), ("contact", "?"), ("xd", "f8", 2), ("xd_dot", "f8", 2), ("xd_ddot", "f8", 2),
+    ("fd", "f8", 2), ("fd_dot", "f8", 2), ("fd_normal", "f8"), ("integral", "f8", 2),
+    ("obs", "f4", len(OBSERVATION_NAMES)), ("time", "f8"), ("torque", "f8", 2), ("clipped", "?"),
+])  # fmt: skip
+#: One record per env of the episode's derived parameters and progress.
+EPISODE_DTYPE = np.dtype([
+    ("step_count", "i8"), ("force_phase", "?"), ("contact_time", "f8"), ("normal", "f8", 2), ("tangent", "f8", 2),
+    ("target", "f8", 2), ("force_target", "f8"), ("contact_level", "f8"), ("stiffness_estimate", "f8"),
+    ("wall_stiffness", "f8"), ("noise_std", "f8"), ("bias", "f8", 2), ("alpha", "f8"), ("delay", "i8"),
+    ("gains", "f8", 3),
+])  # fmt: skip
+#: One record per env of a step's commands and bookkeeping (the kernels' scratch).
+STEP_DTYPE = np.dtype([
+    ("active", "?"), ("ok", "?"), ("unstable", "?"), ("unsafe", "?"), ("truncated", "?"), ("count", "i8"),
+    ("terms", "f8", 3), ("v", "f8", 2), ("torque_command", "f8", 2), ("torque", "f8", 2), ("clipped_action", "?"),
+    ("clipped", "?"),
+])  # fmt: skip
+_MODES = {"residual": 0, "gains": 1, "torque": 2}
+#: The per-control-step record (``info`` and the metrics): its keys and where ``now`` holds them.
+RECORD_SOURCES = {"time": "time", "force": "sensed", "force_true": "wall_force", "force_desired": "fd",
+                  "position": "position", "position_desired": "xd", "torque": "torque", "contact": "contact",
+                  "clipped": "clipped"}  # fmt: skip
+RECORD_KEYS = tuple(RECORD_SOURCES)
+#: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.parameters).
+EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
+RESET_OPTIONS = (*EPISODE_KEYS, "start_position")
+_PAPER_GAINS = (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)
+
+
+def inverse_kinematics(tip) -> np.ndarray:
+    """Joint angles (…, 2), rad, that put the tip at ``tip`` (…, 2), m; elbow-down branch (q2 > 0)."""
+    l1, l2 = LINK_LENGTHS
+    tip = np.asarray(tip, dtype=float)
+    x, y = tip[..., 0], tip[..., 1]
+    c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if np.any(np.abs(c2) >= 1.0):
+        raise ValueError(f"tip position {tip.tolist()} m is outside the arm's reach ({abs(l1 - l2)}, {l1 + l2}) m")
+    q2 = np.arccos(c2)
+    q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+    return np.stack([q1, q2], axis=-1)
+
+
+def _for_env(key: str, value: Any, i: int, n: int) -> Any:
+    """Env i's value of a reset option: one value for all envs, or a sequence with one per env."""
+    per_env_ndim = 2 if key in ("force_bias", "start_position") else 1
+    if value is None or isinstance(value, (str, bytes)) or np.ndim(value) < per_env_ndim:
+        return value
+    if len(value) != n:
+        raise ValueError(f"options[{key!r}] must be one value or one per env ({n}), got {len(value)}")
+    return value[i]
+
+
+@jit
+def _controller(mode, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, limit):
+    """Before MuJoCo's step: each active env's force law (gains mode), servo and torque limit.
+
+    Writes ``step.torque`` (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque,
+    which is then zeroed: that env ends unstable, the others step on).
+    """
+    for i in range(now.shape[0]):
+        r = step[i]
+        if not r.active:
+            continue
+        if mode == 2:  # torque
+            t0, t1 = r.torque_command[0], r.torque_command[1]
+        else:
+            x, e = now[i], ep[i]
+            if mode == 1:  # gains: the law reads the observation the agent receives (float32)
+                o = x.obs
+                r.v[0], r.v[1] = control.reaction_compensation_at(
+                    float(o[20]), float(o[21]), float(o[22]), float(o[23]), float(o[18]), float(o[19]),
+                    float(o[6]), float(o[7]), float(o[14]), float(o[15]), e.gains[0], e.gains[1], e.gains[2],
+                    e.stiffness_estimate,
+                )  # fmt: skip
+            u0, u1 = control.commanded_acceleration_at(x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v, ka, kv, kp)
+            m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
+            j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
+            t0, t1 = control.servo_at(m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1,
+                                      x.sensed[0], x.sensed[1])  # fmt: skip
+        r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
+        r.ok = abs(t0) < np.inf and abs(t1) < np.inf
+        if r.ok:
+            r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
+        else:
+            r.torque[0] = r.torque[1] = 0.0
+
+
+@jit
+def _observer(resetting, now, ep, step, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
+              episode_steps, force_limit, task, weights):  # fmt: skip
+    """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
+    reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
+
+    Returns whether any env is still active.
+    """
+    any_active = False
+    for i in range(now.shape[0]):
+        r = step[i]
+        if not r.active:
+            continue
+        x, e = now[i], ep[i]
+        q1, q2, qd1, qd2, px, py, vx, vy, f0, f1 = physics.sensors_at(sensordata[i], adr, e.wall_stiffness, e.normal)
+        if not resetting and not (r.ok and abs(qd1) < MAX_JOINT_RATE and abs(qd2) < MAX_JOINT_RATE):
+            r.unstable = True  # this env keeps its last (finite) record
+            r.active = False
+            continue
+        x.q[0], x.q[1], x.qdot[0], x.qdot[1] = q1, q2, qd1, qd2
+        x.position[0], x.position[1], x.velocity[0], x.velocity[1] = px, py, vx, vy
+        x.wall_force[0], x.wall_force[1] = f0, f1
+        if resetting:
+            s0, s1 = sensor.settle_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered,
+                                      delay_line)  # fmt: skip
+        else:
+            s0, s1 = sensor.sense_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, e.alpha, e.delay, noise_block,
+                                     noise_pos, filtered, delay_line, head)  # fmt: skip
+            e.step_count += 1
+        x.sensed[0], x.sensed[1] = s0, s1
+        t = e.step_count * period
+        x.time = t
+        x.contact = s0 * e.normal[0] + s1 * e.normal[1] > e.contact_level
+        if x.contact and not e.force_phase:
+            e.force_phase = True
+            e.contact_time = t
+        x.fd_normal = tasks.references_at(t, e.contact_time, e.force_phase, e.force_target, e.target, e.normal,
+                                          e.tangent, task, x.xd, x.xd_dot, x.xd_ddot, x.fd, x.fd_dot)  # fmt: skip
+        # the observation: ∫ef advances one control period (at a reset it starts at 0)
+        o = x.obs
+        for k in range(2):
+            ef = x.fd[k] - x.sensed[k]
+            x.integral[k] = 0.0 if resetting else x.integral[k] + ef * period
+            o[0 + k] = (x.q[k] + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [−π, π)
+            o[2 + k], o[4 + k], o[6 + k] = x.qdot[k], x.position[k], x.velocity[k]
+            o[8 + k], o[10 + k], o[12 + k] = x.xd[k], x.xd_dot[k], x.xd_ddot[k]
+            o[14 + k], o[16 + k], o[18 + k] = x.sensed[k], x.fd[k], x.fd_dot[k]
+            o[20 + k], o[22 + k] = ef, x.integral[k]
+        o[24] = 1.0 if x.contact else 0.0
+        x.torque[0], x.torque[1], x.clipped = r.torque[0], r.torque[1], r.clipped
+        if resetting:
+            continue
+        # the reward and the episode end use the true force, in the wall's frame
+        normal_force = f0 * e.normal[0] + f1 * e.normal[1]
+        goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
+        e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
+        terms = reward.reward_terms_at(normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], weights)
+        for j in range(3):
+            r.terms[j] += terms[j]
+        r.count += 1
+        r.unsafe = normal_force > force_limit
+        r.truncated = e.step_count >= episode_steps
+        r.active = not (r.unsafe or r.truncated)
+        any_active = any_active or r.active
+    return any_active
+
+
+@dataclass
+class StepResult:
+    """What :meth:`ContactForceCore.step` returns for the N envs.
+
+    Attributes:
+        observation: (N, n_obs) float32, fresh.
+        reward: (N,) float64: the mean over the step's control steps of the per-control-step
+            reward, plus the termination penalty on a terminating step.
+        terminated, truncated, sim_unstable, unsafe_force: (N,) bool.
+        reward_terms: (N, 4): force, position, torque, termination (they sum to ``reward``).
+        substeps: a copy of ``now`` after every control step executed, when recording was asked
+            for (``ContactForceCore.record_of`` turns one into a record).
+        substep_count: (N,) control steps each env executed in this step.
+    """
+
+    observation: np.ndarray
+    reward: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    sim_unstable: np.ndarray
+    unsafe_force: np.ndarray
+    reward_terms: np.ndarray
+    substeps: list[np.ndarray] | None
+    substep_count: np.ndarray
+
+
+class ContactForceCore:
+    """N environments of ContactForce-v0 on one batched simulation.
+
+    Args:
+        config: the validated arguments (:func:`rcforce_gym.config.make_config`).
+        num_envs: N.
+        nthread: threads of MuJoCo's batch executor; None = 1 for N = 1, else every core.
+    """
+
+    def __init__(self, config: EnvConfig, num_envs: int = 1, nthread: int | None = None):
+        self.config = c = config
+        self.num_envs = n = int(num_envs)
+        self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
+        self.period = c.control_period
+        self.episode_steps = c.episode_steps
+        self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
+        self._mode = _MODES[c.action_mode]
+        self._limit = np.inf if c.torque_limit is None else float(c.torque_limit)
+        self._task = c.task.parameters
+        self._weights = c.reward_weights.as_array()
+        self.rngs: list[np.random.Generator | None] = [None] * n
+        self.params: dict[str, np.ndarray] = {}  # the episode's physical parameters, (N,) or (N, 2)
+        for key in EPISODE_KEYS:
+            value = c.fixed[key]
+            if key == "force_bias":
+                self.params[key] = np.tile(np.asarray(value, dtype=float), (n, 1))
+            elif key == "sensor_delay":
+                self.params[key] = np.full(n, int(value), dtype=np.int64)
+            elif key == "force_filter_hz":
+                self.params[key] = np.full(n, np.inf if value is None else float(value))
+            else:
+                self.params[key] = np.full(n, float(value))
+        self.start = np.tile(np.asarray(START_POSITION, dtype=float), (n, 1))
+        self.sensor = sensor.SensorState.empty(n, EPISODE_PARAMETERS["sensor_delay"].high, NOISE_BLOCK)
+        self.needs_reset = np.ones(n, dtype=bool)
+        self.now = np.zeros(n, dtype=NOW_DTYPE)
+        self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
+        self.ep["gains"] = _PAPER_GAINS
+        self._refresh_derived(np.arange(n))
+
+    # --- views by name ----------------------------------------------------------------------------
+    @property
+    def normal(self) -> np.ndarray:
+        """Each env's wall normal (N, 2)."""
+        return self.ep["normal"]
+
+    @property
+    def tangent(self) -> np.ndarray:
+        """Each env's wall tangent (N, 2)."""
+        return self.ep["tangent"]
+
+    @property
+    def force_phase(self) -> np.ndarray:
+        """(N,) bool: contact has been sensed in this episode."""
+        return self.ep["force_phase"]
+
+    @property
+    def contact_time(self) -> np.ndarray:
+        """(N,) s: when contact was first sensed (meaningful where ``force_phase``)."""
+        return self.ep["contact_time"]
+
+    @property
+    def step_count(self) -> np.ndarray:
+        """(N,) control steps since each env's reset."""
+        return self.ep["step_count"]
+
+    @property
+    def gains(self) -> np.ndarray:
+        """(N, 3) the gains-mode law's kfp, kfv, kfi."""
+        return self.ep["gains"]
+
+    # --- per-episode parameters ------------------------------------------------------------------
+    def _refresh_derived(self, ids) -> None:
+        """The kernels' per-episode values of envs ``ids``, from their physical parameters."""
+        p, e = self.params, self.ep
+        normal, tangent = wall_axes(p["wall_normal_angle"][ids])
+        e["normal"][ids], e["tangent"][ids] = normal, tangent
+        e["target"][ids] = reference_target(p["wall_normal_angle"][ids])
+        e["force_target"][ids] = p["force_target"][ids]
+        e["contact_level"][ids] = self.config.contact_threshold + 3.0 * p["force_noise_std"][ids]
+        e["stiffness_estimate"][ids] = p["stiffness_estimate"][ids]
+        e["wall_stiffness"][ids] = p["wall_stiffness"][ids]
+        e["noise_std"][ids] = p["force_noise_std"][ids]
+        e["bias"][ids] = p["force_bias"][ids]
+        e["alpha"][ids] = sensor.filter_coefficient(p["force_filter_hz"][ids], self.period)
+        e["delay"][ids] = p["sensor_delay"][ids]
+        self.noisy = p["force_noise_std"] > 0
+        self.any_noise = bool(self.noisy.any())
+
+    def _episode_values(self, i: int, options: dict[str, Any]) -> tuple[dict[str, Any], np.ndarray]:
+        """Env i's parameters for a new episode: fixed, drawn (randomize), overridden (options)."""
+        c = self.config
+        values, start = draw(self.rngs[i], c.ranges, c.fixed, START_POSITION)
+        for key, value in options.items():
+            v = _for_env(key, value, i, self.num_envs)
+            if key == "start_position":
+                start = np.asarray(START_SPEC.check("options['start_position']", v), dtype=float)
+            else:
+                values[key] = EPISODE_PARAMETERS[key].check(f"options[{key!r}]", v)
+        where = "reset options" if options else ""
+        check_combination(values, c.force_limit, c.contact_threshold, where=where)
+        normal = wall_axes(values["wall_normal_angle"])[0]
+        if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
+            raise ValueError(f"{where or 'reset'}: the start {tuple(np.round(start, 4))} m must lie in front of the wall")
+        return values, start
+
+    # --- reset ------------------------------------------------------------------------------------
+    def reset(self, ids=None, seeds=None, options: dict[str, Any] | None = None) -> None:
+        """Start new episodes in envs ``ids`` (None = all); the results are in ``now``.
+
+        Args:
+            ids: env indices.
+            seeds: None (each env's generator continues; a new one from OS entropy if it has none),
+                or one int or None per env of ``ids``: that env's generator restarts from it.
+            options: per-episode overrides of the physical parameters (keys of
+                :data:`rcforce_gym.parameters.EPISODE_PARAMETERS`, plus ``start_position``), a
+                scalar for every env or a sequence with one value per env of the whole batch.
+                Validated like the constructor's arguments; nothing changes if one is invalid.
+        """
+        n = self.num_envs
+        ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(RESET_OPTIONS))
+        if unknown:
+            raise ValueError(f"reset options has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
+        # draw on new or saved generators, so that an invalid option leaves every env as it was
+        rngs = list(self.rngs)
+        for j, i in enumerate(ids):
+            seed = None if seeds is None else seeds[j]
+            if seed is not None or rngs[i] is None:
+                rngs[i] = seeding.np_random(seed)[0]
+        states = {int(i): rngs[i].bit_generator.state for i in ids}
+        old_rngs, self.rngs = self.rngs, rngs
+        try:
+            values, starts = zip(*(self._episode_values(int(i), options) for i in ids))
+            qpos = inverse_kinematics(np.array(starts))
+        except ValueError:
+            for i, state in states.items():
+                rngs[i].bit_generator.state = state
+            self.rngs = old_rngs
+            raise
+        p = self.params
+        for key in EPISODE_KEYS:
+            p[key][ids] = [np.inf if (key == "force_filter_hz" and v[key] is None) else v[key] for v in values]
+        self.start[ids] = starts
+        self._refresh_derived(ids)
+        point = np.stack([p["wall_position"][ids], np.full(len(ids), WALL_PIVOT_HEIGHT)], axis=-1)
+        self.physics.set_walls(ids, point, p["wall_normal_angle"][ids], p["wall_stiffness"][ids])
+        self.physics.set_state(ids, qpos, np.zeros((len(ids), 2)))
+        e = self.ep
+        e["step_count"][ids] = 0
+        e["contact_time"][ids] = 0.0
+        e["force_phase"][ids] = False
+        e["gains"][ids] = _PAPER_GAINS
+        self.sensor.noise_pos[ids] = NOISE_BLOCK  # a fresh block at the first noisy reading
+        self.needs_reset[ids] = False
+        # the first reading: the sensor settles on it
+        step = np.zeros(n, dtype=STEP_DTYPE)
+        step["active"][ids] = True
+        step["ok"][ids] = True
+        self._refill_noise(step["active"])
+        self._observe(True, step)
+
+    # --- one control step -------------------------------------------------------------------------
+    def _refill_noise(self, active: np.ndarray) -> None:
+        """A new block of standard normals for every active noisy env that has used up its block."""
+        if not self.any_noise:
+            return
+        s = self.sensor
+        for i in np.flatnonzero(active & self.noisy & (s.noise_pos >= NOISE_BLOCK)):
+            s.noise_block[i] = self.rngs[i].standard_normal((NOISE_BLOCK, 2))
+            s.noise_pos[i] = 0
+
+    def _control(self, step: np.ndarray) -> None:
+        c, p = self.config, self.physics
+        g = c.position_gains
+        _controller(self._mode, self.now, self.ep, step, p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka,
+                    g.kv, g.kp, self._limit)  # fmt: skip
+
+    def _observe(self, resetting: bool, step: np.ndarray) -> bool:
+        s = self.sensor
+        if not resetting:
+            s.head[0] = (s.head[0] + 1) % s.delay_line.shape[1]
+        return _observer(resetting, self.now, self.ep, step, self.physics.sensordata, self.physics.sensor_addresses,
+                         s.noise_block, s.noise_pos, s.filtered, s.delay_line, s.head[0], self.period,
+                         self.episode_steps, self.config.force_limit, self._task, self._weights)  # fmt: skip
+
+    def record_of(self, now: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The per-control-step record (``RECORD_KEYS``, (N, ...) views) of ``now`` (default: the latest)."""
+        now = self.now if now is None else now
+        return {key: now[source] for key, source in RECORD_SOURCES.items()}
+
+    def step(self, action: np.ndarray, record: bool = False, skip: np.ndarray | None = None) -> StepResult:
+        """Advance every env by ``frame_skip`` control steps under ``action`` (N, n_act).
+
+        ``action`` must be finite (the faces validate it); values outside [−1, 1] are clipped and
+        flagged.  An env that ends within the frame skip stops there.  Envs whose episode has
+        ended must be reset before they step again.  Envs in the mask ``skip`` (N,) do not move:
+        their observation stays and their reward is 0 (a vector env's autoreset step).
+        """
+        c, n = self.config, self.num_envs
+        stepping = np.ones(n, dtype=bool) if skip is None else ~np.asarray(skip, dtype=bool)
+        if (self.needs_reset & stepping).any():
+            raise RuntimeError(f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step")
+        step = np.zeros(n, dtype=STEP_DTYPE)
+        step["active"] = stepping
+        out_of_range = np.abs(action) > 1.0
+        step["clipped_action"] = out_of_range.any(axis=1)
+        action = np.minimum(np.maximum(action, -1.0), 1.0)
+        if c.action_mode == "residual":
+            step["v"] = actions.action_to_v(action)
+        elif c.action_mode == "gains":
+            gains = actions.action_to_gains(action)
+            self.ep["gains"] = gains if skip is None else np.where(stepping[:, None], gains, self.ep["gains"])
+        else:
+            step["torque_command"] = actions.action_to_torque(action, self.torque_max)
+        substeps = [] if record else None
+        for _ in range(c.frame_skip):
+            self._control(step)
+            active = step["active"]
+            ok = self.physics.step(step["torque"], c.substeps, None if active.all() else np.flatnonzero(active))
+            step["ok"] &= ok
+            self._refill_noise(active)
+            running = self._observe(False, step)
+            if substeps is not None:
+                substeps.append(self.now.copy())
+            if not running:
+                break
+        unstable, unsafe = step["unstable"], step["unsafe"]
+        terminated = unstable | unsafe
+        truncated = step["truncated"] & ~terminated
+        terms = np.zeros((n, 4))
+        terms[:, :3] = step["terms"] / np.maximum(step["count"], 1)[:, None]
+        terms[:, 3] = terminated * -c.reward_weights.termination
+        self.needs_reset |= terminated | truncated
+        return StepResult(self.now["obs"].copy(), np.add.reduce(terms, axis=1), terminated, truncated, unstable.copy(),
+                          unsafe.copy(), terms, substeps, step["count"].copy())  # fmt: skip

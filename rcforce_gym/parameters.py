@@ -1,0 +1,207 @@
+"""The environment's physical parameters: units, valid ranges, randomization and per-episode overrides.
+
+One table (:data:`EPISODE_PARAMETERS`) says what each per-episode parameter means and which values
+are valid.  The same checks run on a constructor argument, on both ends of a ``randomize`` range
+and on a ``reset(options=...)`` override, and :func:`check_combination` checks what only holds for
+several parameters together (the arm must reach the wall's far side, the target must stay below
+the force limit, ...), naming the combination and what would fix it.
+"""
+
+from __future__ import annotations
+
+import numbers
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+#: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
+MIN_WALL_POSITION = 1.02
+MAX_REACH_X = 1.75
+#: Largest target force (N) the environment accepts.
+MAX_FORCE_TARGET = 1000.0
+#: Longest sensor delay (control steps) the environment accepts.
+MAX_SENSOR_DELAY = 100
+
+
+def real_number(name: str, value: Any) -> float:
+    """``value`` as a float if it is a real number (not a bool, a string or an array), else ValueError."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ValueError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
+    return float(value)
+
+
+@dataclass(frozen=True)
+class Spec:
+    """Valid values of one parameter.
+
+    Attributes:
+        unit: SI unit, for messages and docs.
+        low, high: bounds; ``low_open``/``high_open`` say whether they are excluded.
+        integer: the value must be an integer.
+        vector: the value is an (x, y) pair, each component within the bounds.
+        optional: None is a valid value (meaning "off").
+    """
+
+    unit: str
+    low: float
+    high: float
+    low_open: bool = False
+    high_open: bool = False
+    integer: bool = False
+    vector: bool = False
+    optional: bool = False
+
+    def describe(self) -> str:
+        lb, rb = "(" if self.low_open else "[", ")" if self.high_open else "]"
+        kind = "an integer" if self.integer else ("an (x, y) pair with components" if self.vector else "a number")
+        none = " or None" if self.optional else ""
+        return f"{kind} in {lb}{self.low:g}, {self.high:g}{rb} {self.unit}{none}".rstrip()
+
+    def check(self, name: str, value: Any):
+        """The validated value (float, int, (x, y) tuple or None), or ValueError naming ``name``."""
+        if value is None and self.optional:
+            return None
+        if self.vector:
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+            return tuple(self._check_scalar(f"{name}[{i}]", v) for i, v in enumerate(value))
+        return self._check_scalar(name, value)
+
+    def _check_scalar(self, name: str, value: Any):
+        if self.integer:
+            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+            v = int(value)
+        else:
+            try:
+                v = real_number(name, value)
+            except ValueError:
+                raise ValueError(f"{name} must be {self.describe()}, got {value!r}") from None
+        ok = (v > self.low if self.low_open else v >= self.low) and (v < self.high if self.high_open else v <= self.high)
+        if not ok or (np.isnan(v)) or (np.isinf(v) and not (v == self.high and not self.high_open)):
+            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+        return v
+
+
+#: Per-episode physical parameters: constructor arguments, ``randomize`` keys, ``reset`` options.
+EPISODE_PARAMETERS: dict[str, Spec] = {
+    "wall_position": Spec("m", MIN_WALL_POSITION, MAX_REACH_X, low_open=True, high_open=True),
+    "wall_stiffness": Spec("N/m", 0.0, 1.0e5, low_open=True),
+    "wall_normal_angle": Spec("rad", -0.6, 0.6),
+    "stiffness_estimate": Spec("N/m", 0.0, 1.0e5, low_open=True),
+    "force_target": Spec("N", 0.0, MAX_FORCE_TARGET, low_open=True, high_open=True),
+    "force_noise_std": Spec("N", 0.0, 10.0),
+    "force_bias": Spec("N", -100.0, 100.0, vector=True),
+    "sensor_delay": Spec("control steps", 0, MAX_SENSOR_DELAY, integer=True),
+    "force_filter_hz": Spec("Hz", 0.0, 1.0e6, low_open=True, optional=True),
+}
+#: Half-width (m) of the square around the start where ``randomize`` may put the tip.
+START_OFFSET = Spec("m", 0.0, 0.2)
+
+#: Keys ``randomize`` accepts, in the order they are drawn at a reset.
+RANDOMIZABLE = ("wall_position", "wall_stiffness", "force_target", "force_noise_std", "start_offset",
+                "force_bias", "sensor_delay", "force_filter_hz", "wall_normal_angle")  # fmt: skip
+#: What ``randomize=True`` draws (design.md §3: wall, stiffness, target, start, noise).
+DEFAULT_RANDOMIZATION: dict[str, Any] = dict(
+    wall_position=(1.1, 1.25),
+    wall_stiffness=(50.0, 600.0),
+    force_target=(10.0, 20.0),
+    force_noise_std=(0.0, 0.05),
+    start_offset=0.05,
+)
+
+
+def parse_randomize(randomize: Any) -> dict[str, Any]:
+    """Validated ranges of ``randomize``: {} (off), the defaults (True) or the keys a dict names.
+
+    A dict randomizes only the keys it names; each value is a (low, high) pair (low <= high,
+    both valid values of the parameter; an integer pair for ``sensor_delay``, drawn inclusive),
+    or for ``start_offset`` one half-width in m.  ``force_bias`` draws each component from the
+    range, ``force_filter_hz`` draws the cutoff uniformly.
+    """
+    if randomize is False or randomize is None:
+        return {}
+    if randomize is True:
+        randomize = DEFAULT_RANDOMIZATION
+    if not isinstance(randomize, dict):
+        raise ValueError(f"randomize must be False, True or a dict of ranges, got {randomize!r}")
+    unknown = sorted(set(randomize) - set(RANDOMIZABLE))
+    if unknown:
+        raise ValueError(f"randomize has unknown keys {unknown}; valid keys: {list(RANDOMIZABLE)}")
+    ranges: dict[str, Any] = {}
+    for key in RANDOMIZABLE:
+        if key not in randomize:
+            continue
+        value = randomize[key]
+        if key == "start_offset":
+            ranges[key] = START_OFFSET.check("randomize['start_offset']", value)
+            continue
+        if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 2:
+            raise ValueError(f"randomize[{key!r}] must be a (low, high) pair, got {value!r}")
+        spec = EPISODE_PARAMETERS[key]
+        scalar = Spec(spec.unit, spec.low, spec.high, spec.low_open, spec.high_open, spec.integer)
+        lo = scalar.check(f"randomize[{key!r}] low", value[0])
+        hi = scalar.check(f"randomize[{key!r}] high", value[1])
+        if lo > hi:
+            raise ValueError(f"randomize[{key!r}] must have low <= high, got {tuple(value)!r}")
+        ranges[key] = (lo, hi)
+    return ranges
+
+
+def draw(rng: np.random.Generator, ranges: dict[str, Any], fixed: dict[str, Any], start) -> tuple[dict[str, Any], np.ndarray]:
+    """One episode's parameters: ``fixed`` with the keys of ``ranges`` drawn from ``rng``, and the start (m)."""
+    values = dict(fixed)
+    start = np.array(start, dtype=float)
+    for key, rng_range in ranges.items():  # RANDOMIZABLE order (parse_randomize keeps it)
+        if key == "start_offset":
+            start = start + rng.uniform(-rng_range, rng_range, size=2)
+        elif key == "force_bias":
+            values[key] = tuple(float(v) for v in rng.uniform(*rng_range, size=2))
+        elif key == "sensor_delay":
+            values[key] = int(rng.integers(rng_range[0], rng_range[1] + 1))
+        else:
+            values[key] = float(rng.uniform(*rng_range))
+    return values, start
+
+
+def check_combination(values: dict[str, Any], force_limit: float, contact_threshold: float, where: str = "") -> None:
+    """Checks that need several parameters; each error names the combination and a fix.
+
+    ``values`` holds one episode's parameters (scalars), or the worst case of a randomization.
+    """
+    pre = f"{where}: " if where else ""
+    ft, ke, x0 = values["force_target"], values["wall_stiffness"], values["wall_position"]
+    if ft >= force_limit:
+        raise ValueError(f"{pre}force_target ({ft:g} N) must be below force_limit ({force_limit:g} N): "
+                         "lower force_target or raise force_limit")  # fmt: skip
+    if contact_threshold >= ft:
+        raise ValueError(f"{pre}contact_threshold ({contact_threshold:g} N) must be below force_target ({ft:g} N): "
+                         "lower contact_threshold or raise force_target")  # fmt: skip
+    depth = ft / ke
+    if x0 + depth >= MAX_REACH_X:
+        raise ValueError(
+            f"{pre}wall_position + force_target / wall_stiffness = {x0:g} + {ft:g}/{ke:g} = {x0 + depth:.4g} m must be "
+            f"< {MAX_REACH_X} m, the arm's reach at the contact height (the tip must be able to press the wall "
+            "to the target force): move the wall closer, stiffen it or lower force_target"
+        )
+
+
+def worst_case(fixed: dict[str, Any], ranges: dict[str, Any]) -> dict[str, Any]:
+    """The corner of the randomization that :func:`check_combination` is hardest on."""
+    w = dict(fixed)
+    if "wall_position" in ranges:
+        w["wall_position"] = ranges["wall_position"][1]
+    if "wall_stiffness" in ranges:
+        w["wall_stiffness"] = ranges["wall_stiffness"][0]
+    if "force_target" in ranges:
+        w["force_target"] = ranges["force_target"][1]
+    return w
+
+
+def check_start(wall_low: float, start_offset: float, where: str = "") -> None:
+    """The wall must stay beyond the start square (the tip starts in free space)."""
+    if wall_low <= MIN_WALL_POSITION + start_offset:
+        pre = f"{where}: " if where else ""
+        raise ValueError(f"{pre}the lowest wall_position ({wall_low:g} m) must exceed {MIN_WALL_POSITION} m + start_offset "
+                         f"({start_offset:g} m): the tip must start in front of the wall")  # fmt: skip

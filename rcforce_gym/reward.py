@@ -1,0 +1,80 @@
+"""The dense reward, per control step, for N envs at once (pure functions of arrays).
+
+    r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
+
+- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n: the true
+  normal force against fd after contact and against the target force before it, so staying off
+  the wall is not free; the wide kernel rewards approaching the wall from afar.
+- r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
+  along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
+  the reference (without it an agent in residual mode learned to leave the reference).
+- r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
+  little and sustained large torque costs up to 0.1.
+
+Each control step's reward lies in [−0.4, 0.9].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._jit import jit
+
+REWARD_TERMS = ("force", "position", "torque", "termination")
+
+
+@dataclass(frozen=True)
+class RewardWeights:
+    """Weights and scales of the dense reward."""
+
+    force: float = 0.6
+    force_scale: float = 2.0  #: N
+    position: float = 0.3
+    position_scale: float = 0.02  #: m
+    position_range: float = 0.2  #: m
+    torque: float = 0.1
+    torque_scale: float = 200.0  #: N m
+    termination: float = 50.0
+
+    def as_array(self) -> np.ndarray:
+        """(force, force_scale, position, position_scale, position_range, torque, torque_scale), for kernels."""
+        return np.array([self.force, self.force_scale, self.position, self.position_scale, self.position_range,
+                         self.torque, self.torque_scale])  # fmt: skip
+
+
+def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w: RewardWeights) -> np.ndarray:
+    """(N, 3): the force, position and torque terms of one control step for N envs.
+
+    Args:
+        normal_force: true normal force on the wall (N,), N.
+        goal_force: fd after contact, the target force before it (N,), N.
+        force_target: the episode's target force (N,), N.
+        tangential_error: reference minus tip position along the wall tangent (N,), m.
+        torque: applied joint torques (N, 2), N m.
+        w: weights and scales.
+    """
+    return _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w.as_array())
+
+
+@jit
+def reward_terms_at(normal_force, goal_force, force_target, tangential_error, tau0, tau1, w):
+    """One env's (r_force, r_position, r_torque); ``w`` is :meth:`RewardWeights.as_array`."""
+    err = goal_force - normal_force
+    e_f, e_wide = err / w[1], err / force_target
+    r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
+    e_t = tangential_error / w[3]
+    r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
+    u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])
+    return r_force, r_position, -w[5] * u / (1.0 + u)
+
+
+@jit
+def _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w):
+    n = normal_force.shape[0]
+    out = np.empty((n, 3))
+    for i in range(n):
+        out[i, 0], out[i, 1], out[i, 2] = reward_terms_at(normal_force[i], goal_force[i], force_target[i],
+                                                          tangential_error[i], torque[i, 0], torque[i, 1], w)  # fmt: skip
+    return out

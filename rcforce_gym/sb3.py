@@ -1,0 +1,115 @@
+"""ContactForce-v0 as a stable-baselines3 ``VecEnv``: N arms on one batched core.
+
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    venv = VecNormalize(VecMonitor(ContactForceSB3VecEnv(64, action_mode="gains", randomize=True)))
+    PPO("MlpPolicy", venv).learn(100_000)
+
+SB3's conventions, not Gymnasium's: ``reset()`` returns only the observations; ``step`` resets an
+env whose episode ends in the same call and returns the new episode's first observation, with the
+last one in ``info["terminal_observation"]`` and ``info["TimeLimit.truncated"]`` set for a time
+limit; ``seed(s)`` seeds env i with s + i at the next ``reset()``, as SB3's own vector envs do, so
+env i replays ``gymnasium.make("ContactForce-v0").reset(seed=s + i)``.  Infos carry only those
+keys (SB3 needs no more, and N dicts a step are the adapter's main cost); wrap it in
+``VecMonitor`` for episode returns and lengths.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
+
+from .config import make_config
+from .core import OBSERVATION_NAMES, ContactForceCore
+from .env import observation_space, validate_actions
+from .vector import check_nthread, check_num_envs
+
+
+class ContactForceSB3VecEnv(VecEnv):
+    """N ContactForce-v0 envs as one SB3 ``VecEnv``.
+
+    Args:
+        num_envs: N.
+        nthread: threads of MuJoCo's batch executor (default: every core; 1 for N = 1).
+        **env_kwargs: the arguments of :class:`rcforce_gym.env.ContactForceEnv`, the same for every env.
+    """
+
+    def __init__(self, num_envs: int = 1, nthread: int | None = None, **env_kwargs):
+        num_envs = check_num_envs(num_envs)
+        self.config = make_config(**env_kwargs)
+        self.env_kwargs = dict(env_kwargs)
+        self.core = ContactForceCore(self.config, num_envs, check_nthread(nthread))
+        self.render_mode = None
+        self.action_mode = self.config.action_mode
+        self.observation_names = OBSERVATION_NAMES
+        self.dt = self.config.control_period * self.config.frame_skip
+        action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
+        super().__init__(num_envs, observation_space(), action_space)
+        self._actions: np.ndarray | None = None
+
+    # --- VecEnv API ---------------------------------------------------------------------------------
+    def reset(self) -> np.ndarray:
+        seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
+        options = self._options[0] if self._options and all(o == self._options[0] for o in self._options) else {}
+        if any(self._options) and not options:
+            raise ValueError("ContactForceSB3VecEnv takes one options dict for every env (per-env values as sequences)")
+        self.core.reset(seeds=seeds, options=options)
+        self._reset_seeds()
+        self._reset_options()
+        self.reset_infos = [{} for _ in range(self.num_envs)]
+        return self.core.now["obs"].copy()
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = validate_actions(actions, (self.num_envs, *self.action_space.shape), self.action_mode,
+                                         env_axis=True)  # fmt: skip
+
+    def step_wait(self):
+        if self._actions is None:
+            raise RuntimeError("step_wait() called without step_async()")
+        result = self.core.step(self._actions)
+        self._actions = None
+        obs = result.observation
+        dones = result.terminated | result.truncated
+        infos: list[dict[str, Any]] = [{} for _ in range(self.num_envs)]
+        done_ids = np.flatnonzero(dones)
+        if done_ids.size:
+            for i in done_ids:
+                infos[i]["terminal_observation"] = obs[i].copy()
+                infos[i]["TimeLimit.truncated"] = bool(result.truncated[i])
+                infos[i]["sim_unstable"] = bool(result.sim_unstable[i])
+                infos[i]["unsafe_force"] = bool(result.unsafe_force[i])
+            self.core.reset(done_ids)  # each env's generator continues
+            obs[done_ids] = self.core.now["obs"][done_ids]
+        return obs, result.reward.astype(np.float32), dones, infos
+
+    def close(self) -> None:
+        pass
+
+    def seed(self, seed: int | None = None):
+        if seed is None:
+            seed = int(np.random.randint(0, 2**31 - 1))
+        self._seeds = [seed + i for i in range(self.num_envs)]
+        return self._seeds
+
+    # --- attribute access, as for a list of identical envs -------------------------------------------
+    def _targets(self, indices: VecEnvIndices) -> list[int]:
+        return list(self._get_indices(indices))
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        value = getattr(self, attr_name)
+        return [value for _ in self._targets(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        raise AttributeError(f"ContactForceSB3VecEnv's envs share their configuration; cannot set {attr_name!r} per env")
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        method = getattr(self, method_name)
+        return [method(*method_args, **method_kwargs) for _ in self._targets(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
+        return [False for _ in self._targets(indices)]
+
+    def get_images(self):
+        raise NotImplementedError("ContactForceSB3VecEnv does not render; render a gymnasium.make('ContactForce-v0') env")

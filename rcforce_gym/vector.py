@@ -1,0 +1,196 @@
+"""ContactForce-v0 as a native Gymnasium vector env: N arms on one batched core.
+
+    envs = gymnasium.make_vec("ContactForce-v0", num_envs=64, vectorization_mode="vector_entry_point",
+                              action_mode="gains", randomize=True)
+
+Semantics (Gymnasium 1.x):
+
+- **Autoreset: next-step** by default (``metadata["autoreset_mode"] = AutoresetMode.NEXT_STEP``,
+  Gymnasium's default).  The step after an env's episode ends resets that env: its action is
+  ignored and it returns the new episode's first observation with reward 0, terminated and
+  truncated False.  With ``autoreset_mode=AutoresetMode.DISABLED`` an env whose episode has ended
+  stays as it ended (its action ignored, reward 0, flags False) until ``reset(options={"reset_mask":
+  mask})`` restarts it: what a batched evaluation of one episode per env wants.
+- **Infos** are a dict of arrays with a leading env axis, each key with a ``_key`` boolean mask,
+  as Gymnasium's own vector envs give them (``contact_time`` is masked off before contact).  With
+  ``frame_skip > 1``, ``info["substeps"]`` holds every control step's record, (N, frame_skip, …)
+  arrays, and ``info["substep_count"]`` how many of them each env executed.
+- **Seeding is per env**: ``reset(seed=s)`` seeds env i with s + i (or takes a list with one seed
+  per env), so env i replays the single env ``gymnasium.make("ContactForce-v0").reset(seed=s + i)``
+  bit for bit, including every later episode.  ``reset(options={"reset_mask": mask})`` resets only
+  the masked envs; the other options override physical parameters for the new episodes (one
+  value, or a sequence of one per env).
+- **Bad input**: an action that is not a finite real (N, n_act) array raises ``ValueError`` (naming
+  the envs whose actions are not finite) and changes no env's state.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.error import ResetNeeded
+from gymnasium.vector import AutoresetMode, VectorEnv
+from gymnasium.vector.utils import batch_space
+
+from .config import make_config
+from .core import RECORD_KEYS, ContactForceCore, StepResult
+from .env import PhysicalActions, observation_space, validate_actions
+from .reward import REWARD_TERMS
+
+
+def check_num_envs(num_envs: Any) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def check_nthread(nthread: Any) -> int | None:
+    if nthread is None:
+        return None
+    if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) or nthread < 1:
+        raise ValueError(f"nthread must be None (every core) or an integer >= 1, got {nthread!r}")
+    return int(nthread)
+
+
+def seeds_for(seed, num_envs: int) -> list[int | None] | None:
+    """Per-env seeds of a vector reset: s + i for an int s, a list as given, or None."""
+    if seed is None:
+        return None
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed must be an int or a list of {num_envs} seeds (one per env), got {len(seeds)}")
+    return seeds
+
+
+class ContactForceVectorEnv(PhysicalActions, VectorEnv):
+    """N ContactForce-v0 envs stepped together on MuJoCo's batch executor.
+
+    Args:
+        num_envs: N.
+        nthread: threads of the batch executor (default: every core; 1 for N = 1).
+        render_mode: None, "rgb_array" or "depth_array"; ``render()`` returns one frame per env.
+        **env_kwargs: the arguments of :class:`rcforce_gym.env.ContactForceEnv` (action mode, task,
+            wall, sensor, randomize, ...), the same for every env; per-episode values differ
+            through ``randomize`` and ``reset(options=...)``.
+    """
+
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array", "depth_array"]}
+
+    def __init__(self, num_envs: int = 1, nthread: int | None = None, autoreset_mode=AutoresetMode.NEXT_STEP,
+                 render_mode: str | None = None, width: int = 640, height: int = 480, camera_name: str | None = None,
+                 camera_id: int | None = None, default_camera_config: dict | None = None, **env_kwargs):  # fmt: skip
+        from .rendering import RenderSettings
+
+        try:
+            autoreset_mode = AutoresetMode(autoreset_mode)
+        except ValueError:
+            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}") from None
+        if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED):
+            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}")
+        self.num_envs = check_num_envs(num_envs)
+        self.config = make_config(**env_kwargs)
+        self._render_settings = RenderSettings.make(render_mode, width, height, camera_name, camera_id,
+                                                    default_camera_config, self.metadata["render_modes"])  # fmt: skip
+        self.render_mode = render_mode
+        self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread))
+        self.single_observation_space = observation_space()
+        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt)), "autoreset_mode": autoreset_mode}
+        self.action_mode = self.config.action_mode
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._started = False
+        self._renderer = None
+
+    @property
+    def dt(self) -> float:
+        """Simulated time of one ``step``: control period × ``frame_skip``, s."""
+        return self.config.control_period * self.config.frame_skip
+
+    def reset(self, *, seed=None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        options = dict(options or {})
+        mask = options.pop("reset_mask", None)
+        if mask is None:
+            ids = np.arange(self.num_envs)
+        else:
+            mask = np.asarray(mask)
+            if mask.shape != (self.num_envs,) or mask.dtype != bool:
+                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+            ids = np.flatnonzero(mask)
+        seeds = seeds_for(seed, self.num_envs)
+        self.core.reset(ids, None if seeds is None else [seeds[i] for i in ids], options)
+        self._autoreset[ids] = False
+        self._started = True
+        return self.core.now["obs"].copy(), self._infos(None)
+
+    def step(self, actions):
+        if not self._started:
+            raise ResetNeeded("call reset() before step()")
+        a = validate_actions(actions, self.action_space.shape, self.action_mode, env_axis=True)
+        if self.metadata["autoreset_mode"] == AutoresetMode.DISABLED:
+            skip = self.core.needs_reset.copy()  # ended envs stay as they ended until reset
+        else:
+            skip = self._autoreset
+            if skip.any():
+                self.core.reset(np.flatnonzero(skip))  # each env's generator continues
+            self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        result = self.core.step(a, record=self.config.frame_skip > 1, skip=skip if skip.any() else None)
+        if self.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP:
+            self._autoreset = result.terminated | result.truncated
+        return result.observation, result.reward, result.terminated, result.truncated, self._infos(result)
+
+    def _infos(self, result: StepResult | None) -> dict[str, Any]:
+        core, n = self.core, self.num_envs
+        everyone = np.ones(n, dtype=bool)
+        infos: dict[str, Any] = {}
+
+        def put(key, value, mask=everyone):
+            infos[key], infos[f"_{key}"] = value, mask
+
+        record = core.record_of()
+        for key in RECORD_KEYS:
+            put(key, record[key].copy())
+        put("contact_time", np.where(core.force_phase, core.contact_time, 0.0), core.force_phase.copy())
+        zeros = np.zeros(n, dtype=bool)
+        put("sim_unstable", zeros if result is None else result.sim_unstable.copy())
+        put("unsafe_force", zeros if result is None else result.unsafe_force.copy())
+        for key in ("wall_position", "wall_stiffness", "force_target"):
+            put(key, core.params[key].copy())
+        put("wall_normal", core.normal.copy())
+        if self.action_mode == "gains":
+            put("gains", core.gains.copy())
+        terms = np.zeros((n, 4)) if result is None else result.reward_terms
+        for j, key in enumerate(REWARD_TERMS):
+            put(f"reward_{key}", terms[:, j].copy())
+        if result is not None and result.substeps:
+            k = len(result.substeps)
+            records = [core.record_of(now) for now in result.substeps]
+            sub = {key: np.stack([r[key] for r in records], axis=1) for key in RECORD_KEYS}
+            if k < self.config.frame_skip:  # every env ended early: pad with the last record
+                sub = {key: np.concatenate([v, np.repeat(v[:, -1:], self.config.frame_skip - k, axis=1)], axis=1)
+                       for key, v in sub.items()}  # fmt: skip
+            put("substeps", sub)
+            put("substep_count", result.substep_count.copy())
+        return infos
+
+    def render(self):
+        if self.render_mode is None:
+            return None
+        if not self._started:
+            raise ResetNeeded("call reset() before render()")
+        if self._renderer is None:
+            from .rendering import SceneRenderer
+
+            self._renderer = SceneRenderer(self.core.physics, self._render_settings)
+        return tuple(self._renderer.render(self.render_mode, sim=i) for i in range(self.num_envs))
+
+    def close_extras(self, **kwargs):
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
