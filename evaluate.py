@@ -16,6 +16,7 @@ from dataclasses import asdict
 from pathlib import Path
 
 from agents.evaluation import (
+    GROUPS,
     baseline_specs,
     default_scenarios,
     learned_spec,
@@ -28,9 +29,6 @@ from agents.evaluation import (
 from agents.plots import plot_all
 from agents.training import package_versions
 
-GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood")
-
-
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
@@ -41,7 +39,7 @@ def main(argv=None) -> int:
                     help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable")
     ap.add_argument("--out", default="results", help="output folder (default: results)")
     ap.add_argument("--quick", action="store_true", help="2 randomized episodes, 4 sensitivity cases (about 30 s)")
-    ap.add_argument("--workers", type=int, default=2, help="worker processes (default: 2)")
+    ap.add_argument("--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)")
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -63,7 +61,7 @@ def main(argv=None) -> int:
         specs = [s for s in specs if s.name in args.policies]
     scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]
 
-    rows = run_benchmark(specs, scenarios, workers=args.workers)
+    rows = run_benchmark(specs, scenarios, nthread=args.nthread)
     config = {
         "command": sys.argv if argv is None else ["evaluate.py", *argv],
         "policies": [asdict(s) for s in specs],

@@ -1,9 +1,10 @@
 """The benchmark: every policy on the same scenarios and seeds, the same metrics, the paper's claims.
 
 ``evaluate.py`` is a thin command line over :func:`run_benchmark`.  Policies are described by
-:class:`PolicySpec` (picklable, so episodes can run in worker processes); scenarios by
-:class:`Scenario`.  Every episode goes through :func:`rcforce_gym.rollout.run_episode` and
-:func:`rcforce_gym.metrics.episode_metrics`, whatever the policy.
+:class:`PolicySpec`; scenarios by :class:`Scenario`.  Every episode goes through
+:func:`rcforce_gym.rollout.evaluate_batch` (one vector env holds all the episodes of the policies
+that act through the same interface on the same scenario settings, each policy predicting on its
+slice of the batch) and :func:`rcforce_gym.metrics.episode_metrics`, whatever the policy.
 """
 
 from __future__ import annotations
@@ -11,8 +12,6 @@ from __future__ import annotations
 import csv
 import json
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -30,21 +29,43 @@ QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
 HELD_OUT_SEED = 1_000_000
 #: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
 OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
+#: torque-limited scenario: a 100 N m actuator (the paper's RC peaks near 6300 N m at the impact)
+TORQUE_LIMIT = 100.0
+#: the realistic sensor and control rate of the ``sensor`` scenario, each a representative value:
+REALISTIC_SENSOR = {
+    # the external-control rate of common industrial arm interfaces (Universal Robots' RTDE runs
+    # at 500 Hz on the e-Series; KUKA's RSI at 250 Hz, Franka's FCI at 1 kHz)
+    "control_frequency": 500.0,
+    # one control cycle between the F/T sensor's sample and the controller (bus latency)
+    "sensor_delay": 1,
+    # the anti-noise low-pass of the sensor's electronics, of the order of 100 Hz–1 kHz
+    "force_filter_hz": 200.0,
+    # white noise of about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
+    "force_noise_std": 0.05,
+    # the offset left after taring by drift, about 0.1 % of a 20 N full scale
+    "force_bias": (0.02, -0.01),
+}
 #: metrics shown in the printed table
 TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_force_error_N",
                  "rms_tangential_error_m", "peak_torque_Nm", "terminated")  # fmt: skip
 #: scenarios whose per-step records are kept for the plots
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity")
+#: every scenario group of the default benchmark
+GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor")
+#: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
+SCENARIO_KWARGS = ("task", "randomize", "torque_limit", "control_frequency", "sensor_delay", "force_filter_hz",
+                   "force_noise_std", "force_bias", "wall_normal_angle")  # fmt: skip
 
 
 @dataclass(frozen=True)
 class PolicySpec:
-    """How to build a policy in a worker process.
+    """How to build a policy.
 
     Attributes:
         name: label in tables, files and plots.
         kind: "position_only", "parallel", "reaction_compensation" or "learned".
-        params: constructor arguments (analytic) or {"path": run folder or model file} (learned).
+        params: constructor arguments (analytic) or {"path": run folder or model file, "mode",
+            "name", "env_kwargs"} (learned).
     """
 
     name: str
@@ -63,8 +84,8 @@ class Scenario:
 
     Attributes:
         name: e.g. "regulation", "sensitivity_-40", "randomized".
-        group: "regulation", "tracking", "sensitivity", "randomized" or "randomized_ood".
-        env_kwargs: environment arguments (task, randomize, ...).
+        group: one of ``GROUPS``.
+        env_kwargs: environment arguments (task, randomize, torque limit, sensor, ...).
         seeds: one episode per seed.
         stiffness_error: K̂e = 150 (1 + error) for the policies that have an estimate; None = nominal.
     """
@@ -101,62 +122,61 @@ def shipped_agent_dirs() -> list[Path]:
 
 
 def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
-    """Regulation, tracking, stiffness sensitivity, randomized (held-out) and out-of-range."""
+    """Regulation, tracking, stiffness sensitivity, randomized (held-out), out-of-range,
+    torque-limited and realistic-sensor scenarios."""
     errors = QUICK_SENSITIVITY_ERRORS if quick else SENSITIVITY_ERRORS
     held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
     ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
-    return [
+    scenarios = [
         Scenario("regulation", "regulation", {"task": "regulation"}, (0,)),
         Scenario("tracking", "tracking", {"task": "tracking"}, (0,)),
         *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation"}, (0,), e) for e in errors),
         Scenario("randomized", "randomized", {"task": "regulation", "randomize": True}, held_out),
         Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
     ]
+    for task in ("regulation", "tracking"):
+        scenarios.append(Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,)))
+        scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
+    return scenarios
 
 
-def _build(spec: PolicySpec, env, stiffness_estimate: float):
-    if spec.kind == "position_only":
-        return PositionOnly(env, **spec.params)
-    if spec.kind == "parallel":
-        return Parallel(env, **spec.params)
-    if spec.kind == "reaction_compensation":
-        return ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
-    if spec.kind == "learned":
-        import torch
-
-        from .learned import load_agent
-
-        torch.set_num_threads(1)  # small networks: threads only contend with the other worker
-        return load_agent(spec.params["path"], name=spec.params.get("name"))
-    raise ValueError(f"unknown policy kind {spec.kind!r}")
+def _stiffness_estimate(scenario: Scenario) -> float:
+    return NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
 
 
-def _env_kwargs(spec: PolicySpec, scenario: Scenario, stiffness_estimate: float) -> dict[str, Any]:
+def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
+    """The scenario's arguments with the policy's interface: its action mode, frame skip and the like.
+
+    A learned agent keeps its decision period: at another control rate its frame skip scales.
+    """
     kwargs = dict(scenario.env_kwargs)
-    if spec.kind == "learned":
-        kwargs.update(spec.params["env_kwargs"])
-        if spec.params.get("mode") == "gains":
-            kwargs["stiffness_estimate"] = stiffness_estimate
-    else:
+    if spec.kind != "learned":
         kwargs["action_mode"] = "residual"
+        return kwargs
+    interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
+    trained_rate = float(interface.pop("control_frequency", 1000.0))
+    if "frame_skip" in interface:
+        rate = float(kwargs.get("control_frequency", 1000.0))
+        interface["frame_skip"] = max(1, round(interface["frame_skip"] * rate / trained_rate))
+    kwargs.update(interface)
     return kwargs
 
 
-def run_job(spec: PolicySpec, scenario: Scenario) -> list[dict[str, Any]]:
-    """All episodes of one policy on one scenario: rows of metrics (and records where plotted)."""
-    from rcforce_gym.rollout import evaluate
+def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
+    """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process)."""
+    if spec.kind == "position_only":
+        return lambda env: PositionOnly(env, **spec.params)
+    if spec.kind == "parallel":
+        return lambda env: Parallel(env, **spec.params)
+    if spec.kind == "reaction_compensation":
+        return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind == "learned":
+        from .learned import load_agent
 
-    khat = NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
-    results = evaluate(lambda env: _build(spec, env, khat), _env_kwargs(spec, scenario, khat), scenario.seeds)
-    rows = []
-    for res in results:
-        row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": res.seed,
-               "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
-               "episode_return": res.episode_return, **res.metrics}  # fmt: skip
-        if scenario.group in PLOTTED_GROUPS:
-            row["record"] = res.record
-        rows.append(row)
-    return rows
+        if spec.name not in loaded:
+            loaded[spec.name] = load_agent(spec.params["path"], name=spec.params.get("name"))
+        return loaded[spec.name]
+    raise ValueError(f"unknown policy kind {spec.kind!r}")
 
 
 def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
@@ -164,28 +184,44 @@ def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[P
     return [(p, s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
 
 
-def run_benchmark(specs, scenarios, workers: int = 2, progress: bool = True) -> list[dict[str, Any]]:
-    """Run every job (in ``workers`` processes) and return its rows in a fixed order."""
+def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+    """Run every job in batches and return its rows (metrics per episode) in a fixed order.
+
+    Jobs whose environments share every argument (the scenario's and the policy's interface) run in
+    one batched rollout; K̂e of a gains-mode agent goes in its episodes' reset options.
+    """
     from tqdm import tqdm
 
+    from rcforce_gym.rollout import BatchMember, evaluate_batch
+
     jobs = jobs_for(specs, scenarios)
-    total = sum(len(s.seeds) for _, s in jobs)
-    bar = tqdm(total=total, desc="episodes", unit="ep", disable=not progress)
-    results: list[list[dict]] = [None] * len(jobs)  # type: ignore[list-item]
-    if workers <= 1:
-        for i, (p, s) in enumerate(jobs):
-            results[i] = run_job(p, s)
-            bar.update(len(s.seeds))
-    else:
-        # spawn, not fork: a forked child of a process that has run torch can deadlock in OpenMP
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = {pool.submit(run_job, p, s): i for i, (p, s) in enumerate(jobs)}
-            for fut in as_completed(futures):
-                i = futures[fut]
-                results[i] = fut.result()
-                bar.update(len(jobs[i][1].seeds))
+    groups: dict[str, list[int]] = {}
+    for j, (spec, scenario) in enumerate(jobs):
+        groups.setdefault(json.dumps(_env_kwargs(spec, scenario), sort_keys=True), []).append(j)
+    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
+    loaded: dict[str, Any] = {}
+    results: list[list | None] = [None] * len(jobs)
+    for key, members in groups.items():
+        batch = []
+        for j in members:
+            spec, scenario = jobs[j]
+            khat = _stiffness_estimate(scenario)
+            options = {"stiffness_estimate": khat} if spec.kind == "learned" and spec.has_stiffness_estimate else None
+            batch.append(BatchMember(_policy_factory(spec, khat, loaded), scenario.seeds, options))
+        for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):
+            results[j] = res
     bar.close()
-    return [row for rows in results for row in rows]
+    rows = []
+    for (spec, scenario), episode_results in zip(jobs, results):
+        khat = _stiffness_estimate(scenario)
+        for res in episode_results:
+            row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": res.seed,
+                   "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
+                   "episode_return": res.episode_return, **res.metrics}  # fmt: skip
+            if scenario.group in PLOTTED_GROUPS:
+                row["record"] = res.record
+            rows.append(row)
+    return rows
 
 
 # --- summaries -----------------------------------------------------------------------------------
@@ -334,11 +370,11 @@ def print_report(doc: dict[str, Any]) -> None:
     console.print(claims)
 
 
-def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds, workers: int = 1) -> dict[str, Any]:
+def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> dict[str, Any]:
     """A trained agent beside the analytic baselines on one scenario (the end of ``train.py``)."""
     specs = [*baseline_specs(), learned_spec(run)]
     scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds))
-    rows = run_benchmark(specs, [scenario], workers=workers)
+    rows = run_benchmark(specs, [scenario])
     doc = summary(rows, {"scenario": env_kwargs, "seeds": list(scenario.seeds)})
     print_report(doc)
     return doc

@@ -126,15 +126,18 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def _make_vec_env(env_kwargs, n_envs: int, seed: int, normalize: bool, training: bool):
-    from stable_baselines3.common.env_util import make_vec_env
-    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+def make_vec_env(env_kwargs, n_envs: int, seed: int, normalize: bool, training: bool, gamma: float = 0.99):
+    """``n_envs`` envs on one batched core (:class:`rcforce_gym.sb3.ContactForceSB3VecEnv`), env i
+    seeded with ``seed`` + i, with episode statistics (``VecMonitor``) and optionally ``VecNormalize``."""
+    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    import rcforce_gym  # noqa: F401
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
-    venv = make_vec_env(ENV_ID, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, vec_env_cls=DummyVecEnv)
+    venv = ContactForceSB3VecEnv(n_envs, **env_kwargs)
+    venv.seed(seed)
+    venv = VecMonitor(venv)
     if normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training, gamma=0.99)
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training, gamma=gamma)
     return venv
 
 
@@ -165,8 +168,10 @@ def train(cfg: TrainConfig) -> Path:
     set_random_seed(conf["seed"])
     hp = conf["hyperparams"]
     normalize = bool(hp.get("normalize", True))
-    venv = _make_vec_env(conf["env_kwargs"], conf["n_envs"], conf["seed"], normalize, training=True)
-    eval_env = _make_vec_env(conf["env_kwargs"], 1, conf["seed"] + 10_000, normalize, training=False)
+    gamma = float(hp.get("gamma", 0.99))
+    venv = make_vec_env(conf["env_kwargs"], conf["n_envs"], conf["seed"], normalize, training=True, gamma=gamma)
+    eval_env = make_vec_env(conf["env_kwargs"], conf["eval_episodes"], conf["seed"] + 10_000, normalize, training=False,
+                            gamma=gamma)  # fmt: skip
 
     class SaveStatsOnBest(BaseCallback):
         """Keep the VecNormalize statistics that go with best_model.zip."""

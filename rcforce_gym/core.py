@@ -118,6 +118,53 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
+def _begin(step, stepping, action, mode, torque_max, ep):
+    """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command:
+    v (residual, N), the law's gains (gains, into ``ep``) or joint torques (torque, N m)."""
+    for i in range(step.shape[0]):
+        r = step[i]
+        r.active = stepping[i]
+        if not stepping[i]:
+            continue
+        clipped = False
+        for k in range(action.shape[1]):
+            a = action[i, k]
+            if a > 1.0 or a < -1.0:
+                clipped = True
+                a = min(max(a, -1.0), 1.0)
+            if mode == 0:
+                r.v[k] = actions.action_to_v(a)
+            elif mode == 1:
+                ep[i].gains[k] = actions.gain_at(k, a)
+            else:
+                r.torque_command[k] = a * torque_max
+        r.clipped_action = clipped
+
+
+@jit
+def _end(step, termination_penalty, needs_reset):
+    """The step's results per env: reward, terminated, truncated, unstable, unsafe, reward terms (N, 4)
+    (the mean of each term over the control steps executed, and the termination penalty)."""
+    n = step.shape[0]
+    reward, terms = np.empty(n), np.zeros((n, 4))
+    terminated, truncated = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    unstable, unsafe = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        r = step[i]
+        unstable[i], unsafe[i] = r.unstable, r.unsafe
+        terminated[i] = r.unstable or r.unsafe
+        truncated[i] = r.truncated and not terminated[i]
+        count = max(r.count, 1)
+        for j in range(3):
+            terms[i, j] = r.terms[j] / count
+        terms[i, 3] = -termination_penalty if terminated[i] else 0.0
+        reward[i] = terms[i, 0] + terms[i, 1] + terms[i, 2] + terms[i, 3]
+        if terminated[i] or truncated[i]:
+            needs_reset[i] = True
+    return reward, terminated, truncated, unstable, unsafe, terms
+
+
+@jit
 def _controller(mode, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, limit):
     """Before MuJoCo's step: each active env's force law (gains mode), servo and torque limit.
 
@@ -153,12 +200,12 @@ def _controller(mode, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, 
 
 
 @jit
-def _observer(resetting, now, ep, step, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
+def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
               episode_steps, force_limit, task, weights):  # fmt: skip
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
 
-    Returns whether any env is still active.
+    ``physics_ok`` (N,) is False where MuJoCo went unstable.  Returns whether any env is still active.
     """
     any_active = False
     for i in range(now.shape[0]):
@@ -167,7 +214,7 @@ def _observer(resetting, now, ep, step, sensordata, adr, noise_block, noise_pos,
             continue
         x, e = now[i], ep[i]
         q1, q2, qd1, qd2, px, py, vx, vy, f0, f1 = physics.sensors_at(sensordata[i], adr, e.wall_stiffness, e.normal)
-        if not resetting and not (r.ok and abs(qd1) < MAX_JOINT_RATE and abs(qd2) < MAX_JOINT_RATE):
+        if not resetting and not (r.ok and physics_ok[i] and abs(qd1) < MAX_JOINT_RATE and abs(qd2) < MAX_JOINT_RATE):
             r.unstable = True  # this env keeps its last (finite) record
             r.active = False
             continue
@@ -284,6 +331,24 @@ class ContactForceCore:
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
         self._refresh_derived(np.arange(n))
+        self._bind_kernel_arguments()
+
+    def _bind_kernel_arguments(self) -> None:
+        """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
+        c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
+        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._limit)
+        self._observe_args = (p.sensordata, p.sensor_addresses, s.noise_block, s.noise_pos, s.filtered, s.delay_line)
+        self._observe_constants = (self.period, self.episode_steps, c.force_limit, self._task, self._weights)
+
+    def __getstate__(self):
+        state = self.__dict__.copy()
+        for key in ("_control_args", "_observe_args", "_observe_constants"):
+            del state[key]  # they hold the batch's live arrays, which the physics rebuilds when unpickled
+        return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+        self._bind_kernel_arguments()
 
     # --- views by name ----------------------------------------------------------------------------
     @property
@@ -406,7 +471,7 @@ class ContactForceCore:
         step["active"][ids] = True
         step["ok"][ids] = True
         self._refill_noise(step["active"])
-        self._observe(True, step)
+        self._observe(True, step, step["ok"])
 
     # --- one control step -------------------------------------------------------------------------
     def _refill_noise(self, active: np.ndarray) -> None:
@@ -419,18 +484,14 @@ class ContactForceCore:
             s.noise_pos[i] = 0
 
     def _control(self, step: np.ndarray) -> None:
-        c, p = self.config, self.physics
-        g = c.position_gains
-        _controller(self._mode, self.now, self.ep, step, p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka,
-                    g.kv, g.kp, self._limit)  # fmt: skip
+        _controller(self._mode, self.now, self.ep, step, *self._control_args)
 
-    def _observe(self, resetting: bool, step: np.ndarray) -> bool:
+    def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         s = self.sensor
         if not resetting:
             s.head[0] = (s.head[0] + 1) % s.delay_line.shape[1]
-        return _observer(resetting, self.now, self.ep, step, self.physics.sensordata, self.physics.sensor_addresses,
-                         s.noise_block, s.noise_pos, s.filtered, s.delay_line, s.head[0], self.period,
-                         self.episode_steps, self.config.force_limit, self._task, self._weights)  # fmt: skip
+        return _observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args, s.head[0],
+                         *self._observe_constants)  # fmt: skip
 
     def record_of(self, now: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The per-control-step record (``RECORD_KEYS``, (N, ...) views) of ``now`` (default: the latest)."""
@@ -447,38 +508,21 @@ class ContactForceCore:
         """
         c, n = self.config, self.num_envs
         stepping = np.ones(n, dtype=bool) if skip is None else ~np.asarray(skip, dtype=bool)
-        if (self.needs_reset & stepping).any():
+        if (self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any()):
             raise RuntimeError(f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step")
         step = np.zeros(n, dtype=STEP_DTYPE)
-        step["active"] = stepping
-        out_of_range = np.abs(action) > 1.0
-        step["clipped_action"] = out_of_range.any(axis=1)
-        action = np.minimum(np.maximum(action, -1.0), 1.0)
-        if c.action_mode == "residual":
-            step["v"] = actions.action_to_v(action)
-        elif c.action_mode == "gains":
-            gains = actions.action_to_gains(action)
-            self.ep["gains"] = gains if skip is None else np.where(stepping[:, None], gains, self.ep["gains"])
-        else:
-            step["torque_command"] = actions.action_to_torque(action, self.torque_max)
+        _begin(step, stepping, action, self._mode, self.torque_max, self.ep)
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)
             active = step["active"]
             ok = self.physics.step(step["torque"], c.substeps, None if active.all() else np.flatnonzero(active))
-            step["ok"] &= ok
             self._refill_noise(active)
-            running = self._observe(False, step)
+            running = self._observe(False, step, ok)
             if substeps is not None:
                 substeps.append(self.now.copy())
             if not running:
                 break
-        unstable, unsafe = step["unstable"], step["unsafe"]
-        terminated = unstable | unsafe
-        truncated = step["truncated"] & ~terminated
-        terms = np.zeros((n, 4))
-        terms[:, :3] = step["terms"] / np.maximum(step["count"], 1)[:, None]
-        terms[:, 3] = terminated * -c.reward_weights.termination
-        self.needs_reset |= terminated | truncated
-        return StepResult(self.now["obs"].copy(), np.add.reduce(terms, axis=1), terminated, truncated, unstable.copy(),
-                          unsafe.copy(), terms, substeps, step["count"].copy())  # fmt: skip
+        reward, terminated, truncated, unstable, unsafe, terms = _end(step, c.reward_weights.termination, self.needs_reset)
+        return StepResult(self.now["obs"].copy(), reward, terminated, truncated, unstable, unsafe, terms, substeps,
+                          step["count"].copy())  # fmt: skip

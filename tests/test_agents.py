@@ -47,7 +47,7 @@ def test_residual_and_gains_routes_give_the_same_episode():
         results.append(run_episode(env, ReactionCompensation(env), seed=0))
     a, b = (r.record for r in results)
     for key in ("force", "position", "torque"):
-        np.testing.assert_allclose(a[key], b[key], rtol=0, atol=1e-9)
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-9, atol=1e-9)  # the v -> action -> v round trip
 
 
 def test_force_error_follows_the_linear_third_order_model():

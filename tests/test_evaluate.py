@@ -42,7 +42,7 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     policies = {e["policy"] for e in doc["episodes"]}
     assert {"position_only", "parallel", "reaction_compensation"} <= policies
     groups = {e["group"] for e in doc["episodes"]}
-    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood"}
+    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor"}
     for e in doc["episodes"]:
         assert set(METRIC_NAMES) <= set(e)
         assert isinstance(e["seed"], int)

@@ -3,25 +3,21 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.metrics import METRIC_NAMES, aggregate, episode_metrics, record_from_infos, settling_time
+from rcforce_gym.metrics import METRIC_NAMES, aggregate, episode_metrics, make_record, record_from_infos, settling_time
 
 DT = 1e-3
 
 
-def _record(t, f, fd, y=None, yd=None, tau=None, contact=None):
+def _record(t, f, fd, y=None, yd=None, tau=None, contact=None, normal=(1.0, 0.0)):
+    """A record of the normal force f, fd and the tangential coordinates y, yd on a wall of ``normal``."""
     n = t.size
     y = np.zeros(n) if y is None else y
     yd = np.zeros(n) if yd is None else yd
-    return {
-        "time": t,
-        "force": f,
-        "force_desired": fd,
-        "position": np.stack([np.ones(n), y], axis=1),
-        "position_desired": np.stack([np.ones(n), yd], axis=1),
-        "torque": np.zeros((n, 2)) if tau is None else tau,
-        "contact": f > 0.1 if contact is None else contact,
-        "clipped": np.zeros(n, bool),
-    }
+    normal = np.asarray(normal, dtype=float)
+    tangent = np.array([-normal[1], normal[0]])
+    return make_record(t, np.outer(f, normal), np.outer(fd, normal), np.outer(np.ones(n), normal) + np.outer(y, tangent),
+                       np.outer(np.ones(n), normal) + np.outer(yd, tangent), np.zeros((n, 2)) if tau is None else tau,
+                       f > 0.1 if contact is None else contact, np.zeros(n, bool), False, normal)  # fmt: skip
 
 
 def second_order_step(zeta=0.3, wn=20.0, tc=0.2, target=20.0, duration=2.0):
@@ -57,12 +53,14 @@ def test_second_order_step_overshoot_and_settling():
     assert m["force_error_1s_N"] == pytest.approx(abs(fd - f)[np.searchsorted(t, tc + 1.0 - DT / 2)], abs=1e-12)
 
 
-def test_sinusoid_rms_errors():
+@pytest.mark.parametrize("normal", [(1.0, 0.0), (np.cos(0.4), np.sin(0.4))])
+def test_sinusoid_rms_errors_in_the_walls_frame(normal):
+    """The same signals on the paper's wall and on a wall tilted 0.4 rad give the same metrics."""
     t = np.arange(0, 4 + DT / 2, DT)
     fd = np.full(t.size, 20.0)
     f = 20.0 + 3.0 * np.sin(2 * np.pi * 1.0 * t)  # contact from the start
     y, yd = 0.01 * np.sin(2 * np.pi * 0.5 * t), np.zeros(t.size)
-    m = episode_metrics(_record(t, f, fd, y=y, yd=yd))
+    m = episode_metrics(_record(t, f, fd, y=y, yd=yd, normal=normal))
     assert m["rms_force_error_N"] == pytest.approx(3.0 / np.sqrt(2), rel=1e-3)
     assert m["rms_tangential_error_m"] == pytest.approx(0.01 / np.sqrt(2), rel=1e-3)
     assert m["overshoot_pct"] == pytest.approx(100 * 3 / 20, rel=1e-6)

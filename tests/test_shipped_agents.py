@@ -23,7 +23,7 @@ def test_tuning_agent_beats_fixed_gain_reaction_compensation_on_held_out_walls()
     agent = learned_spec(SHIPPED[TUNING_AGENT])
     scenario = Scenario("randomized", "randomized", {"task": "regulation", "randomize": True},
                         tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + EPISODES)))  # fmt: skip
-    rows = run_benchmark([rc, agent], [scenario], workers=2, progress=False)
+    rows = run_benchmark([rc, agent], [scenario], progress=False)
 
     def values(policy, metric):
         return np.array([r[metric] for r in rows if r["policy"] == policy], dtype=float)
