@@ -2,8 +2,9 @@
 
 They read only the observation, by the environment's ``observation_names``, and act through the
 environment's public action mapping (``v_to_action``, ``gains_to_action``).  All act in
-``residual`` mode (v of eq. 7); ``ReactionCompensation`` with constant gains can also act in
-``gains`` mode, where the environment applies the same law.
+``residual`` mode with the paper's full-range input (``residual_base="none"``: v of eq. 7 up to
+3e4 N; :data:`ENV_KWARGS`); ``ReactionCompensation`` with constant gains can also act in
+``gains`` mode (either parametrization), where the environment applies the same law.
 """
 
 from __future__ import annotations
@@ -19,10 +20,12 @@ from .base import Policy
 
 #: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m agents.tuning`` on the regulation
 #: scenario (17 x 17 log grid, CF 1e-5..0.1, CI 1e-4..1; objective overshoot/100 + |ef(tc+1 s)|/fd
-#: = 0.621: overshoot 59.1 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_results.csv.
+#: = 0.617: overshoot 58.7 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_results.csv.
 PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0
 #: The nominal wall stiffness (N/m) every analytic policy assumes unless told otherwise.
 NOMINAL_STIFFNESS = 150.0
+#: The env arguments the analytic policies act through (residual mode, the paper's full-range v).
+ENV_KWARGS = {"action_mode": "residual", "residual_base": "none"}
 
 
 class StabilityWarning(UserWarning):
@@ -37,6 +40,11 @@ class _AnalyticPolicy(Policy):
             raise ValueError(
                 f"{type(self).__name__} acts in {self.action_mode!r} mode but the environment's action_mode is "
                 f"{base.action_mode!r}; make the env with action_mode={self.action_mode!r}"
+            )
+        if self.action_mode == "residual" and base.config.residual_base != "none":
+            raise ValueError(
+                f"{type(self).__name__} commands the paper's full-range v (up to 3e4 N), but the env's residual_base is "
+                f"{base.config.residual_base!r} (a bounded v); make the env with residual_base='none'"
             )
         self._idx = {n: i for i, n in enumerate(base.observation_names)}
 
@@ -60,6 +68,9 @@ class _AnalyticPolicy(Policy):
     def v(self, observation) -> np.ndarray:
         """The force law's v (N), shape (..., 2)."""
         raise NotImplementedError
+
+    def env_kwargs(self):
+        return dict(ENV_KWARGS)
 
 
 class PositionOnly(_AnalyticPolicy):
@@ -143,10 +154,17 @@ class ReactionCompensation(_AnalyticPolicy):
                     f"({base.stiffness_estimate:g} N/m), not this policy's ({self.stiffness_estimate:g} N/m); make the "
                     "env with stiffness_estimate equal to the policy's"
                 )
-            for name, g, (lo, hi) in zip(("kfp", "kfv", "kfi"), (kfp, kfv, kfi), GAIN_RANGES):
-                if not lo <= g <= hi:
-                    raise ValueError(f"gains mode: {name} must be in [{lo:g}, {hi:g}], got {g:g}")
+            if base.config.gains_parametrization == "paper":
+                for name, g, (lo, hi) in zip(("kfp", "kfv", "kfi"), (kfp, kfv, kfi), GAIN_RANGES):
+                    if not lo <= g <= hi:
+                        raise ValueError(f"gains mode: {name} must be in [{lo:g}, {hi:g}], got {g:g}")
             self._gains_action = base.gains_to_action([self.kfp, self.kfv, self.kfi])
+            if np.any(np.abs(self._gains_action) > 1.0 + 1e-9):
+                raise ValueError(
+                    f"gains ({self.kfp:g}, {self.kfv:g}, {self.kfi:g}) place poles outside the poles parametrization's "
+                    f"ranges (action {np.round(self._gains_action, 3).tolist()}); make the env with "
+                    "gains_parametrization='paper'"
+                )
 
     def _warn_if_unstable(self, env) -> None:
         """StabilityWarning if the gains fail the continuous bound, or the loop as sampled at the env's rate."""
@@ -171,20 +189,21 @@ class ReactionCompensation(_AnalyticPolicy):
             longest = control.max_stable_period(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, gains=g,
                                                 sensor_delay=delay, filter_hz=cutoff)  # fmt: skip
             need = f"a control rate above {1.0 / longest:.0f} Hz" if longest > 0 else "a faster sensor"
+            continuous = control.force_dynamics_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, g)
             sensing = f", a sensor delay of {delay} steps" if delay else ""
             sensing += f", a {cutoff:g} Hz sensor low-pass" if cutoff is not None else ""
             warnings.warn(
                 f"at {1.0 / period:g} Hz (control period {1000 * period:g} ms{sensing}) these gains' force loop, sampled "
                 f"once per period with the torque held, is unstable: a pole at |z| = {radius:.3f} > 1 "
                 f"(rcforce_gym.control.sampled_force_loop_poles, K̂e = {self.stiffness_estimate:g} N/m; their "
-                f"continuous poles {np.round(np.sort(control.force_dynamics_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, g).real), 1).tolist()} 1/s "
-                f"are too fast for the sampling). They need {need}.",
+                f"continuous poles, of magnitude {np.round(np.sort(np.abs(continuous)), 1).tolist()} 1/s, are too fast "
+                f"for the sampling). They need {need}.",
                 StabilityWarning,
                 stacklevel=3,
             )
 
     def env_kwargs(self):
-        kw = {"action_mode": self.action_mode}
+        kw = dict(ENV_KWARGS) if self.action_mode == "residual" else {"action_mode": "gains"}
         if self.action_mode == "gains":
             kw["stiffness_estimate"] = self.stiffness_estimate
         return kw

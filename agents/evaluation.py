@@ -20,7 +20,7 @@ import numpy as np
 
 from rcforce_gym.metrics import METRIC_NAMES, aggregate
 
-from .analytic import NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
+from .analytic import ENV_KWARGS, NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
 
 #: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
 SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
@@ -151,7 +151,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     """
     kwargs = dict(scenario.env_kwargs)
     if spec.kind != "learned":
-        kwargs["action_mode"] = "residual"
+        kwargs.update(ENV_KWARGS)
         return kwargs
     interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
     trained_rate = float(interface.pop("control_frequency", 1000.0))

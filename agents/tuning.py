@@ -24,12 +24,11 @@ from __future__ import annotations
 import argparse
 import csv
 import math
-from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 from tqdm import tqdm
 
-from rcforce_gym.rollout import evaluate
+from rcforce_gym.rollout import BatchMember, evaluate_batch
 
 #: the paper's tuned pair, read as (CF, CI)
 PAPER_PAIR = (0.001, 0.7)
@@ -48,20 +47,25 @@ def objective(metrics: dict, force_target: float = 20.0) -> float:
     return metrics["overshoot_pct"] / 100.0 + metrics["force_error_1s_N"] / force_target
 
 
+def _row(cf: float, ci: float, m: dict) -> dict:
+    keys = ("overshoot_pct", "force_error_1s_N", "settling_time_s", "terminated")
+    return {"cf": cf, "ci": ci, "objective": objective(m), **{k: m[k] for k in keys}}
+
+
 def score(gains: tuple[float, float]) -> dict:
     """Run the regulation scenario with Parallel(cf, ci) and return its grid row."""
-    from agents.analytic import Parallel
-
-    cf, ci = gains
-    m = evaluate(lambda env: Parallel(env, cf=cf, ci=ci), {"task": "regulation"}, [0])[0].metrics
-    return {"cf": cf, "ci": ci, "objective": objective(m), **{k: m[k] for k in ("overshoot_pct", "force_error_1s_N", "settling_time_s", "terminated")}}
+    return tune_parallel([gains[0]], [gains[1]], progress=False)[0]
 
 
-def tune_parallel(cf_grid=CF_GRID, ci_grid=CI_GRID, workers: int = 2) -> list[dict]:
-    """Score every (CF, CI) on the grid; rows sorted by objective (best first)."""
+def tune_parallel(cf_grid=CF_GRID, ci_grid=CI_GRID, progress: bool = True) -> list[dict]:
+    """Score every (CF, CI) on the grid, all in batched rollouts; rows sorted by objective (best first)."""
+    from agents.analytic import ENV_KWARGS, Parallel
+
     pairs = [(float(cf), float(ci)) for cf in cf_grid for ci in ci_grid]
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        rows = list(tqdm(pool.map(score, pairs, chunksize=4), total=len(pairs), desc="parallel grid"))
+    members = [BatchMember(lambda env, cf=cf, ci=ci: Parallel(env, cf=cf, ci=ci), [0]) for cf, ci in pairs]
+    with tqdm(total=len(pairs), desc="parallel grid", disable=not progress) as bar:
+        results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, members, progress=bar.update)
+    rows = [_row(cf, ci, res[0].metrics) for (cf, ci), res in zip(pairs, results)]
     return sorted(rows, key=lambda r: r["objective"])
 
 
@@ -77,9 +81,8 @@ def write_csv(rows: list[dict], path: str) -> None:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--out", default="agents/tuning_results.csv", help="CSV of the grid (default: %(default)s)")
-    ap.add_argument("--workers", type=int, default=2, help="processes (default: %(default)s)")
     args = ap.parse_args(argv)
-    rows = tune_parallel(workers=args.workers)
+    rows = tune_parallel()
     write_csv(rows, args.out)
     best = rows[0]
     paper = score(PAPER_PAIR)

@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from agents import PositionOnly, ReactionCompensation
+from agents.analytic import ENV_KWARGS
 from rcforce_gym.rollout import BatchMember, evaluate_batch
 from rcforce_gym.tasks import START_POSITION, TARGET_POSITION
 
@@ -44,7 +45,7 @@ def free_motion_deviation(record) -> float:
 
 def run_setting(integrator: str, step_ms: float) -> dict:
     """One integrator and physics step: RC at the three K̂e and the free-motion run."""
-    kwargs = {"task": "regulation", "integrator": integrator, "physics_timestep": step_ms / 1000.0}
+    kwargs = {"task": "regulation", "integrator": integrator, "physics_timestep": step_ms / 1000.0, **ENV_KWARGS}
     members = [BatchMember(lambda env, e=e: ReactionCompensation(env, stiffness_estimate=NOMINAL_KE * (1 + e)), [0])
                for e in STIFFNESS_ERRORS]  # fmt: skip
     members.append(BatchMember(PositionOnly, [0]))

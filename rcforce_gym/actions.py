@@ -1,10 +1,27 @@
 """Action mappings: an action in [−1, 1]ⁿ to a physical command, and back (pure functions).
 
-| mode | shape | command | mapping |
+Each mode has a learner-friendly default, under which a uniformly random action explores
+without ending the episode, and the paper's exact semantics for the analytic policies:
+
+| mode | option | command | mapping |
 |---|---|---|---|
-| residual | (…, 2) | v of eq. 7, N | v = v_s sinh(a asinh(v_max / v_s)), v_s = 20 N, v_max = 3e4 N |
-| torque | (…, 2) | joint torques, N m | τ = a τ_max |
-| gains | (…, 3) | kfp (1), kfv (s), kfi (1/s) | log-uniform on GAIN_RANGES; a = 0 is the paper's gains |
+| residual | ``residual_base="position"`` (default) | v of eq. 7, N | v = s a, s = ``residual_scale`` (100 N): the whole force law, bounded |
+| residual | ``residual_base="reaction_compensation"`` | v, N | v = v_RC(obs) + s a: a bounded correction of the paper's law |
+| residual | ``residual_base="none"`` | v, N | v = v_s sinh(a asinh(v_max / v_s)), v_s = 20 N, v_max = 3e4 N: the paper's full range |
+| torque | ``torque_base="servo"`` (default) | joint torques, N m | τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale`` (50 N m) |
+| torque | ``torque_base="none"`` | joint torques, N m | τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
+| gains | ``gains_parametrization="poles"`` (default) | kfp, kfv, kfi | the force loop's poles, log-uniform on POLE_RANGES: stable on the estimated wall |
+| gains | ``gains_parametrization="paper"`` | kfp (1), kfv (s), kfi (1/s) | log-uniform on GAIN_RANGES; a = 0 is the paper's gains |
+
+The poles parametrization (design.md §2's third-order force dynamics on the estimated wall K̂e):
+the action sets the natural frequency ωf (rad/s) and damping ratio ζ of the fast pair and the
+slow pole p (1/s), and the gains follow from
+
+    ka s³ + (kv + K̂e kfv) s² + (kp + K̂e kfp) s + K̂e kfi = ka (s² + 2ζ ωf s + ωf²)(s + p)
+
+so every action is a stable law on the estimated wall, as sampled at 1 kHz too (the box is
+checked with :func:`rcforce_gym.control.sampled_force_loop_poles`).  The paper's gains are
+(ωf, ζ, p) = (381 rad/s, 1.00, 6.2 1/s).
 """
 
 from __future__ import annotations
@@ -29,6 +46,12 @@ GAIN_RANGES = ((100.0, 1.0e4), (0.5, 50.0), (600.0, 6.0e4))
 _RESIDUAL_K = float(np.arcsinh(RESIDUAL_V_MAX / RESIDUAL_V_SOFT))
 _LOG_GAIN_LOW, _LOG_GAIN_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(GAIN_RANGES)).T)
 ACTION_DIMS = {"residual": 2, "torque": 2, "gains": 3}
+#: Gains mode, poles parametrization: ranges of ωf (rad/s), ζ (1) and p (1/s), each log-uniform.
+POLE_RANGES = ((30.0, 500.0), (0.5, 1.2), (0.3, 30.0))
+_LOG_POLE_LOW, _LOG_POLE_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(POLE_RANGES)).T)
+RESIDUAL_BASES = ("position", "reaction_compensation", "none")
+TORQUE_BASES = ("servo", "none")
+GAINS_PARAMETRIZATIONS = ("poles", "paper")
 
 
 @vectorize(["float64(float64)"], cache=True)
@@ -77,3 +100,51 @@ def action_to_gains(action) -> np.ndarray:
 def gains_to_action(gains) -> np.ndarray:
     """Inverse of :func:`action_to_gains`; gains must be positive."""
     return 2.0 * (np.log(np.asarray(gains, dtype=float)) - _LOG_GAIN_LOW) / (_LOG_GAIN_HIGH - _LOG_GAIN_LOW) - 1.0
+
+
+@jit
+def pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp):
+    """(kfp, kfv, kfi) of a poles-parametrized gains action on the estimated wall K̂e (N/m)."""
+    wf = math.exp(_LOG_POLE_LOW[0] + (a0 + 1.0) * 0.5 * (_LOG_POLE_HIGH[0] - _LOG_POLE_LOW[0]))
+    zeta = math.exp(_LOG_POLE_LOW[1] + (a1 + 1.0) * 0.5 * (_LOG_POLE_HIGH[1] - _LOG_POLE_LOW[1]))
+    p = math.exp(_LOG_POLE_LOW[2] + (a2 + 1.0) * 0.5 * (_LOG_POLE_HIGH[2] - _LOG_POLE_LOW[2]))
+    kfv = (ka * (2.0 * zeta * wf + p) - kv) / stiffness_estimate
+    kfp = (ka * (wf * wf + 2.0 * zeta * wf * p) - kp) / stiffness_estimate
+    kfi = ka * wf * wf * p / stiffness_estimate
+    return kfp, kfv, kfi
+
+
+@jit
+def _pole_gains(actions, stiffness_estimate, ka, kv, kp):
+    out = np.empty(actions.shape)
+    for i in range(actions.shape[0]):
+        out[i, 0], out[i, 1], out[i, 2] = pole_gains_at(actions[i, 0], actions[i, 1], actions[i, 2],
+                                                        stiffness_estimate[i], ka, kv, kp)  # fmt: skip
+    return out
+
+
+def action_to_pole_gains(action, stiffness_estimate, ka: float, kv: float, kp: float) -> np.ndarray:
+    """Poles-parametrized gains action (…, 3) → (kfp, kfv, kfi) on the estimated wall K̂e (N/m)."""
+    a = np.asarray(action, dtype=float)
+    flat = np.ascontiguousarray(a.reshape(-1, 3))
+    khat = np.ascontiguousarray(np.broadcast_to(np.asarray(stiffness_estimate, dtype=float), (flat.shape[0],)))
+    return _pole_gains(flat, khat, ka, kv, kp).reshape(a.shape)
+
+
+def pole_gains_to_action(gains, stiffness_estimate: float, ka: float, kv: float, kp: float) -> np.ndarray:
+    """Inverse of :func:`action_to_pole_gains` for one gain triple (kfp, kfv, kfi).
+
+    The closed loop's roots on the estimated wall give p (the slowest real root) and the fast
+    pair's ωf and ζ.  Gains whose loop is unstable or whose poles lie outside POLE_RANGES map
+    outside [−1, 1] (and would be clipped); ValueError if the slowest root is not real.
+    """
+    kfp, kfv, kfi = (float(g) for g in gains)
+    khat = float(stiffness_estimate)
+    roots = np.roots([ka, kv + khat * kfv, kp + khat * kfp, khat * kfi])
+    slow, *fast = roots[np.argsort(np.abs(roots))]
+    if abs(slow.imag) > 1e-9 * max(1.0, abs(slow)):
+        raise ValueError(f"gains {tuple(gains)} have no real slowest pole on K̂e = {khat:g} N/m: not a poles-mode action")
+    fast_sum, fast_prod = -np.sum(fast).real, np.prod(fast).real
+    wf = np.sqrt(fast_prod)
+    values = np.log([wf, fast_sum / (2.0 * wf), -slow.real])
+    return 2.0 * (values - _LOG_POLE_LOW) / (_LOG_POLE_HIGH - _LOG_POLE_LOW) - 1.0

@@ -11,7 +11,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from . import control
+from . import actions, control
 from .parameters import (
     EPISODE_PARAMETERS,
     MAX_FORCE_TARGET,
@@ -19,7 +19,6 @@ from .parameters import (
     check_combination,
     check_start,
     parse_randomize,
-    real_number,
     worst_case,
 )
 from .physics import INTEGRATORS
@@ -42,6 +41,11 @@ class EnvConfig:
     """
 
     action_mode: str
+    residual_base: str
+    residual_scale: float
+    gains_parametrization: str
+    torque_base: str
+    torque_scale: float
     task: Task
     fixed: dict[str, Any]
     ranges: dict[str, Any]
@@ -96,6 +100,11 @@ def physics_step_for(period: float, requested: float | None) -> float:
 
 def make_config(
     action_mode: str = "residual",
+    residual_base: str = "position",
+    residual_scale: float = 100.0,
+    gains_parametrization: str = "poles",
+    torque_base: str = "servo",
+    torque_scale: float = 50.0,
     task: str = "regulation",
     wall_position: float = 1.2,
     wall_stiffness: float = 150.0,
@@ -116,6 +125,11 @@ def make_config(
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
+    residual_base = _choice("residual_base", residual_base, actions.RESIDUAL_BASES)
+    residual_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_scale", residual_scale)
+    gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
+    torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
+    torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
     task = _choice("task", task, tuple(TASKS))
     force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
     spec = EPISODE_PARAMETERS
@@ -153,9 +167,13 @@ def make_config(
     integrator = _choice("integrator", integrator, tuple(INTEGRATORS))
     if torque_limit is not None:
         torque_limit = Spec("N m", 0.0, math.inf, low_open=True, high_open=True).check("torque_limit", torque_limit)
-    real_number("force_limit", force_limit)
     return EnvConfig(
         action_mode=action_mode,
+        residual_base=residual_base,
+        residual_scale=residual_scale,
+        gains_parametrization=gains_parametrization,
+        torque_base=torque_base,
+        torque_scale=torque_scale,
         task=TASKS[task],
         fixed=fixed,
         ranges=ranges,

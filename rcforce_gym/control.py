@@ -51,6 +51,10 @@ class PositionGains:
 PAPER_KFP, PAPER_KFV, PAPER_KFI = 1000.0, 5.0, 6000.0
 #: Force (N) at which the force-damping switch σ reaches 1 − 1/e (see :func:`contact_switch`).
 SWITCH_FORCE = 0.5
+#: Below this |det J| (m²/rad², l1 l2 |sin q2|: the arm within 3° of full extension) the servo
+#: replaces J⁻¹ by the damped least-squares inverse, with damping growing to SINGULAR_DAMPING² (m²).
+SINGULAR_DET = 0.05
+SINGULAR_DAMPING = 0.05
 
 
 @jit
@@ -87,12 +91,23 @@ def servo_at(m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, f0, f1
     M = [[m00, m01], [m01, m11]] (kg m²), b = C q̇ + G (N m), J and J̇ q̇ as
     :func:`rcforce_gym.physics.tip_jacobian_at` gives them, u = a + Ka⁻¹ v (m/s², from
     :func:`commanded_acceleration_at`), f the sensed force (N).  This is eqs. 2 and 5 with the
-    partial compensation h = f + Λ Ka⁻¹ v (see the module docstring).
+    partial compensation h = f + Λ Ka⁻¹ v (see the module docstring).  Within ``SINGULAR_DET`` of
+    the arm's singularity J⁻¹ gives way to the damped least-squares inverse (the paper's
+    scenarios never come near: there |det J| > 0.9).
     """
     r0, r1 = u0 - jd0, u1 - jd1
     det = j00 * j11 - j01 * j10
-    alpha0 = (j11 * r0 - j01 * r1) / det
-    alpha1 = (j00 * r1 - j10 * r0) / det
+    if abs(det) >= SINGULAR_DET:
+        alpha0 = (j11 * r0 - j01 * r1) / det
+        alpha1 = (j00 * r1 - j10 * r0) / det
+    else:
+        # near full extension: α = Jᵀ (J Jᵀ + λ² I)⁻¹ r, λ² growing as the arm stretches (Nakamura &
+        # Hanafusa's damped least squares), so a motion commanded out of reach gets bounded torques
+        lam2 = (SINGULAR_DAMPING * (1.0 - abs(det) / SINGULAR_DET)) ** 2
+        a00, a01, a11 = j00 * j00 + j01 * j01 + lam2, j00 * j10 + j01 * j11, j10 * j10 + j11 * j11 + lam2
+        d = a00 * a11 - a01 * a01
+        w0, w1 = (a11 * r0 - a01 * r1) / d, (a00 * r1 - a01 * r0) / d
+        alpha0, alpha1 = j00 * w0 + j10 * w1, j01 * w0 + j11 * w1
     return (m00 * alpha0 + m01 * alpha1 + b0 + j00 * f0 + j10 * f1,
             m01 * alpha0 + m11 * alpha1 + b1 + j01 * f0 + j11 * f1)  # fmt: skip
 

@@ -79,7 +79,8 @@ EPISODE_DTYPE = np.dtype([
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
 STEP_DTYPE = np.dtype([
     ("active", "?"), ("ok", "?"), ("unstable", "?"), ("unsafe", "?"), ("truncated", "?"), ("count", "i8"),
-    ("terms", "f8", 3), ("v", "f8", 2), ("torque_command", "f8", 2), ("torque", "f8", 2), ("clipped_action", "?"),
+    ("terms", "f8", 3), ("v", "f8", 2), ("v_law", "f8", 2), ("torque_command", "f8", 2), ("torque", "f8", 2),
+    ("clipped_action", "?"),
     ("clipped", "?"),
 ])  # fmt: skip
 _MODES = {"residual": 0, "gains": 1, "torque": 2}
@@ -118,9 +119,11 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(step, stepping, action, mode, torque_max, ep):
-    """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command:
-    v (residual, N), the law's gains (gains, into ``ep``) or joint torques (torque, N m)."""
+def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, ka, kv, kp):
+    """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
+    (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
+    ``ep``) or joint torques or their correction (torque, N m)."""
+    a = np.empty(3)
     for i in range(step.shape[0]):
         r = step[i]
         r.active = stepping[i]
@@ -128,17 +131,24 @@ def _begin(step, stepping, action, mode, torque_max, ep):
             continue
         clipped = False
         for k in range(action.shape[1]):
-            a = action[i, k]
-            if a > 1.0 or a < -1.0:
+            a[k] = action[i, k]
+            if a[k] > 1.0 or a[k] < -1.0:
                 clipped = True
-                a = min(max(a, -1.0), 1.0)
-            if mode == 0:
-                r.v[k] = actions.action_to_v(a)
-            elif mode == 1:
-                ep[i].gains[k] = actions.gain_at(k, a)
-            else:
-                r.torque_command[k] = a * torque_max
+                a[k] = min(max(a[k], -1.0), 1.0)
         r.clipped_action = clipped
+        if mode == 0:
+            for k in range(2):
+                r.v[k] = actions.action_to_v(a[k]) if residual_base == 2 else residual_scale * a[k]
+        elif mode == 1:
+            e = ep[i]
+            if gains_poles:
+                e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp)
+            else:
+                for k in range(3):
+                    e.gains[k] = actions.gain_at(k, a[k])
+        else:
+            for k in range(2):
+                r.torque_command[k] = torque_scale * a[k]
 
 
 @jit
@@ -165,32 +175,47 @@ def _end(step, termination_penalty, needs_reset):
 
 
 @jit
-def _controller(mode, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, limit):
-    """Before MuJoCo's step: each active env's force law (gains mode), servo and torque limit.
+def _controller(mode, residual_base, torque_base, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, limit):
+    """Before MuJoCo's step: each active env's force law, servo and torque limit.
 
-    Writes ``step.torque`` (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque,
-    which is then zeroed: that env ends unstable, the others step on).
+    v is the residual command (plus the paper's law with ``residual_base`` 1), the gains mode's
+    law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
+    1), and a torque command adds to it.  Writes ``step.torque`` (N m), ``step.clipped`` and
+    ``step.ok`` (False for a non-finite torque, which is then zeroed: that env ends unstable).
     """
     for i in range(now.shape[0]):
         r = step[i]
         if not r.active:
             continue
-        if mode == 2:  # torque
-            t0, t1 = r.torque_command[0], r.torque_command[1]
+        x, e = now[i], ep[i]
+        if mode == 1 or (mode == 0 and residual_base == 1):
+            # the reaction-compensation law, from the observation the agent receives (float32)
+            o = x.obs
+            if mode == 1:
+                kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
+            else:
+                kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
+            v0, v1 = control.reaction_compensation_at(
+                float(o[20]), float(o[21]), float(o[22]), float(o[23]), float(o[18]), float(o[19]),
+                float(o[6]), float(o[7]), float(o[14]), float(o[15]), kfp, kfv, kfi, e.stiffness_estimate,
+            )  # fmt: skip
+            if mode == 1:
+                r.v_law[0], r.v_law[1] = v0, v1
+            else:  # the residual's correction on the paper's law
+                r.v_law[0], r.v_law[1] = v0 + r.v[0], v1 + r.v[1]
         else:
-            x, e = now[i], ep[i]
-            if mode == 1:  # gains: the law reads the observation the agent receives (float32)
-                o = x.obs
-                r.v[0], r.v[1] = control.reaction_compensation_at(
-                    float(o[20]), float(o[21]), float(o[22]), float(o[23]), float(o[18]), float(o[19]),
-                    float(o[6]), float(o[7]), float(o[14]), float(o[15]), e.gains[0], e.gains[1], e.gains[2],
-                    e.stiffness_estimate,
-                )  # fmt: skip
-            u0, u1 = control.commanded_acceleration_at(x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v, ka, kv, kp)
+            r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
+        t0 = t1 = 0.0
+        if mode != 2 or torque_base == 0:
+            u0, u1 = control.commanded_acceleration_at(x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv,
+                                                       kp)  # fmt: skip
             m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
             j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
             t0, t1 = control.servo_at(m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1,
                                       x.sensed[0], x.sensed[1])  # fmt: skip
+        if mode == 2:
+            t0 += r.torque_command[0]
+            t1 += r.torque_command[1]
         r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
         r.ok = abs(t0) < np.inf and abs(t1) < np.inf
         if r.ok:
@@ -308,7 +333,11 @@ class ContactForceCore:
         self.period = c.control_period
         self.episode_steps = c.episode_steps
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
+        #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
+        self.torque_action_scale = c.torque_scale if c.torque_base == "servo" else self.torque_max
         self._mode = _MODES[c.action_mode]
+        self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
+        self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._limit = np.inf if c.torque_limit is None else float(c.torque_limit)
         self._task = c.task.parameters
         self._weights = c.reward_weights.as_array()
@@ -484,7 +513,7 @@ class ContactForceCore:
             s.noise_pos[i] = 0
 
     def _control(self, step: np.ndarray) -> None:
-        _controller(self._mode, self.now, self.ep, step, *self._control_args)
+        _controller(self._mode, self._residual_base, self._torque_base, self.now, self.ep, step, *self._control_args)
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         s = self.sensor
@@ -511,7 +540,9 @@ class ContactForceCore:
         if (self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any()):
             raise RuntimeError(f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step")
         step = np.zeros(n, dtype=STEP_DTYPE)
-        _begin(step, stepping, action, self._mode, self.torque_max, self.ep)
+        g = c.position_gains
+        _begin(step, stepping, action, self._mode, self.ep, self._residual_base, c.residual_scale,
+               self.torque_action_scale, c.gains_parametrization == "poles", g.ka, g.kv, g.kp)  # fmt: skip
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)

@@ -101,19 +101,25 @@ class PhysicalActions:
 
     @property
     def torque_action_max(self) -> float:
-        """τ (N m) of a torque action of 1: ``torque_limit`` or 100 N m."""
-        return self.core.torque_max
+        """τ (N m) of a torque action of 1: the correction's scale (``torque_base="servo"``), or the
+        raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
+        return self.core.torque_action_scale
 
     def action_to_v(self, action) -> np.ndarray:
-        """Residual action in [−1, 1]² → v (N): v = v_s sinh(a asinh(v_max / v_s))."""
-        return actions.action_to_v(action)
+        """Residual action → v (N): s a (``residual_base`` "position", or the correction added to the
+        paper's law for "reaction_compensation"), or v_s sinh(a asinh(v_max / v_s)) ("none")."""
+        if self.config.residual_base == "none":
+            return actions.action_to_v(action)
+        return np.asarray(action, dtype=float) * self.config.residual_scale
 
     def v_to_action(self, v) -> np.ndarray:
-        """Inverse of :meth:`action_to_v`; |v| > 3e4 N maps outside [−1, 1] (and is clipped)."""
-        return actions.v_to_action(v)
+        """Inverse of :meth:`action_to_v`; out-of-range values map outside [−1, 1] (and are clipped)."""
+        if self.config.residual_base == "none":
+            return actions.v_to_action(v)
+        return np.asarray(v, dtype=float) / self.config.residual_scale
 
     def action_to_torque(self, action) -> np.ndarray:
-        """Torque action in [−1, 1]² → joint torques (N m)."""
+        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base="servo"``."""
         return actions.action_to_torque(action, self.torque_action_max)
 
     def torque_to_action(self, torque) -> np.ndarray:
@@ -121,11 +127,18 @@ class PhysicalActions:
         return actions.torque_to_action(torque, self.torque_action_max)
 
     def action_to_gains(self, action) -> np.ndarray:
-        """Gains action in [−1, 1]³ → (kfp, kfv, kfi), log-uniform on ``GAIN_RANGES``."""
+        """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
+        log-uniform on ``GAIN_RANGES`` ("paper")."""
+        if self.config.gains_parametrization == "poles":
+            g = self.position_gains
+            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp)
         return actions.action_to_gains(action)
 
     def gains_to_action(self, gains) -> np.ndarray:
-        """Inverse of :meth:`action_to_gains`; gains must be positive."""
+        """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
+        if self.config.gains_parametrization == "poles":
+            g = self.position_gains
+            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp)
         return actions.gains_to_action(gains)
 
 
@@ -153,21 +166,27 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     ## Action Space
 
-    ``Box(-1, 1, float32)`` in every mode; public methods map it to physical commands:
+    ``Box(-1, 1, float32)`` in every mode.  The defaults are made for learners: a uniformly random
+    action explores without ending the episode on the nominal wall.  The paper's exact semantics
+    stay available (``residual_base="none"``, ``gains_parametrization="paper"``,
+    ``torque_base="none"``), and the analytic policies use them.
 
-    | mode | shape | meaning | mapping |
+    | mode | shape | default mapping | other options |
     |---|---|---|---|
-    | ``"residual"`` | (2,) | v of eq. 7 (N), x and y | ``action_to_v``: v = v_s sinh(a asinh(v_max/v_s)), v_s = 20 N, v_max = 3e4 N; a = 0 is v = 0 (pure position control with full compensation) |
-    | ``"torque"`` | (2,) | joint torques (N m) | ``action_to_torque``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
-    | ``"gains"`` | (3,) | kfp (1), kfv (s), kfi (1/s) | ``action_to_gains``: log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's (1000, 5, 6000) |
+    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + s a, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``); ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
+    | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's (1000, 5, 6000) |
+    | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 
     In ``"gains"`` mode the environment applies the reaction-compensation law
     v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef at every control step with the latest gains and
-    ``stiffness_estimate`` K̂e, computed from the very observation vector the agent receives.
-    The inverse maps (``v_to_action``, ``torque_to_action``, ``gains_to_action``) let analytic
-    policies work in physical units.  Actions outside [−1, 1] are clipped and flagged in
-    ``info["clipped"]``; an action that is not a finite real array of the right shape raises
-    ``ValueError`` and changes nothing.
+    ``stiffness_estimate`` K̂e, computed from the very observation vector the agent receives (so
+    does the ``"reaction_compensation"`` residual base).  The poles mapping solves
+    ka s³ + (kv + K̂e kfv) s² + (kp + K̂e kfp) s + K̂e kfi = ka (s² + 2ζωf s + ωf²)(s + p) for the gains
+    (``rcforce_gym.actions``); the paper's gains are (381 rad/s, 1.00, 6.2 1/s).  The public maps
+    (``action_to_v``/``v_to_action``, ``action_to_torque``/``torque_to_action``,
+    ``action_to_gains``/``gains_to_action``) follow the env's options.  Actions outside [−1, 1] are
+    clipped and flagged in ``info["clipped"]``; an action that is not a finite real array of the
+    right shape raises ``ValueError`` and changes nothing.
 
     ## Observation Space
 
@@ -243,6 +262,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | argument | default | unit | valid | meaning |
     |---|---|---|---|---|
     | ``action_mode`` | ``"residual"`` | – | "residual", "torque", "gains" | what the action commands |
+    | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "none" | residual mode: what the action adds to (see Action Space) |
+    | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or its correction) of an action of 1 |
+    | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
+    | ``torque_base`` | ``"servo"`` | – | "servo", "none" | torque mode: a correction on the position servo, or raw torques |
+    | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo base: the correction of an action of 1 |
     | ``task`` | ``"regulation"`` | – | "regulation", "tracking" | scenario (design.md §3) |
     | ``wall_position`` | 1.2 | m | (1.02, 1.75 − force_target/wall_stiffness) | x0 of the wall plane |
     | ``wall_stiffness`` | 150.0 | N/m | (0, 1e5] | ke of the wall |
@@ -279,6 +303,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     def __init__(
         self,
         action_mode: str = "residual",
+        residual_base: str = "position",
+        residual_scale: float = 100.0,
+        gains_parametrization: str = "poles",
+        torque_base: str = "servo",
+        torque_scale: float = 50.0,
         task: str = "regulation",
         wall_position: float = 1.2,
         wall_stiffness: float = 150.0,
@@ -304,7 +333,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         default_camera_config: dict[str, Any] | None = None,
     ):
         self.config = make_config(
-            action_mode=action_mode, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
+            action_mode=action_mode, residual_base=residual_base, residual_scale=residual_scale,
+            gains_parametrization=gains_parametrization, torque_base=torque_base, torque_scale=torque_scale, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
             stiffness_estimate=stiffness_estimate, force_target=force_target, frame_skip=frame_skip,
             control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,
             torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,

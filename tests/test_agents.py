@@ -10,13 +10,14 @@ import rcforce_gym  # noqa: F401
 from rcforce_gym import control
 from rcforce_gym.rollout import evaluate, run_episode
 from agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from agents.analytic import ENV_KWARGS
 from agents.tuning import PAPER_PAIR, objective, parallel_ci_bound
 
 
 @pytest.fixture(scope="module")
 def regulation():
     """Metrics and records of the three baselines on the regulation scenario (seed 0)."""
-    return {cls.name: evaluate(cls, {"task": "regulation"}, [0])[0] for cls in (PositionOnly, Parallel, ReactionCompensation)}
+    return {cls.name: evaluate(cls, {"task": "regulation", **ENV_KWARGS}, [0])[0] for cls in (PositionOnly, Parallel, ReactionCompensation)}
 
 
 def test_reaction_compensation_regulates_as_the_paper_says(regulation):
@@ -43,7 +44,7 @@ def test_position_only_pushes_to_ke_times_the_reference_depth(regulation):
 def test_residual_and_gains_routes_give_the_same_episode():
     results = []
     for mode in ("residual", "gains"):
-        env = gym.make("ContactForce-v0", action_mode=mode)
+        env = gym.make("ContactForce-v0", action_mode=mode, residual_base="none", gains_parametrization="paper")
         results.append(run_episode(env, ReactionCompensation(env), seed=0))
     a, b = (r.record for r in results)
     for key in ("force", "position", "torque"):
@@ -60,7 +61,7 @@ def test_force_error_follows_the_linear_third_order_model():
     the response, and sampling and float32 observations keep the two within 1 % of the error at
     the start (measured: 0.12 %).
     """
-    env = gym.make("ContactForce-v0")
+    env = gym.make("ContactForce-v0", **ENV_KWARGS)
     pol = ReactionCompensation(env)
     idx = {n: i for i, n in enumerate(env.unwrapped.observation_names)}
     obs, _ = env.reset(seed=0)
@@ -90,7 +91,7 @@ def test_force_error_follows_the_linear_third_order_model():
 def test_gains_either_side_of_the_stability_bound():
     kfp, kfv = 10.0, 0.1  # a low bound (373 1/s), far from the 1 ms sampling limit
     bound = control.max_stable_kfi(kfp, kfv, 150.0)
-    env = gym.make("ContactForce-v0", force_limit=np.inf)
+    env = gym.make("ContactForce-v0", force_limit=np.inf, **ENV_KWARGS)
     stable = run_episode(env, ReactionCompensation(env, kfp=kfp, kfv=kfv, kfi=0.5 * bound), seed=0)
     m = stable.metrics
     assert not m["terminated"] and abs(m["steady_state_error_pct"]) < 1.0
@@ -107,7 +108,7 @@ def test_gains_either_side_of_the_stability_bound():
 
 
 def test_paper_gains_are_within_the_bound_and_do_not_warn():
-    env = gym.make("ContactForce-v0")
+    env = gym.make("ContactForce-v0", **ENV_KWARGS)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         ReactionCompensation(env)
@@ -123,7 +124,7 @@ def test_stiffness_sensitivity_behaves_as_section_3_4_describes():
     not asserted: here −40 % gives about 21 % (evaluate.py reports the claim beside the figure).
     """
     m = {
-        err: evaluate(lambda env: ReactionCompensation(env, stiffness_estimate=150.0 * (1 + err)), {}, [0])[0].metrics
+        err: evaluate(lambda env: ReactionCompensation(env, stiffness_estimate=150.0 * (1 + err)), dict(ENV_KWARGS), [0])[0].metrics
         for err in (-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
     }
     for err, mm in m.items():
@@ -137,7 +138,7 @@ def test_stiffness_sensitivity_behaves_as_section_3_4_describes():
 
 
 def test_policies_batch_and_refuse_the_wrong_mode():
-    env = gym.make("ContactForce-v0")
+    env = gym.make("ContactForce-v0", **ENV_KWARGS)
     obs, _ = env.reset(seed=0)
     batch = np.stack([obs, obs, obs])
     for cls in (PositionOnly, Parallel, ReactionCompensation):

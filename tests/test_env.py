@@ -127,7 +127,7 @@ def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
 
 def test_wall_force_through_the_impact():
     """Regulation scenario: the force is ke (x − x0)⁺ at every step (measured now, not a step late)."""
-    env = gym.make("ContactForce-v0")
+    env = gym.make("ContactForce-v0", residual_base="none")
     pol = ReactionCompensation(env)
     obs, info = env.reset(seed=0)
     done, n_contact = False, 0
@@ -156,7 +156,7 @@ def test_random_actions_raise_no_mujoco_warning():
 
 def test_control_rates_run_and_the_paper_gains_warn_below_their_sampled_bound():
     for hz, stable in ((500.0, True), (250.0, False)):
-        env = gym.make("ContactForce-v0", control_frequency=hz)
+        env = gym.make("ContactForce-v0", control_frequency=hz, residual_base="none")
         assert env.unwrapped.dt == pytest.approx(1 / hz) and env.metadata["render_fps"] == round(hz)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")

@@ -11,7 +11,7 @@ from rcforce_gym import sensor
 
 def _episode(**kwargs):
     """RC on the regulation scenario; the per-control-step sensed and true forces (n, 2)."""
-    env = gym.make("ContactForce-v0", **kwargs)
+    env = gym.make("ContactForce-v0", residual_base="none", **kwargs)
     policy = ReactionCompensation(env)
     obs, info = env.reset(seed=0)
     sensed, true = [info["force"]], [info["force_true"]]
@@ -93,7 +93,7 @@ def test_metrics_and_reward_use_the_true_force():
     from agents import Parallel
     from rcforce_gym.rollout import evaluate
 
-    biased = evaluate(Parallel, {"task": "regulation", "force_bias": (0.2, 0.0)}, [0])[0]
+    biased = evaluate(Parallel, {"task": "regulation", "force_bias": (0.2, 0.0), "residual_base": "none"}, [0])[0]
     sensed, true, _, _ = _episode(force_bias=(0.2, 0.0))
     assert biased.metrics["contact_time_s"] is not None
     force = biased.record["force"]
@@ -105,5 +105,5 @@ def test_reaction_compensation_winds_up_on_a_biased_sensor():
     """Before contact fd = 0, so ef = −bias, and the paper's kfi = 6000 1/s integrates it in free space."""
     from rcforce_gym.rollout import evaluate
 
-    biased = evaluate(ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0)}, [0])[0]
+    biased = evaluate(ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0])[0]
     assert biased.metrics["terminated"] or biased.metrics["rms_tangential_error_m"] > 0.01

@@ -1,0 +1,116 @@
+"""The action mappings: learner-friendly defaults, the paper's semantics, their inverses."""
+
+import itertools
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import rcforce_gym  # noqa: F401
+from agents import Parallel, ReactionCompensation
+from rcforce_gym import actions, control
+from rcforce_gym.rollout import evaluate
+from rcforce_gym.vector import ContactForceVectorEnv
+
+
+@pytest.mark.parametrize("mode", ["residual", "gains"])
+@pytest.mark.parametrize("task", ["regulation", "tracking"])
+def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(mode, task):
+    """Issue 10: at least 19 of 20 random-action episodes survive (frame_skip 10, nominal wall)."""
+    n = 20
+    envs = ContactForceVectorEnv(n, action_mode=mode, task=task, frame_skip=10)
+    envs.action_space.seed(0)
+    envs.reset(seed=0)
+    ended, terminated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)
+    while not ended.all():
+        _, _, te, tr, _ = envs.step(envs.action_space.sample())
+        terminated |= te & ~ended
+        ended |= te | tr
+    assert (~terminated).sum() >= 19
+
+
+def test_the_paper_semantics_do_end_random_episodes():
+    """What the defaults fix: the paper's full-range v and log-uniform gains are not explorable."""
+    for kwargs in ({"action_mode": "residual", "residual_base": "none"}, {"action_mode": "gains", "gains_parametrization": "paper"}):
+        envs = ContactForceVectorEnv(10, frame_skip=10, **kwargs)
+        envs.action_space.seed(0)
+        envs.reset(seed=0)
+        terminated = np.zeros(10, dtype=bool)
+        for _ in range(200):
+            _, _, te, tr, _ = envs.step(envs.action_space.sample())
+            terminated |= te
+        assert terminated.sum() >= 8, kwargs
+
+
+def test_every_poles_action_is_a_stable_law_on_the_estimated_wall():
+    """The poles box: continuous and 1 kHz-sampled stability for every corner and interior point."""
+    g = control.PositionGains()
+    grid = np.linspace(-1, 1, 5)
+    for khat in (50.0, 150.0, 600.0):
+        for a in itertools.product(grid, grid, grid):
+            kfp, kfv, kfi = actions.action_to_pole_gains(np.array(a), khat, g.ka, g.kv, g.kp)
+            assert kfp > 0 and kfv > 0 and kfi > 0
+            assert kfi < control.max_stable_kfi(kfp, kfv, khat)
+            assert control.sampled_loop_stable(kfp, kfv, kfi, khat, 1e-3)
+
+
+def test_poles_inverse_and_the_papers_gains_inside_the_box():
+    g = control.PositionGains()
+    a = actions.pole_gains_to_action((1000.0, 5.0, 6000.0), 150.0, g.ka, g.kv, g.kp)
+    assert np.all(np.abs(a) < 1)
+    np.testing.assert_allclose(actions.action_to_pole_gains(a, 150.0, g.ka, g.kv, g.kp), [1000.0, 5.0, 6000.0], rtol=1e-9)
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        a = rng.uniform(-1, 1, 3)
+        np.testing.assert_allclose(actions.pole_gains_to_action(actions.action_to_pole_gains(a, 300.0, g.ka, g.kv, g.kp),
+                                                                300.0, g.ka, g.kv, g.kp), a, atol=1e-7)  # fmt: skip
+
+
+def test_paper_maps_invert():
+    a = np.linspace(-1, 1, 11)
+    np.testing.assert_allclose(actions.v_to_action(actions.action_to_v(a)), a, atol=1e-12)
+    g = np.array([[100.0, 0.5, 600.0], [1000.0, 5.0, 6000.0], [1e4, 50.0, 6e4]])
+    np.testing.assert_allclose(actions.gains_to_action(g), [[-1, -1, -1], [0, 0, 0], [1, 1, 1]], atol=1e-12)
+    np.testing.assert_allclose(actions.action_to_gains(actions.gains_to_action(g)), g, rtol=1e-12)
+
+
+def test_reaction_compensation_base_with_zero_action_is_the_papers_law():
+    rc = evaluate(ReactionCompensation, {"task": "tracking", "residual_base": "none"}, [0])[0]
+    env = gym.make("ContactForce-v0", task="tracking", residual_base="reaction_compensation")
+    env.reset(seed=0)
+    forces, done = [], False
+    while not done:
+        *_, te, tr, info = env.step(np.zeros(2))
+        forces.append(info["force_true"][0])
+        done = te or tr
+    np.testing.assert_allclose(forces, rc.record["force"][1:], rtol=0, atol=1e-9)
+
+
+def test_torque_servo_base_with_zero_action_is_position_control():
+    env = gym.make("ContactForce-v0", action_mode="torque")
+    env.reset(seed=0)
+    done = False
+    while not done:
+        *_, te, tr, info = env.step(np.zeros(2))
+        done = te or tr
+    assert info["force_true"][0] == pytest.approx(150.0 * 0.3, rel=0.01)  # position only pushes to 45 N
+
+
+def test_public_maps_follow_the_env_options():
+    env = gym.make("ContactForce-v0").unwrapped
+    assert env.action_to_v(np.array([1.0, -0.5])).tolist() == [100.0, -50.0] and env.v_to_action(50.0) == 0.5
+    env = gym.make("ContactForce-v0", action_mode="torque", torque_scale=20.0).unwrapped
+    assert env.torque_action_max == 20.0 and env.action_to_torque(np.array([0.5, -1.0])).tolist() == [10.0, -20.0]
+    env = gym.make("ContactForce-v0", action_mode="gains", stiffness_estimate=300.0).unwrapped
+    np.testing.assert_allclose(env.action_to_gains(env.gains_to_action([1000.0, 5.0, 6000.0])), [1000.0, 5.0, 6000.0])
+
+
+@pytest.mark.filterwarnings("ignore::agents.StabilityWarning")  # the gains outside the poles box are also unstable
+def test_analytic_residual_policies_need_the_papers_full_range():
+    with pytest.raises(ValueError, match="residual_base='none'"):
+        Parallel(gym.make("ContactForce-v0"))
+    with pytest.raises(ValueError, match="gains_parametrization='paper'"):
+        ReactionCompensation(gym.make("ContactForce-v0", action_mode="gains"), kfp=20000.0, kfv=0.1, kfi=10.0)
+    # the paper's gains are representable in both gains parametrizations
+    for parametrization in ("poles", "paper"):
+        ReactionCompensation(gym.make("ContactForce-v0", action_mode="gains", gains_parametrization=parametrization))
