@@ -27,25 +27,56 @@ from agents.evaluation import (
     write_outputs,
 )
 from agents.plots import plot_all
-from agents.training import package_versions
+from agents.training import git_commit, package_versions
+
+def writable_folder(path: Path) -> str | None:
+    """Why the results cannot go to ``path`` (a folder made if missing), or None if they can."""
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+        probe = path / ".write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        return f"cannot write there ({err.strerror or err})"
+    return None
+
+
+def portable(spec: dict) -> dict:
+    """A policy spec for metrics.json: a model path relative to the repository (or just the agent's
+    name when it lies outside), so that no machine's absolute paths are saved."""
+    params = dict(spec.get("params", {}))
+    if "path" in params:
+        path = Path(params["path"]).resolve()
+        try:
+            params["path"] = str(path.relative_to(Path(__file__).resolve().parent))
+        except ValueError:
+            params["path"] = path.name
+    return {**spec, "params": params}
+
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
                     help="policy names to run (default: every baseline and every shipped agent)")
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
-    ap.add_argument("--episodes", type=int, default=10, help="episodes of each randomized split (default: 10)")
+    ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
                     help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable")
     ap.add_argument("--out", default="results", help="output folder (default: results)")
-    ap.add_argument("--quick", action="store_true", help="2 randomized episodes, 4 sensitivity cases (about 30 s)")
+    ap.add_argument("--quick", action="store_true", help="4 randomized episodes, 4 sensitivity cases")
     ap.add_argument("--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)")
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.nthread is not None and args.nthread < 1:
+        ap.error(f"--nthread must be >= 1, got {args.nthread}")
+    out = Path(args.out)
+    problem = writable_folder(out)
+    if problem:
+        ap.error(f"--out {args.out}: {problem}")
 
-    episodes = 2 if args.quick else args.episodes
+    episodes = 4 if args.quick else args.episodes
     specs = baseline_specs()
     try:
         specs += [learned_spec(p) for p in shipped_agent_dirs()]
@@ -64,16 +95,17 @@ def main(argv=None) -> int:
     rows = run_benchmark(specs, scenarios, nthread=args.nthread)
     config = {
         "command": sys.argv if argv is None else ["evaluate.py", *argv],
-        "policies": [asdict(s) for s in specs],
+        "git_commit": git_commit(),
+        "policies": [portable(asdict(s)) for s in specs],
         "scenarios": [asdict(s) for s in scenarios],
         "episodes": episodes,
         "quick": args.quick,
         "versions": package_versions(),
     }
     doc = summary(rows, config)
-    out = Path(args.out)
     write_outputs(doc, out)
-    figures = [] if args.no_plots else plot_all(rows, out)
+    run_dirs = [*shipped_agent_dirs(), *(p for p in map(Path, args.model) if p.is_dir())]
+    figures = [] if args.no_plots else plot_all(rows, out, run_dirs)
     print_report(doc)
     print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}" + "".join(f", {f}" for f in figures))
     return 0

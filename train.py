@@ -1,60 +1,113 @@
 """Train an SB3 agent on ContactForce-v0 that tunes (gains) or replaces (residual, torque) the force law.
 
-    python train.py --algo sac --action-mode gains --randomize --timesteps 100000 --seed 0 --out runs
+    python train.py --algo ppo --action-mode gains --seed 0 --out runs     # every condition, 600 s
 
-Hyperparameters come from agents/hyperparams/{algo}_{action_mode}.yml (rl-baselines3-zoo layout)
-and can be overridden with --hyperparams key=value ... and --env-kwargs key=value ...; values are
-parsed as YAML.  The run folder (--out/NAME) keeps the resolved config, seed, package versions,
-the final and best models with their VecNormalize statistics, checkpoints, TensorBoard logs,
-and the agent evaluated beside the analytic baselines.
+The agent trains on every condition the evaluation uses (both tasks on randomized walls, a
+100 N m torque limit, a realistic 500 Hz sensor loop; ``--conditions task`` for one task only)
+on ``--n-envs`` batched envs, for at most ``--time-budget`` seconds.  Hyperparameters come from
+agents/hyperparams/{algo}_{action_mode}.yml (rl-baselines3-zoo layout) and can be overridden
+with --hyperparams key=value ... and --env-kwargs key=value ...; values are parsed as YAML.
+Every argument is checked before anything is written; an invalid one exits with status 2 and a
+one-line message.  The run folder (--out/NAME) keeps the resolved config, the command, the git
+commit, seed, package versions, the training curve, the final and best models with their
+VecNormalize statistics, and the agent evaluated beside the analytic baselines.
 """
 
 from __future__ import annotations
 
 import argparse
+import inspect
+import numbers
 
 import yaml
 
-from agents.training import TrainConfig, compare_with_baselines, train
+from agents.learned import algorithm_class
+from agents.training import CONDITIONS, TrainConfig, command_line, compare_with_baselines, part_kwargs, resolve, train
 
 
-def _pairs(items):
+def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
     out = {}
     for item in items or []:
         if "=" not in item:
-            raise SystemExit(f"expected key=value, got {item!r}")
+            ap.error(f"{flag} expects key=value, got {item!r}")
         key, value = item.split("=", 1)
-        out[key] = yaml.safe_load(value)
+        try:
+            out[key] = yaml.safe_load(value)
+        except yaml.YAMLError as err:
+            ap.error(f"{flag} {key}: cannot parse {value!r} as YAML ({err.problem})")
     return out
+
+
+def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
+    """Everything train() would fail on later, as argparse errors (exit 2), before a file is written."""
+    from rcforce_gym.config import make_config
+
+    try:
+        conf = resolve(cfg)
+    except (ValueError, FileNotFoundError) as err:
+        ap.error(str(err))
+    algo = algorithm_class(cfg.algo)
+    accepted = set(inspect.signature(algo.__init__).parameters)
+    defaults = resolve(TrainConfig(algo=cfg.algo, action_mode=cfg.action_mode))["hyperparams"]
+    for key, value in cfg.overrides.items():
+        if key in ("policy", "normalize", "noise_type", "noise_std", "n_envs", "n_timesteps"):
+            continue
+        if key not in accepted:
+            ap.error(f"--hyperparams {key}: not an argument of {algo.__name__} (valid: {', '.join(sorted(accepted - {'self', 'env'}))})")
+        if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
+            ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
+    for condition in conf["conditions"]:
+        try:
+            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
+        except TypeError as err:
+            ap.error(f"--env-kwargs: {err}".replace("make_config()", "ContactForce-v0"))
+        except ValueError as err:
+            ap.error(f"--env-kwargs: {err}")
+    starts = conf["hyperparams"].get("learning_starts")
+    if starts is not None and conf["timesteps"] <= starts:
+        ap.error(f"--timesteps {conf['timesteps']} <= learning_starts {starts}: {algo.__name__} would take no gradient "
+                 "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Train an SB3 agent on ContactForce-v0.")
-    ap.add_argument("--algo", choices=("sac", "td3", "ppo"), default="sac", help="SB3 algorithm (default: sac)")
+    ap.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo", help="SB3 algorithm (default: ppo)")
     ap.add_argument("--action-mode", choices=("gains", "residual", "torque"), default="gains",
                     help="gains: tune the force law; residual: replace it (v, N); torque: joint torques (default: gains)")
-    ap.add_argument("--task", choices=("regulation", "tracking"), default="regulation", help="scenario (default: regulation)")
-    ap.add_argument("--randomize", action="store_true", help="train on the randomized benchmark")
-    ap.add_argument("--timesteps", type=int, default=None, help="env steps (default: the YAML's n_timesteps)")
+    ap.add_argument("--conditions", choices=(*CONDITIONS, "task"), default="all",
+                    help="all: every evaluation condition; task: --task only (default: all)")
+    ap.add_argument("--task", choices=("regulation", "tracking"), default="regulation", help="with --conditions task")
+    ap.add_argument("--no-randomize", action="store_true", help="with --conditions task: the nominal wall only")
+    ap.add_argument("--timesteps", type=int, default=None, help="env steps at most (default: the YAML's n_timesteps)")
+    ap.add_argument("--time-budget", type=float, default=600.0, help="seconds of training at most, 0 for none (default: 600)")
     ap.add_argument("--seed", type=int, default=0, help="the one seed of the run (default: 0)")
-    ap.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the YAML's n_envs)")
+    ap.add_argument("--n-envs", type=int, default=None, help="parallel envs on the batched core (default: the YAML's n_envs)")
     ap.add_argument("--out", default="runs", help="parent folder of the run folder (default: runs)")
-    ap.add_argument("--name", default=None, help="run folder name (default: algo_mode_task[_rand]_sSEED)")
+    ap.add_argument("--name", default=None, help="run folder name (default: algo_mode_conditions_sSEED)")
     ap.add_argument("--hyperparams", nargs="*", metavar="KEY=VALUE", help="override YAML hyperparameters")
     ap.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="override environment arguments")
-    ap.add_argument("--eval-freq", type=int, default=5000, help="env steps between evaluations (default: 5000)")
-    ap.add_argument("--eval-episodes", type=int, default=5, help="episodes per evaluation (default: 5)")
+    ap.add_argument("--eval-freq", type=int, default=50_000, help="env steps between validations (default: 50000)")
+    ap.add_argument("--validation-episodes", type=int, default=4, help="validation episodes per condition (default: 4)")
     ap.add_argument("--final-eval-episodes", type=int, default=10,
                     help="episodes of the final comparison with the baselines, 0 to skip (default: 10)")
     ap.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     args = ap.parse_args(argv)
+    for flag, value, low in (("--timesteps", args.timesteps, 1), ("--n-envs", args.n_envs, 1), ("--eval-freq", args.eval_freq, 1),
+                             ("--validation-episodes", args.validation_episodes, 1), ("--final-eval-episodes", args.final_eval_episodes, 0)):  # fmt: skip
+        if value is not None and value < low:
+            ap.error(f"{flag} must be >= {low}, got {value}")
+    if args.time_budget < 0:
+        ap.error(f"--time-budget must be >= 0 s, got {args.time_budget}")
     cfg = TrainConfig(
-        algo=args.algo, action_mode=args.action_mode, task=args.task, randomize=args.randomize,
-        timesteps=args.timesteps, seed=args.seed, n_envs=args.n_envs, out=args.out, name=args.name,
-        overrides=_pairs(args.hyperparams), env_overrides=_pairs(args.env_kwargs), eval_freq=args.eval_freq,
-        eval_episodes=args.eval_episodes, final_eval_episodes=args.final_eval_episodes,
-        progress_bar=not args.no_progress,
+        algo=args.algo, action_mode=args.action_mode, conditions=args.conditions, task=args.task,
+        randomize=not args.no_randomize, timesteps=args.timesteps, time_budget=args.time_budget or None,
+        seed=args.seed, n_envs=args.n_envs, out=args.out, name=args.name,
+        overrides=_pairs(ap, "--hyperparams", args.hyperparams), env_overrides=_pairs(ap, "--env-kwargs", args.env_kwargs),
+        eval_freq=args.eval_freq, validation_episodes=args.validation_episodes,
+        final_eval_episodes=args.final_eval_episodes, progress_bar=not args.no_progress,
+        command=command_line() if argv is None else " ".join(["python", "train.py", *argv]),
     )  # fmt: skip
+    _check(ap, cfg)
     run = train(cfg)
     print(f"run folder: {run}")
     if args.final_eval_episodes > 0:

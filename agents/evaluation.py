@@ -12,13 +12,14 @@ from __future__ import annotations
 import csv
 import json
 import math
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from rcforce_gym.metrics import METRIC_NAMES, aggregate
+from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval
 
 from .analytic import ENV_KWARGS, NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
 
@@ -45,6 +46,10 @@ REALISTIC_SENSOR = {
     # the offset left after taring by drift, about 0.1 % of a 20 N full scale
     "force_bias": (0.02, -0.01),
 }
+#: the §3.2–3.3 claims are checked on the paper's scenarios and again with realistic actuators and sensors
+CLAIM_VARIANTS = (("", "regulation", "tracking"),
+                  ("100 N m torque limit", "torque_limited_regulation", "torque_limited_tracking"),
+                  ("realistic sensor and 500 Hz loop", "sensor_regulation", "sensor_tracking"))  # fmt: skip
 #: metrics shown in the printed table
 TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_force_error_N",
                  "rms_tangential_error_m", "peak_torque_Nm", "terminated")  # fmt: skip
@@ -52,6 +57,8 @@ TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_fo
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity")
 #: every scenario group of the default benchmark
 GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor")
+#: scenario arguments that may differ between the envs of one batch (given as reset options)
+PER_ENV_OPTIONS = ("task", "torque_limit")
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
 SCENARIO_KWARGS = ("task", "randomize", "torque_limit", "control_frequency", "sensor_delay", "force_filter_hz",
                    "force_noise_std", "force_bias", "wall_normal_angle")  # fmt: skip
@@ -63,9 +70,9 @@ class PolicySpec:
 
     Attributes:
         name: label in tables, files and plots.
-        kind: "position_only", "parallel", "reaction_compensation" or "learned".
-        params: constructor arguments (analytic) or {"path": run folder or model file, "mode",
-            "name", "env_kwargs"} (learned).
+        kind: "position_only", "parallel", "reaction_compensation", "learned" or "object".
+        params: constructor arguments (analytic), {"path": run folder or model file, "mode",
+            "name", "env_kwargs"} (learned) or {"policy", "mode", "env_kwargs"} (object).
     """
 
     name: str
@@ -73,9 +80,14 @@ class PolicySpec:
     params: dict[str, Any] = field(default_factory=dict)
 
     @property
+    def learned(self) -> bool:
+        """A learned agent: from disk ("learned") or in memory ("object", params["policy"])."""
+        return self.kind in ("learned", "object")
+
+    @property
     def has_stiffness_estimate(self) -> bool:
         """True for policies whose force law uses K̂e (RC, and gains-mode learned agents)."""
-        return self.kind == "reaction_compensation" or (self.kind == "learned" and self.params.get("mode") == "gains")
+        return self.kind == "reaction_compensation" or (self.learned and self.params.get("mode") == "gains")
 
 
 @dataclass(frozen=True)
@@ -150,7 +162,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     A learned agent keeps its decision period: at another control rate its frame skip scales.
     """
     kwargs = dict(scenario.env_kwargs)
-    if spec.kind != "learned":
+    if not spec.learned:
         kwargs.update(ENV_KWARGS)
         return kwargs
     interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
@@ -170,6 +182,8 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
         return lambda env: Parallel(env, **spec.params)
     if spec.kind == "reaction_compensation":
         return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind == "object":
+        return spec.params["policy"]
     if spec.kind == "learned":
         from .learned import load_agent
 
@@ -196,8 +210,12 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
 
     jobs = jobs_for(specs, scenarios)
     groups: dict[str, list[int]] = {}
+    per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
-        groups.setdefault(json.dumps(_env_kwargs(spec, scenario), sort_keys=True), []).append(j)
+        kwargs = _env_kwargs(spec, scenario)
+        # the task and the torque limit vary per env within one batch (reset options)
+        per_job.append({k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs})
+        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     loaded: dict[str, Any] = {}
     results: list[list | None] = [None] * len(jobs)
@@ -206,8 +224,10 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         for j in members:
             spec, scenario = jobs[j]
             khat = _stiffness_estimate(scenario)
-            options = {"stiffness_estimate": khat} if spec.kind == "learned" and spec.has_stiffness_estimate else None
-            batch.append(BatchMember(_policy_factory(spec, khat, loaded), scenario.seeds, options))
+            options = dict(per_job[j])
+            if spec.learned and spec.has_stiffness_estimate:
+                options["stiffness_estimate"] = khat
+            batch.append(BatchMember(_policy_factory(spec, khat, loaded), scenario.seeds, options or None))
         for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):
             results[j] = res
     bar.close()
@@ -255,24 +275,34 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     aggs = aggregates(rows)
     claims = []
 
-    def reduction(metric):
-        a, b = _find(aggs, "parallel", "regulation", metric), _find(aggs, "reaction_compensation", "regulation", metric)
-        return None if a in (None, 0) or b is None else (a - b) / a, a, b
+    def terminated(policy, scenario):
+        return bool(_find(aggs, policy, scenario, "terminated") or 0.0)
 
-    red, a, b = reduction("overshoot_pct")
-    if red is not None:
-        claims.append({"section": "3.2", "claim": "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)",
-                       "paper": 0.47, "measured": red, "detail": f"A = {a:.2f} %, B = {b:.2f} %", "holds": bool(red >= 0.47)})
-    red, a, b = reduction("force_error_1s_N")
-    if red is not None:
-        claims.append({"section": "3.2", "claim": "force error one second after contact reduced by 6 %",
-                       "paper": 0.06, "measured": red, "detail": f"A = {a:.4f} N, B = {b:.4f} N", "holds": bool(red >= 0.06)})
-    a = _find(aggs, "parallel", "tracking", "rms_force_error_N")
-    b = _find(aggs, "reaction_compensation", "tracking", "rms_force_error_N")
-    if a is not None and b is not None:
-        claims.append({"section": "3.3", "claim": "reaction compensation tracks the force better than parallel (Figs. 5, 6)",
-                       "paper": None, "measured": (a - b) / a, "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N",
-                       "holds": bool(b < a)})  # fmt: skip
+    for label, regulation, tracking in CLAIM_VARIANTS:
+        where = "" if not label else f" ({label})"
+        if _find(aggs, "parallel", regulation, "terminated") is not None:
+            for section, claim, metric, paper, unit in (
+                ("3.2", "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)", "overshoot_pct", 0.47, "%"),
+                ("3.2", "force error one second after contact reduced by 6 %", "force_error_1s_N", 0.06, "N"),
+            ):
+                a, b = _find(aggs, "parallel", regulation, metric), _find(aggs, "reaction_compensation", regulation, metric)
+                if terminated("reaction_compensation", regulation) or b is None or a in (None, 0):
+                    claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": None,
+                                   "detail": "reaction compensation's episode ended terminated", "holds": False})  # fmt: skip
+                    continue
+                red = (a - b) / a
+                claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": red,
+                               "detail": f"A = {a:.4g} {unit}, B = {b:.4g} {unit}", "holds": bool(red >= paper)})  # fmt: skip
+        a = _find(aggs, "parallel", tracking, "rms_force_error_N")
+        b = _find(aggs, "reaction_compensation", tracking, "rms_force_error_N")
+        if a is not None:
+            claim = "reaction compensation tracks the force better than parallel (Figs. 5, 6)" + where
+            if terminated("reaction_compensation", tracking) or b is None:
+                claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": None,
+                               "detail": "reaction compensation's episode ended terminated", "holds": False})  # fmt: skip
+            else:
+                claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": (a - b) / a,
+                               "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N", "holds": bool(b < a)})  # fmt: skip
 
     nominal = _record(rows, "reaction_compensation", "regulation")
     sens = {r["scenario"]: r for r in rows if r["policy"] == "reaction_compensation" and r["group"] == "sensitivity"}
@@ -313,60 +343,115 @@ def _clean(value):
     return value
 
 
+def configuration_of(policy: str) -> str:
+    """A learned agent's configuration: its name without the seed suffix ("ppo_gains_all_s2" → "ppo_gains_all")."""
+    return re.sub(r"_s\d+$", "", policy)
+
+
+def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (configuration, scenario): the mean over seeds of each seed's mean, its 95 % bootstrap
+    interval over seeds (rliable's estimate; over episodes for a single-seed policy such as the
+    analytic ones), and the median over every episode.
+
+    A configuration groups the seeds of one training recipe; an analytic policy is its own.
+    """
+    out = []
+    keys = list(dict.fromkeys((configuration_of(r["policy"]), r["scenario"]) for r in rows))
+    for config, scenario in keys:
+        group = [r for r in rows if configuration_of(r["policy"]) == config and r["scenario"] == scenario]
+        seeds = list(dict.fromkeys(r["policy"] for r in group))
+        entry = {"configuration": config, "scenario": scenario, "group": group[0]["group"], "seeds": seeds,
+                 "n_seeds": len(seeds), "n_episodes": len(group),
+                 "interval_over": "seeds" if len(seeds) > 1 else "episodes", "metrics": {}}  # fmt: skip
+        for metric in METRIC_NAMES:
+            per_seed = [np.mean(v) for v in ([r[metric] for r in group if r["policy"] == s and r[metric] is not None] for s in seeds) if v]
+            every = [r[metric] for r in group if r[metric] is not None]
+            samples = per_seed if len(seeds) > 1 else every
+            low, high = bootstrap_interval(samples)
+            entry["metrics"][metric] = {
+                "mean": float(np.mean(per_seed)) if per_seed else None,
+                "ci_low": low, "ci_high": high,
+                "median": float(np.median(every)) if every else None,
+                "per_seed": [float(v) for v in per_seed] if len(seeds) > 1 else None,
+            }  # fmt: skip
+        out.append(entry)
+    return out
+
+
 def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any]:
     """The JSON document of a benchmark run (no NaN anywhere)."""
     episodes = [{k: _clean(v) for k, v in r.items() if k != "record"} for r in rows]
     return {"config": config, "metric_names": list(METRIC_NAMES), "episodes": episodes,
-            "aggregates": aggregates(episodes), "paper_claims": paper_claims(rows)}  # fmt: skip
+            "aggregates": aggregates(episodes), "configurations": configurations(episodes),
+            "paper_claims": paper_claims(rows)}  # fmt: skip
+
+
+def _cell(v):
+    return "" if v is None else v
 
 
 def write_outputs(doc: dict[str, Any], out: Path) -> None:
-    """metrics.json (the whole document) and metrics.csv (episodes, then mean/std rows)."""
+    """metrics.json (the whole document) and metrics.csv: one row per episode, per seed (its mean
+    over episodes) and per configuration (mean over seeds, interval bounds, median)."""
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
-    cols = ["policy", "scenario", "group", "seed", "stiffness_estimate", "episode_return", *METRIC_NAMES]
+    cols = ["configuration", "policy", "scenario", "group", "seed", "episodes", "stiffness_estimate", "episode_return",
+            *METRIC_NAMES]  # fmt: skip
     with open(out / "metrics.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["row", *cols], extrasaction="ignore")
         w.writeheader()
         for e in doc["episodes"]:
-            w.writerow({"row": "episode", **{k: ("" if e.get(k) is None else e.get(k)) for k in cols}})
+            w.writerow({"row": "episode", "configuration": configuration_of(e["policy"]), "episodes": 1,
+                        **{k: _cell(e.get(k)) for k in cols if k not in ("configuration", "episodes")}})  # fmt: skip
         for a in doc["aggregates"]:
-            for stat in ("mean", "std"):
-                vals = {m: a["metrics"][m][stat] for m in METRIC_NAMES}
-                w.writerow({"row": stat, "policy": a["policy"], "scenario": a["scenario"],
-                            **{k: ("" if v is None else v) for k, v in vals.items()}})  # fmt: skip
+            w.writerow({"row": "seed_mean", "configuration": configuration_of(a["policy"]), "policy": a["policy"],
+                        "scenario": a["scenario"], "episodes": a["episodes"],
+                        **{m: _cell(a["metrics"][m]["mean"]) for m in METRIC_NAMES}})  # fmt: skip
+        for c in doc["configurations"]:
+            for stat in ("mean", "ci_low", "ci_high", "median"):
+                w.writerow({"row": f"configuration_{stat}", "configuration": c["configuration"], "scenario": c["scenario"],
+                            "group": c["group"], "episodes": c["n_episodes"],
+                            **{m: _cell(c["metrics"][m][stat]) for m in METRIC_NAMES}})  # fmt: skip
+
+
+def _fmt(v, digits: int = 4) -> str:
+    return "–" if v is None else f"{v:.{digits}g}"
 
 
 def print_report(doc: dict[str, Any]) -> None:
-    """The policy × scenario × metric table and the paper's claims, with rich."""
+    """The configuration × scenario table (means with intervals, medians) and the paper's claims, with rich."""
     from rich.console import Console
     from rich.table import Table
 
-    console = Console(width=max(160, Console().width))
-    table = Table(title="ContactForce-v0 benchmark (means over episodes)", show_lines=False)
-    table.add_column("scenario")
-    table.add_column("policy")
-    table.add_column("n", justify="right")
-    for m in TABLE_METRICS:
-        table.add_column(m, justify="right")
+    console = Console(width=max(200, Console().width))
+    table = Table(title="ContactForce-v0 benchmark: mean over seeds [95 % bootstrap interval over seeds, or over "
+                  "episodes for a single policy] · median over episodes", show_lines=False)  # fmt: skip
+    for col, justify in (("scenario", "left"), ("configuration", "left"), ("seeds×eps", "right"),
+                         ("RMS force error (N)", "right"), ("median", "right"), ("overshoot (%)", "right"),
+                         ("|ef| at tc+1 s (N)", "right"), ("RMS tangential (m)", "right"), ("peak torque (N m)", "right"),
+                         ("terminated", "right")):  # fmt: skip
+        table.add_column(col, justify=justify, no_wrap=col in ("scenario", "configuration"))
     last = None
-    for a in sorted(doc["aggregates"], key=lambda a: (a["scenario"], a["policy"])):
-        if last is not None and a["scenario"] != last:
+    for c in sorted(doc["configurations"], key=lambda c: (c["scenario"], c["configuration"])):
+        if last is not None and c["scenario"] != last:
             table.add_section()
-        last = a["scenario"]
-        cells = []
-        for m in TABLE_METRICS:
-            v = a["metrics"][m]["mean"]
-            cells.append("–" if v is None else f"{v:.4g}")
-        table.add_row(a["scenario"], a["policy"], str(a["episodes"]), *cells)
+        last = c["scenario"]
+        m = c["metrics"]
+        rms = m["rms_force_error_N"]
+        interval = "" if rms["ci_low"] is None else f" [{_fmt(rms['ci_low'], 3)}, {_fmt(rms['ci_high'], 3)}]"
+        table.add_row(c["scenario"], c["configuration"], f"{c['n_seeds']}×{c['n_episodes'] // c['n_seeds']}",
+                      _fmt(rms["mean"]) + interval, _fmt(rms["median"]), _fmt(m["overshoot_pct"]["mean"]),
+                      _fmt(m["force_error_1s_N"]["mean"]), _fmt(m["rms_tangential_error_m"]["mean"]),
+                      _fmt(m["peak_torque_Nm"]["mean"]), _fmt(m["terminated"]["mean"], 2))  # fmt: skip
     console.print(table)
     claims = Table(title="The paper's claims (§3)")
     for col in ("§", "claim", "paper", "measured", "holds", "detail"):
         claims.add_column(col)
     for c in doc["paper_claims"]:
         paper = "–" if c["paper"] is None else f"{c['paper']:g}"
-        claims.add_row(c["section"], c["claim"], paper, f"{c['measured']:.4g}",
-                       "[green]yes[/]" if c["holds"] else "[red]no[/]", c["detail"])  # fmt: skip
+        measured = "–" if c["measured"] is None else f"{c['measured']:.4g}"
+        claims.add_row(c["section"], c["claim"], paper, measured, "[green]yes[/]" if c["holds"] else "[red]no[/]",
+                       c["detail"])  # fmt: skip
     console.print(claims)
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import pickle
+import warnings
 import zipfile
 from pathlib import Path
 from typing import Any
@@ -67,7 +68,8 @@ def _load_stats(path: Path):
     return stats
 
 
-def load_agent(path: str | Path, algo: str | None = None, name: str | None = None, best: bool = True) -> LearnedPolicy:
+def load_agent(path: str | Path, algo: str | None = None, name: str | None = None, best: bool = True,
+               env_kwargs: dict[str, Any] | None = None) -> LearnedPolicy:
     """Load a trained agent as a policy.
 
     Args:
@@ -76,7 +78,10 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
             ``vecnormalize.pkl`` beside it, if there).
         algo: "sac", "td3" or "ppo"; read from agent.json when omitted, else each is tried.
         name: label; defaults to agent.json's name or the folder name.
-        best: in a run folder, prefer the EvalCallback's best model (with its statistics).
+        best: in a run folder, prefer the best validation checkpoint (with its statistics).
+        env_kwargs: the env arguments the agent acts in (action mode, frame skip, action options);
+            taken from agent.json when omitted.  Without either, a warning says that the defaults
+            are assumed (an SB3 zip does not record its env's frame skip).
 
     Raises:
         FileNotFoundError: naming the missing file.
@@ -113,7 +118,17 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
     if model is None:
         raise ValueError(f"could not load model file {model_file} ({'; '.join(errors)})")
     stats = _load_stats(stats_file) if stats_file.exists() else None
-    env_kwargs = meta.get("env_kwargs", {"action_mode": _guess_mode(model)})
+    if env_kwargs is None:
+        env_kwargs = meta.get("env_kwargs")
+    if env_kwargs is None:
+        env_kwargs = {"action_mode": _guess_mode(model)}
+        warnings.warn(
+            f"no agent.json beside {model_file}: its env arguments are unknown, so {env_kwargs} with every other "
+            "argument at its default (frame_skip 1) is assumed; pass env_kwargs (the training run's frame_skip and "
+            "action options) or keep the run folder's agent.json",
+            UserWarning,
+            stacklevel=2,
+        )
     return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name)
 
 

@@ -35,6 +35,12 @@ def _save(fig, out: Path, name: str) -> Path:
     return path
 
 
+def _mark_end(ax, rec, x, y, color) -> None:
+    """An × where a terminated episode ended (unsafe force or unstable simulation)."""
+    if rec.get("terminated"):
+        ax.plot(x[-1], y[-1], "x", color=color, ms=11, mew=2.5)
+
+
 def _records(rows, scenario):
     return {r["policy"]: r["record"] for r in rows if r["scenario"] == scenario and "record" in r}
 
@@ -47,7 +53,10 @@ def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
         recs = _records(rows, scenario)
         for policy, rec in recs.items():
             st = _style(policy, order)
+            if rec.get("terminated"):
+                st["label"] += " (terminated ×)"
             ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+            _mark_end(ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
         if recs:
             ref = next(iter(recs.values()))["position_desired"]
             ax.plot(ref[:, 0], ref[:, 1], "k+", ms=9, mew=1.5, label="reference", markevery=max(1, len(ref) // 40))
@@ -69,10 +78,15 @@ def plot_regulation_force(rows, out: Path) -> Path:
     for policy, rec in recs.items():
         if policy == "position_only":
             continue  # 45 N: off the scale of the comparison
-        ax.plot(rec["time"], rec["force"], **_style(policy, order))
+        st = _style(policy, order)
+        if rec.get("terminated"):
+            st["label"] += " (terminated ×)"
+        ax.plot(rec["time"], rec["force"], **st)
+        _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
     if recs:
         rec = next(iter(recs.values()))
-        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.8, alpha=0.6, label="desired force fd")
+        fd = float(np.max(rec["force_desired"]))
+        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.8, alpha=0.6, label=f"desired force fd = {fd:g} N")
     ax.set(title="Contact force regulation (Fig. 3)", xlabel="time (s)", ylabel="normal force f (N)")
     ax.grid(alpha=0.3)
     ax.legend(fontsize=8)
@@ -87,9 +101,10 @@ def plot_tracking_force(rows, out: Path) -> Path:
     fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n + 0.6), sharex=True, squeeze=False)
     for ax, (policy, rec) in zip(axes[:, 0], recs.items()):
         st = _style(policy, order)
-        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7, label="desired fd")
+        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7, label="desired fd = 20 + 5 sin(2π(t − tc)) N")
         ax.plot(rec["time"], rec["force"], **st)
-        ax.set(ylabel="f (N)", title=st["label"])
+        _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
+        ax.set(ylabel="f (N)", title=st["label"] + (" — terminated ×" if rec.get("terminated") else ""))
         ax.grid(alpha=0.3)
         ax.legend(fontsize=8, loc="lower right")
     axes[-1, 0].set_xlabel("time (s)")
@@ -98,31 +113,35 @@ def plot_tracking_force(rows, out: Path) -> Path:
 
 
 def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:
-    """Fig. 7: reaction compensation's force for erroneous K̂e, magnified on the transient."""
+    """Fig. 7: the policy's normal force for erroneous K̂e, magnified on the transient after contact."""
     sens = sorted(
         (r for r in rows if r["group"] == "sensitivity" and r["policy"] == policy and "record" in r),
         key=lambda r: r["stiffness_estimate"],
     )
     nominal = _records(rows, "regulation").get(policy)
-    fig, ax = plt.subplots(figsize=(8, 4.6))
+    fig, ax = plt.subplots(figsize=(8, 4.8))
     cmap = plt.get_cmap("coolwarm")
     tc = None
     for r in sens:
         err = r["stiffness_estimate"] / 150.0 - 1.0
         rec = r["record"]
-        ax.plot(rec["time"], rec["force"], color=cmap(0.5 + err / 0.9), lw=1.3, label=f"K̂e error {100 * err:+.0f} %")
+        # the colour runs blue (underestimate) to red (overestimate); small errors get thick dashes
+        style = dict(ls="--", lw=2.2) if abs(err) < 0.15 else dict(ls="-", lw=1.4)
+        ax.plot(rec["time"], rec["force"], color=cmap(0.5 + 0.5 * np.sign(err) * (0.35 + abs(err))), **style,
+                label=f"K̂e {100 * err:+.0f} % ({r['stiffness_estimate']:g} N/m)")  # fmt: skip
         tc = r["contact_time_s"] if tc is None else tc
     if nominal is not None:
-        ax.plot(nominal["time"], nominal["force"], color="k", lw=1.8, label="exact K̂e")
+        ax.plot(nominal["time"], nominal["force"], color="k", lw=2.0, label="exact K̂e (150 N/m)")
         fd = float(np.max(nominal["force_desired"]))
-        ax.axhline(fd, color="k", lw=0.6, ls=":")
+        ax.axhline(fd, color="k", lw=0.8, ls=":", label=f"desired force fd = {fd:g} N")
         ax.set_ylim(0.7 * fd, 1.3 * fd)
     if tc is not None:
         ax.set_xlim(tc, tc + 0.3)
-    ax.set(title="Sensitivity to the stiffness estimate, transient magnified (Fig. 7)",
+    name = STYLES.get(policy, {}).get("label", policy).split(" (")[0]
+    ax.set(title=f"Sensitivity of {name} to its stiffness estimate (Fig. 7), 0.3 s after contact",
            xlabel="time (s)", ylabel="normal force f (N)")  # fmt: skip
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=8, ncol=2)
+    ax.legend(fontsize=7, ncol=2)
     return _save(fig, out, "sensitivity.png")
 
 
@@ -152,8 +171,8 @@ def plot_randomized(rows, out: Path) -> Path:
     return _save(fig, out, "randomized.png")
 
 
-def plot_all(rows, out: Path) -> list[Path]:
-    """Every figure whose scenarios were run."""
+def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
+    """Every figure whose scenarios were run, and the training curves of the agents' ``run_dirs``."""
     out.mkdir(parents=True, exist_ok=True)
     groups = {r["group"] for r in rows}
     made = []
@@ -167,4 +186,48 @@ def plot_all(rows, out: Path) -> list[Path]:
         made.append(plot_sensitivity(rows, out))
     if {"randomized", "randomized_ood"} & groups:
         made.append(plot_randomized(rows, out))
+    curves = plot_training_curves(run_dirs, out)
+    if curves is not None:
+        made.append(curves)
     return made
+
+
+def plot_training_curves(run_dirs, out: Path) -> Path | None:
+    """Per configuration: validation RMS force error and return against env steps, each seed a thin
+    line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv."""
+    import csv
+    import json
+
+    from .evaluation import configuration_of
+
+    curves: dict[str, list[tuple[str, np.ndarray]]] = {}
+    for run in map(Path, run_dirs):
+        if not (run / "curve.csv").exists():
+            continue
+        with open(run / "curve.csv") as fh:
+            rows = list(csv.DictReader(fh))
+        if not rows:
+            continue
+        meta = json.loads((run / "agent.json").read_text()) if (run / "agent.json").exists() else {}
+        name = meta.get("name", run.name)
+        data = np.array([[float(r["timesteps"]), float(r["rms_force_error_N"]), float(r["episode_return"])] for r in rows])
+        curves.setdefault(configuration_of(name), []).append((name, data))
+    if not curves:
+        return None
+    fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False)
+    for row, (config, seeds) in zip(axes, sorted(curves.items())):
+        color = LEARNED_COLORS[sorted(curves).index(config) % len(LEARNED_COLORS)]
+        end = min(d[-1, 0] for _, d in seeds)
+        grid = np.linspace(0.0, end, 60)
+        for ax, col, label in ((row[0], 1, "validation RMS force error (N)"), (row[1], 2, "validation return")):
+            for name, d in seeds:
+                ax.plot(d[:, 0], d[:, col], color=color, lw=0.8, alpha=0.5)
+            mean = np.mean([np.interp(grid, d[:, 0], d[:, col]) for _, d in seeds], axis=0)
+            ax.plot(grid, mean, color=color, lw=2.4, label=f"{config}: mean of {len(seeds)} seeds")
+            ax.set(xlabel="env steps", ylabel=label)
+            ax.grid(alpha=0.3)
+        row[0].set_yscale("log")
+        row[0].legend(fontsize=8)
+        row[0].set_title(f"{config} (thin: each seed)")
+    fig.suptitle("Training curves: the benchmark's metrics on validation seeds of every condition")
+    return _save(fig, out, "training_curves.png")

@@ -1,17 +1,30 @@
 """Training of SB3 agents on ContactForce-v0 (the importable core of ``train.py``).
 
-A run folder holds: ``config.yml`` (the resolved configuration), ``agent.json`` (algorithm, seed,
-the env arguments the agent acts in, package versions), ``model.zip`` and ``vecnormalize.pkl``
-(final), ``best_model.zip`` and ``best_vecnormalize.pkl`` (EvalCallback's best),
-``checkpoints/``, ``tb/`` (TensorBoard), ``evaluations.npz`` and ``evaluation.json`` (the agent
-beside the analytic baselines, from the evaluate harness).
+The agent trains on every condition the evaluation uses at once: the training env is a
+:class:`~rcforce_gym.sb3.MixtureVecEnv` of batched cores, one per condition of :data:`CONDITIONS`
+(both tasks on randomized walls, a 100 N m torque limit, a realistic 500 Hz sensor loop), each
+with its share of the ``n_envs`` envs.  Every ``eval_freq`` env steps the agent is scored with
+the benchmark's own metrics on validation seeds of the same conditions
+(:func:`agents.evaluation.run_benchmark`); the curve goes to ``curve.csv`` and the best
+checkpoint (lowest mean RMS force error, a terminated episode counted as ``TERMINATED_RMS``) is
+the one a run folder ships.
+
+A run folder holds: ``config.yml`` (the resolved configuration), ``agent.json`` (command, git
+commit, seed, samples, training time, the env arguments the agent acts in, package versions),
+``model.zip`` and ``vecnormalize.pkl`` (final), ``best_model.zip`` and ``best_vecnormalize.pkl``
+(the best validation score), ``curve.csv`` (the training curve), ``tb/`` (TensorBoard) and
+``evaluation.json`` (the agent beside the analytic baselines).
 """
 
 from __future__ import annotations
 
 import copy
+import csv
 import json
+import math
 import platform
+import subprocess
+import sys
 import time
 from dataclasses import dataclass, field
 from importlib import metadata, resources
@@ -21,14 +34,36 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .learned import AGENT_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class
+from .learned import AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class
 
 ENV_ID = "ContactForce-v0"
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
 NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std")
 #: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
-INTERFACE_KWARGS = ("action_mode", "frame_skip", "torque_limit")
-PACKAGES = ("rcforce_gym", "gymnasium", "mujoco", "numpy", "stable_baselines3", "torch")
+INTERFACE_KWARGS = ("action_mode", "frame_skip", "residual_base", "residual_scale", "gains_parametrization",
+                    "torque_base", "torque_scale", "stiffness_estimate")  # fmt: skip
+PACKAGES = ("rcforce_gym", "gymnasium", "mujoco", "numba", "numpy", "stable_baselines3", "torch")
+#: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
+TRAIN_RANDOMIZATION = {"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "force_target": (10.0, 20.0),
+                       "force_noise_std": (0.0, 0.05), "start_offset": 0.05}  # fmt: skip
+#: the realistic sensor loop, randomized around the evaluation's (agents.evaluation.REALISTIC_SENSOR)
+SENSOR_RANDOMIZATION = {**TRAIN_RANDOMIZATION, "sensor_delay": (0, 2), "force_filter_hz": (100.0, 1000.0),
+                        "force_noise_std": (0.0, 0.1), "force_bias": (-0.02, 0.02)}  # fmt: skip
+#: training conditions: (name, share of the envs, env arguments)
+CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
+    "all": [
+        ("regulation", 0.3, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION}),
+        ("tracking", 0.3, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION}),
+        ("torque_limited_regulation", 0.1, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
+        ("torque_limited_tracking", 0.1, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
+        ("sensor_regulation", 0.1, {"task": "regulation", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
+        ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
+    ],
+}
+#: validation seeds (training draws from OS entropy past its seeded start; the benchmark holds out 1 000 000 on)
+VALIDATION_SEED = 500_000
+#: RMS force error (N) a terminated validation episode counts as
+TERMINATED_RMS = 100.0
 
 
 @dataclass
@@ -36,40 +71,45 @@ class TrainConfig:
     """What to train.
 
     Attributes:
-        algo: "sac" (default), "td3" or "ppo".
+        algo: "ppo" (default), "sac" or "td3".
         action_mode: "gains" (tune the force law), "residual" (replace it: v) or "torque".
-        task: "regulation" or "tracking".
-        randomize: train on the randomized benchmark (wall, stiffness, target, start, noise).
-        timesteps: environment steps; None takes the YAML's n_timesteps.
-        seed: one seed for the env, the networks and the evaluation.
+        conditions: "all" (every evaluation condition, :data:`CONDITIONS`) or "task" (only
+            ``task`` with ``randomize``).
+        task: "regulation" or "tracking" (with ``conditions="task"``).
+        randomize: randomize the walls (with ``conditions="task"``).
+        timesteps: env steps at most; None takes the YAML's n_timesteps.
+        time_budget: seconds of training at most (the run stops there), None for none.
+        seed: one seed for the envs, the networks and the validation.
         n_envs: parallel environments; None takes the YAML's.
         out: parent folder of the run folder.
-        name: run folder name; default "{algo}_{action_mode}_{task}[_rand]_s{seed}".
+        name: run folder name; default "{algo}_{action_mode}_{conditions or task}_s{seed}".
         overrides: hyperparameters that replace the YAML's (e.g. {"learning_rate": 1e-3}).
         env_overrides: environment arguments that replace the YAML's env_kwargs.
-        eval_freq: environment steps between EvalCallback evaluations (per env).
-        eval_episodes: episodes per evaluation.
-        checkpoint_freq: environment steps between checkpoints (per env).
+        eval_freq: env steps between validations (all envs together).
+        validation_episodes: validation episodes per condition.
         final_eval_episodes: episodes of the final comparison with the baselines.
         progress_bar: show SB3's progress bar.
+        command: the command line, recorded in agent.json.
     """
 
-    algo: str = "sac"
+    algo: str = "ppo"
     action_mode: str = "gains"
+    conditions: str = "all"
     task: str = "regulation"
-    randomize: bool = False
+    randomize: bool = True
     timesteps: int | None = None
+    time_budget: float | None = 600.0
     seed: int = 0
     n_envs: int | None = None
     out: str = "runs"
     name: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     env_overrides: dict[str, Any] = field(default_factory=dict)
-    eval_freq: int = 5000
-    eval_episodes: int = 5
-    checkpoint_freq: int = 25000
+    eval_freq: int = 50_000
+    validation_episodes: int = 4
     final_eval_episodes: int = 10
     progress_bar: bool = True
+    command: str | None = None
 
 
 def hyperparams_file(algo: str, action_mode: str) -> Path:
@@ -88,30 +128,40 @@ def load_hyperparams(algo: str, action_mode: str) -> dict[str, Any]:
 
 
 def resolve(cfg: TrainConfig) -> dict[str, Any]:
-    """The full configuration of a run: hyperparameters, env arguments, budget, seed."""
+    """The full configuration of a run: hyperparameters, env arguments, conditions, budget, seed."""
     algorithm_class(cfg.algo)  # validates the name
+    if cfg.conditions not in (*CONDITIONS, "task"):
+        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
     hp = load_hyperparams(cfg.algo, cfg.action_mode)
     hp.update(cfg.overrides)
-    env_kwargs = dict(hp.pop("env_kwargs", {}) or {})
-    env_kwargs.update({"action_mode": cfg.action_mode, "task": cfg.task, "randomize": bool(cfg.randomize)})
-    env_kwargs.update(cfg.env_overrides)
-    timesteps = int(cfg.timesteps if cfg.timesteps is not None else hp.get("n_timesteps", 100_000))
-    n_envs = int(cfg.n_envs if cfg.n_envs is not None else hp.get("n_envs", 1))
+    interface = dict(hp.pop("env_kwargs", {}) or {})
+    interface["action_mode"] = cfg.action_mode
+    interface.update(cfg.env_overrides)
+    # the budget and the env count live at the top of the resolved config only (no stale copies)
+    yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
+    timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
+    n_envs = int(cfg.n_envs if cfg.n_envs is not None else yaml_envs)
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
-    name = cfg.name or f"{cfg.algo}_{cfg.action_mode}_{cfg.task}{'_rand' if cfg.randomize else ''}_s{cfg.seed}"
+    if cfg.conditions == "task":
+        parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
+    else:
+        parts = CONDITIONS[cfg.conditions]
+    scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
+    name = cfg.name or f"{cfg.algo}_{cfg.action_mode}_{scope}_s{cfg.seed}"
     return {
         "name": name,
         "algo": cfg.algo,
         "seed": int(cfg.seed),
         "timesteps": timesteps,
+        "time_budget_s": cfg.time_budget,
         "n_envs": n_envs,
         "env_id": ENV_ID,
-        "env_kwargs": env_kwargs,
+        "env_kwargs": interface,
+        "conditions": [{"name": c, "share": share, "env_kwargs": kw} for c, share, kw in parts],
         "hyperparams": hp,
         "eval_freq": cfg.eval_freq,
-        "eval_episodes": cfg.eval_episodes,
-        "checkpoint_freq": cfg.checkpoint_freq,
+        "validation_episodes": cfg.validation_episodes,
         "final_eval_episodes": cfg.final_eval_episodes,
     }
 
@@ -126,19 +176,76 @@ def package_versions() -> dict[str, str]:
     return out
 
 
-def make_vec_env(env_kwargs, n_envs: int, seed: int, normalize: bool, training: bool, gamma: float = 0.99):
-    """``n_envs`` envs on one batched core (:class:`rcforce_gym.sb3.ContactForceSB3VecEnv`), env i
-    seeded with ``seed`` + i, with episode statistics (``VecMonitor``) and optionally ``VecNormalize``."""
+def git_commit() -> str | None:
+    """The repository's commit (with "+dirty" if the tree has changes), or None outside a checkout."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True,
+                               text=True, check=True).stdout.strip()  # fmt: skip
+        return sha + ("+dirty" if dirty else "")
+    except (OSError, subprocess.CalledProcessError):
+        return None
+
+
+def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[str, Any]:
+    """A condition's env arguments with the agent's interface; the frame skip keeps the agent's
+    decision period at the condition's control rate."""
+    kwargs = {**interface, **condition}
+    rate = float(condition.get("control_frequency", 1000.0))
+    if "frame_skip" in interface:
+        kwargs["frame_skip"] = max(1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0))))
+    return kwargs
+
+
+#: the condition arguments a core can vary per env (the rest must be equal within one core)
+PER_ENV_KWARGS = ("task", "torque_limit")
+
+
+def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
+    """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor`` and
+    optionally ``VecNormalize``.  Conditions that differ only in task and torque limit share one
+    batched core (per-env options); the others (another control rate or randomization) get their own."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
-    venv = ContactForceSB3VecEnv(n_envs, **env_kwargs)
+    conditions = conf["conditions"]
+    shares = np.array([c["share"] for c in conditions], dtype=float)
+    counts = np.maximum(1, np.floor(shares / shares.sum() * n_envs)).astype(int)
+    counts[np.argmax(shares)] += max(0, n_envs - counts.sum())
+    cores: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]] = {}
+    for count, c in zip(counts, conditions):
+        kwargs = part_kwargs(conf["env_kwargs"], c["env_kwargs"])
+        per_env = {k: kwargs.pop(k) for k in PER_ENV_KWARGS if k in kwargs}
+        key = json.dumps(kwargs, sort_keys=True, default=str)
+        cores.setdefault(key, (kwargs, []))[1].extend([per_env] * int(count))
+    parts = [ContactForceSB3VecEnv(len(options), env_options=options, **kwargs) for kwargs, options in cores.values()]
+    venv = parts[0] if len(parts) == 1 else MixtureVecEnv(parts)
     venv.seed(seed)
     venv = VecMonitor(venv)
     if normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training, gamma=gamma)
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training,
+                            gamma=float(conf["hyperparams"].get("gamma", 0.99)))  # fmt: skip
     return venv
+
+
+def validation_scenarios(conf: dict[str, Any], episodes: int):
+    """The conditions as benchmark scenarios on validation seeds."""
+    from .evaluation import Scenario
+
+    out = []
+    for k, c in enumerate(conf["conditions"]):
+        seeds = tuple(range(VALIDATION_SEED + 1000 * k, VALIDATION_SEED + 1000 * k + episodes))
+        out.append(Scenario(c["name"], "validation", dict(c["env_kwargs"]), seeds))
+    return out
+
+
+def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """Mean RMS force error (a terminated episode counts as TERMINATED_RMS), termination rate, return."""
+    rms = [TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows]
+    return {"score": float(np.mean(rms)), "terminated": float(np.mean([r["terminated"] for r in rows])),
+            "rms_force_error_N": float(np.mean(rms)), "episode_return": float(np.mean([r["episode_return"] for r in rows]))}  # fmt: skip
 
 
 def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
@@ -156,8 +263,11 @@ def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
 def train(cfg: TrainConfig) -> Path:
     """Train one agent; return its run folder."""
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList, CheckpointCallback, EvalCallback
+    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
     from stable_baselines3.common.utils import set_random_seed
+
+    from .evaluation import PolicySpec, run_benchmark
+    from .learned import LearnedPolicy
 
     conf = resolve(cfg)
     run = Path(cfg.out) / conf["name"]
@@ -168,51 +278,55 @@ def train(cfg: TrainConfig) -> Path:
     set_random_seed(conf["seed"])
     hp = conf["hyperparams"]
     normalize = bool(hp.get("normalize", True))
-    gamma = float(hp.get("gamma", 0.99))
-    venv = make_vec_env(conf["env_kwargs"], conf["n_envs"], conf["seed"], normalize, training=True, gamma=gamma)
-    eval_env = make_vec_env(conf["env_kwargs"], conf["eval_episodes"], conf["seed"] + 10_000, normalize, training=False,
-                            gamma=gamma)  # fmt: skip
+    venv = make_training_env(conf, conf["n_envs"], conf["seed"], normalize, training=True)
+    scenarios = validation_scenarios(conf, conf["validation_episodes"])
+    curve_rows: list[dict[str, Any]] = []
+    best = {"score": math.inf}
+    start = time.time()
 
-    class SaveStatsOnBest(BaseCallback):
-        """Keep the VecNormalize statistics that go with best_model.zip."""
+    class Validate(BaseCallback):
+        """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best."""
+
+        def __init__(self):
+            super().__init__()
+            self.last = -math.inf
 
         def _on_step(self) -> bool:
-            if normalize:
-                self.model.get_vec_normalize_env().save(str(run / BEST_STATS_FILE))
+            if self.num_timesteps - self.last < conf["eval_freq"]:
+                return True
+            self.last = self.num_timesteps
+            # the live statistics: they do not move while the validation runs
+            policy = LearnedPolicy(self.model, self.model.get_vec_normalize_env(), conf["env_kwargs"], name="candidate")
+            spec = PolicySpec("candidate", "object", {"policy": policy, "env_kwargs": conf["env_kwargs"],
+                                                      "mode": cfg.action_mode})  # fmt: skip
+            score = validation_score(run_benchmark([spec], scenarios, progress=False))
+            row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - start, 1), **score}
+            curve_rows.append(row)
+            with open(run / "curve.csv", "w", newline="") as fh:
+                writer = csv.DictWriter(fh, fieldnames=list(row))
+                writer.writeheader()
+                writer.writerows(curve_rows)
+            if score["score"] < best["score"]:
+                best.update(row)
+                self.model.save(run / BEST_MODEL_FILE)
+                if normalize:
+                    self.model.get_vec_normalize_env().save(str(run / BEST_STATS_FILE))
             return True
 
-    per_env = max(1, conf["n_envs"])
-    callbacks = CallbackList(
-        [
-            EvalCallback(
-                eval_env,
-                n_eval_episodes=conf["eval_episodes"],
-                eval_freq=max(1, conf["eval_freq"] // per_env),
-                best_model_save_path=str(run),
-                log_path=str(run),
-                deterministic=True,
-                callback_on_new_best=SaveStatsOnBest(),
-                verbose=0,
-            ),
-            CheckpointCallback(
-                save_freq=max(1, conf["checkpoint_freq"] // per_env),
-                save_path=str(run / "checkpoints"),
-                save_vecnormalize=normalize,
-            ),
-        ]
-    )
+    class TimeBudget(BaseCallback):
+        """Stops training once the wall-clock budget is spent (the last validation runs before)."""
+
+        def _on_step(self) -> bool:
+            return conf["time_budget_s"] is None or time.time() - start < conf["time_budget_s"]
+
+    validate = Validate()
     algo_cls = algorithm_class(conf["algo"])
-    model = algo_cls(
-        hp.get("policy", "MlpPolicy"),
-        venv,
-        seed=conf["seed"],
-        device="cpu",
-        verbose=0,
-        tensorboard_log=str(run / "tb"),
-        **_algo_kwargs(hp, venv.action_space.shape[0]),
-    )
-    start = time.time()
-    model.learn(total_timesteps=conf["timesteps"], callback=callbacks, progress_bar=cfg.progress_bar)
+    model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=conf["seed"], device="cpu", verbose=0,
+                     tensorboard_log=str(run / "tb"), **_algo_kwargs(hp, venv.action_space.shape[0]))  # fmt: skip
+    model.learn(total_timesteps=conf["timesteps"], callback=CallbackList([validate, TimeBudget()]),
+                progress_bar=cfg.progress_bar)  # fmt: skip
+    validate.last = -math.inf
+    validate.on_step()  # a last validation of the final weights
     wall = time.time() - start
     model.save(run / MODEL_FILE)
     if normalize:
@@ -221,27 +335,36 @@ def train(cfg: TrainConfig) -> Path:
         "name": conf["name"],
         "algo": conf["algo"],
         "seed": conf["seed"],
+        "command": cfg.command,
+        "git_commit": git_commit(),
         "env_kwargs": {k: v for k, v in conf["env_kwargs"].items() if k in INTERFACE_KWARGS},
-        "train_env_kwargs": conf["env_kwargs"],
-        "timesteps": conf["timesteps"],
-        "control_steps": conf["timesteps"] * int(conf["env_kwargs"].get("frame_skip", 1)),
+        "conditions": [c["name"] for c in conf["conditions"]],
+        "samples": int(model.num_timesteps),
+        "control_steps": int(model.num_timesteps) * int(conf["env_kwargs"].get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
+        "shipped_model": f"{BEST_MODEL_FILE}: the lowest validation score (mean RMS force error, a terminated episode "
+        f"counted as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples",
+        "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
         "versions": package_versions(),
     }
     (run / AGENT_FILE).write_text(json.dumps(agent, indent=2))
     venv.close()
-    eval_env.close()
     return run
 
 
 def compare_with_baselines(run: str | Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
-    """Evaluate the run's agent beside the analytic baselines on its training scenario."""
+    """Evaluate the run's agent beside the analytic baselines on the randomized regulation scenario."""
     from .evaluation import compare_on_scenario
 
     run = Path(run)
-    conf = yaml.safe_load((run / "config.yml").read_text())
-    scenario = {k: v for k, v in conf["env_kwargs"].items() if k not in INTERFACE_KWARGS}
     seeds = list(range(seed + 100_000, seed + 100_000 + episodes))  # held out from training's seeds
-    summary = compare_on_scenario(run, scenario, seeds)
+    summary = compare_on_scenario(run, {"task": "regulation", "randomize": True}, seeds)
     (run / "evaluation.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary
+
+
+def command_line() -> str:
+    """This process's command line, quoted so that a shell replays it."""
+    import shlex
+
+    return " ".join(shlex.quote(a) for a in ["python", *sys.argv])

@@ -6,7 +6,7 @@ without ending the episode, and the paper's exact semantics for the analytic pol
 | mode | option | command | mapping |
 |---|---|---|---|
 | residual | ``residual_base="position"`` (default) | v of eq. 7, N | v = s a, s = ``residual_scale`` (100 N): the whole force law, bounded |
-| residual | ``residual_base="reaction_compensation"`` | v, N | v = v_RC(obs) + s a: a bounded correction of the paper's law |
+| residual | ``residual_base="reaction_compensation"`` | v, N | v = v_RC(obs) + (s + σ (s_c − s)) a: a bounded correction of the paper's law, larger (s_c = ``residual_contact_scale``, 2000 N) along loaded directions |
 | residual | ``residual_base="none"`` | v, N | v = v_s sinh(a asinh(v_max / v_s)), v_s = 20 N, v_max = 3e4 N: the paper's full range |
 | torque | ``torque_base="servo"`` (default) | joint torques, N m | τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale`` (50 N m) |
 | torque | ``torque_base="none"`` | joint torques, N m | τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
@@ -21,7 +21,9 @@ slow pole p (1/s), and the gains follow from
 
 so every action is a stable law on the estimated wall, as sampled at 1 kHz too (the box is
 checked with :func:`rcforce_gym.control.sampled_force_loop_poles`).  The paper's gains are
-(ωf, ζ, p) = (381 rad/s, 1.00, 6.2 1/s).
+(ωf, ζ, p) = (381 rad/s, 1.00, 6.2 1/s), the action (0.81, 0.59, 0.31).  (A box centred on the
+paper's poles, a = 0 being its law, was tried: PPO stayed near the paper's high gains, which the
+randomized sensor loop makes fragile, and trained to a worse law than from the box's centre.)
 """
 
 from __future__ import annotations
@@ -103,11 +105,15 @@ def gains_to_action(gains) -> np.ndarray:
 
 
 @jit
+def _pole_at(k, a):
+    """Pole parameter k of action component a, log-uniform on ``POLE_RANGES[k]``."""
+    return math.exp(_LOG_POLE_LOW[k] + (a + 1.0) * 0.5 * (_LOG_POLE_HIGH[k] - _LOG_POLE_LOW[k]))
+
+
+@jit
 def pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp):
     """(kfp, kfv, kfi) of a poles-parametrized gains action on the estimated wall K̂e (N/m)."""
-    wf = math.exp(_LOG_POLE_LOW[0] + (a0 + 1.0) * 0.5 * (_LOG_POLE_HIGH[0] - _LOG_POLE_LOW[0]))
-    zeta = math.exp(_LOG_POLE_LOW[1] + (a1 + 1.0) * 0.5 * (_LOG_POLE_HIGH[1] - _LOG_POLE_LOW[1]))
-    p = math.exp(_LOG_POLE_LOW[2] + (a2 + 1.0) * 0.5 * (_LOG_POLE_HIGH[2] - _LOG_POLE_LOW[2]))
+    wf, zeta, p = _pole_at(0, a0), _pole_at(1, a1), _pole_at(2, a2)
     kfv = (ka * (2.0 * zeta * wf + p) - kv) / stiffness_estimate
     kfp = (ka * (wf * wf + 2.0 * zeta * wf * p) - kp) / stiffness_estimate
     kfi = ka * wf * wf * p / stiffness_estimate

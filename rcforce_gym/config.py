@@ -43,6 +43,7 @@ class EnvConfig:
     action_mode: str
     residual_base: str
     residual_scale: float
+    residual_contact_scale: float
     gains_parametrization: str
     torque_base: str
     torque_scale: float
@@ -102,6 +103,7 @@ def make_config(
     action_mode: str = "residual",
     residual_base: str = "position",
     residual_scale: float = 100.0,
+    residual_contact_scale: float = 2000.0,
     gains_parametrization: str = "poles",
     torque_base: str = "servo",
     torque_scale: float = 50.0,
@@ -127,13 +129,15 @@ def make_config(
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
     residual_base = _choice("residual_base", residual_base, actions.RESIDUAL_BASES)
     residual_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_scale", residual_scale)
+    residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_contact_scale", residual_contact_scale)
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
-    task = _choice("task", task, tuple(TASKS))
+    task = EPISODE_PARAMETERS["task"].check("task", task)
     force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
     spec = EPISODE_PARAMETERS
     fixed = {
+        "task": task,
         "wall_position": spec["wall_position"].check("wall_position", wall_position),
         "wall_stiffness": spec["wall_stiffness"].check("wall_stiffness", wall_stiffness),
         "wall_normal_angle": 0.0,
@@ -165,12 +169,13 @@ def make_config(
     period = 1.0 / control_frequency
     dt = physics_step_for(period, physics_timestep)
     integrator = _choice("integrator", integrator, tuple(INTEGRATORS))
-    if torque_limit is not None:
-        torque_limit = Spec("N m", 0.0, math.inf, low_open=True, high_open=True).check("torque_limit", torque_limit)
+    torque_limit = EPISODE_PARAMETERS["torque_limit"].check("torque_limit", torque_limit)
+    fixed["torque_limit"] = torque_limit
     return EnvConfig(
         action_mode=action_mode,
         residual_base=residual_base,
         residual_scale=residual_scale,
+        residual_contact_scale=residual_contact_scale,
         gains_parametrization=gains_parametrization,
         torque_base=torque_base,
         torque_scale=torque_scale,

@@ -62,6 +62,12 @@ def _switch(force, switch_force):
     return 1.0 - math.exp(-((force / switch_force) ** 2))
 
 
+@jit
+def contact_switch_at(sensed_force):
+    """σ of one direction's sensed force (N): :func:`contact_switch` for kernels."""
+    return _switch(sensed_force, SWITCH_FORCE)
+
+
 @vectorize(["float64(float64)"], cache=True)
 def contact_switch(sensed_force):
     """σ ∈ [0, 1) per direction: 1 − exp(−(f/f_s)²), smooth, ≈ 0 in free motion, ≈ 1 in contact.

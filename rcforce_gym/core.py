@@ -35,7 +35,7 @@ from ._jit import jit
 from .config import EnvConfig
 from .parameters import EPISODE_PARAMETERS, Spec, check_combination, draw
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
-from .tasks import START_POSITION, reference_target, wall_axes
+from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 
 #: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
 MAX_JOINT_RATE = 200.0
@@ -74,7 +74,7 @@ EPISODE_DTYPE = np.dtype([
     ("step_count", "i8"), ("force_phase", "?"), ("contact_time", "f8"), ("normal", "f8", 2), ("tangent", "f8", 2),
     ("target", "f8", 2), ("force_target", "f8"), ("contact_level", "f8"), ("stiffness_estimate", "f8"),
     ("wall_stiffness", "f8"), ("noise_std", "f8"), ("bias", "f8", 2), ("alpha", "f8"), ("delay", "i8"),
-    ("gains", "f8", 3),
+    ("gains", "f8", 3), ("task", "f8", 4), ("episode_steps", "i8"), ("torque_limit", "f8"),
 ])  # fmt: skip
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
 STEP_DTYPE = np.dtype([
@@ -84,6 +84,8 @@ STEP_DTYPE = np.dtype([
     ("clipped", "?"),
 ])  # fmt: skip
 _MODES = {"residual": 0, "gains": 1, "torque": 2}
+#: parameters whose None ("off") is kept as inf in the arrays
+_OFF_IS_INF = ("force_filter_hz", "torque_limit")
 #: The per-control-step record (``info`` and the metrics): its keys and where ``now`` holds them.
 RECORD_SOURCES = {"time": "time", "force": "sensed", "force_true": "wall_force", "force_desired": "fd",
                   "position": "position", "position_desired": "xd", "torque": "torque", "contact": "contact",
@@ -120,6 +122,7 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 @jit
 def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, ka, kv, kp):
+    # (with the reaction-compensation base the residual's scale depends on contact: the controller applies it)
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
     ``ep``) or joint torques or their correction (torque, N m)."""
@@ -138,7 +141,12 @@ def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torq
         r.clipped_action = clipped
         if mode == 0:
             for k in range(2):
-                r.v[k] = actions.action_to_v(a[k]) if residual_base == 2 else residual_scale * a[k]
+                if residual_base == 2:
+                    r.v[k] = actions.action_to_v(a[k])
+                elif residual_base == 1:
+                    r.v[k] = a[k]
+                else:
+                    r.v[k] = residual_scale * a[k]
         elif mode == 1:
             e = ep[i]
             if gains_poles:
@@ -175,13 +183,16 @@ def _end(step, termination_penalty, needs_reset):
 
 
 @jit
-def _controller(mode, residual_base, torque_base, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, limit):
+def _controller(mode, residual_base, torque_base, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index,
+                bias, l1, l2, ka, kv, kp):  # fmt: skip
     """Before MuJoCo's step: each active env's force law, servo and torque limit.
 
-    v is the residual command (plus the paper's law with ``residual_base`` 1), the gains mode's
-    law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
-    1), and a torque command adds to it.  Writes ``step.torque`` (N m), ``step.clipped`` and
-    ``step.ok`` (False for a non-finite torque, which is then zeroed: that env ends unstable).
+    v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
+    scale that grows from ``residual_scale`` to ``contact_scale`` with the contact switch σ of
+    each direction), the gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
+    1), and a torque command adds to it; the env's torque limit clips it.  Writes ``step.torque``
+    (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
+    that env ends unstable).
     """
     for i in range(now.shape[0]):
         r = step[i]
@@ -201,8 +212,10 @@ def _controller(mode, residual_base, torque_base, now, ep, step, sparse_mass, ma
             )  # fmt: skip
             if mode == 1:
                 r.v_law[0], r.v_law[1] = v0, v1
-            else:  # the residual's correction on the paper's law
-                r.v_law[0], r.v_law[1] = v0 + r.v[0], v1 + r.v[1]
+            else:  # the residual's correction on the paper's law, scaled up along loaded directions (σ)
+                s0 = residual_scale + control.contact_switch_at(float(o[14])) * (contact_scale - residual_scale)
+                s1 = residual_scale + control.contact_switch_at(float(o[15])) * (contact_scale - residual_scale)
+                r.v_law[0], r.v_law[1] = v0 + s0 * r.v[0], v1 + s1 * r.v[1]
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
@@ -216,6 +229,7 @@ def _controller(mode, residual_base, torque_base, now, ep, step, sparse_mass, ma
         if mode == 2:
             t0 += r.torque_command[0]
             t1 += r.torque_command[1]
+        limit = e.torque_limit
         r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
         r.ok = abs(t0) < np.inf and abs(t1) < np.inf
         if r.ok:
@@ -226,7 +240,7 @@ def _controller(mode, residual_base, torque_base, now, ep, step, sparse_mass, ma
 
 @jit
 def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
-              episode_steps, force_limit, task, weights):  # fmt: skip
+              force_limit, weights):  # fmt: skip
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
 
@@ -261,7 +275,7 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
             e.force_phase = True
             e.contact_time = t
         x.fd_normal = tasks.references_at(t, e.contact_time, e.force_phase, e.force_target, e.target, e.normal,
-                                          e.tangent, task, x.xd, x.xd_dot, x.xd_ddot, x.fd, x.fd_dot)  # fmt: skip
+                                          e.tangent, e.task, x.xd, x.xd_dot, x.xd_ddot, x.fd, x.fd_dot)  # fmt: skip
         # the observation: ∫ef advances one control period (at a reset it starts at 0)
         o = x.obs
         for k in range(2):
@@ -285,7 +299,7 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
             r.terms[j] += terms[j]
         r.count += 1
         r.unsafe = normal_force > force_limit
-        r.truncated = e.step_count >= episode_steps
+        r.truncated = e.step_count >= e.episode_steps
         r.active = not (r.unsafe or r.truncated)
         any_active = any_active or r.active
     return any_active
@@ -326,20 +340,19 @@ class ContactForceCore:
         nthread: threads of MuJoCo's batch executor; None = 1 for N = 1, else every core.
     """
 
-    def __init__(self, config: EnvConfig, num_envs: int = 1, nthread: int | None = None):
+    def __init__(self, config: EnvConfig, num_envs: int = 1, nthread: int | None = None,
+                 env_options: list[dict[str, Any]] | None = None):  # fmt: skip
         self.config = c = config
         self.num_envs = n = int(num_envs)
+        self.env_options = self._check_env_options(env_options)
         self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
         self.period = c.control_period
-        self.episode_steps = c.episode_steps
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = c.torque_scale if c.torque_base == "servo" else self.torque_max
         self._mode = _MODES[c.action_mode]
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
-        self._limit = np.inf if c.torque_limit is None else float(c.torque_limit)
-        self._task = c.task.parameters
         self._weights = c.reward_weights.as_array()
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.params: dict[str, np.ndarray] = {}  # the episode's physical parameters, (N,) or (N, 2)
@@ -349,7 +362,9 @@ class ContactForceCore:
                 self.params[key] = np.tile(np.asarray(value, dtype=float), (n, 1))
             elif key == "sensor_delay":
                 self.params[key] = np.full(n, int(value), dtype=np.int64)
-            elif key == "force_filter_hz":
+            elif key == "task":
+                self.params[key] = np.full(n, value, dtype=object)
+            elif key in _OFF_IS_INF:
                 self.params[key] = np.full(n, np.inf if value is None else float(value))
             else:
                 self.params[key] = np.full(n, float(value))
@@ -365,9 +380,9 @@ class ContactForceCore:
     def _bind_kernel_arguments(self) -> None:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
-        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._limit)
+        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp)
         self._observe_args = (p.sensordata, p.sensor_addresses, s.noise_block, s.noise_pos, s.filtered, s.delay_line)
-        self._observe_constants = (self.period, self.episode_steps, c.force_limit, self._task, self._weights)
+        self._observe_constants = (self.period, c.force_limit, self._weights)
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -425,20 +440,41 @@ class ContactForceCore:
         e["bias"][ids] = p["force_bias"][ids]
         e["alpha"][ids] = sensor.filter_coefficient(p["force_filter_hz"][ids], self.period)
         e["delay"][ids] = p["sensor_delay"][ids]
+        tasks_ = [TASKS[name] for name in p["task"][ids]]
+        e["task"][ids] = [t.parameters for t in tasks_]
+        e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
+        e["torque_limit"][ids] = p["torque_limit"][ids]
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
 
+    def _check_env_options(self, env_options) -> list[dict[str, Any]]:
+        """Per-env options (one dict per env, applied at every reset of that env), checked now."""
+        if env_options is None:
+            return [{} for _ in range(self.num_envs)]
+        env_options = [dict(o or {}) for o in env_options]
+        if len(env_options) != self.num_envs:
+            raise ValueError(f"env_options must hold one dict per env ({self.num_envs}), got {len(env_options)}")
+        for i, opts in enumerate(env_options):
+            unknown = sorted(set(opts) - set(RESET_OPTIONS))
+            if unknown:
+                raise ValueError(f"env_options[{i}] has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
+            for key, value in opts.items():
+                spec = START_SPEC if key == "start_position" else EPISODE_PARAMETERS[key]
+                spec.check(f"env_options[{i}][{key!r}]", value)
+        return env_options
+
     def _episode_values(self, i: int, options: dict[str, Any]) -> tuple[dict[str, Any], np.ndarray]:
-        """Env i's parameters for a new episode: fixed, drawn (randomize), overridden (options)."""
+        """Env i's parameters for a new episode: fixed, drawn (randomize), overridden (its
+        ``env_options``, then this reset's ``options``)."""
         c = self.config
         values, start = draw(self.rngs[i], c.ranges, c.fixed, START_POSITION)
-        for key, value in options.items():
-            v = _for_env(key, value, i, self.num_envs)
+        merged = {**self.env_options[i], **{k: _for_env(k, v, i, self.num_envs) for k, v in options.items()}}
+        for key, v in merged.items():
             if key == "start_position":
                 start = np.asarray(START_SPEC.check("options['start_position']", v), dtype=float)
             else:
                 values[key] = EPISODE_PARAMETERS[key].check(f"options[{key!r}]", v)
-        where = "reset options" if options else ""
+        where = "reset options" if merged else ""
         check_combination(values, c.force_limit, c.contact_threshold, where=where)
         normal = wall_axes(values["wall_normal_angle"])[0]
         if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
@@ -482,7 +518,7 @@ class ContactForceCore:
             raise
         p = self.params
         for key in EPISODE_KEYS:
-            p[key][ids] = [np.inf if (key == "force_filter_hz" and v[key] is None) else v[key] for v in values]
+            p[key][ids] = [np.inf if (key in _OFF_IS_INF and v[key] is None) else v[key] for v in values]
         self.start[ids] = starts
         self._refresh_derived(ids)
         point = np.stack([p["wall_position"][ids], np.full(len(ids), WALL_PIVOT_HEIGHT)], axis=-1)
@@ -513,7 +549,9 @@ class ContactForceCore:
             s.noise_pos[i] = 0
 
     def _control(self, step: np.ndarray) -> None:
-        _controller(self._mode, self._residual_base, self._torque_base, self.now, self.ep, step, *self._control_args)
+        c = self.config
+        _controller(self._mode, self._residual_base, self._torque_base, c.residual_scale, c.residual_contact_scale,
+                    self.now, self.ep, step, *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         s = self.sensor

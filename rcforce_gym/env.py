@@ -106,8 +106,9 @@ class PhysicalActions:
         return self.core.torque_action_scale
 
     def action_to_v(self, action) -> np.ndarray:
-        """Residual action → v (N): s a (``residual_base`` "position", or the correction added to the
-        paper's law for "reaction_compensation"), or v_s sinh(a asinh(v_max / v_s)) ("none")."""
+        """Residual action → v (N): s a (``residual_base`` "position"; for "reaction_compensation"
+        the correction in free space, which grows to s_c a along a loaded direction), or
+        v_s sinh(a asinh(v_max / v_s)) ("none")."""
         if self.config.residual_base == "none":
             return actions.action_to_v(action)
         return np.asarray(action, dtype=float) * self.config.residual_scale
@@ -173,8 +174,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     | mode | shape | default mapping | other options |
     |---|---|---|---|
-    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + s a, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``); ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
-    | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's (1000, 5, 6000) |
+    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
+    | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall; the paper's (1000, 5, 6000) is the action (0.81, 0.59, 0.31) | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's gains |
     | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 
     In ``"gains"`` mode the environment applies the reaction-compensation law
@@ -182,7 +183,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     ``stiffness_estimate`` K̂e, computed from the very observation vector the agent receives (so
     does the ``"reaction_compensation"`` residual base).  The poles mapping solves
     ka s³ + (kv + K̂e kfv) s² + (kp + K̂e kfp) s + K̂e kfi = ka (s² + 2ζωf s + ωf²)(s + p) for the gains
-    (``rcforce_gym.actions``); the paper's gains are (381 rad/s, 1.00, 6.2 1/s).  The public maps
+    (``rcforce_gym.actions``).  The public maps
     (``action_to_v``/``v_to_action``, ``action_to_torque``/``torque_to_action``,
     ``action_to_gains``/``gains_to_action``) follow the env's options.  Actions outside [−1, 1] are
     clipped and flagged in ``info["clipped"]``; an action that is not a finite real array of the
@@ -216,9 +217,10 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−0.4, 0.9]:
 
-    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n
-      with the true normal force; f_goal is fd after contact and the target force before it, so
-      staying off the wall is not free, and the wide kernel rewards approaching it.
+    - r_force = 0.2 / (1 + (e_f / 0.5 N)²) + 0.2 / (1 + (e_f / 2 N)²) + 0.2 / (1 + (e_f / f_target)²),
+      e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
+      force before it, so staying off the wall is not free; the 0.5 N kernel rewards precision,
+      the widest one approaching the wall.
     - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
       along the wall: a kernel for precision and a linear cost that keeps a gradient far from the
       reference.
@@ -263,7 +265,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     |---|---|---|---|---|
     | ``action_mode`` | ``"residual"`` | – | "residual", "torque", "gains" | what the action commands |
     | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "none" | residual mode: what the action adds to (see Action Space) |
-    | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or its correction) of an action of 1 |
+    | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or, in free space, its correction) of an action of 1 |
+    | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation base: the correction of an action of 1 along a loaded direction (σ = 1) |
     | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
     | ``torque_base`` | ``"servo"`` | – | "servo", "none" | torque mode: a correction on the position servo, or raw torques |
     | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo base: the correction of an action of 1 |
@@ -305,6 +308,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         action_mode: str = "residual",
         residual_base: str = "position",
         residual_scale: float = 100.0,
+        residual_contact_scale: float = 2000.0,
         gains_parametrization: str = "poles",
         torque_base: str = "servo",
         torque_scale: float = 50.0,
@@ -334,6 +338,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     ):
         self.config = make_config(
             action_mode=action_mode, residual_base=residual_base, residual_scale=residual_scale,
+            residual_contact_scale=residual_contact_scale,
             gains_parametrization=gains_parametrization, torque_base=torque_base, torque_scale=torque_scale, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
             stiffness_estimate=stiffness_estimate, force_target=force_target, frame_skip=frame_skip,
             control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,

@@ -178,18 +178,34 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
 
 
 def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
-    """Mean, std, min and max of each metric over episodes (None values left out; count kept)."""
+    """Mean, std, median, min and max of each metric over episodes (None values left out; count kept)."""
     agg = {}
     for name in METRIC_NAMES:
         vals = np.array([m[name] for m in per_episode if m.get(name) is not None], dtype=float)
         if vals.size == 0:
-            agg[name] = {"mean": None, "std": None, "min": None, "max": None, "n": 0}
+            agg[name] = {"mean": None, "std": None, "median": None, "min": None, "max": None, "n": 0}
         else:
             agg[name] = {
                 "mean": float(vals.mean()),
                 "std": float(vals.std()),
+                "median": float(np.median(vals)),
                 "min": float(vals.min()),
                 "max": float(vals.max()),
                 "n": int(vals.size),
             }
     return agg
+
+
+def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) -> tuple[float | None, float | None]:
+    """Percentile bootstrap interval of the mean (rliable's interval estimate for one task), or
+    (None, None) for fewer than two values.  Deterministic: the resampling generator is seeded."""
+    from scipy import stats
+
+    vals = np.asarray([v for v in values if v is not None], dtype=float)
+    if vals.size < 2:
+        return None, None
+    if np.all(vals == vals[0]):
+        return float(vals[0]), float(vals[0])
+    res = stats.bootstrap((vals,), np.mean, confidence_level=confidence, n_resamples=resamples, method="percentile",
+                          rng=np.random.default_rng(0))  # fmt: skip
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)

@@ -9,6 +9,7 @@ the force limit, ...), naming the combination and what would fix it.
 
 from __future__ import annotations
 
+import math
 import numbers
 from dataclasses import dataclass
 from typing import Any
@@ -84,8 +85,26 @@ class Spec:
         return v
 
 
-#: Per-episode physical parameters: constructor arguments, ``randomize`` keys, ``reset`` options.
-EPISODE_PARAMETERS: dict[str, Spec] = {
+@dataclass(frozen=True)
+class Choice:
+    """Valid values of a named parameter: one of ``options``."""
+
+    options: tuple[str, ...]
+    unit: str = ""
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+    def check(self, name: str, value: Any) -> str:
+        if not isinstance(value, str) or value not in self.options:
+            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+        return value
+
+
+#: Per-episode parameters: constructor arguments, ``randomize`` keys, ``reset`` options.
+EPISODE_PARAMETERS: dict[str, Spec | Choice] = {
+    "task": Choice(("regulation", "tracking")),
+    "torque_limit": Spec("N m", 0.0, math.inf, low_open=True, high_open=True, optional=True),
     "wall_position": Spec("m", MIN_WALL_POSITION, MAX_REACH_X, low_open=True, high_open=True),
     "wall_stiffness": Spec("N/m", 0.0, 1.0e5, low_open=True),
     "wall_normal_angle": Spec("rad", -0.6, 0.6),
@@ -101,7 +120,7 @@ START_OFFSET = Spec("m", 0.0, 0.2)
 
 #: Keys ``randomize`` accepts, in the order they are drawn at a reset.
 RANDOMIZABLE = ("wall_position", "wall_stiffness", "force_target", "force_noise_std", "start_offset",
-                "force_bias", "sensor_delay", "force_filter_hz", "wall_normal_angle")  # fmt: skip
+                "force_bias", "sensor_delay", "force_filter_hz", "wall_normal_angle", "task")  # fmt: skip
 #: What ``randomize=True`` draws (design.md §3: wall, stiffness, target, start, noise).
 DEFAULT_RANDOMIZATION: dict[str, Any] = dict(
     wall_position=(1.1, 1.25),
@@ -117,8 +136,9 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
 
     A dict randomizes only the keys it names; each value is a (low, high) pair (low <= high,
     both valid values of the parameter; an integer pair for ``sensor_delay``, drawn inclusive),
-    or for ``start_offset`` one half-width in m.  ``force_bias`` draws each component from the
-    range, ``force_filter_hz`` draws the cutoff uniformly.
+    for ``start_offset`` one half-width in m, and for ``task`` a sequence of task names to pick
+    from uniformly.  ``force_bias`` draws each component from the range, ``force_filter_hz`` draws
+    the cutoff uniformly.
     """
     if randomize is False or randomize is None:
         return {}
@@ -136,6 +156,11 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
         value = randomize[key]
         if key == "start_offset":
             ranges[key] = START_OFFSET.check("randomize['start_offset']", value)
+            continue
+        if key == "task":
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) == 0:
+                raise ValueError(f"randomize['task'] must be a sequence of task names, got {value!r}")
+            ranges[key] = tuple(EPISODE_PARAMETERS["task"].check("randomize['task']", v) for v in value)
             continue
         if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 2:
             raise ValueError(f"randomize[{key!r}] must be a (low, high) pair, got {value!r}")
@@ -160,6 +185,8 @@ def draw(rng: np.random.Generator, ranges: dict[str, Any], fixed: dict[str, Any]
             values[key] = tuple(float(v) for v in rng.uniform(*rng_range, size=2))
         elif key == "sensor_delay":
             values[key] = int(rng.integers(rng_range[0], rng_range[1] + 1))
+        elif key == "task":
+            values[key] = rng_range[int(rng.integers(len(rng_range)))]
         else:
             values[key] = float(rng.uniform(*rng_range))
     return values, start

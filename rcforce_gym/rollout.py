@@ -156,7 +156,7 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
             if hasattr(policies[m], "reset"):
                 policies[m].reset()
         frame_skip = venv.config.frame_skip
-        steps = -(-venv.config.episode_steps // frame_skip)
+        steps = -(-int(venv.core.ep["episode_steps"].max()) // frame_skip)
         recorder = _Recorder(n, 1 + steps * frame_skip, info)
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)

@@ -33,14 +33,16 @@ class ContactForceSB3VecEnv(VecEnv):
     Args:
         num_envs: N.
         nthread: threads of MuJoCo's batch executor (default: every core; 1 for N = 1).
+        env_options: one dict per env of per-episode parameters that env always uses (its task,
+            torque limit, ...: several training conditions on one core).
         **env_kwargs: the arguments of :class:`rcforce_gym.env.ContactForceEnv`, the same for every env.
     """
 
-    def __init__(self, num_envs: int = 1, nthread: int | None = None, **env_kwargs):
+    def __init__(self, num_envs: int = 1, nthread: int | None = None, env_options: list[dict] | None = None, **env_kwargs):
         num_envs = check_num_envs(num_envs)
         self.config = make_config(**env_kwargs)
         self.env_kwargs = dict(env_kwargs)
-        self.core = ContactForceCore(self.config, num_envs, check_nthread(nthread))
+        self.core = ContactForceCore(self.config, num_envs, check_nthread(nthread), env_options)
         self.render_mode = None
         self.action_mode = self.config.action_mode
         self.observation_names = OBSERVATION_NAMES
@@ -113,3 +115,76 @@ class ContactForceSB3VecEnv(VecEnv):
 
     def get_images(self):
         raise NotImplementedError("ContactForceSB3VecEnv does not render; render a gymnasium.make('ContactForce-v0') env")
+
+
+class MixtureVecEnv(VecEnv):
+    """Several SB3 VecEnvs with the same spaces as one: env i of the mixture is env i − offset of its part.
+
+    Training on every condition at once: each part is a :class:`ContactForceSB3VecEnv` of one
+    setting (task, torque limit, control rate, sensor), and an algorithm sees one batch.
+
+    Args:
+        parts: the VecEnvs, in order.
+    """
+
+    def __init__(self, parts: list[VecEnv]):
+        if not parts:
+            raise ValueError("MixtureVecEnv needs at least one VecEnv")
+        first = parts[0]
+        for p in parts[1:]:
+            if p.observation_space != first.observation_space or p.action_space != first.action_space:
+                raise ValueError("every part of a MixtureVecEnv must have the same observation and action spaces")
+        self.parts = list(parts)
+        self.render_mode = None
+        self._offsets = np.cumsum([0] + [p.num_envs for p in parts])
+        super().__init__(int(self._offsets[-1]), first.observation_space, first.action_space)
+        self._actions: np.ndarray | None = None
+
+    def reset(self) -> np.ndarray:
+        for part, lo in zip(self.parts, self._offsets):
+            seeds = self._seeds[lo : lo + part.num_envs]
+            if any(s is not None for s in seeds):
+                part._seeds = list(seeds)
+        self._reset_seeds()
+        return np.concatenate([p.reset() for p in self.parts])
+
+    def step_async(self, actions: np.ndarray) -> None:
+        actions = np.asarray(actions)
+        for part, lo, hi in zip(self.parts, self._offsets[:-1], self._offsets[1:]):
+            part.step_async(actions[lo:hi])
+
+    def step_wait(self):
+        results = [p.step_wait() for p in self.parts]
+        obs, rewards, dones, infos = zip(*results)
+        return np.concatenate(obs), np.concatenate(rewards), np.concatenate(dones), [i for part in infos for i in part]
+
+    def close(self) -> None:
+        for p in self.parts:
+            p.close()
+
+    def seed(self, seed: int | None = None):
+        if seed is None:
+            seed = int(np.random.randint(0, 2**31 - 1))
+        self._seeds = [seed + i for i in range(self.num_envs)]
+        return self._seeds
+
+    def _split(self, indices: VecEnvIndices):
+        for i in self._get_indices(indices):
+            k = int(np.searchsorted(self._offsets, i, side="right") - 1)
+            yield self.parts[k], int(i - self._offsets[k])
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [part.get_attr(attr_name, [j])[0] for part, j in self._split(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        for part, j in self._split(indices):
+            part.set_attr(attr_name, value, [j])
+
+    def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
+        return [part.env_method(method_name, *method_args, indices=[j], **method_kwargs)[0] for part, j in self._split(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
+        return [part.env_is_wrapped(wrapper_class, [j])[0] for part, j in self._split(indices)]
+
+    def get_images(self):
+        raise NotImplementedError("MixtureVecEnv does not render")

@@ -72,6 +72,9 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
     Args:
         num_envs: N.
         nthread: threads of the batch executor (default: every core; 1 for N = 1).
+        autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``DISABLED``.
+        env_options: one dict per env of per-episode parameters (``reset`` options: task, wall,
+            torque limit, sensor, ...) that env always uses, below a reset's own options.
         render_mode: None, "rgb_array" or "depth_array"; ``render()`` returns one frame per env.
         **env_kwargs: the arguments of :class:`rcforce_gym.env.ContactForceEnv` (action mode, task,
             wall, sensor, randomize, ...), the same for every env; per-episode values differ
@@ -81,7 +84,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
     metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array", "depth_array"]}
 
     def __init__(self, num_envs: int = 1, nthread: int | None = None, autoreset_mode=AutoresetMode.NEXT_STEP,
-                 render_mode: str | None = None, width: int = 640, height: int = 480, camera_name: str | None = None,
+                 env_options: list[dict] | None = None, render_mode: str | None = None, width: int = 640, height: int = 480, camera_name: str | None = None,
                  camera_id: int | None = None, default_camera_config: dict | None = None, **env_kwargs):  # fmt: skip
         from .rendering import RenderSettings
 
@@ -96,7 +99,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         self._render_settings = RenderSettings.make(render_mode, width, height, camera_name, camera_id,
                                                     default_camera_config, self.metadata["render_modes"])  # fmt: skip
         self.render_mode = render_mode
-        self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread))
+        self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
         self.single_observation_space = observation_space()
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

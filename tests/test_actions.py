@@ -13,12 +13,13 @@ from rcforce_gym.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 
 
-@pytest.mark.parametrize("mode", ["residual", "gains"])
+@pytest.mark.parametrize("kwargs", [{"action_mode": "residual"}, {"action_mode": "gains"},
+                                    {"action_mode": "residual", "residual_base": "reaction_compensation"}])  # fmt: skip
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
-def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(mode, task):
+def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(kwargs, task):
     """Issue 10: at least 19 of 20 random-action episodes survive (frame_skip 10, nominal wall)."""
     n = 20
-    envs = ContactForceVectorEnv(n, action_mode=mode, task=task, frame_skip=10)
+    envs = ContactForceVectorEnv(n, task=task, frame_skip=10, **kwargs)
     envs.action_space.seed(0)
     envs.reset(seed=0)
     ended, terminated = np.zeros(n, dtype=bool), np.zeros(n, dtype=bool)

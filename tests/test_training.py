@@ -22,19 +22,23 @@ TINY = {
 
 
 def _tiny(algo, out, seed=0, name=None, mode="gains"):
-    cfg = TrainConfig(algo=algo, action_mode=mode, timesteps=150, seed=seed, n_envs=1, out=str(out), name=name,
-                      overrides=TINY[algo], eval_freq=100, eval_episodes=1, checkpoint_freq=100,
-                      progress_bar=False)  # fmt: skip
+    cfg = TrainConfig(algo=algo, action_mode=mode, timesteps=150, seed=seed, n_envs=6, out=str(out), name=name,
+                      overrides=TINY[algo], eval_freq=100, validation_episodes=1, progress_bar=False)  # fmt: skip
     return train(cfg)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     run = _tiny(algo, tmp_path)
-    for name in ("config.yml", "agent.json", "model.zip", "vecnormalize.pkl", "best_model.zip", "evaluations.npz"):
+    for name in ("config.yml", "agent.json", "model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl",
+                 "curve.csv"):  # fmt: skip
         assert (run / name).exists(), name
     meta = json.loads((run / "agent.json").read_text())
     assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
+    assert meta["samples"] >= 150 and meta["train_seconds"] > 0 and meta["git_commit"]
+    assert len(meta["conditions"]) == 6  # every evaluation condition, one env each
+    config = (run / "config.yml").read_text()
+    assert "n_timesteps" not in config and "timesteps: 150" in config  # no stale budget beside the real one
     agent = load_agent(run)
     assert agent.action_mode == "gains" and agent.env_kwargs()["frame_skip"] == 10
     obs = np.zeros(25, dtype=np.float32)
@@ -54,10 +58,39 @@ def test_hyperparameters_resolve_from_yaml_and_overrides():
     hp = load_hyperparams("sac", "residual")
     assert hp["policy"] == "MlpPolicy" and hp["env_kwargs"]["action_mode"] == "residual"
     conf = resolve(TrainConfig(algo="td3", action_mode="torque", overrides={"learning_rate": 0.01},
-                               env_overrides={"torque_limit": 50.0}))  # fmt: skip
-    assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_limit"] == 50.0
+                               env_overrides={"torque_scale": 20.0}))  # fmt: skip
+    assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_scale"] == 20.0
     with pytest.raises(ValueError, match="algorithm"):
         resolve(TrainConfig(algo="dqn"))
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--timesteps", "-5"], "--timesteps must be >= 1"),
+        (["--env-kwargs", "wall_stiffness=-1"], "wall_stiffness"),
+        (["--env-kwargs", "foo=1"], "foo"),
+        (["--hyperparams", "garbage=1"], "garbage"),
+        (["--hyperparams", "learning_rate=notanumber"], "learning_rate must be a number"),
+        (["--algo", "sac", "--timesteps", "2000", "--hyperparams", "learning_starts=2000"], "no gradient step"),
+    ],
+)
+def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, args, message):
+    res = subprocess.run([sys.executable, "train.py", "--out", str(tmp_path), "--no-progress", *args], cwd=ROOT,
+                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert res.returncode == 2, res.stderr[-2000:]
+    assert message in res.stderr and "Traceback" not in res.stderr
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_bare_sb3_zip_warns_that_its_env_arguments_are_unknown(tmp_path):
+    run = _tiny("ppo", tmp_path, name="bare")
+    bare = tmp_path / "bare.zip"
+    bare.write_bytes((run / "model.zip").read_bytes())
+    with pytest.warns(UserWarning, match="frame_skip"):
+        agent = load_agent(bare)
+    assert agent.env_kwargs() == {"action_mode": "gains"}
+    assert load_agent(bare, env_kwargs={"action_mode": "gains", "frame_skip": 10}).env_kwargs()["frame_skip"] == 10
 
 
 def test_loader_errors_name_the_file(tmp_path):
