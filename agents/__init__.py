@@ -5,7 +5,12 @@ deterministic=True) -> (action, state)`` and ``reset()``, and acts only through 
 environment's observation (read by ``observation_names``) and its public action mappings.
 """
 
-from .analytic import POLICIES, Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from .analytic import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
 from .base import Policy
+from .classic import Admittance, Hybrid, Impedance
 
-__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StabilityWarning", "POLICIES"]
+#: name → class, for command lines
+POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, Impedance, Admittance, Hybrid)}
+
+__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "Impedance", "Admittance", "Hybrid",
+           "StabilityWarning", "POLICIES"]

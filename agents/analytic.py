@@ -20,7 +20,7 @@ from .base import Policy
 
 #: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m agents.tuning`` on the regulation
 #: scenario (17 x 17 log grid, CF 1e-5..0.1, CI 1e-4..1; objective overshoot/100 + |ef(tc+1 s)|/fd
-#: = 0.617: overshoot 58.7 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_results.csv.
+#: = 0.617: overshoot 58.7 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_grids/parallel.csv.
 PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0
 #: The nominal wall stiffness (N/m) every analytic policy assumes unless told otherwise.
 NOMINAL_STIFFNESS = 150.0
@@ -54,7 +54,10 @@ class _AnalyticPolicy(Policy):
         return o[..., [self._idx[n] for n in names]]
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        return self.v_to_action(self.v(observation)), state
+        # a diverged law (v infinite or NaN) saturates instead of handing the env a non-finite
+        # action: the env clips and flags it, and the episode ends as the law makes it end
+        action = np.nan_to_num(self.v_to_action(self.v(observation)), nan=0.0, posinf=2.0, neginf=-2.0)
+        return action, state
 
     @staticmethod
     def _batch(observation) -> tuple[np.ndarray, tuple[int, ...]]:
@@ -223,6 +226,3 @@ class ReactionCompensation(_AnalyticPolicy):
             return np.broadcast_to(self._gains_action, shape).copy(), state
         return super().predict(observation, state, episode_start, deterministic)
 
-
-#: name → class, for command lines
-POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation)}

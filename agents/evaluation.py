@@ -22,6 +22,9 @@ import numpy as np
 from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval
 
 from .analytic import ENV_KWARGS, NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
+from .classic import Admittance, Hybrid, Impedance
+
+CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
 
 #: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
 SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
@@ -54,11 +57,13 @@ CLAIM_VARIANTS = (("", "regulation", "tracking"),
 TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_force_error_N",
                  "rms_tangential_error_m", "peak_torque_Nm", "terminated")  # fmt: skip
 #: scenarios whose per-step records are kept for the plots
-PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity")
+PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
+#: wall tilts (rad) of the tilted scenario (issue 12): the controllers are not told the normal
+TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
 #: every scenario group of the default benchmark
-GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor")
+GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")
 #: scenario arguments that may differ between the envs of one batch (given as reset options)
-PER_ENV_OPTIONS = ("task", "torque_limit")
+PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
 SCENARIO_KWARGS = ("task", "randomize", "torque_limit", "control_frequency", "sensor_delay", "force_filter_hz",
                    "force_noise_std", "force_bias", "wall_normal_angle")  # fmt: skip
@@ -70,7 +75,8 @@ class PolicySpec:
 
     Attributes:
         name: label in tables, files and plots.
-        kind: "position_only", "parallel", "reaction_compensation", "learned" or "object".
+        kind: "position_only", "parallel", "reaction_compensation", "impedance", "admittance",
+            "hybrid", "learned" or "object".
         params: constructor arguments (analytic), {"path": run folder or model file, "mode",
             "name", "env_kwargs"} (learned) or {"policy", "mode", "env_kwargs"} (object).
     """
@@ -110,11 +116,16 @@ class Scenario:
 
 
 def baseline_specs() -> list[PolicySpec]:
-    """The paper's analytic controllers, with their default (paper or tuned) gains."""
+    """The analytic controllers with their default (paper or tuned) gains: the paper's three
+    (position only, parallel, reaction compensation) and the classic impedance, admittance and
+    hybrid laws (:mod:`agents.classic`)."""
     return [
         PolicySpec("position_only", "position_only"),
         PolicySpec("parallel", "parallel"),
         PolicySpec("reaction_compensation", "reaction_compensation"),
+        PolicySpec("impedance", "impedance"),
+        PolicySpec("admittance", "admittance"),
+        PolicySpec("hybrid", "hybrid"),
     ]
 
 
@@ -149,6 +160,8 @@ def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]
     for task in ("regulation", "tracking"):
         scenarios.append(Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,)))
         scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
+        for angle in TILT_ANGLES:
+            scenarios.append(Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,)))
     return scenarios
 
 
@@ -182,6 +195,8 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
         return lambda env: Parallel(env, **spec.params)
     if spec.kind == "reaction_compensation":
         return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind in CLASSIC:
+        return lambda env: CLASSIC[spec.kind](env, **spec.params)
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == "learned":
@@ -319,6 +334,22 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         detail = ", ".join(f"{s['scenario']}: {s['overshoot_pct']:.1f} %" for s in at40)
         claims.append({"section": "3.4", "claim": "at 40 % stiffness error the overshoot does not exceed 15 %",
                        "paper": 15.0, "measured": worst, "detail": detail, "holds": bool(worst <= 15.0)})
+    tilted = [r for r in rows if r["policy"] == "reaction_compensation" and r["group"] == "tilted"]
+    if tilted:
+        worst_force = max(abs(r["steady_state_error_pct"] or math.inf) if not r["terminated"] else math.inf for r in tilted)
+        tangential = {r["scenario"]: r["rms_tangential_error_m"] for r in tilted}
+        straight = {task: _find(aggs, "reaction_compensation", task, "rms_tangential_error_m") for task in ("regulation", "tracking")}
+        worst_tan = max(tangential.values())
+        ratio = max(v / (straight[k.split("_")[1]] or math.inf) for k, v in tangential.items())
+        claims.append({"section": "3", "claim": "RC controls the force along the constrained direction without being told it "
+                       "(walls tilted ±0.2, ±0.4 rad: normal force within 1 % in steady state)", "paper": None,
+                       "measured": worst_force, "detail": f"largest steady-state error {worst_force:.3g} % of fd",
+                       "holds": bool(worst_force < 1.0)})  # fmt: skip
+        claims.append({"section": "3", "claim": "... and the position along the unconstrained direction (tangential error "
+                       "within twice the paper's wall's)", "paper": None, "measured": ratio,
+                       "detail": f"RMS tangential error up to {1000 * worst_tan:.1f} mm, {ratio:.1f} x the untilted wall's: "
+                       "σ per world axis puts the force damping kfv K̂e on the tangent once the force has a y component",
+                       "holds": bool(ratio <= 2.0)})  # fmt: skip
     nominal_settle = _find(aggs, "reaction_compensation", "regulation", "settling_time_s")
     for sign, label in ((-1, "underestimated"), (1, "overestimated")):
         seq = sorted((abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1), s["settling_time_s"]) for s in sens.values()

@@ -16,6 +16,9 @@ STYLES = {
     "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
     "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
     "reaction_compensation": dict(color="tab:red", ls="-", lw=1.8, label="reaction compensation (solid)"),
+    "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
+    "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
+    "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
 }
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan")
 
@@ -171,6 +174,49 @@ def plot_randomized(rows, out: Path) -> Path:
     return _save(fig, out, "randomized.png")
 
 
+def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
+    """Force and path on a wall tilted by ``angle`` (rad), every policy drawn (issue 12)."""
+    from rcforce_gym.tasks import NOMINAL_WALL_POINT
+
+    order = list(dict.fromkeys(r["policy"] for r in rows))
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.4))
+    drew = False
+    for col, task in enumerate(("regulation", "tracking")):
+        recs = _records(rows, f"tilted_{task}_{angle:+.1f}")
+        if not recs:
+            continue
+        drew = True
+        path_ax, force_ax = axes[0, col], axes[1, col]
+        n = np.array([np.cos(angle), np.sin(angle)])
+        t = np.array([-n[1], n[0]])
+        line = np.asarray(NOMINAL_WALL_POINT) + np.outer(np.linspace(-0.5, 0.5, 2), t)
+        path_ax.plot(line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6, label=f"wall, normal at {angle:+.1f} rad")
+        for policy, rec in recs.items():
+            if policy == "position_only":
+                continue
+            st = _style(policy, order)
+            if rec.get("terminated"):
+                st["label"] += " (terminated ×)"
+            path_ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+            _mark_end(path_ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
+            force_ax.plot(rec["time"], rec["force"], **st)
+            _mark_end(force_ax, rec, rec["time"], rec["force"], st["color"])
+        ref = next(iter(recs.values()))
+        path_ax.plot(ref["position_desired"][:, 0], ref["position_desired"][:, 1], "k+", ms=8, markevery=max(1, len(ref["time"]) // 30),
+                     label="reference")  # fmt: skip
+        force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7, label="desired normal force")
+        path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)", aspect="equal")
+        force_ax.set(title=f"{task}: force along the true normal", xlabel="time (s)", ylabel="f·n (N)", ylim=(0, 40))
+        for ax in (path_ax, force_ax):
+            ax.grid(alpha=0.3)
+    if not drew:
+        plt.close(fig)
+        return None
+    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.suptitle(f"A wall tilted {angle} rad that the controllers are not told about")
+    return _save(fig, out, "tilted.png")
+
+
 def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
     """Every figure whose scenarios were run, and the training curves of the agents' ``run_dirs``."""
     out.mkdir(parents=True, exist_ok=True)
@@ -186,6 +232,10 @@ def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
         made.append(plot_sensitivity(rows, out))
     if {"randomized", "randomized_ood"} & groups:
         made.append(plot_randomized(rows, out))
+    if "tilted" in groups:
+        tilted = plot_tilted(rows, out)
+        if tilted is not None:
+            made.append(tilted)
     curves = plot_training_curves(run_dirs, out)
     if curves is not None:
         made.append(curves)

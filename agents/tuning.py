@@ -16,7 +16,9 @@ ka s³ + kv s² + kp (1 + ke CF) s + kp ke CI need CI < kv (1 + ke CF)/(ka ke) =
 read as position gains it contradicts "the gains of the position controller remain unaltered".
 The command evaluates the paper's pair as (CF, CI) beside the grid and says so.
 
-    python -m agents.tuning --out agents/tuning_results.csv
+    python -m agents.tuning --policy parallel      # and impedance, admittance, hybrid (agents.classic)
+
+Each writes its grid to agents/tuning_grids/POLICY.csv.
 """
 
 from __future__ import annotations
@@ -24,6 +26,7 @@ from __future__ import annotations
 import argparse
 import csv
 import math
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -47,26 +50,45 @@ def objective(metrics: dict, force_target: float = 20.0) -> float:
     return metrics["overshoot_pct"] / 100.0 + metrics["force_error_1s_N"] / force_target
 
 
-def _row(cf: float, ci: float, m: dict) -> dict:
+#: the grids of the classic baselines (python -m agents.tuning --policy NAME), two gains each, log-spaced
+GRIDS = {
+    "parallel": {"cf": CF_GRID, "ci": CI_GRID},
+    "impedance": {"md": tuple(np.logspace(-4, 1, 16)), "bd": tuple(np.logspace(-1, 2.5, 15))},
+    "admittance": {"ma": tuple(np.logspace(-6, 1, 15)), "ba": tuple(np.logspace(-2, 2, 17))},
+    "hybrid": {"kf": tuple(np.logspace(-2, 2, 17)), "ki": tuple(np.logspace(-3, 3, 19))},
+}
+
+
+def _policy_class(name: str):
+    from agents.analytic import Parallel
+    from agents.classic import Admittance, Hybrid, Impedance
+
+    return {"parallel": Parallel, "impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}[name]
+
+
+def tune(policy: str = "parallel", progress: bool = True, grid: dict | None = None) -> list[dict]:
+    """Score every pair of ``policy``'s grid in batched rollouts; rows sorted by objective (best first)."""
+    from agents.analytic import ENV_KWARGS
+
+    cls = _policy_class(policy)
+    (name_a, values_a), (name_b, values_b) = (grid or GRIDS[policy]).items()
+    pairs = [{name_a: float(a), name_b: float(b)} for a in values_a for b in values_b]
+    members = [BatchMember(lambda env, kw=kw: cls(env, **kw), [0]) for kw in pairs]
+    with tqdm(total=len(pairs), desc=f"{policy} grid", disable=not progress) as bar:
+        results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, members, progress=bar.update)
     keys = ("overshoot_pct", "force_error_1s_N", "settling_time_s", "terminated")
-    return {"cf": cf, "ci": ci, "objective": objective(m), **{k: m[k] for k in keys}}
+    rows = [{**kw, "objective": objective(r[0].metrics), **{k: r[0].metrics[k] for k in keys}} for kw, r in zip(pairs, results)]
+    return sorted(rows, key=lambda r: r["objective"])
 
 
 def score(gains: tuple[float, float]) -> dict:
     """Run the regulation scenario with Parallel(cf, ci) and return its grid row."""
-    return tune_parallel([gains[0]], [gains[1]], progress=False)[0]
+    return tune("parallel", progress=False, grid={"cf": [gains[0]], "ci": [gains[1]]})[0]
 
 
 def tune_parallel(cf_grid=CF_GRID, ci_grid=CI_GRID, progress: bool = True) -> list[dict]:
-    """Score every (CF, CI) on the grid, all in batched rollouts; rows sorted by objective (best first)."""
-    from agents.analytic import ENV_KWARGS, Parallel
-
-    pairs = [(float(cf), float(ci)) for cf in cf_grid for ci in ci_grid]
-    members = [BatchMember(lambda env, cf=cf, ci=ci: Parallel(env, cf=cf, ci=ci), [0]) for cf, ci in pairs]
-    with tqdm(total=len(pairs), desc="parallel grid", disable=not progress) as bar:
-        results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, members, progress=bar.update)
-    rows = [_row(cf, ci, res[0].metrics) for (cf, ci), res in zip(pairs, results)]
-    return sorted(rows, key=lambda r: r["objective"])
+    """The parallel grid (see :func:`tune`)."""
+    return tune("parallel", progress, {"cf": cf_grid, "ci": ci_grid})
 
 
 def write_csv(rows: list[dict], path: str) -> None:
@@ -80,17 +102,22 @@ def write_csv(rows: list[dict], path: str) -> None:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="agents/tuning_results.csv", help="CSV of the grid (default: %(default)s)")
+    ap.add_argument("--policy", choices=sorted(GRIDS), default="parallel", help="the controller to tune (default: parallel)")
+    ap.add_argument("--out", default=None, help="CSV of the grid (default: agents/tuning_grids/POLICY.csv)")
     args = ap.parse_args(argv)
-    rows = tune_parallel()
-    write_csv(rows, args.out)
+    out = args.out or f"agents/tuning_grids/{args.policy}.csv"
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    rows = tune(args.policy)
+    write_csv(rows, out)
     best = rows[0]
-    paper = score(PAPER_PAIR)
-    print(f"best (CF, CI) = ({best['cf']:.3g} m/N, {best['ci']:.3g} m/(N s)): objective {best['objective']:.4f}, "
-          f"overshoot {best['overshoot_pct']:.2f} %, |ef|(tc+1 s) {best['force_error_1s_N']:.4f} N")
-    print(f"paper's pair read as (CF, CI) = {PAPER_PAIR}: objective {paper['objective']}, "
-          f"terminated {bool(paper['terminated'])}; CI bound at CF = 0.001: {parallel_ci_bound(0.001):.3f} m/(N s)")
-    print(f"grid written to {args.out}")
+    gains = ", ".join(f"{k} = {best[k]:.3g}" for k in GRIDS[args.policy])
+    print(f"best {args.policy}: {gains}: objective {best['objective']:.4f}, overshoot {best['overshoot_pct']:.2f} %, "
+          f"|ef|(tc+1 s) {best['force_error_1s_N']:.4f} N")
+    if args.policy == "parallel":
+        paper = score(PAPER_PAIR)
+        print(f"paper's pair read as (CF, CI) = {PAPER_PAIR}: objective {paper['objective']}, terminated "
+              f"{bool(paper['terminated'])}; CI bound at CF = 0.001: {parallel_ci_bound(0.001):.3f} m/(N s)")
+    print(f"grid written to {out}")
 
 
 if __name__ == "__main__":

@@ -154,7 +154,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     a compliant wall at x = x0 (1.2 m) whose reaction is the paper's massless linear spring
     f = ke (x − x0)⁺ (150 N/m), computed by MuJoCo inside its own step and exactly normal to the
     wall.  Once a contact force is sensed the desired force switches from 0 to its target (20 N)
-    along the wall normal; the tip must keep tracking its reference along the wall.
+    along the wall normal; the tip must keep tracking its reference along the wall.  The wall may
+    be tilted (``wall_normal_angle``): its plane turns about the nominal contact point, the spring
+    acts along the true normal, the desired force is the target along it and the motion reference
+    (the regulation target 0.3 m behind the wall, the tracking sinusoid) turns with it; policies
+    see world-frame forces and references only.
 
     The environment contains the paper's inverse-dynamics position loop (eqs. 2–5, Ka = 1 kg,
     Kv = 20 N s/m, Kp = 100 N/m) as a servo, and the partial reaction compensation
@@ -217,10 +221,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−0.4, 0.9]:
 
-    - r_force = 0.2 / (1 + (e_f / 0.5 N)²) + 0.2 / (1 + (e_f / 2 N)²) + 0.2 / (1 + (e_f / f_target)²),
-      e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
-      force before it, so staying off the wall is not free; the 0.5 N kernel rewards precision,
-      the widest one approaching the wall.
+    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n
+      with the true normal force; f_goal is fd after contact and the target force before it, so
+      staying off the wall is not free, and the wide kernel rewards approaching it.
     - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
       along the wall: a kernel for precision and a linear cost that keeps a gradient far from the
       reference.
@@ -273,6 +276,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``task`` | ``"regulation"`` | – | "regulation", "tracking" | scenario (design.md §3) |
     | ``wall_position`` | 1.2 | m | (1.02, 1.75 − force_target/wall_stiffness) | x0 of the wall plane |
     | ``wall_stiffness`` | 150.0 | N/m | (0, 1e5] | ke of the wall |
+    | ``wall_normal_angle`` | 0.0 | rad | [−0.6, 0.6] | the wall's normal turned from +x about +z, through the nominal contact point (1.2, 0.9544) m; 0 = the paper's wall |
     | ``stiffness_estimate`` | None | N/m | (0, 1e5] | K̂e of the gains-mode law; None = ``wall_stiffness`` |
     | ``force_target`` | 20.0 | N | (0, min(force_limit, 1000)) | desired contact force |
     | ``frame_skip`` | 1 | control steps | 1 … 100 | control steps per ``step`` |
@@ -315,6 +319,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         task: str = "regulation",
         wall_position: float = 1.2,
         wall_stiffness: float = 150.0,
+        wall_normal_angle: float = 0.0,
         stiffness_estimate: float | None = None,
         force_target: float = 20.0,
         frame_skip: int = 1,
@@ -340,6 +345,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             action_mode=action_mode, residual_base=residual_base, residual_scale=residual_scale,
             residual_contact_scale=residual_contact_scale,
             gains_parametrization=gains_parametrization, torque_base=torque_base, torque_scale=torque_scale, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
+            wall_normal_angle=wall_normal_angle,
             stiffness_estimate=stiffness_estimate, force_target=force_target, frame_skip=frame_skip,
             control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,
             torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,

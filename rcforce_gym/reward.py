@@ -2,11 +2,10 @@
 
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
-- r_force = 0.2 / (1 + (e_f / 0.5 N)²) + 0.2 / (1 + (e_f / 2 N)²) + 0.2 / (1 + (e_f / f_target)²),
-  e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
-  before it, so staying off the wall is not free.  Three kernels: 0.5 N for precision (the
-  benchmark's RMS error is a fraction of a newton for good laws, where a 2 N kernel is flat), 2 N,
-  and one as wide as the target, which rewards approaching the wall from afar.
+- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n: the true
+  normal force against fd after contact and against the target force before it, so staying off
+  the wall is not free; the wide kernel rewards approaching the wall from afar.  (A third, 0.5 N
+  kernel for precision was tried: the gains agents it trained had a higher validation RMS error.)
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
@@ -33,7 +32,6 @@ class RewardWeights:
 
     force: float = 0.6
     force_scale: float = 2.0  #: N
-    force_precision: float = 0.5  #: N
     position: float = 0.3
     position_scale: float = 0.02  #: m
     position_range: float = 0.2  #: m
@@ -42,10 +40,9 @@ class RewardWeights:
     termination: float = 50.0
 
     def as_array(self) -> np.ndarray:
-        """(force, force_scale, position, position_scale, position_range, torque, torque_scale,
-        force_precision), for kernels."""
+        """(force, force_scale, position, position_scale, position_range, torque, torque_scale), for kernels."""
         return np.array([self.force, self.force_scale, self.position, self.position_scale, self.position_range,
-                         self.torque, self.torque_scale, self.force_precision])  # fmt: skip
+                         self.torque, self.torque_scale])  # fmt: skip
 
 
 def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w: RewardWeights) -> np.ndarray:
@@ -66,8 +63,8 @@ def reward_terms(normal_force, goal_force, force_target, tangential_error, torqu
 def reward_terms_at(normal_force, goal_force, force_target, tangential_error, tau0, tau1, w):
     """One env's (r_force, r_position, r_torque); ``w`` is :meth:`RewardWeights.as_array`."""
     err = goal_force - normal_force
-    e_p, e_f, e_wide = err / w[7], err / w[1], err / force_target
-    r_force = w[0] / 3.0 * (1.0 / (1.0 + e_p * e_p) + 1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
+    e_f, e_wide = err / w[1], err / force_target
+    r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
     e_t = tangential_error / w[3]
     r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
     u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])

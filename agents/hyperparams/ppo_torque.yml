@@ -1,12 +1,12 @@
 # PPO on ContactForce-v0, action_mode=torque.  rl-baselines3-zoo layout: keyed by env id, with a
 # default: block for any other env; usable as rl_zoo3.train --conf-file.  train.py resolves
-# default <- ContactForce-v0 <- command-line overrides.  64 envs on the batched core; the 600 s
+# default <- ContactForce-v0 <- command-line overrides.  32 envs on the batched core; the 600 s
 # time budget of train.py stops a run long before n_timesteps.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 10000000
-  n_envs: 64
-  n_steps: 64
+  n_envs: 32
+  n_steps: 128
   batch_size: 1024
   n_epochs: 10
   learning_rate: 0.0003
