@@ -358,6 +358,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
                                                     default_camera_config, self.metadata["render_modes"])  # fmt: skip
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, 1)
+        self._render_settings.check_camera(self.core.physics.model)
         c = self.config
         self.action_mode = c.action_mode
         self.task = c.task

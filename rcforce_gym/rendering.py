@@ -52,6 +52,14 @@ class RenderSettings:
             camera_id = None if default_camera_config is None else -1
         return cls(render_mode, int(width), int(height), camera_name, camera_id, default_camera_config)
 
+    def check_camera(self, model: mujoco.MjModel) -> None:
+        """ValueError if the camera is not one of ``model``'s."""
+        if self.camera_name is not None and mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, self.camera_name) < 0:
+            names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+            raise ValueError(f"camera_name {self.camera_name!r} is not a camera of the model; cameras: {names}")
+        if self.camera_id is not None and not -1 <= self.camera_id < model.ncam:
+            raise ValueError(f"camera_id must be in [-1, {model.ncam - 1}] (-1: the free camera), got {self.camera_id}")
+
 
 class SceneRenderer:
     """Renders simulation ``sim`` of an :class:`~rcforce_gym.physics.ArmWallPhysics`."""
@@ -62,10 +70,7 @@ class SceneRenderer:
         self.physics = physics
         self.model = physics.mj_model(0)
         self.data = mujoco.MjData(self.model)
-        if settings.camera_name is not None and mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, settings.camera_name) < 0:
-            raise ValueError(f"camera_name {settings.camera_name!r} is not a camera of the model")
-        if settings.camera_id is not None and not -1 <= settings.camera_id < self.model.ncam:
-            raise ValueError(f"camera_id must be in [-1, {self.model.ncam - 1}], got {settings.camera_id}")
+        settings.check_camera(self.model)
         self.model.vis.global_.offwidth = max(settings.width, self.model.vis.global_.offwidth)
         self.model.vis.global_.offheight = max(settings.height, self.model.vis.global_.offheight)
         self._renderer = MujocoRenderer(

@@ -100,6 +100,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
                                                     default_camera_config, self.metadata["render_modes"])  # fmt: skip
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
+        self._render_settings.check_camera(self.core.physics.model)
         self.single_observation_space = observation_space()
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)

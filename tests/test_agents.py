@@ -157,3 +157,67 @@ def test_tuning_objective_and_the_papers_pair():
     assert objective({"terminated": 1.0, "overshoot_pct": 5.0, "force_error_1s_N": 0.0}) == np.inf
     # the paper's (0.001, 0.7) read as (CF, CI) lies beyond parallel's stability limit in this loop
     assert PAPER_PAIR[1] > parallel_ci_bound(PAPER_PAIR[0])
+
+
+def test_classic_baselines_regulate_the_nominal_wall():
+    from agents import Admittance, Hybrid, Impedance
+    from rcforce_gym.rollout import BatchMember, evaluate_batch
+
+    results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, [BatchMember(c, [0]) for c in (Impedance, Admittance, Hybrid)])
+    for cls, res in zip((Impedance, Admittance, Hybrid), results):
+        m = res[0].metrics
+        assert not m["terminated"] and abs(m["steady_state_error_pct"]) < 1.0, cls.name
+        assert m["overshoot_pct"] < 10.0, cls.name
+
+
+def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
+    """Issue 12: on a wall tilted 0.4 rad, RC's normal force settles within 1 % of fd, computed from
+    the tip's penetration along the true normal, and the tip stays on the wall, sliding along it.
+
+    Its motion along the wall lags the reference: the paper's switch σ is per world axis, so once
+    the force has a y component the force damping kfv K̂e ẋ (750 N s/m) acts on the tangent too,
+    and the tip covers less than half of the reference's travel along the wall (measured 19 %)."""
+    from rcforce_gym.tasks import NOMINAL_WALL_POINT
+
+    angle = 0.4
+    res = evaluate(ReactionCompensation, {"task": "tracking", "wall_normal_angle": angle, **ENV_KWARGS}, [0])[0]
+    rec, m = res.record, res.metrics
+    n = np.array([np.cos(angle), np.sin(angle)])
+    t = np.array([-n[1], n[0]])
+    depth = (rec["position"] - NOMINAL_WALL_POINT) @ n
+    np.testing.assert_allclose(rec["force"], 150.0 * np.maximum(depth, 0.0), atol=1e-9)  # the spring along the true n
+    settled = rec["time"] > rec["time"][-1] - 0.2
+    assert np.max(np.abs(rec["force"][settled] - rec["force_desired"][settled])) < 0.01 * 20.0 * 1.25
+    assert m["contact_losses"] == 0
+    along = (rec["position"] - NOMINAL_WALL_POINT) @ t
+    reference = (rec["position_desired"] - NOMINAL_WALL_POINT) @ t
+    after = rec["time"] > m["contact_time_s"] + 0.1  # past the impact
+    assert np.all(depth[after] > 0.05)  # on the wall throughout, pressing
+    assert 0.05 < np.ptp(along[after]) < 0.5 * np.ptp(reference[after])  # it slides, but lags the reference
+
+
+def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
+    from agents import Hybrid
+    from rcforce_gym.rollout import BatchMember, evaluate_batch
+
+    rms = {}
+    for angle in (0.0, 0.4):
+        results = evaluate_batch({"task": "tracking", "wall_normal_angle": angle, **ENV_KWARGS},
+                                 [BatchMember(Hybrid, [0]), BatchMember(ReactionCompensation, [0])])  # fmt: skip
+        rms[angle] = [r[0].metrics["rms_force_error_N"] for r in results]
+    assert rms[0.4][0] > 1.3 * rms[0.0][0]  # hybrid (told the normal is x) loses force tracking
+    assert rms[0.4][1] < 1.05 * rms[0.0][1]  # RC does not
+
+
+def test_at_angle_zero_the_walls_frame_is_x_and_y():
+    res = evaluate(ReactionCompensation, {"task": "tracking", **ENV_KWARGS}, [0])[0]
+    env = gym.make("ContactForce-v0", task="tracking", **ENV_KWARGS)
+    pol = ReactionCompensation(env)
+    obs, info = env.reset(seed=0)
+    forces, tangential, done = [info["force_true"][0]], [info["position_desired"][1] - info["position"][1]], False
+    while not done:
+        obs, _, te, tr, info = env.step(pol.predict(obs)[0])
+        forces.append(info["force_true"][0])
+        tangential.append(info["position_desired"][1] - info["position"][1])
+        done = te or tr
+    assert np.array_equal(res.record["force"], forces) and np.array_equal(res.record["tangential_error"], tangential)

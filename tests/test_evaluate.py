@@ -11,7 +11,7 @@ import pytest
 from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png")
+FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png", "tilted.png")
 
 
 @pytest.fixture(scope="module")
@@ -42,16 +42,24 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     policies = {e["policy"] for e in doc["episodes"]}
     assert {"position_only", "parallel", "reaction_compensation"} <= policies
     groups = {e["group"] for e in doc["episodes"]}
-    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor"}
+    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor",
+                      "tilted"}
     for e in doc["episodes"]:
         assert set(METRIC_NAMES) <= set(e)
         assert isinstance(e["seed"], int)
     for a in doc["aggregates"]:
         assert set(a["metrics"]) == set(METRIC_NAMES)
     claims = {c["section"] for c in doc["paper_claims"]}
-    assert claims == {"3.2", "3.3", "3.4"}
+    assert claims == {"3", "3.2", "3.3", "3.4"}
     for c in doc["paper_claims"]:
-        assert isinstance(c["holds"], bool) and isinstance(c["measured"], float)
+        assert isinstance(c["holds"], bool) and (c["measured"] is None or isinstance(c["measured"], float))
+    # configurations: every policy, with a mean, an interval where there are several samples, a median
+    configs = {c["configuration"] for c in doc["configurations"]}
+    assert {"parallel", "reaction_compensation", "impedance", "admittance", "hybrid"} <= configs
+    randomized = [c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "parallel"][0]
+    rms = randomized["metrics"]["rms_force_error_N"]
+    assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
+    assert str(ROOT) not in text  # no absolute machine paths (issue 11, item 17)
 
 
 def test_metrics_csv_matches_json(quick_run):
@@ -61,7 +69,8 @@ def test_metrics_csv_matches_json(quick_run):
         rows = list(csv.DictReader(fh))
     episodes = [r for r in rows if r["row"] == "episode"]
     assert len(episodes) == len(doc["episodes"])
-    assert {r["row"] for r in rows} == {"episode", "mean", "std"}
+    assert {r["row"] for r in rows} == {"episode", "seed_mean", "configuration_mean", "configuration_ci_low",
+                                        "configuration_ci_high", "configuration_median"}
     assert "nan" not in (out / "metrics.csv").read_text().lower()
 
 
