@@ -475,6 +475,8 @@ def print_report(doc: dict[str, Any]) -> None:
                       _fmt(m["force_error_1s_N"]["mean"]), _fmt(m["rms_tangential_error_m"]["mean"]),
                       _fmt(m["peak_torque_Nm"]["mean"]), _fmt(m["terminated"]["mean"], 2))  # fmt: skip
     console.print(table)
+    if not doc["paper_claims"]:  # a scenario outside the paper's section 3 (train.py's comparison)
+        return
     claims = Table(title="The paper's claims (§3)")
     for col in ("§", "claim", "paper", "measured", "holds", "detail"):
         claims.add_column(col)

@@ -219,9 +219,12 @@ def _load_model(timestep: float, integrator: str) -> mujoco.MjModel:
     model = mujoco.MjModel.from_xml_path(model_path())
     model.opt.timestep = timestep
     model.opt.integrator = INTEGRATORS[integrator]
-    # the wall frame is turned per simulation: MuJoCo must not take it as aligned with the world
+    # the wall frame and its visual slab are turned per simulation: MuJoCo must not take them as
+    # aligned with the world (a sameframe flag makes kinematics ignore a later site/geom quat)
     site = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
     model.site_sameframe[site] = 0
+    geom = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "wall")
+    model.geom_sameframe[geom] = 0
     return model
 
 

@@ -142,6 +142,24 @@ def test_set_walls_moves_and_stiffens_each_simulation():
     np.testing.assert_allclose(p.wall_force()[:, 0], [150.0 * 0.15, 400.0 * 0.05], rtol=1e-9)
 
 
+def test_the_drawn_wall_is_where_the_spring_is():
+    """The visual slab turns and moves with the wall frame (what a rendered frame shows)."""
+    import mujoco
+
+    p = ArmWallPhysics(2)
+    p.set_walls(None, [[1.2, 0.95], [1.3, 0.9]], [0.0, 0.3], [150.0, 150.0])
+    wall = mujoco.mj_name2id(p.mj_model(0), mujoco.mjtObj.mjOBJ_GEOM, "wall")
+    site = mujoco.mj_name2id(p.mj_model(0), mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
+    for sim, angle in ((0, 0.0), (1, 0.3)):
+        data = p.mj_data(sim)
+        np.testing.assert_allclose(data.geom_xmat[wall], data.site_xmat[site], atol=1e-12)
+        np.testing.assert_allclose(data.geom_xmat[wall].reshape(3, 3)[:2, 0], [np.cos(angle), np.sin(angle)], atol=1e-12)
+        # the slab's face toward the arm lies on the wall plane
+        half = p.mj_model(sim).geom_size[wall, 0]
+        face = data.geom_xpos[wall, :2] - half * p.wall_normal[sim]
+        assert abs((face - p.wall_point[sim]) @ p.wall_normal[sim]) < 1e-12
+
+
 def test_physics_pickles_with_its_state():
     import pickle
 

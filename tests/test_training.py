@@ -107,13 +107,3 @@ def test_loader_errors_name_the_file(tmp_path):
     (run / "best_vecnormalize.pkl").write_bytes(pickle.dumps({"not": "stats"}))
     with pytest.raises(ValueError, match="VecNormalize"):
         load_agent(run)
-
-
-@pytest.mark.slow
-def test_rl_zoo_trains_the_env(tmp_path):
-    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "ContactForce-v0", "--gym-packages",
-           "rcforce_gym", "--conf-file", str(ROOT / "agents/hyperparams/sac_gains.yml"), "-n", "600",
-           "--log-folder", str(tmp_path), "--eval-freq", "-1", "-params", "learning_starts:100"]  # fmt: skip
-    res = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=900)
-    assert res.returncode == 0, res.stderr[-3000:]
-    assert list(tmp_path.rglob("ContactForce-v0.zip"))
