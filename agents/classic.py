@@ -5,7 +5,7 @@ full-range v, :data:`agents.analytic.ENV_KWARGS`) and reads only the observation
 frame.  With the servo's full force compensation, v sets the position error dynamics
 Ka ëp + Kv ėp + Kp ep = −v (ep = xd − x, design.md §2), so each law below is the v that turns
 them into the controller's own closed loop.  The gains come from ``python -m agents.tuning``
-(the parallel controller's objective and grid style; the grids are in agents/tuning/).
+(the parallel controller's objective and grid style; the grids are in agents/tuning_grids/).
 
 - :class:`Impedance` (Hogan 1985), with force tracking as Seraji & Colbaugh (1997): once a desired
   force is given, the target impedance Md ëp + Bd ėp + K ep = −(fd − f), K = Kd (I − n nᵀ) (n its

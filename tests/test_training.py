@@ -107,3 +107,16 @@ def test_loader_errors_name_the_file(tmp_path):
     (run / "best_vecnormalize.pkl").write_bytes(pickle.dumps({"not": "stats"}))
     with pytest.raises(ValueError, match="VecNormalize"):
         load_agent(run)
+
+
+def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys):
+    from agents.training import compare_with_baselines
+
+    run = _tiny("ppo", tmp_path, name="cmp")
+    summary = compare_with_baselines(run, episodes=1)
+    out = capsys.readouterr().out
+    for header in ("RMS force error (N)", "|ef| at tc+1 s (N)", "RMS tangential (m)", "peak torque (N m)"):
+        assert header in out, header  # not truncated
+    assert "claims" not in out and summary["paper_claims"] == []
+    assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}
+    assert (run / "evaluation.json").exists()
