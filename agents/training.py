@@ -263,7 +263,7 @@ def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
 def train(cfg: TrainConfig) -> Path:
     """Train one agent; return its run folder."""
     import torch
-    from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.utils import set_random_seed
 
     from .evaluation import PolicySpec, run_benchmark
@@ -284,22 +284,48 @@ def train(cfg: TrainConfig) -> Path:
     best = {"score": math.inf}
     start = time.time()
 
+    budget = conf["time_budget_s"]
+
     class Validate(BaseCallback):
-        """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best."""
+        """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best.
+
+        With a time budget it also ends training early enough that the final validation ends
+        within the budget (train_seconds counts everything from the first env step): it reserves
+        1.2 × the latest validation's duration plus the longest gap between two env steps (an
+        algorithm's update), and skips a checkpoint validation that would eat into the reserve."""
 
         def __init__(self):
             super().__init__()
             self.last = -math.inf
+            self.seconds = 0.0  # the latest validation's duration
+            self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
+            self.previous = None
+
+        def _reserve(self) -> float:
+            return 1.2 * self.seconds + self.longest_gap
 
         def _on_step(self) -> bool:
-            if self.num_timesteps - self.last < conf["eval_freq"]:
-                return True
+            now = time.time()
+            if self.previous is not None:
+                self.longest_gap = max(self.longest_gap, now - self.previous)
+            self.previous = now
+            if budget is not None and now - start + self._reserve() >= budget:
+                return False
+            due = self.num_timesteps - self.last >= conf["eval_freq"]
+            if due and (budget is None or now - start + self.seconds + self._reserve() < budget):
+                self.validate()
+                self.previous = time.time()
+            return True
+
+        def validate(self) -> None:
             self.last = self.num_timesteps
+            began = time.time()
             # the live statistics: they do not move while the validation runs
             policy = LearnedPolicy(self.model, self.model.get_vec_normalize_env(), conf["env_kwargs"], name="candidate")
             spec = PolicySpec("candidate", "object", {"policy": policy, "env_kwargs": conf["env_kwargs"],
                                                       "mode": cfg.action_mode})  # fmt: skip
             score = validation_score(run_benchmark([spec], scenarios, progress=False))
+            self.seconds = time.time() - began
             row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - start, 1), **score}
             curve_rows.append(row)
             with open(run / "curve.csv", "w", newline="") as fh:
@@ -311,22 +337,13 @@ def train(cfg: TrainConfig) -> Path:
                 self.model.save(run / BEST_MODEL_FILE)
                 if normalize:
                     self.model.get_vec_normalize_env().save(str(run / BEST_STATS_FILE))
-            return True
-
-    class TimeBudget(BaseCallback):
-        """Stops training once the wall-clock budget is spent (the last validation runs before)."""
-
-        def _on_step(self) -> bool:
-            return conf["time_budget_s"] is None or time.time() - start < conf["time_budget_s"]
 
     validate = Validate()
     algo_cls = algorithm_class(conf["algo"])
     model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=conf["seed"], device="cpu", verbose=0,
                      tensorboard_log=str(run / "tb"), **_algo_kwargs(hp, venv.action_space.shape[0]))  # fmt: skip
-    model.learn(total_timesteps=conf["timesteps"], callback=CallbackList([validate, TimeBudget()]),
-                progress_bar=cfg.progress_bar)  # fmt: skip
-    validate.last = -math.inf
-    validate.on_step()  # a last validation of the final weights
+    model.learn(total_timesteps=conf["timesteps"], callback=validate, progress_bar=cfg.progress_bar)
+    validate.validate()  # a last validation of the final weights
     wall = time.time() - start
     model.save(run / MODEL_FILE)
     if normalize:

@@ -120,3 +120,14 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
     assert "claims" not in out and summary["paper_claims"] == []
     assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}
     assert (run / "evaluation.json").exists()
+
+
+def test_the_time_budget_holds_the_final_validation_too(tmp_path):
+    """train_seconds, which counts every validation, the final one included, stays within the budget."""
+    budget = 15.0
+    cfg = TrainConfig(algo="ppo", action_mode="gains", conditions="task", timesteps=10**7, time_budget=budget, seed=0,
+                      n_envs=6, out=str(tmp_path), overrides=TINY["ppo"], eval_freq=300, validation_episodes=1,
+                      progress_bar=False)  # fmt: skip
+    meta = json.loads((train(cfg) / "agent.json").read_text())
+    assert 0.5 * budget < meta["train_seconds"] <= budget
+    assert meta["samples"] < 10**7  # the budget, not the step count, ended it
