@@ -266,6 +266,17 @@ def test_documented_defaults_match_the_signature():
         assert rows[name].strip().strip("`") == repr(param.default).replace("'", '"'), name
 
 
+def test_the_signature_is_the_validators():
+    """ContactForceEnv spells out make_config's arguments (for help() and IDEs): the same names and defaults."""
+    from rcforce_gym.config import make_config
+
+    env_params = {k: p.default for k, p in inspect.signature(ContactForceEnv.__init__).parameters.items()}
+    config_params = {k: p.default for k, p in inspect.signature(make_config).parameters.items()}
+    assert {k: v for k, v in env_params.items() if k in config_params} == config_params
+    assert set(env_params) - set(config_params) == {"self", "render_mode", "width", "height", "camera_name", "camera_id",
+                                                    "default_camera_config"}  # fmt: skip
+
+
 def test_frame_skip_and_episode_length():
     env = gym.make("ContactForce-v0", task="tracking", frame_skip=10)
     assert env.unwrapped.dt == pytest.approx(0.01) and env.metadata["render_fps"] == 100
