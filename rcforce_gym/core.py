@@ -122,10 +122,10 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 @jit
 def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, ka, kv, kp):
-    # (with the reaction-compensation base the residual's scale depends on contact: the controller applies it)
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
-    ``ep``) or joint torques or their correction (torque, N m)."""
+    ``ep``) or joint torques or their correction (torque, N m).  With the reaction-compensation
+    base the residual's scale depends on contact, so :func:`_controller` applies it."""
     a = np.empty(3)
     for i in range(step.shape[0]):
         r = step[i]
