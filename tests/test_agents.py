@@ -170,6 +170,15 @@ def test_classic_baselines_regulate_the_nominal_wall():
         assert m["overshoot_pct"] < 10.0, cls.name
 
 
+def test_rc_tracks_the_tangential_reference_once_the_impact_is_past():
+    """Issue 8: with an exactly normal wall force nothing integrates along the wall; RC's tangential
+    error after tc + 0.5 s is the position loop's own (measured 0.14 mm RMS; 1.22 mm with the
+    tendon wall's tangential leak, 0.10 mm in an exact-spring simulation of the same loop)."""
+    res = evaluate(ReactionCompensation, {"task": "tracking", **ENV_KWARGS}, [0])[0]
+    after = res.record["time"] > res.metrics["contact_time_s"] + 0.5
+    assert np.sqrt(np.mean(res.record["tangential_error"][after] ** 2)) < 0.3e-3
+
+
 def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
     """Issue 12: on a wall tilted 0.4 rad, RC's normal force settles within 1 % of fd, computed from
     the tip's penetration along the true normal, and the tip stays on the wall, sliding along it.
