@@ -242,15 +242,21 @@ def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
     return made
 
 
-def plot_training_curves(run_dirs, out: Path) -> Path | None:
+def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path | None:
     """Per configuration: validation RMS force error and return against env steps, each seed a thin
-    line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv."""
+    line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv.
+    With ``references`` the analytic baselines' scores on the same validation episodes are drawn
+    as horizontal lines (:func:`agents.training.baseline_validation`, a few seconds per run set)."""
     import csv
     import json
 
+    import yaml
+
     from .evaluation import configuration_of
+    from .training import TERMINATED_RMS, baseline_validation
 
     curves: dict[str, list[tuple[str, np.ndarray]]] = {}
+    first_run: dict[str, Path] = {}
     for run in map(Path, run_dirs):
         if not (run / "curve.csv").exists():
             continue
@@ -262,8 +268,16 @@ def plot_training_curves(run_dirs, out: Path) -> Path | None:
         name = meta.get("name", run.name)
         data = np.array([[float(r["timesteps"]), float(r["rms_force_error_N"]), float(r["episode_return"])] for r in rows])
         curves.setdefault(configuration_of(name), []).append((name, data))
+        first_run.setdefault(configuration_of(name), run)
     if not curves:
         return None
+    # the baselines on each configuration's validation episodes (runs of one configuration share them)
+    scores: dict[str, dict[str, float]] = {}
+    by_episodes: dict[str, dict[str, float]] = {}  # configurations validated on the same episodes share them
+    for config, run in first_run.items() if references else ():
+        conf = yaml.safe_load((run / "config.yml").read_text())
+        key = json.dumps([conf["conditions"], conf["validation_episodes"]], sort_keys=True)
+        scores[config] = by_episodes[key] if key in by_episodes else by_episodes.setdefault(key, baseline_validation(run))
     fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False)
     for row, (config, seeds) in zip(axes, sorted(curves.items())):
         color = LEARNED_COLORS[sorted(curves).index(config) % len(LEARNED_COLORS)]
@@ -276,8 +290,11 @@ def plot_training_curves(run_dirs, out: Path) -> Path | None:
             ax.plot(grid, mean, color=color, lw=2.4, label=f"{config}: mean of {len(seeds)} seeds")
             ax.set(xlabel="env steps", ylabel=label)
             ax.grid(alpha=0.3)
+        for (baseline, score), style in zip(sorted(scores.get(config, {}).items()), ("--", ":", "-.")):
+            row[0].axhline(score, color="0.3", ls=style, lw=1.2, label=f"{baseline} (same episodes)")
         row[0].set_yscale("log")
         row[0].legend(fontsize=8)
         row[0].set_title(f"{config} (thin: each seed)")
-    fig.suptitle("Training curves: the benchmark's metrics on validation seeds of every condition")
+    fig.suptitle("Training curves: the benchmark's metrics on validation seeds of every condition\n"
+                 f"(a terminated episode counts as {TERMINATED_RMS:g} N)")
     return _save(fig, out, "training_curves.png")

@@ -241,6 +241,28 @@ def validation_scenarios(conf: dict[str, Any], episodes: int):
     return out
 
 
+class _PlainDumper(yaml.SafeDumper):
+    """config.yml without YAML anchors: every condition spells out its ranges."""
+
+    def ignore_aliases(self, data) -> bool:
+        return True
+
+
+#: the analytic laws drawn on the training curves, scored on the same validation episodes
+REFERENCE_BASELINES = ("reaction_compensation", "parallel")
+
+
+def baseline_validation(run: str | Path, names=REFERENCE_BASELINES) -> dict[str, float]:
+    """The validation score of analytic baselines on a run's own validation conditions and seeds
+    (what its curve.csv scores the agent on), by name: the reference lines of the training curves."""
+    from .evaluation import baseline_specs, run_benchmark
+
+    conf = yaml.safe_load((Path(run) / "config.yml").read_text())
+    specs = [s for s in baseline_specs() if s.name in names]
+    rows = run_benchmark(specs, validation_scenarios(conf, conf["validation_episodes"]), progress=False)
+    return {s.name: validation_score([r for r in rows if r["policy"] == s.name])["score"] for s in specs}
+
+
 def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
     """Mean RMS force error (a terminated episode counts as TERMINATED_RMS), termination rate, return."""
     rms = [TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows]
@@ -272,7 +294,7 @@ def train(cfg: TrainConfig) -> Path:
     conf = resolve(cfg)
     run = Path(cfg.out) / conf["name"]
     run.mkdir(parents=True, exist_ok=True)
-    (run / "config.yml").write_text(yaml.safe_dump(conf, sort_keys=False))
+    (run / "config.yml").write_text(yaml.dump(conf, Dumper=_PlainDumper, sort_keys=False))
     # one seeding block: python, numpy, torch and the envs all derive from conf["seed"]
     torch.set_num_threads(1)
     set_random_seed(conf["seed"])

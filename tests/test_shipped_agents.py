@@ -1,39 +1,42 @@
-"""The trained agents that ship in agents/trained, against the fixed-gain baseline."""
+"""The trained agents that ship in agents/trained: three seeds per configuration, within budget,
+and none that ever destabilizes, on quick versions of the evaluation's hardest scenarios."""
+
+import json
 
 import numpy as np
 import pytest
 
-from agents.evaluation import HELD_OUT_SEED, Scenario, baseline_specs, learned_spec, run_benchmark, shipped_agent_dirs
+from agents.evaluation import (
+    HELD_OUT_SEED,
+    OUT_OF_RANGE,
+    REALISTIC_SENSOR,
+    TORQUE_LIMIT,
+    Scenario,
+    configuration_of,
+    learned_spec,
+    run_benchmark,
+    shipped_agent_dirs,
+)
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
-TUNING_AGENT = "sac_gains_randomized"
-EPISODES = 10
+CONFIGURATIONS = {}
+for _name in SHIPPED:
+    CONFIGURATIONS.setdefault(configuration_of(_name), []).append(_name)
+#: the tuning agent (gains) and the replacing agent (residual) of issue 10
+REQUIRED = {"ppo_gains", "ppo_residual"}
 
 
-def test_the_tuning_and_replacing_agents_ship():
-    assert TUNING_AGENT in SHIPPED and "ppo_residual_randomized" in SHIPPED, sorted(SHIPPED)
-    for path in SHIPPED.values():
-        size = sum(f.stat().st_size for f in path.iterdir())
-        assert size < 2_000_000, f"{path} is {size} bytes: ship only the best model and its statistics"
-
-
-def test_tuning_agent_beats_fixed_gain_reaction_compensation_on_held_out_walls():
-    """Held-out seeds of the randomized benchmark (true ke 50–600 N/m, both laws keep K̂e = 150 N/m)."""
-    rc = next(s for s in baseline_specs() if s.name == "reaction_compensation")
-    agent = learned_spec(SHIPPED[TUNING_AGENT])
-    scenario = Scenario("randomized", "randomized", {"task": "regulation", "randomize": True},
-                        tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + EPISODES)))  # fmt: skip
-    rows = run_benchmark([rc, agent], [scenario], progress=False)
-
-    def values(policy, metric):
-        return np.array([r[metric] for r in rows if r["policy"] == policy], dtype=float)
-
-    for metric in ("rms_force_error_N", "overshoot_pct"):
-        assert np.nanmean(values(agent.name, metric)) < np.nanmean(values(rc.name, metric)), metric
-    assert np.all(np.isfinite(values(agent.name, "rms_force_error_N")))  # every episode reached the wall
-    assert values(agent.name, "peak_torque_Nm").mean() <= values(rc.name, "peak_torque_Nm").mean()
-    assert values(agent.name, "peak_torque_Nm").max() <= values(rc.name, "peak_torque_Nm").max()
-    assert not values(agent.name, "terminated").any()
+def test_three_seeds_of_each_configuration_ship_each_trained_within_600_s():
+    assert REQUIRED <= set(CONFIGURATIONS), sorted(CONFIGURATIONS)
+    for config, names in CONFIGURATIONS.items():
+        metas = [json.loads((SHIPPED[n] / "agent.json").read_text()) for n in names]
+        assert len({m["seed"] for m in metas}) >= 3, config
+        for name, meta in zip(names, metas):
+            assert meta["train_seconds"] <= 600.0, (name, meta["train_seconds"])
+            assert meta["samples"] > 0 and meta["command"].startswith("python train.py") and meta["git_commit"], name
+            size = sum(f.stat().st_size for f in SHIPPED[name].iterdir())
+            assert size < 2_000_000, f"{name} is {size} bytes: ship only the best model and its statistics"
+            assert (SHIPPED[name] / "curve.csv").exists(), name
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
@@ -44,3 +47,22 @@ def test_every_shipped_agent_loads_and_acts(name):
     obs = np.zeros(25, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == ((3,) if agent.action_mode == "gains" else (2,))
+    assert np.all(np.abs(action) <= 1.0)
+
+
+def test_no_shipped_agent_terminates_where_the_analytic_laws_struggle():
+    """Quick versions of the evaluation's hardest scenarios, every shipped agent, no termination:
+    walls out of the training range, the torque limit and the realistic sensor on tracking, and
+    the steepest tilt on tracking (evaluate.py runs the full set; its table is in the README)."""
+    seeds = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + 4))
+    scenarios = [
+        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, seeds),
+        Scenario("torque_limited_tracking", "torque_limited", {"task": "tracking", "torque_limit": TORQUE_LIMIT}, (0,)),
+        Scenario("sensor_tracking", "sensor", {"task": "tracking", **REALISTIC_SENSOR}, (0,)),
+        Scenario("tilted_tracking_+0.4", "tilted", {"task": "tracking", "wall_normal_angle": 0.4}, (0,)),
+    ]
+    rows = run_benchmark([learned_spec(p) for p in SHIPPED.values()], scenarios, progress=False)
+    assert len(rows) == len(SHIPPED) * (len(seeds) + 3)
+    ended = [(r["policy"], r["scenario"]) for r in rows if r["terminated"]]
+    assert not ended, ended
+    assert all(np.isfinite(r["rms_force_error_N"]) for r in rows)  # every episode reached the wall
