@@ -107,7 +107,7 @@ def main(argv=None) -> int:
     run_dirs = [*shipped_agent_dirs(), *(p for p in map(Path, args.model) if p.is_dir())]
     figures = [] if args.no_plots else plot_all(rows, out, run_dirs)
     print_report(doc)
-    print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}" + "".join(f", {f}" for f in figures))
+    print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}" + "".join(f", {f}" for f in figures))
     return 0
 
 

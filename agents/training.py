@@ -60,7 +60,8 @@ CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
         ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
     ],
 }
-#: validation seeds (training draws from OS entropy past its seeded start; the benchmark holds out 1 000 000 on)
+#: validation seeds (training seeds env i with seed + i, each generator running on across episodes; the
+#: benchmark holds out 1 000 000 on)
 VALIDATION_SEED = 500_000
 #: RMS force error (N) a terminated validation episode counts as
 TERMINATED_RMS = 100.0

@@ -11,7 +11,8 @@ import pytest
 from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png", "tilted.png")
+FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png", "tilted.png",
+           "training_curves.png")
 
 
 @pytest.fixture(scope="module")
@@ -72,6 +73,17 @@ def test_metrics_csv_matches_json(quick_run):
     assert {r["row"] for r in rows} == {"episode", "seed_mean", "configuration_mean", "configuration_ci_low",
                                         "configuration_ci_high", "configuration_median"}
     assert "nan" not in (out / "metrics.csv").read_text().lower()
+
+
+def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
+    out, text, _ = quick_run
+    doc = json.loads(text)
+    lines = (out / "summary.md").read_text().splitlines()
+    header = next(line for line in lines if line.startswith("| scenario |"))
+    assert header.count("|") == len({c["configuration"] for c in doc["configurations"]}) + 2
+    scenarios = {c["scenario"] for c in doc["configurations"]}
+    assert {line.split("|")[1].strip() for line in lines if line.startswith("| ") and line != header} >= scenarios
+    assert sum(line.startswith("| 3") for line in lines) == len(doc["paper_claims"])
 
 
 def test_two_runs_give_identical_metrics_json(quick_run):
