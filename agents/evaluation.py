@@ -293,6 +293,11 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     def terminated(policy, scenario):
         return bool(_find(aggs, policy, scenario, "terminated") or 0.0)
 
+    def failure(policy, scenario) -> str:
+        """Why a claim has no measurement: the episode ended unstable, or no contact was sensed."""
+        what = "ended terminated" if terminated(policy, scenario) else "never sensed contact"
+        return f"{policy.replace('_', ' ')}'s episode {what}"
+
     for label, regulation, tracking in CLAIM_VARIANTS:
         where = "" if not label else f" ({label})"
         if _find(aggs, "parallel", regulation, "terminated") is not None:
@@ -303,7 +308,7 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 a, b = _find(aggs, "parallel", regulation, metric), _find(aggs, "reaction_compensation", regulation, metric)
                 if terminated("reaction_compensation", regulation) or b is None or a in (None, 0):
                     claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": None,
-                                   "detail": "reaction compensation's episode ended terminated", "holds": False})  # fmt: skip
+                                   "detail": failure("reaction_compensation", regulation), "holds": False})  # fmt: skip
                     continue
                 red = (a - b) / a
                 claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": red,
@@ -314,7 +319,7 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             claim = "reaction compensation tracks the force better than parallel (Figs. 5, 6)" + where
             if terminated("reaction_compensation", tracking) or b is None:
                 claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": None,
-                               "detail": "reaction compensation's episode ended terminated", "holds": False})  # fmt: skip
+                               "detail": failure("reaction_compensation", tracking), "holds": False})  # fmt: skip
             else:
                 claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": (a - b) / a,
                                "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N", "holds": bool(b < a)})  # fmt: skip
@@ -458,14 +463,16 @@ def markdown_report(doc: dict[str, Any]) -> str:
 
     def text(c) -> str:
         m = c["metrics"]["rms_force_error_N"]
-        out = _fmt(m["mean"], 3)
+        out = "no contact" if m["mean"] is None else _fmt(m["mean"], 3)
         if m["ci_low"] is not None:
             out += f" [{_fmt(m['ci_low'], 3)}, {_fmt(m['ci_high'], 3)}] · {_fmt(m['median'], 3)}"
         ended = round(c["metrics"]["terminated"]["mean"] * c["n_episodes"])
         return out + (f" ✗{ended}/{c['n_episodes']}" if ended else "")
 
     lines = ["RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
-             "✗k/n: k of n episodes terminated (unsafe force or unstable).", "",
+             "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
+             "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
+             "policy with a stiffness estimate).", "",
              "| scenario | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]  # fmt: skip
     for scenario in scenarios:
         lines.append(f"| {scenario} | " + " | ".join(text(cell[n, scenario]) if (n, scenario) in cell else "–"

@@ -11,6 +11,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from .evaluation import configuration_of  # noqa: E402
+
 #: line style per baseline; learned agents get thin solid lines in other colours
 STYLES = {
     "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
@@ -24,14 +26,17 @@ LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cya
 
 
 def _style(policy: str, order: list[str]) -> dict[str, Any]:
+    """A baseline's own style; learned agents one colour per configuration (its seeds share it)."""
     if policy in STYLES:
         return dict(STYLES[policy])
-    learned = [p for p in order if p not in STYLES]
-    return dict(color=LEARNED_COLORS[learned.index(policy) % len(LEARNED_COLORS)], ls="-", lw=1.1, label=policy)
+    configs = list(dict.fromkeys(configuration_of(p) for p in order if p not in STYLES))
+    color = LEARNED_COLORS[configs.index(configuration_of(policy)) % len(LEARNED_COLORS)]
+    return dict(color=color, ls="-", lw=1.1, label=policy)
 
 
 def _save(fig, out: Path, name: str) -> Path:
-    fig.tight_layout()
+    if fig.get_layout_engine() is None:
+        fig.tight_layout()
     path = out / name
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -164,7 +169,7 @@ def plot_randomized(rows, out: Path) -> Path:
                 ax.bar(x, np.mean(vals), width * 0.9, color=_style(policy, order)["color"],
                        alpha=1.0 if gi == 0 else 0.45, edgecolor="k", lw=0.5)  # fmt: skip
                 ax.plot(np.full(len(vals), x), vals, "k.", ms=3, alpha=0.6)
-        ax.set_xticks(range(len(order)), [p.replace("_", "\n") for p in order], fontsize=8)
+        ax.set_xticks(range(len(order)), [p.replace("_", " ") for p in order], fontsize=8, rotation=40, ha="right")
         ax.set_ylabel(label)
         ax.set_yscale("symlog", linthresh=1.0)  # position only reaches hundreds; keep the rest readable
         ax.grid(alpha=0.3, axis="y")
@@ -179,7 +184,7 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
     from rcforce_gym.tasks import NOMINAL_WALL_POINT
 
     order = list(dict.fromkeys(r["policy"] for r in rows))
-    fig, axes = plt.subplots(2, 2, figsize=(12, 8.4))
+    fig, axes = plt.subplots(2, 2, figsize=(14, 8.4), layout="constrained")
     drew = False
     for col, task in enumerate(("regulation", "tracking")):
         recs = _records(rows, f"tilted_{task}_{angle:+.1f}")
@@ -205,14 +210,15 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
         path_ax.plot(ref["position_desired"][:, 0], ref["position_desired"][:, 1], "k+", ms=8, markevery=max(1, len(ref["time"]) // 30),
                      label="reference")  # fmt: skip
         force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7, label="desired normal force")
-        path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)", aspect="equal")
+        path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)")
+        path_ax.set_aspect("equal", adjustable="datalim")  # true geometry, the panel filled
         force_ax.set(title=f"{task}: force along the true normal", xlabel="time (s)", ylabel="f·n (N)", ylim=(0, 40))
         for ax in (path_ax, force_ax):
             ax.grid(alpha=0.3)
     if not drew:
         plt.close(fig)
         return None
-    axes[0, 0].legend(fontsize=7, loc="lower left")
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="outside right upper")
     fig.suptitle(f"A wall tilted {angle} rad that the controllers are not told about")
     return _save(fig, out, "tilted.png")
 
@@ -252,7 +258,6 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
 
     import yaml
 
-    from .evaluation import configuration_of
     from .training import TERMINATED_RMS, baseline_validation
 
     curves: dict[str, list[tuple[str, np.ndarray]]] = {}
