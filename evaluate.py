@@ -78,14 +78,17 @@ def main(argv=None) -> int:
 
     episodes = 4 if args.quick else args.episodes
     specs = baseline_specs()
+    baseline_names = {s.name for s in specs}
+    # load only the shipped agents that will run (each load costs a quarter of a second)
+    shipped = [p for p in shipped_agent_dirs() if args.policies is None or p.name in args.policies]
     try:
-        specs += [learned_spec(p) for p in shipped_agent_dirs()]
+        specs += [learned_spec(p) for p in shipped]
         specs += [learned_spec(p) for p in args.model]
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     if args.policies:
-        known = {s.name for s in specs}
+        known = {s.name for s in specs} | baseline_names | {p.name for p in shipped_agent_dirs()}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
@@ -104,7 +107,7 @@ def main(argv=None) -> int:
     }
     doc = summary(rows, config)
     write_outputs(doc, out)
-    run_dirs = [*shipped_agent_dirs(), *(p for p in map(Path, args.model) if p.is_dir())]
+    run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
     figures = [] if args.no_plots else plot_all(rows, out, run_dirs)
     print_report(doc)
     print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}" + "".join(f", {f}" for f in figures))

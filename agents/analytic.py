@@ -47,16 +47,21 @@ class _AnalyticPolicy(Policy):
                 f"{base.config.residual_base!r} (a bounded v); make the env with residual_base='none'"
             )
         self._idx = {n: i for i, n in enumerate(base.observation_names)}
+        self._columns: dict[tuple[str, ...], list[int]] = {}  # names -> indices, built once per tuple
 
     def _obs(self, observation, *names):
         """Columns of ``observation`` (..., n_obs) by name, as float64 arrays (..., len(names))."""
-        o = np.asarray(observation, dtype=np.float64)
-        return o[..., [self._idx[n] for n in names]]
+        cols = self._columns.get(names)
+        if cols is None:
+            cols = self._columns[names] = [self._idx[n] for n in names]
+        return np.asarray(observation, dtype=np.float64)[..., cols]
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        # a diverged law (v infinite or NaN) saturates instead of handing the env a non-finite
-        # action: the env clips and flags it, and the episode ends as the law makes it end
-        action = np.nan_to_num(self.v_to_action(self.v(observation)), nan=0.0, posinf=2.0, neginf=-2.0)
+        action = self.v_to_action(self.v(observation))
+        if not np.isfinite(action).all():
+            # a diverged law (v infinite or NaN) saturates instead of handing the env a non-finite
+            # action: the env clips and flags it, and the episode ends as the law makes it end
+            action = np.nan_to_num(action, nan=0.0, posinf=2.0, neginf=-2.0)
         return action, state
 
     @staticmethod

@@ -55,7 +55,7 @@ def _records(rows, scenario):
 
 def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
     """Figs. 2 and 4: the tip's path in the plane, regulation and tracking."""
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), sharey=True, layout="constrained")
     order = list(dict.fromkeys(r["policy"] for r in rows))
     for ax, scenario, title in zip(axes, ("regulation", "tracking"), ("Regulation (Fig. 2)", "Tracking (Fig. 4)")):
         recs = _records(rows, scenario)
@@ -74,7 +74,7 @@ def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
         ax.set(title=title, xlabel="x (m)", xlim=(0.95, 1.6))
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("y (m)")
-    axes[1].legend(fontsize=8, loc="lower left")
+    fig.legend(*axes[1].get_legend_handles_labels(), fontsize=8, loc="outside right upper")
     return _save(fig, out, "path.png")
 
 
@@ -106,17 +106,25 @@ def plot_tracking_force(rows, out: Path) -> Path:
     recs = {p: r for p, r in _records(rows, "tracking").items() if p != "position_only"}
     order = list(dict.fromkeys(r["policy"] for r in rows))
     n = max(1, len(recs))
-    fig, axes = plt.subplots(n, 1, figsize=(8, 2.4 * n + 0.6), sharex=True, squeeze=False)
-    for ax, (policy, rec) in zip(axes[:, 0], recs.items()):
+    cols = 1 if n < 4 else 3
+    nrows = -(-n // cols)
+    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8), sharex=True, sharey=True,
+                             squeeze=False, layout="constrained")  # fmt: skip
+    for ax, (policy, rec) in zip(axes.flat, recs.items()):
         st = _style(policy, order)
-        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7, label="desired fd = 20 + 5 sin(2π(t − tc)) N")
+        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7)
         ax.plot(rec["time"], rec["force"], **st)
         _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
-        ax.set(ylabel="f (N)", title=st["label"] + (" — terminated ×" if rec.get("terminated") else ""))
+        ax.set_title(st["label"] + (" — terminated ×" if rec.get("terminated") else ""), fontsize=10)
         ax.grid(alpha=0.3)
-        ax.legend(fontsize=8, loc="lower right")
-    axes[-1, 0].set_xlabel("time (s)")
-    fig.suptitle("Force tracking (Figs. 5 and 6)")
+    for ax in axes.flat[n:]:
+        ax.set_visible(False)
+    for ax in axes[:, 0]:
+        ax.set_ylabel("f (N)")
+    for ax in axes[-1, :]:
+        ax.set_xlabel("time (s)")
+        ax.xaxis.set_tick_params(labelbottom=True)
+    fig.suptitle("Force tracking (Figs. 5 and 6); thin black: desired fd = 20 + 5 sin(2π(t − tc)) N")
     return _save(fig, out, "tracking_force.png")
 
 
