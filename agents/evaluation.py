@@ -482,8 +482,9 @@ def markdown_report(doc: dict[str, Any]) -> str:
         for c in doc["paper_claims"]:
             paper = "–" if c["paper"] is None else f"{c['paper']:g}"
             measured = "–" if c["measured"] is None else f"{c['measured']:.4g}"
+            detail = c["detail"].replace("|", "\\|")  # a literal | would end the Markdown cell
             lines.append(f"| {c['section']} | {c['claim']} | {paper} | {measured} | {'yes' if c['holds'] else 'no'} | "
-                         f"{c['detail']} |")  # fmt: skip
+                         f"{detail} |")  # fmt: skip
     return "\n".join(lines) + "\n"
 
 

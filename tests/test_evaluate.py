@@ -2,6 +2,7 @@
 
 import csv
 import json
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -83,7 +84,9 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     assert header.count("|") == len({c["configuration"] for c in doc["configurations"]}) + 2
     scenarios = {c["scenario"] for c in doc["configurations"]}
     assert {line.split("|")[1].strip() for line in lines if line.startswith("| ") and line != header} >= scenarios
-    assert sum(line.startswith("| 3") for line in lines) == len(doc["paper_claims"])
+    claim_rows = [line for line in lines if line.startswith("| 3")]
+    assert len(claim_rows) == len(doc["paper_claims"])
+    assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in claim_rows)  # six cells each, | escaped inside
 
 
 def test_two_runs_give_identical_metrics_json(quick_run):

@@ -199,7 +199,7 @@ def test_18_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
     plots.plot_paths(rows, tmp_path)
     plots.plot_regulation_force(rows, tmp_path)
     plots.plot_sensitivity(rows + sens, tmp_path)
-    labels = [t.get_text() for t in figures["path.png"].axes[1].get_legend().get_texts()]
+    labels = [t.get_text() for t in figures["path.png"].legends[0].get_texts()]  # the legend beside both panels
     assert any("terminated" in lab for lab in labels)
     assert any("fd = 20 N" in t.get_text() for t in figures["regulation_force.png"].axes[0].get_legend().get_texts())
     assert "reaction compensation" in figures["sensitivity.png"].axes[0].get_title()
