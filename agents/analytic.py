@@ -56,6 +56,11 @@ class _AnalyticPolicy(Policy):
             cols = self._columns[names] = [self._idx[n] for n in names]
         return np.asarray(observation, dtype=np.float64)[..., cols]
 
+    def _position_errors(self, o) -> tuple[np.ndarray, np.ndarray]:
+        """The tip's position error xd − x (m) and velocity error ẋd − ẋ (m/s), each (N, 2)."""
+        return (self._obs(o, "x_des", "y_des") - self._obs(o, "x", "y"),
+                self._obs(o, "x_dot_des", "y_dot_des") - self._obs(o, "x_dot", "y_dot"))  # fmt: skip
+
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         action = self.v_to_action(self.v(observation))
         if not np.isfinite(action).all():

@@ -58,8 +58,7 @@ class Impedance(_AnalyticPolicy):
     def v(self, observation):
         o, lead = self._batch(observation)
         g = self._env.position_gains
-        ep = self._obs(o, "x_des", "y_des") - self._obs(o, "x", "y")
-        ep_dot = self._obs(o, "x_dot_des", "y_dot_des") - self._obs(o, "x_dot", "y_dot")
+        ep, ep_dot = self._position_errors(o)
         ef = self._obs(o, "ef_x", "ef_y")
         fd = self._obs(o, "f_des_x", "f_des_y")
         norm = np.linalg.norm(fd, axis=-1, keepdims=True)
@@ -145,8 +144,7 @@ class Hybrid(_AnalyticPolicy):
     def v(self, observation):
         o, lead = self._batch(observation)
         g = self._env.position_gains
-        ep = self._obs(o, "x_des", "y_des") - self._obs(o, "x", "y")
-        ep_dot = self._obs(o, "x_dot_des", "y_dot_des") - self._obs(o, "x_dot", "y_dot")
+        ep, ep_dot = self._position_errors(o)
         xdd_des = self._obs(o, "x_ddot_des", "y_ddot_des")
         xdot = self._obs(o, "x_dot", "y_dot")
         force_accel = (self.kf * self._obs(o, "ef_x", "ef_y") + self.ki * self._obs(o, "int_ef_x", "int_ef_y")

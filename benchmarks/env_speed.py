@@ -63,8 +63,11 @@ def single_env(env: gym.Env, seconds: float, scale: float = 0.1) -> float:
 
 
 def vector_env(envs, seconds: float, n_act: int) -> float:
-    """Aggregate env steps/s of a Gymnasium vector env (autoreset inside)."""
-    envs.reset(seed=0)
+    """Aggregate env steps/s of a vector env, Gymnasium's or SB3's (both autoreset inside)."""
+    if isinstance(envs, gym.vector.VectorEnv):
+        envs.reset(seed=0)
+    else:  # SB3's VecEnv.reset takes no seed
+        envs.reset()
     actions = np.random.default_rng(0).uniform(-0.1, 0.1, (512, envs.num_envs, n_act)).astype(np.float32)
     k = [0]
 
@@ -73,18 +76,6 @@ def vector_env(envs, seconds: float, n_act: int) -> float:
         k[0] += 1
 
     return _timed(step, seconds, envs.num_envs)
-
-
-def sb3_env(venv, seconds: float, n_act: int) -> float:
-    venv.reset()
-    actions = np.random.default_rng(0).uniform(-0.1, 0.1, (512, venv.num_envs, n_act)).astype(np.float32)
-    k = [0]
-
-    def step():
-        venv.step(actions[k[0] % 512])
-        k[0] += 1
-
-    return _timed(step, seconds, venv.num_envs)
 
 
 def physics_ceiling(n: int, nthread: int, seconds: float) -> float:
@@ -138,7 +129,7 @@ def main(argv=None) -> dict:
               f"the native vector env is {native / sps:5.1f} x faster")  # fmt: skip
 
     venv = ContactForceSB3VecEnv(64)
-    res["sb3_n64"] = sb3_env(venv, sec, 2)
+    res["sb3_n64"] = vector_env(venv, sec, 2)
     print(f"SB3 adapter N = 64: {res['sb3_n64']:9.0f} env steps/s = {res['sb3_n64'] / reacher:6.2f} x Reacher-v5")
 
     res["ceiling"] = {f"t{t}": physics_ceiling(256, t, sec) for t in (1, 2)}
