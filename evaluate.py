@@ -78,7 +78,6 @@ def main(argv=None) -> int:
 
     episodes = 4 if args.quick else args.episodes
     specs = baseline_specs()
-    baseline_names = {s.name for s in specs}
     # load only the shipped agents that will run (each load costs a quarter of a second)
     shipped = [p for p in shipped_agent_dirs() if args.policies is None or p.name in args.policies]
     try:
@@ -88,7 +87,7 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     if args.policies:
-        known = {s.name for s in specs} | baseline_names | {p.name for p in shipped_agent_dirs()}
+        known = {s.name for s in specs} | {p.name for p in shipped_agent_dirs()}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
