@@ -248,6 +248,7 @@ def test_step_before_reset_or_after_the_end_raises():
         ({"render_mode": "ascii"}, "render_mode"),
     ],
 )
+@pytest.mark.filterwarnings("ignore:.*render_mode='ascii'")  # gym.make's own warning, before the env's error
 def test_bad_constructor_arguments_name_the_argument_and_range(kwargs, argument):
     with pytest.raises(ValueError, match=re.escape(argument)) as err:
         gym.make("ContactForce-v0", **kwargs)
