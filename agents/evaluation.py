@@ -53,16 +53,14 @@ REALISTIC_SENSOR = {
 CLAIM_VARIANTS = (("", "regulation", "tracking"),
                   ("100 N m torque limit", "torque_limited_regulation", "torque_limited_tracking"),
                   ("realistic sensor and 500 Hz loop", "sensor_regulation", "sensor_tracking"))  # fmt: skip
-#: metrics shown in the printed table
-TABLE_METRICS = ("overshoot_pct", "settling_time_s", "force_error_1s_N", "rms_force_error_N",
-                 "rms_tangential_error_m", "peak_torque_Nm", "terminated")  # fmt: skip
 #: scenarios whose per-step records are kept for the plots
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
 #: wall tilts (rad) of the tilted scenario (issue 12): the controllers are not told the normal
 TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
 #: every scenario group of the default benchmark
 GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")
-#: scenario arguments that may differ between the envs of one batch (given as reset options)
+#: scenario arguments that may differ between the envs of one batched core (given as per-env
+#: reset options; the rest must be equal within a core)
 PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
 SCENARIO_KWARGS = ("task", "randomize", "torque_limit", "control_frequency", "sensor_delay", "force_filter_hz",

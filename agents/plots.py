@@ -279,7 +279,7 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
             continue
         meta = json.loads((run / "agent.json").read_text()) if (run / "agent.json").exists() else {}
         name = meta.get("name", run.name)
-        data = np.array([[float(r["timesteps"]), float(r["rms_force_error_N"]), float(r["episode_return"])] for r in rows])
+        data = np.array([[float(r["timesteps"]), float(r["score"]), float(r["episode_return"])] for r in rows])
         curves.setdefault(configuration_of(name), []).append((name, data))
         first_run.setdefault(configuration_of(name), run)
     if not curves:

@@ -199,17 +199,16 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
     return kwargs
 
 
-#: the condition arguments a core can vary per env (the rest must be equal within one core)
-PER_ENV_KWARGS = ("task", "torque_limit")
-
-
 def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
     """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor`` and
-    optionally ``VecNormalize``.  Conditions that differ only in task and torque limit share one
-    batched core (per-env options); the others (another control rate or randomization) get their own."""
+    optionally ``VecNormalize``.  Conditions that differ only in per-env arguments (task, torque
+    limit: ``agents.evaluation.PER_ENV_OPTIONS``) share one batched core; the others (another
+    control rate or randomization) get their own."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
     from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
+
+    from .evaluation import PER_ENV_OPTIONS
 
     conditions = conf["conditions"]
     shares = np.array([c["share"] for c in conditions], dtype=float)
@@ -218,7 +217,7 @@ def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: b
     cores: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]] = {}
     for count, c in zip(counts, conditions):
         kwargs = part_kwargs(conf["env_kwargs"], c["env_kwargs"])
-        per_env = {k: kwargs.pop(k) for k in PER_ENV_KWARGS if k in kwargs}
+        per_env = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
         key = json.dumps(kwargs, sort_keys=True, default=str)
         cores.setdefault(key, (kwargs, []))[1].extend([per_env] * int(count))
     parts = [ContactForceSB3VecEnv(len(options), env_options=options, **kwargs) for kwargs, options in cores.values()]
@@ -265,10 +264,11 @@ def baseline_validation(run: str | Path, names=REFERENCE_BASELINES) -> dict[str,
 
 
 def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """Mean RMS force error (a terminated episode counts as TERMINATED_RMS), termination rate, return."""
+    """score: the mean RMS force error (N; a terminated episode, or one without contact, counts as
+    TERMINATED_RMS); the termination rate; the mean return."""
     rms = [TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows]
     return {"score": float(np.mean(rms)), "terminated": float(np.mean([r["terminated"] for r in rows])),
-            "rms_force_error_N": float(np.mean(rms)), "episode_return": float(np.mean([r["episode_return"] for r in rows]))}  # fmt: skip
+            "episode_return": float(np.mean([r["episode_return"] for r in rows]))}  # fmt: skip
 
 
 def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:

@@ -61,9 +61,9 @@ GRIDS = {
 
 def _policy_class(name: str):
     from agents.analytic import Parallel
-    from agents.classic import Admittance, Hybrid, Impedance
+    from agents.evaluation import CLASSIC
 
-    return {"parallel": Parallel, "impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}[name]
+    return {"parallel": Parallel, **CLASSIC}[name]
 
 
 def tune(policy: str = "parallel", progress: bool = True, grid: dict | None = None) -> list[dict]:

@@ -110,6 +110,18 @@ def inverse_kinematics(tip) -> np.ndarray:
     return np.stack([q1, q2], axis=-1)
 
 
+def _refuse_unknown(options: dict[str, Any], where: str) -> None:
+    """ValueError naming the keys of ``options`` that are not reset options."""
+    unknown = sorted(set(options) - set(RESET_OPTIONS))
+    if unknown:
+        raise ValueError(f"{where} has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
+
+
+def _check_option(where: str, key: str, value: Any) -> Any:
+    """A reset option's value, checked like the constructor's argument (``where`` names it)."""
+    return (START_SPEC if key == "start_position" else EPISODE_PARAMETERS[key]).check(where, value)
+
+
 def _for_env(key: str, value: Any, i: int, n: int) -> Any:
     """Env i's value of a reset option: one value for all envs, or a sequence with one per env."""
     per_env_ndim = 2 if key in ("force_bias", "start_position") else 1
@@ -455,12 +467,9 @@ class ContactForceCore:
         if len(env_options) != self.num_envs:
             raise ValueError(f"env_options must hold one dict per env ({self.num_envs}), got {len(env_options)}")
         for i, opts in enumerate(env_options):
-            unknown = sorted(set(opts) - set(RESET_OPTIONS))
-            if unknown:
-                raise ValueError(f"env_options[{i}] has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
+            _refuse_unknown(opts, f"env_options[{i}]")
             for key, value in opts.items():
-                spec = START_SPEC if key == "start_position" else EPISODE_PARAMETERS[key]
-                spec.check(f"env_options[{i}][{key!r}]", value)
+                _check_option(f"env_options[{i}][{key!r}]", key, value)
         return env_options
 
     def _episode_values(self, i: int, options: dict[str, Any]) -> tuple[dict[str, Any], np.ndarray]:
@@ -470,10 +479,11 @@ class ContactForceCore:
         values, start = draw(self.rngs[i], c.ranges, c.fixed, START_POSITION)
         merged = {**self.env_options[i], **{k: _for_env(k, v, i, self.num_envs) for k, v in options.items()}}
         for key, v in merged.items():
+            checked = _check_option(f"options[{key!r}]", key, v)
             if key == "start_position":
-                start = np.asarray(START_SPEC.check("options['start_position']", v), dtype=float)
+                start = np.asarray(checked, dtype=float)
             else:
-                values[key] = EPISODE_PARAMETERS[key].check(f"options[{key!r}]", v)
+                values[key] = checked
         where = "reset options" if merged else ""
         check_combination(values, c.force_limit, c.contact_threshold, where=where)
         normal = wall_axes(values["wall_normal_angle"])[0]
@@ -497,9 +507,7 @@ class ContactForceCore:
         n = self.num_envs
         ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
         options = dict(options or {})
-        unknown = sorted(set(options) - set(RESET_OPTIONS))
-        if unknown:
-            raise ValueError(f"reset options has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
+        _refuse_unknown(options, "reset options")
         # draw on new or saved generators, so that an invalid option leaves every env as it was
         rngs = list(self.rngs)
         for j, i in enumerate(ids):
