@@ -47,13 +47,13 @@ class _AnalyticPolicy(Policy):
                 f"{base.config.residual_base!r} (a bounded v); make the env with residual_base='none'"
             )
         self._idx = {n: i for i, n in enumerate(base.observation_names)}
-        self._columns: dict[tuple[str, ...], list[int]] = {}  # names -> indices, built once per tuple
+        self._columns: dict[tuple[str, ...], np.ndarray] = {}  # names -> indices, built once per tuple
 
     def _obs(self, observation, *names):
         """Columns of ``observation`` (..., n_obs) by name, as float64 arrays (..., len(names))."""
         cols = self._columns.get(names)
         if cols is None:
-            cols = self._columns[names] = [self._idx[n] for n in names]
+            cols = self._columns[names] = np.array([self._idx[n] for n in names], dtype=np.intp)
         return np.asarray(observation, dtype=np.float64)[..., cols]
 
     def _position_errors(self, o) -> tuple[np.ndarray, np.ndarray]:
@@ -159,6 +159,7 @@ class ReactionCompensation(_AnalyticPolicy):
                 raise ValueError(f"ReactionCompensation: {name} must be finite and > 0, got {g!r}")
         self.kfp, self.kfv, self.kfi = float(kfp), float(kfv), float(kfi)
         self.stiffness_estimate = float(stiffness_estimate)
+        self._gains_of = None  # the gains as (N,) arrays for the batch size last seen
         self._warn_if_unstable(base)
         if self.action_mode == "gains":
             if not np.isclose(base.stiffness_estimate, self.stiffness_estimate, rtol=1e-12):
@@ -221,13 +222,16 @@ class ReactionCompensation(_AnalyticPolicy):
             kw["stiffness_estimate"] = self.stiffness_estimate
         return kw
 
+    #: the observation columns the law reads, gathered in one indexing per call
+    LAW_INPUTS = ("ef_x", "ef_y", "int_ef_x", "int_ef_y", "f_dot_des_x", "f_dot_des_y", "x_dot", "y_dot", "f_x", "f_y")
+
     def v(self, observation):
         o, lead = self._batch(observation)
-        cols = lambda *names: self._obs(o, *names)  # noqa: E731
-        gains = (np.full(o.shape[0], g) for g in (self.kfp, self.kfv, self.kfi, self.stiffness_estimate))
-        v = control.reaction_compensation_v(cols("ef_x", "ef_y"), cols("int_ef_x", "int_ef_y"),
-                                            cols("f_dot_des_x", "f_dot_des_y"), cols("x_dot", "y_dot"),
-                                            cols("f_x", "f_y"), *gains)  # fmt: skip
+        x = self._obs(o, *self.LAW_INPUTS)
+        n = o.shape[0]
+        if self._gains_of is None or self._gains_of[0].shape[0] != n:
+            self._gains_of = [np.full(n, g) for g in (self.kfp, self.kfv, self.kfi, self.stiffness_estimate)]
+        v = control.reaction_compensation_v(x[:, 0:2], x[:, 2:4], x[:, 4:6], x[:, 6:8], x[:, 8:10], *self._gains_of)
         return v.reshape(lead + (2,))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):

@@ -127,11 +127,25 @@ def baseline_specs() -> list[PolicySpec]:
     ]
 
 
-def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
-    """A spec for a saved agent (a run folder or an SB3 model file)."""
+#: agents loaded in this process, by path, name and the files' modification times (a load costs
+#: about 0.6 s; a predict keeps no state, so one object serves every batch)
+_LOADED: dict[tuple, Any] = {}
+
+
+def _load(path: str | Path, name: str | None):
     from .learned import load_agent
 
-    agent = load_agent(path, name=name)  # fails early, naming the file, if it cannot be loaded
+    path = Path(path).resolve()
+    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    key = (str(path), name, tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
+    if key not in _LOADED:
+        _LOADED[key] = load_agent(path, name=name)
+    return _LOADED[key]
+
+
+def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
+    """A spec for a saved agent (a run folder or an SB3 model file)."""
+    agent = _load(path, name)  # fails early, naming the file, if it cannot be loaded
     params = {"path": str(path), "mode": agent.action_mode, "name": agent.name, "env_kwargs": agent.env_kwargs()}
     return PolicySpec(agent.name, "learned", params)
 
@@ -186,7 +200,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
 
 
 def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
-    """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process)."""
+    """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process: ``_LOADED``)."""
     if spec.kind == "position_only":
         return lambda env: PositionOnly(env, **spec.params)
     if spec.kind == "parallel":
@@ -198,10 +212,8 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == "learned":
-        from .learned import load_agent
-
         if spec.name not in loaded:
-            loaded[spec.name] = load_agent(spec.params["path"], name=spec.params.get("name"))
+            loaded[spec.name] = _load(spec.params["path"], spec.params.get("name"))
         return loaded[spec.name]
     raise ValueError(f"unknown policy kind {spec.kind!r}")
 

@@ -51,7 +51,20 @@ class LearnedPolicy(Policy):
         obs = np.asarray(observation, dtype=np.float32)
         if self.obs_normalizer is not None and self.obs_normalizer.norm_obs:
             obs = self.obs_normalizer.normalize_obs(obs).astype(np.float32)
-        return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        policy = self.model.policy
+        if not (deterministic and obs.ndim == 2 and obs.shape[1:] == policy.observation_space.shape):
+            return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
+        # a batch, deterministic: SB3's predict without its per-call checks and mode switch (about
+        # half of its time on this small network), the same arithmetic (tests hold them equal)
+        import torch
+
+        if policy.training:
+            policy.set_training_mode(False)
+        with torch.no_grad():
+            actions = policy._predict(torch.from_numpy(obs), deterministic=True).numpy()
+        space = policy.action_space
+        actions = policy.unscale_action(actions) if policy.squash_output else np.clip(actions, space.low, space.high)
+        return actions, state
 
     def env_kwargs(self) -> dict[str, Any]:
         return dict(self._env_kwargs)

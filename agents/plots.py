@@ -260,7 +260,8 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
     """Per configuration: validation RMS force error and return against env steps, each seed a thin
     line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv.
     With ``references`` the analytic baselines' scores on the same validation episodes are drawn
-    as horizontal lines (:func:`agents.training.baseline_validation`, a few seconds per run set)."""
+    as horizontal lines: agent.json's ``validation_baselines`` (train.py records them), else
+    computed (:func:`agents.training.baseline_validation`, a few seconds per run set)."""
     import csv
     import json
 
@@ -288,6 +289,10 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
     scores: dict[str, dict[str, float]] = {}
     by_episodes: dict[str, dict[str, float]] = {}  # configurations validated on the same episodes share them
     for config, run in first_run.items() if references else ():
+        meta = json.loads((run / "agent.json").read_text()) if (run / "agent.json").exists() else {}
+        if "validation_baselines" in meta:  # recorded by train.py beside the curve
+            scores[config] = meta["validation_baselines"]
+            continue
         conf = yaml.safe_load((run / "config.yml").read_text())
         key = json.dumps([conf["conditions"], conf["validation_episodes"]], sort_keys=True)
         scores[config] = by_episodes[key] if key in by_episodes else by_episodes.setdefault(key, baseline_validation(run))

@@ -385,6 +385,9 @@ def train(cfg: TrainConfig) -> Path:
         "shipped_model": f"{BEST_MODEL_FILE}: the lowest validation score (mean RMS force error, a terminated episode "
         f"counted as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples",
         "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
+        # the analytic laws on the same validation episodes, with the same code: the reference lines
+        # of the training-curve figure (computed after the clock stopped)
+        "validation_baselines": baseline_validation(run),
         "versions": package_versions(),
     }
     (run / AGENT_FILE).write_text(json.dumps(agent, indent=2))

@@ -40,10 +40,17 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     config = (run / "config.yml").read_text()
     assert "n_timesteps" not in config and "timesteps: 150" in config  # no stale budget beside the real one
     agent = load_agent(run)
-    assert agent.action_mode == "gains" and agent.env_kwargs()["frame_skip"] == 10
+    # the agent acts at the decision period it trained at (its YAML's frame skip)
+    assert agent.action_mode == "gains"
+    assert agent.env_kwargs()["frame_skip"] == load_hyperparams(algo, "gains")["env_kwargs"]["frame_skip"]
     obs = np.zeros(25, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == (3,) and np.all(np.abs(action) <= 1)
+    # the batch fast path gives SB3's own deterministic predict exactly (squashed or clipped)
+    batch = np.random.default_rng(0).normal(0.0, 3.0, (64, 25)).astype(np.float32)
+    expected, _ = agent.model.predict(agent.obs_normalizer.normalize_obs(batch).astype(np.float32), deterministic=True)
+    fast, _ = agent.predict(batch)
+    assert fast.shape == (64, 3) and np.array_equal(fast, expected)
 
 
 def test_same_seed_same_parameters(tmp_path):
