@@ -127,20 +127,23 @@ def baseline_specs() -> list[PolicySpec]:
     ]
 
 
-#: agents loaded in this process, by path, name and the files' modification times (a load costs
+#: agents loaded in this process, by path and the files' modification times (a load costs
 #: about 0.6 s; a predict keeps no state, so one object serves every batch)
 _LOADED: dict[tuple, Any] = {}
 
 
 def _load(path: str | Path, name: str | None):
-    from .learned import load_agent
+    from .learned import LearnedPolicy, load_agent
 
     path = Path(path).resolve()
     files = sorted(path.iterdir()) if path.is_dir() else [path]
-    key = (str(path), name, tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
+    key = (str(path), tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
     if key not in _LOADED:
-        _LOADED[key] = load_agent(path, name=name)
-    return _LOADED[key]
+        _LOADED[key] = load_agent(path)
+    agent = _LOADED[key]
+    if name is None or name == agent.name:
+        return agent
+    return LearnedPolicy(agent.model, agent.obs_normalizer, agent.env_kwargs(), name=name)  # another label, one model
 
 
 def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:

@@ -54,14 +54,23 @@ class LearnedPolicy(Policy):
         policy = self.model.policy
         if not (deterministic and obs.ndim == 2 and obs.shape[1:] == policy.observation_space.shape):
             return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
-        # a batch, deterministic: SB3's predict without its per-call checks and mode switch (about
-        # half of its time on this small network), the same arithmetic (tests hold them equal)
+        # a batch, deterministic: SB3's predict without its per-call checks and mode switch, and for
+        # a Gaussian actor-critic (PPO, A2C) the mean without building the distribution object
+        # (together about 3/4 of SB3's time on this small network); the same arithmetic, tests hold
+        # them equal
         import torch
+        from stable_baselines3.common.distributions import DiagGaussianDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
 
         if policy.training:
             policy.set_training_mode(False)
         with torch.no_grad():
-            actions = policy._predict(torch.from_numpy(obs), deterministic=True).numpy()
+            x = torch.from_numpy(obs)
+            if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
+                features = BaseModel.extract_features(policy, x, policy.pi_features_extractor)
+                actions = policy.action_net(policy.mlp_extractor.forward_actor(features)).numpy()
+            else:
+                actions = policy._predict(x, deterministic=True).numpy()
         space = policy.action_space
         actions = policy.unscale_action(actions) if policy.squash_output else np.clip(actions, space.low, space.high)
         return actions, state

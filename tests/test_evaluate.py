@@ -98,3 +98,25 @@ def test_bad_model_path_is_a_clear_error(tmp_path):
     res = subprocess.run([sys.executable, "evaluate.py", "--quick", "--model", str(tmp_path / "nope.zip"),
                           "--out", str(tmp_path / "o")], cwd=ROOT, capture_output=True, text=True, timeout=120)  # fmt: skip
     assert res.returncode != 0 and "nope.zip" in res.stderr
+
+
+def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_path, monkeypatch):
+    import os
+    import shutil
+
+    import agents.learned
+    from agents.evaluation import Scenario, learned_spec, run_benchmark, shipped_agent_dirs
+
+    folder = tmp_path / "agent"
+    shutil.copytree(shipped_agent_dirs()[0], folder)
+    loads = []
+    real = agents.learned.load_agent
+    monkeypatch.setattr(agents.learned, "load_agent", lambda *a, **k: loads.append(a) or real(*a, **k))
+    spec = learned_spec(folder)  # as evaluate.py makes it
+    rows = run_benchmark([spec], [Scenario("regulation", "regulation", {"task": "regulation"}, (0,))], progress=False)
+    assert len(rows) == 1 and len(loads) == 1  # the spec's check and the rollout share one load
+    assert learned_spec(folder, name="copy").name == "copy" and len(loads) == 1  # another label, the same model
+    model = folder / "best_model.zip"
+    os.utime(model, ns=(model.stat().st_atime_ns, model.stat().st_mtime_ns + 1_000_000_000))
+    learned_spec(folder)
+    assert len(loads) == 2  # a changed file is read again

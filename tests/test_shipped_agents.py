@@ -37,6 +37,9 @@ def test_three_seeds_of_each_configuration_ship_each_trained_within_600_s():
             size = sum(f.stat().st_size for f in SHIPPED[name].iterdir())
             assert size < 2_000_000, f"{name} is {size} bytes: ship only the best model and its statistics"
             assert (SHIPPED[name] / "curve.csv").exists(), name
+            # the training-curve figure's reference lines: the analytic laws on the same validation episodes
+            refs = meta["validation_baselines"]
+            assert set(refs) == {"reaction_compensation", "parallel"} and all(np.isfinite(list(refs.values()))), name
 
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
