@@ -7,7 +7,7 @@ n_envs: 32
 env_id: ContactForce-v0
 env_kwargs:
   action_mode: residual
-  frame_skip: 10
+  frame_skip: 5
 conditions:
 - name: regulation
   share: 0.3

@@ -7,20 +7,20 @@ n_envs: 32
 env_id: ContactForce-v0
 env_kwargs:
   action_mode: residual
-  frame_skip: 10
+  frame_skip: 5
 conditions:
 - name: regulation
   share: 0.3
   env_kwargs:
     task: regulation
-    randomize: &id001
-      wall_position: &id002
+    randomize:
+      wall_position:
       - 1.1
       - 1.25
-      wall_stiffness: &id003
+      wall_stiffness:
       - 50.0
       - 600.0
-      force_target: &id004
+      force_target:
       - 10.0
       - 20.0
       force_noise_std:
@@ -31,27 +31,72 @@ conditions:
   share: 0.3
   env_kwargs:
     task: tracking
-    randomize: *id001
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
 - name: torque_limited_regulation
   share: 0.1
   env_kwargs:
     task: regulation
-    randomize: *id001
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
     torque_limit: 100.0
 - name: torque_limited_tracking
   share: 0.1
   env_kwargs:
     task: tracking
-    randomize: *id001
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
     torque_limit: 100.0
 - name: sensor_regulation
   share: 0.1
   env_kwargs:
     task: regulation
-    randomize: &id005
-      wall_position: *id002
-      wall_stiffness: *id003
-      force_target: *id004
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
       force_noise_std:
       - 0.0
       - 0.1
@@ -70,7 +115,29 @@ conditions:
   share: 0.1
   env_kwargs:
     task: tracking
-    randomize: *id005
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.1
+      start_offset: 0.05
+      sensor_delay:
+      - 0
+      - 2
+      force_filter_hz:
+      - 100.0
+      - 1000.0
+      force_bias:
+      - -0.02
+      - 0.02
     control_frequency: 500.0
 hyperparams:
   policy: MlpPolicy
