@@ -78,7 +78,7 @@ def main(argv=None) -> int:
 
     episodes = 4 if args.quick else args.episodes
     specs = baseline_specs()
-    # load only the shipped agents that will run (each load costs a quarter of a second)
+    # load only the shipped agents that will run (each load costs about 0.6 s)
     shipped = [p for p in shipped_agent_dirs() if args.policies is None or p.name in args.policies]
     try:
         specs += [learned_spec(p) for p in shipped]

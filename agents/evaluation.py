@@ -202,7 +202,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     return kwargs
 
 
-def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
+def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
     """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process: ``_LOADED``)."""
     if spec.kind == "position_only":
         return lambda env: PositionOnly(env, **spec.params)
@@ -215,9 +215,7 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float, loaded: dict):
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == "learned":
-        if spec.name not in loaded:
-            loaded[spec.name] = _load(spec.params["path"], spec.params.get("name"))
-        return loaded[spec.name]
+        return _load(spec.params["path"], spec.params.get("name"))
     raise ValueError(f"unknown policy kind {spec.kind!r}")
 
 
@@ -245,7 +243,6 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         per_job.append({k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs})
         groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
-    loaded: dict[str, Any] = {}
     results: list[list | None] = [None] * len(jobs)
     for key, members in groups.items():
         batch = []
@@ -255,7 +252,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             options = dict(per_job[j])
             if spec.learned and spec.has_stiffness_estimate:
                 options["stiffness_estimate"] = khat
-            batch.append(BatchMember(_policy_factory(spec, khat, loaded), scenario.seeds, options or None))
+            batch.append(BatchMember(_policy_factory(spec, khat), scenario.seeds, options or None))
         for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):
             results[j] = res
     bar.close()

@@ -271,6 +271,7 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
 
     curves: dict[str, list[tuple[str, np.ndarray]]] = {}
     first_run: dict[str, Path] = {}
+    recorded: dict[str, dict[str, float] | None] = {}  # agent.json's validation_baselines, per configuration
     for run in map(Path, run_dirs):
         if not (run / "curve.csv").exists():
             continue
@@ -283,15 +284,15 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
         data = np.array([[float(r["timesteps"]), float(r["score"]), float(r["episode_return"])] for r in rows])
         curves.setdefault(configuration_of(name), []).append((name, data))
         first_run.setdefault(configuration_of(name), run)
+        recorded.setdefault(configuration_of(name), meta.get("validation_baselines"))
     if not curves:
         return None
     # the baselines on each configuration's validation episodes (runs of one configuration share them)
     scores: dict[str, dict[str, float]] = {}
     by_episodes: dict[str, dict[str, float]] = {}  # configurations validated on the same episodes share them
     for config, run in first_run.items() if references else ():
-        meta = json.loads((run / "agent.json").read_text()) if (run / "agent.json").exists() else {}
-        if "validation_baselines" in meta:  # recorded by train.py beside the curve
-            scores[config] = meta["validation_baselines"]
+        if recorded[config] is not None:  # recorded by train.py beside the curve
+            scores[config] = recorded[config]
             continue
         conf = yaml.safe_load((run / "config.yml").read_text())
         key = json.dumps([conf["conditions"], conf["validation_episodes"]], sort_keys=True)
