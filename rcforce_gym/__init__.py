@@ -7,7 +7,7 @@
 
 from gymnasium.envs.registration import register, registry
 
-from .core import OBSERVATION_NAMES  # noqa: F401
+from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES  # noqa: F401
 from .env import ContactForceEnv  # noqa: F401
 from .vector import ContactForceVectorEnv  # noqa: F401
 

@@ -11,6 +11,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from . import actions, control
 from .parameters import (
     EPISODE_PARAMETERS,
@@ -57,6 +59,7 @@ class EnvConfig:
     torque_limit: float | None
     force_limit: float
     contact_threshold: float
+    observe_loop: bool = False
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     position_gains: control.PositionGains = field(default_factory=control.PositionGains)
 
@@ -125,6 +128,7 @@ def make_config(
     randomize: bool | dict = False,
     force_limit: float = 200.0,
     contact_threshold: float = 0.1,
+    observe_loop: bool = False,
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -133,6 +137,8 @@ def make_config(
     residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_contact_scale", residual_contact_scale)
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
+    if not isinstance(observe_loop, (bool, np.bool_)):
+        raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
     task = EPISODE_PARAMETERS["task"].check("task", task)
     force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
@@ -190,4 +196,5 @@ def make_config(
         torque_limit=torque_limit,
         force_limit=force_limit,
         contact_threshold=contact_threshold,
+        observe_loop=bool(observe_loop),
     )

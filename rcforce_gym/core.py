@@ -62,6 +62,14 @@ OBSERVATION_NAMES = (
     "contact",                       # 1 while a contact force is sensed, else 0
 )  # fmt: skip
 OBS_INDEX = {n: i for i, n in enumerate(OBSERVATION_NAMES)}
+#: With ``observe_loop=True``, entries appended to the observation: the controller's own loop, which
+#: any implementation knows (not the wall, the noise or the bias): a learner can tell a fast clean
+#: loop from a slow, delayed, filtered one, on which other gains are stable.
+LOOP_OBSERVATION_NAMES = (
+    "control_period",                # T, s
+    "sensor_delay",                  # pure delay of the force reading, control steps
+    "filter_alpha",                  # the force low-pass's α = 1 − exp(−2π fc T); 1 = no filter
+)  # fmt: skip
 #: One record per env of what the last control step measured and computed (SI units).
 NOW_DTYPE = np.dtype([
     ("q", "f8", 2), ("qdot", "f8", 2), ("position", "f8", 2), ("velocity", "f8", 2), ("wall_force", "f8", 2),
@@ -386,6 +394,8 @@ class ContactForceCore:
         self.now = np.zeros(n, dtype=NOW_DTYPE)
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
+        self.loop_obs = np.zeros((n, len(LOOP_OBSERVATION_NAMES)), dtype=np.float32)
+        self.loop_obs[:, 0] = self.period
         self._refresh_derived(np.arange(n))
         self._bind_kernel_arguments()
 
@@ -437,6 +447,18 @@ class ContactForceCore:
         """(N, 3) the gains-mode law's kfp, kfv, kfi."""
         return self.ep["gains"]
 
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Name of every observation entry: ``OBSERVATION_NAMES``, then with ``observe_loop`` the loop's."""
+        return OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if self.config.observe_loop else ())
+
+    def observation(self) -> np.ndarray:
+        """(N, n_obs) float32, a fresh copy: each env's latest observation (with ``observe_loop``, the
+        loop's entries appended)."""
+        if self.config.observe_loop:
+            return np.concatenate([self.now["obs"], self.loop_obs], axis=1)
+        return self.now["obs"].copy()
+
     # --- per-episode parameters ------------------------------------------------------------------
     def _refresh_derived(self, ids) -> None:
         """The kernels' per-episode values of envs ``ids``, from their physical parameters."""
@@ -452,6 +474,8 @@ class ContactForceCore:
         e["bias"][ids] = p["force_bias"][ids]
         e["alpha"][ids] = sensor.filter_coefficient(p["force_filter_hz"][ids], self.period)
         e["delay"][ids] = p["sensor_delay"][ids]
+        self.loop_obs[ids, 1] = p["sensor_delay"][ids]
+        self.loop_obs[ids, 2] = e["alpha"][ids]
         tasks_ = [TASKS[name] for name in p["task"][ids]]
         e["task"][ids] = [t.parameters for t in tasks_]
         e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
@@ -601,5 +625,5 @@ class ContactForceCore:
             if not running:
                 break
         reward, terminated, truncated, unstable, unsafe, terms = _end(step, c.reward_weights.termination, self.needs_reset)
-        return StepResult(self.now["obs"].copy(), reward, terminated, truncated, unstable, unsafe, terms, substeps,
+        return StepResult(self.observation(), reward, terminated, truncated, unstable, unsafe, terms, substeps,
                           step["count"].copy())  # fmt: skip

@@ -11,7 +11,7 @@ from gymnasium.error import ResetNeeded
 
 from . import actions
 from .config import make_config
-from .core import OBSERVATION_NAMES, ContactForceCore, StepResult
+from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES, ContactForceCore, StepResult
 from .sensor import SENSOR_RANGE
 from .reward import REWARD_TERMS
 
@@ -36,13 +36,19 @@ OBSERVATION_BOUNDS = _bounds(
     (("ef_x", "ef_y"), (-2.0e4, 2.0e4)),
     (("int_ef_x", "int_ef_y"), (-1.0e5, 1.0e5)),
     (("contact",), (0.0, 1.0)),
+    # observe_loop: the control period's and the delay's valid ranges; α of a first-order low-pass
+    (("control_period",), (1.0e-4, 0.1)),
+    (("sensor_delay",), (0.0, 100.0)),
+    (("filter_alpha",), (0.0, 1.0)),
 )
 
 
-def observation_space() -> spaces.Box:
-    """The single env's observation space: finite physical bounds, each one a guarantee."""
-    low = np.array([OBSERVATION_BOUNDS[n][0] for n in OBSERVATION_NAMES], dtype=np.float32)
-    high = np.array([OBSERVATION_BOUNDS[n][1] for n in OBSERVATION_NAMES], dtype=np.float32)
+def observation_space(observe_loop: bool = False) -> spaces.Box:
+    """The single env's observation space: finite physical bounds, each one a guarantee; with
+    ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow."""
+    names = OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ())
+    low = np.array([OBSERVATION_BOUNDS[n][0] for n in names], dtype=np.float32)
+    high = np.array([OBSERVATION_BOUNDS[n][1] for n in names], dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 
@@ -82,7 +88,7 @@ class PhysicalActions:
     @property
     def observation_names(self) -> tuple[str, ...]:
         """Name of every observation entry (see the Observation Space table)."""
-        return OBSERVATION_NAMES
+        return self.core.observation_names
 
     @property
     def position_gains(self):
@@ -212,10 +218,17 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | 20–21 | ef_x, ef_y = fd − f (sensed) | N |
     | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, one control period) | N s |
     | 24 | contact: 1 while the sensed normal force exceeds the contact threshold | – |
+    | 25 | control_period (``observe_loop=True`` only) | s |
+    | 26 | sensor_delay (``observe_loop=True`` only) | control steps |
+    | 27 | filter_alpha = 1 − exp(−2π ``force_filter_hz`` T), 1 without a filter (``observe_loop=True`` only) | – |
 
     The force, ef and ∫ef come from the force sensor model (bias, noise, saturation at ±1e4 N,
     low-pass, delay: see ``rcforce_gym.sensor``); the reward and the metrics use the true force.
     Every entry has a finite physical bound (``OBSERVATION_BOUNDS`` says why each holds).
+    ``observe_loop=True`` appends the controller's own loop (entries 25–27): what any
+    implementation knows of itself, not of the wall, the noise or the bias.  Laws that are best
+    on a clean 1 kHz loop destabilize a 500 Hz delayed, filtered one, so an agent that trains on
+    both needs to tell them apart (the gains agents observe it).
 
     ## Rewards
 
@@ -291,6 +304,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``randomize`` | False | – | False, True or a dict of ranges | per-reset randomization (``rcforce_gym.parameters``) |
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
+    | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
     | ``height`` | 480 | px | ≥ 1 | render height |
@@ -334,6 +348,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         randomize: bool | dict = False,
         force_limit: float = 200.0,
         contact_threshold: float = 0.1,
+        observe_loop: bool = False,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -350,7 +365,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,
             torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,
             sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
-            force_limit=force_limit, contact_threshold=contact_threshold,
+            force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
         )  # fmt: skip
         from .rendering import RenderSettings
 
@@ -368,7 +383,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         self.contact_threshold = c.contact_threshold
         self.reward_weights = c.reward_weights
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
-        self.observation_space = observation_space()
+        self.observation_space = observation_space(c.observe_loop)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
         self._renderer = None
         self._ended = None  # None before the first reset, else whether the episode has ended
@@ -390,7 +405,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         self.core.rngs[0] = self.np_random  # the core draws from the env's own generator
         self.core.reset(options=options)
         self._ended = False
-        return self.core.now["obs"][0].copy(), self._info(None)
+        return self.core.observation()[0], self._info(None)
 
     def step(self, action):
         if self._ended is None:

@@ -22,7 +22,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from .config import make_config
-from .core import OBSERVATION_NAMES, ContactForceCore
+from .core import ContactForceCore
 from .env import observation_space, validate_actions
 from .vector import check_nthread, check_num_envs
 
@@ -45,10 +45,10 @@ class ContactForceSB3VecEnv(VecEnv):
         self.core = ContactForceCore(self.config, num_envs, check_nthread(nthread), env_options)
         self.render_mode = None
         self.action_mode = self.config.action_mode
-        self.observation_names = OBSERVATION_NAMES
+        self.observation_names = self.core.observation_names
         self.dt = self.config.control_period * self.config.frame_skip
         action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
-        super().__init__(num_envs, observation_space(), action_space)
+        super().__init__(num_envs, observation_space(self.config.observe_loop), action_space)
         self._actions: np.ndarray | None = None
 
     # --- VecEnv API ---------------------------------------------------------------------------------
@@ -61,7 +61,7 @@ class ContactForceSB3VecEnv(VecEnv):
         self._reset_seeds()
         self._reset_options()
         self.reset_infos = [{} for _ in range(self.num_envs)]
-        return self.core.now["obs"].copy()
+        return self.core.observation()
 
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = validate_actions(actions, (self.num_envs, *self.action_space.shape), self.action_mode,
@@ -83,7 +83,7 @@ class ContactForceSB3VecEnv(VecEnv):
                 infos[i]["sim_unstable"] = bool(result.sim_unstable[i])
                 infos[i]["unsafe_force"] = bool(result.unsafe_force[i])
             self.core.reset(done_ids)  # each env's generator continues
-            obs[done_ids] = self.core.now["obs"][done_ids]
+            obs[done_ids] = self.core.observation()[done_ids]
         return obs, result.reward.astype(np.float32), dones, infos
 
     def close(self) -> None:

@@ -101,7 +101,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
         self._render_settings.check_camera(self.core.physics.model)
-        self.single_observation_space = observation_space()
+        self.single_observation_space = observation_space(self.config.observe_loop)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -131,7 +131,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         self.core.reset(ids, None if seeds is None else [seeds[i] for i in ids], options)
         self._autoreset[ids] = False
         self._started = True
-        return self.core.now["obs"].copy(), self._infos(None)
+        return self.core.observation(), self._infos(None)
 
     def step(self, actions):
         if not self._started:

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import torch
 
+import rcforce_gym
 from agents.learned import load_agent
 from agents.training import TrainConfig, load_hyperparams, resolve, train
 
@@ -43,11 +44,14 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     # the agent acts at the decision period it trained at (its YAML's frame skip)
     assert agent.action_mode == "gains"
     assert agent.env_kwargs()["frame_skip"] == load_hyperparams(algo, "gains")["env_kwargs"]["frame_skip"]
-    obs = np.zeros(25, dtype=np.float32)
+    # it observes what its YAML says (the gains YAML: the loop's entries too)
+    n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(load_hyperparams(algo, "gains")["env_kwargs"].get("observe_loop"))
+    assert agent.model.observation_space.shape == (n_obs,) and agent.env_kwargs().get("observe_loop", False) == (n_obs > 25)
+    obs = np.zeros(n_obs, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == (3,) and np.all(np.abs(action) <= 1)
     # the batch fast path gives SB3's own deterministic predict exactly (squashed or clipped)
-    batch = np.random.default_rng(0).normal(0.0, 3.0, (64, 25)).astype(np.float32)
+    batch = np.random.default_rng(0).normal(0.0, 3.0, (64, n_obs)).astype(np.float32)
     expected, _ = agent.model.predict(agent.obs_normalizer.normalize_obs(batch).astype(np.float32), deterministic=True)
     fast, _ = agent.predict(batch)
     assert fast.shape == (64, 3) and np.array_equal(fast, expected)
