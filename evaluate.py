@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     shipped = [p for p in shipped_agent_dirs() if args.policies is None or p.name in args.policies]
     try:
         specs += [learned_spec(p) for p in shipped]
-        specs += [learned_spec(p) for p in args.model]
+        models = [learned_spec(p) for p in args.model]
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -92,6 +92,7 @@ def main(argv=None) -> int:
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
         specs = [s for s in specs if s.name in args.policies]
+    specs += models  # a --model always runs, beside the policies chosen
     scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]
 
     rows = run_benchmark(specs, scenarios, nthread=args.nthread)

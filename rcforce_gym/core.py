@@ -314,7 +314,8 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         normal_force = f0 * e.normal[0] + f1 * e.normal[1]
         goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
         e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
-        terms = reward.reward_terms_at(normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], weights)
+        terms = reward.reward_terms_at(normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], e.force_phase,
+                                       weights)  # fmt: skip
         for j in range(3):
             r.terms[j] += terms[j]
         r.count += 1

@@ -2,17 +2,23 @@
 
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
-- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²), e_f = f_goal − f_n: the true
-  normal force against fd after contact and against the target force before it, so staying off
-  the wall is not free; the wide kernel rewards approaching the wall from afar.  (A third, 0.5 N
-  kernel for precision was tried: the gains agents it trained had a higher validation RMS error.)
+- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − 2 min((e_f / 2 N)², 100) σ,
+  e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
+  before it, so staying off the wall is not free; the wide kernel rewards approaching the wall
+  from afar.  The quadratic part (σ = 1 once contact is sensed, the phase the RMS force error
+  metric measures) makes the return track that metric: the kernels saturate above a few newtons,
+  so a slow force rise or a 25 % overshoot at the impact, which is most of an episode's RMS error,
+  cost a learner almost nothing without it (a gains agent trained on the kernels alone scored the
+  same return as a law with 0.55 N less RMS error on the nominal wall).  It is capped at e_f = 20 N,
+  the step of fd at contact.  (A third, 0.5 N kernel for precision was tried earlier: the gains
+  agents it trained had a higher validation RMS error.)
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
 - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
   little and sustained large torque costs up to 0.1.
 
-Each control step's reward lies in [−0.4, 0.9].
+Each control step's reward lies in [−200.4, 0.9].
 """
 
 from __future__ import annotations
@@ -38,14 +44,17 @@ class RewardWeights:
     torque: float = 0.1
     torque_scale: float = 200.0  #: N m
     termination: float = 50.0
+    force_error: float = 2.0  #: weight of the quadratic force error after contact
+    force_error_cap: float = 100.0  #: its cap on (e_f / force_scale)²
 
     def as_array(self) -> np.ndarray:
-        """(force, force_scale, position, position_scale, position_range, torque, torque_scale), for kernels."""
+        """(force, force_scale, position, position_scale, position_range, torque, torque_scale, force_error,
+        force_error_cap), for kernels."""
         return np.array([self.force, self.force_scale, self.position, self.position_scale, self.position_range,
-                         self.torque, self.torque_scale])  # fmt: skip
+                         self.torque, self.torque_scale, self.force_error, self.force_error_cap])  # fmt: skip
 
 
-def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w: RewardWeights) -> np.ndarray:
+def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, force_phase, w: RewardWeights) -> np.ndarray:
     """(N, 3): the force, position and torque terms of one control step for N envs.
 
     Args:
@@ -54,17 +63,21 @@ def reward_terms(normal_force, goal_force, force_target, tangential_error, torqu
         force_target: the episode's target force (N,), N.
         tangential_error: reference minus tip position along the wall tangent (N,), m.
         torque: applied joint torques (N, 2), N m.
+        force_phase: (N,) bool, contact has been sensed (σ of the quadratic force error).
         w: weights and scales.
     """
-    return _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w.as_array())
+    return _reward_terms(normal_force, goal_force, force_target, tangential_error, torque,
+                         np.asarray(force_phase, dtype=bool), w.as_array())  # fmt: skip
 
 
 @jit
-def reward_terms_at(normal_force, goal_force, force_target, tangential_error, tau0, tau1, w):
+def reward_terms_at(normal_force, goal_force, force_target, tangential_error, tau0, tau1, force_phase, w):
     """One env's (r_force, r_position, r_torque); ``w`` is :meth:`RewardWeights.as_array`."""
     err = goal_force - normal_force
     e_f, e_wide = err / w[1], err / force_target
     r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
+    if force_phase:
+        r_force -= w[7] * min(e_f * e_f, w[8])
     e_t = tangential_error / w[3]
     r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
     u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])
@@ -72,10 +85,11 @@ def reward_terms_at(normal_force, goal_force, force_target, tangential_error, ta
 
 
 @jit
-def _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, w):
+def _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, force_phase, w):
     n = normal_force.shape[0]
     out = np.empty((n, 3))
     for i in range(n):
         out[i, 0], out[i, 1], out[i, 2] = reward_terms_at(normal_force[i], goal_force[i], force_target[i],
-                                                          tangential_error[i], torque[i, 0], torque[i, 1], w)  # fmt: skip
+                                                          tangential_error[i], torque[i, 0], torque[i, 1],
+                                                          force_phase[i], w)  # fmt: skip
     return out

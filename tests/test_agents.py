@@ -230,3 +230,30 @@ def test_at_angle_zero_the_walls_frame_is_x_and_y():
         tangential.append(info["position_desired"][1] - info["position"][1])
         done = te or tr
     assert np.array_equal(res.record["force"], forces) and np.array_equal(res.record["tangential_error"], tangential)
+
+
+class _ConstantGains:
+    """One gains-mode action at every step (a fixed law of the poles box)."""
+
+    action_mode = "gains"
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.action.copy(), None
+
+
+def test_the_fast_clean_loop_law_fails_the_sensor_loop():
+    """Why the gains agents observe the loop (README, observe_loop): the fixed law of poles
+    (500 rad/s, ζ 1.0, p 1.5 1/s) beats RC on the clean 1 kHz loop, and on the 500 Hz sensor loop
+    (delay, filter, bias) never touches the wall: no fixed law serves both."""
+    from agents.evaluation import REALISTIC_SENSOR
+
+    fast = _ConstantGains((1.0, 0.59, -0.3))
+    for task in ("regulation", "tracking"):
+        law = evaluate(fast, {"action_mode": "gains", "frame_skip": 5, "task": task}, [0])[0].metrics
+        rc = evaluate(ReactionCompensation, {"task": task, **ENV_KWARGS}, [0])[0].metrics
+        assert law["rms_force_error_N"] < 0.92 * rc["rms_force_error_N"], task  # 0.725 vs 0.820 N, 0.504 vs 0.570 N
+        sensor = evaluate(fast, {"action_mode": "gains", "frame_skip": 2, "task": task, **REALISTIC_SENSOR}, [0])[0].metrics
+        assert sensor["contact_time_s"] is None and sensor["rms_tangential_error_m"] > 0.1, task

@@ -107,3 +107,55 @@ def test_reaction_compensation_winds_up_on_a_biased_sensor():
 
     biased = evaluate(ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0])[0]
     assert biased.metrics["terminated"] or biased.metrics["rms_tangential_error_m"] > 0.01
+
+
+def test_observe_loop_appends_the_loop_and_changes_nothing_else():
+    """observe_loop=True: the observation ends with T (s), the delay (control steps) and the
+    filter's α, per episode as randomized; the 25 entries before them are those without it."""
+    ranges = {"sensor_delay": (0, 3), "force_filter_hz": (50.0, 400.0)}
+    kwargs = dict(action_mode="gains", control_frequency=500.0, randomize=ranges, frame_skip=5)
+    plain, looped = gym.make("ContactForce-v0", **kwargs), gym.make("ContactForce-v0", observe_loop=True, **kwargs)
+    assert looped.observation_space.shape == (len(rcforce_gym.OBSERVATION_NAMES) + 3,)
+    assert looped.unwrapped.observation_names[-3:] == rcforce_gym.LOOP_OBSERVATION_NAMES
+    seen = set()
+    for seed in range(6):
+        a, _ = plain.reset(seed=seed)
+        b, _ = looped.reset(seed=seed)
+        core = looped.unwrapped.core
+        delay, cutoff = int(core.params["sensor_delay"][0]), float(core.params["force_filter_hz"][0])
+        seen.add(delay)
+        expected = [0.002, delay, 1.0 - np.exp(-2.0 * np.pi * cutoff * 0.002)]
+        for _ in range(3):
+            assert np.array_equal(a, b[:25]) and looped.observation_space.contains(b)
+            np.testing.assert_allclose(b[25:], expected, rtol=1e-6)
+            action = np.full(3, 0.2 * seed - 0.5)
+            a, *_ = plain.step(action)
+            b, *_ = looped.step(action)
+    assert len(seen) > 1  # the delay was drawn per episode
+    # no filter: α = 1; a bad value names the argument
+    obs, _ = gym.make("ContactForce-v0", observe_loop=True).reset(seed=0)
+    np.testing.assert_array_equal(obs[25:], np.array([0.001, 0.0, 1.0], dtype=np.float32))
+    with pytest.raises(ValueError, match="observe_loop"):
+        gym.make("ContactForce-v0", observe_loop="yes")
+
+
+def test_observe_loop_in_the_batched_interfaces():
+    """The vector env and the SB3 adapter (including its terminal and reset observations) carry the loop."""
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    from rcforce_gym.vector import ContactForceVectorEnv
+
+    venv = ContactForceVectorEnv(3, observe_loop=True, sensor_delay=2)
+    obs, _ = venv.reset(seed=0)
+    assert obs.shape == (3, 28) and venv.single_observation_space.shape == (28,)
+    np.testing.assert_array_equal(obs[:, 25:], np.tile(np.float32([0.001, 2.0, 1.0]), (3, 1)))
+    sb3 = ContactForceSB3VecEnv(2, observe_loop=True, action_mode="torque", torque_base="none", frame_skip=100)
+    sb3.seed(0)
+    assert sb3.reset().shape == (2, 28) and sb3.observation_space.shape == (28,)
+    for _ in range(25):  # a full-torque push ends the episodes: terminal and fresh observations both carry the loop
+        obs, _, dones, infos = sb3.step(np.ones((2, 2)))
+        assert obs.shape == (2, 28) and np.all(obs[:, 25] == np.float32(0.001))
+        if dones.any():
+            assert infos[int(np.flatnonzero(dones)[0])]["terminal_observation"].shape == (28,)
+            break
+    else:
+        raise AssertionError("the push never ended an episode")
