@@ -232,9 +232,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     ## Rewards
 
-    Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−200.4, 0.9]:
+    Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−50.4, 0.9]:
 
-    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − 2 min((e_f / 2 N)², 100) σ,
+    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − 2 min((e_f / 2 N)², 25) σ,
       e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
       force before it, so staying off the wall is not free, and the wide kernel rewards
       approaching it.  The quadratic part (σ = 1 once contact is sensed) is what makes the return
@@ -247,7 +247,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
       little and sustained large torque costs up to 0.1.
 
     The reward of a ``step`` is the **mean** over its ``frame_skip`` control steps, so its range
-    [−200.4, 0.9] does not depend on ``frame_skip``; on the step that ends the episode for an unsafe
+    [−50.4, 0.9] does not depend on ``frame_skip``; on the step that ends the episode for an unsafe
     force or an unstable simulation, ``reward_termination`` = −50 is added.  The terms are in
     ``info`` and sum to the reward.
 

@@ -94,7 +94,7 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         terms = [v for k, v in info.items() if k.startswith("reward_")]
         assert len(terms) == 4 and r == pytest.approx(sum(terms), abs=1e-12)
         dense = r - info["reward_termination"]
-        assert -200.4 - 1e-12 <= dense <= 0.9 + 1e-12  # the mean over the control steps of the step
+        assert -50.4 - 1e-12 <= dense <= 0.9 + 1e-12  # the mean over the control steps of the step
         if te or tr:
             env.reset()
             continue
@@ -106,7 +106,7 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
 
 
 def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact():
-    """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − 2 min((e/2)², 100) σ, e against the target
+    """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − 2 min((e/2)², 25) σ, e against the target
     before contact and fd after it; σ switches on with the first sensed contact."""
     env = gym.make("ContactForce-v0", action_mode="gains")
     _, info = env.reset(seed=0)
@@ -118,7 +118,7 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact():
         fn = float(np.dot(info["force_true"], info["wall_normal"]))
         goal = float(np.dot(info["force_desired"], info["wall_normal"])) if in_contact else ft
         e = goal - fn
-        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - 2.0 * min((e / 2) ** 2, 100.0) * in_contact
+        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - 2.0 * min((e / 2) ** 2, 25.0) * in_contact
         assert info["reward_force"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert not (te or tr)
     assert phases == {False, True}
