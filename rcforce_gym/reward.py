@@ -9,12 +9,12 @@
   metric measures) makes the return track that metric: the kernels saturate above a few newtons,
   so a slow force rise or a 25 % overshoot at the impact, which is most of an episode's RMS error,
   cost a learner almost nothing without it (a gains agent trained on the kernels alone scored the
-  same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the nominal
-  wall; with it, 163 against 274).  It is capped at e_f = 10 N, so the unavoidable start of the
-  rise (fd steps by 20 N at contact) costs a bounded 50 per step, and ending an episode at the impact
-  loses more than the rise it avoids (a cap at 20 N, tried first, trained a gains agent that went unstable on 3 of 50 stiffer
-  out-of-range walls).  (A third, 0.5 N kernel for precision was tried earlier: the gains agents
-  it trained had a higher validation RMS error.)
+  same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the nominal wall;
+  with it, 163 against 274).  It is capped at e_f = 10 N, so the unavoidable start of the rise (fd
+  steps by 20 N at contact) costs a bounded 50 per step, and ending an episode at the impact loses
+  more than the rise it avoids (a cap at 20 N, tried first, trained a gains agent that went
+  unstable on 3 of 50 stiffer out-of-range walls).  (A third, 0.5 N kernel for precision was tried
+  earlier: the gains agents it trained had a higher validation RMS error.)
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
