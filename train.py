@@ -50,12 +50,20 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
     accepted = set(inspect.signature(algo.__init__).parameters)
     defaults = resolve(TrainConfig(algo=cfg.algo, action_mode=cfg.action_mode))["hyperparams"]
     for key, value in cfg.overrides.items():
-        if key in ("policy", "normalize", "noise_type", "noise_std", "n_envs", "n_timesteps"):
+        if key in ("policy", "normalize", "noise_type", "noise_std", "n_envs", "n_timesteps", "initial_action"):
             continue
         if key not in accepted:
             ap.error(f"--hyperparams {key}: not an argument of {algo.__name__} (valid: {', '.join(sorted(accepted - {'self', 'env'}))})")
         if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
             ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
+    initial = conf["hyperparams"].get("initial_action")
+    if initial is not None:
+        n = 3 if cfg.action_mode == "gains" else 2
+        if cfg.algo != "ppo":
+            ap.error(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not --algo {cfg.algo}")
+        if not (isinstance(initial, (list, tuple)) and len(initial) == n
+                and all(isinstance(v, numbers.Real) and -1 <= v <= 1 for v in initial)):  # fmt: skip
+            ap.error(f"initial_action must be {n} numbers in [-1, 1] for --action-mode {cfg.action_mode}, got {initial!r}")
     for condition in conf["conditions"]:
         try:
             make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))

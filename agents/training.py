@@ -38,7 +38,9 @@ from .learned import AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, S
 
 ENV_ID = "ContactForce-v0"
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
-NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std")
+NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std", "initial_action")
+#: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
+TRAIN_PY_BLOCK = "train_py"
 #: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
 INTERFACE_KWARGS = ("action_mode", "frame_skip", "residual_base", "residual_scale", "gains_parametrization",
                     "torque_base", "torque_scale", "stiffness_estimate", "observe_loop")  # fmt: skip
@@ -118,14 +120,35 @@ def hyperparams_file(algo: str, action_mode: str) -> Path:
 
 
 def load_hyperparams(algo: str, action_mode: str) -> dict[str, Any]:
-    """The YAML's ``default`` block updated by its ``ContactForce-v0`` block."""
+    """The YAML's ``default`` block updated by its ``ContactForce-v0`` block, then by its
+    ``train_py`` block (train.py's own options, e.g. ``initial_action``)."""
     path = hyperparams_file(algo, action_mode)
     if not path.exists():
         raise FileNotFoundError(f"no hyperparameter file {path} for algo={algo!r}, action_mode={action_mode!r}")
     data = yaml.safe_load(path.read_text())
     merged = copy.deepcopy(data.get("default", {}))
     merged.update(copy.deepcopy(data.get(ENV_ID, {})))
+    merged.update(copy.deepcopy(data.get(TRAIN_PY_BLOCK, {})))
     return merged
+
+
+def set_initial_action(model, action) -> None:
+    """Start a Gaussian actor-critic (PPO, A2C) at the deterministic action ``action`` (in [−1, 1]ⁿ)
+    everywhere: the action head's bias.  SB3 initializes that head's weights orthogonally with
+    gain 0.01, so the initial mean action is ``action`` up to about 1e-2 of the observation's
+    normalized size; exploration keeps ``log_std_init`` around it."""
+    head = getattr(model.policy, "action_net", None)
+    n = model.action_space.shape[0]
+    if head is None or not hasattr(head, "bias") or head.bias is None or head.bias.shape != (n,):
+        raise ValueError(f"initial_action needs a Gaussian actor-critic (PPO, A2C) with a {n}-action head, "
+                         f"not {type(model).__name__}")  # fmt: skip
+    a = np.asarray(action, dtype=float)
+    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
+        raise ValueError(f"initial_action must be {n} numbers in [-1, 1], got {action!r}")
+    import torch
+
+    with torch.no_grad():
+        head.bias.copy_(torch.as_tensor(a, dtype=head.bias.dtype))
 
 
 def resolve(cfg: TrainConfig) -> dict[str, Any]:
@@ -365,6 +388,8 @@ def train(cfg: TrainConfig) -> Path:
     algo_cls = algorithm_class(conf["algo"])
     model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=conf["seed"], device="cpu", verbose=0,
                      tensorboard_log=str(run / "tb"), **_algo_kwargs(hp, venv.action_space.shape[0]))  # fmt: skip
+    if hp.get("initial_action") is not None:
+        set_initial_action(model, hp["initial_action"])
     model.learn(total_timesteps=conf["timesteps"], callback=validate, progress_bar=cfg.progress_bar)
     validate.validate()  # a last validation of the final weights
     wall = time.time() - start

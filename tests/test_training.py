@@ -142,3 +142,24 @@ def test_the_time_budget_holds_the_final_validation_too(tmp_path):
     meta = json.loads((train(cfg) / "agent.json").read_text())
     assert 0.5 * budget < meta["train_seconds"] <= budget
     assert meta["samples"] < 10**7  # the budget, not the step count, ended it
+
+
+def test_initial_action_starts_ppo_at_a_given_law():
+    """initial_action (the gains YAML's train_py block): the fresh policy's deterministic action is
+    that action for any observation; other algorithms and out-of-box values are refused."""
+    from stable_baselines3 import PPO, SAC
+
+    from agents.training import set_initial_action
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+
+    assert load_hyperparams("ppo", "gains")["initial_action"] == [0.9, 0.59, -0.3]
+    venv = ContactForceSB3VecEnv(2, action_mode="gains", observe_loop=True)
+    model = PPO("MlpPolicy", venv, seed=0, device="cpu")
+    set_initial_action(model, [0.9, 0.59, -0.3])
+    obs = np.random.default_rng(0).normal(0.0, 1.0, (32, 28)).astype(np.float32)
+    action, _ = model.predict(obs, deterministic=True)
+    np.testing.assert_allclose(action, np.tile([0.9, 0.59, -0.3], (32, 1)), atol=0.05)
+    with pytest.raises(ValueError, match=r"in \[-1, 1\]"):
+        set_initial_action(model, [1.5, 0.0, 0.0])
+    with pytest.raises(ValueError, match="Gaussian actor-critic"):
+        set_initial_action(SAC("MlpPolicy", venv, seed=0, device="cpu", buffer_size=10), [0.0, 0.0, 0.0])
