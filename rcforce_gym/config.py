@@ -129,6 +129,7 @@ def make_config(
     force_limit: float = 200.0,
     contact_threshold: float = 0.1,
     observe_loop: bool = False,
+    reward_force_error: float = RewardWeights.force_error,
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -137,6 +138,7 @@ def make_config(
     residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_contact_scale", residual_contact_scale)
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
+    reward_force_error = Spec("1", 0.0, 100.0).check("reward_force_error", reward_force_error)
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
@@ -197,4 +199,5 @@ def make_config(
         force_limit=force_limit,
         contact_threshold=contact_threshold,
         observe_loop=bool(observe_loop),
+        reward_weights=RewardWeights(force_error=reward_force_error),
     )

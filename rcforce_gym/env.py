@@ -308,6 +308,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
     | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
+    | ``reward_force_error`` | 2.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, the reward the residual and torque agents trained with) |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
     | ``height`` | 480 | px | ≥ 1 | render height |
@@ -352,6 +353,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         force_limit: float = 200.0,
         contact_threshold: float = 0.1,
         observe_loop: bool = False,
+        reward_force_error: float = 2.0,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -369,6 +371,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,
             sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
             force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
+            reward_force_error=reward_force_error,
         )  # fmt: skip
         from .rendering import RenderSettings
 
