@@ -145,14 +145,13 @@ def test_the_time_budget_holds_the_final_validation_too(tmp_path):
 
 
 def test_initial_action_starts_ppo_at_a_given_law():
-    """initial_action (the gains YAML's train_py block): the fresh policy's deterministic action is
+    """initial_action (a YAML's train_py block): the fresh policy's deterministic action is
     that action for any observation; other algorithms and out-of-box values are refused."""
     from stable_baselines3 import PPO, SAC
 
     from agents.training import set_initial_action
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
-    assert load_hyperparams("ppo", "gains")["initial_action"] == [0.9, 0.59, -0.3]
     venv = ContactForceSB3VecEnv(2, action_mode="gains", observe_loop=True)
     model = PPO("MlpPolicy", venv, seed=0, device="cpu")
     set_initial_action(model, [0.9, 0.59, -0.3])

@@ -19,9 +19,3 @@ default: &defaults
 ContactForce-v0:
   <<: *defaults
   env_kwargs: {action_mode: gains, frame_skip: 5, observe_loop: true}
-# train.py's own options (rl_zoo3 reads only the env id's block): PPO starts at the gains action
-# of a fast clean-loop law, poles (ωf 434 rad/s, ζ 1.0, p 1.5 1/s), which beats RC on the 1 kHz
-# scenarios as a fixed law; the agent learns where to leave it (the 500 Hz sensor loop, where that
-# law never touches the wall).  From the box's centre PPO settled on slower laws.
-train_py:
-  initial_action: [0.9, 0.59, -0.3]
