@@ -28,6 +28,8 @@ from .reward import RewardWeights
 from .tasks import TASKS, Task
 
 ACTION_MODES = ("residual", "torque", "gains")
+#: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
+GAINS_INTEGRALS = ("paper", "bumpless")
 #: Longest physics step (s): the physics runs in substeps when the control period is longer.
 MAX_PHYSICS_TIMESTEP = 0.001
 CONTROL_FREQUENCY = Spec("Hz", 10.0, 10000.0)
@@ -60,6 +62,7 @@ class EnvConfig:
     force_limit: float
     contact_threshold: float
     observe_loop: bool = False
+    gains_integral: str = "paper"
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     position_gains: control.PositionGains = field(default_factory=control.PositionGains)
 
@@ -130,6 +133,7 @@ def make_config(
     contact_threshold: float = 0.1,
     observe_loop: bool = False,
     reward_force_error: float = RewardWeights.force_error,
+    gains_integral: str = "paper",
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -138,7 +142,8 @@ def make_config(
     residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_contact_scale", residual_contact_scale)
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
-    reward_force_error = Spec("1", 0.0, 100.0).check("reward_force_error", reward_force_error)
+    reward_force_error = Spec("", 0.0, 100.0).check("reward_force_error", reward_force_error)
+    gains_integral = _choice("gains_integral", gains_integral, GAINS_INTEGRALS)
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
@@ -199,5 +204,6 @@ def make_config(
         force_limit=force_limit,
         contact_threshold=contact_threshold,
         observe_loop=bool(observe_loop),
+        gains_integral=gains_integral,
         reward_weights=RewardWeights(force_error=reward_force_error),
     )

@@ -74,7 +74,7 @@ LOOP_OBSERVATION_NAMES = (
 NOW_DTYPE = np.dtype([
     ("q", "f8", 2), ("qdot", "f8", 2), ("position", "f8", 2), ("velocity", "f8", 2), ("wall_force", "f8", 2),
     ("sensed", "f8", 2), ("contact", "?"), ("xd", "f8", 2), ("xd_dot", "f8", 2), ("xd_ddot", "f8", 2),
-    ("fd", "f8", 2), ("fd_dot", "f8", 2), ("fd_normal", "f8"), ("integral", "f8", 2),
+    ("fd", "f8", 2), ("fd_dot", "f8", 2), ("fd_normal", "f8"), ("integral", "f8", 2), ("law_integral", "f8", 2),
     ("obs", "f4", len(OBSERVATION_NAMES)), ("time", "f8"), ("torque", "f8", 2), ("clipped", "?"),
 ])  # fmt: skip
 #: One record per env of the episode's derived parameters and progress.
@@ -203,8 +203,8 @@ def _end(step, termination_penalty, needs_reset):
 
 
 @jit
-def _controller(mode, residual_base, torque_base, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index,
-                bias, l1, l2, ka, kv, kp):  # fmt: skip
+def _controller(mode, residual_base, torque_base, residual_scale, contact_scale, bumpless, now, ep, step, sparse_mass,
+                mass_index, bias, l1, l2, ka, kv, kp):  # fmt: skip
     """Before MuJoCo's step: each active env's force law, servo and torque limit.
 
     v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
@@ -226,8 +226,11 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
                 kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
             else:
                 kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
+            int0, int1 = float(o[22]), float(o[23])
+            if mode == 1 and bumpless:  # the integral term is Σ kfi ef T: a change of kfi moves v continuously
+                int0, int1, kfi = x.law_integral[0], x.law_integral[1], 1.0
             v0, v1 = control.reaction_compensation_at(
-                float(o[20]), float(o[21]), float(o[22]), float(o[23]), float(o[18]), float(o[19]),
+                float(o[20]), float(o[21]), int0, int1, float(o[18]), float(o[19]),
                 float(o[6]), float(o[7]), float(o[14]), float(o[15]), kfp, kfv, kfi, e.stiffness_estimate,
             )  # fmt: skip
             if mode == 1:
@@ -301,6 +304,8 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         for k in range(2):
             ef = x.fd[k] - x.sensed[k]
             x.integral[k] = 0.0 if resetting else x.integral[k] + ef * period
+            # the bumpless integral term Σ kfi ef T, with the gains of the step that produced ef
+            x.law_integral[k] = 0.0 if resetting else x.law_integral[k] + e.gains[2] * ef * period
             o[0 + k] = (x.q[k] + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [−π, π)
             o[2 + k], o[4 + k], o[6 + k] = x.qdot[k], x.position[k], x.velocity[k]
             o[8 + k], o[10 + k], o[12 + k] = x.xd[k], x.xd_dot[k], x.xd_ddot[k]
@@ -584,7 +589,7 @@ class ContactForceCore:
     def _control(self, step: np.ndarray) -> None:
         c = self.config
         _controller(self._mode, self._residual_base, self._torque_base, c.residual_scale, c.residual_contact_scale,
-                    self.now, self.ep, step, *self._control_args)  # fmt: skip
+                    c.gains_integral == "bumpless", self.now, self.ep, step, *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         s = self.sensor

@@ -2,8 +2,8 @@
 
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
-- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − 2 min((e_f / 2 N)², 25) σ,
-  e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
+- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min((e_f / 2 N)², 25) σ,
+  w = ``reward_force_error`` (2 by default), e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
   before it, so staying off the wall is not free; the wide kernel rewards approaching the wall
   from afar.  The quadratic part (σ = 1 once contact is sensed, the phase the RMS force error
   metric measures) makes the return track that metric: the kernels saturate above a few newtons,
@@ -11,7 +11,7 @@
   cost a learner almost nothing without it (a gains agent trained on the kernels alone scored the
   same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the nominal wall;
   with it, 163 against 274).  It is capped at e_f = 10 N, so the unavoidable start of the rise (fd
-  steps by 20 N at contact) costs a bounded 50 per step, and ending an episode at the impact loses
+  steps by 20 N at contact) costs a bounded 25 w per step, and ending an episode at the impact loses
   more than the rise it avoids (a cap at 20 N, tried first, trained a gains agent that went
   unstable on 3 of 50 stiffer out-of-range walls).  (A third, 0.5 N kernel for precision was tried
   earlier: the gains agents it trained had a higher validation RMS error.)
@@ -21,7 +21,7 @@
 - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
   little and sustained large torque costs up to 0.1.
 
-Each control step's reward lies in [−50.4, 0.9].
+Each control step's reward lies in [−0.4 − 25 w, 0.9] ([−50.4, 0.9] by default).
 """
 
 from __future__ import annotations

@@ -257,3 +257,27 @@ def test_the_fast_clean_loop_law_fails_the_sensor_loop():
         assert law["rms_force_error_N"] < 0.92 * rc["rms_force_error_N"], task  # 0.725 vs 0.820 N, 0.504 vs 0.570 N
         sensor = evaluate(fast, {"action_mode": "gains", "frame_skip": 2, "task": task, **REALISTIC_SENSOR}, [0])[0].metrics
         assert sensor["contact_time_s"] is None and sensor["rms_tangential_error_m"] > 0.1, task
+
+
+def test_bumpless_gains_integral_keeps_the_force_through_a_gain_change():
+    """gains_integral="bumpless" integrates kfi ef: with constant gains it is the paper's law (to
+    the float32 observation's rounding of ∫ef); when kfi grows tenfold on a settled contact the
+    paper's kfi ∫ef jumps v by the held integral and the force leaves fd (0.86 N), the bumpless
+    law's barely moves (0.015 N, from kfp and kfv, which the slow pole also sets)."""
+    settle, after = np.array([0.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])  # p from 3 to 30 1/s: kfi × 10
+    runs = {}
+    for law in ("paper", "bumpless"):
+        env = gym.make("ContactForce-v0", action_mode="gains", gains_integral=law)
+        env.reset(seed=0)
+        forces = []
+        for k in range(1600):  # contact at 0.14 s; kfi changes at 1.5 s, the slow pole (3 1/s) settled
+            _, _, te, tr, info = env.step(settle if k < 1500 else after)
+            assert not (te or tr)
+            forces.append(float(np.dot(info["force_true"], info["wall_normal"])))
+        runs[law] = np.array(forces)
+    np.testing.assert_allclose(runs["paper"][:1500], runs["bumpless"][:1500], rtol=1e-5, atol=1e-5)
+    assert abs(runs["paper"][1499] - 20.0) < 0.05  # settled on fd before the change
+    jump = {law: np.max(np.abs(f[1500:1550] - 20.0)) for law, f in runs.items()}
+    assert jump["paper"] > 0.5 and jump["bumpless"] < 0.05 * jump["paper"], jump
+    with pytest.raises(ValueError, match="gains_integral"):
+        gym.make("ContactForce-v0", gains_integral="smooth")
