@@ -133,6 +133,7 @@ def make_config(
     contact_threshold: float = 0.1,
     observe_loop: bool = False,
     reward_force_error: float = RewardWeights.force_error,
+    reward_force_error_cap: float = 10.0,
     gains_integral: str = "paper",
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
@@ -143,6 +144,7 @@ def make_config(
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
     reward_force_error = Spec("", 0.0, 100.0).check("reward_force_error", reward_force_error)
+    reward_force_error_cap = Spec("N", 0.0, 1000.0, low_open=True).check("reward_force_error_cap", reward_force_error_cap)
     gains_integral = _choice("gains_integral", gains_integral, GAINS_INTEGRALS)
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
@@ -205,5 +207,6 @@ def make_config(
         contact_threshold=contact_threshold,
         observe_loop=bool(observe_loop),
         gains_integral=gains_integral,
-        reward_weights=RewardWeights(force_error=reward_force_error),
+        reward_weights=RewardWeights(force_error=reward_force_error,
+                                     force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2),
     )

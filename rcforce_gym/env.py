@@ -233,9 +233,10 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     ## Rewards
 
     Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−50.4, 0.9]
-    (at the default ``reward_force_error`` w = 2; [−0.4 − 25 w, 0.9] in general):
+    (at the defaults w = ``reward_force_error`` = 2, c = ``reward_force_error_cap`` = 10 N;
+    [−0.4 − w (c / 2 N)², 0.9] in general):
 
-    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min((e_f / 2 N)², 25) σ,
+    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min((e_f / 2 N)², (c / 2 N)²) σ,
       e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
       force before it, so staying off the wall is not free, and the wide kernel rewards
       approaching it.  The quadratic part (σ = 1 once contact is sensed) is what makes the return
@@ -309,8 +310,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
     | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
-    | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
     | ``reward_force_error`` | 2.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, the reward the residual and torque agents trained with) |
+    | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
+    | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
     | ``height`` | 480 | px | ≥ 1 | render height |
@@ -356,6 +358,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         contact_threshold: float = 0.1,
         observe_loop: bool = False,
         reward_force_error: float = 2.0,
+        reward_force_error_cap: float = 10.0,
         gains_integral: str = "paper",
         render_mode: str | None = None,
         width: int = 640,
@@ -374,7 +377,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,
             sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
             force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
-            reward_force_error=reward_force_error, gains_integral=gains_integral,
+            reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
+            gains_integral=gains_integral,
         )  # fmt: skip
         from .rendering import RenderSettings
 

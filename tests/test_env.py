@@ -105,13 +105,14 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         assert len(info["substeps"]) == 5 and info["substeps"][-1]["time"] == info["time"]
 
 
-@pytest.mark.parametrize("weight", [None, 0.0, 0.5])
-def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight):
-    """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − w min((e/2)², 25) σ (w = reward_force_error,
-    default 2), e against the target before contact and fd after it; σ switches on with the first
+@pytest.mark.parametrize("weight, cap", [(None, None), (0.0, None), (0.5, 4.0)])
+def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight, cap):
+    """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − w min((e/2)², (c/2)²) σ (w = reward_force_error,
+    default 2; c = reward_force_error_cap, default 10 N), e against the target before contact and fd after it; σ switches on with the first
     sensed contact."""
     kwargs = {} if weight is None else {"reward_force_error": weight}
-    w = 2.0 if weight is None else weight
+    kwargs.update({} if cap is None else {"reward_force_error_cap": cap})
+    w, c = 2.0 if weight is None else weight, 10.0 if cap is None else cap
     env = gym.make("ContactForce-v0", action_mode="gains", **kwargs)
     _, info = env.reset(seed=0)
     ft, phases = info["force_target"], set()
@@ -122,12 +123,14 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weig
         fn = float(np.dot(info["force_true"], info["wall_normal"]))
         goal = float(np.dot(info["force_desired"], info["wall_normal"])) if in_contact else ft
         e = goal - fn
-        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - w * min((e / 2) ** 2, 25.0) * in_contact
+        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - w * min((e / 2) ** 2, (c / 2) ** 2) * in_contact
         assert info["reward_force"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert not (te or tr)
     assert phases == {False, True}
     with pytest.raises(ValueError, match="reward_force_error"):
         gym.make("ContactForce-v0", reward_force_error=-1.0)
+    with pytest.raises(ValueError, match="reward_force_error_cap"):
+        gym.make("ContactForce-v0", reward_force_error_cap=0.0)
 
 
 def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
