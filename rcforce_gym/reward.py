@@ -2,20 +2,20 @@
 
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
-- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min((e_f / 2 N)², (c / 2
-  N)²) σ, w = ``reward_force_error`` (2 by default), c = ``reward_force_error_cap`` (10 N by
-  default), e_f = f_goal − f_n: the true normal force against fd after contact and against the
-  target force before it, so staying off the wall is not free; the wide kernel rewards approaching
-  the wall from afar.  The quadratic part (σ = 1 once contact is sensed, the phase the RMS force
-  error metric measures) makes the return track that metric: the kernels saturate above a few
-  newtons, so a slow force rise or a 25 % overshoot at the impact, which is most of an episode's
-  RMS error, cost a learner almost nothing without it (a gains agent trained on the kernels alone
-  scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the
-  nominal wall; with it, 163 against 274).  It is capped at e_f = c = 10 N, so the unavoidable
-  start of the rise (fd steps by 20 N at contact) costs a bounded w (c / 2 N)² = 50 per step, and ending an
-  episode at the impact loses more than the rise it avoids (a cap at 20 N, tried first, trained a
-  gains agent that went unstable on 3 of 50 stiffer out-of-range walls).  (A third, 0.5 N kernel
-  for precision was tried earlier: the gains agents it trained had a higher validation RMS error.)
+- r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min(e_f², c²) σ / (2 N)²,
+  w = ``reward_force_error`` (2 by default), c = ``reward_force_error_cap`` (10 N by default),
+  e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
+  before it, so staying off the wall is not free; the wide kernel rewards approaching the wall
+  from afar.  The quadratic part (σ = 1 once contact is sensed, the phase the RMS force error
+  metric measures) makes the return track that metric: the kernels saturate above a few newtons,
+  so a slow force rise or a 25 % overshoot at the impact, which is most of an episode's RMS error,
+  cost a learner almost nothing without it (a gains agent trained on the kernels alone scored the
+  same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the nominal wall;
+  with it, 163 against 274).  The cap bounds what the unavoidable start of the rise (fd steps by
+  20 N at contact) costs: w (c / 2 N)² = 50 per step by default, so ending an episode at the
+  impact loses more than the rise it avoids (at c = 20 N a gains agent went unstable on 3 of 50
+  stiffer out-of-range walls).  (A third, 0.5 N kernel for precision was tried earlier: the gains
+  agents it trained had a higher validation RMS error.)
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
