@@ -47,7 +47,10 @@ def test_every_shipped_agent_loads_and_acts(name):
     from agents.learned import load_agent
 
     agent = load_agent(SHIPPED[name])
-    obs = np.zeros(25, dtype=np.float32)
+    # what it observes: the env's 25 entries, and the loop's 3 where it trained with observe_loop
+    n_obs = 25 + 3 * bool(agent.env_kwargs().get("observe_loop", False))
+    assert agent.model.observation_space.shape == (n_obs,), name
+    obs = np.zeros(n_obs, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == ((3,) if agent.action_mode == "gains" else (2,))
     assert np.all(np.abs(action) <= 1.0)
