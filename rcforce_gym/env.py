@@ -231,20 +231,20 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     ``observe_loop=True`` appends the controller's own loop (entries 25–27): what any
     implementation knows of itself, not of the wall, the noise or the bias.  A fixed law that
     beats RC on a clean 1 kHz loop never touches the wall on the 500 Hz delayed, filtered, biased
-    one, so an agent that trains on both needs to tell them apart (the gains agents observe it).
+    one, so an agent that trains on both needs to tell them apart.
 
     ## Rewards
 
-    Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−50.4, 0.9]
-    (at the defaults w = ``reward_force_error`` = 2, c = ``reward_force_error_cap`` = 10 N;
-    [−0.4 − w (c / 2 N)², 0.9] in general):
+    Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−0.4, 0.9]
+    by default ([−0.4 − w (c / 2 N)², 0.9] with the quadratic term below):
 
-    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min((e_f / 2 N)², (c / 2 N)²) σ,
+    - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min(e_f², c²) σ / (2 N)²,
       e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
       force before it, so staying off the wall is not free, and the wide kernel rewards
-      approaching it.  The quadratic part (σ = 1 once contact is sensed) is what makes the return
-      track the RMS force error after contact, the benchmark's metric: the kernels saturate above
-      a few newtons, and the impact transient is most of that error.
+      approaching it.  The quadratic part (w = ``reward_force_error``, 0 by default; c =
+      ``reward_force_error_cap``; σ = 1 once contact is sensed) makes the return track the RMS
+      force error after contact, the benchmark's metric: the kernels saturate above a few newtons,
+      and the impact transient is most of that error.
     - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
       along the wall: a kernel for precision and a linear cost that keeps a gradient far from the
       reference.
@@ -313,7 +313,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
     | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
-    | ``reward_force_error`` | 2.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, the reward the residual and torque agents trained with) |
+    | ``reward_force_error`` | 0.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, the reward every shipped agent trained with) |
     | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
     | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
@@ -360,7 +360,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         force_limit: float = 200.0,
         contact_threshold: float = 0.1,
         observe_loop: bool = False,
-        reward_force_error: float = 2.0,
+        reward_force_error: float = 0.0,
         reward_force_error_cap: float = 10.0,
         gains_integral: str = "paper",
         render_mode: str | None = None,

@@ -3,26 +3,27 @@
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
 - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min(e_f², c²) σ / (2 N)²,
-  w = ``reward_force_error`` (2 by default), c = ``reward_force_error_cap`` (10 N by default),
   e_f = f_goal − f_n: the true normal force against fd after contact and against the target force
   before it, so staying off the wall is not free; the wide kernel rewards approaching the wall
-  from afar.  The quadratic part (σ = 1 once contact is sensed, the phase the RMS force error
-  metric measures) makes the return track that metric: the kernels saturate above a few newtons,
-  so a slow force rise or a 25 % overshoot at the impact, which is most of an episode's RMS error,
-  cost a learner almost nothing without it (a gains agent trained on the kernels alone scored the
-  same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS error on the nominal wall;
-  with it, 163 against 274).  The cap bounds what the unavoidable start of the rise (fd steps by
-  20 N at contact) costs: w (c / 2 N)² = 50 per step by default, so ending an episode at the
-  impact loses more than the rise it avoids (at c = 20 N a gains agent went unstable on 3 of 50
-  stiffer out-of-range walls).  (A third, 0.5 N kernel for precision was tried earlier: the gains
-  agents it trained had a higher validation RMS error.)
+  from afar.  (A third, 0.5 N kernel for precision was tried: the gains agents it trained had a
+  higher validation RMS error.)  The quadratic part is an option, off by default (w =
+  ``reward_force_error`` = 0; c = ``reward_force_error_cap`` = 10 N; σ = 1 once contact is sensed,
+  the phase the RMS force error metric measures).  It makes the return track that metric: the
+  kernels saturate above a few newtons, so a slow force rise or a 25 % overshoot at the impact,
+  which is most of an episode's RMS error, cost a learner almost nothing (a gains agent trained on
+  the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
+  error on the nominal wall; at w = 2, c = 10 N: 163 against 274).  With w = 2, c = 20 N seed-0
+  gains agents regulated the nominal wall with 0.88–0.93 N RMS error against the shipped seed 0's
+  1.13 N, but in 2 of the 6 gains runs every trained checkpoint terminated a validation episode,
+  one more went unstable on out-of-range walls, and a residual agent learned to stay off the wall
+  (agents/trained/README.md).
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
 - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
   little and sustained large torque costs up to 0.1.
 
-Each control step's reward lies in [−0.4 − w (c / 2 N)², 0.9] ([−50.4, 0.9] by default).
+Each control step's reward lies in [−0.4 − w (c / 2 N)², 0.9] ([−0.4, 0.9] by default).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ class RewardWeights:
     torque: float = 0.1
     torque_scale: float = 200.0  #: N m
     termination: float = 50.0
-    force_error: float = 2.0  #: weight of the quadratic force error after contact
+    force_error: float = 0.0  #: weight of the quadratic force error after contact (off by default)
     force_error_cap: float = 25.0  #: its cap on (e_f / force_scale)²: (10 N / 2 N)²
 
     def as_array(self) -> np.ndarray:

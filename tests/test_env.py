@@ -94,7 +94,7 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         terms = [v for k, v in info.items() if k.startswith("reward_")]
         assert len(terms) == 4 and r == pytest.approx(sum(terms), abs=1e-12)
         dense = r - info["reward_termination"]
-        assert -50.4 - 1e-12 <= dense <= 0.9 + 1e-12  # the mean over the control steps of the step
+        assert -0.4 - 1e-12 <= dense <= 0.9 + 1e-12  # the mean over the control steps of the step (default w = 0)
         if te or tr:
             env.reset()
             continue
@@ -105,14 +105,14 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         assert len(info["substeps"]) == 5 and info["substeps"][-1]["time"] == info["time"]
 
 
-@pytest.mark.parametrize("weight, cap", [(None, None), (0.0, None), (0.5, 4.0)])
+@pytest.mark.parametrize("weight, cap", [(None, None), (2.0, None), (0.5, 4.0)])
 def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight, cap):
     """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − w min((e/2)², (c/2)²) σ (w = reward_force_error,
-    default 2; c = reward_force_error_cap, default 10 N), e against the target before contact and fd after it; σ switches on with the first
+    default 0; c = reward_force_error_cap, default 10 N), e against the target before contact and fd after it; σ switches on with the first
     sensed contact."""
     kwargs = {} if weight is None else {"reward_force_error": weight}
     kwargs.update({} if cap is None else {"reward_force_error_cap": cap})
-    w, c = 2.0 if weight is None else weight, 10.0 if cap is None else cap
+    w, c = 0.0 if weight is None else weight, 10.0 if cap is None else cap
     env = gym.make("ContactForce-v0", action_mode="gains", **kwargs)
     _, info = env.reset(seed=0)
     ft, phases = info["force_target"], set()

@@ -14,7 +14,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ZOO_ENV = ["--env", "ContactForce-v0", "--gym-packages", "rcforce_gym"]
-GAINS = ["--env-kwargs", "action_mode:'gains'", "frame_skip:5", "observe_loop:True"]
+GAINS = ["--env-kwargs", "action_mode:'gains'", "frame_skip:5"]
 pytestmark = pytest.mark.slow
 
 

@@ -18,4 +18,4 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForce-v0:
   <<: *defaults
-  env_kwargs: {action_mode: gains, frame_skip: 5, observe_loop: true, gains_integral: bumpless, reward_force_error_cap: 20}
+  env_kwargs: {action_mode: gains, frame_skip: 5}

@@ -1,10 +1,7 @@
 # PPO on ContactForce-v0, action_mode=residual.  rl-baselines3-zoo layout: keyed by env id, with a
 # default: block for any other env; usable as rl_zoo3.train --conf-file.  train.py resolves
 # default <- ContactForce-v0 <- command-line overrides.  32 envs on the batched core; the 600 s
-# time budget of train.py stops a run long before n_timesteps.  reward_force_error: 0 trains on the
-# reward's kernels alone: with the quadratic force error a residual agent learning the force law
-# from scratch learned to stay off the wall (no contact in 24 of 24 validation episodes through
-# 1.4 M samples), and the shipped agents of this mode trained without it.
+# time budget of train.py stops a run long before n_timesteps.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 10000000
@@ -21,4 +18,4 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForce-v0:
   <<: *defaults
-  env_kwargs: {action_mode: residual, frame_skip: 5, reward_force_error: 0.0}
+  env_kwargs: {action_mode: residual, frame_skip: 5}
