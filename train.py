@@ -22,7 +22,8 @@ import numbers
 import yaml
 
 from agents.learned import algorithm_class
-from agents.training import CONDITIONS, TrainConfig, command_line, compare_with_baselines, part_kwargs, resolve, train
+from agents.training import (CONDITIONS, TrainConfig, check_initial_action, command_line, compare_with_baselines, part_kwargs,
+                             resolve, train)  # fmt: skip
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -61,9 +62,10 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
         n = 3 if cfg.action_mode == "gains" else 2
         if cfg.algo != "ppo":
             ap.error(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not --algo {cfg.algo}")
-        if not (isinstance(initial, (list, tuple)) and len(initial) == n
-                and all(isinstance(v, numbers.Real) and -1 <= v <= 1 for v in initial)):  # fmt: skip
-            ap.error(f"initial_action must be {n} numbers in [-1, 1] for --action-mode {cfg.action_mode}, got {initial!r}")
+        try:
+            check_initial_action(initial, n)
+        except ValueError as err:
+            ap.error(f"{err} (--action-mode {cfg.action_mode})")
     for condition in conf["conditions"]:
         try:
             make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))

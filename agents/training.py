@@ -133,6 +133,17 @@ def load_hyperparams(algo: str, action_mode: str) -> dict[str, Any]:
     return merged
 
 
+def check_initial_action(action, n_actions: int) -> np.ndarray:
+    """``action`` as an (n_actions,) array of finite values in [−1, 1], or ValueError saying what was given."""
+    try:
+        a = np.asarray(action, dtype=float) if isinstance(action, (list, tuple, np.ndarray)) else np.array(np.nan)
+    except (TypeError, ValueError):
+        a = np.array(np.nan)
+    if a.shape != (n_actions,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
+        raise ValueError(f"initial_action must be {n_actions} numbers in [-1, 1], got {action!r}")
+    return a
+
+
 def set_initial_action(model, action) -> None:
     """Start a Gaussian actor-critic (PPO, A2C) at the deterministic action ``action`` (in [−1, 1]ⁿ)
     everywhere: the action head's bias.  SB3 initializes that head's weights orthogonally with
@@ -143,9 +154,7 @@ def set_initial_action(model, action) -> None:
     if head is None or not hasattr(head, "bias") or head.bias is None or head.bias.shape != (n,):
         raise ValueError(f"initial_action needs a Gaussian actor-critic (PPO, A2C) with a {n}-action head, "
                          f"not {type(model).__name__}")  # fmt: skip
-    a = np.asarray(action, dtype=float)
-    if a.shape != (n,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
-        raise ValueError(f"initial_action must be {n} numbers in [-1, 1], got {action!r}")
+    a = check_initial_action(action, n)
     import torch
 
     with torch.no_grad():

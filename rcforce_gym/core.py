@@ -400,8 +400,6 @@ class ContactForceCore:
         self.now = np.zeros(n, dtype=NOW_DTYPE)
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
-        self.loop_obs = np.zeros((n, len(LOOP_OBSERVATION_NAMES)), dtype=np.float32)
-        self.loop_obs[:, 0] = self.period
         self._refresh_derived(np.arange(n))
         self._bind_kernel_arguments()
 
@@ -461,8 +459,9 @@ class ContactForceCore:
     def observation(self) -> np.ndarray:
         """(N, n_obs) float32, a fresh copy: each env's latest observation (with ``observe_loop``, the
         loop's entries appended)."""
-        if self.config.observe_loop:
-            return np.concatenate([self.now["obs"], self.loop_obs], axis=1)
+        if self.config.observe_loop:  # the loop's entries, from the episode's own parameters
+            loop = np.column_stack((np.full(len(self.ep), self.period), self.ep["delay"], self.ep["alpha"]))
+            return np.concatenate([self.now["obs"], loop.astype(np.float32)], axis=1)
         return self.now["obs"].copy()
 
     # --- per-episode parameters ------------------------------------------------------------------
@@ -480,8 +479,6 @@ class ContactForceCore:
         e["bias"][ids] = p["force_bias"][ids]
         e["alpha"][ids] = sensor.filter_coefficient(p["force_filter_hz"][ids], self.period)
         e["delay"][ids] = p["sensor_delay"][ids]
-        self.loop_obs[ids, 1] = p["sensor_delay"][ids]
-        self.loop_obs[ids, 2] = e["alpha"][ids]
         tasks_ = [TASKS[name] for name in p["task"][ids]]
         e["task"][ids] = [t.parameters for t in tasks_]
         e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
