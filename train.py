@@ -39,6 +39,17 @@ def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
     return out
 
 
+def _condition_pairs(ap: argparse.ArgumentParser, items) -> dict:
+    """CONDITION:KEY=VALUE items as {condition: {key: value}}."""
+    out: dict = {}
+    for item in items or []:
+        name, sep, pair = item.partition(":")
+        if not sep or not name:
+            ap.error(f"--condition-env-kwargs expects CONDITION:KEY=VALUE, got {item!r}")
+        out.setdefault(name, {}).update(_pairs(ap, f"--condition-env-kwargs {name}", [pair]))
+    return out
+
+
 def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
     """Everything train() would fail on later, as argparse errors (exit 2), before a file is written."""
     from rcforce_gym.config import make_config
@@ -96,6 +107,8 @@ def main(argv=None):
     ap.add_argument("--name", default=None, help="run folder name (default: algo_mode_conditions_sSEED)")
     ap.add_argument("--hyperparams", nargs="*", metavar="KEY=VALUE", help="override YAML hyperparameters")
     ap.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="override environment arguments")
+    ap.add_argument("--condition-env-kwargs", nargs="*", metavar="CONDITION:KEY=VALUE",
+                    help="override environment arguments of one training condition (e.g. sensor_tracking:reward_force_error=0)")
     ap.add_argument("--eval-freq", type=int, default=50_000, help="env steps between validations (default: 50000)")
     ap.add_argument("--validation-episodes", type=int, default=4, help="validation episodes per condition (default: 4)")
     ap.add_argument("--final-eval-episodes", type=int, default=10,
@@ -113,6 +126,7 @@ def main(argv=None):
         randomize=not args.no_randomize, timesteps=args.timesteps, time_budget=args.time_budget or None,
         seed=args.seed, n_envs=args.n_envs, out=args.out, name=args.name,
         overrides=_pairs(ap, "--hyperparams", args.hyperparams), env_overrides=_pairs(ap, "--env-kwargs", args.env_kwargs),
+        condition_overrides=_condition_pairs(ap, args.condition_env_kwargs),
         eval_freq=args.eval_freq, validation_episodes=args.validation_episodes,
         final_eval_episodes=args.final_eval_episodes, progress_bar=not args.no_progress,
         command=command_line() if argv is None else " ".join(["python", "train.py", *argv]),

@@ -89,6 +89,9 @@ class TrainConfig:
         name: run folder name; default "{algo}_{action_mode}_{conditions or task}_s{seed}".
         overrides: hyperparameters that replace the YAML's (e.g. {"learning_rate": 1e-3}).
         env_overrides: environment arguments that replace the YAML's env_kwargs.
+        condition_overrides: environment arguments per training condition, by condition name,
+            over that condition's own and the env_overrides (e.g. ``{"sensor_regulation":
+            {"reward_force_error": 0.0}}``: a reward term on the other conditions only).
         eval_freq: env steps between validations (all envs together).
         validation_episodes: validation episodes per condition.
         final_eval_episodes: episodes of the final comparison with the baselines.
@@ -109,6 +112,7 @@ class TrainConfig:
     name: str | None = None
     overrides: dict[str, Any] = field(default_factory=dict)
     env_overrides: dict[str, Any] = field(default_factory=dict)
+    condition_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
     eval_freq: int = 50_000
     validation_episodes: int = 4
     final_eval_episodes: int = 10
@@ -181,6 +185,10 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
         parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
     else:
         parts = CONDITIONS[cfg.conditions]
+    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
+    if unknown:
+        raise ValueError(f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})")
+    parts = [(c, share, {**kw, **cfg.condition_overrides.get(c, {})}) for c, share, kw in parts]
     scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
     name = cfg.name or f"{cfg.algo}_{cfg.action_mode}_{scope}_s{cfg.seed}"
     return {

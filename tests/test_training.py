@@ -12,7 +12,8 @@ import torch
 
 import rcforce_gym
 from agents.learned import load_agent
-from agents.training import TrainConfig, load_hyperparams, resolve, train
+from agents.training import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve, train
+from rcforce_gym.config import make_config
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -75,6 +76,17 @@ def test_hyperparameters_resolve_from_yaml_and_overrides():
         resolve(TrainConfig(algo="dqn"))
 
 
+def test_condition_overrides_reach_only_their_condition():
+    conf = resolve(TrainConfig(env_overrides={"reward_force_error": 2.0},
+                               condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))  # fmt: skip
+    weights = {c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
+               for c in conf["conditions"]}  # fmt: skip
+    assert weights == {"regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0,
+                       "torque_limited_tracking": 2.0, "sensor_regulation": 2.0, "sensor_tracking": 0.0}  # fmt: skip
+    # the module's condition table is left as it was
+    assert "reward_force_error" not in CONDITIONS["all"][5][2]
+
+
 @pytest.mark.parametrize(
     "args, message",
     [
@@ -82,6 +94,9 @@ def test_hyperparameters_resolve_from_yaml_and_overrides():
         (["--env-kwargs", "wall_stiffness=-1"], "wall_stiffness"),
         (["--env-kwargs", "foo=1"], "foo"),
         (["--hyperparams", "garbage=1"], "garbage"),
+        (["--condition-env-kwargs", "nosuch:wall_stiffness=1"], "name no training condition"),
+        (["--condition-env-kwargs", "sensor_tracking:wall_stiffness=-1"], "wall_stiffness"),
+        (["--condition-env-kwargs", "reward_force_error=0"], "expects CONDITION:KEY=VALUE"),
         (["--hyperparams", "learning_rate=notanumber"], "learning_rate must be a number"),
         (["--algo", "sac", "--timesteps", "2000", "--hyperparams", "learning_starts=2000"], "no gradient step"),
     ],
