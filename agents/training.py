@@ -90,8 +90,9 @@ class TrainConfig:
         overrides: hyperparameters that replace the YAML's (e.g. {"learning_rate": 1e-3}).
         env_overrides: environment arguments that replace the YAML's env_kwargs.
         condition_overrides: environment arguments per training condition, by condition name,
-            over that condition's own and the env_overrides (e.g. ``{"sensor_regulation":
-            {"reward_force_error": 0.0}}``: a reward term on the other conditions only).
+            over that condition's own, the env_overrides and the YAML's ``train_py:
+            condition_env_kwargs`` (e.g. ``{"sensor_regulation": {"reward_force_error": 0.0}}``:
+            a reward term on the other conditions only).
         eval_freq: env steps between validations (all envs together).
         validation_episodes: validation episodes per condition.
         final_eval_episodes: episodes of the final comparison with the baselines.
@@ -126,7 +127,7 @@ def hyperparams_file(algo: str, action_mode: str) -> Path:
 
 def load_hyperparams(algo: str, action_mode: str) -> dict[str, Any]:
     """The YAML's ``default`` block updated by its ``ContactForce-v0`` block, then by its
-    ``train_py`` block (train.py's own options, e.g. ``initial_action``)."""
+    ``train_py`` block (train.py's own options: ``initial_action``, ``condition_env_kwargs``)."""
     path = hyperparams_file(algo, action_mode)
     if not path.exists():
         raise FileNotFoundError(f"no hyperparameter file {path} for algo={algo!r}, action_mode={action_mode!r}")
@@ -175,6 +176,9 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
     interface = dict(hp.pop("env_kwargs", {}) or {})
     interface["action_mode"] = cfg.action_mode
     interface.update(cfg.env_overrides)
+    per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
+    for c, kw in cfg.condition_overrides.items():
+        per_condition.setdefault(c, {}).update(kw)
     # the budget and the env count live at the top of the resolved config only (no stale copies)
     yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
     timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
@@ -185,10 +189,10 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
         parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
     else:
         parts = CONDITIONS[cfg.conditions]
-    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
+    unknown = sorted(set(per_condition) - {c for c, _, _ in parts})
     if unknown:
         raise ValueError(f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})")
-    parts = [(c, share, {**kw, **cfg.condition_overrides.get(c, {})}) for c, share, kw in parts]
+    parts = [(c, share, {**kw, **per_condition.get(c, {})}) for c, share, kw in parts]
     scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
     name = cfg.name or f"{cfg.algo}_{cfg.action_mode}_{scope}_s{cfg.seed}"
     return {
