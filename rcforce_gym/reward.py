@@ -12,11 +12,11 @@
   kernels saturate above a few newtons, so a slow force rise or a 25 % overshoot at the impact,
   which is most of an episode's RMS error, cost a learner almost nothing (a gains agent trained on
   the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
-  error on the nominal wall; at w = 2, c = 10 N: 163 against 274).  With w = 2, c = 20 N seed-0
-  gains agents regulated the nominal wall with 0.88–0.93 N RMS error against the shipped seed 0's
-  1.13 N, but in 2 of the 6 gains runs every trained checkpoint terminated a validation episode,
-  one more went unstable on out-of-range walls, and a residual agent learned to stay off the wall
-  (agents/trained/README.md).
+  error on the nominal wall; at w = 2, c = 10 N: 163 against 274).  The shipped gains agents
+  train with w = 2, c = 20 N on the clean-loop conditions and w = 0 under the 500 Hz sensor loop
+  (nominal regulation 0.96 N mean over seeds, against 1.34 N for the kernels alone); with the term
+  on every condition, 2 of 6 gains runs kept a terminating validation episode at every
+  checkpoint, and a residual agent learned to stay off the wall (agents/trained/README.md).
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).

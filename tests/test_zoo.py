@@ -14,7 +14,8 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 ZOO_ENV = ["--env", "ContactForce-v0", "--gym-packages", "rcforce_gym"]
-GAINS = ["--env-kwargs", "action_mode:'gains'", "frame_skip:5"]
+GAINS = ["--env-kwargs", "action_mode:'gains'", "frame_skip:5", "observe_loop:True", "gains_integral:'bumpless'",
+         "reward_force_error:2.0", "reward_force_error_cap:20.0"]  # ppo_gains.yml's env_kwargs
 pytestmark = pytest.mark.slow
 
 
@@ -31,6 +32,10 @@ def test_rl_zoo_trains_with_evaluation_then_enjoys_and_records(tmp_path):
           *GAINS, "-n", "2048", "--eval-freq", "256", "--eval-episodes", "1", "--log-folder", str(logs),
           "-params", "n_envs:2", "n_steps:256", "batch_size:64"])  # fmt: skip
     assert list(logs.rglob("ContactForce-v0.zip")) and list(logs.rglob("evaluations.npz"))
+    from stable_baselines3 import PPO
+
+    # the command line's env arguments reached the env: the loop observed (25 + 3 entries)
+    assert PPO.load(next(logs.rglob("ContactForce-v0.zip"))).observation_space.shape == (28,)
     _run(["rl_zoo3.enjoy", "--algo", "ppo", *ZOO_ENV, "-f", str(logs), "--exp-id", "1", "-n", "50", "--no-render"])
     # record_video has no --gym-packages: rcforce_gym.zoo registers the env and runs it
     _run(["rcforce_gym.zoo", "record_video", "--algo", "ppo", "--env", "ContactForce-v0", "-f", str(logs), "--exp-id", "1",

@@ -16,6 +16,15 @@ default: &defaults
   ent_coef: 0.0
   normalize: true
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
+# The shipped gains agents' recipe: the agent observes its loop (control period, sensor delay,
+# filter), the integral term is bumpless (its kfi can change without a jump in v), and the reward
+# adds the quadratic force error after contact (w 2, cap 20 N) on the clean-loop conditions only:
+# under the 500 Hz sensor loop the fast laws that term rewards fail (README, agents/trained/README).
 ContactForce-v0:
   <<: *defaults
-  env_kwargs: {action_mode: gains, frame_skip: 5}
+  env_kwargs: {action_mode: gains, frame_skip: 5, observe_loop: true, gains_integral: bumpless,
+               reward_force_error: 2.0, reward_force_error_cap: 20.0}
+train_py:
+  condition_env_kwargs:
+    sensor_regulation: {reward_force_error: 0.0}
+    sensor_tracking: {reward_force_error: 0.0}

@@ -8,6 +8,10 @@ env_id: ContactForce-v0
 env_kwargs:
   action_mode: gains
   frame_skip: 5
+  observe_loop: true
+  gains_integral: bumpless
+  reward_force_error: 2
+  reward_force_error_cap: 20
 conditions:
 - name: regulation
   share: 0.3
@@ -111,6 +115,7 @@ conditions:
       - -0.02
       - 0.02
     control_frequency: 500.0
+    reward_force_error: 0
 - name: sensor_tracking
   share: 0.1
   env_kwargs:
@@ -139,6 +144,7 @@ conditions:
       - -0.02
       - 0.02
     control_frequency: 500.0
+    reward_force_error: 0
 hyperparams:
   policy: MlpPolicy
   n_steps: 128
