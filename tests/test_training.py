@@ -76,18 +76,28 @@ def test_hyperparameters_resolve_from_yaml_and_overrides():
         resolve(TrainConfig(algo="dqn"))
 
 
+def _force_error_weights(conf):
+    return {c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
+            for c in conf["conditions"]}  # fmt: skip
+
+
+def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only():
+    assert _force_error_weights(resolve(TrainConfig(action_mode="gains"))) == {
+        "regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0, "torque_limited_tracking": 2.0,
+        "sensor_regulation": 0.0, "sensor_tracking": 0.0}  # fmt: skip
+
+
 def test_condition_overrides_reach_only_their_condition(monkeypatch):
+    bare = {"env_kwargs": {"action_mode": "gains"}, "policy": "MlpPolicy"}
+    monkeypatch.setattr("agents.training.load_hyperparams", lambda algo, mode: dict(bare))
     conf = resolve(TrainConfig(env_overrides={"reward_force_error": 2.0},
                                condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))  # fmt: skip
-    weights = {c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
-               for c in conf["conditions"]}  # fmt: skip
-    assert weights == {"regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0,
-                       "torque_limited_tracking": 2.0, "sensor_regulation": 2.0, "sensor_tracking": 0.0}  # fmt: skip
+    assert _force_error_weights(conf) == {"regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0,
+                                          "torque_limited_tracking": 2.0, "sensor_regulation": 2.0, "sensor_tracking": 0.0}  # fmt: skip
     # the command line's override goes over the YAML's train_py block
     monkeypatch.setattr("agents.training.load_hyperparams",
-                        lambda algo, mode: {"env_kwargs": {"action_mode": mode}, "policy": "MlpPolicy",
-                                            "condition_env_kwargs": {"tracking": {"reward_force_error": 1.0},
-                                                                     "sensor_tracking": {"reward_force_error": 3.0}}})  # fmt: skip
+                        lambda algo, mode: {**bare, "condition_env_kwargs": {"tracking": {"reward_force_error": 1.0},
+                                                                             "sensor_tracking": {"reward_force_error": 3.0}}})  # fmt: skip
     conf = resolve(TrainConfig(condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
     kw = {c["name"]: c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]}
     assert kw["tracking"] == 1.0 and kw["sensor_tracking"] == 0.0 and kw["regulation"] is None
