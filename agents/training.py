@@ -176,7 +176,13 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
     interface = dict(hp.pop("env_kwargs", {}) or {})
     interface["action_mode"] = cfg.action_mode
     interface.update(cfg.env_overrides)
+    # the YAML's per-condition arguments apply to those of its conditions a run has (none of the
+    # sensor ones with --conditions task); the command line's must name one of the run's own
     per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
+    known = {c for parts in CONDITIONS.values() for c, _, _ in parts} | {"regulation", "tracking"}
+    if set(per_condition) - known:
+        raise ValueError(f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
+                         f"(valid: {sorted(known)})")  # fmt: skip
     for c, kw in cfg.condition_overrides.items():
         per_condition.setdefault(c, {}).update(kw)
     # the budget and the env count live at the top of the resolved config only (no stale copies)
@@ -189,7 +195,7 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
         parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
     else:
         parts = CONDITIONS[cfg.conditions]
-    unknown = sorted(set(per_condition) - {c for c, _, _ in parts})
+    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
     if unknown:
         raise ValueError(f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})")
     parts = [(c, share, {**kw, **per_condition.get(c, {})}) for c, share, kw in parts]

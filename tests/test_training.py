@@ -102,6 +102,16 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     kw = {c["name"]: c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]}
     assert kw["tracking"] == 1.0 and kw["sensor_tracking"] == 0.0 and kw["regulation"] is None
     assert "condition_env_kwargs" not in conf["hyperparams"]
+    # one task: the YAML's entry for that task applies, the rest wait for their conditions; a
+    # misspelt condition is an error in the YAML and on the command line
+    conf = resolve(TrainConfig(conditions="task", task="tracking"))
+    assert [c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]] == [1.0]
+    with pytest.raises(ValueError, match="name no training condition"):
+        resolve(TrainConfig(conditions="task", condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
+    monkeypatch.setattr("agents.training.load_hyperparams",
+                        lambda algo, mode: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}})
+    with pytest.raises(ValueError, match="YAML's condition_env_kwargs"):
+        resolve(TrainConfig())
     # the module's condition table is left as it was
     assert "reward_force_error" not in CONDITIONS["all"][5][2]
 
