@@ -134,6 +134,7 @@ def make_config(
     observe_loop: bool = False,
     reward_force_error: float = RewardWeights.force_error,
     reward_force_error_cap: float = 10.0,
+    reward_force_error_before_contact: bool = False,
     gains_integral: str = "paper",
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
@@ -148,6 +149,8 @@ def make_config(
     gains_integral = _choice("gains_integral", gains_integral, GAINS_INTEGRALS)
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
+    if not isinstance(reward_force_error_before_contact, (bool, np.bool_)):
+        raise ValueError(f"reward_force_error_before_contact must be True or False, got {reward_force_error_before_contact!r}")
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
     task = EPISODE_PARAMETERS["task"].check("task", task)
     force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
@@ -208,5 +211,6 @@ def make_config(
         observe_loop=bool(observe_loop),
         gains_integral=gains_integral,
         reward_weights=RewardWeights(force_error=reward_force_error,
-                                     force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2),
+                                     force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
+                                     force_error_before_contact=bool(reward_force_error_before_contact)),
     )

@@ -242,7 +242,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
       e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target
       force before it, so staying off the wall is not free, and the wide kernel rewards
       approaching it.  The quadratic part (w = ``reward_force_error``, 0 by default; c =
-      ``reward_force_error_cap``; σ = 1 once contact is sensed) makes the return track the RMS
+      ``reward_force_error_cap``; σ = 1 once contact is sensed, or throughout with
+      ``reward_force_error_before_contact``) makes the return track the RMS
       force error after contact, the benchmark's metric: the kernels saturate above a few newtons,
       and the impact transient is most of that error.
     - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
@@ -313,8 +314,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
     | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
     | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
-    | ``reward_force_error`` | 0.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, the reward every shipped agent trained with) |
+    | ``reward_force_error`` | 0.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, as the residual and torque agents trained; the gains agents: 2 on the clean-loop conditions) |
     | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
+    | ``reward_force_error_before_contact`` | False | – | bool | the quadratic force error before contact too, against the target force (staying off the wall costs the capped error) |
     | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
@@ -362,6 +364,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         observe_loop: bool = False,
         reward_force_error: float = 0.0,
         reward_force_error_cap: float = 10.0,
+        reward_force_error_before_contact: bool = False,
         gains_integral: str = "paper",
         render_mode: str | None = None,
         width: int = 640,
@@ -381,7 +384,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
             force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
             reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
-            gains_integral=gains_integral,
+            reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
         )  # fmt: skip
         from .rendering import RenderSettings
 

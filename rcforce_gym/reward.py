@@ -8,7 +8,8 @@
   from afar.  (A third, 0.5 N kernel for precision was tried: the gains agents it trained had a
   higher validation RMS error.)  The quadratic part is an option, off by default (w =
   ``reward_force_error`` = 0; c = ``reward_force_error_cap`` = 10 N; σ = 1 once contact is sensed,
-  the phase the RMS force error metric measures).  It makes the return track that metric: the
+  the phase the RMS force error metric measures, or throughout with
+  ``reward_force_error_before_contact``, so that staying off the wall costs the capped error).  It makes the return track that metric: the
   kernels saturate above a few newtons, so a slow force rise or a 25 % overshoot at the impact,
   which is most of an episode's RMS error, cost a learner almost nothing (a gains agent trained on
   the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
@@ -51,12 +52,14 @@ class RewardWeights:
     termination: float = 50.0
     force_error: float = 0.0  #: weight of the quadratic force error after contact (off by default)
     force_error_cap: float = 25.0  #: its cap on (e_f / force_scale)²: (10 N / 2 N)²
+    force_error_before_contact: bool = False  #: the quadratic term before contact too (σ = 1 throughout)
 
     def as_array(self) -> np.ndarray:
         """(force, force_scale, position, position_scale, position_range, torque, torque_scale, force_error,
-        force_error_cap), for kernels."""
+        force_error_cap, force_error_before_contact as 0/1), for kernels."""
         return np.array([self.force, self.force_scale, self.position, self.position_scale, self.position_range,
-                         self.torque, self.torque_scale, self.force_error, self.force_error_cap])  # fmt: skip
+                         self.torque, self.torque_scale, self.force_error, self.force_error_cap,
+                         float(self.force_error_before_contact)])  # fmt: skip
 
 
 def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, force_phase, w: RewardWeights) -> np.ndarray:
@@ -81,7 +84,7 @@ def reward_terms_at(normal_force, goal_force, force_target, tangential_error, ta
     err = goal_force - normal_force
     e_f, e_wide = err / w[1], err / force_target
     r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
-    if force_phase:
+    if force_phase or w[9] > 0.0:
         r_force -= w[7] * min(e_f * e_f, w[8])
     e_t = tangential_error / w[3]
     r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))

@@ -105,13 +105,14 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         assert len(info["substeps"]) == 5 and info["substeps"][-1]["time"] == info["time"]
 
 
-@pytest.mark.parametrize("weight, cap", [(None, None), (2.0, None), (0.5, 4.0)])
-def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight, cap):
+@pytest.mark.parametrize("weight, cap, before", [(None, None, False), (2.0, None, False), (0.5, 4.0, False), (2.0, 20.0, True)])
+def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight, cap, before):
     """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − w min((e/2)², (c/2)²) σ (w = reward_force_error,
     default 0; c = reward_force_error_cap, default 10 N), e against the target before contact and fd after it; σ switches on with the first
-    sensed contact."""
+    sensed contact (throughout with reward_force_error_before_contact)."""
     kwargs = {} if weight is None else {"reward_force_error": weight}
     kwargs.update({} if cap is None else {"reward_force_error_cap": cap})
+    kwargs.update({"reward_force_error_before_contact": True} if before else {})
     w, c = 0.0 if weight is None else weight, 10.0 if cap is None else cap
     env = gym.make("ContactForce-v0", action_mode="gains", **kwargs)
     _, info = env.reset(seed=0)
@@ -123,7 +124,7 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weig
         fn = float(np.dot(info["force_true"], info["wall_normal"]))
         goal = float(np.dot(info["force_desired"], info["wall_normal"])) if in_contact else ft
         e = goal - fn
-        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - w * min((e / 2) ** 2, (c / 2) ** 2) * in_contact
+        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - w * min((e / 2) ** 2, (c / 2) ** 2) * (in_contact or before)
         assert info["reward_force"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert not (te or tr)
     assert phases == {False, True}
@@ -131,6 +132,8 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weig
         gym.make("ContactForce-v0", reward_force_error=-1.0)
     with pytest.raises(ValueError, match="reward_force_error_cap"):
         gym.make("ContactForce-v0", reward_force_error_cap=0.0)
+    with pytest.raises(ValueError, match="reward_force_error_before_contact"):
+        gym.make("ContactForce-v0", reward_force_error_before_contact="yes")
 
 
 def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
