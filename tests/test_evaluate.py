@@ -9,6 +9,7 @@ from pathlib import Path
 
 import pytest
 
+from agents.evaluation import _fmt
 from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -76,6 +77,10 @@ def test_metrics_csv_matches_json(quick_run):
     assert "nan" not in (out / "metrics.csv").read_text().lower()
 
 
+def rows_header(header: str) -> list[str]:
+    return [cell.strip() for cell in header.split("|")[2:-1]]
+
+
 def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     out, text, _ = quick_run
     doc = json.loads(text)
@@ -84,6 +89,19 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     assert header.count("|") == len({c["configuration"] for c in doc["configurations"]}) + 2
     scenarios = {c["scenario"] for c in doc["configurations"]}
     assert {line.split("|")[1].strip() for line in lines if line.startswith("| ") and line != header} >= scenarios
+    # the tangential table: the same layout, each cell the configuration's RMS tangential error in mm
+    start = next(i for i, line in enumerate(lines) if line.startswith("RMS tangential error (mm)"))
+    names = rows_header(header)
+    assert lines[start + 2] == header
+    rows = {}
+    for line in lines[start + 4:]:
+        if not line.startswith("|"):
+            break
+        rows[line.split("|")[1].strip()] = [cell.strip() for cell in line.split("|")[2:-1]]
+    assert set(rows) == scenarios
+    for c in doc["configurations"]:
+        mean = c["metrics"]["rms_tangential_error_m"]["mean"]
+        assert rows[c["scenario"]][names.index(c["configuration"])].split(" ")[0] == _fmt(1000.0 * mean, 3)
     claim_rows = [line for line in lines if line.startswith("| 3")]
     assert len(claim_rows) == len(doc["paper_claims"])
     assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in claim_rows)  # six cells each, | escaped inside
