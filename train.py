@@ -6,7 +6,8 @@ The agent trains on every condition the evaluation uses (both tasks on randomize
 100 N m torque limit, a realistic 500 Hz sensor loop; ``--conditions task`` for one task only)
 on ``--n-envs`` batched envs, for at most ``--time-budget`` seconds.  Hyperparameters come from
 agents/hyperparams/{algo}_{action_mode}.yml (rl-baselines3-zoo layout) and can be overridden
-with --hyperparams key=value ... and --env-kwargs key=value ...; values are parsed as YAML.
+with --hyperparams key=value ..., --env-kwargs key=value ... and, for one training condition,
+--condition-env-kwargs condition:key=value ...; values are parsed as YAML.
 Every argument is checked before anything is written; an invalid one exits with status 2 and a
 one-line message.  The run folder (--out/NAME) keeps the resolved config, the command, the git
 commit, seed, package versions, the training curve, the final and best models with their
