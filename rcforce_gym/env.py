@@ -243,9 +243,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
       force before it, so staying off the wall is not free, and the wide kernel rewards
       approaching it.  The quadratic part (w = ``reward_force_error``, 0 by default; c =
       ``reward_force_error_cap``; σ = 1 once contact is sensed, or throughout with
-      ``reward_force_error_before_contact``) makes the return track the RMS
-      force error after contact, the benchmark's metric: the kernels saturate above a few newtons,
-      and the impact transient is most of that error.
+      ``reward_force_error_before_contact``) makes the return track the RMS force error after
+      contact, the benchmark's metric: the kernels saturate above a few newtons, and the impact
+      transient is most of that error.
     - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
       along the wall: a kernel for precision and a linear cost that keeps a gradient far from the
       reference.

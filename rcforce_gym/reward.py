@@ -9,15 +9,16 @@
   higher validation RMS error.)  The quadratic part is an option, off by default (w =
   ``reward_force_error`` = 0; c = ``reward_force_error_cap`` = 10 N; σ = 1 once contact is sensed,
   the phase the RMS force error metric measures, or throughout with
-  ``reward_force_error_before_contact``, so that staying off the wall costs the capped error).  It makes the return track that metric: the
-  kernels saturate above a few newtons, so a slow force rise or a 25 % overshoot at the impact,
-  which is most of an episode's RMS error, cost a learner almost nothing (a gains agent trained on
-  the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
+  ``reward_force_error_before_contact``, so that staying off the wall costs the capped error).  It
+  makes the return track that metric: the kernels saturate above a few newtons, so a slow force
+  rise or a 25 % overshoot at the impact, which is most of an episode's RMS error, cost a learner
+  almost nothing (a gains agent trained on the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
   error on the nominal wall; at w = 2, c = 10 N: 163 against 274).  The shipped gains agents
   train with w = 2, c = 20 N on the clean-loop conditions and w = 0 under the 500 Hz sensor loop
   (nominal regulation 0.96 N mean over seeds, against 1.34 N for the kernels alone); with the term
   on every condition, 2 of 6 gains runs kept a terminating validation episode at every
-  checkpoint, and a residual agent learned to stay off the wall (agents/trained/README.md).
+  checkpoint, and a residual agent learned to stay off the wall (with the term before contact
+  too, one reached it: 1.90 N nominal regulation; agents/trained/README.md).
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).
