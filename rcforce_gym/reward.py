@@ -12,8 +12,9 @@
   ``reward_force_error_before_contact``, so that staying off the wall costs the capped error).  It
   makes the return track that metric: the kernels saturate above a few newtons, so a slow force
   rise or a 25 % overshoot at the impact, which is most of an episode's RMS error, cost a learner
-  almost nothing (a gains agent trained on the kernels scored the same return, 318.3 against 318.5, as a fixed law with 0.55 N less RMS
-  error on the nominal wall; at w = 2, c = 10 N: 163 against 274).  The shipped gains agents
+  almost nothing (a gains agent trained on the kernels scored the same return, 318.3 against
+  318.5, as a fixed law with 0.55 N less RMS error on the nominal wall; at w = 2, c = 10 N: 163
+  against 274).  The shipped gains agents
   train with w = 2, c = 20 N on the clean-loop conditions and w = 0 under the 500 Hz sensor loop
   (nominal regulation 0.96 N mean over seeds, against 1.34 N for the kernels alone); with the term
   on every condition, 2 of 6 gains runs kept a terminating validation episode at every
