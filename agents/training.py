@@ -179,7 +179,7 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
     # the YAML's per-condition arguments apply to those of its conditions a run has (none of the
     # sensor ones with --conditions task); the command line's must name one of the run's own
     per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
-    known = {c for parts in CONDITIONS.values() for c, _, _ in parts} | {"regulation", "tracking"}
+    known = {c for parts in CONDITIONS.values() for c, _, _ in parts}  # the task names among them
     if set(per_condition) - known:
         raise ValueError(f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
                          f"(valid: {sorted(known)})")  # fmt: skip

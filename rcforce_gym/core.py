@@ -377,6 +377,7 @@ class ContactForceCore:
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = c.torque_scale if c.torque_base == "servo" else self.torque_max
         self._mode = _MODES[c.action_mode]
+        self._bumpless = c.gains_integral == "bumpless"
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._weights = c.reward_weights.as_array()
@@ -586,7 +587,7 @@ class ContactForceCore:
     def _control(self, step: np.ndarray) -> None:
         c = self.config
         _controller(self._mode, self._residual_base, self._torque_base, c.residual_scale, c.residual_contact_scale,
-                    c.gains_integral == "bumpless", self.now, self.ep, step, *self._control_args)  # fmt: skip
+                    self._bumpless, self.now, self.ep, step, *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         s = self.sensor

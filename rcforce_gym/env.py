@@ -191,10 +191,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     In ``"gains"`` mode the environment applies the reaction-compensation law
     v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef at every control step with the latest gains and
     ``stiffness_estimate`` K̂e, computed from the very observation vector the agent receives (so
-    does the ``"reaction_compensation"`` residual base).  With ``gains_integral="bumpless"`` the last term is
-    ∫ kfi ef dt instead (accumulated in float64 with the gains of each control step): the same law
-    while the gains hold, and no jump of v when the agent changes kfi (with kfi ∫ef a tenfold kfi on
-    a settled contact moves the force by 0.86 N, the bumpless term by 0.015 N).  The poles mapping
+    does the ``"reaction_compensation"`` residual base).  With ``gains_integral="bumpless"`` the
+    last term is ∫ kfi ef dt instead (accumulated in float64 with the gains of each control
+    step): the same law while the gains hold, and no jump of v when the agent changes kfi (with
+    kfi ∫ef a tenfold kfi on a settled contact moves the force by 0.86 N, the bumpless term by
+    0.015 N).  The poles mapping
     solves ka s³ + (kv + K̂e kfv) s² + (kp + K̂e kfp) s + K̂e kfi = ka (s² + 2ζωf s + ωf²)(s + p)
     for the gains (``rcforce_gym.actions``).  The public maps (``action_to_v``/``v_to_action``,
     ``action_to_torque``/``torque_to_action``, ``action_to_gains``/``gains_to_action``) follow the
