@@ -1,4 +1,5 @@
-"""Learned agents: a saved SB3 model and its VecNormalize statistics as a common-interface policy."""
+"""Learned agents: a saved SB3 model, its VecNormalize statistics and its frame stack as a
+common-interface policy."""
 
 from __future__ import annotations
 
@@ -20,6 +21,13 @@ STATS_FILE, BEST_STATS_FILE = "vecnormalize.pkl", "best_vecnormalize.pkl"
 AGENT_FILE = "agent.json"
 
 
+def check_frame_stack(frame_stack) -> int:
+    """``frame_stack`` as a positive int, or ValueError naming it."""
+    if isinstance(frame_stack, bool) or not isinstance(frame_stack, (int, np.integer)) or frame_stack < 1:
+        raise ValueError(f"frame_stack must be an integer >= 1 (observations stacked; 1 for none), got {frame_stack!r}")
+    return int(frame_stack)
+
+
 def algorithm_class(name: str):
     """The SB3 class of ``name`` ("sac", "td3" or "ppo")."""
     import stable_baselines3 as sb3
@@ -38,19 +46,45 @@ class LearnedPolicy(Policy):
         obs_normalizer: a ``VecNormalize`` (its statistics only are used) or None.
         env_kwargs: the environment arguments the agent acts in (action mode, frame skip).
         name: label in tables and plots.
+        frame_stack: observations the model sees at once (SB3's ``VecFrameStack`` over the
+            normalized observation, oldest first, zeros before the episode's first); 1 for none.
+            The history travels in ``predict``'s ``state``: pass back the state it returns, and
+            ``episode_start`` True where an episode begins (a ``state`` of None starts every row).
     """
 
-    def __init__(self, model, obs_normalizer=None, env_kwargs: dict[str, Any] | None = None, name: str = "learned"):
+    def __init__(self, model, obs_normalizer=None, env_kwargs: dict[str, Any] | None = None, name: str = "learned",
+                 frame_stack: int = 1):
         self.model = model
         self.obs_normalizer = obs_normalizer
         self._env_kwargs = dict(env_kwargs or {})
         self.action_mode = self._env_kwargs.get("action_mode", "residual")
         self.name = name
+        self.frame_stack = check_frame_stack(frame_stack)
+
+    def _stack(self, obs: np.ndarray, state, episode_start) -> np.ndarray:
+        """The stacked observations (as ``VecFrameStack`` builds them) of one or a batch of envs."""
+        rows = obs.reshape(-1, obs.shape[-1])
+        width = rows.shape[1] * self.frame_stack
+        if not (isinstance(state, np.ndarray) and state.shape == (len(rows), width)):
+            stack = np.zeros((len(rows), width), dtype=np.float32)
+        else:
+            stack = np.roll(state, -rows.shape[1], axis=1)
+            if episode_start is not None:
+                stack[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0.0
+        stack[:, -rows.shape[1]:] = rows
+        return stack
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
         if self.obs_normalizer is not None and self.obs_normalizer.norm_obs:
             obs = self.obs_normalizer.normalize_obs(obs).astype(np.float32)
+        if self.frame_stack > 1:
+            stack = self._stack(obs, state, episode_start)
+            actions, _ = self._predict(stack, None, None, deterministic)
+            return (actions if obs.ndim == 2 else actions[0]), stack
+        return self._predict(obs, state, episode_start, deterministic)
+
+    def _predict(self, obs, state, episode_start, deterministic):
         policy = self.model.policy
         if not (deterministic and obs.ndim == 2 and obs.shape[1:] == policy.observation_space.shape):
             return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
@@ -151,7 +185,8 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
             UserWarning,
             stacklevel=2,
         )
-    return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name)
+    return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name,
+                         frame_stack=meta.get("frame_stack", 1))
 
 
 def _read_meta(folder: Path) -> dict[str, Any]:

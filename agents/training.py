@@ -34,11 +34,12 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .learned import AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class
+from .learned import AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class, check_frame_stack
 
 ENV_ID = "ContactForce-v0"
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
-NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std", "initial_action")
+NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std", "initial_action",
+                 "frame_stack")  # fmt: skip
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
 #: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
@@ -173,6 +174,7 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
         raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
     hp = load_hyperparams(cfg.algo, cfg.action_mode)
     hp.update(cfg.overrides)
+    check_frame_stack(hp.get("frame_stack", 1))
     interface = dict(hp.pop("env_kwargs", {}) or {})
     interface["action_mode"] = cfg.action_mode
     interface.update(cfg.env_overrides)
@@ -251,11 +253,12 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
 
 
 def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
-    """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor`` and
-    optionally ``VecNormalize``.  Conditions that differ only in per-env arguments (task, torque
+    """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor``,
+    optionally ``VecNormalize`` and, with the hyperparameter ``frame_stack`` k > 1, ``VecFrameStack``
+    over the normalized observations (rl_zoo3's order).  Conditions that differ only in per-env arguments (task, torque
     limit: ``agents.evaluation.PER_ENV_OPTIONS``) share one batched core; the others (another
     control rate or randomization) get their own."""
-    from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
+    from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
@@ -278,6 +281,9 @@ def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: b
     if normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training,
                             gamma=float(conf["hyperparams"].get("gamma", 0.99)))  # fmt: skip
+    frame_stack = check_frame_stack(conf["hyperparams"].get("frame_stack", 1))
+    if frame_stack > 1:
+        venv = VecFrameStack(venv, frame_stack)
     return venv
 
 
@@ -352,6 +358,7 @@ def train(cfg: TrainConfig) -> Path:
     set_random_seed(conf["seed"])
     hp = conf["hyperparams"]
     normalize = bool(hp.get("normalize", True))
+    frame_stack = int(hp.get("frame_stack", 1))
     venv = make_training_env(conf, conf["n_envs"], conf["seed"], normalize, training=True)
     scenarios = validation_scenarios(conf, conf["validation_episodes"])
     curve_rows: list[dict[str, Any]] = []
@@ -395,7 +402,8 @@ def train(cfg: TrainConfig) -> Path:
             self.last = self.num_timesteps
             began = time.time()
             # the live statistics: they do not move while the validation runs
-            policy = LearnedPolicy(self.model, self.model.get_vec_normalize_env(), conf["env_kwargs"], name="candidate")
+            policy = LearnedPolicy(self.model, self.model.get_vec_normalize_env(), conf["env_kwargs"], name="candidate",
+                                   frame_stack=frame_stack)  # fmt: skip
             spec = PolicySpec("candidate", "object", {"policy": policy, "env_kwargs": conf["env_kwargs"],
                                                       "mode": cfg.action_mode})  # fmt: skip
             score = validation_score(run_benchmark([spec], scenarios, progress=False))
@@ -431,6 +439,7 @@ def train(cfg: TrainConfig) -> Path:
         "command": cfg.command,
         "git_commit": git_commit(),
         "env_kwargs": {k: v for k, v in conf["env_kwargs"].items() if k in INTERFACE_KWARGS},
+        "frame_stack": frame_stack,
         "conditions": [c["name"] for c in conf["conditions"]],
         "samples": int(model.num_timesteps),
         "control_steps": int(model.num_timesteps) * int(conf["env_kwargs"].get("frame_skip", 1)),

@@ -206,3 +206,56 @@ def test_initial_action_starts_ppo_at_a_given_law():
         set_initial_action(model, [1.5, 0.0, 0.0])
     with pytest.raises(ValueError, match="Gaussian actor-critic"):
         set_initial_action(SAC("MlpPolicy", venv, seed=0, device="cpu", buffer_size=10), [0.0, 0.0, 0.0])
+
+
+
+def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_path):
+    """frame_stack k: training wraps VecFrameStack over the normalized observations, agent.json
+    records k, and the loaded policy rebuilds SB3's stacks from single observations (through
+    predict's state, zeros at an episode's start) along a rollout that crosses an episode's end
+    (a regulation episode is 400 decisions); a bad k is refused by name."""
+    from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack
+
+    from agents.learned import LearnedPolicy
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+
+    cfg = TrainConfig(algo="ppo", action_mode="gains", timesteps=150, seed=0, n_envs=6, out=str(tmp_path),
+                      overrides={**TINY["ppo"], "frame_stack": 3}, eval_freq=100, validation_episodes=1,
+                      progress_bar=False)  # fmt: skip
+    run = train(cfg)
+    assert json.loads((run / "agent.json").read_text())["frame_stack"] == 3
+    agent = load_agent(run)
+    assert agent.frame_stack == 3 and agent.model.observation_space.shape == (3 * 28,)  # the loop observed
+    assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
+    stats = agent.obs_normalizer
+
+    class NormalizedObs(VecEnvWrapper):  # VecNormalize's observation transform, frozen statistics
+        def reset(self):
+            return stats.normalize_obs(self.venv.reset()).astype(np.float32)
+
+        def step_wait(self):
+            obs, reward, done, info = self.venv.step_wait()
+            return stats.normalize_obs(obs).astype(np.float32), reward, done, info
+
+    def make():
+        env = ContactForceSB3VecEnv(3, **agent.env_kwargs())
+        env.seed(7)
+        return env
+
+    reference_env, env = VecFrameStack(NormalizedObs(make()), 3), make()
+    reference, obs = reference_env.reset(), env.reset()
+    frame_stack_one = LearnedPolicy(agent.model, None, agent.env_kwargs())  # acts on a given stack
+    state, start, ends = None, np.ones(3, dtype=bool), 0
+    rng = np.random.default_rng(0)
+    for _ in range(410):
+        actions, state = agent.predict(obs, state=state, episode_start=start)
+        np.testing.assert_array_equal(state, reference)
+        np.testing.assert_array_equal(actions, frame_stack_one.predict(reference)[0])
+        step = rng.uniform(-1.0, 1.0, (3, 3))
+        reference, _, _, _ = reference_env.step(step)
+        obs, _, start, _ = env.step(step)
+        ends += int(start.sum())
+    assert ends >= 3  # every env began a new episode on the way
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="frame_stack must be an integer >= 1"):
+            resolve(TrainConfig(overrides={"frame_stack": bad}))
