@@ -23,8 +23,8 @@ import numbers
 import yaml
 
 from agents.learned import algorithm_class
-from agents.training import (CONDITIONS, TrainConfig, check_initial_action, command_line, compare_with_baselines, part_kwargs,
-                             resolve, train)  # fmt: skip
+from agents.training import (CONDITIONS, NON_ALGO_KEYS, TrainConfig, check_initial_action, command_line,
+                             compare_with_baselines, part_kwargs, resolve, train)  # fmt: skip
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -63,10 +63,11 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
     accepted = set(inspect.signature(algo.__init__).parameters)
     defaults = resolve(TrainConfig(algo=cfg.algo, action_mode=cfg.action_mode))["hyperparams"]
     for key, value in cfg.overrides.items():
-        if key in ("policy", "normalize", "noise_type", "noise_std", "n_envs", "n_timesteps", "initial_action"):
+        if key in NON_ALGO_KEYS:  # train.py's own (policy, normalize, frame_stack, ...): resolve checked them
             continue
         if key not in accepted:
-            ap.error(f"--hyperparams {key}: not an argument of {algo.__name__} (valid: {', '.join(sorted(accepted - {'self', 'env'}))})")
+            ap.error(f"--hyperparams {key}: not an argument of {algo.__name__} nor of train.py "
+                     f"(valid: {', '.join(sorted((accepted - {'self', 'env'}) | set(NON_ALGO_KEYS)))})")  # fmt: skip
         if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
             ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
     initial = conf["hyperparams"].get("initial_action")
