@@ -128,7 +128,8 @@ def baseline_specs() -> list[PolicySpec]:
 
 
 #: agents loaded in this process, by path and the files' modification times (a load costs
-#: about 0.6 s; a predict keeps no state, so one object serves every batch)
+#: about 0.6 s; a predict keeps its frame stack in the state it returns, not in the object, so
+#: one object serves every batch)
 _LOADED: dict[tuple, Any] = {}
 
 
@@ -143,7 +144,8 @@ def _load(path: str | Path, name: str | None):
     agent = _LOADED[key]
     if name is None or name == agent.name:
         return agent
-    return LearnedPolicy(agent.model, agent.obs_normalizer, agent.env_kwargs(), name=name)  # another label, one model
+    return LearnedPolicy(agent.model, agent.obs_normalizer, agent.env_kwargs(), name=name,
+                         frame_stack=agent.frame_stack)  # another label, one model
 
 
 def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:

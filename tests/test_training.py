@@ -227,6 +227,9 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     agent = load_agent(run)
     assert agent.frame_stack == 3 and agent.model.observation_space.shape == (3 * 28,)  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
+    from agents.evaluation import _load
+
+    assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
     stats = agent.obs_normalizer
 
     class NormalizedObs(VecEnvWrapper):  # VecNormalize's observation transform, frozen statistics
