@@ -51,6 +51,14 @@ ACTION_DIMS = {"residual": 2, "torque": 2, "gains": 3}
 #: Gains mode, poles parametrization: ranges of ωf (rad/s), ζ (1) and p (1/s), each log-uniform.
 POLE_RANGES = ((30.0, 500.0), (0.5, 1.2), (0.3, 30.0))
 _LOG_POLE_LOW, _LOG_POLE_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(POLE_RANGES)).T)
+#: ζ grid of the ``gains_stiffness_margin`` table of ωf's upper end (the pole box's ζ range)
+MARGIN_ZETAS = np.ascontiguousarray(np.geomspace(POLE_RANGES[1][0], POLE_RANGES[1][1], 8))
+#: p values (1/s) over which that table takes the slowest-stable ωf (the box's p range)
+MARGIN_PS = np.geomspace(POLE_RANGES[2][0], POLE_RANGES[2][1], 5)
+#: the fraction of the tabulated (interpolated) limit that the box reaches
+MARGIN_SAFETY = 0.95
+_LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
+_LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
 RESIDUAL_BASES = ("position", "reaction_compensation", "none")
 TORQUE_BASES = ("servo", "none")
 GAINS_PARAMETRIZATIONS = ("poles", "paper")
@@ -111,13 +119,42 @@ def _pole_at(k, a):
 
 
 @jit
-def pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp):
-    """(kfp, kfv, kfi) of a poles-parametrized gains action on the estimated wall K̂e (N/m)."""
-    wf, zeta, p = _pole_at(0, a0), _pole_at(1, a1), _pole_at(2, a2)
+def poles_to_gains(wf, zeta, p, stiffness_estimate, ka, kv, kp):
+    """(kfp, kfv, kfi) that place the force loop's poles at ωf (rad/s), ζ, p (1/s) on K̂e (N/m)."""
     kfv = (ka * (2.0 * zeta * wf + p) - kv) / stiffness_estimate
     kfp = (ka * (wf * wf + 2.0 * zeta * wf * p) - kp) / stiffness_estimate
     kfi = ka * wf * wf * p / stiffness_estimate
     return kfp, kfv, kfi
+
+
+@jit
+def pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp):
+    """(kfp, kfv, kfi) of a poles-parametrized gains action on the estimated wall K̂e (N/m)."""
+    return poles_to_gains(_pole_at(0, a0), _pole_at(1, a1), _pole_at(2, a2), stiffness_estimate, ka, kv, kp)
+
+
+@jit
+def wf_top_at(zeta, wf_top):
+    """ωf's upper end (rad/s) at damping ζ from the table ``wf_top`` on ``MARGIN_ZETAS``: linear in
+    log ζ and log ωf between the grid points (continuous in the action), times ``MARGIN_SAFETY``
+    for the curvature between them."""
+    n = MARGIN_ZETAS.shape[0]
+    t = (math.log(zeta) - _LOG_MARGIN_ZETA0) / _LOG_MARGIN_ZETA_STEP
+    t = min(max(t, 0.0), n - 1.0)
+    j = min(int(t), n - 2)
+    frac = t - j
+    return MARGIN_SAFETY * math.exp((1.0 - frac) * math.log(wf_top[j]) + frac * math.log(wf_top[j + 1]))
+
+
+@jit
+def margin_pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp, wf_top):
+    """(kfp, kfv, kfi) of a poles action whose ωf is log-uniform on [30 rad/s, ωf_top(ζ)]
+    (``gains_stiffness_margin``: ``wf_top`` tabulates the fastest law stable on the episode's loop
+    and walls up to the margin, :func:`rcforce_gym.control.fastest_stable_wf`)."""
+    zeta, p = _pole_at(1, a1), _pole_at(2, a2)
+    low = _LOG_POLE_LOW[0]
+    wf = math.exp(low + (a0 + 1.0) * 0.5 * (math.log(wf_top_at(zeta, wf_top)) - low))
+    return poles_to_gains(wf, zeta, p, stiffness_estimate, ka, kv, kp)
 
 
 @jit
@@ -129,16 +166,21 @@ def _pole_gains(actions, stiffness_estimate, ka, kv, kp):
     return out
 
 
-def action_to_pole_gains(action, stiffness_estimate, ka: float, kv: float, kp: float) -> np.ndarray:
-    """Poles-parametrized gains action (…, 3) → (kfp, kfv, kfi) on the estimated wall K̂e (N/m)."""
+def action_to_pole_gains(action, stiffness_estimate, ka: float, kv: float, kp: float, wf_top=None) -> np.ndarray:
+    """Poles-parametrized gains action (…, 3) → (kfp, kfv, kfi) on the estimated wall K̂e (N/m);
+    ``wf_top``: a ``gains_stiffness_margin`` table of ωf's upper end per ``MARGIN_ZETAS`` (rad/s)."""
     a = np.asarray(action, dtype=float)
     flat = np.ascontiguousarray(a.reshape(-1, 3))
     khat = np.ascontiguousarray(np.broadcast_to(np.asarray(stiffness_estimate, dtype=float), (flat.shape[0],)))
-    return _pole_gains(flat, khat, ka, kv, kp).reshape(a.shape)
+    if wf_top is None:
+        return _pole_gains(flat, khat, ka, kv, kp).reshape(a.shape)
+    top = np.ascontiguousarray(wf_top, dtype=float)
+    out = [margin_pole_gains_at(x[0], x[1], x[2], k, ka, kv, kp, top) for x, k in zip(flat, khat)]
+    return np.array(out, dtype=float).reshape(a.shape)
 
 
-def pole_gains_to_action(gains, stiffness_estimate: float, ka: float, kv: float, kp: float) -> np.ndarray:
-    """Inverse of :func:`action_to_pole_gains` for one gain triple (kfp, kfv, kfi).
+def pole_gains_to_action(gains, stiffness_estimate: float, ka: float, kv: float, kp: float, wf_top=None) -> np.ndarray:
+    """Inverse of :func:`action_to_pole_gains` for one gain triple (kfp, kfv, kfi) (and its ``wf_top``).
 
     The closed loop's roots on the estimated wall give p (the slowest real root) and the fast
     pair's ωf and ζ.  Gains whose loop is unstable or whose poles lie outside POLE_RANGES map
@@ -152,5 +194,9 @@ def pole_gains_to_action(gains, stiffness_estimate: float, ka: float, kv: float,
         raise ValueError(f"gains {tuple(gains)} have no real slowest pole on K̂e = {khat:g} N/m: not a poles-mode action")
     fast_sum, fast_prod = -np.sum(fast).real, np.prod(fast).real
     wf = np.sqrt(fast_prod)
-    values = np.log([wf, fast_sum / (2.0 * wf), -slow.real])
-    return 2.0 * (values - _LOG_POLE_LOW) / (_LOG_POLE_HIGH - _LOG_POLE_LOW) - 1.0
+    zeta = fast_sum / (2.0 * wf)
+    values = np.log([wf, zeta, -slow.real])
+    high = _LOG_POLE_HIGH.copy()
+    if wf_top is not None:
+        high[0] = math.log(wf_top_at(float(zeta), np.ascontiguousarray(wf_top, dtype=float)))
+    return 2.0 * (values - _LOG_POLE_LOW) / (high - _LOG_POLE_LOW) - 1.0

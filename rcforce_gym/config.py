@@ -63,6 +63,8 @@ class EnvConfig:
     contact_threshold: float
     observe_loop: bool = False
     gains_integral: str = "paper"
+    #: gains mode, poles: ωf's upper end stable on the episode's loop and walls up to m K̂e (None: 500 rad/s)
+    gains_stiffness_margin: float | None = None
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     position_gains: control.PositionGains = field(default_factory=control.PositionGains)
 
@@ -136,6 +138,7 @@ def make_config(
     reward_force_error_cap: float = 10.0,
     reward_force_error_before_contact: bool = False,
     gains_integral: str = "paper",
+    gains_stiffness_margin: float | None = None,
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -147,6 +150,11 @@ def make_config(
     reward_force_error = Spec("", 0.0, 100.0).check("reward_force_error", reward_force_error)
     reward_force_error_cap = Spec("N", 0.0, 1000.0, low_open=True).check("reward_force_error_cap", reward_force_error_cap)
     gains_integral = _choice("gains_integral", gains_integral, GAINS_INTEGRALS)
+    if gains_stiffness_margin is not None:
+        gains_stiffness_margin = Spec("", 1.0, 100.0).check("gains_stiffness_margin", gains_stiffness_margin)
+        if gains_parametrization != "poles":
+            raise ValueError("gains_stiffness_margin bounds the poles box: it needs gains_parametrization='poles', "
+                             f"got {gains_parametrization!r}")  # fmt: skip
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     if not isinstance(reward_force_error_before_contact, (bool, np.bool_)):
@@ -210,6 +218,7 @@ def make_config(
         contact_threshold=contact_threshold,
         observe_loop=bool(observe_loop),
         gains_integral=gains_integral,
+        gains_stiffness_margin=gains_stiffness_margin,
         reward_weights=RewardWeights(force_error=reward_force_error,
                                      force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
                                      force_error_before_contact=bool(reward_force_error_before_contact)),

@@ -286,3 +286,46 @@ def max_stable_period(kfp, kfv, kfi, stiffness_estimate, wall_stiffness=None, ga
         mid = math.sqrt(lo * hi)
         lo, hi = (mid, hi) if stable(mid) else (lo, mid)
     return lo
+
+
+def fastest_stable_wf(stiffness_estimate: float, stiffness_margin: float, period: float, sensor_delay: int = 0,
+                      filter_alpha: float = 1.0, gains: PositionGains = PositionGains(),
+                      inverse_mass: float = NOMINAL_INVERSE_MASS) -> np.ndarray:  # fmt: skip
+    """ωf's upper end (rad/s) per ζ of ``actions.MARGIN_ZETAS`` for ``gains_stiffness_margin``.
+
+    For each ζ, the largest ωf in the pole box (30–500 rad/s, by bisection in log ωf) whose poles
+    law is stable, for every p of ``actions.MARGIN_PS``, on the sampled loop of
+    :func:`sampled_force_loop_poles` (period T s, ``sensor_delay`` control steps, the filter's α)
+    on walls of K̂e, √m K̂e and m K̂e (m = ``stiffness_margin`` ≥ 1).  30 rad/s, the box's floor,
+    where no law of the box is stable.  Stability is assumed to be lost once with growing ωf (the
+    bisection's premise; the tests check the table's laws on a grid).
+    """
+    from . import actions
+
+    ka, kv, kp = gains.ka, gains.kv, gains.kp
+    walls = stiffness_estimate * np.array([1.0, math.sqrt(stiffness_margin), stiffness_margin])
+    low, high = (math.log(b) for b in actions.POLE_RANGES[0])
+
+    def stable(wf, zeta):
+        for p in actions.MARGIN_PS:
+            kfp, kfv, kfi = actions.poles_to_gains(wf, zeta, p, stiffness_estimate, ka, kv, kp)
+            for ke in walls:
+                if not sampled_loop_stable(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass,
+                                           sensor_delay, filter_alpha):  # fmt: skip
+                    return False
+        return True
+
+    top = np.empty(len(actions.MARGIN_ZETAS))
+    for j, zeta in enumerate(actions.MARGIN_ZETAS):
+        if stable(math.exp(high), zeta):
+            top[j] = math.exp(high)
+            continue
+        lo, hi = low, high
+        if not stable(math.exp(lo), zeta):
+            top[j] = math.exp(low)
+            continue
+        for _ in range(12):  # to 0.1 % of the box's log range
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if stable(math.exp(mid), zeta) else (lo, mid)
+        top[j] = math.exp(lo)
+    return top

@@ -24,6 +24,8 @@ Everything handed out (observations, records) is a copy.
 
 from __future__ import annotations
 
+import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,6 +85,7 @@ EPISODE_DTYPE = np.dtype([
     ("target", "f8", 2), ("force_target", "f8"), ("contact_level", "f8"), ("stiffness_estimate", "f8"),
     ("wall_stiffness", "f8"), ("noise_std", "f8"), ("bias", "f8", 2), ("alpha", "f8"), ("delay", "i8"),
     ("gains", "f8", 3), ("task", "f8", 4), ("episode_steps", "i8"), ("torque_limit", "f8"),
+    ("wf_top", "f8", len(actions.MARGIN_ZETAS)),
 ])  # fmt: skip
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
 STEP_DTYPE = np.dtype([
@@ -103,6 +106,23 @@ RECORD_KEYS = tuple(RECORD_SOURCES)
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
 RESET_OPTIONS = (*EPISODE_KEYS, "start_position")
 _PAPER_GAINS = (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)
+
+
+#: α's step in the margin tables' cache: α is rounded down to it (a heavier filter, less phase margin)
+MARGIN_ALPHA_STEP = 0.02
+
+
+@functools.lru_cache(maxsize=512)
+def _margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> tuple:
+    return tuple(control.fastest_stable_wf(stiffness_estimate, margin, period, delay, alpha, gains))
+
+
+def margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> np.ndarray:
+    """``gains_stiffness_margin``'s table of ωf's upper end (rad/s) per ``actions.MARGIN_ZETAS`` for one
+    episode's loop: cached, with the filter's α rounded down to ``MARGIN_ALPHA_STEP`` (1 stays 1)."""
+    alpha = 1.0 if alpha >= 1.0 else max(MARGIN_ALPHA_STEP, math.floor(alpha / MARGIN_ALPHA_STEP) * MARGIN_ALPHA_STEP)
+    return np.array(_margin_table(float(stiffness_estimate), float(margin), float(period), int(delay), round(alpha, 6),
+                                  gains))  # fmt: skip
 
 
 def inverse_kinematics(tip) -> np.ndarray:
@@ -141,7 +161,7 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, ka, kv, kp):
+def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin, ka, kv, kp):
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
     ``ep``) or joint torques or their correction (torque, N m).  With the reaction-compensation
@@ -169,7 +189,10 @@ def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torq
                     r.v[k] = residual_scale * a[k]
         elif mode == 1:
             e = ep[i]
-            if gains_poles:
+            if gains_poles and margin:
+                e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate,
+                                                                                  ka, kv, kp, e.wf_top)  # fmt: skip
+            elif gains_poles:
                 e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp)
             else:
                 for k in range(3):
@@ -484,6 +507,10 @@ class ContactForceCore:
         e["task"][ids] = [t.parameters for t in tasks_]
         e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
         e["torque_limit"][ids] = p["torque_limit"][ids]
+        if self.config.gains_stiffness_margin is not None:
+            for i in np.atleast_1d(ids):
+                e["wf_top"][i] = margin_table(e["stiffness_estimate"][i], self.config.gains_stiffness_margin, self.period,
+                                              int(e["delay"][i]), e["alpha"][i], self.config.position_gains)  # fmt: skip
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
 
@@ -616,7 +643,8 @@ class ContactForceCore:
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
         _begin(step, stepping, action, self._mode, self.ep, self._residual_base, c.residual_scale,
-               self.torque_action_scale, c.gains_parametrization == "poles", g.ka, g.kv, g.kp)  # fmt: skip
+               self.torque_action_scale, c.gains_parametrization == "poles", c.gains_stiffness_margin is not None,
+               g.ka, g.kv, g.kp)  # fmt: skip
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)

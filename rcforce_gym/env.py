@@ -135,18 +135,23 @@ class PhysicalActions:
 
     def action_to_gains(self, action) -> np.ndarray:
         """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
-        log-uniform on ``GAIN_RANGES`` ("paper")."""
+        log-uniform on ``GAIN_RANGES`` ("paper").  With ``gains_stiffness_margin`` the ωf range is
+        the current episode's (env 0's in a vector env)."""
         if self.config.gains_parametrization == "poles":
             g = self.position_gains
-            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp)
+            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
         return actions.action_to_gains(action)
 
     def gains_to_action(self, gains) -> np.ndarray:
         """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
         if self.config.gains_parametrization == "poles":
             g = self.position_gains
-            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp)
+            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
         return actions.gains_to_action(gains)
+
+    def _wf_top(self):
+        """The ``gains_stiffness_margin`` table of env 0's episode, or None without a margin."""
+        return None if self.config.gains_stiffness_margin is None else self.core.ep["wf_top"][0].copy()
 
 
 class ContactForceEnv(PhysicalActions, gym.Env):
@@ -319,6 +324,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
     | ``reward_force_error_before_contact`` | False | – | bool | the quadratic force error before contact too, against the target force (staying off the wall costs the capped error) |
     | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
+    | ``gains_stiffness_margin`` | None | – | [1, 100] or None | gains mode, poles: ωf's upper end, per ζ, is the fastest law stable on the episode's own sampled loop (control period, sensor delay, filter) on walls from K̂e to m K̂e (``rcforce_gym.control.fastest_stable_wf``); None = 500 rad/s, stable on K̂e at 1 kHz |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
     | ``height`` | 480 | px | ≥ 1 | render height |
@@ -367,6 +373,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         reward_force_error_cap: float = 10.0,
         reward_force_error_before_contact: bool = False,
         gains_integral: str = "paper",
+        gains_stiffness_margin: float | None = None,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -386,6 +393,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
             reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
             reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
+            gains_stiffness_margin=gains_stiffness_margin,
         )  # fmt: skip
         from .rendering import RenderSettings
 

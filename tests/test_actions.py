@@ -67,6 +67,58 @@ def test_poles_inverse_and_the_papers_gains_inside_the_box():
                                                                 300.0, g.ka, g.kv, g.kp), a, atol=1e-7)  # fmt: skip
 
 
+LOOPS = {"clean 1 kHz": {}, "500 Hz, delayed, filtered": {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0}}
+
+
+@pytest.mark.parametrize("loop", list(LOOPS))
+def test_the_stiffness_margin_box_is_stable_on_its_own_loop_up_to_the_margin(loop):
+    """gains_stiffness_margin m: every action of a grid (ζ between the table's points included) is
+    a law whose sampled loop, with the episode's own period, delay and filter, is stable on walls
+    of K̂e to m K̂e (also those between the three the table checks), and the box is not empty: its
+    fastest law on the clean loop is faster than the paper's ωf (381 rad/s)."""
+    m, g = 8.0, control.PositionGains()
+    env = gym.make("ContactForce-v0", action_mode="gains", gains_stiffness_margin=m, **LOOPS[loop]).unwrapped
+    env.reset(seed=0)
+    alpha = env.core.ep["alpha"][0]
+    grid = np.linspace(-1, 1, 7)
+    for a in itertools.product(grid, np.linspace(-1, 1, 15), grid):
+        kfp, kfv, kfi = env.action_to_gains(np.array(a))
+        for ke in 150.0 * np.array([1.0, 2.0, 4.0, 6.0, m]):
+            assert control.sampled_loop_stable(kfp, kfv, kfi, 150.0, env.control_period, ke,
+                                               sensor_delay=LOOPS[loop].get("sensor_delay", 0), filter_alpha=alpha), (a, ke)
+        if a[2] <= 0:  # the inverse map, where the slow pole (p ≤ 3 1/s) is told apart from the fast pair
+            np.testing.assert_allclose(env.gains_to_action((kfp, kfv, kfi)), a, atol=1e-7)
+    top = env.core.ep["wf_top"][0]
+    assert np.all(np.diff(top[:-1]) >= 0) and (top.max() > 381.0) == (loop == "clean 1 kHz")
+    # the kernel's law is the public map's
+    env.step(np.array([1.0, 0.3, -0.3]))
+    np.testing.assert_allclose(env.core.gains[0], env.action_to_gains(np.array([1.0, 0.3, -0.3])), rtol=1e-12)
+
+
+def test_the_stiffness_margin_keeps_a_fast_low_damping_law_stable_on_a_stiff_wall():
+    """The fastest, least damped action (ωf 500 rad/s, ζ 0.5 without a margin) on a wall 6 K̂e:
+    the plain box's law is unstable there (the sampled loop's limit is about 308 rad/s) and ends
+    the episode; under a margin of 8 the same action is a slower law that regulates."""
+    kw = {"action_mode": "gains", "frame_skip": 5, "wall_stiffness": 900.0, "stiffness_estimate": 150.0,
+          "wall_position": 1.25}  # fmt: skip
+
+    class Fixed:
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return np.array([1.0, -1.0, -0.3]), state
+
+    plain = evaluate(Fixed(), kw, [0])[0]
+    margin = evaluate(Fixed(), {**kw, "gains_stiffness_margin": 8.0}, [0])[0]
+    assert plain.metrics["terminated"]
+    assert not margin.metrics["terminated"] and margin.metrics["rms_force_error_N"] < 2.0
+
+
+def test_the_stiffness_margin_is_checked():
+    with pytest.raises(ValueError, match=r"gains_stiffness_margin.*\[1"):
+        gym.make("ContactForce-v0", action_mode="gains", gains_stiffness_margin=0.5)
+    with pytest.raises(ValueError, match="needs gains_parametrization='poles'"):
+        gym.make("ContactForce-v0", action_mode="gains", gains_parametrization="paper", gains_stiffness_margin=8.0)
+
+
 def test_paper_maps_invert():
     a = np.linspace(-1, 1, 11)
     np.testing.assert_allclose(actions.v_to_action(actions.action_to_v(a)), a, atol=1e-12)
