@@ -11,6 +11,7 @@ without ending the episode, and the paper's exact semantics for the analytic pol
 | torque | ``torque_base="servo"`` (default) | joint torques, N m | τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale`` (50 N m) |
 | torque | ``torque_base="none"`` | joint torques, N m | τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 | gains | ``gains_parametrization="poles"`` (default) | kfp, kfv, kfi | the force loop's poles, log-uniform on POLE_RANGES: stable on the estimated wall |
+| gains | ``gains_stiffness_margin=m`` (poles) | kfp, kfv, kfi | ωf log-uniform on [30 rad/s, ωf_top(ζ)]: stable on the episode's own sampled loop on walls from K̂e to m K̂e |
 | gains | ``gains_parametrization="paper"`` | kfp (1), kfv (s), kfi (1/s) | log-uniform on GAIN_RANGES; a = 0 is the paper's gains |
 
 The poles parametrization (design.md §2's third-order force dynamics on the estimated wall K̂e):
@@ -24,6 +25,14 @@ checked with :func:`rcforce_gym.control.sampled_force_loop_poles`).  The paper's
 (ωf, ζ, p) = (381 rad/s, 1.00, 6.2 1/s), the action (0.81, 0.59, 0.31).  (A box centred on the
 paper's poles, a = 0 being its law, was tried: PPO stayed near the paper's high gains, which the
 randomized sensor loop makes fragile, and trained to a worse law than from the box's centre.)
+
+The box is stable on the estimated wall sampled at 1 kHz, not on the loop an episode runs (500 Hz,
+a delayed, filtered sensor) nor on a wall stiffer than K̂e: on 6 K̂e its fast, lightly damped
+corner is unstable (the sampled loop's limit at ζ 0.5 is about 308 rad/s).
+``gains_stiffness_margin`` m tabulates, per episode and per ζ of ``MARGIN_ZETAS``, the fastest ωf
+stable for every p of ``MARGIN_PS`` on that episode's loop and on walls of K̂e, √m K̂e and m K̂e
+(:func:`rcforce_gym.control.fastest_stable_wf`; the filter's α rounded down for the cache), and
+maps a0 onto [30 rad/s, ``MARGIN_SAFETY`` × the table interpolated at ζ].
 """
 
 from __future__ import annotations
