@@ -82,9 +82,13 @@ def _force_error_weights(conf):
 
 
 def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only():
-    assert _force_error_weights(resolve(TrainConfig(action_mode="gains"))) == {
+    conf = resolve(TrainConfig(action_mode="gains"))
+    assert _force_error_weights(conf) == {
         "regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0, "torque_limited_tracking": 2.0,
         "sensor_regulation": 0.0, "sensor_tracking": 0.0}  # fmt: skip
+    # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the constant law (0.7, 1.0, -0.3)
+    assert conf["env_kwargs"]["gains_stiffness_margin"] == 8.0
+    assert conf["hyperparams"]["initial_action"] == [0.7, 1.0, -0.3]
 
 
 def test_condition_overrides_reach_only_their_condition(monkeypatch):
