@@ -1,4 +1,4 @@
-name: ppo_gains_s2
+name: im8_gains_s2
 algo: ppo
 seed: 2
 timesteps: 10000000
@@ -10,8 +10,9 @@ env_kwargs:
   frame_skip: 5
   observe_loop: true
   gains_integral: bumpless
-  reward_force_error: 2
-  reward_force_error_cap: 20
+  reward_force_error: 2.0
+  reward_force_error_cap: 20.0
+  gains_stiffness_margin: 8
 conditions:
 - name: regulation
   share: 0.3
@@ -115,7 +116,7 @@ conditions:
       - -0.02
       - 0.02
     control_frequency: 500.0
-    reward_force_error: 0
+    reward_force_error: 0.0
 - name: sensor_tracking
   share: 0.1
   env_kwargs:
@@ -144,7 +145,7 @@ conditions:
       - -0.02
       - 0.02
     control_frequency: 500.0
-    reward_force_error: 0
+    reward_force_error: 0.0
 hyperparams:
   policy: MlpPolicy
   n_steps: 128
@@ -161,6 +162,10 @@ hyperparams:
     - 64
     - 64
     log_std_init: -1.0
+  initial_action:
+  - 0.7
+  - 1.0
+  - -0.3
 eval_freq: 200000
 validation_episodes: 4
 final_eval_episodes: 0
