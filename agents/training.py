@@ -34,12 +34,13 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .learned import AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class, check_frame_stack
+from .learned import (AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class,
+                      check_frame_stack)
 
 ENV_ID = "ContactForce-v0"
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
-NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std", "initial_action",
-                 "frame_stack")  # fmt: skip
+NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std",
+                 "initial_action", "frame_stack")  # fmt: skip
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
 #: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
@@ -254,10 +255,10 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
 
 def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
     """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor``,
-    optionally ``VecNormalize`` and, with the hyperparameter ``frame_stack`` k > 1, ``VecFrameStack``
-    over the normalized observations (rl_zoo3's order).  Conditions that differ only in per-env arguments (task, torque
-    limit: ``agents.evaluation.PER_ENV_OPTIONS``) share one batched core; the others (another
-    control rate or randomization) get their own."""
+    optionally ``VecNormalize`` and, with the hyperparameter ``frame_stack`` k > 1,
+    ``VecFrameStack`` over the normalized observations (rl_zoo3's order).  Conditions that differ
+    only in per-env arguments (task, torque limit: ``agents.evaluation.PER_ENV_OPTIONS``) share one
+    batched core; the others (another control rate or randomization) get their own."""
     from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
     from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv

@@ -161,7 +161,8 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin, ka, kv, kp):
+def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin,
+           ka, kv, kp):
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
     ``ep``) or joint torques or their correction (torque, N m).  With the reaction-compensation
@@ -190,8 +191,8 @@ def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torq
         elif mode == 1:
             e = ep[i]
             if gains_poles and margin:
-                e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate,
-                                                                                  ka, kv, kp, e.wf_top)  # fmt: skip
+                e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(
+                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp, e.wf_top)
             elif gains_poles:
                 e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp)
             else:
@@ -508,9 +509,10 @@ class ContactForceCore:
         e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
         e["torque_limit"][ids] = p["torque_limit"][ids]
         if self.config.gains_stiffness_margin is not None:
+            c = self.config
             for i in np.atleast_1d(ids):
-                e["wf_top"][i] = margin_table(e["stiffness_estimate"][i], self.config.gains_stiffness_margin, self.period,
-                                              int(e["delay"][i]), e["alpha"][i], self.config.position_gains)  # fmt: skip
+                e["wf_top"][i] = margin_table(e["stiffness_estimate"][i], c.gains_stiffness_margin, self.period,
+                                              int(e["delay"][i]), e["alpha"][i], c.position_gains)  # fmt: skip
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
 

@@ -67,7 +67,8 @@ def test_poles_inverse_and_the_papers_gains_inside_the_box():
                                                                 300.0, g.ka, g.kv, g.kp), a, atol=1e-7)  # fmt: skip
 
 
-LOOPS = {"clean 1 kHz": {}, "500 Hz, delayed, filtered": {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0}}
+LOOPS = {"clean 1 kHz": {},
+         "500 Hz, delayed, filtered": {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0}}
 
 
 @pytest.mark.parametrize("loop", list(LOOPS))
@@ -84,8 +85,9 @@ def test_the_stiffness_margin_box_is_stable_on_its_own_loop_up_to_the_margin(loo
     for a in itertools.product(grid, np.linspace(-1, 1, 15), grid):
         kfp, kfv, kfi = env.action_to_gains(np.array(a))
         for ke in 150.0 * np.array([1.0, 2.0, 4.0, 6.0, m]):
-            assert control.sampled_loop_stable(kfp, kfv, kfi, 150.0, env.control_period, ke,
-                                               sensor_delay=LOOPS[loop].get("sensor_delay", 0), filter_alpha=alpha), (a, ke)
+            delay = LOOPS[loop].get("sensor_delay", 0)
+            assert control.sampled_loop_stable(kfp, kfv, kfi, 150.0, env.control_period, ke, sensor_delay=delay,
+                                               filter_alpha=alpha), (a, ke)
         if a[2] <= 0:  # the inverse map, where the slow pole (p ≤ 3 1/s) is told apart from the fast pair
             np.testing.assert_allclose(env.gains_to_action((kfp, kfv, kfi)), a, atol=1e-7)
     top = env.core.ep["wf_top"][0]
