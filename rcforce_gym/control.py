@@ -32,6 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import vectorize
 
+from . import actions
 from ._jit import jit
 
 
@@ -300,8 +301,6 @@ def fastest_stable_wf(stiffness_estimate: float, stiffness_margin: float, period
     where no law of the box is stable.  Stability is assumed to be lost once with growing ωf (the
     bisection's premise; the tests check the table's laws on a grid).
     """
-    from . import actions
-
     ka, kv, kp = gains.ka, gains.kv, gains.kp
     walls = stiffness_estimate * np.array([1.0, math.sqrt(stiffness_margin), stiffness_margin])
     low, high = (math.log(b) for b in actions.POLE_RANGES[0])

@@ -402,6 +402,8 @@ class ContactForceCore:
         self.torque_action_scale = c.torque_scale if c.torque_base == "servo" else self.torque_max
         self._mode = _MODES[c.action_mode]
         self._bumpless = c.gains_integral == "bumpless"
+        self._gains_poles = c.gains_parametrization == "poles"
+        self._margin = c.gains_stiffness_margin is not None
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._weights = c.reward_weights.as_array()
@@ -508,7 +510,7 @@ class ContactForceCore:
         e["task"][ids] = [t.parameters for t in tasks_]
         e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
         e["torque_limit"][ids] = p["torque_limit"][ids]
-        if self.config.gains_stiffness_margin is not None:
+        if self._margin:
             c = self.config
             for i in np.atleast_1d(ids):
                 e["wf_top"][i] = margin_table(e["stiffness_estimate"][i], c.gains_stiffness_margin, self.period,
@@ -645,8 +647,7 @@ class ContactForceCore:
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
         _begin(step, stepping, action, self._mode, self.ep, self._residual_base, c.residual_scale,
-               self.torque_action_scale, c.gains_parametrization == "poles", c.gains_stiffness_margin is not None,
-               g.ka, g.kv, g.kp)  # fmt: skip
+               self.torque_action_scale, self._gains_poles, self._margin, g.ka, g.kv, g.kp)  # fmt: skip
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)
