@@ -65,6 +65,8 @@ class EnvConfig:
     gains_integral: str = "paper"
     #: gains mode, poles: ωf's upper end stable on the episode's loop and walls up to m K̂e (None: 500 rad/s)
     gains_stiffness_margin: float | None = None
+    #: a step that first senses contact ends there, so the agent decides at the impact (frame_skip > 1)
+    decide_at_contact: bool = False
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
     position_gains: control.PositionGains = field(default_factory=control.PositionGains)
 
@@ -139,6 +141,7 @@ def make_config(
     reward_force_error_before_contact: bool = False,
     gains_integral: str = "paper",
     gains_stiffness_margin: float | None = None,
+    decide_at_contact: bool = False,
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -157,6 +160,8 @@ def make_config(
                              f"got {gains_parametrization!r}")  # fmt: skip
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
+    if not isinstance(decide_at_contact, (bool, np.bool_)):
+        raise ValueError(f"decide_at_contact must be True or False, got {decide_at_contact!r}")
     if not isinstance(reward_force_error_before_contact, (bool, np.bool_)):
         raise ValueError(f"reward_force_error_before_contact must be True or False, got {reward_force_error_before_contact!r}")
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
@@ -219,6 +224,7 @@ def make_config(
         observe_loop=bool(observe_loop),
         gains_integral=gains_integral,
         gains_stiffness_margin=gains_stiffness_margin,
+        decide_at_contact=bool(decide_at_contact),
         reward_weights=RewardWeights(force_error=reward_force_error,
                                      force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
                                      force_error_before_contact=bool(reward_force_error_before_contact)),

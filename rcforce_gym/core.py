@@ -287,11 +287,13 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
 
 @jit
 def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
-              force_limit, weights):  # fmt: skip
+              force_limit, weights, decide_at_contact):  # fmt: skip
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
 
-    ``physics_ok`` (N,) is False where MuJoCo went unstable.  Returns whether any env is still active.
+    ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
+    entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
+    that first senses contact stops stepping for this step.  Returns whether any env is still active.
     """
     any_active = False
     for i in range(now.shape[0]):
@@ -311,14 +313,16 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
             s0, s1 = sensor.settle_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered,
                                       delay_line)  # fmt: skip
         else:
+            head[i] = (head[i] + 1) % delay_line.shape[1]
             s0, s1 = sensor.sense_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, e.alpha, e.delay, noise_block,
-                                     noise_pos, filtered, delay_line, head)  # fmt: skip
+                                     noise_pos, filtered, delay_line, head[i])  # fmt: skip
             e.step_count += 1
         x.sensed[0], x.sensed[1] = s0, s1
         t = e.step_count * period
         x.time = t
         x.contact = s0 * e.normal[0] + s1 * e.normal[1] > e.contact_level
-        if x.contact and not e.force_phase:
+        first_contact = x.contact and not e.force_phase
+        if first_contact:
             e.force_phase = True
             e.contact_time = t
         x.fd_normal = tasks.references_at(t, e.contact_time, e.force_phase, e.force_target, e.target, e.normal,
@@ -350,7 +354,7 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         r.count += 1
         r.unsafe = normal_force > force_limit
         r.truncated = e.step_count >= e.episode_steps
-        r.active = not (r.unsafe or r.truncated)
+        r.active = not (r.unsafe or r.truncated or (decide_at_contact and first_contact))
         any_active = any_active or r.active
     return any_active
 
@@ -434,8 +438,9 @@ class ContactForceCore:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
         self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp)
-        self._observe_args = (p.sensordata, p.sensor_addresses, s.noise_block, s.noise_pos, s.filtered, s.delay_line)
-        self._observe_constants = (self.period, c.force_limit, self._weights)
+        self._observe_args = (p.sensordata, p.sensor_addresses, s.noise_block, s.noise_pos, s.filtered, s.delay_line,
+                              s.head)  # fmt: skip
+        self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact)
 
     def __getstate__(self):
         state = self.__dict__.copy()
@@ -621,11 +626,7 @@ class ContactForceCore:
                     self._bumpless, self.now, self.ep, step, *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
-        s = self.sensor
-        if not resetting:
-            s.head[0] = (s.head[0] + 1) % s.delay_line.shape[1]
-        return _observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args, s.head[0],
-                         *self._observe_constants)  # fmt: skip
+        return _observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args, *self._observe_constants)
 
     def record_of(self, now: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The per-control-step record (``RECORD_KEYS``, (N, ...) views) of ``now`` (default: the latest)."""

@@ -178,7 +178,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     (``control_frequency``, 1 kHz by default); the servo's torque is held over the step (a digital
     controller's zero-order hold) while MuJoCo integrates it with RK4 in physics steps of at most
     1 ms.  Every measurement describes the state after the physics step (design.md §1).
-    ``frame_skip`` control steps make one ``step``.
+    ``frame_skip`` control steps make one ``step``; with ``decide_at_contact`` the step in which
+    contact is first sensed ends at that control step (it executes fewer), so that an agent
+    deciding every few milliseconds meets the impact with a decision taken at it.
 
     ## Action Space
 
@@ -258,7 +260,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
       little and sustained large torque costs up to 0.1.
 
-    The reward of a ``step`` is the **mean** over its ``frame_skip`` control steps, so its range
+    The reward of a ``step`` is the **mean** over the control steps it executed, so its range
     does not depend on ``frame_skip``; on the step that ends the episode for an unsafe
     force or an unstable simulation, ``reward_termination`` = −50 is added.  The terms are in
     ``info`` and sum to the reward.
@@ -325,6 +327,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``reward_force_error_before_contact`` | False | – | bool | the quadratic force error before contact too, against the target force (staying off the wall costs the capped error) |
     | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
     | ``gains_stiffness_margin`` | None | – | [1, 100] or None | gains mode, poles: ωf's upper end, per ζ, is the fastest law stable on the episode's own sampled loop (control period, sensor delay, filter) on walls from K̂e to m K̂e (``rcforce_gym.control.fastest_stable_wf``); None = 500 rad/s, stable on K̂e at 1 kHz |
+    | ``decide_at_contact`` | False | – | True, False | with ``frame_skip`` > 1: the step that first senses contact ends at that control step, so the next action is chosen at the impact (instead of up to frame_skip − 1 control steps later); the episode's duration is unchanged |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
     | ``height`` | 480 | px | ≥ 1 | render height |
@@ -374,6 +377,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         reward_force_error_before_contact: bool = False,
         gains_integral: str = "paper",
         gains_stiffness_margin: float | None = None,
+        decide_at_contact: bool = False,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -393,7 +397,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
             reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
             reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
-            gains_stiffness_margin=gains_stiffness_margin,
+            gains_stiffness_margin=gains_stiffness_margin, decide_at_contact=decide_at_contact,
         )  # fmt: skip
         from .rendering import RenderSettings
 

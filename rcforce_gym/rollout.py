@@ -156,8 +156,9 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
             if hasattr(policies[m], "reset"):
                 policies[m].reset()
         frame_skip = venv.config.frame_skip
-        steps = -(-int(venv.core.ep["episode_steps"].max()) // frame_skip)
-        recorder = _Recorder(n, 1 + steps * frame_skip, info)
+        # with decide_at_contact the step that senses contact is shorter: one step more at most
+        steps = -(-int(venv.core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
+        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, info)  # a step of slack: see _Recorder.add
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
@@ -204,10 +205,12 @@ class _Recorder:
                 self.data[key][:, 1 + k] = info[key]
             self.length += running
             return
-        sub = info["substeps"]
-        begin = 1 + k * frame_skip
+        # each env's control steps go on where its record ends (a step may execute fewer than frame_skip);
+        # the entries past an env's count are overwritten by its next step or never read
+        sub, rows = info["substeps"], np.arange(len(self.length))
         for key in self.KEYS:
-            self.data[key][:, begin : begin + frame_skip] = sub[key]
+            for j in range(frame_skip):
+                self.data[key][rows, self.length + j] = sub[key][:, j]
         self.length += np.where(running, info["substep_count"], 0)
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:

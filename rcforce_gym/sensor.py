@@ -41,8 +41,9 @@ class SensorState:
     """Per-sensor state: filter output (N, 2), delay line (N, max_delay + 1, 2), noise block.
 
     ``noise_block[i, noise_pos[i]]`` is sensor i's next standard-normal pair; the caller refills
-    a block from the env's generator when its position reaches the block's end.  ``head[0]`` is
-    the index of the newest entry of every delay line (they advance together).
+    a block from the env's generator when its position reaches the block's end.  ``head[i]`` is
+    the index of the newest entry of sensor i's delay line (each advances with its own env's
+    control steps).
     """
 
     filtered: np.ndarray
@@ -54,7 +55,7 @@ class SensorState:
     @classmethod
     def empty(cls, num: int, max_delay: int, noise_block: int) -> SensorState:
         return cls(np.zeros((num, 2)), np.zeros((num, max_delay + 1, 2)), np.zeros((num, noise_block, 2)),
-                   np.full(num, noise_block, dtype=np.int64), np.zeros(1, dtype=np.int64))  # fmt: skip
+                   np.full(num, noise_block, dtype=np.int64), np.zeros(num, dtype=np.int64))  # fmt: skip
 
 
 @jit

@@ -16,7 +16,8 @@ ROOT = Path(__file__).resolve().parents[1]
 ZOO_ENV = ["--env", "ContactForce-v0", "--gym-packages", "rcforce_gym"]
 # ppo_gains.yml's env_kwargs
 GAINS = ["--env-kwargs", "action_mode:'gains'", "frame_skip:5", "observe_loop:True", "gains_integral:'bumpless'",
-         "gains_stiffness_margin:8.0", "reward_force_error:2.0", "reward_force_error_cap:20.0"]
+         "gains_stiffness_margin:8.0", "reward_force_error:2.0", "reward_force_error_cap:20.0",
+         "decide_at_contact:True"]
 pytestmark = pytest.mark.slow
 
 

@@ -19,14 +19,16 @@ default: &defaults
 # The shipped gains agents' recipe: the agent observes its loop (control period, sensor delay,
 # filter), the integral term is bumpless (its kfi can change without a jump in v), the pole box is
 # stable on the episode's own loop on walls up to 8 K̂e (twice training's stiffest wall, 600 N/m),
-# and the reward adds the quadratic force error after contact (w 2, cap 20 N) on the clean-loop
-# conditions only (README, agents/trained/README).  PPO starts at the constant law (0.7, 1.0, -0.3)
-# (ζ 1.2, ωf at 0.85 of the box's log range), the best of five constant laws on the training's
-# validation episodes (0.76 N against 0.92 N for the box's centre).
+# the reward adds the quadratic force error after contact (w 2, cap 20 N) on the clean-loop
+# conditions only, and the step that first senses contact ends there, so that the agent decides at
+# the impact, not up to 4 ms after it (README, agents/trained/README).  PPO starts at the constant
+# law (0.7, 1.0, -0.3) (ζ 1.2, ωf at 0.85 of the box's log range), the best of five constant laws
+# on the training's validation episodes (0.76 N against 0.92 N for the box's centre).
 ContactForce-v0:
   <<: *defaults
   env_kwargs: {action_mode: gains, frame_skip: 5, observe_loop: true, gains_integral: bumpless,
-               gains_stiffness_margin: 8.0, reward_force_error: 2.0, reward_force_error_cap: 20.0}
+               gains_stiffness_margin: 8.0, reward_force_error: 2.0, reward_force_error_cap: 20.0,
+               decide_at_contact: true}
 train_py:
   initial_action: [0.7, 1.0, -0.3]
   condition_env_kwargs:
