@@ -423,7 +423,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     # --- properties users expect ---------------------------------------------------------------
     @property
     def dt(self) -> float:
-        """Simulated time of one ``step``: control period × ``frame_skip``, s."""
+        """Simulated time of one ``step``: control period × ``frame_skip``, s (with ``decide_at_contact``
+        the step that first senses contact is shorter: ``info["substeps"]`` has its control steps)."""
         return self.config.control_period * self.config.frame_skip
 
     @property

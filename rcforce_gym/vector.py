@@ -113,7 +113,8 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
 
     @property
     def dt(self) -> float:
-        """Simulated time of one ``step``: control period × ``frame_skip``, s."""
+        """Simulated time of one ``step``: control period × ``frame_skip``, s (with ``decide_at_contact``
+        an env's contact step is shorter: ``info["substep_count"]``)."""
         return self.config.control_period * self.config.frame_skip
 
     def reset(self, *, seed=None, options: dict[str, Any] | None = None):

@@ -277,6 +277,7 @@ def test_step_before_reset_or_after_the_end_raises():
         ({"randomize": {"wall_position": (1.1, 1.7)}}, "randomize"),
         ({"width": 0}, "width"),
         ({"render_mode": "ascii"}, "render_mode"),
+        ({"decide_at_contact": "yes"}, "decide_at_contact"),
     ],
 )
 @pytest.mark.filterwarnings("ignore:.*render_mode='ascii'")  # gym.make's own warning, before the env's error
@@ -326,6 +327,36 @@ def test_frame_skip_and_episode_length():
         *_, te, tr, info = env.step(np.zeros(2))
         done = te or tr
     assert info["time"] == pytest.approx(2.0) and len(info["substeps"]) == 2
+
+
+def test_decide_at_contact_ends_the_contact_step_at_the_impact_and_keeps_the_episode():
+    """The step that first senses contact ends at that control step (the next action is chosen at
+    the impact); every other step has frame_skip control steps, the episode the same duration.  A
+    constant action makes the same episode either way, bit for bit (only when the agent decides moves)."""
+    kw = dict(action_mode="gains", frame_skip=5, task="regulation", sensor_delay=2, force_filter_hz=200.0,
+              force_noise_std=0.05)  # fmt: skip
+    records = {}
+    for decide in (False, True):
+        env = gym.make("ContactForce-v0", decide_at_contact=decide, **kw)
+        env.reset(seed=3)
+        counts, contact_step, done, subs = [], None, False, []
+        while not done:
+            *_, te, tr, info = env.step(np.array([0.7, 1.0, -0.3], dtype=np.float32))
+            done = te or tr
+            counts.append(len(info["substeps"]))
+            subs.extend(info["substeps"])
+            if contact_step is None and info["contact_time"] is not None:
+                contact_step, tc, t_end = len(counts) - 1, info["contact_time"], info["time"]
+        assert tr and not te and info["time"] == pytest.approx(2.0) and sum(counts) == 2000
+        records[decide] = subs
+        if decide:
+            assert t_end == pytest.approx(tc)  # the step ended at the control step that sensed contact
+            assert counts[contact_step] == round(tc / 0.001) - 5 * contact_step < 5  # here mid-step
+            assert all(c == 5 for k, c in enumerate(counts[:-1]) if k != contact_step)
+        else:
+            assert set(counts) == {5}
+    for a, b in zip(records[False], records[True], strict=True):
+        assert all(np.array_equal(a[k], b[k]) for k in a), a["time"]
 
 
 def test_unsafe_force_terminates_without_nan():

@@ -62,6 +62,43 @@ def test_env_i_replays_the_single_env_with_seed_s_plus_i_over_several_episodes(n
     venv.close()
 
 
+def test_decide_at_contact_replays_the_single_env_while_envs_stop_at_different_control_steps():
+    """With decide_at_contact each env's contact step ends at its own impact, so within one vector
+    step envs execute different numbers of control steps: each env still replays the single env bit
+    for bit, its delayed, filtered sensor included (each delay line advances with its own env)."""
+    n, seed, steps = 4, 5, 420  # 2 s regulation at frame_skip 5, two episodes each
+    kwargs = dict(action_mode="gains", frame_skip=5, decide_at_contact=True, sensor_delay=2, force_filter_hz=200.0,
+                  randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0),
+                             "force_noise_std": (0.0, 0.1), "force_bias": (-0.02, 0.02), "start_offset": 0.05})  # fmt: skip
+    venv = ContactForceVectorEnv(n, **kwargs)
+    actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 3))
+    vobs, _ = venv.reset(seed=seed)
+    vec, flags, counts = [vobs], [], []
+    for k in range(steps):
+        obs, rew, te, tr, info = venv.step(actions[k])
+        vec.append(obs)
+        flags.append((rew, te, tr))
+        counts.append(info["substep_count"])
+    counts = np.array(counts)
+    assert (counts < 5).any() and len({tuple(np.flatnonzero(c < 5)) for c in counts if (c < 5).any()}) > 1
+    for i in range(n):
+        env = ContactForceEnv(**kwargs)
+        obs, _ = env.reset(seed=seed + i)
+        needs_reset = False
+        for k in range(steps):
+            rew, te, tr = flags[k]
+            if needs_reset:
+                obs, _ = env.reset()
+                assert np.array_equal(obs, vec[k + 1][i])
+                needs_reset = False
+                continue
+            obs, r, t1, t2, info = env.step(actions[k, i])
+            assert np.array_equal(obs, vec[k + 1][i]) and r == rew[i] and (t1, t2) == (te[i], tr[i]), (i, k)
+            assert len(info["substeps"]) == counts[k, i]
+            needs_reset = t1 or t2
+    venv.close()
+
+
 def test_infos_are_dicts_of_arrays_with_masks_and_substeps():
     venv = ContactForceVectorEnv(3, frame_skip=5, task="tracking")
     obs, info = venv.reset(seed=0)
@@ -157,3 +194,32 @@ def test_sb3_algorithms_train_through_the_adapter_with_vecnormalize(tmp_path):
         assert action.shape == (4, 3) and np.all(np.isfinite(obs))
         model.save(tmp_path / f"{algo.__name__}.zip")
         venv.close()
+
+
+class _SwitchAtContact:
+    """A gains law for free space and another once contact is sensed (the observation's contact flag)."""
+
+    action_mode = "gains"
+
+    def predict(self, obs, state=None, episode_start=None, deterministic=True):
+        obs = np.asarray(obs, dtype=np.float32)
+        fast, slow = np.array([1.0, 1.0, -0.3], np.float32), np.array([0.0, 0.0, 0.0], np.float32)
+        a = np.where(obs[..., 24:25] > 0.5, slow, fast)
+        return a, None
+
+
+def test_the_batched_rollout_records_every_control_step_when_steps_end_at_the_impact():
+    """evaluate_batch (one vector env) and evaluate (single envs) give the same records and metrics
+    when contact steps are shorter (decide_at_contact) and the policy switches laws at contact."""
+    from rcforce_gym.rollout import BatchMember, evaluate, evaluate_batch
+
+    kw = dict(action_mode="gains", frame_skip=5, decide_at_contact=True, task="regulation", sensor_delay=1,
+              randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "start_offset": 0.05})  # fmt: skip
+    seeds = [0, 1, 2, 3, 4]
+    single = evaluate(_SwitchAtContact(), kw, seeds)
+    batch = evaluate_batch(kw, [BatchMember(_SwitchAtContact(), seeds)])[0]
+    for a, b in zip(single, batch, strict=True):
+        assert a.record["time"].shape == (2001,) and a.metrics["contact_time_s"] is not None
+        for key, value in a.record.items():
+            assert np.array_equal(value, b.record[key]), (a.seed, key)
+        assert a.metrics == b.metrics and a.episode_return == b.episode_return
