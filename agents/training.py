@@ -443,6 +443,7 @@ def train(cfg: TrainConfig) -> Path:
         "frame_stack": frame_stack,
         "conditions": [c["name"] for c in conf["conditions"]],
         "samples": int(model.num_timesteps),
+        # env steps × frame_skip: with decide_at_contact an upper bound (each episode's contact step is shorter)
         "control_steps": int(model.num_timesteps) * int(conf["env_kwargs"].get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
         "shipped_model": f"{BEST_MODEL_FILE}: the lowest validation score (mean RMS force error, a terminated episode "

@@ -17,7 +17,7 @@
   against 274).  The shipped gains agents
   train with w = 2, c = 20 N on the clean-loop conditions and w = 0 under the 500 Hz sensor loop
   (nominal regulation 0.96 N mean over seeds, against 1.34 N for the kernels alone; 0.86 N with
-  the stable pole box and start of the current recipe); with the term
+  the stable pole box and start, 0.79 N deciding at the impact too: the current recipe); with the term
   on every condition, 2 of 6 gains runs kept a terminating validation episode at every
   checkpoint, and a residual agent learned to stay off the wall (with the term before contact
   too, one reached it: 1.90 N nominal regulation; agents/trained/README.md).

@@ -1,4 +1,4 @@
-name: im8_gains_s2
+name: dac_gains_s2
 algo: ppo
 seed: 2
 timesteps: 10000000
@@ -10,9 +10,10 @@ env_kwargs:
   frame_skip: 5
   observe_loop: true
   gains_integral: bumpless
+  gains_stiffness_margin: 8.0
   reward_force_error: 2.0
   reward_force_error_cap: 20.0
-  gains_stiffness_margin: 8
+  decide_at_contact: true
 conditions:
 - name: regulation
   share: 0.3
