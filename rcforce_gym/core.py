@@ -184,7 +184,7 @@ def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torq
             for k in range(2):
                 if residual_base == 2:
                     r.v[k] = actions.action_to_v(a[k])
-                elif residual_base == 1:
+                elif residual_base == 1 or residual_base == 3:  # scaled with σ in _controller
                     r.v[k] = a[k]
                 else:
                     r.v[k] = residual_scale * a[k]
@@ -233,7 +233,7 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
 
     v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
     scale that grows from ``residual_scale`` to ``contact_scale`` with the contact switch σ of
-    each direction), the gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
+    each direction; with 3 the same on the episode's base law, its gains in ``ep.gains``), the gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
     1), and a torque command adds to it; the env's torque limit clips it.  Writes ``step.torque``
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
@@ -243,10 +243,10 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
         if not r.active:
             continue
         x, e = now[i], ep[i]
-        if mode == 1 or (mode == 0 and residual_base == 1):
+        if mode == 1 or (mode == 0 and (residual_base == 1 or residual_base == 3)):
             # the reaction-compensation law, from the observation the agent receives (float32)
             o = x.obs
-            if mode == 1:
+            if mode == 1 or residual_base == 3:
                 kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
             else:
                 kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
@@ -259,7 +259,7 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
             )  # fmt: skip
             if mode == 1:
                 r.v_law[0], r.v_law[1] = v0, v1
-            else:  # the residual's correction on the paper's law, scaled up along loaded directions (σ)
+            else:  # the residual's correction on the base law, scaled up along loaded directions (σ)
                 s0 = residual_scale + control.contact_switch_at(float(o[14])) * (contact_scale - residual_scale)
                 s1 = residual_scale + control.contact_switch_at(float(o[15])) * (contact_scale - residual_scale)
                 r.v_law[0], r.v_law[1] = v0 + s0 * r.v[0], v1 + s1 * r.v[1]
@@ -408,6 +408,7 @@ class ContactForceCore:
         self._bumpless = c.gains_integral == "bumpless"
         self._gains_poles = c.gains_parametrization == "poles"
         self._margin = c.gains_stiffness_margin is not None
+        self._base_poles = c.action_mode == "residual" and c.residual_base == "poles"
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._weights = c.reward_weights.as_array()
@@ -523,6 +524,18 @@ class ContactForceCore:
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
 
+    def _set_base_gains(self, ids) -> None:
+        """The "poles" residual base: the law of the gains action ``residual_base_action`` on each env's
+        K̂e (and, with ``gains_stiffness_margin``, its loop's pole box), fixed for the episode."""
+        c, g, e = self.config, self.config.position_gains, self.ep
+        a0, a1, a2 = c.residual_base_action
+        for i in np.atleast_1d(ids):
+            if self._margin:
+                gains = actions.margin_pole_gains_at(a0, a1, a2, e["stiffness_estimate"][i], g.ka, g.kv, g.kp, e["wf_top"][i])
+            else:
+                gains = actions.pole_gains_at(a0, a1, a2, e["stiffness_estimate"][i], g.ka, g.kv, g.kp)
+            e["gains"][i] = gains
+
     def _check_env_options(self, env_options) -> list[dict[str, Any]]:
         """Per-env options (one dict per env, applied at every reset of that env), checked now."""
         if env_options is None:
@@ -601,6 +614,8 @@ class ContactForceCore:
         e["contact_time"][ids] = 0.0
         e["force_phase"][ids] = False
         e["gains"][ids] = _PAPER_GAINS
+        if self._base_poles:
+            self._set_base_gains(ids)
         self.sensor.noise_pos[ids] = NOISE_BLOCK  # a fresh block at the first noisy reading
         self.needs_reset[ids] = False
         # the first reading: the sensor settles on it

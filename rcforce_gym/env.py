@@ -113,7 +113,7 @@ class PhysicalActions:
 
     def action_to_v(self, action) -> np.ndarray:
         """Residual action → v (N): s a (``residual_base`` "position"; for "reaction_compensation"
-        the correction in free space, which grows to s_c a along a loaded direction), or
+        and "poles" the correction in free space, which grows to s_c a along a loaded direction), or
         v_s sinh(a asinh(v_max / v_s)) ("none")."""
         if self.config.residual_base == "none":
             return actions.action_to_v(action)
@@ -191,7 +191,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     | mode | shape | default mapping | other options |
     |---|---|---|---|
-    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
+    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"poles"``: the same correction of the law of the gains action ``residual_base_action`` (poles, in the loop's stable box with ``gains_stiffness_margin``), fixed per episode; ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
     | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall; the paper's (1000, 5, 6000) is the action (0.81, 0.59, 0.31); with ``gains_stiffness_margin`` m, ωf ∈ [30, ωf_top(ζ)], every action stable on the episode's own loop on walls from K̂e to m K̂e | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's gains |
     | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 
@@ -297,7 +297,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | argument | default | unit | valid | meaning |
     |---|---|---|---|---|
     | ``action_mode`` | ``"residual"`` | – | "residual", "torque", "gains" | what the action commands |
-    | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "none" | residual mode: what the action adds to (see Action Space) |
+    | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "poles", "none" | residual mode: what the action adds to (see Action Space) |
+    | ``residual_base_action`` | (0.7, 1.0, -0.3) | – | 3 numbers in [−1, 1] | residual mode, ``residual_base="poles"``: the gains action (poles parametrization) of the base law |
     | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or, in free space, its correction) of an action of 1 |
     | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation base: the correction of an action of 1 along a loaded direction (σ = 1) |
     | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
@@ -378,6 +379,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         gains_integral: str = "paper",
         gains_stiffness_margin: float | None = None,
         decide_at_contact: bool = False,
+        residual_base_action: tuple[float, float, float] = (0.7, 1.0, -0.3),
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -398,6 +400,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
             reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
             gains_stiffness_margin=gains_stiffness_margin, decide_at_contact=decide_at_contact,
+            residual_base_action=residual_base_action,
         )  # fmt: skip
         from .rendering import RenderSettings
 
