@@ -141,6 +141,41 @@ def test_reaction_compensation_base_with_zero_action_is_the_papers_law():
     np.testing.assert_allclose(forces, rc.record["force"][1:], rtol=0, atol=1e-9)
 
 
+@pytest.mark.parametrize("loop", [{}, {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0,
+                                       "force_noise_std": 0.05, "force_bias": (0.02, -0.01)}])  # fmt: skip
+@pytest.mark.parametrize("task", ["regulation", "tracking"])
+def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task):
+    """residual_base="poles" with a zero action is the gains mode's law of residual_base_action held
+    constant (same box, same margin), on the clean loop and on the realistic sensor's: the same
+    force, up to the float32 observation the residual's law reads its integral from (≤ 1e-5 N)."""
+    kw = {"frame_skip": 5, "task": task, "gains_stiffness_margin": 8.0, "randomize": {"wall_stiffness": (50.0, 600.0)},
+          **loop}  # fmt: skip
+    base = (0.9, 0.5, 0.2)
+
+    class Fixed:
+        def __init__(self, a):
+            self.a = np.asarray(a, dtype=np.float32)
+
+        def predict(self, obs, state=None, episode_start=None, deterministic=True):
+            return self.a, state
+
+    law = evaluate(Fixed(base), {**kw, "action_mode": "gains"}, [3])[0]
+    residual = evaluate(Fixed((0.0, 0.0)), {**kw, "action_mode": "residual", "residual_base": "poles",
+                                            "residual_base_action": base}, [3])[0]  # fmt: skip
+    assert not law.metrics["terminated"] and law.metrics["contact_time_s"] is not None
+    np.testing.assert_allclose(residual.record["force"], law.record["force"], rtol=0, atol=1e-5)
+    other = evaluate(Fixed((0.0, 0.0)), {**kw, "action_mode": "residual", "residual_base": "poles"}, [3])[0]
+    assert np.max(np.abs(other.record["force"] - law.record["force"])) > 0.1  # the base action matters
+
+
+def test_the_poles_base_is_checked():
+    for bad in ((0.0, 0.0), (0.0, 2.0, 0.0), (0.0, float("nan"), 0.0), "fast"):
+        with pytest.raises(ValueError, match=r"residual_base_action must be 3 numbers in \[-1, 1\]"):
+            gym.make("ContactForce-v0", residual_base="poles", residual_base_action=bad)
+    with pytest.raises(ValueError, match="needs gains_parametrization='poles'"):
+        gym.make("ContactForce-v0", residual_base="poles", gains_parametrization="paper")
+
+
 def test_torque_servo_base_with_zero_action_is_position_control():
     env = gym.make("ContactForce-v0", action_mode="torque")
     env.reset(seed=0)
