@@ -233,8 +233,9 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
 
     v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
     scale that grows from ``residual_scale`` to ``contact_scale`` with the contact switch σ of
-    each direction; with 3 the same on the episode's base law, its gains in ``ep.gains``), the gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none (``torque_base``
-    1), and a torque command adds to it; the env's torque limit clips it.  Writes ``step.torque``
+    each direction; with 3 the same on the episode's base law, its gains in ``ep.gains``), the
+    gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none
+    (``torque_base`` 1), and a torque command adds to it; the env's torque limit clips it.  Writes ``step.torque``
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
     """
@@ -530,11 +531,11 @@ class ContactForceCore:
         c, g, e = self.config, self.config.position_gains, self.ep
         a0, a1, a2 = c.residual_base_action
         for i in np.atleast_1d(ids):
+            ke = e["stiffness_estimate"][i]
             if self._margin:
-                gains = actions.margin_pole_gains_at(a0, a1, a2, e["stiffness_estimate"][i], g.ka, g.kv, g.kp, e["wf_top"][i])
+                e["gains"][i] = actions.margin_pole_gains_at(a0, a1, a2, ke, g.ka, g.kv, g.kp, e["wf_top"][i])
             else:
-                gains = actions.pole_gains_at(a0, a1, a2, e["stiffness_estimate"][i], g.ka, g.kv, g.kp)
-            e["gains"][i] = gains
+                e["gains"][i] = actions.pole_gains_at(a0, a1, a2, ke, g.ka, g.kv, g.kp)
 
     def _check_env_options(self, env_options) -> list[dict[str, Any]]:
         """Per-env options (one dict per env, applied at every reset of that env), checked now."""

@@ -300,7 +300,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "poles", "none" | residual mode: what the action adds to (see Action Space) |
     | ``residual_base_action`` | (0.7, 1.0, -0.3) | – | 3 numbers in [−1, 1] | residual mode, ``residual_base="poles"``: the gains action (poles parametrization) of the base law |
     | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or, in free space, its correction) of an action of 1 |
-    | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation base: the correction of an action of 1 along a loaded direction (σ = 1) |
+    | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation and poles bases: the correction of an action of 1 along a loaded direction (σ = 1) |
     | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
     | ``torque_base`` | ``"servo"`` | – | "servo", "none" | torque mode: a correction on the position servo, or raw torques |
     | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo base: the correction of an action of 1 |
@@ -327,7 +327,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
     | ``reward_force_error_before_contact`` | False | – | bool | the quadratic force error before contact too, against the target force (staying off the wall costs the capped error) |
     | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
-    | ``gains_stiffness_margin`` | None | – | [1, 100] or None | gains mode, poles: ωf's upper end, per ζ, is the fastest law stable on the episode's own sampled loop (control period, sensor delay, filter) on walls from K̂e to m K̂e (``rcforce_gym.control.fastest_stable_wf``); None = 500 rad/s, stable on K̂e at 1 kHz |
+    | ``gains_stiffness_margin`` | None | – | [1, 100] or None | gains mode, poles (and the poles residual base's law): ωf's upper end, per ζ, is the fastest law stable on the episode's own sampled loop (control period, sensor delay, filter) on walls from K̂e to m K̂e (``rcforce_gym.control.fastest_stable_wf``); None = 500 rad/s, stable on K̂e at 1 kHz |
     | ``decide_at_contact`` | False | – | True, False | with ``frame_skip`` > 1: the step that first senses contact ends at that control step, so the next action is chosen at the impact (instead of up to frame_skip − 1 control steps later); the episode's duration is unchanged |
     | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
     | ``width`` | 640 | px | ≥ 1 | render width |
