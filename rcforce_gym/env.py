@@ -379,7 +379,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         gains_integral: str = "paper",
         gains_stiffness_margin: float | None = None,
         decide_at_contact: bool = False,
-        residual_base_action: tuple[float, float, float] = (0.7, 1.0, -0.3),
+        residual_base_action: tuple[float, float, float] = actions.RESIDUAL_BASE_ACTION,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,

@@ -207,10 +207,9 @@ class _Recorder:
             return
         # each env's control steps go on where its record ends (a step may execute fewer than frame_skip);
         # the entries past an env's count are overwritten by its next step or never read
-        sub, rows = info["substeps"], np.arange(len(self.length))
+        rows, cols = np.arange(len(self.length))[:, None], self.length[:, None] + np.arange(frame_skip)
         for key in self.KEYS:
-            for j in range(frame_skip):
-                self.data[key][rows, self.length + j] = sub[key][:, j]
+            self.data[key][rows, cols] = info["substeps"][key]
         self.length += np.where(running, info["substep_count"], 0)
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
