@@ -47,7 +47,7 @@ TRAIN_PY_BLOCK = "train_py"
 INTERFACE_KWARGS = ("action_mode", "frame_skip", "residual_base", "residual_scale", "gains_parametrization",
                     "torque_base", "torque_scale", "stiffness_estimate", "observe_loop",
                     "gains_integral", "gains_stiffness_margin", "decide_at_contact", "residual_contact_scale",
-                    "residual_base_action")  # fmt: skip
+                    "poles_base_action")  # fmt: skip
 PACKAGES = ("rcforce_gym", "gymnasium", "mujoco", "numba", "numpy", "stable_baselines3", "torch")
 #: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
 TRAIN_RANDOMIZATION = {"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "force_target": (10.0, 20.0),

@@ -7,9 +7,10 @@ without ending the episode, and the paper's exact semantics for the analytic pol
 |---|---|---|---|
 | residual | ``residual_base="position"`` (default) | v of eq. 7, N | v = s a, s = ``residual_scale`` (100 N): the whole force law, bounded |
 | residual | ``residual_base="reaction_compensation"`` | v, N | v = v_RC(obs) + (s + σ (s_c − s)) a: a bounded correction of the paper's law, larger (s_c = ``residual_contact_scale``, 2000 N) along loaded directions |
-| residual | ``residual_base="poles"`` | v, N | as "reaction_compensation", on the law of the gains action ``residual_base_action`` (poles, with ``gains_stiffness_margin`` if set) instead of the paper's gains |
+| residual | ``residual_base="poles"`` | v, N | as "reaction_compensation", on the law of the gains action ``poles_base_action`` (poles, with ``gains_stiffness_margin`` if set) instead of the paper's gains |
 | residual | ``residual_base="none"`` | v, N | v = v_s sinh(a asinh(v_max / v_s)), v_s = 20 N, v_max = 3e4 N: the paper's full range |
 | torque | ``torque_base="servo"`` (default) | joint torques, N m | τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale`` (50 N m) |
+| torque | ``torque_base="poles"`` | joint torques, N m | τ = τ_servo(v = v_law) + s_τ a: a torque correction on the servo driven by the law of the gains action ``poles_base_action`` (as residual's "poles") |
 | torque | ``torque_base="none"`` | joint torques, N m | τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 | gains | ``gains_parametrization="poles"`` (default) | kfp, kfv, kfi | the force loop's poles, log-uniform on POLE_RANGES: stable on the estimated wall |
 | gains | ``gains_stiffness_margin=m`` (poles) | kfp, kfv, kfi | ωf log-uniform on [30 rad/s, ωf_top(ζ)]: stable on the episode's own sampled loop on walls from K̂e to m K̂e |
@@ -70,9 +71,9 @@ MARGIN_SAFETY = 0.95
 _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
-#: the gains action of the "poles" residual base: ζ 1.2, ωf at 0.85 of its log range, p 1.7 1/s
-RESIDUAL_BASE_ACTION = (0.7, 1.0, -0.3)
-TORQUE_BASES = ("servo", "none")
+#: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.7 1/s
+POLES_BASE_ACTION = (0.7, 1.0, -0.3)
+TORQUE_BASES = ("servo", "none", "poles")
 GAINS_PARAMETRIZATIONS = ("poles", "paper")
 
 

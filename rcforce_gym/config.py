@@ -66,7 +66,7 @@ class EnvConfig:
     #: gains mode, poles: ωf's upper end stable on the episode's loop and walls up to m K̂e (None: 500 rad/s)
     gains_stiffness_margin: float | None = None
     #: residual_base "poles": the gains action (poles parametrization) of the base law
-    residual_base_action: tuple[float, float, float] = actions.RESIDUAL_BASE_ACTION
+    poles_base_action: tuple[float, float, float] = actions.POLES_BASE_ACTION
     #: a step that first senses contact ends there, so the agent decides at the impact (frame_skip > 1)
     decide_at_contact: bool = False
     reward_weights: RewardWeights = field(default_factory=RewardWeights)
@@ -144,7 +144,7 @@ def make_config(
     gains_integral: str = "paper",
     gains_stiffness_margin: float | None = None,
     decide_at_contact: bool = False,
-    residual_base_action: tuple[float, float, float] = actions.RESIDUAL_BASE_ACTION,
+    poles_base_action: tuple[float, float, float] = actions.POLES_BASE_ACTION,
 ) -> EnvConfig:
     """Validate ContactForce-v0's arguments (documented in :class:`rcforce_gym.env.ContactForceEnv`)."""
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
@@ -164,14 +164,15 @@ def make_config(
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     try:
-        base_action = tuple(float(a) for a in residual_base_action)
+        base_action = tuple(float(a) for a in poles_base_action)
     except (TypeError, ValueError):
         base_action = ()
     if len(base_action) != 3 or not all(-1.0 <= a <= 1.0 for a in base_action):
-        raise ValueError(f"residual_base_action must be 3 numbers in [-1, 1] (a gains action), got {residual_base_action!r}")
-    if residual_base == "poles" and gains_parametrization != "poles":
-        raise ValueError("residual_base='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
-                         f"got {gains_parametrization!r}")  # fmt: skip
+        raise ValueError(f"poles_base_action must be 3 numbers in [-1, 1] (a gains action), got {poles_base_action!r}")
+    for name, base in (("residual_base", residual_base), ("torque_base", torque_base)):
+        if base == "poles" and gains_parametrization != "poles":
+            raise ValueError(f"{name}='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
+                             f"got {gains_parametrization!r}")  # fmt: skip
     if not isinstance(decide_at_contact, (bool, np.bool_)):
         raise ValueError(f"decide_at_contact must be True or False, got {decide_at_contact!r}")
     if not isinstance(reward_force_error_before_contact, (bool, np.bool_)):
@@ -237,7 +238,7 @@ def make_config(
         gains_integral=gains_integral,
         gains_stiffness_margin=gains_stiffness_margin,
         decide_at_contact=bool(decide_at_contact),
-        residual_base_action=base_action,
+        poles_base_action=base_action,
         reward_weights=RewardWeights(force_error=reward_force_error,
                                      force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
                                      force_error_before_contact=bool(reward_force_error_before_contact)),

@@ -234,8 +234,9 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
     v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
     scale that grows from ``residual_scale`` to ``contact_scale`` with the contact switch σ of
     each direction; with 3 the same on the episode's base law, its gains in ``ep.gains``), the
-    gains mode's law, or 0 (torque mode); the servo runs unless the torque mode's base is none
-    (``torque_base`` 1), and a torque command adds to it; the env's torque limit clips it.  Writes ``step.torque``
+    gains mode's law, or in torque mode 0 or (``torque_base`` 2) the law of the base gains in ``ep.gains``;
+    the servo runs unless the torque mode's base is none (``torque_base`` 1), and a torque command adds
+    to it; the env's torque limit clips it.  Writes ``step.torque``
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
     """
@@ -244,10 +245,11 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
         if not r.active:
             continue
         x, e = now[i], ep[i]
-        if mode == 1 or (mode == 0 and (residual_base == 1 or residual_base == 3)):
+        torque_on_law = mode == 2 and torque_base == 2
+        if mode == 1 or (mode == 0 and (residual_base == 1 or residual_base == 3)) or torque_on_law:
             # the reaction-compensation law, from the observation the agent receives (float32)
             o = x.obs
-            if mode == 1 or residual_base == 3:
+            if mode == 1 or residual_base == 3 or torque_on_law:
                 kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
             else:
                 kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
@@ -258,7 +260,7 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
                 float(o[20]), float(o[21]), int0, int1, float(o[18]), float(o[19]),
                 float(o[6]), float(o[7]), float(o[14]), float(o[15]), kfp, kfv, kfi, e.stiffness_estimate,
             )  # fmt: skip
-            if mode == 1:
+            if mode != 0:
                 r.v_law[0], r.v_law[1] = v0, v1
             else:  # the residual's correction on the base law, scaled up along loaded directions (σ)
                 s0 = residual_scale + control.contact_switch_at(float(o[14])) * (contact_scale - residual_scale)
@@ -267,7 +269,7 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
-        if mode != 2 or torque_base == 0:
+        if mode != 2 or torque_base != 1:
             u0, u1 = control.commanded_acceleration_at(x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv,
                                                        kp)  # fmt: skip
             m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
@@ -404,12 +406,13 @@ class ContactForceCore:
         self.period = c.control_period
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
-        self.torque_action_scale = c.torque_scale if c.torque_base == "servo" else self.torque_max
+        self.torque_action_scale = self.torque_max if c.torque_base == "none" else c.torque_scale
         self._mode = _MODES[c.action_mode]
         self._bumpless = c.gains_integral == "bumpless"
         self._gains_poles = c.gains_parametrization == "poles"
         self._margin = c.gains_stiffness_margin is not None
-        self._base_poles = c.action_mode == "residual" and c.residual_base == "poles"
+        self._base_poles = ((c.action_mode == "residual" and c.residual_base == "poles")
+                            or (c.action_mode == "torque" and c.torque_base == "poles"))  # fmt: skip
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._weights = c.reward_weights.as_array()
@@ -526,10 +529,10 @@ class ContactForceCore:
         self.any_noise = bool(self.noisy.any())
 
     def _set_base_gains(self, ids) -> None:
-        """The "poles" residual base: the law of the gains action ``residual_base_action`` on each env's
+        """The "poles" base (residual or torque): the law of the gains action ``poles_base_action`` on each env's
         K̂e (and, with ``gains_stiffness_margin``, its loop's pole box), fixed for the episode."""
         c, g, e = self.config, self.config.position_gains, self.ep
-        a0, a1, a2 = c.residual_base_action
+        a0, a1, a2 = c.poles_base_action
         for i in np.atleast_1d(ids):
             ke = e["stiffness_estimate"][i]
             if self._margin:

@@ -107,8 +107,8 @@ class PhysicalActions:
 
     @property
     def torque_action_max(self) -> float:
-        """τ (N m) of a torque action of 1: the correction's scale (``torque_base="servo"``), or the
-        raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
+        """τ (N m) of a torque action of 1: the correction's scale (``torque_base`` "servo" or "poles"),
+        or the raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
         return self.core.torque_action_scale
 
     def action_to_v(self, action) -> np.ndarray:
@@ -126,7 +126,7 @@ class PhysicalActions:
         return np.asarray(v, dtype=float) / self.config.residual_scale
 
     def action_to_torque(self, action) -> np.ndarray:
-        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base="servo"``."""
+        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base`` "servo" and "poles"."""
         return actions.action_to_torque(action, self.torque_action_max)
 
     def torque_to_action(self, torque) -> np.ndarray:
@@ -191,9 +191,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     | mode | shape | default mapping | other options |
     |---|---|---|---|
-    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"poles"``: the same correction of the law of the gains action ``residual_base_action`` (poles, in the loop's stable box with ``gains_stiffness_margin``), fixed per episode; ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
+    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"poles"``: the same correction of the law of the gains action ``poles_base_action`` (poles, in the loop's stable box with ``gains_stiffness_margin``), fixed per episode; ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
     | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall; the paper's (1000, 5, 6000) is the action (0.81, 0.59, 0.31); with ``gains_stiffness_margin`` m, ωf ∈ [30, ωf_top(ζ)], every action stable on the episode's own loop on walls from K̂e to m K̂e | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's gains |
-    | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
+    | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"poles"``: the same correction on the servo driven by the law of the gains action ``poles_base_action`` (as the residual's "poles" base); ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
 
     In ``"gains"`` mode the environment applies the reaction-compensation law
     v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef at every control step with the latest gains and
@@ -298,12 +298,12 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     |---|---|---|---|---|
     | ``action_mode`` | ``"residual"`` | – | "residual", "torque", "gains" | what the action commands |
     | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "poles", "none" | residual mode: what the action adds to (see Action Space) |
-    | ``residual_base_action`` | (0.7, 1.0, -0.3) | – | 3 numbers in [−1, 1] | residual mode, ``residual_base="poles"``: the gains action (poles parametrization) of the base law |
+    | ``poles_base_action`` | (0.7, 1.0, -0.3) | – | 3 numbers in [−1, 1] | ``residual_base`` or ``torque_base`` "poles": the gains action (poles parametrization) of the base law |
     | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or, in free space, its correction) of an action of 1 |
     | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation and poles bases: the correction of an action of 1 along a loaded direction (σ = 1) |
     | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
-    | ``torque_base`` | ``"servo"`` | – | "servo", "none" | torque mode: a correction on the position servo, or raw torques |
-    | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo base: the correction of an action of 1 |
+    | ``torque_base`` | ``"servo"`` | – | "servo", "poles", "none" | torque mode: a correction on the position servo, on the servo driven by the "poles" base law, or raw torques |
+    | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo or poles base: the correction of an action of 1 |
     | ``task`` | ``"regulation"`` | – | "regulation", "tracking" | scenario (design.md §3) |
     | ``wall_position`` | 1.2 | m | (1.02, 1.75 − force_target/wall_stiffness) | x0 of the wall plane |
     | ``wall_stiffness`` | 150.0 | N/m | (0, 1e5] | ke of the wall |
@@ -379,7 +379,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         gains_integral: str = "paper",
         gains_stiffness_margin: float | None = None,
         decide_at_contact: bool = False,
-        residual_base_action: tuple[float, float, float] = actions.RESIDUAL_BASE_ACTION,
+        poles_base_action: tuple[float, float, float] = actions.POLES_BASE_ACTION,
         render_mode: str | None = None,
         width: int = 640,
         height: int = 480,
@@ -400,7 +400,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
             reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
             gains_stiffness_margin=gains_stiffness_margin, decide_at_contact=decide_at_contact,
-            residual_base_action=residual_base_action,
+            poles_base_action=poles_base_action,
         )  # fmt: skip
         from .rendering import RenderSettings
 

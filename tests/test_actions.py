@@ -144,10 +144,11 @@ def test_reaction_compensation_base_with_zero_action_is_the_papers_law():
 @pytest.mark.parametrize("loop", [{}, {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0,
                                        "force_noise_std": 0.05, "force_bias": (0.02, -0.01)}])  # fmt: skip
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
-def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task):
-    """residual_base="poles" with a zero action is the gains mode's law of residual_base_action held
-    constant (same box, same margin), on the clean loop and on the realistic sensor's: the same
-    force, up to the float32 observation the residual's law reads its integral from (≤ 1e-5 N)."""
+@pytest.mark.parametrize("mode", ["residual", "torque"])
+def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task, mode):
+    """residual_base="poles" (torque_base="poles") with a zero action is the gains mode's law of
+    poles_base_action held constant (same box, same margin), on the clean loop and on the realistic
+    sensor's: the same force, up to the float32 observation the base law reads its integral from (≤ 1e-5 N)."""
     kw = {"frame_skip": 5, "task": task, "gains_stiffness_margin": 8.0, "randomize": {"wall_stiffness": (50.0, 600.0)},
           **loop}  # fmt: skip
     base = (0.9, 0.5, 0.2)
@@ -160,20 +161,35 @@ def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task):
             return self.a, state
 
     law = evaluate(Fixed(base), {**kw, "action_mode": "gains"}, [3])[0]
-    residual = evaluate(Fixed((0.0, 0.0)), {**kw, "action_mode": "residual", "residual_base": "poles",
-                                            "residual_base_action": base}, [3])[0]  # fmt: skip
+    on_base = {"action_mode": mode, f"{mode}_base": "poles"}
+    corrected = evaluate(Fixed((0.0, 0.0)), {**kw, **on_base, "poles_base_action": base}, [3])[0]
     assert not law.metrics["terminated"] and law.metrics["contact_time_s"] is not None
-    np.testing.assert_allclose(residual.record["force"], law.record["force"], rtol=0, atol=1e-5)
-    other = evaluate(Fixed((0.0, 0.0)), {**kw, "action_mode": "residual", "residual_base": "poles"}, [3])[0]
+    np.testing.assert_allclose(corrected.record["force"], law.record["force"], rtol=0, atol=1e-5)
+    other = evaluate(Fixed((0.0, 0.0)), {**kw, **on_base}, [3])[0]
     assert np.max(np.abs(other.record["force"] - law.record["force"])) > 0.1  # the base action matters
 
 
 def test_the_poles_base_is_checked():
     for bad in ((0.0, 0.0), (0.0, 2.0, 0.0), (0.0, float("nan"), 0.0), "fast"):
-        with pytest.raises(ValueError, match=r"residual_base_action must be 3 numbers in \[-1, 1\]"):
-            gym.make("ContactForce-v0", residual_base="poles", residual_base_action=bad)
-    with pytest.raises(ValueError, match="needs gains_parametrization='poles'"):
+        with pytest.raises(ValueError, match=r"poles_base_action must be 3 numbers in \[-1, 1\]"):
+            gym.make("ContactForce-v0", residual_base="poles", poles_base_action=bad)
+    with pytest.raises(ValueError, match="residual_base='poles' .* needs gains_parametrization='poles'"):
         gym.make("ContactForce-v0", residual_base="poles", gains_parametrization="paper")
+    with pytest.raises(ValueError, match="torque_base='poles' .* needs gains_parametrization='poles'"):
+        gym.make("ContactForce-v0", action_mode="torque", torque_base="poles", gains_parametrization="paper")
+
+
+def test_torque_poles_base_adds_the_correction_to_the_laws_servo():
+    """torque_base="poles": a torque action adds s_τ a to the base law's servo torque (the first control
+    step, before the action has moved the arm: same state, same law; that the law drives the servo is
+    test_poles_base_with_zero_action_is_its_constant_gains_law)."""
+    kw = {"action_mode": "torque", "torque_base": "poles", "torque_scale": 7.0, "frame_skip": 1}
+    env, ref = gym.make("ContactForce-v0", **kw).unwrapped, gym.make("ContactForce-v0", **kw).unwrapped
+    env.reset(seed=4), ref.reset(seed=4)
+    info = env.step(np.array([0.5, -1.0], dtype=np.float32))[-1]
+    info_ref = ref.step(np.zeros(2, dtype=np.float32))[-1]
+    assert env.torque_action_max == 7.0
+    np.testing.assert_allclose(info["torque"] - info_ref["torque"], [3.5, -7.0], rtol=0, atol=1e-9)
 
 
 def test_torque_servo_base_with_zero_action_is_position_control():
