@@ -1,4 +1,4 @@
-name: rp5_residual_s2
+name: rpf_residual_s2
 algo: ppo
 seed: 2
 timesteps: 10000000
@@ -9,10 +9,15 @@ env_kwargs:
   action_mode: residual
   frame_skip: 5
   residual_base: poles
+  residual_scale: 10
+  residual_contact_scale: 500
   gains_stiffness_margin: 8
   observe_loop: true
   decide_at_contact: true
-  residual_contact_scale: 500
+  poles_base_action:
+  - 1.0
+  - 1.0
+  - -0.3
 conditions:
 - name: regulation
   share: 0.3
