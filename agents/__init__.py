@@ -5,12 +5,13 @@ deterministic=True) -> (action, state)`` and ``reset()``, and acts only through 
 environment's observation (read by ``observation_names``) and its public action mappings.
 """
 
-from .analytic import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from .analytic import Parallel, PositionOnly, ReactionCompensation, StabilityWarning, StablePoles
 from .base import Policy
 from .classic import Admittance, Hybrid, Impedance
 
 #: name → class, for command lines
-POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, Impedance, Admittance, Hybrid)}
+POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, StablePoles, Impedance, Admittance,
+                                       Hybrid)}
 
-__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "Impedance", "Admittance", "Hybrid",
-           "StabilityWarning", "POLICIES"]
+__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StablePoles", "Impedance", "Admittance",
+           "Hybrid", "StabilityWarning", "POLICIES"]

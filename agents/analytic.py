@@ -5,6 +5,7 @@ environment's public action mapping (``v_to_action``, ``gains_to_action``).  All
 ``residual`` mode with the paper's full-range input (``residual_base="none"``: v of eq. 7 up to
 3e4 N; :data:`ENV_KWARGS`); ``ReactionCompensation`` with constant gains can also act in
 ``gains`` mode (either parametrization), where the environment applies the same law.
+:class:`StablePoles` acts in ``gains`` mode only: RC's law with poles placed on the loop it runs.
 """
 
 from __future__ import annotations
@@ -240,3 +241,51 @@ class ReactionCompensation(_AnalyticPolicy):
             return np.broadcast_to(self._gains_action, shape).copy(), state
         return super().predict(observation, state, episode_start, deterministic)
 
+
+
+#: The gains action of :class:`StablePoles`: ζ 1.2, p 1.5 1/s, ωf at the top of the margin box
+FASTEST_STABLE_POLES = (1.0, 1.0, -0.3)
+#: The env arguments :class:`StablePoles` acts through: the gains mode's pole box, with ωf's top
+#: the fastest law stable on the episode's own sampled loop for walls from K̂e to 8 K̂e
+STABLE_POLES_ENV_KWARGS = {"action_mode": "gains", "gains_stiffness_margin": 8.0}
+
+
+class StablePoles(Policy):
+    """RC's law (eq. 7) by pole placement: one constant gains action in the stability-aware box.
+
+    The gains follow from poles on the estimated wall K̂e (:mod:`rcforce_gym.actions`): ζ and p
+    fixed, ωf at the top of what the episode's own loop (control period, sensor delay, filter,
+    which any implementation knows) keeps stable on walls up to 8 K̂e (``gains_stiffness_margin``).
+    The default action (1, 1, −0.3) is the box's fastest corner at ζ 1.2, p 1.5 1/s: on the clean
+    1 kHz loop ωf = 475 rad/s, under the evaluation's realistic sensor 50 rad/s.  It is also the base law of
+    the shipped residual and torque corrections (``poles_base_action``), so it is what their
+    learning is measured against.  No learning and no state: the environment applies the law.
+
+    Args:
+        env: the environment, made with :data:`STABLE_POLES_ENV_KWARGS` (gains mode, poles, margin).
+        action: the gains action (a0 → ωf, a1 → ζ, a2 → p), each in [−1, 1].
+    """
+
+    name = "stable_poles"
+    action_mode = "gains"
+
+    def __init__(self, env, action=FASTEST_STABLE_POLES):
+        base = getattr(env, "unwrapped", env)
+        c = base.config
+        if base.action_mode != "gains" or c.gains_parametrization != "poles" or c.gains_stiffness_margin is None:
+            raise ValueError(
+                "StablePoles sends a poles action in the stability-aware box: make the env with "
+                f"{STABLE_POLES_ENV_KWARGS} (got action_mode={base.action_mode!r}, gains_parametrization="
+                f"{c.gains_parametrization!r}, gains_stiffness_margin={c.gains_stiffness_margin!r})"
+            )
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != (3,) or not np.all(np.abs(a) <= 1.0):
+            raise ValueError(f"action must be 3 numbers in [-1, 1] (a gains action), got {action!r}")
+        self.action = a.astype(np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation)
+        return (np.tile(self.action, (o.shape[0], 1)) if o.ndim == 2 else self.action.copy()), state
+
+    def env_kwargs(self):
+        return dict(STABLE_POLES_ENV_KWARGS)

@@ -21,7 +21,8 @@ import numpy as np
 
 from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval
 
-from .analytic import ENV_KWARGS, NOMINAL_STIFFNESS, Parallel, PositionOnly, ReactionCompensation
+from .analytic import (ENV_KWARGS, NOMINAL_STIFFNESS, STABLE_POLES_ENV_KWARGS, Parallel, PositionOnly,
+                       ReactionCompensation, StablePoles)  # fmt: skip
 from .classic import Admittance, Hybrid, Impedance
 
 CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
@@ -73,8 +74,8 @@ class PolicySpec:
 
     Attributes:
         name: label in tables, files and plots.
-        kind: "position_only", "parallel", "reaction_compensation", "impedance", "admittance",
-            "hybrid", "learned" or "object".
+        kind: "position_only", "parallel", "reaction_compensation", "stable_poles", "impedance",
+            "admittance", "hybrid", "learned" or "object".
         params: constructor arguments (analytic), {"path": run folder or model file, "mode",
             "name", "env_kwargs"} (learned) or {"policy", "mode", "env_kwargs"} (object).
     """
@@ -90,8 +91,15 @@ class PolicySpec:
 
     @property
     def has_stiffness_estimate(self) -> bool:
-        """True for policies whose force law uses K̂e (RC, and gains-mode learned agents)."""
-        return self.kind == "reaction_compensation" or (self.learned and self.params.get("mode") == "gains")
+        """True for policies whose force law uses K̂e (RC, the stable-poles law, gains-mode learned agents)."""
+        if self.kind in ("reaction_compensation", "stable_poles"):
+            return True
+        return self.learned and self.params.get("mode") == "gains"
+
+    @property
+    def estimate_in_env(self) -> bool:
+        """K̂e goes in the env's reset options (the env applies the law), not to the policy (RC)."""
+        return self.has_stiffness_estimate and self.kind != "reaction_compensation"
 
 
 @dataclass(frozen=True)
@@ -115,12 +123,14 @@ class Scenario:
 
 def baseline_specs() -> list[PolicySpec]:
     """The analytic controllers with their default (paper or tuned) gains: the paper's three
-    (position only, parallel, reaction compensation) and the classic impedance, admittance and
-    hybrid laws (:mod:`agents.classic`)."""
+    (position only, parallel, reaction compensation), RC's law by stable pole placement
+    (:class:`agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
+    impedance, admittance and hybrid laws (:mod:`agents.classic`)."""
     return [
         PolicySpec("position_only", "position_only"),
         PolicySpec("parallel", "parallel"),
         PolicySpec("reaction_compensation", "reaction_compensation"),
+        PolicySpec("stable_poles", "stable_poles"),
         PolicySpec("impedance", "impedance"),
         PolicySpec("admittance", "admittance"),
         PolicySpec("hybrid", "hybrid"),
@@ -193,7 +203,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     """
     kwargs = dict(scenario.env_kwargs)
     if not spec.learned:
-        kwargs.update(ENV_KWARGS)
+        kwargs.update(STABLE_POLES_ENV_KWARGS if spec.kind == "stable_poles" else ENV_KWARGS)
         return kwargs
     interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
     trained_rate = float(interface.pop("control_frequency", 1000.0))
@@ -212,6 +222,8 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
         return lambda env: Parallel(env, **spec.params)
     if spec.kind == "reaction_compensation":
         return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind == "stable_poles":
+        return lambda env: StablePoles(env, **spec.params)
     if spec.kind in CLASSIC:
         return lambda env: CLASSIC[spec.kind](env, **spec.params)
     if spec.kind == "object":
@@ -252,7 +264,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             spec, scenario = jobs[j]
             khat = _stiffness_estimate(scenario)
             options = dict(per_job[j])
-            if spec.learned and spec.has_stiffness_estimate:
+            if spec.estimate_in_env:
                 options["stiffness_estimate"] = khat
             batch.append(BatchMember(_policy_factory(spec, khat), scenario.seeds, options or None))
         for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):

@@ -18,6 +18,7 @@ STYLES = {
     "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
     "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
     "reaction_compensation": dict(color="tab:red", ls="-", lw=1.8, label="reaction compensation (solid)"),
+    "stable_poles": dict(color="darkred", ls=":", lw=1.6, label="stable poles (RC's law, fixed poles)"),
     "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
     "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
     "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
@@ -26,10 +27,11 @@ LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cya
 
 
 def _style(policy: str, order: list[str]) -> dict[str, Any]:
-    """A baseline's own style; learned agents one colour per configuration (its seeds share it)."""
+    """A baseline's own style; learned agents one colour per configuration (its seeds share it), in
+    the sorted order of the configurations, as in :func:`plot_training_curves`."""
     if policy in STYLES:
         return dict(STYLES[policy])
-    configs = list(dict.fromkeys(configuration_of(p) for p in order if p not in STYLES))
+    configs = sorted({configuration_of(p) for p in order if p not in STYLES})
     color = LEARNED_COLORS[configs.index(configuration_of(policy)) % len(LEARNED_COLORS)]
     return dict(color=color, ls="-", lw=1.1, label=policy)
 

@@ -71,7 +71,7 @@ MARGIN_SAFETY = 0.95
 _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
-#: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.7 1/s
+#: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
 POLES_BASE_ACTION = (0.7, 1.0, -0.3)
 TORQUE_BASES = ("servo", "none", "poles")
 GAINS_PARAMETRIZATIONS = ("poles", "paper")

@@ -152,6 +152,27 @@ def test_policies_batch_and_refuse_the_wrong_mode():
         ReactionCompensation(gym.make("ContactForce-v0", action_mode="gains"), stiffness_estimate=100.0)
 
 
+def test_stable_poles_beats_rc_on_the_nominal_wall_and_holds_a_wall_eight_times_stiffer(regulation):
+    """RC's law with its poles placed in the stability-aware box (ζ 1.2, ωf at the box's top, 475 rad/s
+    on the clean loop): below the paper's gains' RMS error on the nominal wall (0.78 against 0.82 N),
+    and stable, settled within 0.1 N, on a wall of 8 K̂e (1200 N/m), which the box was built for."""
+    from agents import StablePoles
+    from agents.analytic import STABLE_POLES_ENV_KWARGS
+
+    nominal = evaluate(StablePoles, {"task": "regulation", **STABLE_POLES_ENV_KWARGS}, [0])[0].metrics
+    assert nominal["rms_force_error_N"] < 0.97 * regulation["reaction_compensation"].metrics["rms_force_error_N"]
+    stiff = evaluate(StablePoles, {"task": "regulation", "wall_stiffness": 1200.0, **STABLE_POLES_ENV_KWARGS}, [0])[0]
+    assert not stiff.metrics["terminated"] and abs(stiff.metrics["steady_state_error_N"]) < 0.1
+    with pytest.raises(ValueError, match="gains_stiffness_margin"):
+        StablePoles(gym.make("ContactForce-v0", action_mode="gains"))
+    with pytest.raises(ValueError, match=r"action must be 3 numbers in \[-1, 1\]"):
+        StablePoles(gym.make("ContactForce-v0", **STABLE_POLES_ENV_KWARGS), action=(1.0, 2.0, 0.0))
+    env = gym.make("ContactForce-v0", **STABLE_POLES_ENV_KWARGS)
+    obs, _ = env.reset(seed=0)
+    pol = StablePoles(env)
+    assert pol.predict(obs)[0].shape == (3,) and pol.predict(np.stack([obs, obs]))[0].shape == (2, 3)
+
+
 def test_tuning_objective_and_the_papers_pair():
     assert objective({"terminated": 0.0, "overshoot_pct": 50.0, "force_error_1s_N": 2.0}) == pytest.approx(0.6)
     assert objective({"terminated": 1.0, "overshoot_pct": 5.0, "force_error_1s_N": 0.0}) == np.inf

@@ -65,6 +65,16 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     assert str(ROOT) not in text  # no absolute machine paths (issue 11, item 17)
 
 
+def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env(quick_run):
+    """The stable-poles law places its poles on the env's K̂e, so the sensitivity scenarios must reach
+    the env (reset options), not only the recorded row: its error moves with the estimate."""
+    _, text, _ = quick_run
+    rows = [e for e in json.loads(text)["episodes"] if e["policy"] == "stable_poles" and e["group"] == "sensitivity"]
+    by_estimate = {round(e["stiffness_estimate"]): e["rms_force_error_N"] for e in rows}
+    assert set(by_estimate) == {90, 135, 165, 210}  # the quick study's −40, −10, +10, +40 %
+    assert by_estimate[90] < by_estimate[135] < by_estimate[165] < by_estimate[210]
+
+
 def test_metrics_csv_matches_json(quick_run):
     out, text, _ = quick_run
     doc = json.loads(text)
