@@ -65,7 +65,7 @@ class EnvConfig:
     gains_integral: str = "paper"
     #: gains mode, poles: ωf's upper end stable on the episode's loop and walls up to m K̂e (None: 500 rad/s)
     gains_stiffness_margin: float | None = None
-    #: residual_base "poles": the gains action (poles parametrization) of the base law
+    #: residual_base or torque_base "poles": the gains action (poles parametrization) of the base law
     poles_base_action: tuple[float, float, float] = actions.POLES_BASE_ACTION
     #: a step that first senses contact ends there, so the agent decides at the impact (frame_skip > 1)
     decide_at_contact: bool = False
