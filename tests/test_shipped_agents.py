@@ -22,8 +22,9 @@ SHIPPED = {p.name: p for p in shipped_agent_dirs()}
 CONFIGURATIONS = {}
 for _name in SHIPPED:
     CONFIGURATIONS.setdefault(configuration_of(_name), []).append(_name)
-#: the tuning agent (gains) and the replacing agents (residual; torque, which regulates contact) of issue 10
-REQUIRED = {"ppo_gains", "ppo_residual", "ppo_torque"}
+#: the tuning agent (gains), the corrections of a stable law (residual and torque on "poles") and the
+#: replacing agents (residual; torque, which regulates contact) of issue 10
+REQUIRED = {"ppo_gains", "ppo_residual_poles", "ppo_torque_poles", "ppo_residual", "ppo_torque"}
 
 
 def test_three_seeds_of_each_configuration_ship_each_trained_within_600_s():
