@@ -532,13 +532,10 @@ class ContactForceCore:
         """The "poles" base (residual or torque): the law of the gains action ``poles_base_action`` on each env's
         K̂e (and, with ``gains_stiffness_margin``, its loop's pole box), fixed for the episode."""
         c, g, e = self.config, self.config.position_gains, self.ep
-        a0, a1, a2 = c.poles_base_action
         for i in np.atleast_1d(ids):
-            ke = e["stiffness_estimate"][i]
-            if self._margin:
-                e["gains"][i] = actions.margin_pole_gains_at(a0, a1, a2, ke, g.ka, g.kv, g.kp, e["wf_top"][i])
-            else:
-                e["gains"][i] = actions.pole_gains_at(a0, a1, a2, ke, g.ka, g.kv, g.kp)
+            top = e["wf_top"][i] if self._margin else None
+            e["gains"][i] = actions.action_to_pole_gains(c.poles_base_action, e["stiffness_estimate"][i], g.ka, g.kv,
+                                                         g.kp, top)  # fmt: skip
 
     def _check_env_options(self, env_options) -> list[dict[str, Any]]:
         """Per-env options (one dict per env, applied at every reset of that env), checked now."""
