@@ -5,7 +5,8 @@ deterministic=True) -> (action, state)`` and ``reset()``, and acts only through 
 environment's observation (read by ``observation_names``) and its public action mappings.
 """
 
-from .analytic import Parallel, PositionOnly, ReactionCompensation, StabilityWarning, StablePoles
+from .analytic import (BoundedReactionCompensation, Parallel, PositionOnly, ReactionCompensation, StabilityWarning,
+                       StablePoles)
 from .base import Policy
 from .classic import Admittance, Hybrid, Impedance
 
@@ -13,5 +14,5 @@ from .classic import Admittance, Hybrid, Impedance
 POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, StablePoles, Impedance, Admittance,
                                        Hybrid)}
 
-__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StablePoles", "Impedance", "Admittance",
-           "Hybrid", "StabilityWarning", "POLICIES"]
+__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StablePoles", "BoundedReactionCompensation",
+           "Impedance", "Admittance", "Hybrid", "StabilityWarning", "POLICIES"]

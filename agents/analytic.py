@@ -34,6 +34,10 @@ class StabilityWarning(UserWarning):
 
 
 class _AnalyticPolicy(Policy):
+    #: the residual bases a policy of this class may act through (the paper's full-range v only)
+    residual_bases = ("none",)
+    residual_interface = "the paper's full-range v (up to 3e4 N)"
+
     def __init__(self, env):
         base = getattr(env, "unwrapped", env)
         self._env = base
@@ -42,10 +46,10 @@ class _AnalyticPolicy(Policy):
                 f"{type(self).__name__} acts in {self.action_mode!r} mode but the environment's action_mode is "
                 f"{base.action_mode!r}; make the env with action_mode={self.action_mode!r}"
             )
-        if self.action_mode == "residual" and base.config.residual_base != "none":
+        if self.action_mode == "residual" and base.config.residual_base not in self.residual_bases:
             raise ValueError(
-                f"{type(self).__name__} commands the paper's full-range v (up to 3e4 N), but the env's residual_base is "
-                f"{base.config.residual_base!r} (a bounded v); make the env with residual_base='none'"
+                f"{type(self).__name__} commands {self.residual_interface}, but the env's residual_base is "
+                f"{base.config.residual_base!r}; make the env with residual_base={self.residual_bases[0]!r}"
             )
         self._idx = {n: i for i, n in enumerate(base.observation_names)}
         self._columns: dict[tuple[str, ...], np.ndarray] = {}  # names -> indices, built once per tuple
@@ -241,6 +245,45 @@ class ReactionCompensation(_AnalyticPolicy):
             return np.broadcast_to(self._gains_action, shape).copy(), state
         return super().predict(observation, state, episode_start, deterministic)
 
+
+
+#: The env arguments :class:`BoundedReactionCompensation` acts through: the from-scratch residual's
+#: own action (v = s a, s = ``residual_scale``; ``ppo_residual`` trains at 100 N and frame_skip 5)
+BOUNDED_ENV_KWARGS = {"action_mode": "residual", "residual_base": "position"}
+
+
+class BoundedReactionCompensation(ReactionCompensation):
+    """RC's law sent through the from-scratch residual's bounded action: a measuring instrument.
+
+    The env is made with :data:`BOUNDED_ENV_KWARGS`: v = s a, a in [−1, 1], s = ``residual_scale``
+    (N), held for the env's ``frame_skip``, the action space the from-scratch residual agent
+    (``ppo_residual``) learns in.  The policy computes the law exactly as
+    :class:`ReactionCompensation` does and sends clip(v / s, −1, 1), so its error is what a law of
+    RC's family with these gains can reach in that space (``benchmarks/replacement_ceiling.py``
+    sweeps the gains, s and frame_skip).  With s = 3e4 N and frame_skip 1 it is RC itself (RC's
+    full-range input also saturates at 3e4 N).  Same arguments as :class:`ReactionCompensation`;
+    residual mode only.
+    """
+
+    name = "bounded_reaction_compensation"
+    residual_bases = ("position",)
+    residual_interface = "the from-scratch residual's bounded v = s a"
+
+    def __init__(self, env, *args, **kwargs):
+        base = getattr(env, "unwrapped", env)
+        if base.action_mode != "residual":
+            raise ValueError(
+                f"BoundedReactionCompensation acts in 'residual' mode but the environment's action_mode is "
+                f"{base.action_mode!r}; make the env with {BOUNDED_ENV_KWARGS}"
+            )
+        super().__init__(env, *args, **kwargs)
+
+    def v_to_action(self, v):
+        # the space's bound is the point: saturate here, so the env never flags a clipped action
+        return np.clip(self._env.v_to_action(v), -1.0, 1.0)
+
+    def env_kwargs(self):
+        return dict(BOUNDED_ENV_KWARGS)
 
 
 #: The gains action of :class:`StablePoles`: ζ 1.2, p 1.5 1/s, ωf at the top of the margin box

@@ -173,6 +173,35 @@ def test_stable_poles_beats_rc_on_the_nominal_wall_and_holds_a_wall_eight_times_
     assert pol.predict(obs)[0].shape == (3,) and pol.predict(np.stack([obs, obs]))[0].shape == (2, 3)
 
 
+def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_from_scratch_space(regulation):
+    """RC's law sent through the from-scratch residual's action v = s a (benchmarks/replacement_ceiling.py).
+
+    At s = 3e4 N and frame_skip 1 only the action's parametrization differs from RC (whose full-range
+    input saturates at 3e4 N too), so the RMS force error agrees to 1 mN.  In the space
+    ``ppo_residual`` learns in (s 100 N, frame_skip 5, where random actions survive) the paper's
+    gains, a slow and the fastest stable pole placement all stay above 1.5× RC's error on the nominal
+    wall (measured 2.8, 2.0 and 2.3 N against 0.82 N): issue 10's nominal target is out of reach of
+    this law family there."""
+    from agents.analytic import BOUNDED_ENV_KWARGS, BoundedReactionCompensation
+    from rcforce_gym import actions
+
+    rc = regulation["reaction_compensation"].metrics["rms_force_error_N"]
+    full = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 3.0e4}
+    same = evaluate(BoundedReactionCompensation, full, [0])[0].metrics
+    assert same["rms_force_error_N"] == pytest.approx(rc, abs=1e-3) and same["clipped_fraction"] == 0
+    g = control.PositionGains()
+    laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
+    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)]
+    scratch = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0, "frame_skip": 5}
+    for gains in laws:
+        m = evaluate(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), scratch, [0])[0].metrics
+        assert not m["terminated"] and m["clipped_fraction"] == 0  # saturated by the policy, never by the env
+        assert m["rms_force_error_N"] > 1.5 * rc, gains
+    with pytest.raises(ValueError, match="residual_base='position'"):
+        BoundedReactionCompensation(gym.make("ContactForce-v0", **ENV_KWARGS))
+    with pytest.raises(ValueError, match="'residual' mode"):
+        BoundedReactionCompensation(gym.make("ContactForce-v0", action_mode="gains"))
+
 def test_tuning_objective_and_the_papers_pair():
     assert objective({"terminated": 0.0, "overshoot_pct": 50.0, "force_error_1s_N": 2.0}) == pytest.approx(0.6)
     assert objective({"terminated": 1.0, "overshoot_pct": 5.0, "force_error_1s_N": 0.0}) == np.inf
