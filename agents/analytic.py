@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import warnings
 
+import mujoco
 import numpy as np
 
-from rcforce_gym import control, sensor
+from rcforce_gym import control, physics, sensor
 from rcforce_gym.actions import GAIN_RANGES
 
 from .base import Policy
@@ -147,6 +148,8 @@ class ReactionCompensation(_AnalyticPolicy):
     """
 
     name = "reaction_compensation"
+    #: the modes it acts in: the env's if it is one of them, else the first (and the env is refused)
+    action_modes = ("residual", "gains")
 
     def __init__(
         self,
@@ -157,7 +160,7 @@ class ReactionCompensation(_AnalyticPolicy):
         stiffness_estimate: float = NOMINAL_STIFFNESS,
     ):
         base = getattr(env, "unwrapped", env)
-        self.action_mode = "gains" if base.action_mode == "gains" else "residual"
+        self.action_mode = base.action_mode if base.action_mode in self.action_modes else self.action_modes[0]
         super().__init__(env)
         for name, g in (("kfp", kfp), ("kfv", kfv), ("kfi", kfi), ("stiffness_estimate", stiffness_estimate)):
             if not (np.isfinite(g) and g > 0):
@@ -266,17 +269,9 @@ class BoundedReactionCompensation(ReactionCompensation):
     """
 
     name = "bounded_reaction_compensation"
+    action_modes = ("residual",)
     residual_bases = ("position",)
     residual_interface = "the from-scratch residual's bounded v = s a"
-
-    def __init__(self, env, *args, **kwargs):
-        base = getattr(env, "unwrapped", env)
-        if base.action_mode != "residual":
-            raise ValueError(
-                f"BoundedReactionCompensation acts in 'residual' mode but the environment's action_mode is "
-                f"{base.action_mode!r}; make the env with {BOUNDED_ENV_KWARGS}"
-            )
-        super().__init__(env, *args, **kwargs)
 
     def v_to_action(self, v):
         # the space's bound is the point: saturate here, so the env never flags a clipped action
@@ -284,6 +279,70 @@ class BoundedReactionCompensation(ReactionCompensation):
 
     def env_kwargs(self):
         return dict(BOUNDED_ENV_KWARGS)
+
+
+#: The env arguments :class:`BoundedTorqueReactionCompensation` acts through: the from-scratch torque
+#: agent's own action (τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale``; ``ppo_torque``: 50 N m, frame_skip 10)
+BOUNDED_TORQUE_ENV_KWARGS = {"action_mode": "torque", "torque_base": "servo"}
+
+
+class BoundedTorqueReactionCompensation(ReactionCompensation):
+    """RC's law sent through the from-scratch torque agent's action: a measuring instrument.
+
+    The env is made with :data:`BOUNDED_TORQUE_ENV_KWARGS`: τ = τ_servo(v = 0) + s_τ a, a in
+    [−1, 1], s_τ = ``torque_scale`` (N m), held for ``frame_skip`` control steps.  The servo maps v
+    to joint torques linearly, τ_servo(v) − τ_servo(0) = M(q) J(q)⁻¹ v / ka (servo_at, away from
+    the singularity), so the policy computes RC's v, turns it into that torque difference with the
+    arm's model at the observed q (M from its MuJoCo model, J from its link lengths) and sends
+    clip(Δτ / s_τ, −1, 1): RC's law clipped to the torque space, per joint.  With s_τ large and
+    frame_skip 1 it is RC.  Same arguments as :class:`ReactionCompensation`; torque mode only.
+    """
+
+    name = "bounded_torque_reaction_compensation"
+    action_modes = ("torque",)
+
+    def __init__(self, env, *args, **kwargs):
+        super().__init__(env, *args, **kwargs)
+        if self._env.config.torque_base != "servo":
+            raise ValueError(
+                f"BoundedTorqueReactionCompensation adds its torque to the servo's at v = 0, but the env's torque_base "
+                f"is {self._env.config.torque_base!r}; make the env with {BOUNDED_TORQUE_ENV_KWARGS}"
+            )
+        arm = self._env.core.physics
+        self._links = arm.link_lengths
+        # a planar two-link arm's inertia: m00 = i0 + 2 i1 cos q2, m01 = i2 + i1 cos q2, m11 = i2
+        model = arm.mj_model()
+        data = mujoco.MjData(model)
+        dense = np.zeros((2, model.nv, model.nv))
+        for k, q2 in enumerate((0.0, 0.5 * np.pi)):
+            data.qpos[:] = 0.0
+            data.qpos[1] = q2
+            mujoco.mj_forward(model, data)
+            mujoco.mj_fullM(model, data, dense[k])
+        self._inertia = (dense[1][0, 0], 0.5 * (dense[0][0, 0] - dense[1][0, 0]), dense[1][1, 1])
+
+    def mass_matrix(self, q) -> np.ndarray:
+        """M(q) (N, 2, 2), kg m², of the arm at joint angles q (N, 2), rad."""
+        i0, i1, i2 = self._inertia
+        c = np.cos(q[:, 1])
+        m = np.empty((q.shape[0], 2, 2))
+        m[:, 0, 0], m[:, 0, 1], m[:, 1, 1] = i0 + 2.0 * i1 * c, i2 + i1 * c, i2
+        m[:, 1, 0] = m[:, 0, 1]
+        return m
+
+    def torque_of(self, observation) -> np.ndarray:
+        """Δτ = M J⁻¹ v / ka (N, 2), N m: the joint torques by which RC's v moves the servo's."""
+        o, lead = self._batch(observation)
+        q = self._obs(o, "q1", "q2")
+        accel = np.linalg.solve(physics.jacobian(q, self._links), (self.v(o) / self._env.position_gains.ka)[..., None])[..., 0]
+        return np.einsum("nij,nj->ni", self.mass_matrix(q), accel).reshape(lead + (2,))
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        action = np.clip(self._env.torque_to_action(self.torque_of(observation)), -1.0, 1.0)
+        return np.nan_to_num(action, nan=0.0), state
+
+    def env_kwargs(self):
+        return dict(BOUNDED_TORQUE_ENV_KWARGS)
 
 
 #: The gains action of :class:`StablePoles`: ζ 1.2, p 1.5 1/s, ωf at the top of the margin box

@@ -1,19 +1,25 @@
-"""What the from-scratch residual's action space can express: RC's law family clipped to it.
+"""What the from-scratch agents' action spaces can express: RC's law family clipped to them.
 
 The from-scratch residual agent (``ppo_residual``) acts with v = s a, a in [−1, 1], s =
-``residual_scale`` = 100 N, held for frame_skip 5 control steps (``residual_base="position"``, the
-learner-friendly default: a uniformly random action never ends an episode).  Here RC's law
-(eq. 8) with a sweep of gains, computed from the same observation and clipped to that space
-(:class:`agents.analytic.BoundedReactionCompensation`), runs on the scenarios of issue 10's targets
-(nominal regulation and tracking, the randomized and out-of-range held-out splits, the 100 N m
-torque limit) at s of 100, 2000 and 3e4 N and frame_skip 5 and 1, beside RC itself and the shipped
-``ppo_residual`` seeds.  The gains are the paper's and five pole placements of the gains mode
-(ζ 1.2, p 1.5 1/s, ωf from slow to the fastest stable on K̂e).  s = 3e4 N at frame_skip 1 with
-the paper's gains is RC (its full-range input saturates at 3e4 N too): the check row.
+``residual_scale`` = 100 N, held for frame_skip 5 control steps (``residual_base="position"``);
+the from-scratch torque agent (``ppo_torque``) with τ = τ_servo(v = 0) + s_τ a, s_τ =
+``torque_scale`` = 50 N m, held for frame_skip 10 (``torque_base="servo"``).  Both are the
+learner-friendly defaults of issue 10: a uniformly random action never ends an episode.
 
-    python benchmarks/replacement_ceiling.py [--episodes 50] [--out results/replacement_ceiling]
+Here RC's law (eq. 8), with the paper's gains and five pole placements of the gains mode (ζ 1.2,
+p 1.5 1/s, ωf from slow to the fastest stable on K̂e), is computed from the same observation and
+clipped to each space (:class:`agents.analytic.BoundedReactionCompensation`,
+:class:`agents.analytic.BoundedTorqueReactionCompensation`), at the agent's scale and wider ones,
+at its decision period and at every control step, on the scenarios of issue 10's targets (nominal
+regulation and tracking, the randomized and out-of-range held-out splits, the 100 N m torque
+limit), beside RC itself and the shipped seeds.  The widest scale at frame_skip 1 with the paper's
+gains is RC (its full-range input saturates at 3e4 N too): the check row.  Each space's table is
+followed by how many of 20 uniformly random-action episodes survive (nominal wall, seed 0, issue
+10's explorability test) at each scale and frame skip.
 
-Prints a markdown table (mean RMS force error, N, over the held-out episodes; ✗k: k terminated)
+    python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--out results/replacement_ceiling]
+
+Prints markdown tables (mean RMS force error, N, over the held-out episodes; ✗k: k terminated)
 and writes replacement_ceiling.json (config, versions, every row) and replacement_ceiling.csv.
 """
 
@@ -24,15 +30,18 @@ import csv
 import itertools
 import json
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from agents.analytic import BOUNDED_ENV_KWARGS, NOMINAL_STIFFNESS, BoundedReactionCompensation
+from agents.analytic import (BOUNDED_ENV_KWARGS, BOUNDED_TORQUE_ENV_KWARGS, NOMINAL_STIFFNESS,
+                             BoundedReactionCompensation, BoundedTorqueReactionCompensation)
 from agents.evaluation import (PolicySpec, configuration_of, configurations, default_scenarios, learned_spec,
                                run_benchmark, shipped_agent_dirs)
 from agents.training import package_versions
 from rcforce_gym import actions, control
+from rcforce_gym.vector import ContactForceVectorEnv
 
 #: the scenarios issue 10's targets name
 TARGET_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
@@ -40,10 +49,28 @@ TARGET_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "t
 #: gains actions of the poles parametrization (ωf from low to the top of the box; ζ 1.2, p 1.5 1/s)
 POLE_ACTIONS = {"poles_a0-0.5": (-0.5, 1.0, -0.3), "poles_a0+0.0": (0.0, 1.0, -0.3), "poles_a0+0.3": (0.3, 1.0, -0.3),
                 "poles_a0+0.7": (0.7, 1.0, -0.3), "poles_a0+1.0": (1.0, 1.0, -0.3)}  # fmt: skip
-SCALES = (100.0, 2000.0, 30000.0)
-FRAME_SKIPS = (5, 1)
-#: the from-scratch agent's own interface (agents/trained/ppo_residual_s*/agent.json)
-AGENT_INTERFACE = (100.0, 5)
+
+
+@dataclass(frozen=True)
+class Space:
+    """A from-scratch agent's action space and the wider ones it is compared with."""
+
+    name: str
+    policy: type
+    env_kwargs: dict
+    scale_kwarg: str  #: the env argument that sets the scale
+    unit: str
+    scales: tuple[float, ...]
+    frame_skips: tuple[int, ...]  #: the agent's first, then every control step
+    agent: str  #: the shipped configuration that learns in it (its scale is scales[0])
+
+
+SPACES = {
+    "residual": Space("residual", BoundedReactionCompensation, BOUNDED_ENV_KWARGS, "residual_scale", "N",
+                      (100.0, 200.0, 2000.0, 30000.0), (5, 1), "ppo_residual"),
+    "torque": Space("torque", BoundedTorqueReactionCompensation, BOUNDED_TORQUE_ENV_KWARGS, "torque_scale", "N m",
+                    (50.0, 200.0, 1000.0, 100000.0), (10, 1), "ppo_torque"),
+}  # fmt: skip
 
 
 def law_gains() -> dict[str, tuple[float, float, float]]:
@@ -55,71 +82,121 @@ def law_gains() -> dict[str, tuple[float, float, float]]:
     return laws
 
 
-def specs(laws) -> list[PolicySpec]:
-    out = [PolicySpec("reaction_compensation", "reaction_compensation")]
-    for (name, gains), scale, skip in itertools.product(laws.items(), SCALES, FRAME_SKIPS):
-        kw = {**BOUNDED_ENV_KWARGS, "residual_scale": scale, "frame_skip": skip}
-        factory = (lambda env, gains=gains: BoundedReactionCompensation(env, *gains))
-        out.append(PolicySpec(f"{name}|s{scale:g}|fs{skip}", "object", {"policy": factory, "mode": "residual", "env_kwargs": kw}))
-    out += [learned_spec(d) for d in shipped_agent_dirs() if d.name.startswith("ppo_residual_s")]
+def random_action_survival(space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20, seed: int = 0) -> int:
+    """How many of ``episodes`` uniformly random-action episodes are not terminated, in ``space`` at
+    ``scale`` with ``frame_skip`` control steps per action, on the nominal wall."""
+    envs = ContactForceVectorEnv(episodes, task=task, frame_skip=frame_skip, **{space.scale_kwarg: scale}, **space.env_kwargs)
+    envs.action_space.seed(seed)
+    envs.reset(seed=seed)
+    ended, terminated = np.zeros(episodes, dtype=bool), np.zeros(episodes, dtype=bool)
+    while not ended.all():
+        _, _, term, trunc, _ = envs.step(envs.action_space.sample())
+        terminated |= term & ~ended
+        ended |= term | trunc
+    envs.close()
+    return int((~terminated).sum())
+
+
+def specs(space: Space, laws) -> list[PolicySpec]:
+    out = []
+    for (name, gains), scale, skip in itertools.product(laws.items(), space.scales, space.frame_skips):
+        kw = {**space.env_kwargs, space.scale_kwarg: scale, "frame_skip": skip}
+        factory = (lambda env, gains=gains: space.policy(env, *gains))
+        label = f"{space.name}|{name}|{scale:g}|{skip}"
+        out.append(PolicySpec(label, "object", {"policy": factory, "mode": space.env_kwargs["action_mode"], "env_kwargs": kw}))
+    return out + [learned_spec(d) for d in shipped_agent_dirs() if configuration_of(d.name) == space.agent]
+
+
+def table_rows(rows) -> list[dict]:
+    """One row per (policy, scale, frame skip, scenario): the mean RMS force error over the
+    configuration's seeds (agents.evaluation.configurations) and the episodes terminated."""
+    terminated: dict[tuple, int] = {}
+    for r in rows:
+        key = (configuration_of(r["policy"]), r["scenario"])
+        terminated[key] = terminated.get(key, 0) + int(bool(r["terminated"]))
+    out = []
+    for c in configurations([{k: v for k, v in r.items() if k != "record"} for r in rows]):
+        name = c["configuration"]
+        if "|" in name:  # a clipped law: "space|law|scale|frame_skip"
+            space, law, scale, skip = name.split("|")
+            scale, skip = float(scale), int(skip)
+        else:  # RC or a shipped agent
+            space, law, scale, skip = None, name, None, None
+        out.append({"space": space, "policy": law, "scale": scale, "frame_skip": skip, "scenario": c["scenario"],
+                    "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
+                    "terminated": terminated[(c["configuration"], c["scenario"])], "episodes": c["n_episodes"]})  # fmt: skip
     return out
+
+
+def markdown(space: Space, table, laws, survival) -> str:
+    """The space's table (one line per law, scale and frame skip; RC and the agent first) and its survival table."""
+    cells: dict[tuple, dict[str, str]] = {}
+    for r in table:
+        if r["space"] not in (None, space.name) or (r["space"] is None and r["policy"] not in ("reaction_compensation", space.agent)):
+            continue
+        v = r["rms_force_error_N"]
+        text = "–" if v is None else f"{v:.3g}" + (f" ✗{r['terminated']}" if r["terminated"] else "")
+        cells.setdefault((r["policy"], r["scale"], r["frame_skip"]), {})[r["scenario"]] = text
+    lines = [f"### {space.name} space: RMS force error (N)\n",
+             f"| law (kfp, kfv, kfi) | s ({space.unit}) | frame_skip | " + " | ".join(TARGET_SCENARIOS) + " |",
+             "|" + "---|" * (3 + len(TARGET_SCENARIOS))]
+    for (law, scale, skip), row in sorted(cells.items(), key=lambda kv: kv[0][1] is not None):  # RC, the agent, the laws
+        gains = laws.get(law)
+        label = f"{law} ({gains[0]:.0f}, {gains[1]:.2f}, {gains[2]:.0f})" if gains else law
+        if (scale, skip) == (space.scales[0], space.frame_skips[0]):
+            label += " ·"
+        lines.append(f"| {label} | {'–' if scale is None else f'{scale:g}'} | {skip or '–'} | "
+                     + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS) + " |")  # fmt: skip
+    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its full-range input "
+                 f"at 1 kHz; {space.agent}: the shipped seeds' mean\n")
+    skips = sorted({s["frame_skip"] for s in survival}, reverse=True)
+    lines += [f"Uniformly random actions in the {space.name} space, nominal wall: episodes of 20 that survive "
+              "(regulation / tracking)\n", f"| s ({space.unit}) | " + " | ".join(f"frame_skip {fs}" for fs in skips) + " |",
+              "|---|" + "---|" * len(skips)]  # fmt: skip
+    for sc in space.scales:
+        got = {(s["frame_skip"], s["task"]): s["survived_of_20"] for s in survival if s["scale"] == sc}
+        lines.append(f"| {sc:g} | " + " | ".join(f"{got[fs, 'regulation']} / {got[fs, 'tracking']}" for fs in skips) + " |")
+    return "\n".join(lines)
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--space", nargs="+", choices=list(SPACES), default=list(SPACES), help="action spaces (default: both)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes per randomized split (default: %(default)s)")
     ap.add_argument("--out", default="results/replacement_ceiling", help="output folder (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     laws = law_gains()
+    spaces = [SPACES[name] for name in args.space]
     scenarios = [s for s in default_scenarios(args.episodes) if s.name in TARGET_SCENARIOS]
     start = time.perf_counter()
-    rows = run_benchmark(specs(laws), scenarios)
+    all_specs = [PolicySpec("reaction_compensation", "reaction_compensation")] + [p for sp in spaces for p in specs(sp, laws)]
+    rows = run_benchmark(all_specs, scenarios)
+    table = table_rows(rows)
+    survival = {sp.name: [{"space": sp.name, "scale": sc, "frame_skip": fs, "task": task,
+                           "survived_of_20": random_action_survival(sp, sc, fs, task)}
+                          for sc, fs, task in itertools.product(sp.scales, sorted({10, *sp.frame_skips}, reverse=True),
+                                                                ("regulation", "tracking"))]
+                for sp in spaces}  # fmt: skip
     seconds = time.perf_counter() - start
-    confs = configurations([{k: v for k, v in r.items() if k != "record"} for r in rows])
-    terminated = {}
-    for r in rows:
-        key = (configuration_of(r["policy"]), r["scenario"])
-        terminated[key] = terminated.get(key, 0) + int(bool(r["terminated"]))
-    table = []
-    for c in confs:
-        law, scale, skip = (c["configuration"].split("|") + ["", ""])[:3]
-        table.append({"policy": law, "residual_scale_N": scale[1:] or None, "frame_skip": skip[2:] or None,
-                      "scenario": c["scenario"], "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
-                      "terminated": terminated[(c["configuration"], c["scenario"])], "episodes": c["n_episodes"]})  # fmt: skip
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"config": {"episodes": args.episodes, "scenarios": list(TARGET_SCENARIOS), "scales_N": list(SCALES),
-                      "frame_skips": list(FRAME_SKIPS), "laws": {k: list(v) for k, v in laws.items()},
-                      "seconds": seconds}, "versions": package_versions(), "rows": table}  # fmt: skip
+    doc = {"config": {"episodes": args.episodes, "scenarios": list(TARGET_SCENARIOS), "seconds": seconds,
+                      "laws": {k: list(v) for k, v in laws.items()},
+                      "spaces": {sp.name: {"env_kwargs": sp.env_kwargs, "scale_kwarg": sp.scale_kwarg, "unit": sp.unit,
+                                           "scales": list(sp.scales), "frame_skips": list(sp.frame_skips), "agent": sp.agent}
+                                 for sp in spaces}},
+           "versions": package_versions(), "rows": table,
+           "random_action_survival": [s for sp in spaces for s in survival[sp.name]]}  # fmt: skip
     (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
     with open(out / "replacement_ceiling.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(table[0]))
         writer.writeheader()
         writer.writerows(table)
-    print(markdown(table, laws))
-    print(f"\n{len(rows)} episodes in {seconds:.0f} s; written to {out}/")
-
-
-def markdown(table, laws) -> str:
-    """One line per (law, s, frame_skip), the scenarios as columns."""
-    cells: dict[tuple, dict[str, str]] = {}
-    for r in table:
-        v = r["rms_force_error_N"]
-        text = "–" if v is None else f"{v:.3g}" + (f" ✗{r['terminated']}" if r["terminated"] else "")
-        cells.setdefault((r["policy"], r["residual_scale_N"], r["frame_skip"]), {})[r["scenario"]] = text
-    head = "| law (kfp, kfv, kfi) | s (N) | frame_skip | " + " | ".join(TARGET_SCENARIOS) + " |"
-    lines = [head, "|" + "---|" * (3 + len(TARGET_SCENARIOS))]
-    for (law, scale, skip), row in cells.items():
-        gains = laws.get(law)
-        label = f"{law} ({gains[0]:.0f}, {gains[1]:.2f}, {gains[2]:.0f})" if gains else law
-        if (scale, skip) == (f"{AGENT_INTERFACE[0]:g}", str(AGENT_INTERFACE[1])):
-            label += " ·"
-        lines.append(f"| {label} | {scale or '–'} | {skip or '–'} | " + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS) + " |")
-    lines.append("\n· the from-scratch agent's own space (s 100 N, frame_skip 5); reaction_compensation: the paper's "
-                 "law on its full-range input at 1 kHz; ppo_residual: the shipped seeds' mean")
-    return "\n".join(lines)
+    for sp in spaces:
+        print(markdown(sp, table, laws, survival[sp.name]) + "\n")
+    print(f"{len(rows)} episodes and the random-action runs in {seconds:.0f} s; written to {out}/")
 
 
 if __name__ == "__main__":

@@ -173,34 +173,61 @@ def test_stable_poles_beats_rc_on_the_nominal_wall_and_holds_a_wall_eight_times_
     assert pol.predict(obs)[0].shape == (3,) and pol.predict(np.stack([obs, obs]))[0].shape == (2, 3)
 
 
-def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_from_scratch_space(regulation):
-    """RC's law sent through the from-scratch residual's action v = s a (benchmarks/replacement_ceiling.py).
+@pytest.mark.parametrize("space", ["residual", "torque"])
+def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_from_scratch_space(regulation, space):
+    """RC's law sent through a from-scratch agent's action space (benchmarks/replacement_ceiling.py).
 
-    At s = 3e4 N and frame_skip 1 only the action's parametrization differs from RC (whose full-range
-    input saturates at 3e4 N too), so the RMS force error agrees to 1 mN.  In the space
-    ``ppo_residual`` learns in (s 100 N, frame_skip 5, where random actions survive) the paper's
-    gains, a slow and the fastest stable pole placement all stay above 1.5× RC's error on the nominal
-    wall (measured 2.8, 2.0 and 2.3 N against 0.82 N): issue 10's nominal target is out of reach of
-    this law family there."""
-    from agents.analytic import BOUNDED_ENV_KWARGS, BoundedReactionCompensation
+    At full range (v up to 3e4 N, or a 1e5 N m torque correction) and frame_skip 1 only the action's
+    parametrization differs from RC, so the RMS force error agrees to 1 mN.  In the space the agent
+    learns in (residual: s 100 N, frame_skip 5; torque: s_τ 50 N m, frame_skip 10; random actions
+    survive in both) the paper's gains, a slow and the fastest stable pole placement all stay above
+    1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): issue 10's nominal
+    target is out of reach of this law family there."""
+    from agents.analytic import (BOUNDED_ENV_KWARGS, BOUNDED_TORQUE_ENV_KWARGS, BoundedReactionCompensation,
+                                 BoundedTorqueReactionCompensation)
     from rcforce_gym import actions
 
+    policy, kwargs, scale, full, agent = {
+        "residual": (BoundedReactionCompensation, BOUNDED_ENV_KWARGS, "residual_scale", 3.0e4, (100.0, 5)),
+        "torque": (BoundedTorqueReactionCompensation, BOUNDED_TORQUE_ENV_KWARGS, "torque_scale", 1.0e5, (50.0, 10)),
+    }[space]  # fmt: skip
     rc = regulation["reaction_compensation"].metrics["rms_force_error_N"]
-    full = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 3.0e4}
-    same = evaluate(BoundedReactionCompensation, full, [0])[0].metrics
+    same = evaluate(policy, {"task": "regulation", **kwargs, scale: full}, [0])[0].metrics
     assert same["rms_force_error_N"] == pytest.approx(rc, abs=1e-3) and same["clipped_fraction"] == 0
     g = control.PositionGains()
     laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
     laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)]
-    scratch = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0, "frame_skip": 5}
+    scratch = {"task": "regulation", **kwargs, scale: agent[0], "frame_skip": agent[1]}
     for gains in laws:
-        m = evaluate(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), scratch, [0])[0].metrics
+        m = evaluate(lambda env, gains=gains: policy(env, *gains), scratch, [0])[0].metrics
         assert not m["terminated"] and m["clipped_fraction"] == 0  # saturated by the policy, never by the env
         assert m["rms_force_error_N"] > 1.5 * rc, gains
-    with pytest.raises(ValueError, match="residual_base='position'"):
-        BoundedReactionCompensation(gym.make("ContactForce-v0", **ENV_KWARGS))
-    with pytest.raises(ValueError, match="'residual' mode"):
-        BoundedReactionCompensation(gym.make("ContactForce-v0", action_mode="gains"))
+    with pytest.raises(ValueError, match="make the env with"):
+        policy(gym.make("ContactForce-v0", **ENV_KWARGS))  # the paper's full-range residual
+    with pytest.raises(ValueError, match=f"'{kwargs['action_mode']}' mode"):
+        policy(gym.make("ContactForce-v0", action_mode="gains"))
+    if space == "torque":
+        with pytest.raises(ValueError, match="torque_base"):
+            policy(gym.make("ContactForce-v0", action_mode="torque", torque_base="none"))
+
+
+def test_the_torque_instrument_uses_the_arms_own_inertia():
+    """BoundedTorqueReactionCompensation's closed-form M(q) equals MuJoCo's at random joint angles."""
+    import mujoco
+    from agents.analytic import BOUNDED_TORQUE_ENV_KWARGS, BoundedTorqueReactionCompensation
+
+    env = gym.make("ContactForce-v0", **BOUNDED_TORQUE_ENV_KWARGS)
+    pol = BoundedTorqueReactionCompensation(env)
+    model = env.unwrapped.physics.mj_model()
+    data = mujoco.MjData(model)
+    q = np.random.default_rng(0).uniform(-np.pi, np.pi, (5, 2))
+    for qi, mi in zip(q, pol.mass_matrix(q)):
+        data.qpos[:] = qi
+        mujoco.mj_forward(model, data)
+        dense = np.zeros((2, 2))
+        mujoco.mj_fullM(model, data, dense)
+        np.testing.assert_allclose(mi, dense, rtol=1e-12, atol=1e-12)
+
 
 def test_tuning_objective_and_the_papers_pair():
     assert objective({"terminated": 0.0, "overshoot_pct": 50.0, "force_error_1s_N": 2.0}) == pytest.approx(0.6)
