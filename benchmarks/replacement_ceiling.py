@@ -19,6 +19,13 @@ followed by how many of 20 uniformly random-action episodes survive (nominal wal
 
     python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--out results/replacement_ceiling]
 
+For the residual space the benchmark also bounds *every* policy, learned or not, at any decision
+rate (:func:`agents.bounds.any_policy_bound`): with |v_x| ≤ s the tip reaches each depth into the
+wall no faster than under v_x = +s throughout, so the force's first rise to fd takes a least time,
+and its error a least sum, on each regulation episode's own wall (nominal and both held-out
+splits); and it runs :class:`agents.bounds.PushBrake`, an oracle told the nominal wall, to show
+how near a policy can come.
+
 Prints markdown tables (mean RMS force error, N, over the held-out episodes; ✗k: k terminated)
 and writes replacement_ceiling.json (config, versions, every row) and replacement_ceiling.csv.
 """
@@ -37,10 +44,13 @@ import numpy as np
 
 from agents.analytic import (BOUNDED_ENV_KWARGS, BOUNDED_TORQUE_ENV_KWARGS, NOMINAL_STIFFNESS,
                              BoundedReactionCompensation, BoundedTorqueReactionCompensation)
-from agents.evaluation import (PolicySpec, configuration_of, configurations, default_scenarios, learned_spec,
-                               run_benchmark, shipped_agent_dirs)
+from agents.bounds import PushBrake, any_policy_bound, regulation_walls
+from agents.evaluation import (HELD_OUT_SEED, OUT_OF_RANGE, PolicySpec, configuration_of, configurations,
+                               default_scenarios, learned_spec, run_benchmark, shipped_agent_dirs)
 from agents.training import package_versions
 from rcforce_gym import actions, control
+from rcforce_gym.rollout import evaluate
+from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 
 #: the scenarios issue 10's targets name
@@ -80,6 +90,17 @@ def law_gains() -> dict[str, tuple[float, float, float]]:
     for name, a in POLE_ACTIONS.items():
         laws[name] = tuple(float(x) for x in actions.action_to_pole_gains(np.array(a), NOMINAL_STIFFNESS, g.ka, g.kv, g.kp))
     return laws
+
+
+def bound_rows(scales, episodes: int) -> list[dict]:
+    """any_policy_bound at each residual scale on the nominal wall and both randomized splits."""
+    splits = {"regulation": None,
+              "randomized": (True, range(HELD_OUT_SEED, HELD_OUT_SEED + episodes)),
+              "randomized_ood": (dict(OUT_OF_RANGE), range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))}  # fmt: skip
+    walls = {name: regulation_walls(*split) if split else regulation_walls(False, [0]) for name, split in splits.items()}
+    duration = TASKS["regulation"].duration
+    return [{"scale": sc, "scenario": name, "rms_bound_N": float(np.mean(any_policy_bound(v_max=sc, duration=duration, **w)))}
+            for sc in scales for name, w in walls.items()]  # fmt: skip
 
 
 def random_action_survival(space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20, seed: int = 0) -> int:
@@ -179,6 +200,7 @@ def main(argv=None) -> None:
                           for sc, fs, task in itertools.product(sp.scales, sorted({10, *sp.frame_skips}, reverse=True),
                                                                 ("regulation", "tracking"))]
                 for sp in spaces}  # fmt: skip
+    bounds = bound_rows(SPACES["residual"].scales, args.episodes) if "residual" in args.space else []
     seconds = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -188,7 +210,7 @@ def main(argv=None) -> None:
                                            "scales": list(sp.scales), "frame_skips": list(sp.frame_skips), "agent": sp.agent}
                                  for sp in spaces}},
            "versions": package_versions(), "rows": table,
-           "random_action_survival": [s for sp in spaces for s in survival[sp.name]]}  # fmt: skip
+           "random_action_survival": [s for sp in spaces for s in survival[sp.name]], "any_policy_bound": bounds}  # fmt: skip
     (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
     with open(out / "replacement_ceiling.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(table[0]))
@@ -196,7 +218,21 @@ def main(argv=None) -> None:
         writer.writerows(table)
     for sp in spaces:
         print(markdown(sp, table, laws, survival[sp.name]) + "\n")
-    print(f"{len(rows)} episodes and the random-action runs in {seconds:.0f} s; written to {out}/")
+    if bounds:
+        rc = {r["scenario"]: r["rms_force_error_N"] for r in table if r["policy"] == "reaction_compensation"}
+        names = ("regulation", "randomized", "randomized_ood")
+        print("### residual space: no policy below this RMS force error (N), any decision rate (any_policy_bound)\n")
+        print("| s (N) | " + " | ".join(names) + " |\n|---|" + "---|" * len(names))
+        for sc in SPACES["residual"].scales:
+            got = {r["scenario"]: r["rms_bound_N"] for r in bounds if r["scale"] == sc}
+            print(f"| {sc:g} | " + " | ".join(f"{got[n]:.3g}" for n in names) + " |")
+        print("| RC (achieved) | " + " | ".join(f"{rc[n]:.3g}" for n in names) + " |\n")
+        push = evaluate(PushBrake(), {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0}, [0])[0]
+        doc["push_brake_nominal_rms_N"] = push.metrics["rms_force_error_N"]
+        (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
+        print(f"PushBrake (told the nominal wall: push to 45 mm, brake, PI) at s = 100 N: "
+              f"{push.metrics['rms_force_error_N']:.3g} N on nominal regulation\n")
+    print(f"{len(rows)} episodes, the random-action runs and the bounds in {seconds:.0f} s; written to {out}/")
 
 
 if __name__ == "__main__":
