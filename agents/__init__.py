@@ -5,8 +5,8 @@ deterministic=True) -> (action, state)`` and ``reset()``, and acts only through 
 environment's observation (read by ``observation_names``) and its public action mappings.
 """
 
-from .analytic import (BoundedReactionCompensation, Parallel, PositionOnly, ReactionCompensation, StabilityWarning,
-                       StablePoles)
+from .analytic import (BoundedReactionCompensation, BoundedTorqueReactionCompensation, Parallel, PositionOnly,
+                       ReactionCompensation, StabilityWarning, StablePoles)
 from .base import Policy
 from .classic import Admittance, Hybrid, Impedance
 
@@ -15,4 +15,4 @@ POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensati
                                        Hybrid)}
 
 __all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StablePoles", "BoundedReactionCompensation",
-           "Impedance", "Admittance", "Hybrid", "StabilityWarning", "POLICIES"]
+           "BoundedTorqueReactionCompensation", "Impedance", "Admittance", "Hybrid", "StabilityWarning", "POLICIES"]

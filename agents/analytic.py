@@ -6,6 +6,8 @@ environment's public action mapping (``v_to_action``, ``gains_to_action``).  All
 3e4 N; :data:`ENV_KWARGS`); ``ReactionCompensation`` with constant gains can also act in
 ``gains`` mode (either parametrization), where the environment applies the same law.
 :class:`StablePoles` acts in ``gains`` mode only: RC's law with poles placed on the loop it runs.
+:class:`BoundedReactionCompensation` and :class:`BoundedTorqueReactionCompensation` are measuring
+instruments, not baselines: RC's law clipped to the from-scratch agents' bounded actions.
 """
 
 from __future__ import annotations
@@ -282,7 +284,8 @@ class BoundedReactionCompensation(ReactionCompensation):
 
 
 #: The env arguments :class:`BoundedTorqueReactionCompensation` acts through: the from-scratch torque
-#: agent's own action (τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale``; ``ppo_torque``: 50 N m, frame_skip 10)
+#: agent's own action (τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale``; ``ppo_torque``: 50 N m,
+#: frame_skip 10)
 BOUNDED_TORQUE_ENV_KWARGS = {"action_mode": "torque", "torque_base": "servo"}
 
 
@@ -334,8 +337,9 @@ class BoundedTorqueReactionCompensation(ReactionCompensation):
         """Δτ = M J⁻¹ v / ka (N, 2), N m: the joint torques by which RC's v moves the servo's."""
         o, lead = self._batch(observation)
         q = self._obs(o, "q1", "q2")
-        accel = np.linalg.solve(physics.jacobian(q, self._links), (self.v(o) / self._env.position_gains.ka)[..., None])[..., 0]
-        return np.einsum("nij,nj->ni", self.mass_matrix(q), accel).reshape(lead + (2,))
+        accel = self.v(o) / self._env.position_gains.ka  # the commanded tip acceleration v adds, m/s²
+        qddot = np.linalg.solve(physics.jacobian(q, self._links), accel[..., None])[..., 0]
+        return np.einsum("nij,nj->ni", self.mass_matrix(q), qddot).reshape(lead + (2,))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         action = np.clip(self._env.torque_to_action(self.torque_of(observation)), -1.0, 1.0)

@@ -18,8 +18,8 @@ from .base import Policy
 
 
 def any_policy_bound(start_x, wall_position, stiffness, force_target, v_max: float, duration: float,
-                     contact_level, control_period: float = 0.001, gains: control.PositionGains = control.PositionGains(),
-                     dt: float = 1e-5) -> np.ndarray:  # fmt: skip
+                     contact_level, control_period: float = 0.001,
+                     gains: control.PositionGains = control.PositionGains(), dt: float = 1e-5) -> np.ndarray:
     """Lower bound on the RMS force error (N) of any policy with |v_x| ≤ ``v_max`` (N) on regulation episodes.
 
     The servo with full reaction compensation makes the tip's normal coordinate obey

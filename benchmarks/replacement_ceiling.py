@@ -17,7 +17,8 @@ gains is RC (its full-range input saturates at 3e4 N too): the check row.  Each 
 followed by how many of 20 uniformly random-action episodes survive (nominal wall, seed 0, issue
 10's explorability test) at each scale and frame skip.
 
-    python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--out results/replacement_ceiling]
+    python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50]
+                                             [--out results/replacement_ceiling]
 
 For the residual space the benchmark also bounds *every* policy, learned or not, at any decision
 rate (:func:`agents.bounds.any_policy_bound`): with |v_x| ≤ s the tip reaches each depth into the
@@ -88,25 +89,31 @@ def law_gains() -> dict[str, tuple[float, float, float]]:
     g = control.PositionGains()
     laws = {"paper": (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)}
     for name, a in POLE_ACTIONS.items():
-        laws[name] = tuple(float(x) for x in actions.action_to_pole_gains(np.array(a), NOMINAL_STIFFNESS, g.ka, g.kv, g.kp))
+        gains = actions.action_to_pole_gains(np.array(a), NOMINAL_STIFFNESS, g.ka, g.kv, g.kp)
+        laws[name] = tuple(float(x) for x in gains)
     return laws
 
 
 def bound_rows(scales, episodes: int) -> list[dict]:
     """any_policy_bound at each residual scale on the nominal wall and both randomized splits."""
-    splits = {"regulation": None,
-              "randomized": (True, range(HELD_OUT_SEED, HELD_OUT_SEED + episodes)),
-              "randomized_ood": (dict(OUT_OF_RANGE), range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))}  # fmt: skip
-    walls = {name: regulation_walls(*split) if split else regulation_walls(False, [0]) for name, split in splits.items()}
+    ood = HELD_OUT_SEED + 50_000
+    splits = {"regulation": (False, [0]), "randomized": (True, range(HELD_OUT_SEED, HELD_OUT_SEED + episodes)),
+              "randomized_ood": (dict(OUT_OF_RANGE), range(ood, ood + episodes))}  # fmt: skip
+    walls = {name: regulation_walls(*split) for name, split in splits.items()}
     duration = TASKS["regulation"].duration
-    return [{"scale": sc, "scenario": name, "rms_bound_N": float(np.mean(any_policy_bound(v_max=sc, duration=duration, **w)))}
-            for sc in scales for name, w in walls.items()]  # fmt: skip
+    rows = []
+    for sc, (name, w) in itertools.product(scales, walls.items()):
+        bound = any_policy_bound(v_max=sc, duration=duration, **w)
+        rows.append({"scale": sc, "scenario": name, "rms_bound_N": float(np.mean(bound))})
+    return rows
 
 
-def random_action_survival(space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20, seed: int = 0) -> int:
+def random_action_survival(space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20,
+                           seed: int = 0) -> int:  # fmt: skip
     """How many of ``episodes`` uniformly random-action episodes are not terminated, in ``space`` at
     ``scale`` with ``frame_skip`` control steps per action, on the nominal wall."""
-    envs = ContactForceVectorEnv(episodes, task=task, frame_skip=frame_skip, **{space.scale_kwarg: scale}, **space.env_kwargs)
+    envs = ContactForceVectorEnv(episodes, task=task, frame_skip=frame_skip, **{space.scale_kwarg: scale},
+                                 **space.env_kwargs)  # fmt: skip
     envs.action_space.seed(seed)
     envs.reset(seed=seed)
     ended, terminated = np.zeros(episodes, dtype=bool), np.zeros(episodes, dtype=bool)
@@ -124,7 +131,8 @@ def specs(space: Space, laws) -> list[PolicySpec]:
         kw = {**space.env_kwargs, space.scale_kwarg: scale, "frame_skip": skip}
         factory = (lambda env, gains=gains: space.policy(env, *gains))
         label = f"{space.name}|{name}|{scale:g}|{skip}"
-        out.append(PolicySpec(label, "object", {"policy": factory, "mode": space.env_kwargs["action_mode"], "env_kwargs": kw}))
+        params = {"policy": factory, "mode": space.env_kwargs["action_mode"], "env_kwargs": kw}
+        out.append(PolicySpec(label, "object", params))
     return out + [learned_spec(d) for d in shipped_agent_dirs() if configuration_of(d.name) == space.agent]
 
 
@@ -145,7 +153,7 @@ def table_rows(rows) -> list[dict]:
             space, law, scale, skip = None, name, None, None
         out.append({"space": space, "policy": law, "scale": scale, "frame_skip": skip, "scenario": c["scenario"],
                     "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
-                    "terminated": terminated[(c["configuration"], c["scenario"])], "episodes": c["n_episodes"]})  # fmt: skip
+                    "terminated": terminated[(name, c["scenario"])], "episodes": c["n_episodes"]})  # fmt: skip
     return out
 
 
@@ -153,7 +161,9 @@ def markdown(space: Space, table, laws, survival) -> str:
     """The space's table (one line per law, scale and frame skip; RC and the agent first) and its survival table."""
     cells: dict[tuple, dict[str, str]] = {}
     for r in table:
-        if r["space"] not in (None, space.name) or (r["space"] is None and r["policy"] not in ("reaction_compensation", space.agent)):
+        shared = r["space"] is None and r["policy"] in ("reaction_compensation", space.agent)
+        ours = r["space"] == space.name or shared
+        if not ours:
             continue
         v = r["rms_force_error_N"]
         text = "–" if v is None else f"{v:.3g}" + (f" ✗{r['terminated']}" if r["terminated"] else "")
@@ -161,29 +171,35 @@ def markdown(space: Space, table, laws, survival) -> str:
     lines = [f"### {space.name} space: RMS force error (N)\n",
              f"| law (kfp, kfv, kfi) | s ({space.unit}) | frame_skip | " + " | ".join(TARGET_SCENARIOS) + " |",
              "|" + "---|" * (3 + len(TARGET_SCENARIOS))]
-    for (law, scale, skip), row in sorted(cells.items(), key=lambda kv: kv[0][1] is not None):  # RC, the agent, the laws
+    # RC and the agent first (no scale), then the laws in the sweep's order
+    for (law, scale, skip), row in sorted(cells.items(), key=lambda kv: kv[0][1] is not None):
         gains = laws.get(law)
         label = f"{law} ({gains[0]:.0f}, {gains[1]:.2f}, {gains[2]:.0f})" if gains else law
         if (scale, skip) == (space.scales[0], space.frame_skips[0]):
             label += " ·"
         lines.append(f"| {label} | {'–' if scale is None else f'{scale:g}'} | {skip or '–'} | "
                      + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS) + " |")  # fmt: skip
-    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its full-range input "
+    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its full-range "
+                 "input "
                  f"at 1 kHz; {space.agent}: the shipped seeds' mean\n")
     skips = sorted({s["frame_skip"] for s in survival}, reverse=True)
     lines += [f"Uniformly random actions in the {space.name} space, nominal wall: episodes of 20 that survive "
-              "(regulation / tracking)\n", f"| s ({space.unit}) | " + " | ".join(f"frame_skip {fs}" for fs in skips) + " |",
+              "(regulation / tracking)\n",
+              f"| s ({space.unit}) | " + " | ".join(f"frame_skip {fs}" for fs in skips) + " |",
               "|---|" + "---|" * len(skips)]  # fmt: skip
     for sc in space.scales:
         got = {(s["frame_skip"], s["task"]): s["survived_of_20"] for s in survival if s["scale"] == sc}
-        lines.append(f"| {sc:g} | " + " | ".join(f"{got[fs, 'regulation']} / {got[fs, 'tracking']}" for fs in skips) + " |")
+        counts = [f"{got[fs, 'regulation']} / {got[fs, 'tracking']}" for fs in skips]
+        lines.append(f"| {sc:g} | " + " | ".join(counts) + " |")
     return "\n".join(lines)
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--space", nargs="+", choices=list(SPACES), default=list(SPACES), help="action spaces (default: both)")
-    ap.add_argument("--episodes", type=int, default=50, help="held-out episodes per randomized split (default: %(default)s)")
+    ap.add_argument("--space", nargs="+", choices=list(SPACES), default=list(SPACES),
+                    help="action spaces (default: both)")
+    ap.add_argument("--episodes", type=int, default=50,
+                    help="held-out episodes per randomized split (default: %(default)s)")
     ap.add_argument("--out", default="results/replacement_ceiling", help="output folder (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -192,7 +208,8 @@ def main(argv=None) -> None:
     spaces = [SPACES[name] for name in args.space]
     scenarios = [s for s in default_scenarios(args.episodes) if s.name in TARGET_SCENARIOS]
     start = time.perf_counter()
-    all_specs = [PolicySpec("reaction_compensation", "reaction_compensation")] + [p for sp in spaces for p in specs(sp, laws)]
+    all_specs = [PolicySpec("reaction_compensation", "reaction_compensation")]
+    all_specs += [p for sp in spaces for p in specs(sp, laws)]
     rows = run_benchmark(all_specs, scenarios)
     table = table_rows(rows)
     survival = {sp.name: [{"space": sp.name, "scale": sc, "frame_skip": fs, "task": task,
@@ -207,10 +224,12 @@ def main(argv=None) -> None:
     doc = {"config": {"episodes": args.episodes, "scenarios": list(TARGET_SCENARIOS), "seconds": seconds,
                       "laws": {k: list(v) for k, v in laws.items()},
                       "spaces": {sp.name: {"env_kwargs": sp.env_kwargs, "scale_kwarg": sp.scale_kwarg, "unit": sp.unit,
-                                           "scales": list(sp.scales), "frame_skips": list(sp.frame_skips), "agent": sp.agent}
+                                           "scales": list(sp.scales), "frame_skips": list(sp.frame_skips),
+                                           "agent": sp.agent}
                                  for sp in spaces}},
            "versions": package_versions(), "rows": table,
-           "random_action_survival": [s for sp in spaces for s in survival[sp.name]], "any_policy_bound": bounds}  # fmt: skip
+           "random_action_survival": [s for sp in spaces for s in survival[sp.name]],
+           "any_policy_bound": bounds}  # fmt: skip
     (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
     with open(out / "replacement_ceiling.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(table[0]))

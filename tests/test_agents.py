@@ -196,7 +196,8 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
     assert same["rms_force_error_N"] == pytest.approx(rc, abs=1e-3) and same["clipped_fraction"] == 0
     g = control.PositionGains()
     laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
-    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)]
+    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp))
+             for a0 in (0.0, 1.0)]  # fmt: skip
     scratch = {"task": "regulation", **kwargs, scale: agent[0], "frame_skip": agent[1]}
     for gains in laws:
         m = evaluate(lambda env, gains=gains: policy(env, *gains), scratch, [0])[0].metrics

@@ -58,7 +58,8 @@ def test_no_policy_beats_the_bound_episode_by_episode():
     episode's RMS force error on the nominal wall and on 8 held-out randomized walls is at or above its bound."""
     g = control.PositionGains()
     laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
-    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)]
+    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp))
+             for a0 in (0.0, 1.0)]  # fmt: skip
     seeds = list(range(HELD_OUT_SEED, HELD_OUT_SEED + 8))
     walls = regulation_walls(True, seeds)
     for randomize, wall, episode_seeds in ((False, NOMINAL, [0]), (True, walls, seeds)):
@@ -66,22 +67,26 @@ def test_no_policy_beats_the_bound_episode_by_episode():
             bound = np.atleast_1d(any_policy_bound(v_max=scale, duration=2.0, **wall))
             kwargs = {"task": "regulation", "randomize": randomize, **BOUNDED_ENV_KWARGS, "residual_scale": scale,
                       "frame_skip": skip}  # fmt: skip
-            members = [BatchMember(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), episode_seeds) for gains in laws]
+            members = [BatchMember(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), episode_seeds)
+                       for gains in laws]  # fmt: skip
             for results in evaluate_batch(kwargs, members, nthread=1):
                 rms = np.array([r.metrics["rms_force_error_N"] for r in results])
                 assert np.all(rms >= bound), (scale, skip, rms, bound)
         rc = evaluate(ReactionCompensation, {"task": "regulation", "randomize": randomize, **ENV_KWARGS}, episode_seeds)
-        assert np.all(np.array([r.metrics["rms_force_error_N"] for r in rc]) >= any_policy_bound(v_max=3.0e4, duration=2.0, **wall))
+        rms = np.array([r.metrics["rms_force_error_N"] for r in rc])
+        assert np.all(rms >= any_policy_bound(v_max=3.0e4, duration=2.0, **wall))
 
 
 def test_in_the_from_scratch_residual_space_no_policy_meets_the_nominal_or_randomized_target():
     """Issue 10's targets against the bound at s = 100 N (any policy, any decision rate): nominal
     regulation at most 1.5× RC (1.23 N; bound 1.28 N, 1.24 N even with 10 % more push for the
     model's error), and below RC's mean on the 50 held-out randomized walls (0.495 N; bound 0.586 N)."""
-    rc_nominal = evaluate(ReactionCompensation, {"task": "regulation", **ENV_KWARGS}, [0])[0].metrics["rms_force_error_N"]
+    rc_nominal = evaluate(ReactionCompensation, {"task": "regulation", **ENV_KWARGS}, [0])[0].metrics
+    rc_nominal = rc_nominal["rms_force_error_N"]
     assert any_policy_bound(v_max=110.0, duration=2.0, **NOMINAL) > 1.5 * rc_nominal
     seeds = list(range(HELD_OUT_SEED, HELD_OUT_SEED + 50))
-    rc = evaluate_batch({"task": "regulation", "randomize": True, **ENV_KWARGS}, [BatchMember(ReactionCompensation, seeds)])[0]
+    rc_kwargs = {"task": "regulation", "randomize": True, **ENV_KWARGS}
+    rc = evaluate_batch(rc_kwargs, [BatchMember(ReactionCompensation, seeds)])[0]
     rc_mean = np.mean([r.metrics["rms_force_error_N"] for r in rc])
     assert np.mean(any_policy_bound(v_max=100.0, duration=2.0, **regulation_walls(True, seeds))) > rc_mean
     # and the bound is no wall of its own: at 2000 N it is far below what RC reaches
