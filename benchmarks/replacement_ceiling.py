@@ -17,7 +17,7 @@ gains is RC (its full-range input saturates at 3e4 N too): the check row.  Each 
 followed by how many of 20 uniformly random-action episodes survive (nominal wall, seed 0, issue
 10's explorability test) at each scale and frame skip.
 
-    python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50]
+    python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--laws paper ...]
                                              [--out results/replacement_ceiling]
 
 For the residual space the benchmark also bounds *every* policy, learned or not, at any decision
@@ -200,11 +200,13 @@ def main(argv=None) -> None:
                     help="action spaces (default: both)")
     ap.add_argument("--episodes", type=int, default=50,
                     help="held-out episodes per randomized split (default: %(default)s)")
+    ap.add_argument("--laws", nargs="+", choices=["paper", *POLE_ACTIONS], default=None,
+                    help="the gain sets to sweep (default: all six)")
     ap.add_argument("--out", default="results/replacement_ceiling", help="output folder (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
-    laws = law_gains()
+    laws = {k: v for k, v in law_gains().items() if args.laws is None or k in args.laws}
     spaces = [SPACES[name] for name in args.space]
     scenarios = [s for s in default_scenarios(args.episodes) if s.name in TARGET_SCENARIOS]
     start = time.perf_counter()
