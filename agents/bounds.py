@@ -11,10 +11,14 @@ from __future__ import annotations
 import numpy as np
 
 from rcforce_gym import control
+from rcforce_gym.core import OBSERVATION_NAMES
 from rcforce_gym.tasks import TARGET_POSITION
 from rcforce_gym.vector import ContactForceVectorEnv
 
 from .base import Policy
+
+# the observation entries PushBrake reads (rcforce_gym.env's Observation Space table)
+_X, _X_DOT, _EF_X = (OBSERVATION_NAMES.index(name) for name in ("x", "x_dot", "ef_x"))
 
 
 def any_policy_bound(start_x, wall_position, stiffness, force_target, v_max: float, duration: float,
@@ -113,31 +117,37 @@ class PushBrake(Policy):
         switch_depth: depth into the wall (m) at which the push turns into the brake.
         v_max: the residual scale s, N (the env's ``residual_scale``).
         kf, ki: the holding law's gains, 1 and 1/s.
+        period: the time between its decisions (s): the env's control period times its frame skip.
     """
 
     action_mode = "residual"
 
     def __init__(self, wall_position: float = 1.2, stiffness: float = 150.0, force_target: float = 20.0,
-                 switch_depth: float = 0.045, v_max: float = 100.0, kf: float = 50.0, ki: float = 30.0):  # fmt: skip
+                 switch_depth: float = 0.045, v_max: float = 100.0, kf: float = 50.0, ki: float = 30.0,
+                 period: float = 0.001):  # fmt: skip
         for name, value in (("stiffness", stiffness), ("force_target", force_target), ("switch_depth", switch_depth),
-                            ("v_max", v_max)):  # fmt: skip
+                            ("v_max", v_max), ("period", period)):  # fmt: skip
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"PushBrake: {name} must be finite and > 0, got {value!r}")
         self.x0, self.ke, self.fd = float(wall_position), float(stiffness), float(force_target)
         self.switch, self.v_max, self.kf, self.ki = float(switch_depth), float(v_max), float(kf), float(ki)
+        self.period = float(period)
         g = control.PositionGains()
         self.v_hold = -g.kp * (TARGET_POSITION[0] - self.x0 - self.fd / self.ke)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         o = np.atleast_2d(np.asarray(observation, dtype=np.float64))
         n = o.shape[0]
-        if state is None or (episode_start is not None and np.any(episode_start)):
+        if state is None:
             state = (np.zeros(n, dtype=np.int64), np.zeros(n))  # phase (0 push, 1 brake, 2 hold), ∫ef (N s)
         phase, integral = state[0].copy(), state[1].copy()
-        depth, speed, ef = o[:, 4] - self.x0, o[:, 6], o[:, 20]
+        if episode_start is not None:  # an env that starts an episode starts pushing again
+            start = np.broadcast_to(np.asarray(episode_start, dtype=bool), (n,))
+            phase[start], integral[start] = 0, 0.0
+        depth, speed, ef = o[:, _X] - self.x0, o[:, _X_DOT], o[:, _EF_X]
         phase[(phase == 0) & (depth >= self.switch)] = 1
         phase[(phase == 1) & (speed <= 0.0)] = 2
-        integral = np.where(phase == 2, integral + ef * 0.001, integral)
+        integral = np.where(phase == 2, integral + ef * self.period, integral)
         hold = self.v_hold + self.kf * ef + self.ki * integral
         v = np.where(phase == 0, self.v_max, np.where(phase == 1, -self.v_max, hold))
         action = np.zeros((n, 2), dtype=np.float32)

@@ -126,6 +126,8 @@ def random_action_survival(space: Space, scale: float, frame_skip: int, task: st
 
 
 def specs(space: Space, laws) -> list[PolicySpec]:
+    """Every law at every scale and frame skip of ``space`` (labelled "space|law|scale|frame_skip"),
+    and the shipped seeds of the agent that learns in it."""
     out = []
     for (name, gains), scale, skip in itertools.product(laws.items(), space.scales, space.frame_skips):
         kw = {**space.env_kwargs, space.scale_kwarg: scale, "frame_skip": skip}
@@ -179,9 +181,8 @@ def markdown(space: Space, table, laws, survival) -> str:
             label += " ·"
         lines.append(f"| {label} | {'–' if scale is None else f'{scale:g}'} | {skip or '–'} | "
                      + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS) + " |")  # fmt: skip
-    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its full-range "
-                 "input "
-                 f"at 1 kHz; {space.agent}: the shipped seeds' mean\n")
+    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its "
+                 f"full-range input at 1 kHz; {space.agent}: the shipped seeds' mean\n")
     skips = sorted({s["frame_skip"] for s in survival}, reverse=True)
     lines += [f"Uniformly random actions in the {space.name} space, nominal wall: episodes of 20 that survive "
               "(regulation / tracking)\n",
