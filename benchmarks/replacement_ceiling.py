@@ -140,11 +140,7 @@ def specs(space: Space, laws) -> list[PolicySpec]:
 
 def table_rows(rows) -> list[dict]:
     """One row per (policy, scale, frame skip, scenario): the mean RMS force error over the
-    configuration's seeds (agents.evaluation.configurations) and the episodes terminated."""
-    terminated: dict[tuple, int] = {}
-    for r in rows:
-        key = (configuration_of(r["policy"]), r["scenario"])
-        terminated[key] = terminated.get(key, 0) + int(bool(r["terminated"]))
+    configuration's seeds and the episodes terminated (agents.evaluation.configurations)."""
     out = []
     for c in configurations([{k: v for k, v in r.items() if k != "record"} for r in rows]):
         name = c["configuration"]
@@ -155,7 +151,9 @@ def table_rows(rows) -> list[dict]:
             space, law, scale, skip = None, name, None, None
         out.append({"space": space, "policy": law, "scale": scale, "frame_skip": skip, "scenario": c["scenario"],
                     "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
-                    "terminated": terminated[(name, c["scenario"])], "episodes": c["n_episodes"]})  # fmt: skip
+                    # the mean over seeds of equal episode counts, times the episodes: the count
+                    "terminated": round(c["metrics"]["terminated"]["mean"] * c["n_episodes"]),
+                    "episodes": c["n_episodes"]})  # fmt: skip
     return out
 
 
@@ -221,6 +219,8 @@ def main(argv=None) -> None:
                                                                 ("regulation", "tracking"))]
                 for sp in spaces}  # fmt: skip
     bounds = bound_rows(SPACES["residual"].scales, args.episodes) if "residual" in args.space else []
+    push_env = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0}
+    push = evaluate(PushBrake(), push_env, [0])[0].metrics["rms_force_error_N"] if bounds else None
     seconds = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -232,7 +232,7 @@ def main(argv=None) -> None:
                                  for sp in spaces}},
            "versions": package_versions(), "rows": table,
            "random_action_survival": [s for sp in spaces for s in survival[sp.name]],
-           "any_policy_bound": bounds}  # fmt: skip
+           "any_policy_bound": bounds, "push_brake_nominal_rms_N": push}  # fmt: skip
     (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
     with open(out / "replacement_ceiling.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(table[0]))
@@ -249,11 +249,8 @@ def main(argv=None) -> None:
             got = {r["scenario"]: r["rms_bound_N"] for r in bounds if r["scale"] == sc}
             print(f"| {sc:g} | " + " | ".join(f"{got[n]:.3g}" for n in names) + " |")
         print("| RC (achieved) | " + " | ".join(f"{rc[n]:.3g}" for n in names) + " |\n")
-        push = evaluate(PushBrake(), {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0}, [0])[0]
-        doc["push_brake_nominal_rms_N"] = push.metrics["rms_force_error_N"]
-        (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
-        print(f"PushBrake (told the nominal wall: push to 45 mm, brake, PI) at s = 100 N: "
-              f"{push.metrics['rms_force_error_N']:.3g} N on nominal regulation\n")
+        print(f"PushBrake (told the nominal wall: push to 45 mm, brake, PI) at s = 100 N: {push:.3g} N on nominal "
+              "regulation\n")
     print(f"{len(rows)} episodes, the random-action runs and the bounds in {seconds:.0f} s; written to {out}/")
 
 
