@@ -18,6 +18,7 @@ from pathlib import Path
 from agents.evaluation import (
     GROUPS,
     baseline_specs,
+    configuration_of,
     default_scenarios,
     learned_spec,
     print_report,
@@ -57,7 +58,8 @@ def portable(spec: dict) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
-                    help="policy names to run (default: every baseline and every shipped agent)")
+                    help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
+                         "(default: every baseline and every shipped agent)")
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
@@ -78,8 +80,11 @@ def main(argv=None) -> int:
 
     episodes = 4 if args.quick else args.episodes
     specs = baseline_specs()
+    def chosen(name: str) -> bool:
+        return args.policies is None or name in args.policies or configuration_of(name) in args.policies
+
     # load only the shipped agents that will run (each load costs about 0.6 s)
-    shipped = [p for p in shipped_agent_dirs() if args.policies is None or p.name in args.policies]
+    shipped = [p for p in shipped_agent_dirs() if chosen(p.name)]
     try:
         specs += [learned_spec(p) for p in shipped]
         models = [learned_spec(p) for p in args.model]
@@ -87,11 +92,12 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     if args.policies:
-        known = {s.name for s in specs} | {p.name for p in shipped_agent_dirs()}
+        agents = {p.name for p in shipped_agent_dirs()}
+        known = {s.name for s in specs} | agents | {configuration_of(a) for a in agents}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
-        specs = [s for s in specs if s.name in args.policies]
+        specs = [s for s in specs if chosen(s.name)]
     specs += models  # a --model always runs, beside the policies chosen
     scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]
 

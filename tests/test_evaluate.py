@@ -148,3 +148,17 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     os.utime(model, ns=(model.stat().st_atime_ns, model.stat().st_mtime_ns + 1_000_000_000))
     learned_spec(folder)
     assert len(loads) == 2  # a changed file is read again
+
+
+def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path):
+    """`--policies ppo_gains` runs the three shipped seeds (the tables' name for them); a bad name is still
+    an error that lists the configurations."""
+    out = tmp_path / "run"
+    cmd = [sys.executable, "evaluate.py", "--policies", "ppo_gains", "reaction_compensation", "--scenarios", "regulation",
+           "--no-plots", "--out", str(out)]
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr[-3000:]
+    policies = {e["policy"] for e in json.loads((out / "metrics.json").read_text())["episodes"]}
+    assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s2", "reaction_compensation"}
+    bad = subprocess.run([*cmd[:3], "ppo_gain", *cmd[4:]], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    assert bad.returncode == 2 and "unknown --policies ['ppo_gain']" in bad.stderr and "'ppo_gains'" in bad.stderr
