@@ -94,7 +94,7 @@ def regulation_walls(randomize, seeds) -> dict[str, np.ndarray]:
     envs = ContactForceVectorEnv(len(seeds), task="regulation", randomize=randomize)
     obs, _ = envs.reset(seed=[int(s) for s in seeds])
     p, ep = envs.core.params, envs.core.ep
-    walls = {"start_x": obs[:, 4].astype(float), "wall_position": p["wall_position"].copy(),
+    walls = {"start_x": obs[:, _X].astype(float), "wall_position": p["wall_position"].copy(),
              "stiffness": p["wall_stiffness"].copy(), "force_target": p["force_target"].copy(),
              "contact_level": ep["contact_level"].copy()}  # fmt: skip
     envs.close()
