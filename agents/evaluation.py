@@ -19,6 +19,7 @@ from typing import Any
 
 import numpy as np
 
+from rcforce_gym.config import make_config
 from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval
 
 from .analytic import (ENV_KWARGS, NOMINAL_STIFFNESS, STABLE_POLES_ENV_KWARGS, Parallel, PositionOnly,
@@ -476,6 +477,17 @@ def write_outputs(doc: dict[str, Any], out: Path) -> None:
                             **{m: _cell(c["metrics"][m][stat]) for m in METRIC_NAMES}})  # fmt: skip
 
 
+def learned_interfaces(doc: dict[str, Any]) -> dict[str, str]:
+    """Each learned configuration's action, in one line (:meth:`rcforce_gym.config.EnvConfig.action_summary`),
+    from the policies the run recorded: whether it tunes, corrects or replaces the force law."""
+    out: dict[str, str] = {}
+    for p in doc.get("config", {}).get("policies", []):
+        if p["kind"] in ("learned", "object"):
+            kwargs = {"action_mode": p["params"]["mode"], **(p["params"].get("env_kwargs") or {})}
+            out.setdefault(configuration_of(p["name"]), make_config(**kwargs).action_summary())
+    return out
+
+
 def markdown_report(doc: dict[str, Any]) -> str:
     """summary.md: the RMS force error of every configuration on every scenario (mean over seeds,
     with its 95 % interval and median where there are several seeds or episodes, and the
@@ -501,10 +513,14 @@ def markdown_report(doc: dict[str, Any]) -> str:
                                                        if (n, scenario) in cell else "–" for n in names) + " |")  # fmt: skip
         return out
 
+    interfaces = learned_interfaces(doc)
+    legend = (["What an action of each learned configuration sets:", "",
+               *(f"- `{name}`: {action}" for name, action in interfaces.items()), ""] if interfaces else [])
     lines = ["RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
              "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
              "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
              "policy with a stiffness estimate).", "", *table("rms_force_error_N", 1.0, "no contact"), "",
+             *legend,
              "RMS tangential error (mm), the reference error along the wall from contact on (the whole "
              "episode where contact never came): the same statistics.", "",
              *table("rms_tangential_error_m", 1000.0, "–")]  # fmt: skip
@@ -549,6 +565,8 @@ def print_report(doc: dict[str, Any]) -> None:
                       _fmt(m["force_error_1s_N"]["mean"]), _fmt(m["rms_tangential_error_m"]["mean"]),
                       _fmt(m["peak_torque_Nm"]["mean"]), _fmt(m["terminated"]["mean"], 2))  # fmt: skip
     console.print(table)
+    for name, action in learned_interfaces(doc).items():
+        console.print(f"[bold]{name}[/]: {action}", highlight=False)
     if not doc["paper_claims"]:  # a scenario outside the paper's section 3 (train.py's comparison)
         return
     claims = Table(title="The paper's claims (§3)")

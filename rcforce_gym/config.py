@@ -91,6 +91,29 @@ class EnvConfig:
     def n_actions(self) -> int:
         return 3 if self.action_mode == "gains" else 2
 
+    def action_summary(self) -> str:
+        """One line on what an action a ∈ [−1, 1]ⁿ sets, with its scales and decision period: whether
+        it tunes the force law, corrects a law or replaces it (the table of rcforce_gym.actions)."""
+        s, sc, st = f"{self.residual_scale:g} N", f"{self.residual_contact_scale:g} N", f"{self.torque_scale:g} N·m"
+        law = f"the fixed stable law of gains action {list(self.poles_base_action)}"
+        m = self.gains_stiffness_margin
+        margin = "" if m is None else f", ωf stable on walls up to {m:g} K̂e"
+        mode, base = self.action_mode, self.residual_base if self.action_mode == "residual" else self.torque_base
+        if mode == "gains":
+            what = ("tunes the force law: RC's gains by pole placement (ωf, ζ, p)" + margin
+                    if self.gains_parametrization == "poles" else "tunes the force law: RC's gains kfp, kfv, kfi")
+        elif mode == "residual":
+            what = {"position": f"replaces the force law from scratch: v = {s} · a on position control",
+                    "reaction_compensation": f"corrects RC's law: v = v_RC + a · ({s} free, {sc} loaded)",
+                    "poles": f"corrects {law}: v = v_law + a · ({s} free, {sc} loaded){margin}",
+                    "none": "replaces the force law from scratch: the paper's input v, |v| ≤ 3e4 N"}[base]  # fmt: skip
+        else:
+            limit = f"{self.torque_limit or 100.0:g} N·m"
+            what = {"servo": f"replaces the force law from scratch: τ = τ_servo(v = 0) + {st} · a",
+                    "poles": f"corrects the servo torques of {law}: τ = τ_servo(v_law) + {st} · a{margin}",
+                    "none": f"raw joint torques: τ = {limit} · a"}[base]  # fmt: skip
+        return f"{mode} mode, {what}; one action per {1000.0 * self.frame_skip * self.control_period:g} ms"
+
 
 def _choice(name, value, options):
     if not isinstance(value, str) or value not in options:

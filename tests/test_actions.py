@@ -220,3 +220,25 @@ def test_analytic_residual_policies_need_the_papers_full_range():
     # the paper's gains are representable in both gains parametrizations
     for parametrization in ("poles", "paper"):
         ReactionCompensation(gym.make("ContactForce-v0", action_mode="gains", gains_parametrization=parametrization))
+
+
+def test_action_summary_says_what_an_action_sets_with_its_scale_and_period():
+    """The one line evaluate.py prints per learned configuration: tuning, correcting or replacing the law,
+    the mode's scale from the env's options (not a default), and the decision period."""
+    from rcforce_gym.config import make_config
+
+    line = make_config(action_mode="residual", residual_scale=37.0, frame_skip=4).action_summary()
+    assert "replaces the force law from scratch" in line and "37 N · a" in line and "per 4 ms" in line
+    line = make_config(action_mode="residual", residual_base="poles", residual_scale=10.0, residual_contact_scale=500.0,
+                       poles_base_action=(1.0, 1.0, -0.3), gains_stiffness_margin=8.0).action_summary()  # fmt: skip
+    assert "corrects" in line and "(10 N free, 500 N loaded)" in line and "[1.0, 1.0, -0.3]" in line and "8 K̂e" in line
+    line = make_config(action_mode="torque", torque_base="poles", torque_scale=12.0, frame_skip=5).action_summary()
+    assert "corrects" in line and "12 N·m · a" in line and "per 5 ms" in line
+    assert "tunes the force law" in make_config(action_mode="gains").action_summary()
+    line = make_config(action_mode="torque", torque_base="none", torque_limit=80.0).action_summary()
+    assert "raw joint torques: τ = 80 N·m · a" in line
+    combos = [{"action_mode": "gains", "gains_parametrization": p} for p in actions.GAINS_PARAMETRIZATIONS]
+    combos += [{"action_mode": "residual", "residual_base": b} for b in actions.RESIDUAL_BASES]
+    combos += [{"action_mode": "torque", "torque_base": b} for b in actions.TORQUE_BASES]
+    lines = [make_config(**kwargs).action_summary() for kwargs in combos]
+    assert len(set(lines)) == len(combos)

@@ -117,6 +117,19 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in claim_rows)  # six cells each, | escaped inside
 
 
+def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
+    """A reader of the table can tell the agents that tune or correct a law from those that replace it."""
+    out, _, stdout = quick_run
+    text = (out / "summary.md").read_text()
+    lines = {line.split("`")[1]: line for line in text.splitlines() if line.startswith("- `")}
+    assert set(lines) == {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque"}
+    assert "tunes the force law" in lines["ppo_gains"]
+    assert "corrects" in lines["ppo_residual_poles"] and "corrects" in lines["ppo_torque_poles"]
+    assert "from scratch: v = 100 N · a" in lines["ppo_residual"] and "per 5 ms" in lines["ppo_residual"]
+    assert "from scratch: τ = τ_servo(v = 0) + 50 N·m · a" in lines["ppo_torque"] and "per 10 ms" in lines["ppo_torque"]
+    assert "ppo_torque: torque mode" in stdout
+
+
 def test_two_runs_give_identical_metrics_json(quick_run):
     out, text, _ = quick_run
     assert (out / "metrics.json").read_text() == text
