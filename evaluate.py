@@ -79,10 +79,12 @@ def main(argv=None) -> int:
         ap.error(f"--out {args.out}: {problem}")
 
     episodes = 4 if args.quick else args.episodes
-    specs = baseline_specs()
+
     def chosen(name: str) -> bool:
+        """Whether --policies asks for this policy, by its name or its configuration's (all its seeds)."""
         return args.policies is None or name in args.policies or configuration_of(name) in args.policies
 
+    specs = baseline_specs()
     # load only the shipped agents that will run (each load costs about 0.6 s)
     shipped = [p for p in shipped_agent_dirs() if chosen(p.name)]
     try:
