@@ -20,7 +20,7 @@ from typing import Any
 import numpy as np
 
 from rcforce_gym.config import make_config
-from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval
+from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval, paired_relative_difference
 
 from .analytic import (ENV_KWARGS, NOMINAL_STIFFNESS, STABLE_POLES_ENV_KWARGS, Parallel, PositionOnly,
                        ReactionCompensation, StablePoles)  # fmt: skip
@@ -439,11 +439,60 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+#: the analytic policies every learned configuration is paired with: the paper's law, and the fixed
+#: fastest law of the stability-aware box (the law the `poles` corrections are added to, no learning)
+PAIRED_BASELINES = ("reaction_compensation", "stable_poles")
+
+
+def paired_comparisons(episodes: list[dict[str, Any]], learned: list[str], baselines=PAIRED_BASELINES,
+                       metric: str = "rms_force_error_N") -> list[dict[str, Any]]:  # fmt: skip
+    """Each learned configuration against each baseline on the same episodes (scenario and env seed).
+
+    Per (configuration, baseline, scenario): the relative difference of the mean metric,
+    mean(configuration) / mean(baseline) − 1 over the episodes that both have it defined
+    (:func:`rcforce_gym.metrics.paired_relative_difference`, its interval resampling seeds and
+    episodes), and in how many of the (seed, episode) pairs the configuration's value is lower (a
+    pair whose learned episode ended terminated is no win: its metric covers a shorter episode;
+    ``terminated`` counts them).  An episode where either side sensed no contact (metric undefined)
+    is left out of the pairs.
+    """
+    value = {(e["policy"], e["scenario"], e["seed"]): e[metric] for e in episodes}
+    ended = {(e["policy"], e["scenario"], e["seed"]): bool(e["terminated"]) for e in episodes}
+    scenarios = list(dict.fromkeys(e["scenario"] for e in episodes))
+    out = []
+    for config in learned:
+        for baseline in baselines:
+            for scenario in scenarios:
+                seeds = list(dict.fromkeys(p for (p, s, _) in value if s == scenario and configuration_of(p) == config))
+                reference = {seed: v for (p, s, seed), v in value.items() if p == baseline and s == scenario}
+                if not seeds or not reference or baseline == config:
+                    continue
+                common = [seed for seed, v in reference.items()
+                          if v is not None and all(value.get((p, scenario, seed)) is not None for p in seeds)]  # fmt: skip
+                entry = {"configuration": config, "baseline": baseline, "scenario": scenario, "metric": metric,
+                         "seeds": seeds, "n_episodes": len(common), "relative_difference": None, "ci_low": None,
+                         "ci_high": None, "wins": 0, "pairs": 0, "terminated": 0}  # fmt: skip
+                if common:
+                    x = np.array([[value[p, scenario, seed] for seed in common] for p in seeds])
+                    y = np.array([reference[seed] for seed in common])
+                    terminated = np.array([[ended[p, scenario, seed] for seed in common] for p in seeds])
+                    estimate, low, high = paired_relative_difference(x, y)
+                    entry.update(relative_difference=estimate, ci_low=low, ci_high=high,
+                                 wins=int(((x < y) & ~terminated).sum()), pairs=int(x.size),
+                                 terminated=int(terminated.sum()))  # fmt: skip
+                out.append(entry)
+    return out
+
+
 def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any]:
     """The JSON document of a benchmark run (no NaN anywhere)."""
     episodes = [{k: _clean(v) for k, v in r.items() if k != "record"} for r in rows]
+    ran = {configuration_of(e["policy"]) for e in episodes}
+    learned = [c for c in dict.fromkeys(configuration_of(p["name"]) for p in config.get("policies", [])
+                                        if p["kind"] in ("learned", "object")) if c in ran]  # fmt: skip
     return {"config": config, "metric_names": list(METRIC_NAMES), "episodes": episodes,
             "aggregates": aggregates(episodes), "configurations": configurations(episodes),
+            "paired_comparisons": paired_comparisons(episodes, learned),
             "paper_claims": paper_claims(rows)}  # fmt: skip
 
 
@@ -506,6 +555,26 @@ def markdown_report(doc: dict[str, Any]) -> str:
         ended = round(c["metrics"]["terminated"]["mean"] * c["n_episodes"])
         return out + (f" ✗{ended}/{c['n_episodes']}" if ended else "")
 
+    def paired_table(entries: list[dict[str, Any]]) -> list[str]:
+        learned = list(dict.fromkeys(p["configuration"] for p in entries))
+        cells = {(p["configuration"], p["scenario"]): p for p in entries}
+        out = ["| scenario | " + " | ".join(learned) + " |", "|---" * (len(learned) + 1) + "|"]
+        for scenario in dict.fromkeys(p["scenario"] for p in entries):
+            row = []
+            for name in learned:
+                p = cells.get((name, scenario))
+                if p is None:
+                    row.append("–")
+                elif p["relative_difference"] is None:
+                    row.append("no common contact")
+                else:
+                    interval = ("" if p["ci_low"] is None
+                                else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]")  # fmt: skip
+                    ended = f" ✗{p['terminated']}/{p['pairs']}" if p["terminated"] else ""
+                    row.append(f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}")
+            out.append(f"| {scenario} | " + " | ".join(row) + " |")
+        return out
+
     def table(metric: str, scale: float, undefined: str) -> list[str]:
         out = ["| scenario | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
         for scenario in scenarios:
@@ -516,11 +585,21 @@ def markdown_report(doc: dict[str, Any]) -> str:
     interfaces = learned_interfaces(doc)
     legend = (["What an action of each learned configuration sets:", "",
                *(f"- `{name}`: {action}" for name, action in interfaces.items()), ""] if interfaces else [])
+    paired = []
+    for baseline in PAIRED_BASELINES:
+        entries = [p for p in doc.get("paired_comparisons", []) if p["baseline"] == baseline]
+        if entries:
+            paired += [f"RMS force error of each learned configuration against `{baseline}` on the same episodes: "
+                       "(learned − baseline) / baseline, negative where the learned error is lower [95 % bootstrap "
+                       "interval over seeds and episodes] · in how many (seed, episode) pairs the learned error is "
+                       "lower (a terminated learned episode is no win; ✗k/n: k terminated); no common contact: "
+                       "one side sensed none.", "", *paired_table(entries), ""]  # fmt: skip
     lines = ["RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
              "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
              "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
              "policy with a stiffness estimate).", "", *table("rms_force_error_N", 1.0, "no contact"), "",
              *legend,
+             *paired,
              "RMS tangential error (mm), the reference error along the wall from contact on (the whole "
              "episode where contact never came): the same statistics.", "",
              *table("rms_tangential_error_m", 1000.0, "–")]  # fmt: skip

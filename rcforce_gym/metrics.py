@@ -209,3 +209,34 @@ def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) 
     res = stats.bootstrap((vals,), np.mean, confidence_level=confidence, n_resamples=resamples, method="percentile",
                           rng=np.random.default_rng(0))  # fmt: skip
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def paired_relative_difference(values, reference, confidence: float = 0.95,
+                               resamples: int = 2000) -> tuple[float, float | None, float | None]:
+    """mean(values) / mean(reference) − 1 on paired episodes, with a two-way percentile bootstrap interval.
+
+    ``values`` is (seeds, episodes): one configuration's metric, each training seed on the same
+    episodes; ``reference`` is (episodes,): one policy's metric on those episodes.  Seeds and episodes
+    are resampled independently (the spread over training runs and over walls), the reference with
+    the episodes it shares, so the interval is paired.  Deterministic (the generator is seeded).
+
+    Returns:
+        (estimate, low, high), fractions (−0.05: 5 % below the reference); low and high are None with
+        one seed and one episode.
+    """
+    x, y = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if x.ndim != 2 or y.ndim != 1 or x.shape[1] != y.shape[0] or x.size == 0:
+        raise ValueError(f"values must be (seeds, episodes) and reference (episodes,), got {x.shape} and {y.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and y.mean() > 0):
+        raise ValueError("paired_relative_difference needs finite values and a reference with a positive mean")
+    estimate = float(x.mean() / y.mean() - 1.0)
+    seeds, episodes = x.shape
+    if seeds * episodes < 2:
+        return estimate, None, None
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, seeds, (resamples, seeds))
+    j = rng.integers(0, episodes, (resamples, episodes))
+    ratios = x[i[:, :, None], j[:, None, :]].mean(axis=(1, 2)) / y[j].mean(axis=1) - 1.0
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return estimate, float(low), float(high)

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from agents.evaluation import _fmt
+from agents.evaluation import _fmt, paired_comparisons
 from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -40,7 +40,7 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     out, text, _ = quick_run
     assert "NaN" not in text and "Infinity" not in text
     doc = json.loads(text)
-    assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names"}
+    assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names", "paired_comparisons"}
     assert "versions" in doc["config"] and doc["config"]["quick"] is True
     policies = {e["policy"] for e in doc["episodes"]}
     assert {"position_only", "parallel", "reaction_compensation"} <= policies
@@ -128,6 +128,48 @@ def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
     assert "from scratch: v = 100 N · a" in lines["ppo_residual"] and "per 5 ms" in lines["ppo_residual"]
     assert "from scratch: τ = τ_servo(v = 0) + 50 N·m · a" in lines["ppo_torque"] and "per 10 ms" in lines["ppo_torque"]
     assert "ppo_torque: torque mode" in stdout
+
+
+def test_paired_comparisons_pair_by_episode_and_count_wins():
+    """Two seeds of "x" against RC on three episodes: a wall where RC sensed no contact leaves the pairs,
+    a terminated learned episode is no win, and the estimate is the ratio of the paired means."""
+    def episode(policy, seed, rms, terminated=0.0):
+        return {"policy": policy, "scenario": "randomized", "seed": seed, "rms_force_error_N": rms,
+                "terminated": terminated}  # fmt: skip
+
+    episodes = [episode("reaction_compensation", 1, 1.0), episode("reaction_compensation", 2, 2.0),
+                episode("reaction_compensation", 3, None),
+                episode("x_s0", 1, 0.5), episode("x_s0", 2, 2.5), episode("x_s0", 3, 0.1),
+                episode("x_s1", 1, 0.9, terminated=1.0), episode("x_s1", 2, 1.9), episode("x_s1", 3, 0.1)]  # fmt: skip
+    (entry,) = paired_comparisons(episodes, ["x"], baselines=("reaction_compensation",))
+    assert entry["seeds"] == ["x_s0", "x_s1"] and entry["n_episodes"] == 2 and entry["pairs"] == 4
+    assert entry["terminated"] == 1 and entry["wins"] == 2  # x_s0 on wall 1 and x_s1 on wall 2
+    assert entry["relative_difference"] == pytest.approx((0.5 + 2.5 + 0.9 + 1.9) / 4 / 1.5 - 1.0)
+    assert entry["ci_low"] <= entry["relative_difference"] <= entry["ci_high"]
+    none = [episode("reaction_compensation", 1, None), episode("x_s0", 1, 0.5)]
+    (entry,) = paired_comparisons(none, ["x"], baselines=("reaction_compensation",))
+    assert entry["relative_difference"] is None and entry["pairs"] == 0
+
+
+def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
+    """Where every episode is defined on both sides, the paired estimate is the ratio of the two
+    configurations' means in the main table; summary.md has a paired table per baseline."""
+    out, text, _ = quick_run
+    doc = json.loads(text)
+    means = {(c["configuration"], c["scenario"]): c for c in doc["configurations"]}
+    learned = {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque"}
+    checked = 0
+    for p in doc["paired_comparisons"]:
+        assert p["configuration"] in learned and p["baseline"] in ("reaction_compensation", "stable_poles")
+        mine, theirs = means[p["configuration"], p["scenario"]], means[p["baseline"], p["scenario"]]
+        if p["n_episodes"] == theirs["n_episodes"] == mine["n_episodes"] // mine["n_seeds"]:
+            ratio = mine["metrics"]["rms_force_error_N"]["mean"] / theirs["metrics"]["rms_force_error_N"]["mean"]
+            assert p["relative_difference"] == pytest.approx(ratio - 1.0, rel=1e-9, abs=1e-12)
+            checked += 1
+    assert checked >= 40
+    summary_md = (out / "summary.md").read_text()
+    for baseline in ("reaction_compensation", "stable_poles"):
+        assert f"against `{baseline}` on the same episodes" in summary_md
 
 
 def test_two_runs_give_identical_metrics_json(quick_run):

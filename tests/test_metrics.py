@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.metrics import METRIC_NAMES, aggregate, episode_metrics, make_record, record_from_infos, settling_time
+from rcforce_gym.metrics import (METRIC_NAMES, aggregate, bootstrap_interval, episode_metrics, make_record,
+                                 paired_relative_difference, record_from_infos, settling_time)
 
 DT = 1e-3
 
@@ -107,3 +108,28 @@ def test_record_from_infos_expands_substeps_and_aggregate_skips_none():
     assert np.allclose(rec["time"], [0.0, 0.001, 0.002])
     agg = aggregate([{"overshoot_pct": 1.0}, {"overshoot_pct": None}, {"overshoot_pct": 3.0}])
     assert agg["overshoot_pct"]["mean"] == 2.0 and agg["overshoot_pct"]["n"] == 2
+
+
+def test_paired_relative_difference_is_exact_for_a_uniform_ratio_and_names_bad_shapes():
+    walls = np.linspace(0.4, 2.0, 50)  # a reference whose error varies 5x from wall to wall
+    estimate, low, high = paired_relative_difference(0.9 * np.tile(walls, (3, 1)), walls)
+    assert estimate == pytest.approx(-0.1, abs=1e-12) and low == pytest.approx(-0.1, abs=1e-12)
+    assert high == pytest.approx(-0.1, abs=1e-12)
+    assert paired_relative_difference([[1.0]], [2.0]) == (-0.5, None, None)
+    with pytest.raises(ValueError, match=r"\(seeds, episodes\).*\(3, 4\) and \(5,\)"):
+        paired_relative_difference(np.ones((3, 4)), np.ones(5))
+    with pytest.raises(ValueError, match="positive mean"):
+        paired_relative_difference(np.ones((1, 2)), np.array([1.0, np.nan]))
+
+
+def test_pairing_resolves_a_difference_that_the_separate_intervals_do_not():
+    """5 % better on every wall, walls spread 5x: the two means' own intervals overlap, the paired one
+    excludes 0 and contains the true −5 %."""
+    rng = np.random.default_rng(3)
+    walls = rng.uniform(0.4, 2.0, 50)
+    learned = 0.95 * walls * (1.0 + 0.01 * rng.standard_normal((3, 50)))
+    estimate, low, high = paired_relative_difference(learned, walls)
+    assert low < estimate < high < 0.0 and low < -0.05 < high
+    learned_low, learned_high = bootstrap_interval(learned.mean(axis=0))
+    reference_low, reference_high = bootstrap_interval(walls)
+    assert learned_high > reference_low and reference_high > learned_low  # unpaired: no verdict
