@@ -467,8 +467,8 @@ def paired_comparisons(episodes: list[dict[str, Any]], learned: list[str], basel
                 reference = {seed: v for (p, s, seed), v in value.items() if p == baseline and s == scenario}
                 if not seeds or not reference or baseline == config:
                     continue
-                common = [seed for seed, v in reference.items()
-                          if v is not None and all(value.get((p, scenario, seed)) is not None for p in seeds)]  # fmt: skip
+                common = [seed for seed, v in reference.items() if v is not None
+                          and all(value.get((p, scenario, seed)) is not None for p in seeds)]  # fmt: skip
                 entry = {"configuration": config, "baseline": baseline, "scenario": scenario, "metric": metric,
                          "seeds": seeds, "n_episodes": len(common), "relative_difference": None, "ci_low": None,
                          "ci_high": None, "wins": 0, "pairs": 0, "terminated": 0}  # fmt: skip
