@@ -660,10 +660,14 @@ def print_report(doc: dict[str, Any]) -> None:
 
 
 def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> dict[str, Any]:
-    """A trained agent beside the analytic baselines on one scenario (the end of ``train.py``)."""
+    """A trained agent beside the analytic baselines on one scenario (the end of ``train.py``), with
+    its action's one-line summary and its paired comparisons with RC and ``stable_poles``."""
     specs = [*baseline_specs(), learned_spec(run)]
     scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds))
     rows = run_benchmark(specs, [scenario])
-    doc = summary(rows, {"scenario": env_kwargs, "seeds": list(scenario.seeds)})
+    # the specs without the model's path (no machine's absolute path in the run's evaluation.json)
+    policies = [{"name": s.name, "kind": s.kind, "params": {k: v for k, v in s.params.items() if k != "path"}}
+                for s in specs]  # fmt: skip
+    doc = summary(rows, {"scenario": env_kwargs, "seeds": list(scenario.seeds), "policies": policies})
     print_report(doc)
     return doc

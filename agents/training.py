@@ -13,7 +13,7 @@ A run folder holds: ``config.yml`` (the resolved configuration), ``agent.json`` 
 commit, seed, samples, training time, the env arguments the agent acts in, package versions),
 ``model.zip`` and ``vecnormalize.pkl`` (final), ``best_model.zip`` and ``best_vecnormalize.pkl``
 (the best validation score), ``curve.csv`` (the training curve), ``tb/`` (TensorBoard) and
-``evaluation.json`` (the agent beside the analytic baselines).
+``evaluation.json`` (the agent beside the analytic baselines, paired with RC and ``stable_poles``).
 """
 
 from __future__ import annotations
