@@ -116,7 +116,7 @@ def main(argv=None) -> int:
     doc = summary(rows, config)
     write_outputs(doc, out)
     run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
-    figures = [] if args.no_plots else plot_all(rows, out, run_dirs)
+    figures = [] if args.no_plots else plot_all(rows, out, run_dirs, doc["paired_comparisons"])
     print_report(doc)
     print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}" + "".join(f", {f}" for f in figures))
     return 0

@@ -233,8 +233,59 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
     return _save(fig, out, "tilted.png")
 
 
-def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
-    """Every figure whose scenarios were run, and the training curves of the agents' ``run_dirs``."""
+#: the upright scenarios of the paired figure, top to bottom
+PAIRED_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
+                    "torque_limited_tracking", "sensor_regulation", "sensor_tracking")  # fmt: skip
+
+
+def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
+    """Each learned configuration against RC and against ``stable_poles`` on the same episodes: the
+    relative difference of the mean RMS force error with its paired 95 % interval, per scenario
+    (:func:`agents.evaluation.paired_comparisons`)."""
+    baselines = list(dict.fromkeys(p["baseline"] for p in paired))
+    scenarios = [s for s in PAIRED_SCENARIOS if any(p["scenario"] == s for p in paired)]
+    if not baselines or not scenarios:
+        return None
+    configs = sorted({p["configuration"] for p in paired})
+    cell = {(p["configuration"], p["baseline"], p["scenario"]): p for p in paired}
+    fig, axes = plt.subplots(1, len(baselines), figsize=(6.2 * len(baselines), 0.55 * len(scenarios) + 2.2),
+                             sharey=True, layout="constrained", squeeze=False)  # fmt: skip
+    step = 0.8 / len(configs)
+    for ax, baseline in zip(axes[0], baselines):
+        for ci, config in enumerate(configs):
+            color = LEARNED_COLORS[ci % len(LEARNED_COLORS)]
+            for si, scenario in enumerate(scenarios):
+                p = cell.get((config, baseline, scenario))
+                y = si + (ci - (len(configs) - 1) / 2) * step
+                if p is None or p["relative_difference"] is None:
+                    continue
+                x = 100.0 * p["relative_difference"]
+                if p["ci_low"] is not None:
+                    ax.plot([100.0 * p["ci_low"], 100.0 * p["ci_high"]], [y, y], color=color, lw=1.6)
+                ax.plot(x, y, "o", color=color, ms=4.5, label=config if si == 0 else None)
+            missing = [s for s in scenarios if (config, baseline, s) in cell
+                       and cell[config, baseline, s]["relative_difference"] is None]  # fmt: skip
+            for scenario in missing if ci == 0 else []:
+                ax.text(0.0, scenarios.index(scenario), f"no common contact with {baseline.replace('_', ' ')}",
+                        ha="center", va="center", fontsize=7, color="0.4")  # fmt: skip
+        ax.axvline(0.0, color="k", lw=0.8)
+        ax.set_xscale("symlog", linthresh=10.0)  # a few per cent and the from-scratch agents' hundreds
+        low, high = ax.get_xlim()
+        ticks = [v for v in (-50, -20, -10, -5, 0, 5, 10, 100, 1000) if low <= v <= high]
+        ax.set_xticks(ticks, [f"{v:+d} %" if v else "0" for v in ticks], fontsize=7)
+        ax.set(title=f"against {baseline.replace('_', ' ')}", xlabel="RMS force error, learned against baseline")
+        ax.grid(alpha=0.3, axis="x")
+    axes[0, 0].set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
+    axes[0, 0].invert_yaxis()
+    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="outside lower center", ncol=len(configs))
+    fig.suptitle("Learned against analytic on the same episodes: below 0 the learned error is lower "
+                 "(95 % interval over seeds and walls)", fontsize=10)  # fmt: skip
+    return _save(fig, out, "paired.png")
+
+
+def plot_all(rows, out: Path, run_dirs=(), paired=None) -> list[Path]:
+    """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
+    given a run's ``paired_comparisons``, the paired figure."""
     out.mkdir(parents=True, exist_ok=True)
     groups = {r["group"] for r in rows}
     made = []
@@ -255,6 +306,9 @@ def plot_all(rows, out: Path, run_dirs=()) -> list[Path]:
     curves = plot_training_curves(run_dirs, out)
     if curves is not None:
         made.append(curves)
+    figure = plot_paired(paired or [], out)
+    if figure is not None:
+        made.append(figure)
     return made
 
 

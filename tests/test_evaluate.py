@@ -14,7 +14,7 @@ from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png", "tilted.png",
-           "training_curves.png")
+           "training_curves.png", "paired.png")
 
 
 @pytest.fixture(scope="module")
@@ -217,3 +217,19 @@ def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path):
     assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s2", "reaction_compensation"}
     bad = subprocess.run([*cmd[:3], "ppo_gain", *cmd[4:]], cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert bad.returncode == 2 and "unknown --policies ['ppo_gain']" in bad.stderr and "'ppo_gains'" in bad.stderr
+
+
+def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_path):
+    from agents.plots import plot_paired
+
+    def entry(config, baseline, scenario, estimate):
+        low, high = (None, None) if estimate is None else (estimate - 0.01, estimate + 0.01)
+        return {"configuration": config, "baseline": baseline, "scenario": scenario, "relative_difference": estimate,
+                "ci_low": low, "ci_high": high}  # fmt: skip
+
+    paired = [entry("a", "reaction_compensation", "regulation", -0.05), entry("a", "stable_poles", "regulation", 0.02),
+              entry("b", "reaction_compensation", "sensor_regulation", None), entry("b", "stable_poles", "tracking", 4.0)]
+    path = plot_paired(paired, tmp_path)
+    assert path == tmp_path / "paired.png" and path.stat().st_size > 10_000
+    assert plot_paired([], tmp_path / "none") is None
+    assert plot_paired([entry("a", "stable_poles", "tilted_regulation_+0.2", 0.1)], tmp_path / "none") is None
