@@ -251,6 +251,7 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     fig, axes = plt.subplots(1, len(baselines), figsize=(6.2 * len(baselines), 0.55 * len(scenarios) + 2.2),
                              sharey=True, layout="constrained", squeeze=False)  # fmt: skip
     step = 0.8 / len(configs)
+    handles = {}
     for ax, baseline in zip(axes[0], baselines):
         for ci, config in enumerate(configs):
             color = LEARNED_COLORS[ci % len(LEARNED_COLORS)]
@@ -259,15 +260,14 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
                 y = si + (ci - (len(configs) - 1) / 2) * step
                 if p is None or p["relative_difference"] is None:
                     continue
-                x = 100.0 * p["relative_difference"]
                 if p["ci_low"] is not None:
                     ax.plot([100.0 * p["ci_low"], 100.0 * p["ci_high"]], [y, y], color=color, lw=1.6)
-                ax.plot(x, y, "o", color=color, ms=4.5, label=config if si == 0 else None)
-            missing = [s for s in scenarios if (config, baseline, s) in cell
-                       and cell[config, baseline, s]["relative_difference"] is None]  # fmt: skip
-            for scenario in missing if ci == 0 else []:
-                ax.text(0.0, scenarios.index(scenario), f"no common contact with {baseline.replace('_', ' ')}",
-                        ha="center", va="center", fontsize=7, color="0.4")  # fmt: skip
+                (handles[config],) = ax.plot(100.0 * p["relative_difference"], y, "o", color=color, ms=4.5)
+        for si, scenario in enumerate(scenarios):
+            entries = [cell[c, baseline, scenario] for c in configs if (c, baseline, scenario) in cell]
+            if entries and all(p["relative_difference"] is None for p in entries):
+                ax.text(0.0, si, f"no common contact with {baseline.replace('_', ' ')}", ha="center", va="center",
+                        fontsize=7, color="0.4")  # fmt: skip
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xscale("symlog", linthresh=10.0)  # a few per cent and the from-scratch agents' hundreds
         low, high = ax.get_xlim()
@@ -277,7 +277,8 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         ax.grid(alpha=0.3, axis="x")
     axes[0, 0].set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
     axes[0, 0].invert_yaxis()
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="outside lower center", ncol=len(configs))
+    labels = [c for c in configs if c in handles]
+    fig.legend([handles[c] for c in labels], labels, fontsize=8, loc="outside lower center", ncol=max(1, len(labels)))
     fig.suptitle("Learned against analytic on the same episodes: below 0 the learned error is lower "
                  "(95 % interval over seeds and walls)", fontsize=10)  # fmt: skip
     return _save(fig, out, "paired.png")
