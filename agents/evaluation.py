@@ -439,6 +439,11 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
+def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
+    """The learned policies' specs a run recorded (``config["policies"]``; none where it records none)."""
+    return [p for p in config.get("policies", []) if p["kind"] in ("learned", "object")]
+
+
 #: the analytic policies every learned configuration is paired with: the paper's law, and the fixed
 #: fastest law of the stability-aware box (the law the `poles` corrections are added to, no learning)
 PAIRED_BASELINES = ("reaction_compensation", "stable_poles")
@@ -456,26 +461,27 @@ def paired_comparisons(episodes: list[dict[str, Any]], learned: list[str], basel
     ``terminated`` counts them).  An episode where either side sensed no contact (metric undefined)
     is left out of the pairs.
     """
-    value = {(e["policy"], e["scenario"], e["seed"]): e[metric] for e in episodes}
-    ended = {(e["policy"], e["scenario"], e["seed"]): bool(e["terminated"]) for e in episodes}
-    scenarios = list(dict.fromkeys(e["scenario"] for e in episodes))
+    # per scenario and policy: env seed -> (metric, terminated)
+    runs: dict[str, dict[str, dict[int, tuple[Any, bool]]]] = {}
+    for e in episodes:
+        runs.setdefault(e["scenario"], {}).setdefault(e["policy"], {})[e["seed"]] = (e[metric], bool(e["terminated"]))
     out = []
     for config in learned:
         for baseline in baselines:
-            for scenario in scenarios:
-                seeds = list(dict.fromkeys(p for (p, s, _) in value if s == scenario and configuration_of(p) == config))
-                reference = {seed: v for (p, s, seed), v in value.items() if p == baseline and s == scenario}
+            for scenario, by_policy in runs.items():
+                seeds = [p for p in by_policy if configuration_of(p) == config]
+                reference = by_policy.get(baseline)
                 if not seeds or not reference or baseline == config:
                     continue
-                common = [seed for seed, v in reference.items() if v is not None
-                          and all(value.get((p, scenario, seed)) is not None for p in seeds)]  # fmt: skip
+                common = [seed for seed, (v, _) in reference.items() if v is not None
+                          and all(by_policy[p].get(seed, (None,))[0] is not None for p in seeds)]  # fmt: skip
                 entry = {"configuration": config, "baseline": baseline, "scenario": scenario, "metric": metric,
                          "seeds": seeds, "n_episodes": len(common), "relative_difference": None, "ci_low": None,
                          "ci_high": None, "wins": 0, "pairs": 0, "terminated": 0}  # fmt: skip
                 if common:
-                    x = np.array([[value[p, scenario, seed] for seed in common] for p in seeds])
-                    y = np.array([reference[seed] for seed in common])
-                    terminated = np.array([[ended[p, scenario, seed] for seed in common] for p in seeds])
+                    x = np.array([[by_policy[p][seed][0] for seed in common] for p in seeds])
+                    y = np.array([reference[seed][0] for seed in common])
+                    terminated = np.array([[by_policy[p][seed][1] for seed in common] for p in seeds])
                     estimate, low, high = paired_relative_difference(x, y)
                     entry.update(relative_difference=estimate, ci_low=low, ci_high=high,
                                  wins=int(((x < y) & ~terminated).sum()), pairs=int(x.size),
@@ -488,8 +494,7 @@ def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any
     """The JSON document of a benchmark run (no NaN anywhere)."""
     episodes = [{k: _clean(v) for k, v in r.items() if k != "record"} for r in rows]
     ran = {configuration_of(e["policy"]) for e in episodes}
-    learned = [c for c in dict.fromkeys(configuration_of(p["name"]) for p in config.get("policies", [])
-                                        if p["kind"] in ("learned", "object")) if c in ran]  # fmt: skip
+    learned = [c for c in dict.fromkeys(configuration_of(p["name"]) for p in _learned_policies(config)) if c in ran]
     return {"config": config, "metric_names": list(METRIC_NAMES), "episodes": episodes,
             "aggregates": aggregates(episodes), "configurations": configurations(episodes),
             "paired_comparisons": paired_comparisons(episodes, learned),
@@ -530,10 +535,9 @@ def learned_interfaces(doc: dict[str, Any]) -> dict[str, str]:
     """Each learned configuration's action, in one line (:meth:`rcforce_gym.config.EnvConfig.action_summary`),
     from the policies the run recorded: whether it tunes, corrects or replaces the force law."""
     out: dict[str, str] = {}
-    for p in doc.get("config", {}).get("policies", []):
-        if p["kind"] in ("learned", "object"):
-            kwargs = {"action_mode": p["params"]["mode"], **(p["params"].get("env_kwargs") or {})}
-            out.setdefault(configuration_of(p["name"]), make_config(**kwargs).action_summary())
+    for p in _learned_policies(doc.get("config", {})):
+        kwargs = {"action_mode": p["params"]["mode"], **(p["params"].get("env_kwargs") or {})}
+        out.setdefault(configuration_of(p["name"]), make_config(**kwargs).action_summary())
     return out
 
 

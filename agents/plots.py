@@ -254,7 +254,7 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     handles = {}
     for ax, baseline in zip(axes[0], baselines):
         for ci, config in enumerate(configs):
-            color = LEARNED_COLORS[ci % len(LEARNED_COLORS)]
+            color = _style(config, configs)["color"]
             for si, scenario in enumerate(scenarios):
                 p = cell.get((config, baseline, scenario))
                 y = si + (ci - (len(configs) - 1) / 2) * step
