@@ -30,6 +30,7 @@ from agents.evaluation import (
 from agents.plots import plot_all
 from agents.training import git_commit, package_versions
 
+
 def writable_folder(path: Path) -> str | None:
     """Why the results cannot go to ``path`` (a folder made if missing), or None if they can."""
     try:
@@ -57,16 +58,27 @@ def portable(spec: dict) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
-    ap.add_argument("--policies", nargs="*", default=None,
-                    help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
-                         "(default: every baseline and every shipped agent)")
+    ap.add_argument(
+        "--policies",
+        nargs="*",
+        default=None,
+        help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
+        "(default: every baseline and every shipped agent)",
+    )
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
-    ap.add_argument("--model", action="append", default=[], metavar="PATH",
-                    help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable")
+    ap.add_argument(
+        "--model",
+        action="append",
+        default=[],
+        metavar="PATH",
+        help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable",
+    )
     ap.add_argument("--out", default="results", help="output folder (default: results)")
     ap.add_argument("--quick", action="store_true", help="4 randomized episodes, 4 sensitivity cases")
-    ap.add_argument("--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)")
+    ap.add_argument(
+        "--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)"
+    )
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -101,7 +113,9 @@ def main(argv=None) -> int:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
         specs = [s for s in specs if chosen(s.name)]
     specs += models  # a --model always runs, beside the policies chosen
-    scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]
+    scenarios = [
+        s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios
+    ]
 
     rows = run_benchmark(specs, scenarios, nthread=args.nthread)
     config = {
@@ -118,7 +132,10 @@ def main(argv=None) -> int:
     run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
     figures = [] if args.no_plots else plot_all(rows, out, run_dirs, doc["paired_comparisons"])
     print_report(doc)
-    print(f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}" + "".join(f", {f}" for f in figures))
+    print(
+        f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}"
+        + "".join(f", {f}" for f in figures)
+    )
     return 0
 
 

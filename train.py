@@ -23,8 +23,17 @@ import numbers
 import yaml
 
 from agents.learned import algorithm_class
-from agents.training import (CONDITIONS, NON_ALGO_KEYS, TrainConfig, check_initial_action, command_line,
-                             compare_with_baselines, part_kwargs, resolve, train)  # fmt: skip
+from agents.training import (
+    CONDITIONS,
+    NON_ALGO_KEYS,
+    TrainConfig,
+    check_initial_action,
+    command_line,
+    compare_with_baselines,
+    part_kwargs,
+    resolve,
+    train,
+)
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -66,8 +75,10 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
         if key in NON_ALGO_KEYS:  # train.py's own (policy, normalize, frame_stack, ...): resolve checked them
             continue
         if key not in accepted:
-            ap.error(f"--hyperparams {key}: not an argument of {algo.__name__} nor of train.py "
-                     f"(valid: {', '.join(sorted((accepted - {'self', 'env'}) | set(NON_ALGO_KEYS)))})")  # fmt: skip
+            ap.error(
+                f"--hyperparams {key}: not an argument of {algo.__name__} nor of train.py "
+                f"(valid: {', '.join(sorted((accepted - {'self', 'env'}) | set(NON_ALGO_KEYS)))})"
+            )
         if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
             ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
     initial = conf["hyperparams"].get("initial_action")
@@ -88,51 +99,89 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
             ap.error(f"--env-kwargs: {err}")
     starts = conf["hyperparams"].get("learning_starts")
     if starts is not None and conf["timesteps"] <= starts:
-        ap.error(f"--timesteps {conf['timesteps']} <= learning_starts {starts}: {algo.__name__} would take no gradient "
-                 "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
+        ap.error(
+            f"--timesteps {conf['timesteps']} <= learning_starts {starts}: {algo.__name__} would take no gradient "
+            "step; lower it with --hyperparams learning_starts=N"
+        )
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Train an SB3 agent on ContactForce-v0.")
     ap.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo", help="SB3 algorithm (default: ppo)")
-    ap.add_argument("--action-mode", choices=("gains", "residual", "torque"), default="gains",
-                    help="gains: tune the force law; residual: replace it (v, N); torque: joint torques (default: gains)")
-    ap.add_argument("--conditions", choices=(*CONDITIONS, "task"), default="all",
-                    help="all: every evaluation condition; task: --task only (default: all)")
+    ap.add_argument(
+        "--action-mode",
+        choices=("gains", "residual", "torque"),
+        default="gains",
+        help="gains: tune the force law; residual: replace it (v, N); torque: joint torques (default: gains)",
+    )
+    ap.add_argument(
+        "--conditions",
+        choices=(*CONDITIONS, "task"),
+        default="all",
+        help="all: every evaluation condition; task: --task only (default: all)",
+    )
     ap.add_argument("--task", choices=("regulation", "tracking"), default="regulation", help="with --conditions task")
     ap.add_argument("--no-randomize", action="store_true", help="with --conditions task: the nominal wall only")
     ap.add_argument("--timesteps", type=int, default=None, help="env steps at most (default: the YAML's n_timesteps)")
-    ap.add_argument("--time-budget", type=float, default=600.0, help="seconds of training at most, 0 for none (default: 600)")
+    ap.add_argument(
+        "--time-budget", type=float, default=600.0, help="seconds of training at most, 0 for none (default: 600)"
+    )
     ap.add_argument("--seed", type=int, default=0, help="the one seed of the run (default: 0)")
-    ap.add_argument("--n-envs", type=int, default=None, help="parallel envs on the batched core (default: the YAML's n_envs)")
+    ap.add_argument(
+        "--n-envs", type=int, default=None, help="parallel envs on the batched core (default: the YAML's n_envs)"
+    )
     ap.add_argument("--out", default="runs", help="parent folder of the run folder (default: runs)")
     ap.add_argument("--name", default=None, help="run folder name (default: algo_mode_conditions_sSEED)")
     ap.add_argument("--hyperparams", nargs="*", metavar="KEY=VALUE", help="override YAML hyperparameters")
     ap.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="override environment arguments")
-    ap.add_argument("--condition-env-kwargs", nargs="*", metavar="CONDITION:KEY=VALUE",
-                    help="override environment arguments of one training condition (e.g. sensor_tracking:reward_force_error=0)")
+    ap.add_argument(
+        "--condition-env-kwargs",
+        nargs="*",
+        metavar="CONDITION:KEY=VALUE",
+        help="override environment arguments of one training condition (e.g. sensor_tracking:reward_force_error=0)",
+    )
     ap.add_argument("--eval-freq", type=int, default=50_000, help="env steps between validations (default: 50000)")
     ap.add_argument("--validation-episodes", type=int, default=4, help="validation episodes per condition (default: 4)")
-    ap.add_argument("--final-eval-episodes", type=int, default=10,
-                    help="episodes of the final comparison with the baselines, 0 to skip (default: 10)")
+    ap.add_argument(
+        "--final-eval-episodes",
+        type=int,
+        default=10,
+        help="episodes of the final comparison with the baselines, 0 to skip (default: 10)",
+    )
     ap.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     args = ap.parse_args(argv)
-    for flag, value, low in (("--timesteps", args.timesteps, 1), ("--n-envs", args.n_envs, 1), ("--eval-freq", args.eval_freq, 1),
-                             ("--validation-episodes", args.validation_episodes, 1), ("--final-eval-episodes", args.final_eval_episodes, 0)):  # fmt: skip
+    for flag, value, low in (
+        ("--timesteps", args.timesteps, 1),
+        ("--n-envs", args.n_envs, 1),
+        ("--eval-freq", args.eval_freq, 1),
+        ("--validation-episodes", args.validation_episodes, 1),
+        ("--final-eval-episodes", args.final_eval_episodes, 0),
+    ):
         if value is not None and value < low:
             ap.error(f"{flag} must be >= {low}, got {value}")
     if args.time_budget < 0:
         ap.error(f"--time-budget must be >= 0 s, got {args.time_budget}")
     cfg = TrainConfig(
-        algo=args.algo, action_mode=args.action_mode, conditions=args.conditions, task=args.task,
-        randomize=not args.no_randomize, timesteps=args.timesteps, time_budget=args.time_budget or None,
-        seed=args.seed, n_envs=args.n_envs, out=args.out, name=args.name,
-        overrides=_pairs(ap, "--hyperparams", args.hyperparams), env_overrides=_pairs(ap, "--env-kwargs", args.env_kwargs),
+        algo=args.algo,
+        action_mode=args.action_mode,
+        conditions=args.conditions,
+        task=args.task,
+        randomize=not args.no_randomize,
+        timesteps=args.timesteps,
+        time_budget=args.time_budget or None,
+        seed=args.seed,
+        n_envs=args.n_envs,
+        out=args.out,
+        name=args.name,
+        overrides=_pairs(ap, "--hyperparams", args.hyperparams),
+        env_overrides=_pairs(ap, "--env-kwargs", args.env_kwargs),
         condition_overrides=_condition_pairs(ap, args.condition_env_kwargs),
-        eval_freq=args.eval_freq, validation_episodes=args.validation_episodes,
-        final_eval_episodes=args.final_eval_episodes, progress_bar=not args.no_progress,
+        eval_freq=args.eval_freq,
+        validation_episodes=args.validation_episodes,
+        final_eval_episodes=args.final_eval_episodes,
+        progress_bar=not args.no_progress,
         command=command_line() if argv is None else " ".join(["python", "train.py", *argv]),
-    )  # fmt: skip
+    )
     _check(ap, cfg)
     run = train(cfg)
     print(f"run folder: {run}")

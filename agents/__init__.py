@@ -5,14 +5,34 @@ deterministic=True) -> (action, state)`` and ``reset()``, and acts only through 
 environment's observation (read by ``observation_names``) and its public action mappings.
 """
 
-from .analytic import (BoundedReactionCompensation, BoundedTorqueReactionCompensation, Parallel, PositionOnly,
-                       ReactionCompensation, StabilityWarning, StablePoles)
+from .analytic import (
+    BoundedReactionCompensation,
+    BoundedTorqueReactionCompensation,
+    Parallel,
+    PositionOnly,
+    ReactionCompensation,
+    StabilityWarning,
+    StablePoles,
+)
 from .base import Policy
 from .classic import Admittance, Hybrid, Impedance
 
 #: name → class, for command lines
-POLICIES = {cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, StablePoles, Impedance, Admittance,
-                                       Hybrid)}
+POLICIES = {
+    cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, StablePoles, Impedance, Admittance, Hybrid)
+}
 
-__all__ = ["Policy", "PositionOnly", "Parallel", "ReactionCompensation", "StablePoles", "BoundedReactionCompensation",
-           "BoundedTorqueReactionCompensation", "Impedance", "Admittance", "Hybrid", "StabilityWarning", "POLICIES"]
+__all__ = [
+    "POLICIES",
+    "Admittance",
+    "BoundedReactionCompensation",
+    "BoundedTorqueReactionCompensation",
+    "Hybrid",
+    "Impedance",
+    "Parallel",
+    "Policy",
+    "PositionOnly",
+    "ReactionCompensation",
+    "StabilityWarning",
+    "StablePoles",
+]

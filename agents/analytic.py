@@ -66,8 +66,10 @@ class _AnalyticPolicy(Policy):
 
     def _position_errors(self, o) -> tuple[np.ndarray, np.ndarray]:
         """The tip's position error xd − x (m) and velocity error ẋd − ẋ (m/s), each (N, 2)."""
-        return (self._obs(o, "x_des", "y_des") - self._obs(o, "x", "y"),
-                self._obs(o, "x_dot_des", "y_dot_des") - self._obs(o, "x_dot", "y_dot"))  # fmt: skip
+        return (
+            self._obs(o, "x_des", "y_des") - self._obs(o, "x", "y"),
+            self._obs(o, "x_dot_des", "y_dot_des") - self._obs(o, "x_dot", "y_dot"),
+        )
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         action = self.v_to_action(self.v(observation))
@@ -206,12 +208,21 @@ class ReactionCompensation(_AnalyticPolicy):
         period = env.control_period
         delay, cutoff = fixed["sensor_delay"], fixed["force_filter_hz"]
         alpha = 1.0 if cutoff is None else float(sensor.filter_coefficient(cutoff, period))
-        poles = control.sampled_force_loop_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, period,
-                                                 gains=g, sensor_delay=delay, filter_alpha=alpha)  # fmt: skip
+        poles = control.sampled_force_loop_poles(
+            self.kfp,
+            self.kfv,
+            self.kfi,
+            self.stiffness_estimate,
+            period,
+            gains=g,
+            sensor_delay=delay,
+            filter_alpha=alpha,
+        )
         radius = float(np.max(np.abs(poles)))
         if radius >= 1.0:
-            longest = control.max_stable_period(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, gains=g,
-                                                sensor_delay=delay, filter_hz=cutoff)  # fmt: skip
+            longest = control.max_stable_period(
+                self.kfp, self.kfv, self.kfi, self.stiffness_estimate, gains=g, sensor_delay=delay, filter_hz=cutoff
+            )
             need = f"a control rate above {1.0 / longest:.0f} Hz" if longest > 0 else "a faster sensor"
             continuous = control.force_dynamics_poles(self.kfp, self.kfv, self.kfi, self.stiffness_estimate, g)
             sensing = f", a sensor delay of {delay} steps" if delay else ""
@@ -249,7 +260,6 @@ class ReactionCompensation(_AnalyticPolicy):
             shape = np.shape(observation)[:-1] + (3,)
             return np.broadcast_to(self._gains_action, shape).copy(), state
         return super().predict(observation, state, episode_start, deterministic)
-
 
 
 #: The env arguments :class:`BoundedReactionCompensation` acts through: the from-scratch residual's

@@ -21,9 +21,18 @@ from .base import Policy
 _X, _X_DOT, _EF_X = (OBSERVATION_NAMES.index(name) for name in ("x", "x_dot", "ef_x"))
 
 
-def any_policy_bound(start_x, wall_position, stiffness, force_target, v_max: float, duration: float,
-                     contact_level, control_period: float = 0.001,
-                     gains: control.PositionGains = control.PositionGains(), dt: float = 1e-5) -> np.ndarray:
+def any_policy_bound(
+    start_x,
+    wall_position,
+    stiffness,
+    force_target,
+    v_max: float,
+    duration: float,
+    contact_level,
+    control_period: float = 0.001,
+    gains: control.PositionGains = control.PAPER_POSITION_GAINS,
+    dt: float = 1e-5,
+) -> np.ndarray:
     """Lower bound on the RMS force error (N) of any policy with |v_x| ≤ ``v_max`` (N) on regulation episodes.
 
     The servo with full reaction compensation makes the tip's normal coordinate obey
@@ -60,7 +69,7 @@ def any_policy_bound(start_x, wall_position, stiffness, force_target, v_max: flo
     x, xdot = np.broadcast_to(np.asarray(start_x, dtype=float), x0.shape).copy(), np.zeros(x0.shape)
     p_contact, p_target = np.asarray(contact_level, dtype=float) / ke, fd / ke
     xd = TARGET_POSITION[0]
-    accel = lambda x_, v_: (kp * (xd - x_) - kv * v_ + v_max) / ka  # noqa: E731
+    accel = lambda x_, v_: (kp * (xd - x_) - kv * v_ + v_max) / ka
     t = 0.0
     crossed = np.full(x0.shape, np.nan)  # when the full push reaches the contact depth, s
     next_sample = np.full(x0.shape, np.inf)
@@ -94,9 +103,13 @@ def regulation_walls(randomize, seeds) -> dict[str, np.ndarray]:
     envs = ContactForceVectorEnv(len(seeds), task="regulation", randomize=randomize)
     obs, _ = envs.reset(seed=[int(s) for s in seeds])
     p, ep = envs.core.params, envs.core.ep
-    walls = {"start_x": obs[:, _X].astype(float), "wall_position": p["wall_position"].copy(),
-             "stiffness": p["wall_stiffness"].copy(), "force_target": p["force_target"].copy(),
-             "contact_level": ep["contact_level"].copy()}  # fmt: skip
+    walls = {
+        "start_x": obs[:, _X].astype(float),
+        "wall_position": p["wall_position"].copy(),
+        "stiffness": p["wall_stiffness"].copy(),
+        "force_target": p["force_target"].copy(),
+        "contact_level": ep["contact_level"].copy(),
+    }
     envs.close()
     return walls
 
@@ -122,11 +135,24 @@ class PushBrake(Policy):
 
     action_mode = "residual"
 
-    def __init__(self, wall_position: float = 1.2, stiffness: float = 150.0, force_target: float = 20.0,
-                 switch_depth: float = 0.045, v_max: float = 100.0, kf: float = 50.0, ki: float = 30.0,
-                 period: float = 0.001):  # fmt: skip
-        for name, value in (("stiffness", stiffness), ("force_target", force_target), ("switch_depth", switch_depth),
-                            ("v_max", v_max), ("period", period)):  # fmt: skip
+    def __init__(
+        self,
+        wall_position: float = 1.2,
+        stiffness: float = 150.0,
+        force_target: float = 20.0,
+        switch_depth: float = 0.045,
+        v_max: float = 100.0,
+        kf: float = 50.0,
+        ki: float = 30.0,
+        period: float = 0.001,
+    ):
+        for name, value in (
+            ("stiffness", stiffness),
+            ("force_target", force_target),
+            ("switch_depth", switch_depth),
+            ("v_max", v_max),
+            ("period", period),
+        ):
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"PushBrake: {name} must be finite and > 0, got {value!r}")
         self.x0, self.ke, self.fd = float(wall_position), float(stiffness), float(force_target)

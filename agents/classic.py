@@ -97,7 +97,7 @@ class Admittance(_AnalyticPolicy):
         self._offset = self._rate = None
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        o, lead = self._batch(observation)
+        o, _lead = self._batch(observation)
         if self._offset is None or self._offset.shape != (o.shape[0], 2):
             self._offset, self._rate = np.zeros((o.shape[0], 2)), np.zeros((o.shape[0], 2))
         if episode_start is not None:
@@ -147,8 +147,9 @@ class Hybrid(_AnalyticPolicy):
         ep, ep_dot = self._position_errors(o)
         xdd_des = self._obs(o, "x_ddot_des", "y_ddot_des")
         xdot = self._obs(o, "x_dot", "y_dot")
-        force_accel = (self.kf * self._obs(o, "ef_x", "ef_y") + self.ki * self._obs(o, "int_ef_x", "int_ef_y")
-                       - self.kd * xdot) / g.ka  # fmt: skip
+        force_accel = (
+            self.kf * self._obs(o, "ef_x", "ef_y") + self.ki * self._obs(o, "int_ef_x", "int_ef_y") - self.kd * xdot
+        ) / g.ka
         position_accel = xdd_des + (g.kv * ep_dot + g.kp * ep) / g.ka
         # the servo adds v/Ka to the position law's acceleration: along S replace it by the force
         # law's, once the task asks for a force (before contact, position control everywhere)

@@ -10,6 +10,7 @@ slice of the batch) and :func:`rcforce_gym.metrics.episode_metrics`, whatever th
 from __future__ import annotations
 
 import csv
+import itertools
 import json
 import math
 import re
@@ -22,8 +23,15 @@ import numpy as np
 from rcforce_gym.config import make_config
 from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval, paired_relative_difference
 
-from .analytic import (ENV_KWARGS, NOMINAL_STIFFNESS, STABLE_POLES_ENV_KWARGS, Parallel, PositionOnly,
-                       ReactionCompensation, StablePoles)  # fmt: skip
+from .analytic import (
+    ENV_KWARGS,
+    NOMINAL_STIFFNESS,
+    STABLE_POLES_ENV_KWARGS,
+    Parallel,
+    PositionOnly,
+    ReactionCompensation,
+    StablePoles,
+)
 from .classic import Admittance, Hybrid, Impedance
 
 CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
@@ -52,9 +60,11 @@ REALISTIC_SENSOR = {
     "force_bias": (0.02, -0.01),
 }
 #: the §3.2–3.3 claims are checked on the paper's scenarios and again with realistic actuators and sensors
-CLAIM_VARIANTS = (("", "regulation", "tracking"),
-                  ("100 N m torque limit", "torque_limited_regulation", "torque_limited_tracking"),
-                  ("realistic sensor and 500 Hz loop", "sensor_regulation", "sensor_tracking"))  # fmt: skip
+CLAIM_VARIANTS = (
+    ("", "regulation", "tracking"),
+    ("100 N m torque limit", "torque_limited_regulation", "torque_limited_tracking"),
+    ("realistic sensor and 500 Hz loop", "sensor_regulation", "sensor_tracking"),
+)
 #: scenarios whose per-step records are kept for the plots
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
 #: wall tilts (rad) of the tilted scenario (issue 12): the controllers are not told the normal
@@ -65,8 +75,17 @@ GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood
 #: reset options; the rest must be equal within a core)
 PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
-SCENARIO_KWARGS = ("task", "randomize", "torque_limit", "control_frequency", "sensor_delay", "force_filter_hz",
-                   "force_noise_std", "force_bias", "wall_normal_angle")  # fmt: skip
+SCENARIO_KWARGS = (
+    "task",
+    "randomize",
+    "torque_limit",
+    "control_frequency",
+    "sensor_delay",
+    "force_filter_hz",
+    "force_noise_std",
+    "force_bias",
+    "wall_normal_angle",
+)
 
 
 @dataclass(frozen=True)
@@ -155,8 +174,9 @@ def _load(path: str | Path, name: str | None):
     agent = _LOADED[key]
     if name is None or name == agent.name:
         return agent
-    return LearnedPolicy(agent.model, agent.obs_normalizer, agent.env_kwargs(), name=name,
-                         frame_stack=agent.frame_stack)  # another label, one model
+    return LearnedPolicy(
+        agent.model, agent.obs_normalizer, agent.env_kwargs(), name=name, frame_stack=agent.frame_stack
+    )  # another label, one model
 
 
 def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
@@ -186,10 +206,14 @@ def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]
         Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
     ]
     for task in ("regulation", "tracking"):
-        scenarios.append(Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,)))
+        scenarios.append(
+            Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,))
+        )
         scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
         for angle in TILT_ANGLES:
-            scenarios.append(Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,)))
+            scenarios.append(
+                Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,))
+            )
     return scenarios
 
 
@@ -275,9 +299,15 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     for (spec, scenario), episode_results in zip(jobs, results):
         khat = _stiffness_estimate(scenario)
         for res in episode_results:
-            row = {"policy": spec.name, "scenario": scenario.name, "group": scenario.group, "seed": res.seed,
-                   "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
-                   "episode_return": res.episode_return, **res.metrics}  # fmt: skip
+            row = {
+                "policy": spec.name,
+                "scenario": scenario.name,
+                "group": scenario.group,
+                "seed": res.seed,
+                "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
+                "episode_return": res.episode_return,
+                **res.metrics,
+            }
             if scenario.group in PLOTTED_GROUPS:
                 row["record"] = res.record
             rows.append(row)
@@ -291,8 +321,7 @@ def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     keys = list(dict.fromkeys((r["policy"], r["scenario"]) for r in rows))
     for policy, scenario in keys:
         group = [r for r in rows if r["policy"] == policy and r["scenario"] == scenario]
-        out.append({"policy": policy, "scenario": scenario, "episodes": len(group),
-                    "metrics": aggregate(group)})  # fmt: skip
+        out.append({"policy": policy, "scenario": scenario, "episodes": len(group), "metrics": aggregate(group)})
     return out
 
 
@@ -327,27 +356,68 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         where = "" if not label else f" ({label})"
         if _find(aggs, "parallel", regulation, "terminated") is not None:
             for section, claim, metric, paper, unit in (
-                ("3.2", "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)", "overshoot_pct", 0.47, "%"),
+                (
+                    "3.2",
+                    "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)",
+                    "overshoot_pct",
+                    0.47,
+                    "%",
+                ),
                 ("3.2", "force error one second after contact reduced by 6 %", "force_error_1s_N", 0.06, "N"),
             ):
-                a, b = _find(aggs, "parallel", regulation, metric), _find(aggs, "reaction_compensation", regulation, metric)
+                a, b = (
+                    _find(aggs, "parallel", regulation, metric),
+                    _find(aggs, "reaction_compensation", regulation, metric),
+                )
                 if terminated("reaction_compensation", regulation) or b is None or a in (None, 0):
-                    claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": None,
-                                   "detail": failure("reaction_compensation", regulation), "holds": False})  # fmt: skip
+                    claims.append(
+                        {
+                            "section": section,
+                            "claim": claim + where,
+                            "paper": paper,
+                            "measured": None,
+                            "detail": failure("reaction_compensation", regulation),
+                            "holds": False,
+                        }
+                    )
                     continue
                 red = (a - b) / a
-                claims.append({"section": section, "claim": claim + where, "paper": paper, "measured": red,
-                               "detail": f"A = {a:.4g} {unit}, B = {b:.4g} {unit}", "holds": bool(red >= paper)})  # fmt: skip
+                claims.append(
+                    {
+                        "section": section,
+                        "claim": claim + where,
+                        "paper": paper,
+                        "measured": red,
+                        "detail": f"A = {a:.4g} {unit}, B = {b:.4g} {unit}",
+                        "holds": bool(red >= paper),
+                    }
+                )
         a = _find(aggs, "parallel", tracking, "rms_force_error_N")
         b = _find(aggs, "reaction_compensation", tracking, "rms_force_error_N")
         if a is not None:
             claim = "reaction compensation tracks the force better than parallel (Figs. 5, 6)" + where
             if terminated("reaction_compensation", tracking) or b is None:
-                claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": None,
-                               "detail": failure("reaction_compensation", tracking), "holds": False})  # fmt: skip
+                claims.append(
+                    {
+                        "section": "3.3",
+                        "claim": claim,
+                        "paper": None,
+                        "measured": None,
+                        "detail": failure("reaction_compensation", tracking),
+                        "holds": False,
+                    }
+                )
             else:
-                claims.append({"section": "3.3", "claim": claim, "paper": None, "measured": (a - b) / a,
-                               "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N", "holds": bool(b < a)})  # fmt: skip
+                claims.append(
+                    {
+                        "section": "3.3",
+                        "claim": claim,
+                        "paper": None,
+                        "measured": (a - b) / a,
+                        "detail": f"RMS force error: parallel {a:.3f} N, RC {b:.3f} N",
+                        "holds": bool(b < a),
+                    }
+                )
 
     nominal = _record(rows, "reaction_compensation", "regulation")
     sens = {r["scenario"]: r for r in rows if r["policy"] == "reaction_compensation" and r["group"] == "sensitivity"}
@@ -355,44 +425,89 @@ def paper_claims(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     if nominal is not None and small:
         fd = float(np.max(nominal["force_desired"]))
         dev = max(float(np.max(np.abs(s["record"]["force"] - nominal["force"]))) for s in small)
-        claims.append({"section": "3.4", "claim": "below 20 % stiffness error the difference in the force trajectory is too small to record",
-                       "paper": None, "measured": dev, "detail": f"largest |f - f_nominal| over the episode: {dev:.3f} N "
-                       f"({100 * dev / fd:.2f} % of fd; 'too small' taken as under 1 %)", "holds": bool(dev < 0.01 * fd)})  # fmt: skip
+        claims.append(
+            {
+                "section": "3.4",
+                "claim": "below 20 % stiffness error the difference in the force trajectory is too small to record",
+                "paper": None,
+                "measured": dev,
+                "detail": f"largest |f - f_nominal| over the episode: {dev:.3f} N "
+                f"({100 * dev / fd:.2f} % of fd; 'too small' taken as under 1 %)",
+                "holds": bool(dev < 0.01 * fd),
+            }
+        )
     at40 = [s for s in sens.values() if abs(abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) - 0.4) < 1e-9]
     if at40:
         worst = max(s["overshoot_pct"] for s in at40)
         detail = ", ".join(f"{s['scenario']}: {s['overshoot_pct']:.1f} %" for s in at40)
-        claims.append({"section": "3.4", "claim": "at 40 % stiffness error the overshoot does not exceed 15 %",
-                       "paper": 15.0, "measured": worst, "detail": detail, "holds": bool(worst <= 15.0)})
+        claims.append(
+            {
+                "section": "3.4",
+                "claim": "at 40 % stiffness error the overshoot does not exceed 15 %",
+                "paper": 15.0,
+                "measured": worst,
+                "detail": detail,
+                "holds": bool(worst <= 15.0),
+            }
+        )
     tilted = [r for r in rows if r["policy"] == "reaction_compensation" and r["group"] == "tilted"]
     if tilted:
-        worst_force = max(abs(r["steady_state_error_pct"] or math.inf) if not r["terminated"] else math.inf for r in tilted)
+        worst_force = max(
+            abs(r["steady_state_error_pct"] or math.inf) if not r["terminated"] else math.inf for r in tilted
+        )
         tangential = {r["scenario"]: r["rms_tangential_error_m"] for r in tilted}
-        straight = {task: _find(aggs, "reaction_compensation", task, "rms_tangential_error_m") for task in ("regulation", "tracking")}
+        straight = {
+            task: _find(aggs, "reaction_compensation", task, "rms_tangential_error_m")
+            for task in ("regulation", "tracking")
+        }
         worst_tan = max(tangential.values())
         ratio = max(v / (straight[k.split("_")[1]] or math.inf) for k, v in tangential.items())
-        claims.append({"section": "3", "claim": "RC controls the force along the constrained direction without being told it "
-                       "(walls tilted ±0.2, ±0.4 rad: normal force within 1 % in steady state)", "paper": None,
-                       "measured": worst_force, "detail": f"largest steady-state error {worst_force:.3g} % of fd",
-                       "holds": bool(worst_force < 1.0)})  # fmt: skip
-        claims.append({"section": "3", "claim": "... and the position along the unconstrained direction (tangential error "
-                       "within twice the paper's wall's)", "paper": None, "measured": ratio,
-                       "detail": f"RMS tangential error up to {1000 * worst_tan:.1f} mm, {ratio:.1f} x the untilted wall's: "
-                       "σ per world axis puts the force damping kfv K̂e on the tangent once the force has a y component",
-                       "holds": bool(ratio <= 2.0)})  # fmt: skip
+        claims.append(
+            {
+                "section": "3",
+                "claim": "RC controls the force along the constrained direction without being told it "
+                "(walls tilted ±0.2, ±0.4 rad: normal force within 1 % in steady state)",
+                "paper": None,
+                "measured": worst_force,
+                "detail": f"largest steady-state error {worst_force:.3g} % of fd",
+                "holds": bool(worst_force < 1.0),
+            }
+        )
+        claims.append(
+            {
+                "section": "3",
+                "claim": "... and the position along the unconstrained direction (tangential error "
+                "within twice the paper's wall's)",
+                "paper": None,
+                "measured": ratio,
+                "detail": f"RMS tangential error up to {1000 * worst_tan:.1f} mm, {ratio:.1f} x the untilted wall's: "
+                "σ per world axis puts the force damping kfv K̂e on the tangent once the force has a y component",
+                "holds": bool(ratio <= 2.0),
+            }
+        )
     nominal_settle = _find(aggs, "reaction_compensation", "regulation", "settling_time_s")
     for sign, label in ((-1, "underestimated"), (1, "overestimated")):
-        seq = sorted((abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1), s["settling_time_s"]) for s in sens.values()
-                     if np.sign(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) == sign)  # fmt: skip
+        seq = sorted(
+            (abs(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1), s["settling_time_s"])
+            for s in sens.values()
+            if np.sign(s["stiffness_estimate"] / NOMINAL_STIFFNESS - 1) == sign
+        )
         if nominal_settle is None or len(seq) < 2 or any(t is None for _, t in seq):
             continue
         times = [nominal_settle] + [t for _, t in seq]
         # non-increasing within one 1 ms control step, the resolution of the settling time
-        faster = all(b_ <= a_ + 1e-3 + 1e-9 for a_, b_ in zip(times, times[1:]))
+        faster = all(b_ <= a_ + 1e-3 + 1e-9 for a_, b_ in itertools.pairwise(times))
         detail = ", ".join([f"0 %: {nominal_settle:.3f} s"] + [f"{100 * e:.0f} %: {t:.3f} s" for e, t in seq])
-        claims.append({"section": "3.4", "claim": f"convergence is faster as the stiffness error grows (K̂e {label}; 1 ms tolerance)",
-                       "paper": None, "measured": times[-1] - times[0], "detail": f"settling times {detail}",
-                       "holds": bool(faster)})  # fmt: skip
+        claims.append(
+            {
+                "section": "3.4",
+                "claim": f"convergence is faster as the stiffness error grows (K̂e {label}; 1 ms tolerance)",
+                "paper": None,
+                "measured": times[-1] - times[0],
+                "detail": f"settling times {detail}",
+                "holds": bool(faster),
+            }
+        )
     return claims
 
 
@@ -421,20 +536,32 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for config, scenario in keys:
         group = [r for r in rows if configuration_of(r["policy"]) == config and r["scenario"] == scenario]
         seeds = list(dict.fromkeys(r["policy"] for r in group))
-        entry = {"configuration": config, "scenario": scenario, "group": group[0]["group"], "seeds": seeds,
-                 "n_seeds": len(seeds), "n_episodes": len(group),
-                 "interval_over": "seeds" if len(seeds) > 1 else "episodes", "metrics": {}}  # fmt: skip
+        entry = {
+            "configuration": config,
+            "scenario": scenario,
+            "group": group[0]["group"],
+            "seeds": seeds,
+            "n_seeds": len(seeds),
+            "n_episodes": len(group),
+            "interval_over": "seeds" if len(seeds) > 1 else "episodes",
+            "metrics": {},
+        }
         for metric in METRIC_NAMES:
-            per_seed = [np.mean(v) for v in ([r[metric] for r in group if r["policy"] == s and r[metric] is not None] for s in seeds) if v]
+            per_seed = [
+                np.mean(v)
+                for v in ([r[metric] for r in group if r["policy"] == s and r[metric] is not None] for s in seeds)
+                if v
+            ]
             every = [r[metric] for r in group if r[metric] is not None]
             samples = per_seed if len(seeds) > 1 else every
             low, high = bootstrap_interval(samples)
             entry["metrics"][metric] = {
                 "mean": float(np.mean(per_seed)) if per_seed else None,
-                "ci_low": low, "ci_high": high,
+                "ci_low": low,
+                "ci_high": high,
                 "median": float(np.median(every)) if every else None,
                 "per_seed": [float(v) for v in per_seed] if len(seeds) > 1 else None,
-            }  # fmt: skip
+            }
         out.append(entry)
     return out
 
@@ -449,8 +576,9 @@ def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
 PAIRED_BASELINES = ("reaction_compensation", "stable_poles")
 
 
-def paired_comparisons(episodes: list[dict[str, Any]], learned: list[str], baselines=PAIRED_BASELINES,
-                       metric: str = "rms_force_error_N") -> list[dict[str, Any]]:  # fmt: skip
+def paired_comparisons(
+    episodes: list[dict[str, Any]], learned: list[str], baselines=PAIRED_BASELINES, metric: str = "rms_force_error_N"
+) -> list[dict[str, Any]]:
     """Each learned configuration against each baseline on the same episodes (scenario and env seed).
 
     Per (configuration, baseline, scenario): the relative difference of the mean metric,
@@ -473,19 +601,38 @@ def paired_comparisons(episodes: list[dict[str, Any]], learned: list[str], basel
                 reference = by_policy.get(baseline)
                 if not seeds or not reference or baseline == config:
                     continue
-                common = [seed for seed, (v, _) in reference.items() if v is not None
-                          and all(by_policy[p].get(seed, (None,))[0] is not None for p in seeds)]  # fmt: skip
-                entry = {"configuration": config, "baseline": baseline, "scenario": scenario, "metric": metric,
-                         "seeds": seeds, "n_episodes": len(common), "relative_difference": None, "ci_low": None,
-                         "ci_high": None, "wins": 0, "pairs": 0, "terminated": 0}  # fmt: skip
+                common = [
+                    seed
+                    for seed, (v, _) in reference.items()
+                    if v is not None and all(by_policy[p].get(seed, (None,))[0] is not None for p in seeds)
+                ]
+                entry = {
+                    "configuration": config,
+                    "baseline": baseline,
+                    "scenario": scenario,
+                    "metric": metric,
+                    "seeds": seeds,
+                    "n_episodes": len(common),
+                    "relative_difference": None,
+                    "ci_low": None,
+                    "ci_high": None,
+                    "wins": 0,
+                    "pairs": 0,
+                    "terminated": 0,
+                }
                 if common:
                     x = np.array([[by_policy[p][seed][0] for seed in common] for p in seeds])
                     y = np.array([reference[seed][0] for seed in common])
                     terminated = np.array([[by_policy[p][seed][1] for seed in common] for p in seeds])
                     estimate, low, high = paired_relative_difference(x, y)
-                    entry.update(relative_difference=estimate, ci_low=low, ci_high=high,
-                                 wins=int(((x < y) & ~terminated).sum()), pairs=int(x.size),
-                                 terminated=int(terminated.sum()))  # fmt: skip
+                    entry.update(
+                        relative_difference=estimate,
+                        ci_low=low,
+                        ci_high=high,
+                        wins=int(((x < y) & ~terminated).sum()),
+                        pairs=int(x.size),
+                        terminated=int(terminated.sum()),
+                    )
                 out.append(entry)
     return out
 
@@ -495,10 +642,15 @@ def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any
     episodes = [{k: _clean(v) for k, v in r.items() if k != "record"} for r in rows]
     ran = {configuration_of(e["policy"]) for e in episodes}
     learned = [c for c in dict.fromkeys(configuration_of(p["name"]) for p in _learned_policies(config)) if c in ran]
-    return {"config": config, "metric_names": list(METRIC_NAMES), "episodes": episodes,
-            "aggregates": aggregates(episodes), "configurations": configurations(episodes),
-            "paired_comparisons": paired_comparisons(episodes, learned),
-            "paper_claims": paper_claims(rows)}  # fmt: skip
+    return {
+        "config": config,
+        "metric_names": list(METRIC_NAMES),
+        "episodes": episodes,
+        "aggregates": aggregates(episodes),
+        "configurations": configurations(episodes),
+        "paired_comparisons": paired_comparisons(episodes, learned),
+        "paper_claims": paper_claims(rows),
+    }
 
 
 def _cell(v):
@@ -512,23 +664,52 @@ def write_outputs(doc: dict[str, Any], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
     (out / "summary.md").write_text(markdown_report(doc))
-    cols = ["configuration", "policy", "scenario", "group", "seed", "episodes", "stiffness_estimate", "episode_return",
-            *METRIC_NAMES]  # fmt: skip
+    cols = [
+        "configuration",
+        "policy",
+        "scenario",
+        "group",
+        "seed",
+        "episodes",
+        "stiffness_estimate",
+        "episode_return",
+        *METRIC_NAMES,
+    ]
     with open(out / "metrics.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["row", *cols], extrasaction="ignore")
         w.writeheader()
         for e in doc["episodes"]:
-            w.writerow({"row": "episode", "configuration": configuration_of(e["policy"]), "episodes": 1,
-                        **{k: _cell(e.get(k)) for k in cols if k not in ("configuration", "episodes")}})  # fmt: skip
+            w.writerow(
+                {
+                    "row": "episode",
+                    "configuration": configuration_of(e["policy"]),
+                    "episodes": 1,
+                    **{k: _cell(e.get(k)) for k in cols if k not in ("configuration", "episodes")},
+                }
+            )
         for a in doc["aggregates"]:
-            w.writerow({"row": "seed_mean", "configuration": configuration_of(a["policy"]), "policy": a["policy"],
-                        "scenario": a["scenario"], "episodes": a["episodes"],
-                        **{m: _cell(a["metrics"][m]["mean"]) for m in METRIC_NAMES}})  # fmt: skip
+            w.writerow(
+                {
+                    "row": "seed_mean",
+                    "configuration": configuration_of(a["policy"]),
+                    "policy": a["policy"],
+                    "scenario": a["scenario"],
+                    "episodes": a["episodes"],
+                    **{m: _cell(a["metrics"][m]["mean"]) for m in METRIC_NAMES},
+                }
+            )
         for c in doc["configurations"]:
             for stat in ("mean", "ci_low", "ci_high", "median"):
-                w.writerow({"row": f"configuration_{stat}", "configuration": c["configuration"], "scenario": c["scenario"],
-                            "group": c["group"], "episodes": c["n_episodes"],
-                            **{m: _cell(c["metrics"][m][stat]) for m in METRIC_NAMES}})  # fmt: skip
+                w.writerow(
+                    {
+                        "row": f"configuration_{stat}",
+                        "configuration": c["configuration"],
+                        "scenario": c["scenario"],
+                        "group": c["group"],
+                        "episodes": c["n_episodes"],
+                        **{m: _cell(c["metrics"][m][stat]) for m in METRIC_NAMES},
+                    }
+                )
 
 
 def learned_interfaces(doc: dict[str, Any]) -> dict[str, str]:
@@ -555,7 +736,9 @@ def markdown_report(doc: dict[str, Any]) -> str:
         m = c["metrics"][metric]
         out = undefined if m["mean"] is None else _fmt(scale * m["mean"], 3)
         if m["ci_low"] is not None:
-            out += f" [{_fmt(scale * m['ci_low'], 3)}, {_fmt(scale * m['ci_high'], 3)}] · {_fmt(scale * m['median'], 3)}"
+            out += (
+                f" [{_fmt(scale * m['ci_low'], 3)}, {_fmt(scale * m['ci_high'], 3)}] · {_fmt(scale * m['median'], 3)}"
+            )
         ended = round(c["metrics"]["terminated"]["mean"] * c["n_episodes"])
         return out + (f" ✗{ended}/{c['n_episodes']}" if ended else "")
 
@@ -572,8 +755,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
                 elif p["relative_difference"] is None:
                     row.append("no common contact")
                 else:
-                    interval = ("" if p["ci_low"] is None
-                                else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]")  # fmt: skip
+                    interval = "" if p["ci_low"] is None else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]"
                     ended = f" ✗{p['terminated']}/{p['pairs']}" if p["terminated"] else ""
                     row.append(f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}")
             out.append(f"| {scenario} | " + " | ".join(row) + " |")
@@ -582,39 +764,70 @@ def markdown_report(doc: dict[str, Any]) -> str:
     def table(metric: str, scale: float, undefined: str) -> list[str]:
         out = ["| scenario | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
         for scenario in scenarios:
-            out.append(f"| {scenario} | " + " | ".join(text(cell[n, scenario], metric, scale, undefined)
-                                                       if (n, scenario) in cell else "–" for n in names) + " |")  # fmt: skip
+            out.append(
+                f"| {scenario} | "
+                + " | ".join(
+                    text(cell[n, scenario], metric, scale, undefined) if (n, scenario) in cell else "–" for n in names
+                )
+                + " |"
+            )
         return out
 
     interfaces = learned_interfaces(doc)
-    legend = (["What an action of each learned configuration sets:", "",
-               *(f"- `{name}`: {action}" for name, action in interfaces.items()), ""] if interfaces else [])
+    legend = (
+        [
+            "What an action of each learned configuration sets:",
+            "",
+            *(f"- `{name}`: {action}" for name, action in interfaces.items()),
+            "",
+        ]
+        if interfaces
+        else []
+    )
     paired = []
     for baseline in PAIRED_BASELINES:
         entries = [p for p in doc.get("paired_comparisons", []) if p["baseline"] == baseline]
         if entries:
-            paired += [f"RMS force error of each learned configuration against `{baseline}` on the same episodes: "
-                       "(learned − baseline) / baseline, negative where the learned error is lower [95 % bootstrap "
-                       "interval over seeds and episodes] · in how many (seed, episode) pairs the learned error is "
-                       "lower (a terminated learned episode is no win; ✗k/n: k terminated); no common contact: "
-                       "one side sensed none.", "", *paired_table(entries), ""]  # fmt: skip
-    lines = ["RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
-             "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
-             "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
-             "policy with a stiffness estimate).", "", *table("rms_force_error_N", 1.0, "no contact"), "",
-             *legend,
-             *paired,
-             "RMS tangential error (mm), the reference error along the wall from contact on (the whole "
-             "episode where contact never came): the same statistics.", "",
-             *table("rms_tangential_error_m", 1000.0, "–")]  # fmt: skip
+            paired += [
+                (
+                    f"RMS force error of each learned configuration against `{baseline}` on the same episodes: "
+                    "(learned − baseline) / baseline, negative where the learned error is lower [95 % bootstrap "
+                    "interval over seeds and episodes] · in how many (seed, episode) pairs the learned error is "
+                    "lower (a terminated learned episode is no win; ✗k/n: k terminated); no common contact: "
+                    "one side sensed none."
+                ),
+                "",
+                *paired_table(entries),
+                "",
+            ]
+    lines = [
+        (
+            "RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
+            "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
+            "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
+            "policy with a stiffness estimate)."
+        ),
+        "",
+        *table("rms_force_error_N", 1.0, "no contact"),
+        "",
+        *legend,
+        *paired,
+        (
+            "RMS tangential error (mm), the reference error along the wall from contact on (the whole "
+            "episode where contact never came): the same statistics."
+        ),
+        "",
+        *table("rms_tangential_error_m", 1000.0, "–"),
+    ]
     if doc["paper_claims"]:
         lines += ["", "| § | claim | paper | measured | holds | detail |", "|---|---|---|---|---|---|"]
         for c in doc["paper_claims"]:
             paper = "–" if c["paper"] is None else f"{c['paper']:g}"
             measured = "–" if c["measured"] is None else f"{c['measured']:.4g}"
             detail = c["detail"].replace("|", "\\|")  # a literal | would end the Markdown cell
-            lines.append(f"| {c['section']} | {c['claim']} | {paper} | {measured} | {'yes' if c['holds'] else 'no'} | "
-                         f"{detail} |")  # fmt: skip
+            lines.append(
+                f"| {c['section']} | {c['claim']} | {paper} | {measured} | {'yes' if c['holds'] else 'no'} | {detail} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -628,12 +841,23 @@ def print_report(doc: dict[str, Any]) -> None:
     from rich.table import Table
 
     console = Console(width=max(200, Console().width))
-    table = Table(title="ContactForce-v0 benchmark: mean over seeds [95 % bootstrap interval over seeds, or over "
-                  "episodes for a single policy] · median over episodes", show_lines=False)  # fmt: skip
-    for col, justify in (("scenario", "left"), ("configuration", "left"), ("seeds×eps", "right"),
-                         ("RMS force error (N)", "right"), ("median", "right"), ("overshoot (%)", "right"),
-                         ("|ef| at tc+1 s (N)", "right"), ("RMS tangential (m)", "right"), ("peak torque (N m)", "right"),
-                         ("terminated", "right")):  # fmt: skip
+    table = Table(
+        title="ContactForce-v0 benchmark: mean over seeds [95 % bootstrap interval over seeds, or over "
+        "episodes for a single policy] · median over episodes",
+        show_lines=False,
+    )
+    for col, justify in (
+        ("scenario", "left"),
+        ("configuration", "left"),
+        ("seeds×eps", "right"),
+        ("RMS force error (N)", "right"),
+        ("median", "right"),
+        ("overshoot (%)", "right"),
+        ("|ef| at tc+1 s (N)", "right"),
+        ("RMS tangential (m)", "right"),
+        ("peak torque (N m)", "right"),
+        ("terminated", "right"),
+    ):
         table.add_column(col, justify=justify, no_wrap=col in ("scenario", "configuration"))
     last = None
     for c in sorted(doc["configurations"], key=lambda c: (c["scenario"], c["configuration"])):
@@ -643,10 +867,18 @@ def print_report(doc: dict[str, Any]) -> None:
         m = c["metrics"]
         rms = m["rms_force_error_N"]
         interval = "" if rms["ci_low"] is None else f" [{_fmt(rms['ci_low'], 3)}, {_fmt(rms['ci_high'], 3)}]"
-        table.add_row(c["scenario"], c["configuration"], f"{c['n_seeds']}×{c['n_episodes'] // c['n_seeds']}",
-                      _fmt(rms["mean"]) + interval, _fmt(rms["median"]), _fmt(m["overshoot_pct"]["mean"]),
-                      _fmt(m["force_error_1s_N"]["mean"]), _fmt(m["rms_tangential_error_m"]["mean"]),
-                      _fmt(m["peak_torque_Nm"]["mean"]), _fmt(m["terminated"]["mean"], 2))  # fmt: skip
+        table.add_row(
+            c["scenario"],
+            c["configuration"],
+            f"{c['n_seeds']}×{c['n_episodes'] // c['n_seeds']}",
+            _fmt(rms["mean"]) + interval,
+            _fmt(rms["median"]),
+            _fmt(m["overshoot_pct"]["mean"]),
+            _fmt(m["force_error_1s_N"]["mean"]),
+            _fmt(m["rms_tangential_error_m"]["mean"]),
+            _fmt(m["peak_torque_Nm"]["mean"]),
+            _fmt(m["terminated"]["mean"], 2),
+        )
     console.print(table)
     for name, action in learned_interfaces(doc).items():
         console.print(f"[bold]{name}[/]: {action}", highlight=False)
@@ -658,8 +890,9 @@ def print_report(doc: dict[str, Any]) -> None:
     for c in doc["paper_claims"]:
         paper = "–" if c["paper"] is None else f"{c['paper']:g}"
         measured = "–" if c["measured"] is None else f"{c['measured']:.4g}"
-        claims.add_row(c["section"], c["claim"], paper, measured, "[green]yes[/]" if c["holds"] else "[red]no[/]",
-                       c["detail"])  # fmt: skip
+        claims.add_row(
+            c["section"], c["claim"], paper, measured, "[green]yes[/]" if c["holds"] else "[red]no[/]", c["detail"]
+        )
     console.print(claims)
 
 
@@ -670,8 +903,9 @@ def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> d
     scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds))
     rows = run_benchmark(specs, [scenario])
     # the specs without the model's path (no machine's absolute path in the run's evaluation.json)
-    policies = [{"name": s.name, "kind": s.kind, "params": {k: v for k, v in s.params.items() if k != "path"}}
-                for s in specs]  # fmt: skip
+    policies = [
+        {"name": s.name, "kind": s.kind, "params": {k: v for k, v in s.params.items() if k != "path"}} for s in specs
+    ]
     doc = summary(rows, {"scenario": env_kwargs, "seeds": list(scenario.seeds), "policies": policies})
     print_report(doc)
     return doc

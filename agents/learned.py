@@ -52,8 +52,14 @@ class LearnedPolicy(Policy):
             ``episode_start`` True where an episode begins (a ``state`` of None starts every row).
     """
 
-    def __init__(self, model, obs_normalizer=None, env_kwargs: dict[str, Any] | None = None, name: str = "learned",
-                 frame_stack: int = 1):
+    def __init__(
+        self,
+        model,
+        obs_normalizer=None,
+        env_kwargs: dict[str, Any] | None = None,
+        name: str = "learned",
+        frame_stack: int = 1,
+    ):
         self.model = model
         self.obs_normalizer = obs_normalizer
         self._env_kwargs = dict(env_kwargs or {})
@@ -71,7 +77,7 @@ class LearnedPolicy(Policy):
             stack = np.roll(state, -rows.shape[1], axis=1)
             if episode_start is not None:
                 stack[np.asarray(episode_start, dtype=bool).reshape(-1)] = 0.0
-        stack[:, -rows.shape[1]:] = rows
+        stack[:, -rows.shape[1] :] = rows
         return stack
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
@@ -118,14 +124,21 @@ def _load_stats(path: Path):
         with open(path, "rb") as fh:
             stats = pickle.load(fh)
     except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
-        raise ValueError(f"VecNormalize statistics file {path} is corrupt or not a VecNormalize pickle: {err}") from None
+        raise ValueError(
+            f"VecNormalize statistics file {path} is corrupt or not a VecNormalize pickle: {err}"
+        ) from None
     if not hasattr(stats, "normalize_obs"):
         raise ValueError(f"{path} does not hold VecNormalize statistics (got {type(stats).__name__})")
     return stats
 
 
-def load_agent(path: str | Path, algo: str | None = None, name: str | None = None, best: bool = True,
-               env_kwargs: dict[str, Any] | None = None) -> LearnedPolicy:
+def load_agent(
+    path: str | Path,
+    algo: str | None = None,
+    name: str | None = None,
+    best: bool = True,
+    env_kwargs: dict[str, Any] | None = None,
+) -> LearnedPolicy:
     """Load a trained agent as a policy.
 
     Args:
@@ -185,8 +198,9 @@ def load_agent(path: str | Path, algo: str | None = None, name: str | None = Non
             UserWarning,
             stacklevel=2,
         )
-    return LearnedPolicy(model, stats, env_kwargs, name=name or meta.get("name") or folder.name,
-                         frame_stack=meta.get("frame_stack", 1))
+    return LearnedPolicy(
+        model, stats, env_kwargs, name=name or meta.get("name") or folder.name, frame_stack=meta.get("frame_stack", 1)
+    )
 
 
 def _read_meta(folder: Path) -> dict[str, Any]:

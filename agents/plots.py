@@ -8,10 +8,10 @@ from typing import Any
 import matplotlib
 
 matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
+import matplotlib.pyplot as plt
+import numpy as np
 
-from .evaluation import configuration_of  # noqa: E402
+from .evaluation import configuration_of
 
 #: line style per baseline; learned agents get thin solid lines in other colours
 STYLES = {
@@ -110,8 +110,15 @@ def plot_tracking_force(rows, out: Path) -> Path:
     n = max(1, len(recs))
     cols = 1 if n < 4 else 3
     nrows = -(-n // cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8), sharex=True, sharey=True,
-                             squeeze=False, layout="constrained")  # fmt: skip
+    fig, axes = plt.subplots(
+        nrows,
+        cols,
+        figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8),
+        sharex=True,
+        sharey=True,
+        squeeze=False,
+        layout="constrained",
+    )
     for ax, (policy, rec) in zip(axes.flat, recs.items()):
         st = _style(policy, order)
         ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7)
@@ -145,8 +152,13 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
         rec = r["record"]
         # the colour runs blue (underestimate) to red (overestimate); small errors get thick dashes
         style = dict(ls="--", lw=2.2) if abs(err) < 0.15 else dict(ls="-", lw=1.4)
-        ax.plot(rec["time"], rec["force"], color=cmap(0.5 + 0.5 * np.sign(err) * (0.35 + abs(err))), **style,
-                label=f"K̂e {100 * err:+.0f} % ({r['stiffness_estimate']:g} N/m)")  # fmt: skip
+        ax.plot(
+            rec["time"],
+            rec["force"],
+            color=cmap(0.5 + 0.5 * np.sign(err) * (0.35 + abs(err))),
+            **style,
+            label=f"K̂e {100 * err:+.0f} % ({r['stiffness_estimate']:g} N/m)",
+        )
         tc = r["contact_time_s"] if tc is None else tc
     if nominal is not None:
         ax.plot(nominal["time"], nominal["force"], color="k", lw=2.0, label="exact K̂e (150 N/m)")
@@ -156,8 +168,11 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
     if tc is not None:
         ax.set_xlim(tc, tc + 0.3)
     name = STYLES.get(policy, {}).get("label", policy).split(" (")[0]
-    ax.set(title=f"Sensitivity of {name} to its stiffness estimate (Fig. 7), 0.3 s after contact",
-           xlabel="time (s)", ylabel="normal force f (N)")  # fmt: skip
+    ax.set(
+        title=f"Sensitivity of {name} to its stiffness estimate (Fig. 7), 0.3 s after contact",
+        xlabel="time (s)",
+        ylabel="normal force f (N)",
+    )
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, ncol=2)
     return _save(fig, out, "sensitivity.png")
@@ -169,15 +184,26 @@ def plot_randomized(rows, out: Path) -> Path:
     groups = [g for g in ("randomized", "randomized_ood") if any(r["group"] == g for r in rows)]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     width = 0.8 / max(1, len(groups))
-    for ax, metric, label in zip(axes, ("rms_force_error_N", "overshoot_pct"), ("RMS force error (N)", "overshoot (%)")):
+    for ax, metric, label in zip(
+        axes, ("rms_force_error_N", "overshoot_pct"), ("RMS force error (N)", "overshoot (%)")
+    ):
         for gi, group in enumerate(groups):
             for pi, policy in enumerate(order):
-                vals = [r[metric] for r in rows if r["group"] == group and r["policy"] == policy and r[metric] is not None]
+                vals = [
+                    r[metric] for r in rows if r["group"] == group and r["policy"] == policy and r[metric] is not None
+                ]
                 if not vals:
                     continue
                 x = pi + (gi - (len(groups) - 1) / 2) * width
-                ax.bar(x, np.mean(vals), width * 0.9, color=_style(policy, order)["color"],
-                       alpha=1.0 if gi == 0 else 0.45, edgecolor="k", lw=0.5)  # fmt: skip
+                ax.bar(
+                    x,
+                    np.mean(vals),
+                    width * 0.9,
+                    color=_style(policy, order)["color"],
+                    alpha=1.0 if gi == 0 else 0.45,
+                    edgecolor="k",
+                    lw=0.5,
+                )
                 ax.plot(np.full(len(vals), x), vals, "k.", ms=3, alpha=0.6)
         ax.set_xticks(range(len(order)), [p.replace("_", " ") for p in order], fontsize=8, rotation=40, ha="right")
         ax.set_ylabel(label)
@@ -205,7 +231,9 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
         n = np.array([np.cos(angle), np.sin(angle)])
         t = np.array([-n[1], n[0]])
         line = np.asarray(NOMINAL_WALL_POINT) + np.outer(np.linspace(-0.5, 0.5, 2), t)
-        path_ax.plot(line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6, label=f"wall, normal at {angle:+.1f} rad")
+        path_ax.plot(
+            line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6, label=f"wall, normal at {angle:+.1f} rad"
+        )
         for policy, rec in recs.items():
             if policy == "position_only":
                 continue
@@ -217,8 +245,14 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
             force_ax.plot(rec["time"], rec["force"], **st)
             _mark_end(force_ax, rec, rec["time"], rec["force"], st["color"])
         ref = next(iter(recs.values()))
-        path_ax.plot(ref["position_desired"][:, 0], ref["position_desired"][:, 1], "k+", ms=8, markevery=max(1, len(ref["time"]) // 30),
-                     label="reference")  # fmt: skip
+        path_ax.plot(
+            ref["position_desired"][:, 0],
+            ref["position_desired"][:, 1],
+            "k+",
+            ms=8,
+            markevery=max(1, len(ref["time"]) // 30),
+            label="reference",
+        )
         force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7, label="desired normal force")
         path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)")
         path_ax.set_aspect("equal", adjustable="datalim")  # true geometry, the panel filled
@@ -234,8 +268,16 @@ def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
 
 
 #: the upright scenarios of the paired figure, top to bottom
-PAIRED_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
-                    "torque_limited_tracking", "sensor_regulation", "sensor_tracking")  # fmt: skip
+PAIRED_SCENARIOS = (
+    "regulation",
+    "tracking",
+    "randomized",
+    "randomized_ood",
+    "torque_limited_regulation",
+    "torque_limited_tracking",
+    "sensor_regulation",
+    "sensor_tracking",
+)
 
 
 def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
@@ -248,8 +290,14 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         return None
     configs = sorted({p["configuration"] for p in paired})
     cell = {(p["configuration"], p["baseline"], p["scenario"]): p for p in paired}
-    fig, axes = plt.subplots(1, len(baselines), figsize=(6.2 * len(baselines), 0.55 * len(scenarios) + 2.2),
-                             sharey=True, layout="constrained", squeeze=False)  # fmt: skip
+    fig, axes = plt.subplots(
+        1,
+        len(baselines),
+        figsize=(6.2 * len(baselines), 0.55 * len(scenarios) + 2.2),
+        sharey=True,
+        layout="constrained",
+        squeeze=False,
+    )
     step = 0.8 / len(configs)
     handles = {}
     for ax, baseline in zip(axes[0], baselines):
@@ -266,8 +314,15 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         for si, scenario in enumerate(scenarios):
             entries = [cell[c, baseline, scenario] for c in configs if (c, baseline, scenario) in cell]
             if entries and all(p["relative_difference"] is None for p in entries):
-                ax.text(0.0, si, f"no common contact with {baseline.replace('_', ' ')}", ha="center", va="center",
-                        fontsize=7, color="0.4")  # fmt: skip
+                ax.text(
+                    0.0,
+                    si,
+                    f"no common contact with {baseline.replace('_', ' ')}",
+                    ha="center",
+                    va="center",
+                    fontsize=7,
+                    color="0.4",
+                )
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xscale("symlog", linthresh=10.0)  # a few per cent and the from-scratch agents' hundreds
         low, high = ax.get_xlim()
@@ -279,8 +334,11 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     axes[0, 0].invert_yaxis()
     labels = [c for c in configs if c in handles]
     fig.legend([handles[c] for c in labels], labels, fontsize=8, loc="outside lower center", ncol=max(1, len(labels)))
-    fig.suptitle("Learned against analytic on the same episodes: below 0 the learned error is lower "
-                 "(95 % interval over seeds and walls)", fontsize=10)  # fmt: skip
+    fig.suptitle(
+        "Learned against analytic on the same episodes: below 0 the learned error is lower "
+        "(95 % interval over seeds and walls)",
+        fontsize=10,
+    )
     return _save(fig, out, "paired.png")
 
 
@@ -353,7 +411,9 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
             continue
         conf = yaml.safe_load((run / "config.yml").read_text())
         key = json.dumps([conf["conditions"], conf["validation_episodes"]], sort_keys=True)
-        scores[config] = by_episodes[key] if key in by_episodes else by_episodes.setdefault(key, baseline_validation(run))
+        scores[config] = (
+            by_episodes[key] if key in by_episodes else by_episodes.setdefault(key, baseline_validation(run))
+        )
     fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False)
     for row, (config, seeds) in zip(axes, sorted(curves.items())):
         color = LEARNED_COLORS[sorted(curves).index(config) % len(LEARNED_COLORS)]
@@ -371,6 +431,8 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
         row[0].set_yscale("log")
         row[0].legend(fontsize=8)
         row[0].set_title(f"{config} (thin: each seed)")
-    fig.suptitle("Training curves: the benchmark's metrics on validation seeds of every condition\n"
-                 f"(a terminated episode counts as {TERMINATED_RMS:g} N)")
+    fig.suptitle(
+        "Training curves: the benchmark's metrics on validation seeds of every condition\n"
+        f"(a terminated episode counts as {TERMINATED_RMS:g} N)"
+    )
     return _save(fig, out, "training_curves.png")

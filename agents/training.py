@@ -34,35 +34,81 @@ from typing import Any
 import numpy as np
 import yaml
 
-from .learned import (AGENT_FILE, BEST_MODEL_FILE, BEST_STATS_FILE, MODEL_FILE, STATS_FILE, algorithm_class,
-                      check_frame_stack)
+from .learned import (
+    AGENT_FILE,
+    BEST_MODEL_FILE,
+    BEST_STATS_FILE,
+    MODEL_FILE,
+    STATS_FILE,
+    algorithm_class,
+    check_frame_stack,
+)
 
 ENV_ID = "ContactForce-v0"
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
-NON_ALGO_KEYS = ("n_timesteps", "policy", "normalize", "n_envs", "env_kwargs", "noise_type", "noise_std",
-                 "initial_action", "frame_stack")  # fmt: skip
+NON_ALGO_KEYS = (
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "n_envs",
+    "env_kwargs",
+    "noise_type",
+    "noise_std",
+    "initial_action",
+    "frame_stack",
+)
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
 #: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
-INTERFACE_KWARGS = ("action_mode", "frame_skip", "residual_base", "residual_scale", "gains_parametrization",
-                    "torque_base", "torque_scale", "stiffness_estimate", "observe_loop",
-                    "gains_integral", "gains_stiffness_margin", "decide_at_contact", "residual_contact_scale",
-                    "poles_base_action")  # fmt: skip
+INTERFACE_KWARGS = (
+    "action_mode",
+    "frame_skip",
+    "residual_base",
+    "residual_scale",
+    "gains_parametrization",
+    "torque_base",
+    "torque_scale",
+    "stiffness_estimate",
+    "observe_loop",
+    "gains_integral",
+    "gains_stiffness_margin",
+    "decide_at_contact",
+    "residual_contact_scale",
+    "poles_base_action",
+)
 PACKAGES = ("rcforce_gym", "gymnasium", "mujoco", "numba", "numpy", "stable_baselines3", "torch")
 #: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
-TRAIN_RANDOMIZATION = {"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "force_target": (10.0, 20.0),
-                       "force_noise_std": (0.0, 0.05), "start_offset": 0.05}  # fmt: skip
+TRAIN_RANDOMIZATION = {
+    "wall_position": (1.1, 1.25),
+    "wall_stiffness": (50.0, 600.0),
+    "force_target": (10.0, 20.0),
+    "force_noise_std": (0.0, 0.05),
+    "start_offset": 0.05,
+}
 #: the realistic sensor loop, randomized around the evaluation's (agents.evaluation.REALISTIC_SENSOR)
-SENSOR_RANDOMIZATION = {**TRAIN_RANDOMIZATION, "sensor_delay": (0, 2), "force_filter_hz": (100.0, 1000.0),
-                        "force_noise_std": (0.0, 0.1), "force_bias": (-0.02, 0.02)}  # fmt: skip
+SENSOR_RANDOMIZATION = {
+    **TRAIN_RANDOMIZATION,
+    "sensor_delay": (0, 2),
+    "force_filter_hz": (100.0, 1000.0),
+    "force_noise_std": (0.0, 0.1),
+    "force_bias": (-0.02, 0.02),
+}
 #: training conditions: (name, share of the envs, env arguments)
 CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
     "all": [
         ("regulation", 0.3, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION}),
         ("tracking", 0.3, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION}),
-        ("torque_limited_regulation", 0.1, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
+        (
+            "torque_limited_regulation",
+            0.1,
+            {"task": "regulation", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0},
+        ),
         ("torque_limited_tracking", 0.1, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
-        ("sensor_regulation", 0.1, {"task": "regulation", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
+        (
+            "sensor_regulation",
+            0.1,
+            {"task": "regulation", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0},
+        ),
         ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
     ],
 }
@@ -160,8 +206,10 @@ def set_initial_action(model, action) -> None:
     head = getattr(model.policy, "action_net", None)
     n = model.action_space.shape[0]
     if head is None or not hasattr(head, "bias") or head.bias is None or head.bias.shape != (n,):
-        raise ValueError(f"initial_action needs a Gaussian actor-critic (PPO, A2C) with a {n}-action head, "
-                         f"not {type(model).__name__}")  # fmt: skip
+        raise ValueError(
+            f"initial_action needs a Gaussian actor-critic (PPO, A2C) with a {n}-action head, "
+            f"not {type(model).__name__}"
+        )
     a = check_initial_action(action, n)
     import torch
 
@@ -185,8 +233,10 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
     per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
     known = {c for parts in CONDITIONS.values() for c, _, _ in parts}  # the task names among them
     if set(per_condition) - known:
-        raise ValueError(f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
-                         f"(valid: {sorted(known)})")  # fmt: skip
+        raise ValueError(
+            f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
+            f"(valid: {sorted(known)})"
+        )
     for c, kw in cfg.condition_overrides.items():
         per_condition.setdefault(c, {}).update(kw)
     # the budget and the env count live at the top of the resolved config only (no stale copies)
@@ -201,7 +251,9 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
         parts = CONDITIONS[cfg.conditions]
     unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
     if unknown:
-        raise ValueError(f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})")
+        raise ValueError(
+            f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})"
+        )
     parts = [(c, share, {**kw, **per_condition.get(c, {})}) for c, share, kw in parts]
     scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
     name = cfg.name or f"{cfg.algo}_{cfg.action_mode}_{scope}_s{cfg.seed}"
@@ -236,9 +288,16 @@ def git_commit() -> str | None:
     """The repository's commit (with "+dirty" if the tree has changes), or None outside a checkout."""
     root = Path(__file__).resolve().parents[1]
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=root, capture_output=True,
-                               text=True, check=True).stdout.strip()  # fmt: skip
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
         return sha + ("+dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return None
@@ -250,7 +309,9 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
     kwargs = {**interface, **condition}
     rate = float(condition.get("control_frequency", 1000.0))
     if "frame_skip" in interface:
-        kwargs["frame_skip"] = max(1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0))))
+        kwargs["frame_skip"] = max(
+            1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0)))
+        )
     return kwargs
 
 
@@ -281,8 +342,13 @@ def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: b
     venv.seed(seed)
     venv = VecMonitor(venv)
     if normalize:
-        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training,
-                            gamma=float(conf["hyperparams"].get("gamma", 0.99)))  # fmt: skip
+        venv = VecNormalize(
+            venv,
+            norm_obs=True,
+            norm_reward=training,
+            training=training,
+            gamma=float(conf["hyperparams"].get("gamma", 0.99)),
+        )
     frame_stack = check_frame_stack(conf["hyperparams"].get("frame_stack", 1))
     if frame_stack > 1:
         venv = VecFrameStack(venv, frame_stack)
@@ -325,9 +391,14 @@ def baseline_validation(run: str | Path, names=REFERENCE_BASELINES) -> dict[str,
 def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
     """score: the mean RMS force error (N; a terminated episode, or one without contact, counts as
     TERMINATED_RMS); the termination rate; the mean return."""
-    rms = [TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows]
-    return {"score": float(np.mean(rms)), "terminated": float(np.mean([r["terminated"] for r in rows])),
-            "episode_return": float(np.mean([r["episode_return"] for r in rows]))}  # fmt: skip
+    rms = [
+        TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows
+    ]
+    return {
+        "score": float(np.mean(rms)),
+        "terminated": float(np.mean([r["terminated"] for r in rows])),
+        "episode_return": float(np.mean([r["episode_return"] for r in rows])),
+    }
 
 
 def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
@@ -404,10 +475,16 @@ def train(cfg: TrainConfig) -> Path:
             self.last = self.num_timesteps
             began = time.time()
             # the live statistics: they do not move while the validation runs
-            policy = LearnedPolicy(self.model, self.model.get_vec_normalize_env(), conf["env_kwargs"], name="candidate",
-                                   frame_stack=frame_stack)  # fmt: skip
-            spec = PolicySpec("candidate", "object", {"policy": policy, "env_kwargs": conf["env_kwargs"],
-                                                      "mode": cfg.action_mode})  # fmt: skip
+            policy = LearnedPolicy(
+                self.model,
+                self.model.get_vec_normalize_env(),
+                conf["env_kwargs"],
+                name="candidate",
+                frame_stack=frame_stack,
+            )
+            spec = PolicySpec(
+                "candidate", "object", {"policy": policy, "env_kwargs": conf["env_kwargs"], "mode": cfg.action_mode}
+            )
             score = validation_score(run_benchmark([spec], scenarios, progress=False))
             self.seconds = time.time() - began
             row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - start, 1), **score}
@@ -424,8 +501,15 @@ def train(cfg: TrainConfig) -> Path:
 
     validate = Validate()
     algo_cls = algorithm_class(conf["algo"])
-    model = algo_cls(hp.get("policy", "MlpPolicy"), venv, seed=conf["seed"], device="cpu", verbose=0,
-                     tensorboard_log=str(run / "tb"), **_algo_kwargs(hp, venv.action_space.shape[0]))  # fmt: skip
+    model = algo_cls(
+        hp.get("policy", "MlpPolicy"),
+        venv,
+        seed=conf["seed"],
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(run / "tb"),
+        **_algo_kwargs(hp, venv.action_space.shape[0]),
+    )
     if hp.get("initial_action") is not None:
         set_initial_action(model, hp["initial_action"])
     model.learn(total_timesteps=conf["timesteps"], callback=validate, progress_bar=cfg.progress_bar)

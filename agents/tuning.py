@@ -37,6 +37,8 @@ from rcforce_gym.rollout import BatchMember, evaluate_batch
 PAPER_PAIR = (0.001, 0.7)
 CF_GRID = tuple(np.logspace(-5, -1, 17))
 CI_GRID = tuple(np.logspace(-4, 0, 17))
+
+
 #: parallel's stability limit on CI (m/(N s)) at the nominal stiffness, for the report
 def parallel_ci_bound(cf: float, stiffness: float = 150.0, ka: float = 1.0, kv: float = 20.0) -> float:
     """CI below which ka s³ + kv s² + kp(1 + ke CF) s + kp ke CI is Hurwitz (m/(N s))."""
@@ -77,7 +79,10 @@ def tune(policy: str = "parallel", progress: bool = True, grid: dict | None = No
     with tqdm(total=len(pairs), desc=f"{policy} grid", disable=not progress) as bar:
         results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, members, progress=bar.update)
     keys = ("overshoot_pct", "force_error_1s_N", "settling_time_s", "terminated")
-    rows = [{**kw, "objective": objective(r[0].metrics), **{k: r[0].metrics[k] for k in keys}} for kw, r in zip(pairs, results)]
+    rows = [
+        {**kw, "objective": objective(r[0].metrics), **{k: r[0].metrics[k] for k in keys}}
+        for kw, r in zip(pairs, results)
+    ]
     return sorted(rows, key=lambda r: r["objective"])
 
 
@@ -97,12 +102,16 @@ def write_csv(rows: list[dict], path: str) -> None:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
         w.writeheader()
         for r in rows:
-            w.writerow({k: ("" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v) for k, v in r.items()})
+            w.writerow(
+                {k: ("" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v) for k, v in r.items()}
+            )
 
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--policy", choices=sorted(GRIDS), default="parallel", help="the controller to tune (default: parallel)")
+    ap.add_argument(
+        "--policy", choices=sorted(GRIDS), default="parallel", help="the controller to tune (default: parallel)"
+    )
     ap.add_argument("--out", default=None, help="CSV of the grid (default: agents/tuning_grids/POLICY.csv)")
     args = ap.parse_args(argv)
     out = args.out or f"agents/tuning_grids/{args.policy}.csv"
@@ -111,12 +120,16 @@ def main(argv=None) -> None:
     write_csv(rows, out)
     best = rows[0]
     gains = ", ".join(f"{k} = {best[k]:.3g}" for k in GRIDS[args.policy])
-    print(f"best {args.policy}: {gains}: objective {best['objective']:.4f}, overshoot {best['overshoot_pct']:.2f} %, "
-          f"|ef|(tc+1 s) {best['force_error_1s_N']:.4f} N")
+    print(
+        f"best {args.policy}: {gains}: objective {best['objective']:.4f}, overshoot {best['overshoot_pct']:.2f} %, "
+        f"|ef|(tc+1 s) {best['force_error_1s_N']:.4f} N"
+    )
     if args.policy == "parallel":
         paper = score(PAPER_PAIR)
-        print(f"paper's pair read as (CF, CI) = {PAPER_PAIR}: objective {paper['objective']}, terminated "
-              f"{bool(paper['terminated'])}; CI bound at CF = 0.001: {parallel_ci_bound(0.001):.3f} m/(N s)")
+        print(
+            f"paper's pair read as (CF, CI) = {PAPER_PAIR}: objective {paper['objective']}, terminated "
+            f"{bool(paper['terminated'])}; CI bound at CF = 0.001: {parallel_ci_bound(0.001):.3f} m/(N s)"
+        )
     print(f"grid written to {out}")
 
 

@@ -46,8 +46,10 @@ def free_motion_deviation(record) -> float:
 def run_setting(integrator: str, step_ms: float) -> dict:
     """One integrator and physics step: RC at the three K̂e and the free-motion run."""
     kwargs = {"task": "regulation", "integrator": integrator, "physics_timestep": step_ms / 1000.0, **ENV_KWARGS}
-    members = [BatchMember(lambda env, e=e: ReactionCompensation(env, stiffness_estimate=NOMINAL_KE * (1 + e)), [0])
-               for e in STIFFNESS_ERRORS]  # fmt: skip
+    members = [
+        BatchMember(lambda env, e=e: ReactionCompensation(env, stiffness_estimate=NOMINAL_KE * (1 + e)), [0])
+        for e in STIFFNESS_ERRORS
+    ]
     members.append(BatchMember(PositionOnly, [0]))
     results = evaluate_batch(kwargs, members, nthread=1)
     row = {"integrator": integrator, "step_ms": step_ms}
@@ -77,9 +79,13 @@ def main(argv=None) -> None:
         writer.writeheader()
         writer.writerows(rows)
     labels = [f"{round(100 * e):+d} %" for e in STIFFNESS_ERRORS]
-    print("| integrator | step (ms) | " + " | ".join(f"overshoot K̂e {lab}" for lab in labels)
-          + " | " + " | ".join(f"settling K̂e {lab} (s)" for lab in labels)
-          + " | largest overshoot error (points) | free motion (mm) |")  # fmt: skip
+    print(
+        "| integrator | step (ms) | "
+        + " | ".join(f"overshoot K̂e {lab}" for lab in labels)
+        + " | "
+        + " | ".join(f"settling K̂e {lab} (s)" for lab in labels)
+        + " | largest overshoot error (points) | free motion (mm) |"
+    )
     print("|---" * (4 + 2 * len(labels)) + "|")
 
     def line(row, name):

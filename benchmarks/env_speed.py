@@ -106,8 +106,10 @@ def main(argv=None) -> dict:
         for frame_skip in (1, 10):
             sps = single_env(gym.make("ContactForce-v0", action_mode=mode, frame_skip=frame_skip), sec)
             res["single"][f"{mode}_fs{frame_skip}"] = sps
-            print(f"single env {mode:8s} frame_skip {frame_skip:2d}: {sps:9.0f} steps/s = {sps / reacher:6.2f} x Reacher-v5"
-                  f" ({sps * frame_skip:8.0f} control steps/s)")  # fmt: skip
+            print(
+                f"single env {mode:8s} frame_skip {frame_skip:2d}: {sps:9.0f} steps/s = {sps / reacher:6.2f} x Reacher-v5"
+                f" ({sps * frame_skip:8.0f} control steps/s)"
+            )
 
     res["vector"] = {}
     for nthread in (1, 2):
@@ -116,7 +118,9 @@ def main(argv=None) -> dict:
             sps = vector_env(envs, sec, 2)
             envs.close()
             res["vector"][f"n{n}_t{nthread}"] = sps
-            print(f"vector env N = {n:4d}, {nthread} thread(s): {sps:9.0f} env steps/s = {sps / reacher:6.2f} x Reacher-v5")
+            print(
+                f"vector env N = {n:4d}, {nthread} thread(s): {sps:9.0f} env steps/s = {sps / reacher:6.2f} x Reacher-v5"
+            )
 
     res["sync"] = {}
     for n in (16, 64):
@@ -125,8 +129,10 @@ def main(argv=None) -> dict:
         envs.close()
         res["sync"][f"n{n}"] = sps
         native = res["vector"][f"n{n}_t2"]
-        print(f"SyncVectorEnv over {n:3d} single envs: {sps:9.0f} env steps/s = {sps / reacher:6.2f} x Reacher-v5; "
-              f"the native vector env is {native / sps:5.1f} x faster")  # fmt: skip
+        print(
+            f"SyncVectorEnv over {n:3d} single envs: {sps:9.0f} env steps/s = {sps / reacher:6.2f} x Reacher-v5; "
+            f"the native vector env is {native / sps:5.1f} x faster"
+        )
 
     venv = ContactForceSB3VecEnv(64)
     res["sb3_n64"] = vector_env(venv, sec, 2)
@@ -134,8 +140,10 @@ def main(argv=None) -> dict:
 
     res["ceiling"] = {f"t{t}": physics_ceiling(256, t, sec) for t in (1, 2)}
     for t, sps in res["ceiling"].items():
-        print(f"physics ceiling (MuJoCo batch stepping alone, N = 256, {t[1:]} thread(s)): {sps:9.0f} sim steps/s "
-              f"= {sps / reacher:6.2f} x Reacher-v5")  # fmt: skip
+        print(
+            f"physics ceiling (MuJoCo batch stepping alone, N = 256, {t[1:]} thread(s)): {sps:9.0f} sim steps/s "
+            f"= {sps / reacher:6.2f} x Reacher-v5"
+        )
 
     gc.collect()
     before = rss_mib()
@@ -163,14 +171,29 @@ def _plot(res: dict, path: Path) -> None:
     reacher = res["reacher_v5"]
     fig, ax = plt.subplots(figsize=(7, 4.4))
     for nthread, style in ((1, "o--"), (2, "o-")):
-        ax.plot(SIZES, [res["vector"][f"n{n}_t{nthread}"] / reacher for n in SIZES], style,
-                label=f"native vector env, {nthread} thread(s)")  # fmt: skip
-    ax.plot([16, 64], [res["sync"][f"n{n}"] / reacher for n in (16, 64)], "s:", color="0.4", label="SyncVectorEnv over single envs")
+        ax.plot(
+            SIZES,
+            [res["vector"][f"n{n}_t{nthread}"] / reacher for n in SIZES],
+            style,
+            label=f"native vector env, {nthread} thread(s)",
+        )
+    ax.plot(
+        [16, 64],
+        [res["sync"][f"n{n}"] / reacher for n in (16, 64)],
+        "s:",
+        color="0.4",
+        label="SyncVectorEnv over single envs",
+    )
     ax.axhline(res["single"]["residual_fs1"] / reacher, color="tab:green", lw=1, label="single env (residual)")
     ax.axhline(res["ceiling"]["t2"] / reacher, color="k", lw=0.8, ls="-.", label="physics ceiling, 2 threads")
     ax.axhline(1.0, color="tab:red", lw=0.8, label="Reacher-v5")
-    ax.set(xscale="log", yscale="log", xlabel="envs N", ylabel="env steps/s ÷ Reacher-v5 steps/s",
-           title="ContactForce-v0 throughput (frame skip 1, this machine)")  # fmt: skip
+    ax.set(
+        xscale="log",
+        yscale="log",
+        xlabel="envs N",
+        ylabel="env steps/s ÷ Reacher-v5 steps/s",
+        title="ContactForce-v0 throughput (frame skip 1, this machine)",
+    )
     ax.set_xticks(SIZES, [str(n) for n in SIZES])
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)

@@ -43,11 +43,25 @@ from pathlib import Path
 
 import numpy as np
 
-from agents.analytic import (BOUNDED_ENV_KWARGS, BOUNDED_TORQUE_ENV_KWARGS, NOMINAL_STIFFNESS,
-                             BoundedReactionCompensation, BoundedTorqueReactionCompensation)
+from agents.analytic import (
+    BOUNDED_ENV_KWARGS,
+    BOUNDED_TORQUE_ENV_KWARGS,
+    NOMINAL_STIFFNESS,
+    BoundedReactionCompensation,
+    BoundedTorqueReactionCompensation,
+)
 from agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from agents.evaluation import (HELD_OUT_SEED, OUT_OF_RANGE, PolicySpec, configuration_of, configurations,
-                               default_scenarios, learned_spec, run_benchmark, shipped_agent_dirs)
+from agents.evaluation import (
+    HELD_OUT_SEED,
+    OUT_OF_RANGE,
+    PolicySpec,
+    configuration_of,
+    configurations,
+    default_scenarios,
+    learned_spec,
+    run_benchmark,
+    shipped_agent_dirs,
+)
 from agents.training import package_versions
 from rcforce_gym import actions, control
 from rcforce_gym.rollout import evaluate
@@ -55,11 +69,22 @@ from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 
 #: the scenarios issue 10's targets name
-TARGET_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
-                    "torque_limited_tracking")  # fmt: skip
+TARGET_SCENARIOS = (
+    "regulation",
+    "tracking",
+    "randomized",
+    "randomized_ood",
+    "torque_limited_regulation",
+    "torque_limited_tracking",
+)
 #: gains actions of the poles parametrization (ωf from low to the top of the box; ζ 1.2, p 1.5 1/s)
-POLE_ACTIONS = {"poles_a0-0.5": (-0.5, 1.0, -0.3), "poles_a0+0.0": (0.0, 1.0, -0.3), "poles_a0+0.3": (0.3, 1.0, -0.3),
-                "poles_a0+0.7": (0.7, 1.0, -0.3), "poles_a0+1.0": (1.0, 1.0, -0.3)}  # fmt: skip
+POLE_ACTIONS = {
+    "poles_a0-0.5": (-0.5, 1.0, -0.3),
+    "poles_a0+0.0": (0.0, 1.0, -0.3),
+    "poles_a0+0.3": (0.3, 1.0, -0.3),
+    "poles_a0+0.7": (0.7, 1.0, -0.3),
+    "poles_a0+1.0": (1.0, 1.0, -0.3),
+}
 
 
 @dataclass(frozen=True)
@@ -77,11 +102,27 @@ class Space:
 
 
 SPACES = {
-    "residual": Space("residual", BoundedReactionCompensation, BOUNDED_ENV_KWARGS, "residual_scale", "N",
-                      (100.0, 200.0, 2000.0, 30000.0), (5, 1), "ppo_residual"),
-    "torque": Space("torque", BoundedTorqueReactionCompensation, BOUNDED_TORQUE_ENV_KWARGS, "torque_scale", "N m",
-                    (50.0, 200.0, 1000.0, 100000.0), (10, 1), "ppo_torque"),
-}  # fmt: skip
+    "residual": Space(
+        "residual",
+        BoundedReactionCompensation,
+        BOUNDED_ENV_KWARGS,
+        "residual_scale",
+        "N",
+        (100.0, 200.0, 2000.0, 30000.0),
+        (5, 1),
+        "ppo_residual",
+    ),
+    "torque": Space(
+        "torque",
+        BoundedTorqueReactionCompensation,
+        BOUNDED_TORQUE_ENV_KWARGS,
+        "torque_scale",
+        "N m",
+        (50.0, 200.0, 1000.0, 100000.0),
+        (10, 1),
+        "ppo_torque",
+    ),
+}
 
 
 def law_gains() -> dict[str, tuple[float, float, float]]:
@@ -97,8 +138,11 @@ def law_gains() -> dict[str, tuple[float, float, float]]:
 def bound_rows(scales, episodes: int) -> list[dict]:
     """any_policy_bound at each residual scale on the nominal wall and both randomized splits."""
     ood = HELD_OUT_SEED + 50_000
-    splits = {"regulation": (False, [0]), "randomized": (True, range(HELD_OUT_SEED, HELD_OUT_SEED + episodes)),
-              "randomized_ood": (dict(OUT_OF_RANGE), range(ood, ood + episodes))}  # fmt: skip
+    splits = {
+        "regulation": (False, [0]),
+        "randomized": (True, range(HELD_OUT_SEED, HELD_OUT_SEED + episodes)),
+        "randomized_ood": (dict(OUT_OF_RANGE), range(ood, ood + episodes)),
+    }
     walls = {name: regulation_walls(*split) for name, split in splits.items()}
     duration = TASKS["regulation"].duration
     rows = []
@@ -108,12 +152,14 @@ def bound_rows(scales, episodes: int) -> list[dict]:
     return rows
 
 
-def random_action_survival(space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20,
-                           seed: int = 0) -> int:  # fmt: skip
+def random_action_survival(
+    space: Space, scale: float, frame_skip: int, task: str, episodes: int = 20, seed: int = 0
+) -> int:
     """How many of ``episodes`` uniformly random-action episodes are not terminated, in ``space`` at
     ``scale`` with ``frame_skip`` control steps per action, on the nominal wall."""
-    envs = ContactForceVectorEnv(episodes, task=task, frame_skip=frame_skip, **{space.scale_kwarg: scale},
-                                 **space.env_kwargs)  # fmt: skip
+    envs = ContactForceVectorEnv(
+        episodes, task=task, frame_skip=frame_skip, **{space.scale_kwarg: scale}, **space.env_kwargs
+    )
     envs.action_space.seed(seed)
     envs.reset(seed=seed)
     ended, terminated = np.zeros(episodes, dtype=bool), np.zeros(episodes, dtype=bool)
@@ -131,7 +177,7 @@ def specs(space: Space, laws) -> list[PolicySpec]:
     out = []
     for (name, gains), scale, skip in itertools.product(laws.items(), space.scales, space.frame_skips):
         kw = {**space.env_kwargs, space.scale_kwarg: scale, "frame_skip": skip}
-        factory = (lambda env, gains=gains: space.policy(env, *gains))
+        factory = lambda env, gains=gains: space.policy(env, *gains)
         label = f"{space.name}|{name}|{scale:g}|{skip}"
         params = {"policy": factory, "mode": space.env_kwargs["action_mode"], "env_kwargs": kw}
         out.append(PolicySpec(label, "object", params))
@@ -149,11 +195,19 @@ def table_rows(rows) -> list[dict]:
             scale, skip = float(scale), int(skip)
         else:  # RC or a shipped agent
             space, law, scale, skip = None, name, None, None
-        out.append({"space": space, "policy": law, "scale": scale, "frame_skip": skip, "scenario": c["scenario"],
-                    "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
-                    # the mean over seeds of equal episode counts, times the episodes: the count
-                    "terminated": round(c["metrics"]["terminated"]["mean"] * c["n_episodes"]),
-                    "episodes": c["n_episodes"]})  # fmt: skip
+        out.append(
+            {
+                "space": space,
+                "policy": law,
+                "scale": scale,
+                "frame_skip": skip,
+                "scenario": c["scenario"],
+                "rms_force_error_N": c["metrics"]["rms_force_error_N"]["mean"],
+                # the mean over seeds of equal episode counts, times the episodes: the count
+                "terminated": round(c["metrics"]["terminated"]["mean"] * c["n_episodes"]),
+                "episodes": c["n_episodes"],
+            }
+        )
     return out
 
 
@@ -168,24 +222,35 @@ def markdown(space: Space, table, laws, survival) -> str:
         v = r["rms_force_error_N"]
         text = "–" if v is None else f"{v:.3g}" + (f" ✗{r['terminated']}" if r["terminated"] else "")
         cells.setdefault((r["policy"], r["scale"], r["frame_skip"]), {})[r["scenario"]] = text
-    lines = [f"### {space.name} space: RMS force error (N)\n",
-             f"| law (kfp, kfv, kfi) | s ({space.unit}) | frame_skip | " + " | ".join(TARGET_SCENARIOS) + " |",
-             "|" + "---|" * (3 + len(TARGET_SCENARIOS))]
+    lines = [
+        f"### {space.name} space: RMS force error (N)\n",
+        f"| law (kfp, kfv, kfi) | s ({space.unit}) | frame_skip | " + " | ".join(TARGET_SCENARIOS) + " |",
+        "|" + "---|" * (3 + len(TARGET_SCENARIOS)),
+    ]
     # RC and the agent first (no scale), then the laws in the sweep's order
     for (law, scale, skip), row in sorted(cells.items(), key=lambda kv: kv[0][1] is not None):
         gains = laws.get(law)
         label = f"{law} ({gains[0]:.0f}, {gains[1]:.2f}, {gains[2]:.0f})" if gains else law
         if (scale, skip) == (space.scales[0], space.frame_skips[0]):
             label += " ·"
-        lines.append(f"| {label} | {'–' if scale is None else f'{scale:g}'} | {skip or '–'} | "
-                     + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS) + " |")  # fmt: skip
-    lines.append(f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its "
-                 f"full-range input at 1 kHz; {space.agent}: the shipped seeds' mean\n")
+        lines.append(
+            f"| {label} | {'–' if scale is None else f'{scale:g}'} | {skip or '–'} | "
+            + " | ".join(row.get(s, "") for s in TARGET_SCENARIOS)
+            + " |"
+        )
+    lines.append(
+        f"\n· the {space.agent} agent's own space; reaction_compensation: the paper's law on its "
+        f"full-range input at 1 kHz; {space.agent}: the shipped seeds' mean\n"
+    )
     skips = sorted({s["frame_skip"] for s in survival}, reverse=True)
-    lines += [f"Uniformly random actions in the {space.name} space, nominal wall: episodes of 20 that survive "
-              "(regulation / tracking)\n",
-              f"| s ({space.unit}) | " + " | ".join(f"frame_skip {fs}" for fs in skips) + " |",
-              "|---|" + "---|" * len(skips)]  # fmt: skip
+    lines += [
+        (
+            f"Uniformly random actions in the {space.name} space, nominal wall: episodes of 20 that survive "
+            "(regulation / tracking)\n"
+        ),
+        f"| s ({space.unit}) | " + " | ".join(f"frame_skip {fs}" for fs in skips) + " |",
+        "|---|" + "---|" * len(skips),
+    ]
     for sc in space.scales:
         got = {(s["frame_skip"], s["task"]): s["survived_of_20"] for s in survival if s["scale"] == sc}
         counts = [f"{got[fs, 'regulation']} / {got[fs, 'tracking']}" for fs in skips]
@@ -195,12 +260,19 @@ def markdown(space: Space, table, laws, survival) -> str:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--space", nargs="+", choices=list(SPACES), default=list(SPACES),
-                    help="action spaces (default: both)")
-    ap.add_argument("--episodes", type=int, default=50,
-                    help="held-out episodes per randomized split (default: %(default)s)")
-    ap.add_argument("--laws", nargs="+", choices=["paper", *POLE_ACTIONS], default=None,
-                    help="the gain sets to sweep (default: all six)")
+    ap.add_argument(
+        "--space", nargs="+", choices=list(SPACES), default=list(SPACES), help="action spaces (default: both)"
+    )
+    ap.add_argument(
+        "--episodes", type=int, default=50, help="held-out episodes per randomized split (default: %(default)s)"
+    )
+    ap.add_argument(
+        "--laws",
+        nargs="+",
+        choices=["paper", *POLE_ACTIONS],
+        default=None,
+        help="the gain sets to sweep (default: all six)",
+    )
     ap.add_argument("--out", default="results/replacement_ceiling", help="output folder (default: %(default)s)")
     args = ap.parse_args(argv)
     if args.episodes < 1:
@@ -213,26 +285,51 @@ def main(argv=None) -> None:
     all_specs += [p for sp in spaces for p in specs(sp, laws)]
     rows = run_benchmark(all_specs, scenarios)
     table = table_rows(rows)
-    survival = {sp.name: [{"space": sp.name, "scale": sc, "frame_skip": fs, "task": task,
-                           "survived_of_20": random_action_survival(sp, sc, fs, task)}
-                          for sc, fs, task in itertools.product(sp.scales, sorted({10, *sp.frame_skips}, reverse=True),
-                                                                ("regulation", "tracking"))]
-                for sp in spaces}  # fmt: skip
+    survival = {
+        sp.name: [
+            {
+                "space": sp.name,
+                "scale": sc,
+                "frame_skip": fs,
+                "task": task,
+                "survived_of_20": random_action_survival(sp, sc, fs, task),
+            }
+            for sc, fs, task in itertools.product(
+                sp.scales, sorted({10, *sp.frame_skips}, reverse=True), ("regulation", "tracking")
+            )
+        ]
+        for sp in spaces
+    }
     bounds = bound_rows(SPACES["residual"].scales, args.episodes) if "residual" in args.space else []
     push_env = {"task": "regulation", **BOUNDED_ENV_KWARGS, "residual_scale": 100.0}
     push = evaluate(PushBrake(), push_env, [0])[0].metrics["rms_force_error_N"] if bounds else None
     seconds = time.perf_counter() - start
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    doc = {"config": {"episodes": args.episodes, "scenarios": list(TARGET_SCENARIOS), "seconds": seconds,
-                      "laws": {k: list(v) for k, v in laws.items()},
-                      "spaces": {sp.name: {"env_kwargs": sp.env_kwargs, "scale_kwarg": sp.scale_kwarg, "unit": sp.unit,
-                                           "scales": list(sp.scales), "frame_skips": list(sp.frame_skips),
-                                           "agent": sp.agent}
-                                 for sp in spaces}},
-           "versions": package_versions(), "rows": table,
-           "random_action_survival": [s for sp in spaces for s in survival[sp.name]],
-           "any_policy_bound": bounds, "push_brake_nominal_rms_N": push}  # fmt: skip
+    doc = {
+        "config": {
+            "episodes": args.episodes,
+            "scenarios": list(TARGET_SCENARIOS),
+            "seconds": seconds,
+            "laws": {k: list(v) for k, v in laws.items()},
+            "spaces": {
+                sp.name: {
+                    "env_kwargs": sp.env_kwargs,
+                    "scale_kwarg": sp.scale_kwarg,
+                    "unit": sp.unit,
+                    "scales": list(sp.scales),
+                    "frame_skips": list(sp.frame_skips),
+                    "agent": sp.agent,
+                }
+                for sp in spaces
+            },
+        },
+        "versions": package_versions(),
+        "rows": table,
+        "random_action_survival": [s for sp in spaces for s in survival[sp.name]],
+        "any_policy_bound": bounds,
+        "push_brake_nominal_rms_N": push,
+    }
     (out / "replacement_ceiling.json").write_text(json.dumps(doc, indent=2))
     with open(out / "replacement_ceiling.csv", "w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=list(table[0]))
@@ -249,8 +346,10 @@ def main(argv=None) -> None:
             got = {r["scenario"]: r["rms_bound_N"] for r in bounds if r["scale"] == sc}
             print(f"| {sc:g} | " + " | ".join(f"{got[n]:.3g}" for n in names) + " |")
         print("| RC (achieved) | " + " | ".join(f"{rc[n]:.3g}" for n in names) + " |\n")
-        print(f"PushBrake (told the nominal wall: push to 45 mm, brake, PI) at s = 100 N: {push:.3g} N on nominal "
-              "regulation\n")
+        print(
+            f"PushBrake (told the nominal wall: push to 45 mm, brake, PI) at s = 100 N: {push:.3g} N on nominal "
+            "regulation\n"
+        )
     print(f"{len(rows)} episodes, the random-action runs and the bounds in {seconds:.0f} s; written to {out}/")
 
 

@@ -174,8 +174,9 @@ def margin_pole_gains_at(a0, a1, a2, stiffness_estimate, ka, kv, kp, wf_top):
 def _pole_gains(actions, stiffness_estimate, ka, kv, kp):
     out = np.empty(actions.shape)
     for i in range(actions.shape[0]):
-        out[i, 0], out[i, 1], out[i, 2] = pole_gains_at(actions[i, 0], actions[i, 1], actions[i, 2],
-                                                        stiffness_estimate[i], ka, kv, kp)  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2] = pole_gains_at(
+            actions[i, 0], actions[i, 1], actions[i, 2], stiffness_estimate[i], ka, kv, kp
+        )
     return out
 
 
@@ -204,7 +205,9 @@ def pole_gains_to_action(gains, stiffness_estimate: float, ka: float, kv: float,
     roots = np.roots([ka, kv + khat * kfv, kp + khat * kfp, khat * kfi])
     slow, *fast = roots[np.argsort(np.abs(roots))]
     if abs(slow.imag) > 1e-9 * max(1.0, abs(slow)):
-        raise ValueError(f"gains {tuple(gains)} have no real slowest pole on K̂e = {khat:g} N/m: not a poles-mode action")
+        raise ValueError(
+            f"gains {tuple(gains)} have no real slowest pole on K̂e = {khat:g} N/m: not a poles-mode action"
+        )
     fast_sum, fast_prod = -np.sum(fast).real, np.prod(fast).real
     wf = np.sqrt(fast_prod)
     zeta = fast_sum / (2.0 * wf)

@@ -80,12 +80,12 @@ class EnvConfig:
     @property
     def substeps(self) -> int:
         """Physics steps per control step."""
-        return int(round(self.control_period / self.physics_timestep))
+        return round(self.control_period / self.physics_timestep)
 
     @property
     def episode_steps(self) -> int:
         """Control steps of one episode."""
-        return int(round(self.task.duration * self.control_frequency))
+        return round(self.task.duration * self.control_frequency)
 
     @property
     def n_actions(self) -> int:
@@ -100,18 +100,25 @@ class EnvConfig:
         margin = "" if m is None else f", ωf stable on walls up to {m:g} K̂e"
         mode, base = self.action_mode, self.residual_base if self.action_mode == "residual" else self.torque_base
         if mode == "gains":
-            what = ("tunes the force law: RC's gains by pole placement (ωf, ζ, p)" + margin
-                    if self.gains_parametrization == "poles" else "tunes the force law: RC's gains kfp, kfv, kfi")
+            what = (
+                "tunes the force law: RC's gains by pole placement (ωf, ζ, p)" + margin
+                if self.gains_parametrization == "poles"
+                else "tunes the force law: RC's gains kfp, kfv, kfi"
+            )
         elif mode == "residual":
-            what = {"position": f"replaces the force law from scratch: v = {s} · a on position control",
-                    "reaction_compensation": f"corrects RC's law: v = v_RC + a · ({s} free, {sc} loaded)",
-                    "poles": f"corrects {law}: v = v_law + a · ({s} free, {sc} loaded){margin}",
-                    "none": "replaces the force law from scratch: the paper's input v, |v| ≤ 3e4 N"}[base]  # fmt: skip
+            what = {
+                "position": f"replaces the force law from scratch: v = {s} · a on position control",
+                "reaction_compensation": f"corrects RC's law: v = v_RC + a · ({s} free, {sc} loaded)",
+                "poles": f"corrects {law}: v = v_law + a · ({s} free, {sc} loaded){margin}",
+                "none": "replaces the force law from scratch: the paper's input v, |v| ≤ 3e4 N",
+            }[base]
         else:
             limit = f"{self.torque_limit or 100.0:g} N·m"
-            what = {"servo": f"replaces the force law from scratch: τ = τ_servo(v = 0) + {st} · a",
-                    "poles": f"corrects the servo torques of {law}: τ = τ_servo(v_law) + {st} · a{margin}",
-                    "none": f"raw joint torques: τ = {limit} · a"}[base]  # fmt: skip
+            what = {
+                "servo": f"replaces the force law from scratch: τ = τ_servo(v = 0) + {st} · a",
+                "poles": f"corrects the servo torques of {law}: τ = τ_servo(v_law) + {st} · a{margin}",
+                "none": f"raw joint torques: τ = {limit} · a",
+            }[base]
         return f"{mode} mode, {what}; one action per {1000.0 * self.frame_skip * self.control_period:g} ms"
 
 
@@ -129,8 +136,10 @@ def physics_step_for(period: float, requested: float | None) -> float:
     dt = Spec("s", 0.0, MAX_PHYSICS_TIMESTEP, low_open=True).check("physics_timestep", requested)
     ratio = period / dt
     if dt > period + 1e-15 or abs(ratio - round(ratio)) > 1e-6:
-        raise ValueError(f"physics_timestep ({dt:g} s) must divide the control period 1/control_frequency "
-                         f"({period:g} s) into a whole number of substeps")  # fmt: skip
+        raise ValueError(
+            f"physics_timestep ({dt:g} s) must divide the control period 1/control_frequency "
+            f"({period:g} s) into a whole number of substeps"
+        )
     return period / round(ratio)
 
 
@@ -173,17 +182,23 @@ def make_config(
     action_mode = _choice("action_mode", action_mode, ACTION_MODES)
     residual_base = _choice("residual_base", residual_base, actions.RESIDUAL_BASES)
     residual_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_scale", residual_scale)
-    residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check("residual_contact_scale", residual_contact_scale)
+    residual_contact_scale = Spec("N", 0.0, 1.0e5, low_open=True).check(
+        "residual_contact_scale", residual_contact_scale
+    )
     gains_parametrization = _choice("gains_parametrization", gains_parametrization, actions.GAINS_PARAMETRIZATIONS)
     torque_base = _choice("torque_base", torque_base, actions.TORQUE_BASES)
     reward_force_error = Spec("", 0.0, 100.0).check("reward_force_error", reward_force_error)
-    reward_force_error_cap = Spec("N", 0.0, 1000.0, low_open=True).check("reward_force_error_cap", reward_force_error_cap)
+    reward_force_error_cap = Spec("N", 0.0, 1000.0, low_open=True).check(
+        "reward_force_error_cap", reward_force_error_cap
+    )
     gains_integral = _choice("gains_integral", gains_integral, GAINS_INTEGRALS)
     if gains_stiffness_margin is not None:
         gains_stiffness_margin = Spec("", 1.0, 100.0).check("gains_stiffness_margin", gains_stiffness_margin)
         if gains_parametrization != "poles":
-            raise ValueError("gains_stiffness_margin bounds the poles box: it needs gains_parametrization='poles', "
-                             f"got {gains_parametrization!r}")  # fmt: skip
+            raise ValueError(
+                "gains_stiffness_margin bounds the poles box: it needs gains_parametrization='poles', "
+                f"got {gains_parametrization!r}"
+            )
     if not isinstance(observe_loop, (bool, np.bool_)):
         raise ValueError(f"observe_loop must be True or False, got {observe_loop!r}")
     try:
@@ -194,12 +209,16 @@ def make_config(
         raise ValueError(f"poles_base_action must be 3 numbers in [-1, 1] (a gains action), got {poles_base_action!r}")
     for name, base in (("residual_base", residual_base), ("torque_base", torque_base)):
         if base == "poles" and gains_parametrization != "poles":
-            raise ValueError(f"{name}='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
-                             f"got {gains_parametrization!r}")  # fmt: skip
+            raise ValueError(
+                f"{name}='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
+                f"got {gains_parametrization!r}"
+            )
     if not isinstance(decide_at_contact, (bool, np.bool_)):
         raise ValueError(f"decide_at_contact must be True or False, got {decide_at_contact!r}")
     if not isinstance(reward_force_error_before_contact, (bool, np.bool_)):
-        raise ValueError(f"reward_force_error_before_contact must be True or False, got {reward_force_error_before_contact!r}")
+        raise ValueError(
+            f"reward_force_error_before_contact must be True or False, got {reward_force_error_before_contact!r}"
+        )
     torque_scale = Spec("N m", 0.0, 1.0e5, low_open=True).check("torque_scale", torque_scale)
     task = EPISODE_PARAMETERS["task"].check("task", task)
     force_limit = Spec("N", 0.0, math.inf, low_open=True).check("force_limit", force_limit)
@@ -216,9 +235,10 @@ def make_config(
         "force_filter_hz": spec["force_filter_hz"].check("force_filter_hz", force_filter_hz),
     }
     fixed["stiffness_estimate"] = (
-        fixed["wall_stiffness"] if stiffness_estimate is None
+        fixed["wall_stiffness"]
+        if stiffness_estimate is None
         else spec["stiffness_estimate"].check("stiffness_estimate", stiffness_estimate)
-    )  # fmt: skip
+    )
     contact_threshold = Spec("N", 0.0, MAX_FORCE_TARGET, low_open=True, high_open=True).check(
         "contact_threshold", contact_threshold
     )
@@ -262,7 +282,9 @@ def make_config(
         gains_stiffness_margin=gains_stiffness_margin,
         decide_at_contact=bool(decide_at_contact),
         poles_base_action=base_action,
-        reward_weights=RewardWeights(force_error=reward_force_error,
-                                     force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
-                                     force_error_before_contact=bool(reward_force_error_before_contact)),
+        reward_weights=RewardWeights(
+            force_error=reward_force_error,
+            force_error_cap=(reward_force_error_cap / RewardWeights.force_scale) ** 2,
+            force_error_before_contact=bool(reward_force_error_before_contact),
+        ),
     )

@@ -48,6 +48,9 @@ class PositionGains:
     kp: float = 100.0  #: N/m
 
 
+#: The position loop of the paper's experiments (the defaults above).
+PAPER_POSITION_GAINS = PositionGains()
+
 #: The paper's reaction-compensation gains (§3.2): kfp (1), kfv (s), kfi (1/s).
 PAPER_KFP, PAPER_KFV, PAPER_KFI = 1000.0, 5.0, 6000.0
 #: Force (N) at which the force-damping switch σ reaches 1 − 1/e (see :func:`contact_switch`).
@@ -115,13 +118,29 @@ def servo_at(m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, f0, f1
         d = a00 * a11 - a01 * a01
         w0, w1 = (a11 * r0 - a01 * r1) / d, (a00 * r1 - a01 * r0) / d
         alpha0, alpha1 = j00 * w0 + j10 * w1, j01 * w0 + j11 * w1
-    return (m00 * alpha0 + m01 * alpha1 + b0 + j00 * f0 + j10 * f1,
-            m01 * alpha0 + m11 * alpha1 + b1 + j01 * f0 + j11 * f1)  # fmt: skip
+    return (
+        m00 * alpha0 + m01 * alpha1 + b0 + j00 * f0 + j10 * f1,
+        m01 * alpha0 + m11 * alpha1 + b1 + j01 * f0 + j11 * f1,
+    )
 
 
 @jit
-def servo_torque(mass_matrix, bias_torques, jacobian, jdot_qdot, position, velocity, x_des, xdot_des, xddot_des,
-                 sensed_force, v, ka, kv, kp):  # fmt: skip
+def servo_torque(
+    mass_matrix,
+    bias_torques,
+    jacobian,
+    jdot_qdot,
+    position,
+    velocity,
+    x_des,
+    xdot_des,
+    xddot_des,
+    sensed_force,
+    v,
+    ka,
+    kv,
+    kp,
+):
     """The servo's joint torques (N, 2), N m, for N arms (eqs. 2–5 with h = f + Λ Ka⁻¹ v).
 
     Args:
@@ -137,15 +156,34 @@ def servo_torque(mass_matrix, bias_torques, jacobian, jdot_qdot, position, veloc
     n = position.shape[0]
     tau = np.empty((n, 2))
     for i in range(n):
-        u0, u1 = commanded_acceleration_at(position[i], velocity[i], x_des[i], xdot_des[i], xddot_des[i], v[i], ka, kv, kp)
+        u0, u1 = commanded_acceleration_at(
+            position[i], velocity[i], x_des[i], xdot_des[i], xddot_des[i], v[i], ka, kv, kp
+        )
         m, j, jd, f = mass_matrix[i], jacobian[i], jdot_qdot[i], sensed_force[i]
-        tau[i, 0], tau[i, 1] = servo_at(m[0, 0], m[0, 1], m[1, 1], bias_torques[i, 0], bias_torques[i, 1], j[0, 0],
-                                        j[0, 1], j[1, 0], j[1, 1], jd[0], jd[1], u0, u1, f[0], f[1])  # fmt: skip
+        tau[i, 0], tau[i, 1] = servo_at(
+            m[0, 0],
+            m[0, 1],
+            m[1, 1],
+            bias_torques[i, 0],
+            bias_torques[i, 1],
+            j[0, 0],
+            j[0, 1],
+            j[1, 0],
+            j[1, 1],
+            jd[0],
+            jd[1],
+            u0,
+            u1,
+            f[0],
+            f[1],
+        )
     return tau
 
 
 @jit
-def reaction_compensation_at(ef0, ef1, int_ef0, int_ef1, fdot0, fdot1, xdot0, xdot1, f0, f1, kfp, kfv, kfi, stiffness_estimate):
+def reaction_compensation_at(
+    ef0, ef1, int_ef0, int_ef1, fdot0, fdot1, xdot0, xdot1, f0, f1, kfp, kfv, kfi, stiffness_estimate
+):
     """One arm's v (N, 2 values) of eq. 8: Kfp ef + Kfv σ (ḟd − K̂e ẋ) + Kfi ∫ef, σ = contact_switch(f)."""
     s0, s1 = _switch(f0, SWITCH_FORCE), _switch(f1, SWITCH_FORCE)
     v0 = kfp * ef0 + kfv * s0 * (fdot0 - stiffness_estimate * xdot0) + kfi * int_ef0
@@ -154,8 +192,9 @@ def reaction_compensation_at(ef0, ef1, int_ef0, int_ef1, fdot0, fdot1, xdot0, xd
 
 
 @jit
-def reaction_compensation_v(force_error, force_error_integral, fdot_des, xdot, sensed_force, kfp, kfv, kfi,
-                            stiffness_estimate):  # fmt: skip
+def reaction_compensation_v(
+    force_error, force_error_integral, fdot_des, xdot, sensed_force, kfp, kfv, kfi, stiffness_estimate
+):
     """v = Kfp ef + Kfv σ (ḟd − K̂e ẋ) + Kfi ∫ef (N, 2), N: paper eq. 8 with the switch σ.
 
     Args:
@@ -171,10 +210,21 @@ def reaction_compensation_v(force_error, force_error_integral, fdot_des, xdot, s
     v = np.empty((n, 2))
     for i in range(n):
         v[i, 0], v[i, 1] = reaction_compensation_at(
-            force_error[i, 0], force_error[i, 1], force_error_integral[i, 0], force_error_integral[i, 1],
-            fdot_des[i, 0], fdot_des[i, 1], xdot[i, 0], xdot[i, 1], sensed_force[i, 0], sensed_force[i, 1],
-            kfp[i], kfv[i], kfi[i], stiffness_estimate[i],
-        )  # fmt: skip
+            force_error[i, 0],
+            force_error[i, 1],
+            force_error_integral[i, 0],
+            force_error_integral[i, 1],
+            fdot_des[i, 0],
+            fdot_des[i, 1],
+            xdot[i, 0],
+            xdot[i, 1],
+            sensed_force[i, 0],
+            sensed_force[i, 1],
+            kfp[i],
+            kfv[i],
+            kfi[i],
+            stiffness_estimate[i],
+        )
     return v
 
 
@@ -208,9 +258,18 @@ def force_dynamics_poles(kfp, kfv, kfi, stiffness, gains: PositionGains = Positi
 NOMINAL_INVERSE_MASS = 2.9408
 
 
-def sampled_force_loop_poles(kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness=None,
-                             gains: PositionGains = PositionGains(), inverse_mass: float = NOMINAL_INVERSE_MASS,
-                             sensor_delay: int = 0, filter_alpha: float = 1.0) -> np.ndarray:  # fmt: skip
+def sampled_force_loop_poles(
+    kfp,
+    kfv,
+    kfi,
+    stiffness_estimate,
+    period,
+    wall_stiffness=None,
+    gains: PositionGains = PositionGains(),
+    inverse_mass: float = NOMINAL_INVERSE_MASS,
+    sensor_delay: int = 0,
+    filter_alpha: float = 1.0,
+) -> np.ndarray:
     """Poles (z-plane) of reaction compensation along the wall normal as the environment runs it.
 
     The model: the controller samples x, ẋ and the sensed force once per control period T and
@@ -264,9 +323,18 @@ def sampled_loop_stable(*args, **kwargs) -> bool:
     return bool(np.max(np.abs(sampled_force_loop_poles(*args, **kwargs))) < 1.0)
 
 
-def max_stable_period(kfp, kfv, kfi, stiffness_estimate, wall_stiffness=None, gains: PositionGains = PositionGains(),
-                      inverse_mass: float = NOMINAL_INVERSE_MASS, sensor_delay: int = 0, filter_hz: float | None = None,
-                      longest: float = 0.1) -> float:  # fmt: skip
+def max_stable_period(
+    kfp,
+    kfv,
+    kfi,
+    stiffness_estimate,
+    wall_stiffness=None,
+    gains: PositionGains = PositionGains(),
+    inverse_mass: float = NOMINAL_INVERSE_MASS,
+    sensor_delay: int = 0,
+    filter_hz: float | None = None,
+    longest: float = 0.1,
+) -> float:
     """The longest control period (s) below which the sampled loop is stable, by bisection.
 
     The filter is given by its cutoff (Hz), so its α follows the period.  Returns ``longest`` if the
@@ -275,8 +343,9 @@ def max_stable_period(kfp, kfv, kfi, stiffness_estimate, wall_stiffness=None, ga
 
     def stable(period):
         alpha = 1.0 if filter_hz is None else -math.expm1(-2.0 * math.pi * filter_hz * period)
-        return sampled_loop_stable(kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness, gains, inverse_mass,
-                                   sensor_delay, alpha)  # fmt: skip
+        return sampled_loop_stable(
+            kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness, gains, inverse_mass, sensor_delay, alpha
+        )
 
     if stable(longest):
         return longest
@@ -289,9 +358,15 @@ def max_stable_period(kfp, kfv, kfi, stiffness_estimate, wall_stiffness=None, ga
     return lo
 
 
-def fastest_stable_wf(stiffness_estimate: float, stiffness_margin: float, period: float, sensor_delay: int = 0,
-                      filter_alpha: float = 1.0, gains: PositionGains = PositionGains(),
-                      inverse_mass: float = NOMINAL_INVERSE_MASS) -> np.ndarray:  # fmt: skip
+def fastest_stable_wf(
+    stiffness_estimate: float,
+    stiffness_margin: float,
+    period: float,
+    sensor_delay: int = 0,
+    filter_alpha: float = 1.0,
+    gains: PositionGains = PositionGains(),
+    inverse_mass: float = NOMINAL_INVERSE_MASS,
+) -> np.ndarray:
     """ωf's upper end (rad/s) per ζ of ``actions.MARGIN_ZETAS`` for ``gains_stiffness_margin``.
 
     For each ζ, the largest ωf in the pole box (30–500 rad/s, by bisection in log ωf) whose poles
@@ -309,8 +384,9 @@ def fastest_stable_wf(stiffness_estimate: float, stiffness_margin: float, period
         for p in actions.MARGIN_PS:
             kfp, kfv, kfi = actions.poles_to_gains(wf, zeta, p, stiffness_estimate, ka, kv, kp)
             for ke in walls:
-                if not sampled_loop_stable(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass,
-                                           sensor_delay, filter_alpha):  # fmt: skip
+                if not sampled_loop_stable(
+                    kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha
+                ):
                     return False
         return True
 

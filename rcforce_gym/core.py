@@ -68,39 +68,91 @@ OBS_INDEX = {n: i for i, n in enumerate(OBSERVATION_NAMES)}
 #: any implementation knows (not the wall, the noise or the bias): a learner can tell a fast clean
 #: loop from a slow, delayed, filtered one, on which other gains are stable.
 LOOP_OBSERVATION_NAMES = (
-    "control_period",                # T, s
-    "sensor_delay",                  # pure delay of the force reading, control steps
-    "filter_alpha",                  # the force low-pass's α = 1 − exp(−2π fc T); 1 = no filter
-)  # fmt: skip
+    "control_period",  # T, s
+    "sensor_delay",  # pure delay of the force reading, control steps
+    "filter_alpha",  # the force low-pass's α = 1 − exp(−2π fc T); 1 = no filter
+)
 #: One record per env of what the last control step measured and computed (SI units).
-NOW_DTYPE = np.dtype([
-    ("q", "f8", 2), ("qdot", "f8", 2), ("position", "f8", 2), ("velocity", "f8", 2), ("wall_force", "f8", 2),
-    ("sensed", "f8", 2), ("contact", "?"), ("xd", "f8", 2), ("xd_dot", "f8", 2), ("xd_ddot", "f8", 2),
-    ("fd", "f8", 2), ("fd_dot", "f8", 2), ("fd_normal", "f8"), ("integral", "f8", 2), ("law_integral", "f8", 2),
-    ("obs", "f4", len(OBSERVATION_NAMES)), ("time", "f8"), ("torque", "f8", 2), ("clipped", "?"),
-])  # fmt: skip
+NOW_DTYPE = np.dtype(
+    [
+        ("q", "f8", 2),
+        ("qdot", "f8", 2),
+        ("position", "f8", 2),
+        ("velocity", "f8", 2),
+        ("wall_force", "f8", 2),
+        ("sensed", "f8", 2),
+        ("contact", "?"),
+        ("xd", "f8", 2),
+        ("xd_dot", "f8", 2),
+        ("xd_ddot", "f8", 2),
+        ("fd", "f8", 2),
+        ("fd_dot", "f8", 2),
+        ("fd_normal", "f8"),
+        ("integral", "f8", 2),
+        ("law_integral", "f8", 2),
+        ("obs", "f4", len(OBSERVATION_NAMES)),
+        ("time", "f8"),
+        ("torque", "f8", 2),
+        ("clipped", "?"),
+    ]
+)
 #: One record per env of the episode's derived parameters and progress.
-EPISODE_DTYPE = np.dtype([
-    ("step_count", "i8"), ("force_phase", "?"), ("contact_time", "f8"), ("normal", "f8", 2), ("tangent", "f8", 2),
-    ("target", "f8", 2), ("force_target", "f8"), ("contact_level", "f8"), ("stiffness_estimate", "f8"),
-    ("wall_stiffness", "f8"), ("noise_std", "f8"), ("bias", "f8", 2), ("alpha", "f8"), ("delay", "i8"),
-    ("gains", "f8", 3), ("task", "f8", 4), ("episode_steps", "i8"), ("torque_limit", "f8"),
-    ("wf_top", "f8", len(actions.MARGIN_ZETAS)),
-])  # fmt: skip
+EPISODE_DTYPE = np.dtype(
+    [
+        ("step_count", "i8"),
+        ("force_phase", "?"),
+        ("contact_time", "f8"),
+        ("normal", "f8", 2),
+        ("tangent", "f8", 2),
+        ("target", "f8", 2),
+        ("force_target", "f8"),
+        ("contact_level", "f8"),
+        ("stiffness_estimate", "f8"),
+        ("wall_stiffness", "f8"),
+        ("noise_std", "f8"),
+        ("bias", "f8", 2),
+        ("alpha", "f8"),
+        ("delay", "i8"),
+        ("gains", "f8", 3),
+        ("task", "f8", 4),
+        ("episode_steps", "i8"),
+        ("torque_limit", "f8"),
+        ("wf_top", "f8", len(actions.MARGIN_ZETAS)),
+    ]
+)
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
-STEP_DTYPE = np.dtype([
-    ("active", "?"), ("ok", "?"), ("unstable", "?"), ("unsafe", "?"), ("truncated", "?"), ("count", "i8"),
-    ("terms", "f8", 3), ("v", "f8", 2), ("v_law", "f8", 2), ("torque_command", "f8", 2), ("torque", "f8", 2),
-    ("clipped_action", "?"),
-    ("clipped", "?"),
-])  # fmt: skip
+STEP_DTYPE = np.dtype(
+    [
+        ("active", "?"),
+        ("ok", "?"),
+        ("unstable", "?"),
+        ("unsafe", "?"),
+        ("truncated", "?"),
+        ("count", "i8"),
+        ("terms", "f8", 3),
+        ("v", "f8", 2),
+        ("v_law", "f8", 2),
+        ("torque_command", "f8", 2),
+        ("torque", "f8", 2),
+        ("clipped_action", "?"),
+        ("clipped", "?"),
+    ]
+)
 _MODES = {"residual": 0, "gains": 1, "torque": 2}
 #: parameters whose None ("off") is kept as inf in the arrays
 _OFF_IS_INF = ("force_filter_hz", "torque_limit")
 #: The per-control-step record (``info`` and the metrics): its keys and where ``now`` holds them.
-RECORD_SOURCES = {"time": "time", "force": "sensed", "force_true": "wall_force", "force_desired": "fd",
-                  "position": "position", "position_desired": "xd", "torque": "torque", "contact": "contact",
-                  "clipped": "clipped"}  # fmt: skip
+RECORD_SOURCES = {
+    "time": "time",
+    "force": "sensed",
+    "force_true": "wall_force",
+    "force_desired": "fd",
+    "position": "position",
+    "position_desired": "xd",
+    "torque": "torque",
+    "contact": "contact",
+    "clipped": "clipped",
+}
 RECORD_KEYS = tuple(RECORD_SOURCES)
 #: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.parameters).
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
@@ -121,8 +173,9 @@ def margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> np.
     """``gains_stiffness_margin``'s table of ωf's upper end (rad/s) per ``actions.MARGIN_ZETAS`` for one
     episode's loop: cached, with the filter's α rounded down to ``MARGIN_ALPHA_STEP`` (1 stays 1)."""
     alpha = 1.0 if alpha >= 1.0 else max(MARGIN_ALPHA_STEP, math.floor(alpha / MARGIN_ALPHA_STEP) * MARGIN_ALPHA_STEP)
-    return np.array(_margin_table(float(stiffness_estimate), float(margin), float(period), int(delay), round(alpha, 6),
-                                  gains))  # fmt: skip
+    return np.array(
+        _margin_table(float(stiffness_estimate), float(margin), float(period), int(delay), round(alpha, 6), gains)
+    )
 
 
 def inverse_kinematics(tip) -> np.ndarray:
@@ -161,8 +214,9 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin,
-           ka, kv, kp):
+def _begin(
+    step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin, ka, kv, kp
+):
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
     ``ep``) or joint torques or their correction (torque, N m).  With the reaction-compensation
@@ -192,9 +246,12 @@ def _begin(step, stepping, action, mode, ep, residual_base, residual_scale, torq
             e = ep[i]
             if gains_poles and margin:
                 e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(
-                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp, e.wf_top)
+                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp, e.wf_top
+                )
             elif gains_poles:
-                e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp)
+                e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(
+                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp
+                )
             else:
                 for k in range(3):
                     e.gains[k] = actions.gain_at(k, a[k])
@@ -227,8 +284,25 @@ def _end(step, termination_penalty, needs_reset):
 
 
 @jit
-def _controller(mode, residual_base, torque_base, residual_scale, contact_scale, bumpless, now, ep, step, sparse_mass,
-                mass_index, bias, l1, l2, ka, kv, kp):  # fmt: skip
+def _controller(
+    mode,
+    residual_base,
+    torque_base,
+    residual_scale,
+    contact_scale,
+    bumpless,
+    now,
+    ep,
+    step,
+    sparse_mass,
+    mass_index,
+    bias,
+    l1,
+    l2,
+    ka,
+    kv,
+    kp,
+):
     """Before MuJoCo's step: each active env's force law, servo and torque limit.
 
     v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
@@ -257,9 +331,21 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
             if mode == 1 and bumpless:  # the integral term is Σ kfi ef T: a change of kfi moves v continuously
                 int0, int1, kfi = x.law_integral[0], x.law_integral[1], 1.0
             v0, v1 = control.reaction_compensation_at(
-                float(o[20]), float(o[21]), int0, int1, float(o[18]), float(o[19]),
-                float(o[6]), float(o[7]), float(o[14]), float(o[15]), kfp, kfv, kfi, e.stiffness_estimate,
-            )  # fmt: skip
+                float(o[20]),
+                float(o[21]),
+                int0,
+                int1,
+                float(o[18]),
+                float(o[19]),
+                float(o[6]),
+                float(o[7]),
+                float(o[14]),
+                float(o[15]),
+                kfp,
+                kfv,
+                kfi,
+                e.stiffness_estimate,
+            )
             if mode != 0:
                 r.v_law[0], r.v_law[1] = v0, v1
             else:  # the residual's correction on the base law, scaled up along loaded directions (σ)
@@ -270,12 +356,14 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
         if mode != 2 or torque_base != 1:
-            u0, u1 = control.commanded_acceleration_at(x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv,
-                                                       kp)  # fmt: skip
+            u0, u1 = control.commanded_acceleration_at(
+                x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
+            )
             m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
             j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
-            t0, t1 = control.servo_at(m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1,
-                                      x.sensed[0], x.sensed[1])  # fmt: skip
+            t0, t1 = control.servo_at(
+                m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
+            )
         if mode == 2:
             t0 += r.torque_command[0]
             t1 += r.torque_command[1]
@@ -289,8 +377,24 @@ def _controller(mode, residual_base, torque_base, residual_scale, contact_scale,
 
 
 @jit
-def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block, noise_pos, filtered, delay_line, head, period,
-              force_limit, weights, decide_at_contact):  # fmt: skip
+def _observer(
+    resetting,
+    now,
+    ep,
+    step,
+    physics_ok,
+    sensordata,
+    adr,
+    noise_block,
+    noise_pos,
+    filtered,
+    delay_line,
+    head,
+    period,
+    force_limit,
+    weights,
+    decide_at_contact,
+):
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
 
@@ -313,12 +417,26 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         x.position[0], x.position[1], x.velocity[0], x.velocity[1] = px, py, vx, vy
         x.wall_force[0], x.wall_force[1] = f0, f1
         if resetting:
-            s0, s1 = sensor.settle_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered,
-                                      delay_line)  # fmt: skip
+            s0, s1 = sensor.settle_at(
+                i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered, delay_line
+            )
         else:
             head[i] = (head[i] + 1) % delay_line.shape[1]
-            s0, s1 = sensor.sense_at(i, f0, f1, e.bias[0], e.bias[1], e.noise_std, e.alpha, e.delay, noise_block,
-                                     noise_pos, filtered, delay_line, head[i])  # fmt: skip
+            s0, s1 = sensor.sense_at(
+                i,
+                f0,
+                f1,
+                e.bias[0],
+                e.bias[1],
+                e.noise_std,
+                e.alpha,
+                e.delay,
+                noise_block,
+                noise_pos,
+                filtered,
+                delay_line,
+                head[i],
+            )
             e.step_count += 1
         x.sensed[0], x.sensed[1] = s0, s1
         t = e.step_count * period
@@ -328,8 +446,21 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         if first_contact:
             e.force_phase = True
             e.contact_time = t
-        x.fd_normal = tasks.references_at(t, e.contact_time, e.force_phase, e.force_target, e.target, e.normal,
-                                          e.tangent, e.task, x.xd, x.xd_dot, x.xd_ddot, x.fd, x.fd_dot)  # fmt: skip
+        x.fd_normal = tasks.references_at(
+            t,
+            e.contact_time,
+            e.force_phase,
+            e.force_target,
+            e.target,
+            e.normal,
+            e.tangent,
+            e.task,
+            x.xd,
+            x.xd_dot,
+            x.xd_ddot,
+            x.fd,
+            x.fd_dot,
+        )
         # the observation: ∫ef advances one control period (at a reset it starts at 0)
         o = x.obs
         for k in range(2):
@@ -350,8 +481,9 @@ def _observer(resetting, now, ep, step, physics_ok, sensordata, adr, noise_block
         normal_force = f0 * e.normal[0] + f1 * e.normal[1]
         goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
         e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
-        terms = reward.reward_terms_at(normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], e.force_phase,
-                                       weights)  # fmt: skip
+        terms = reward.reward_terms_at(
+            normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], e.force_phase, weights
+        )
         for j in range(3):
             r.terms[j] += terms[j]
         r.count += 1
@@ -397,8 +529,13 @@ class ContactForceCore:
         nthread: threads of MuJoCo's batch executor; None = 1 for N = 1, else every core.
     """
 
-    def __init__(self, config: EnvConfig, num_envs: int = 1, nthread: int | None = None,
-                 env_options: list[dict[str, Any]] | None = None):  # fmt: skip
+    def __init__(
+        self,
+        config: EnvConfig,
+        num_envs: int = 1,
+        nthread: int | None = None,
+        env_options: list[dict[str, Any]] | None = None,
+    ):
         self.config = c = config
         self.num_envs = n = int(num_envs)
         self.env_options = self._check_env_options(env_options)
@@ -411,8 +548,9 @@ class ContactForceCore:
         self._bumpless = c.gains_integral == "bumpless"
         self._gains_poles = c.gains_parametrization == "poles"
         self._margin = c.gains_stiffness_margin is not None
-        self._base_poles = ((c.action_mode == "residual" and c.residual_base == "poles")
-                            or (c.action_mode == "torque" and c.torque_base == "poles"))  # fmt: skip
+        self._base_poles = (c.action_mode == "residual" and c.residual_base == "poles") or (
+            c.action_mode == "torque" and c.torque_base == "poles"
+        )
         self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
         self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
         self._weights = c.reward_weights.as_array()
@@ -443,8 +581,15 @@ class ContactForceCore:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
         self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp)
-        self._observe_args = (p.sensordata, p.sensor_addresses, s.noise_block, s.noise_pos, s.filtered, s.delay_line,
-                              s.head)  # fmt: skip
+        self._observe_args = (
+            p.sensordata,
+            p.sensor_addresses,
+            s.noise_block,
+            s.noise_pos,
+            s.filtered,
+            s.delay_line,
+            s.head,
+        )
         self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact)
 
     def __getstate__(self):
@@ -518,13 +663,19 @@ class ContactForceCore:
         e["delay"][ids] = p["sensor_delay"][ids]
         tasks_ = [TASKS[name] for name in p["task"][ids]]
         e["task"][ids] = [t.parameters for t in tasks_]
-        e["episode_steps"][ids] = [int(round(t.duration * self.config.control_frequency)) for t in tasks_]
+        e["episode_steps"][ids] = [round(t.duration * self.config.control_frequency) for t in tasks_]
         e["torque_limit"][ids] = p["torque_limit"][ids]
         if self._margin:
             c = self.config
             for i in np.atleast_1d(ids):
-                e["wf_top"][i] = margin_table(e["stiffness_estimate"][i], c.gains_stiffness_margin, self.period,
-                                              int(e["delay"][i]), e["alpha"][i], c.position_gains)  # fmt: skip
+                e["wf_top"][i] = margin_table(
+                    e["stiffness_estimate"][i],
+                    c.gains_stiffness_margin,
+                    self.period,
+                    int(e["delay"][i]),
+                    e["alpha"][i],
+                    c.position_gains,
+                )
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
 
@@ -534,8 +685,9 @@ class ContactForceCore:
         c, g, e = self.config, self.config.position_gains, self.ep
         for i in np.atleast_1d(ids):
             top = e["wf_top"][i] if self._margin else None
-            e["gains"][i] = actions.action_to_pole_gains(c.poles_base_action, e["stiffness_estimate"][i], g.ka, g.kv,
-                                                         g.kp, top)  # fmt: skip
+            e["gains"][i] = actions.action_to_pole_gains(
+                c.poles_base_action, e["stiffness_estimate"][i], g.ka, g.kv, g.kp, top
+            )
 
     def _check_env_options(self, env_options) -> list[dict[str, Any]]:
         """Per-env options (one dict per env, applied at every reset of that env), checked now."""
@@ -566,7 +718,9 @@ class ContactForceCore:
         check_combination(values, c.force_limit, c.contact_threshold, where=where)
         normal = wall_axes(values["wall_normal_angle"])[0]
         if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
-            raise ValueError(f"{where or 'reset'}: the start {tuple(np.round(start, 4))} m must lie in front of the wall")
+            raise ValueError(
+                f"{where or 'reset'}: the start {tuple(np.round(start, 4))} m must lie in front of the wall"
+            )
         return values, start
 
     # --- reset ------------------------------------------------------------------------------------
@@ -638,8 +792,18 @@ class ContactForceCore:
 
     def _control(self, step: np.ndarray) -> None:
         c = self.config
-        _controller(self._mode, self._residual_base, self._torque_base, c.residual_scale, c.residual_contact_scale,
-                    self._bumpless, self.now, self.ep, step, *self._control_args)  # fmt: skip
+        _controller(
+            self._mode,
+            self._residual_base,
+            self._torque_base,
+            c.residual_scale,
+            c.residual_contact_scale,
+            self._bumpless,
+            self.now,
+            self.ep,
+            step,
+            *self._control_args,
+        )
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
         return _observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args, *self._observe_constants)
@@ -659,12 +823,27 @@ class ContactForceCore:
         """
         c, n = self.config, self.num_envs
         stepping = np.ones(n, dtype=bool) if skip is None else ~np.asarray(skip, dtype=bool)
-        if (self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any()):
-            raise RuntimeError(f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step")
+        if self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any():
+            raise RuntimeError(
+                f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step"
+            )
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
-        _begin(step, stepping, action, self._mode, self.ep, self._residual_base, c.residual_scale,
-               self.torque_action_scale, self._gains_poles, self._margin, g.ka, g.kv, g.kp)  # fmt: skip
+        _begin(
+            step,
+            stepping,
+            action,
+            self._mode,
+            self.ep,
+            self._residual_base,
+            c.residual_scale,
+            self.torque_action_scale,
+            self._gains_poles,
+            self._margin,
+            g.ka,
+            g.kv,
+            g.kp,
+        )
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)
@@ -676,6 +855,9 @@ class ContactForceCore:
                 substeps.append(self.now.copy())
             if not running:
                 break
-        reward, terminated, truncated, unstable, unsafe, terms = _end(step, c.reward_weights.termination, self.needs_reset)
-        return StepResult(self.observation(), reward, terminated, truncated, unstable, unsafe, terms, substeps,
-                          step["count"].copy())  # fmt: skip
+        reward, terminated, truncated, unstable, unsafe, terms = _end(
+            step, c.reward_weights.termination, self.needs_reset
+        )
+        return StepResult(
+            self.observation(), reward, terminated, truncated, unstable, unsafe, terms, substeps, step["count"].copy()
+        )

@@ -12,8 +12,9 @@ from gymnasium.error import ResetNeeded
 from . import actions
 from .config import make_config
 from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES, ContactForceCore, StepResult
-from .sensor import SENSOR_RANGE
 from .reward import REWARD_TERMS
+from .sensor import SENSOR_RANGE
+
 
 def _bounds(*pairs):
     return {name: rng for names, rng in pairs for name in names}
@@ -343,7 +344,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     constructor's ``wall_stiffness``) whatever wall is drawn.
     """
 
-    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}
+    metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(
         self,
@@ -388,24 +389,45 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         default_camera_config: dict[str, Any] | None = None,
     ):
         self.config = make_config(
-            action_mode=action_mode, residual_base=residual_base, residual_scale=residual_scale,
+            action_mode=action_mode,
+            residual_base=residual_base,
+            residual_scale=residual_scale,
             residual_contact_scale=residual_contact_scale,
-            gains_parametrization=gains_parametrization, torque_base=torque_base, torque_scale=torque_scale, task=task, wall_position=wall_position, wall_stiffness=wall_stiffness,
+            gains_parametrization=gains_parametrization,
+            torque_base=torque_base,
+            torque_scale=torque_scale,
+            task=task,
+            wall_position=wall_position,
+            wall_stiffness=wall_stiffness,
             wall_normal_angle=wall_normal_angle,
-            stiffness_estimate=stiffness_estimate, force_target=force_target, frame_skip=frame_skip,
-            control_frequency=control_frequency, physics_timestep=physics_timestep, integrator=integrator,
-            torque_limit=torque_limit, force_noise_std=force_noise_std, force_bias=force_bias,
-            sensor_delay=sensor_delay, force_filter_hz=force_filter_hz, randomize=randomize,
-            force_limit=force_limit, contact_threshold=contact_threshold, observe_loop=observe_loop,
-            reward_force_error=reward_force_error, reward_force_error_cap=reward_force_error_cap,
-            reward_force_error_before_contact=reward_force_error_before_contact, gains_integral=gains_integral,
-            gains_stiffness_margin=gains_stiffness_margin, decide_at_contact=decide_at_contact,
+            stiffness_estimate=stiffness_estimate,
+            force_target=force_target,
+            frame_skip=frame_skip,
+            control_frequency=control_frequency,
+            physics_timestep=physics_timestep,
+            integrator=integrator,
+            torque_limit=torque_limit,
+            force_noise_std=force_noise_std,
+            force_bias=force_bias,
+            sensor_delay=sensor_delay,
+            force_filter_hz=force_filter_hz,
+            randomize=randomize,
+            force_limit=force_limit,
+            contact_threshold=contact_threshold,
+            observe_loop=observe_loop,
+            reward_force_error=reward_force_error,
+            reward_force_error_cap=reward_force_error_cap,
+            reward_force_error_before_contact=reward_force_error_before_contact,
+            gains_integral=gains_integral,
+            gains_stiffness_margin=gains_stiffness_margin,
+            decide_at_contact=decide_at_contact,
             poles_base_action=poles_base_action,
-        )  # fmt: skip
+        )
         from .rendering import RenderSettings
 
-        self._render_settings = RenderSettings.make(render_mode, width, height, camera_name, camera_id,
-                                                    default_camera_config, self.metadata["render_modes"])  # fmt: skip
+        self._render_settings = RenderSettings.make(
+            render_mode, width, height, camera_name, camera_id, default_camera_config, self.metadata["render_modes"]
+        )
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, 1)
         self._render_settings.check_camera(self.core.physics.model)
@@ -476,7 +498,9 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         terms = np.zeros(4) if result is None else result.reward_terms[0]
         info.update({f"reward_{k}": float(v) for k, v in zip(REWARD_TERMS, terms)})
         if result is not None and result.substeps:
-            info["substeps"] = [_record_at(core.record_of(now), 0) for now in result.substeps[: int(result.substep_count[0])]]
+            info["substeps"] = [
+                _record_at(core.record_of(now), 0) for now in result.substeps[: int(result.substep_count[0])]
+            ]
         return info
 
     # --- rendering ---------------------------------------------------------------------------------
@@ -516,4 +540,3 @@ def _record_at(rec: dict[str, np.ndarray], i: int) -> dict[str, Any]:
         "contact": bool(rec["contact"][i]),
         "clipped": bool(rec["clipped"][i]),
     }
-

@@ -41,8 +41,18 @@ METRIC_NAMES = (
 RECORD_KEYS = ("time", "force", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
 
 
-def make_record(time, force_true, force_desired, position, position_desired, torque, contact, clipped,
-                terminated: bool, wall_normal=(1.0, 0.0)) -> dict[str, np.ndarray]:
+def make_record(
+    time,
+    force_true,
+    force_desired,
+    position,
+    position_desired,
+    torque,
+    contact,
+    clipped,
+    terminated: bool,
+    wall_normal=(1.0, 0.0),
+) -> dict[str, np.ndarray]:
     """An episode record from per-control-step arrays in the world frame (n steps).
 
     Args:
@@ -88,17 +98,27 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
 
     force_key = "force_true" if "force_true" in infos[0] else "force"
     terminated = bool(infos[-1].get("sim_unstable", False) or infos[-1].get("unsafe_force", False))
-    return make_record(stack("time"), stack(force_key), stack("force_desired"), stack("position"),
-                       stack("position_desired"), stack("torque"), stack("contact"), stack("clipped"), terminated,
-                       infos[0].get("wall_normal", (1.0, 0.0)))  # fmt: skip
+    return make_record(
+        stack("time"),
+        stack(force_key),
+        stack("force_desired"),
+        stack("position"),
+        stack("position_desired"),
+        stack("torque"),
+        stack("contact"),
+        stack("clipped"),
+        terminated,
+        infos[0].get("wall_normal", (1.0, 0.0)),
+    )
 
 
 def _none_if_nan(x):
     return None if x is None or not np.isfinite(x) else float(x)
 
 
-def settling_time(time, force, force_desired, start_index: int, band: float = SETTLING_BAND,
-                  hold: float = STEADY_STATE_WINDOW):
+def settling_time(
+    time, force, force_desired, start_index: int, band: float = SETTLING_BAND, hold: float = STEADY_STATE_WINDOW
+):
     """Time (s) after ``time[start_index]`` from which |f − fd| ≤ band·|fd| holds to the end.
 
     None (never settles) unless the signal stays in the band for at least the last ``hold``
@@ -206,13 +226,20 @@ def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) 
         return None, None
     if np.all(vals == vals[0]):
         return float(vals[0]), float(vals[0])
-    res = stats.bootstrap((vals,), np.mean, confidence_level=confidence, n_resamples=resamples, method="percentile",
-                          rng=np.random.default_rng(0))  # fmt: skip
+    res = stats.bootstrap(
+        (vals,),
+        np.mean,
+        confidence_level=confidence,
+        n_resamples=resamples,
+        method="percentile",
+        rng=np.random.default_rng(0),
+    )
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
-def paired_relative_difference(values, reference, confidence: float = 0.95,
-                               resamples: int = 2000) -> tuple[float, float | None, float | None]:
+def paired_relative_difference(
+    values, reference, confidence: float = 0.95, resamples: int = 2000
+) -> tuple[float, float | None, float | None]:
     """mean(values) / mean(reference) − 1 on paired episodes, with a two-way percentile bootstrap interval.
 
     ``values`` is (seeds, episodes): one configuration's metric, each training seed on the same

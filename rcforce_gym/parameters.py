@@ -79,7 +79,9 @@ class Spec:
                 v = real_number(name, value)
             except ValueError:
                 raise ValueError(f"{name} must be {self.describe()}, got {value!r}") from None
-        ok = (v > self.low if self.low_open else v >= self.low) and (v < self.high if self.high_open else v <= self.high)
+        ok = (v > self.low if self.low_open else v >= self.low) and (
+            v < self.high if self.high_open else v <= self.high
+        )
         if not ok or (np.isnan(v)) or (np.isinf(v) and not (v == self.high and not self.high_open)):
             raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
         return v
@@ -119,8 +121,18 @@ EPISODE_PARAMETERS: dict[str, Spec | Choice] = {
 START_OFFSET = Spec("m", 0.0, 0.2)
 
 #: Keys ``randomize`` accepts, in the order they are drawn at a reset.
-RANDOMIZABLE = ("wall_position", "wall_stiffness", "force_target", "force_noise_std", "start_offset",
-                "force_bias", "sensor_delay", "force_filter_hz", "wall_normal_angle", "task")  # fmt: skip
+RANDOMIZABLE = (
+    "wall_position",
+    "wall_stiffness",
+    "force_target",
+    "force_noise_std",
+    "start_offset",
+    "force_bias",
+    "sensor_delay",
+    "force_filter_hz",
+    "wall_normal_angle",
+    "task",
+)
 #: What ``randomize=True`` draws (design.md §3: wall, stiffness, target, start, noise).
 DEFAULT_RANDOMIZATION: dict[str, Any] = dict(
     wall_position=(1.1, 1.25),
@@ -174,7 +186,9 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
     return ranges
 
 
-def draw(rng: np.random.Generator, ranges: dict[str, Any], fixed: dict[str, Any], start) -> tuple[dict[str, Any], np.ndarray]:
+def draw(
+    rng: np.random.Generator, ranges: dict[str, Any], fixed: dict[str, Any], start
+) -> tuple[dict[str, Any], np.ndarray]:
     """One episode's parameters: ``fixed`` with the keys of ``ranges`` drawn from ``rng``, and the start (m)."""
     values = dict(fixed)
     start = np.array(start, dtype=float)
@@ -200,11 +214,15 @@ def check_combination(values: dict[str, Any], force_limit: float, contact_thresh
     pre = f"{where}: " if where else ""
     ft, ke, x0 = values["force_target"], values["wall_stiffness"], values["wall_position"]
     if ft >= force_limit:
-        raise ValueError(f"{pre}force_target ({ft:g} N) must be below force_limit ({force_limit:g} N): "
-                         "lower force_target or raise force_limit")  # fmt: skip
+        raise ValueError(
+            f"{pre}force_target ({ft:g} N) must be below force_limit ({force_limit:g} N): "
+            "lower force_target or raise force_limit"
+        )
     if contact_threshold >= ft:
-        raise ValueError(f"{pre}contact_threshold ({contact_threshold:g} N) must be below force_target ({ft:g} N): "
-                         "lower contact_threshold or raise force_target")  # fmt: skip
+        raise ValueError(
+            f"{pre}contact_threshold ({contact_threshold:g} N) must be below force_target ({ft:g} N): "
+            "lower contact_threshold or raise force_target"
+        )
     depth = ft / ke
     if x0 + depth >= MAX_REACH_X:
         raise ValueError(
@@ -230,5 +248,7 @@ def check_start(wall_low: float, start_offset: float, where: str = "") -> None:
     """The wall must stay beyond the start square (the tip starts in free space)."""
     if wall_low <= MIN_WALL_POSITION + start_offset:
         pre = f"{where}: " if where else ""
-        raise ValueError(f"{pre}the lowest wall_position ({wall_low:g} m) must exceed {MIN_WALL_POSITION} m + start_offset "
-                         f"({start_offset:g} m): the tip must start in front of the wall")  # fmt: skip
+        raise ValueError(
+            f"{pre}the lowest wall_position ({wall_low:g} m) must exceed {MIN_WALL_POSITION} m + start_offset "
+            f"({start_offset:g} m): the tip must start in front of the wall"
+        )

@@ -40,8 +40,11 @@ MODEL_FILE = "two_link_wall.xml"
 #: from (1, 1) to (1.5, 0.886) m crosses the nominal wall x0 = 1.2 m.  A tilted wall turns about it.
 WALL_PIVOT_HEIGHT = 0.9544
 #: Integrators the environment offers (MuJoCo's names).
-INTEGRATORS = {"RK4": mujoco.mjtIntegrator.mjINT_RK4, "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-               "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}  # fmt: skip
+INTEGRATORS = {
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
 
 # MuJoCo warnings that mean the simulation went unstable (it resets its data silently on them)
 _INSTABILITY_WARNINGS = sorted(
@@ -154,8 +157,18 @@ def sensors_at(sensordata_row, adr, stiffness, normal):
     """
     s, a = sensordata_row, adr
     magnitude = stiffness * max(s[a[4]], 0.0)
-    return (s[a[0]], s[a[0] + 1], s[a[1]], s[a[1] + 1], s[a[2]], s[a[2] + 1], s[a[3]], s[a[3] + 1],
-            magnitude * normal[0], magnitude * normal[1])  # fmt: skip
+    return (
+        s[a[0]],
+        s[a[0] + 1],
+        s[a[1]],
+        s[a[1] + 1],
+        s[a[2]],
+        s[a[2] + 1],
+        s[a[3]],
+        s[a[3] + 1],
+        magnitude * normal[0],
+        magnitude * normal[1],
+    )
 
 
 @jit
@@ -253,7 +266,7 @@ class ArmWallPhysics:
     def _build(self) -> None:
         model = _load_model(self.timestep, self.integrator)
         self.model = model
-        ids = lambda kind, name: mujoco.mj_name2id(model, kind, name)  # noqa: E731
+        ids = lambda kind, name: mujoco.mj_name2id(model, kind, name)
         self._tip = ids(mujoco.mjtObj.mjOBJ_SITE, "tip")
         self._wall_site = ids(mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
         self._wall_geom = ids(mujoco.mjtObj.mjOBJ_GEOM, "wall")
@@ -263,7 +276,7 @@ class ArmWallPhysics:
         self.link_lengths = (float(model.body_pos[self._link2, 0]), float(model.site_pos[self._tip, 0]))
         # the visual slab's offset from the wall frame (its face lies on the plane)
         self._wall_geom_offset = model.geom_pos[self._wall_geom, :2] - model.site_pos[self._wall_site, :2]
-        adr = lambda name: int(model.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, name)])  # noqa: E731
+        adr = lambda name: int(model.sensor_adr[ids(mujoco.mjtObj.mjOBJ_SENSOR, name)])
         self._s_q, self._s_qdot = adr("shoulder_pos"), adr("shoulder_vel")
         self._s_tip_pos, self._s_tip_vel = adr("tip_pos"), adr("tip_vel")
         self._s_depth = adr("wall_penetration")
@@ -320,7 +333,9 @@ class ArmWallPhysics:
         # the visual slab keeps its place in the wall frame
         c, s = normal[..., 0:1], normal[..., 1:2]
         off = self._wall_geom_offset
-        self._geom_pos[sel, self._wall_geom, :2] = point + np.concatenate([c * off[0] - s * off[1], s * off[0] + c * off[1]], axis=-1)
+        self._geom_pos[sel, self._wall_geom, :2] = point + np.concatenate(
+            [c * off[0] - s * off[1], s * off[0] + c * off[1]], axis=-1
+        )
         self._geom_quat[sel, self._wall_geom] = quat
         self.wall_point[sel] = point
         self.wall_normal[sel] = normal
@@ -356,7 +371,9 @@ class ArmWallPhysics:
         return _stable(self.batch.warning, self._qvel, self._warning_baseline)
 
     def _reset_warning_baseline(self) -> None:
-        self._warning_baseline = np.add.reduce(self.batch.warning[:, _WARN_FIRST:_WARN_STOP, 1], axis=1).astype(np.int64)
+        self._warning_baseline = np.add.reduce(self.batch.warning[:, _WARN_FIRST:_WARN_STOP, 1], axis=1).astype(
+            np.int64
+        )
 
     def warning_count(self) -> np.ndarray:
         """Number of MuJoCo warnings of any kind per simulation since its last ``set_state``, (N,)."""
@@ -455,7 +472,9 @@ class ArmWallPhysics:
         """Simulation ``sim``'s model with its own wall, for rendering or any mj_ function."""
         return self.batch.get_model(sim, model)
 
-    def mj_data(self, sim: int = 0, data: mujoco.MjData | None = None, model: mujoco.MjModel | None = None) -> mujoco.MjData:
+    def mj_data(
+        self, sim: int = 0, data: mujoco.MjData | None = None, model: mujoco.MjModel | None = None
+    ) -> mujoco.MjData:
         """Simulation ``sim``'s state as an MjData, its derived fields computed (mj_forward)."""
         data = self.batch.get_data(sim, data)
         mujoco.mj_forward(self.mj_model(sim) if model is None else model, data)

@@ -74,9 +74,14 @@ class SceneRenderer:
         self.model.vis.global_.offwidth = max(settings.width, self.model.vis.global_.offwidth)
         self.model.vis.global_.offheight = max(settings.height, self.model.vis.global_.offheight)
         self._renderer = MujocoRenderer(
-            self.model, self.data, default_cam_config=settings.default_camera_config, width=settings.width,
-            height=settings.height, camera_id=settings.camera_id, camera_name=settings.camera_name,
-        )  # fmt: skip
+            self.model,
+            self.data,
+            default_cam_config=settings.default_camera_config,
+            width=settings.width,
+            height=settings.height,
+            camera_id=settings.camera_id,
+            camera_name=settings.camera_name,
+        )
 
     def render(self, render_mode: str, sim: int = 0):
         p = self.physics
@@ -91,16 +96,24 @@ class SceneRenderer:
             tangent = np.array([-normal[1], normal[0]])
             # the pressed surface: a thin plate at the tip's depth, parallel to the wall
             rot = np.column_stack([np.append(normal, 0.0), np.append(tangent, 0.0), [0.0, 0.0, 1.0]])
-            viewer.add_marker(type=mujoco.mjtGeom.mjGEOM_BOX, pos=np.append(tip + 0.004 * normal, 0.0),
-                              mat=rot.ravel(), size=np.array([0.004, DENT_HALF_WIDTH, 0.05]),
-                              rgba=np.array([0.45, 0.28, 0.15, 0.9]))  # fmt: skip
+            viewer.add_marker(
+                type=mujoco.mjtGeom.mjGEOM_BOX,
+                pos=np.append(tip + 0.004 * normal, 0.0),
+                mat=rot.ravel(),
+                size=np.array([0.004, DENT_HALF_WIDTH, 0.05]),
+                rgba=np.array([0.45, 0.28, 0.15, 0.9]),
+            )
             # the wall's reaction on the tip, along −n
             z = -np.append(normal, 0.0)
             x = np.append(tangent, 0.0)
             arrow = np.column_stack([x, np.cross(z, x), z])
-            viewer.add_marker(type=mujoco.mjtGeom.mjGEOM_ARROW, pos=np.append(tip, 0.06), mat=arrow.ravel(),
-                              size=np.array([0.015, 0.015, FORCE_ARROW_SCALE * magnitude]),
-                              rgba=np.array([0.9, 0.1, 0.1, 1.0]))  # fmt: skip
+            viewer.add_marker(
+                type=mujoco.mjtGeom.mjGEOM_ARROW,
+                pos=np.append(tip, 0.06),
+                mat=arrow.ravel(),
+                size=np.array([0.015, 0.015, FORCE_ARROW_SCALE * magnitude]),
+                rgba=np.array([0.9, 0.1, 0.1, 1.0]),
+            )
         if hasattr(viewer, "_overlays"):
             viewer._overlays.clear()  # Gymnasium's viewers keep overlays between frames
             viewer.add_overlay(mujoco.mjtGridPos.mjGRID_TOPLEFT, "wall force", f"{magnitude:.2f} N")

@@ -60,12 +60,25 @@ class RewardWeights:
     def as_array(self) -> np.ndarray:
         """(force, force_scale, position, position_scale, position_range, torque, torque_scale, force_error,
         force_error_cap, force_error_before_contact as 0/1), for kernels."""
-        return np.array([self.force, self.force_scale, self.position, self.position_scale, self.position_range,
-                         self.torque, self.torque_scale, self.force_error, self.force_error_cap,
-                         float(self.force_error_before_contact)])  # fmt: skip
+        return np.array(
+            [
+                self.force,
+                self.force_scale,
+                self.position,
+                self.position_scale,
+                self.position_range,
+                self.torque,
+                self.torque_scale,
+                self.force_error,
+                self.force_error_cap,
+                float(self.force_error_before_contact),
+            ]
+        )
 
 
-def reward_terms(normal_force, goal_force, force_target, tangential_error, torque, force_phase, w: RewardWeights) -> np.ndarray:
+def reward_terms(
+    normal_force, goal_force, force_target, tangential_error, torque, force_phase, w: RewardWeights
+) -> np.ndarray:
     """(N, 3): the force, position and torque terms of one control step for N envs.
 
     Args:
@@ -77,8 +90,15 @@ def reward_terms(normal_force, goal_force, force_target, tangential_error, torqu
         force_phase: (N,) bool, contact has been sensed (σ of the quadratic force error).
         w: weights and scales.
     """
-    return _reward_terms(normal_force, goal_force, force_target, tangential_error, torque,
-                         np.asarray(force_phase, dtype=bool), w.as_array())  # fmt: skip
+    return _reward_terms(
+        normal_force,
+        goal_force,
+        force_target,
+        tangential_error,
+        torque,
+        np.asarray(force_phase, dtype=bool),
+        w.as_array(),
+    )
 
 
 @jit
@@ -100,7 +120,14 @@ def _reward_terms(normal_force, goal_force, force_target, tangential_error, torq
     n = normal_force.shape[0]
     out = np.empty((n, 3))
     for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = reward_terms_at(normal_force[i], goal_force[i], force_target[i],
-                                                          tangential_error[i], torque[i, 0], torque[i, 1],
-                                                          force_phase[i], w)  # fmt: skip
+        out[i, 0], out[i, 1], out[i, 2] = reward_terms_at(
+            normal_force[i],
+            goal_force[i],
+            force_target[i],
+            tangential_error[i],
+            torque[i, 0],
+            torque[i, 1],
+            force_phase[i],
+            w,
+        )
     return out

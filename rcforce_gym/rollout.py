@@ -108,8 +108,13 @@ class BatchMember:
     options: dict[str, Any] | None = None
 
 
-def evaluate_batch(env_kwargs: dict[str, Any], members: Sequence[BatchMember], nthread: int | None = None,
-                   progress: Callable[[int], None] | None = None, max_batch: int = MAX_BATCH) -> list[list[EpisodeResult]]:  # fmt: skip
+def evaluate_batch(
+    env_kwargs: dict[str, Any],
+    members: Sequence[BatchMember],
+    nthread: int | None = None,
+    progress: Callable[[int], None] | None = None,
+    max_batch: int = MAX_BATCH,
+) -> list[list[EpisodeResult]]:
     """Every member's episodes in vector envs of at most ``max_batch`` envs; results per member.
 
     Args:
@@ -119,7 +124,6 @@ def evaluate_batch(env_kwargs: dict[str, Any], members: Sequence[BatchMember], n
         progress: called with the number of episodes each batch finished.
         max_batch: most envs per vector env.
     """
-    from .vector import ContactForceVectorEnv
 
     jobs = [(m, k, seed) for m, member in enumerate(members) for k, seed in enumerate(member.seeds)]
     out: list[list[EpisodeResult | None]] = [[None] * len(member.seeds) for member in members]
@@ -143,8 +147,9 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
     try:
         # per-env reset options: the members' values, and the env's own where a member has none
         keys = sorted({key for m, _, _ in chunk for key in (members[m].options or {})})
-        options = {key: [(members[m].options or {}).get(key, venv.config.fixed.get(key)) for m, _, _ in chunk]
-                   for key in keys}  # fmt: skip
+        options = {
+            key: [(members[m].options or {}).get(key, venv.config.fixed.get(key)) for m, _, _ in chunk] for key in keys
+        }
         obs, info = venv.reset(seed=[int(seed) for _, _, seed in chunk], options=options)
         groups: dict[int, list[int]] = {}
         for row, (m, _, _) in enumerate(chunk):
@@ -167,8 +172,9 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         actions = np.zeros((n, venv.single_action_space.shape[0]))  # float64: what a single env would get
         for k in range(steps):
             for m, rows in groups.items():
-                actions[rows], states[m] = policies[m].predict(obs[rows], state=states[m], episode_start=starts[m],
-                                                               deterministic=True)  # fmt: skip
+                actions[rows], states[m] = policies[m].predict(
+                    obs[rows], state=states[m], episode_start=starts[m], deterministic=True
+                )
                 starts[m] = np.zeros(len(rows), dtype=bool)
             obs, reward, terminated, truncated, info = venv.step(actions)
             recorder.add(k, info, frame_skip, running=~done)
@@ -192,8 +198,10 @@ class _Recorder:
     KEYS = ("time", "force_true", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
 
     def __init__(self, n: int, length: int, reset_info: dict[str, Any]):
-        self.data = {key: np.zeros((n, length) + np.shape(reset_info[key])[1:], dtype=np.asarray(reset_info[key]).dtype)
-                     for key in self.KEYS}  # fmt: skip
+        self.data = {
+            key: np.zeros((n, length) + np.shape(reset_info[key])[1:], dtype=np.asarray(reset_info[key]).dtype)
+            for key in self.KEYS
+        }
         for key in self.KEYS:
             self.data[key][:, 0] = reset_info[key]
         self.length = np.ones(n, dtype=np.int64)
@@ -214,6 +222,15 @@ class _Recorder:
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
         d, end = self.data, int(self.length[row])
-        return make_record(d["time"][row, :end], d["force_true"][row, :end], d["force_desired"][row, :end],
-                           d["position"][row, :end], d["position_desired"][row, :end], d["torque"][row, :end],
-                           d["contact"][row, :end], d["clipped"][row, :end], terminated, self.normal[row])  # fmt: skip
+        return make_record(
+            d["time"][row, :end],
+            d["force_true"][row, :end],
+            d["force_desired"][row, :end],
+            d["position"][row, :end],
+            d["position_desired"][row, :end],
+            d["torque"][row, :end],
+            d["contact"][row, :end],
+            d["clipped"][row, :end],
+            terminated,
+            self.normal[row],
+        )

@@ -38,7 +38,9 @@ class ContactForceSB3VecEnv(VecEnv):
         **env_kwargs: the arguments of :class:`rcforce_gym.env.ContactForceEnv`, the same for every env.
     """
 
-    def __init__(self, num_envs: int = 1, nthread: int | None = None, env_options: list[dict] | None = None, **env_kwargs):
+    def __init__(
+        self, num_envs: int = 1, nthread: int | None = None, env_options: list[dict] | None = None, **env_kwargs
+    ):
         num_envs = check_num_envs(num_envs)
         self.config = make_config(**env_kwargs)
         self.env_kwargs = dict(env_kwargs)
@@ -64,8 +66,9 @@ class ContactForceSB3VecEnv(VecEnv):
         return self.core.observation()
 
     def step_async(self, actions: np.ndarray) -> None:
-        self._actions = validate_actions(actions, (self.num_envs, *self.action_space.shape), self.action_mode,
-                                         env_axis=True)  # fmt: skip
+        self._actions = validate_actions(
+            actions, (self.num_envs, *self.action_space.shape), self.action_mode, env_axis=True
+        )
 
     def step_wait(self):
         if self._actions is None:
@@ -104,7 +107,9 @@ class ContactForceSB3VecEnv(VecEnv):
         return [value for _ in self._targets(indices)]
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        raise AttributeError(f"ContactForceSB3VecEnv's envs share their configuration; cannot set {attr_name!r} per env")
+        raise AttributeError(
+            f"ContactForceSB3VecEnv's envs share their configuration; cannot set {attr_name!r} per env"
+        )
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
         method = getattr(self, method_name)
@@ -114,7 +119,9 @@ class ContactForceSB3VecEnv(VecEnv):
         return [False for _ in self._targets(indices)]
 
     def get_images(self):
-        raise NotImplementedError("ContactForceSB3VecEnv does not render; render a gymnasium.make('ContactForce-v0') env")
+        raise NotImplementedError(
+            "ContactForceSB3VecEnv does not render; render a gymnasium.make('ContactForce-v0') env"
+        )
 
 
 class MixtureVecEnv(VecEnv):
@@ -181,7 +188,10 @@ class MixtureVecEnv(VecEnv):
             part.set_attr(attr_name, value, [j])
 
     def env_method(self, method_name: str, *method_args, indices: VecEnvIndices = None, **method_kwargs) -> list[Any]:
-        return [part.env_method(method_name, *method_args, indices=[j], **method_kwargs)[0] for part, j in self._split(indices)]
+        return [
+            part.env_method(method_name, *method_args, indices=[j], **method_kwargs)[0]
+            for part, j in self._split(indices)
+        ]
 
     def env_is_wrapped(self, wrapper_class, indices: VecEnvIndices = None) -> list[bool]:
         return [part.env_is_wrapped(wrapper_class, [j])[0] for part, j in self._split(indices)]

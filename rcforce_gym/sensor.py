@@ -54,8 +54,13 @@ class SensorState:
 
     @classmethod
     def empty(cls, num: int, max_delay: int, noise_block: int) -> SensorState:
-        return cls(np.zeros((num, 2)), np.zeros((num, max_delay + 1, 2)), np.zeros((num, noise_block, 2)),
-                   np.full(num, noise_block, dtype=np.int64), np.zeros(num, dtype=np.int64))  # fmt: skip
+        return cls(
+            np.zeros((num, 2)),
+            np.zeros((num, max_delay + 1, 2)),
+            np.zeros((num, noise_block, 2)),
+            np.full(num, noise_block, dtype=np.int64),
+            np.zeros(num, dtype=np.int64),
+        )
 
 
 @jit
@@ -116,7 +121,19 @@ def sensor_step(true_force, bias, noise_std, noise_block, noise_pos, alpha, filt
     new_head = (head + 1) % delay_line.shape[1]
     sensed = np.empty((n, 2))
     for i in range(n):
-        sensed[i, 0], sensed[i, 1] = sense_at(i, true_force[i, 0], true_force[i, 1], bias[i, 0], bias[i, 1],
-                                              noise_std[i], alpha[i], delay[i], noise_block, noise_pos, filtered,
-                                              delay_line, new_head)  # fmt: skip
+        sensed[i, 0], sensed[i, 1] = sense_at(
+            i,
+            true_force[i, 0],
+            true_force[i, 1],
+            bias[i, 0],
+            bias[i, 1],
+            noise_std[i],
+            alpha[i],
+            delay[i],
+            noise_block,
+            noise_pos,
+            filtered,
+            delay_line,
+            new_head,
+        )
     return sensed, new_head

@@ -67,8 +67,9 @@ class Task:
     @property
     def parameters(self) -> np.ndarray:
         """(amplitude m, frequency Hz, force amplitude ratio, force frequency Hz), for :func:`references_at`."""
-        return np.array([self.position_amplitude, self.position_frequency, self.force_amplitude_ratio,
-                         self.force_frequency])  # fmt: skip
+        return np.array(
+            [self.position_amplitude, self.position_frequency, self.force_amplitude_ratio, self.force_frequency]
+        )
 
     def references(self, t, contact_time, force_phase, force_target, target, normal, tangent):
         """The references of N envs at their control times ``t`` (N,), s.
@@ -89,8 +90,9 @@ class Task:
 
 
 @jit
-def references_at(t, contact_time, force_phase, force_target, target, normal, tangent, task, xd, xd_dot, xd_ddot, fd,
-                  fd_dot):  # fmt: skip
+def references_at(
+    t, contact_time, force_phase, force_target, target, normal, tangent, task, xd, xd_dot, xd_ddot, fd, fd_dot
+):
     """One env's references at control time t (s), written into the (2,) arrays xd … ḟd; returns fd (N).
 
     ``task`` is :attr:`Task.parameters`.  The motion is the centre ``target`` plus a sinusoid along
@@ -120,8 +122,21 @@ def _references(t, contact_time, force_phase, force_target, target, normal, tang
     xd, xd_dot, xd_ddot = np.empty((n, 2)), np.empty((n, 2)), np.empty((n, 2))
     fd, fd_dot, fd_n = np.empty((n, 2)), np.empty((n, 2)), np.empty(n)
     for i in range(n):
-        fd_n[i] = references_at(t[i], contact_time[i], force_phase[i], force_target[i], target[i], normal[i], tangent[i],
-                                task, xd[i], xd_dot[i], xd_ddot[i], fd[i], fd_dot[i])  # fmt: skip
+        fd_n[i] = references_at(
+            t[i],
+            contact_time[i],
+            force_phase[i],
+            force_target[i],
+            target[i],
+            normal[i],
+            tangent[i],
+            task,
+            xd[i],
+            xd_dot[i],
+            xd_ddot[i],
+            fd[i],
+            fd_dot[i],
+        )
     return xd, xd_dot, xd_ddot, fd, fd_dot, fd_n
 
 

@@ -81,23 +81,37 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
             through ``randomize`` and ``reset(options=...)``.
     """
 
-    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array", "depth_array"]}
+    metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": ["rgb_array", "depth_array"]}  # noqa: RUF012
 
-    def __init__(self, num_envs: int = 1, nthread: int | None = None, autoreset_mode=AutoresetMode.NEXT_STEP,
-                 env_options: list[dict] | None = None, render_mode: str | None = None, width: int = 640, height: int = 480, camera_name: str | None = None,
-                 camera_id: int | None = None, default_camera_config: dict | None = None, **env_kwargs):  # fmt: skip
+    def __init__(
+        self,
+        num_envs: int = 1,
+        nthread: int | None = None,
+        autoreset_mode=AutoresetMode.NEXT_STEP,
+        env_options: list[dict] | None = None,
+        render_mode: str | None = None,
+        width: int = 640,
+        height: int = 480,
+        camera_name: str | None = None,
+        camera_id: int | None = None,
+        default_camera_config: dict | None = None,
+        **env_kwargs,
+    ):
         from .rendering import RenderSettings
 
         try:
             autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
-            raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}") from None
+            raise ValueError(
+                f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}"
+            ) from None
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED):
             raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}")
         self.num_envs = check_num_envs(num_envs)
         self.config = make_config(**env_kwargs)
-        self._render_settings = RenderSettings.make(render_mode, width, height, camera_name, camera_id,
-                                                    default_camera_config, self.metadata["render_modes"])  # fmt: skip
+        self._render_settings = RenderSettings.make(
+            render_mode, width, height, camera_name, camera_id, default_camera_config, self.metadata["render_modes"]
+        )
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
         self._render_settings.check_camera(self.core.physics.model)
@@ -126,7 +140,9 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         else:
             mask = np.asarray(mask)
             if mask.shape != (self.num_envs,) or mask.dtype != bool:
-                raise ValueError(f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}")
+                raise ValueError(
+                    f"options['reset_mask'] must be a bool array of shape ({self.num_envs},), got {mask!r}"
+                )
             ids = np.flatnonzero(mask)
         seeds = seeds_for(seed, self.num_envs)
         self.core.reset(ids, None if seeds is None else [seeds[i] for i in ids], options)
@@ -178,8 +194,10 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
             records = [core.record_of(now) for now in result.substeps]
             sub = {key: np.stack([r[key] for r in records], axis=1) for key in RECORD_KEYS}
             if k < self.config.frame_skip:  # every env ended early: pad with the last record
-                sub = {key: np.concatenate([v, np.repeat(v[:, -1:], self.config.frame_skip - k, axis=1)], axis=1)
-                       for key, v in sub.items()}  # fmt: skip
+                sub = {
+                    key: np.concatenate([v, np.repeat(v[:, -1:], self.config.frame_skip - k, axis=1)], axis=1)
+                    for key, v in sub.items()
+                }
             put("substeps", sub)
             put("substep_count", result.substep_count.copy())
         return infos

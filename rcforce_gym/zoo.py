@@ -19,7 +19,9 @@ import rcforce_gym  # noqa: F401  (registers ContactForce-v0)
 def main(argv: list[str] | None = None) -> None:
     argv = sys.argv[1:] if argv is None else list(argv)
     if not argv or argv[0].startswith("-"):
-        raise SystemExit("usage: python -m rcforce_gym.zoo {train,enjoy,record_video,record_training} [rl_zoo3 arguments]")
+        raise SystemExit(
+            "usage: python -m rcforce_gym.zoo {train,enjoy,record_video,record_training} [rl_zoo3 arguments]"
+        )
     module = f"rl_zoo3.{argv[0]}"
     sys.argv = [module, *argv[1:]]
     runpy.run_module(module, run_name="__main__", alter_sys=True)

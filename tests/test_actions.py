@@ -13,8 +13,14 @@ from rcforce_gym.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 
 
-@pytest.mark.parametrize("kwargs", [{"action_mode": "residual"}, {"action_mode": "gains"},
-                                    {"action_mode": "residual", "residual_base": "reaction_compensation"}])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"action_mode": "residual"},
+        {"action_mode": "gains"},
+        {"action_mode": "residual", "residual_base": "reaction_compensation"},
+    ],
+)
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(kwargs, task):
     """Issue 10: at least 19 of 20 random-action episodes survive (frame_skip 10, nominal wall)."""
@@ -32,13 +38,16 @@ def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(kwargs, ta
 
 def test_the_paper_semantics_do_end_random_episodes():
     """What the defaults fix: the paper's full-range v and log-uniform gains are not explorable."""
-    for kwargs in ({"action_mode": "residual", "residual_base": "none"}, {"action_mode": "gains", "gains_parametrization": "paper"}):
+    for kwargs in (
+        {"action_mode": "residual", "residual_base": "none"},
+        {"action_mode": "gains", "gains_parametrization": "paper"},
+    ):
         envs = ContactForceVectorEnv(10, frame_skip=10, **kwargs)
         envs.action_space.seed(0)
         envs.reset(seed=0)
         terminated = np.zeros(10, dtype=bool)
         for _ in range(200):
-            _, _, te, tr, _ = envs.step(envs.action_space.sample())
+            _, _, te, _tr, _ = envs.step(envs.action_space.sample())
             terminated |= te
         assert terminated.sum() >= 8, kwargs
 
@@ -59,16 +68,25 @@ def test_poles_inverse_and_the_papers_gains_inside_the_box():
     g = control.PositionGains()
     a = actions.pole_gains_to_action((1000.0, 5.0, 6000.0), 150.0, g.ka, g.kv, g.kp)
     assert np.all(np.abs(a) < 1)
-    np.testing.assert_allclose(actions.action_to_pole_gains(a, 150.0, g.ka, g.kv, g.kp), [1000.0, 5.0, 6000.0], rtol=1e-9)
+    np.testing.assert_allclose(
+        actions.action_to_pole_gains(a, 150.0, g.ka, g.kv, g.kp), [1000.0, 5.0, 6000.0], rtol=1e-9
+    )
     rng = np.random.default_rng(0)
     for _ in range(20):
         a = rng.uniform(-1, 1, 3)
-        np.testing.assert_allclose(actions.pole_gains_to_action(actions.action_to_pole_gains(a, 300.0, g.ka, g.kv, g.kp),
-                                                                300.0, g.ka, g.kv, g.kp), a, atol=1e-7)  # fmt: skip
+        np.testing.assert_allclose(
+            actions.pole_gains_to_action(
+                actions.action_to_pole_gains(a, 300.0, g.ka, g.kv, g.kp), 300.0, g.ka, g.kv, g.kp
+            ),
+            a,
+            atol=1e-7,
+        )
 
 
-LOOPS = {"clean 1 kHz": {},
-         "500 Hz, delayed, filtered": {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0}}
+LOOPS = {
+    "clean 1 kHz": {},
+    "500 Hz, delayed, filtered": {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0},
+}
 
 
 @pytest.mark.parametrize("loop", list(LOOPS))
@@ -77,7 +95,7 @@ def test_the_stiffness_margin_box_is_stable_on_its_own_loop_up_to_the_margin(loo
     a law whose sampled loop, with the episode's own period, delay and filter, is stable on walls
     of K̂e to m K̂e (also those between the three the table checks), and the box is not empty: its
     fastest law on the clean loop is faster than the paper's ωf (381 rad/s)."""
-    m, g = 8.0, control.PositionGains()
+    m, _g = 8.0, control.PositionGains()
     env = gym.make("ContactForce-v0", action_mode="gains", gains_stiffness_margin=m, **LOOPS[loop]).unwrapped
     env.reset(seed=0)
     alpha = env.core.ep["alpha"][0]
@@ -86,8 +104,9 @@ def test_the_stiffness_margin_box_is_stable_on_its_own_loop_up_to_the_margin(loo
         kfp, kfv, kfi = env.action_to_gains(np.array(a))
         for ke in 150.0 * np.array([1.0, 2.0, 4.0, 6.0, m]):
             delay = LOOPS[loop].get("sensor_delay", 0)
-            assert control.sampled_loop_stable(kfp, kfv, kfi, 150.0, env.control_period, ke, sensor_delay=delay,
-                                               filter_alpha=alpha), (a, ke)
+            assert control.sampled_loop_stable(
+                kfp, kfv, kfi, 150.0, env.control_period, ke, sensor_delay=delay, filter_alpha=alpha
+            ), (a, ke)
         if a[2] <= 0:  # the inverse map, where the slow pole (p ≤ 3 1/s) is told apart from the fast pair
             np.testing.assert_allclose(env.gains_to_action((kfp, kfv, kfi)), a, atol=1e-7)
     top = env.core.ep["wf_top"][0]
@@ -101,8 +120,13 @@ def test_the_stiffness_margin_keeps_a_fast_low_damping_law_stable_on_a_stiff_wal
     """The fastest, least damped action (ωf 500 rad/s, ζ 0.5 without a margin) on a wall 6 K̂e:
     the plain box's law is unstable there (the sampled loop's limit is about 308 rad/s) and ends
     the episode; under a margin of 8 the same action is a slower law that regulates."""
-    kw = {"action_mode": "gains", "frame_skip": 5, "wall_stiffness": 900.0, "stiffness_estimate": 150.0,
-          "wall_position": 1.25}  # fmt: skip
+    kw = {
+        "action_mode": "gains",
+        "frame_skip": 5,
+        "wall_stiffness": 900.0,
+        "stiffness_estimate": 150.0,
+        "wall_position": 1.25,
+    }
 
     class Fixed:
         def predict(self, obs, state=None, episode_start=None, deterministic=True):
@@ -141,16 +165,32 @@ def test_reaction_compensation_base_with_zero_action_is_the_papers_law():
     np.testing.assert_allclose(forces, rc.record["force"][1:], rtol=0, atol=1e-9)
 
 
-@pytest.mark.parametrize("loop", [{}, {"control_frequency": 500.0, "sensor_delay": 1, "force_filter_hz": 200.0,
-                                       "force_noise_std": 0.05, "force_bias": (0.02, -0.01)}])  # fmt: skip
+@pytest.mark.parametrize(
+    "loop",
+    [
+        {},
+        {
+            "control_frequency": 500.0,
+            "sensor_delay": 1,
+            "force_filter_hz": 200.0,
+            "force_noise_std": 0.05,
+            "force_bias": (0.02, -0.01),
+        },
+    ],
+)
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 @pytest.mark.parametrize("mode", ["residual", "torque"])
 def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task, mode):
     """residual_base="poles" (torque_base="poles") with a zero action is the gains mode's law of
     poles_base_action held constant (same box, same margin), on the clean loop and on the realistic
     sensor's: the same force, up to the float32 observation the base law reads its integral from (≤ 1e-5 N)."""
-    kw = {"frame_skip": 5, "task": task, "gains_stiffness_margin": 8.0, "randomize": {"wall_stiffness": (50.0, 600.0)},
-          **loop}  # fmt: skip
+    kw = {
+        "frame_skip": 5,
+        "task": task,
+        "gains_stiffness_margin": 8.0,
+        "randomize": {"wall_stiffness": (50.0, 600.0)},
+        **loop,
+    }
     base = (0.9, 0.5, 0.2)
 
     class Fixed:
@@ -229,8 +269,14 @@ def test_action_summary_says_what_an_action_sets_with_its_scale_and_period():
 
     line = make_config(action_mode="residual", residual_scale=37.0, frame_skip=4).action_summary()
     assert "replaces the force law from scratch" in line and "37 N · a" in line and "per 4 ms" in line
-    line = make_config(action_mode="residual", residual_base="poles", residual_scale=10.0, residual_contact_scale=500.0,
-                       poles_base_action=(1.0, 1.0, -0.3), gains_stiffness_margin=8.0).action_summary()  # fmt: skip
+    line = make_config(
+        action_mode="residual",
+        residual_base="poles",
+        residual_scale=10.0,
+        residual_contact_scale=500.0,
+        poles_base_action=(1.0, 1.0, -0.3),
+        gains_stiffness_margin=8.0,
+    ).action_summary()
     assert "corrects" in line and "(10 N free, 500 N loaded)" in line and "[1.0, 1.0, -0.3]" in line and "8 K̂e" in line
     line = make_config(action_mode="torque", torque_base="poles", torque_scale=12.0, frame_skip=5).action_summary()
     assert "corrects" in line and "12 N·m · a" in line and "per 5 ms" in line

@@ -7,17 +7,20 @@ import numpy as np
 import pytest
 
 import rcforce_gym  # noqa: F401
-from rcforce_gym import control
-from rcforce_gym.rollout import evaluate, run_episode
 from agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
 from agents.analytic import ENV_KWARGS
 from agents.tuning import PAPER_PAIR, objective, parallel_ci_bound
+from rcforce_gym import control
+from rcforce_gym.rollout import evaluate, run_episode
 
 
 @pytest.fixture(scope="module")
 def regulation():
     """Metrics and records of the three baselines on the regulation scenario (seed 0)."""
-    return {cls.name: evaluate(cls, {"task": "regulation", **ENV_KWARGS}, [0])[0] for cls in (PositionOnly, Parallel, ReactionCompensation)}
+    return {
+        cls.name: evaluate(cls, {"task": "regulation", **ENV_KWARGS}, [0])[0]
+        for cls in (PositionOnly, Parallel, ReactionCompensation)
+    }
 
 
 def test_reaction_compensation_regulates_as_the_paper_says(regulation):
@@ -73,7 +76,7 @@ def test_force_error_follows_the_linear_third_order_model():
     o = np.array(observations, dtype=float)
     ka, kv, kp, ke, kfp, kfv, kfi = 1.0, 20.0, 100.0, 150.0, 1000.0, 5.0, 6000.0
     xd, x0, fd = 1.5, 1.2, 20.0
-    k1 = int(round((info["contact_time"] + 0.03) / 1e-3))
+    k1 = round((info["contact_time"] + 0.03) / 1e-3)
     assert control.contact_switch(o[k1, idx["f_x"]]) > 0.999
     state0 = np.array([o[k1, idx["int_ef_x"]], fd - o[k1, idx["f_x"]], -ke * o[k1, idx["x_dot"]]])
     a3, a2, a1, a0 = ka / ke, kv / ke + kfv, kp / ke + kfp, kfi
@@ -124,7 +127,9 @@ def test_stiffness_sensitivity_behaves_as_section_3_4_describes():
     not asserted: here −40 % gives about 21 % (evaluate.py reports the claim beside the figure).
     """
     m = {
-        err: evaluate(lambda env: ReactionCompensation(env, stiffness_estimate=150.0 * (1 + err)), dict(ENV_KWARGS), [0])[0].metrics
+        err: evaluate(
+            lambda env, err=err: ReactionCompensation(env, stiffness_estimate=150.0 * (1 + err)), dict(ENV_KWARGS), [0]
+        )[0].metrics
         for err in (-0.4, -0.3, -0.2, -0.1, 0.0, 0.1, 0.2, 0.3, 0.4)
     }
     for err, mm in m.items():
@@ -183,21 +188,26 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
     survive in both) the paper's gains, a slow and the fastest stable pole placement all stay above
     1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): issue 10's nominal
     target is out of reach of this law family there."""
-    from agents.analytic import (BOUNDED_ENV_KWARGS, BOUNDED_TORQUE_ENV_KWARGS, BoundedReactionCompensation,
-                                 BoundedTorqueReactionCompensation)
+    from agents.analytic import (
+        BOUNDED_ENV_KWARGS,
+        BOUNDED_TORQUE_ENV_KWARGS,
+        BoundedReactionCompensation,
+        BoundedTorqueReactionCompensation,
+    )
     from rcforce_gym import actions
 
     policy, kwargs, scale, full, agent = {
         "residual": (BoundedReactionCompensation, BOUNDED_ENV_KWARGS, "residual_scale", 3.0e4, (100.0, 5)),
         "torque": (BoundedTorqueReactionCompensation, BOUNDED_TORQUE_ENV_KWARGS, "torque_scale", 1.0e5, (50.0, 10)),
-    }[space]  # fmt: skip
+    }[space]
     rc = regulation["reaction_compensation"].metrics["rms_force_error_N"]
     same = evaluate(policy, {"task": "regulation", **kwargs, scale: full}, [0])[0].metrics
     assert same["rms_force_error_N"] == pytest.approx(rc, abs=1e-3) and same["clipped_fraction"] == 0
     g = control.PositionGains()
     laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
-    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp))
-             for a0 in (0.0, 1.0)]  # fmt: skip
+    laws += [
+        tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)
+    ]
     scratch = {"task": "regulation", **kwargs, scale: agent[0], "frame_skip": agent[1]}
     for gains in laws:
         m = evaluate(lambda env, gains=gains: policy(env, *gains), scratch, [0])[0].metrics
@@ -215,6 +225,7 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
 def test_the_torque_instrument_uses_the_arms_own_inertia():
     """BoundedTorqueReactionCompensation's closed-form M(q) equals MuJoCo's at random joint angles."""
     import mujoco
+
     from agents.analytic import BOUNDED_TORQUE_ENV_KWARGS, BoundedTorqueReactionCompensation
 
     env = gym.make("ContactForce-v0", **BOUNDED_TORQUE_ENV_KWARGS)
@@ -241,7 +252,9 @@ def test_classic_baselines_regulate_the_nominal_wall():
     from agents import Admittance, Hybrid, Impedance
     from rcforce_gym.rollout import BatchMember, evaluate_batch
 
-    results = evaluate_batch({"task": "regulation", **ENV_KWARGS}, [BatchMember(c, [0]) for c in (Impedance, Admittance, Hybrid)])
+    results = evaluate_batch(
+        {"task": "regulation", **ENV_KWARGS}, [BatchMember(c, [0]) for c in (Impedance, Admittance, Hybrid)]
+    )
     for cls, res in zip((Impedance, Admittance, Hybrid), results):
         m = res[0].metrics
         assert not m["terminated"] and abs(m["steady_state_error_pct"]) < 1.0, cls.name
@@ -289,8 +302,10 @@ def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
 
     rms = {}
     for angle in (0.0, 0.4):
-        results = evaluate_batch({"task": "tracking", "wall_normal_angle": angle, **ENV_KWARGS},
-                                 [BatchMember(Hybrid, [0]), BatchMember(ReactionCompensation, [0])])  # fmt: skip
+        results = evaluate_batch(
+            {"task": "tracking", "wall_normal_angle": angle, **ENV_KWARGS},
+            [BatchMember(Hybrid, [0]), BatchMember(ReactionCompensation, [0])],
+        )
         rms[angle] = [r[0].metrics["rms_force_error_N"] for r in results]
     assert rms[0.4][0] > 1.3 * rms[0.0][0]  # hybrid (told the normal is x) loses force tracking
     assert rms[0.4][1] < 1.05 * rms[0.0][1]  # RC does not
@@ -333,7 +348,9 @@ def test_the_fast_clean_loop_law_fails_the_sensor_loop():
         law = evaluate(fast, {"action_mode": "gains", "frame_skip": 5, "task": task}, [0])[0].metrics
         rc = evaluate(ReactionCompensation, {"task": task, **ENV_KWARGS}, [0])[0].metrics
         assert law["rms_force_error_N"] < 0.92 * rc["rms_force_error_N"], task  # 0.725 vs 0.820 N, 0.504 vs 0.570 N
-        sensor = evaluate(fast, {"action_mode": "gains", "frame_skip": 2, "task": task, **REALISTIC_SENSOR}, [0])[0].metrics
+        sensor = evaluate(fast, {"action_mode": "gains", "frame_skip": 2, "task": task, **REALISTIC_SENSOR}, [0])[
+            0
+        ].metrics
         assert sensor["contact_time_s"] is None and sensor["rms_tangential_error_m"] > 0.1, task
 
 

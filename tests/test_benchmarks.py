@@ -25,12 +25,15 @@ def test_replacement_ceiling_reproduces_rc_at_full_range_and_writes_its_record(t
     rows = doc["rows"]
     rc = {r["scenario"]: r["rms_force_error_N"] for r in rows if r["policy"] == "reaction_compensation"}
     for space, full in (("residual", 3.0e4), ("torque", 1.0e5)):
-        check = {r["scenario"]: r["rms_force_error_N"] for r in rows
-                 if r["space"] == space and r["scale"] == full and r["frame_skip"] == 1}  # fmt: skip
+        check = {
+            r["scenario"]: r["rms_force_error_N"]
+            for r in rows
+            if r["space"] == space and r["scale"] == full and r["frame_skip"] == 1
+        }
         assert check == pytest.approx(rc, abs=1e-3), space
         scale, skip = doc["config"]["spaces"][space]["scales"][0], doc["config"]["spaces"][space]["frame_skips"][0]
         own = [r for r in rows if r["space"] == space and r["scale"] == scale and r["frame_skip"] == skip]
-        assert [r for r in own if r["scenario"] == "regulation"][0]["rms_force_error_N"] > 1.5 * rc["regulation"]
+        assert next(r for r in own if r["scenario"] == "regulation")["rms_force_error_N"] > 1.5 * rc["regulation"]
     assert {"python", "mujoco", "numpy"} <= set(doc["versions"])
     assert len(doc["random_action_survival"]) == 2 * (4 * 3 + 4 * 2)  # residual: 3 frame skips, torque: 2
     nominal = [b for b in doc["any_policy_bound"] if b["scenario"] == "regulation" and b["scale"] == 100.0]

@@ -58,17 +58,25 @@ def test_no_policy_beats_the_bound_episode_by_episode():
     episode's RMS force error on the nominal wall and on 8 held-out randomized walls is at or above its bound."""
     g = control.PositionGains()
     laws = [(control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)]
-    laws += [tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp))
-             for a0 in (0.0, 1.0)]  # fmt: skip
+    laws += [
+        tuple(actions.action_to_pole_gains(np.array([a0, 1.0, -0.3]), 150.0, g.ka, g.kv, g.kp)) for a0 in (0.0, 1.0)
+    ]
     seeds = list(range(HELD_OUT_SEED, HELD_OUT_SEED + 8))
     walls = regulation_walls(True, seeds)
     for randomize, wall, episode_seeds in ((False, NOMINAL, [0]), (True, walls, seeds)):
         for scale, skip in ((100.0, 1), (100.0, 5)):
             bound = np.atleast_1d(any_policy_bound(v_max=scale, duration=2.0, **wall))
-            kwargs = {"task": "regulation", "randomize": randomize, **BOUNDED_ENV_KWARGS, "residual_scale": scale,
-                      "frame_skip": skip}  # fmt: skip
-            members = [BatchMember(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), episode_seeds)
-                       for gains in laws]  # fmt: skip
+            kwargs = {
+                "task": "regulation",
+                "randomize": randomize,
+                **BOUNDED_ENV_KWARGS,
+                "residual_scale": scale,
+                "frame_skip": skip,
+            }
+            members = [
+                BatchMember(lambda env, gains=gains: BoundedReactionCompensation(env, *gains), episode_seeds)
+                for gains in laws
+            ]
             for results in evaluate_batch(kwargs, members, nthread=1):
                 rms = np.array([r.metrics["rms_force_error_N"] for r in results])
                 assert np.all(rms >= bound), (scale, skip, rms, bound)

@@ -44,9 +44,13 @@ def test_partial_compensation_gives_eq7_for_any_ka():
     mass = np.array([[[3.1, 0.9], [0.9, 0.4]]])
     jac = np.array([[[-0.7, -0.3], [1.2, 0.6]]])
     bias, jdq = np.array([[1.0, -2.0]]), np.array([[0.2, 0.1]])
-    x, xdot, xd, xd_dot, xd_ddot = (np.array([v]) for v in ([1.1, 0.9], [0.3, -0.2], [1.5, 0.886], [0.0, 0.1], [0.0, -0.3]))
+    x, xdot, xd, xd_dot, xd_ddot = (
+        np.array([v]) for v in ([1.1, 0.9], [0.3, -0.2], [1.5, 0.886], [0.0, 0.1], [0.0, -0.3])
+    )
     f, v = np.array([[12.0, 0.5]]), np.array([[-40.0, 8.0]])
-    tau = control.servo_torque(mass, bias, jac, jdq, x, xdot, xd, xd_dot, xd_ddot, f, v, gains.ka, gains.kv, gains.kp)[0]
+    tau = control.servo_torque(mass, bias, jac, jdq, x, xdot, xd, xd_dot, xd_ddot, f, v, gains.ka, gains.kv, gains.kp)[
+        0
+    ]
     # the arm's response with the true force equal to the sensed one: M q̈ + bias + Jᵀ f = τ
     qddot = np.linalg.solve(mass[0], tau - bias[0] - jac[0].T @ f[0])
     xddot = jac[0] @ qddot + jdq[0]
@@ -55,9 +59,12 @@ def test_partial_compensation_gives_eq7_for_any_ka():
 
 
 def test_reaction_compensation_law():
-    ef, int_ef, fdot, xdot, f = (np.array([[a, b]]) for a, b in ((2.0, 0.1), (0.3, -0.01), (5.0, 0.0), (0.01, 0.2), (18.0, 0.0)))
-    v = control.reaction_compensation_v(ef, int_ef, fdot, xdot, f, np.array([1000.0]), np.array([5.0]),
-                                        np.array([6000.0]), np.array([150.0]))[0]  # fmt: skip
+    ef, int_ef, fdot, xdot, f = (
+        np.array([[a, b]]) for a, b in ((2.0, 0.1), (0.3, -0.01), (5.0, 0.0), (0.01, 0.2), (18.0, 0.0))
+    )
+    v = control.reaction_compensation_v(
+        ef, int_ef, fdot, xdot, f, np.array([1000.0]), np.array([5.0]), np.array([6000.0]), np.array([150.0])
+    )[0]
     sigma = 1.0 - np.exp(-((f[0] / control.SWITCH_FORCE) ** 2))
     expected = 1000.0 * ef[0] + 5.0 * sigma * (fdot[0] - 150.0 * xdot[0]) + 6000.0 * int_ef[0]
     np.testing.assert_allclose(v, expected, rtol=1e-12)

@@ -75,13 +75,13 @@ def test_env_pickles_and_deepcopies_even_after_rendering_and_runs_in_vector_envs
     venv = make_vec_env("rcforce_gym:ContactForce-v0", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv)
     obs = venv.reset()
     for _ in range(5):
-        obs, rew, done, infos = venv.step(np.zeros((2, 2), dtype=np.float32))
+        obs, _rew, _done, _infos = venv.step(np.zeros((2, 2), dtype=np.float32))
     assert obs.shape == (2, len(rcforce_gym.OBSERVATION_NAMES)) and np.all(np.isfinite(obs))
     venv.close()
 
     genv = gym.make_vec("ContactForce-v0", num_envs=2, vectorization_mode="sync")
     obs, _ = genv.reset(seed=0)
-    obs, rew, te, tr, _ = genv.step(np.zeros((2, 2), dtype=np.float32))
+    obs, _rew, _te, _tr, _ = genv.step(np.zeros((2, 2), dtype=np.float32))
     assert obs.shape == (2, len(rcforce_gym.OBSERVATION_NAMES))
     genv.close()
 
@@ -98,14 +98,29 @@ def test_reward_terms_sum_to_the_reward_and_info_is_complete():
         if te or tr:
             env.reset()
             continue
-        for key in ("time", "force", "force_true", "force_desired", "position", "position_desired", "torque", "contact",
-                    "clipped", "sim_unstable", "unsafe_force", "wall_normal", "gains"):  # fmt: skip
+        for key in (
+            "time",
+            "force",
+            "force_true",
+            "force_desired",
+            "position",
+            "position_desired",
+            "torque",
+            "contact",
+            "clipped",
+            "sim_unstable",
+            "unsafe_force",
+            "wall_normal",
+            "gains",
+        ):
             assert key in info
         assert np.asarray(info["force"]).shape == (2,) and np.asarray(info["torque"]).shape == (2,)
         assert len(info["substeps"]) == 5 and info["substeps"][-1]["time"] == info["time"]
 
 
-@pytest.mark.parametrize("weight, cap, before", [(None, None, False), (2.0, None, False), (0.5, 4.0, False), (2.0, 20.0, True)])
+@pytest.mark.parametrize(
+    "weight, cap, before", [(None, None, False), (2.0, None, False), (0.5, 4.0, False), (2.0, 20.0, True)]
+)
 def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weight, cap, before):
     """r_force = 0.3/(1 + (e/2)²) + 0.3/(1 + (e/ft)²) − w min((e/2)², (c/2)²) σ (w = reward_force_error,
     default 0; c = reward_force_error_cap, default 10 N), e against the target before contact and fd after it; σ switches on with the first
@@ -124,7 +139,11 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weig
         fn = float(np.dot(info["force_true"], info["wall_normal"]))
         goal = float(np.dot(info["force_desired"], info["wall_normal"])) if in_contact else ft
         e = goal - fn
-        expected = 0.3 / (1 + (e / 2) ** 2) + 0.3 / (1 + (e / ft) ** 2) - w * min((e / 2) ** 2, (c / 2) ** 2) * (in_contact or before)
+        expected = (
+            0.3 / (1 + (e / 2) ** 2)
+            + 0.3 / (1 + (e / ft) ** 2)
+            - w * min((e / 2) ** 2, (c / 2) ** 2) * (in_contact or before)
+        )
         assert info["reward_force"] == pytest.approx(expected, rel=1e-9, abs=1e-12)
         assert not (te or tr)
     assert phases == {False, True}
@@ -139,14 +158,14 @@ def test_force_reward_is_the_documented_kernels_and_quadratic_after_contact(weig
 def test_free_motion_follows_the_error_dynamics_and_contact_settles_at_45N():
     """Residual action 0: Ka ëp + Kv ėp + Kp ep = 0 within 1 mm up to contact (1 kHz servo); then 45 N."""
     env = gym.make("ContactForce-v0")
-    obs, info = env.reset(seed=0)
+    _obs, info = env.reset(seed=0)
     x0 = info["position"]
     ep0 = np.array([1.5, 0.886]) - x0
     wn = 10.0  # rad/s: kp/ka = 100, kv/ka = 20, critically damped
     worst = 0.0
     done = False
     while not done:
-        obs, _, te, tr, info = env.step(np.zeros(2))
+        _obs, _, te, tr, info = env.step(np.zeros(2))
         done = te or tr
         if info["contact_time"] is None:
             t = info["time"]
@@ -180,7 +199,7 @@ def test_random_actions_raise_no_mujoco_warning():
         env.action_space.seed(1)
         done = False
         while not done:
-            *_, te, tr, info = env.step(env.action_space.sample())
+            *_, te, tr, _info = env.step(env.action_space.sample())
             done = te or tr
         assert env.unwrapped.physics.warning_count()[0] == 0, mode
 
@@ -219,17 +238,27 @@ def test_bad_actions_are_refused_and_change_nothing():
     env = gym.make("ContactForce-v0")
     env.reset(seed=0)
     before = env.unwrapped.core.now.copy()
-    bad = ([np.nan, 0.0], [0.0, np.inf], np.zeros(3), None, "0.5", ["0.1", "0.2"], [10**400, 0],
-           np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[D]"), np.ma.masked_array([0.1, 0.2], mask=[0, 1]),
-           [[0.1, 0.2]], {"a": 1})  # fmt: skip
+    bad = (
+        [np.nan, 0.0],
+        [0.0, np.inf],
+        np.zeros(3),
+        None,
+        "0.5",
+        ["0.1", "0.2"],
+        [10**400, 0],
+        np.array(["2026-01-01", "2026-01-02"], dtype="datetime64[D]"),
+        np.ma.masked_array([0.1, 0.2], mask=[0, 1]),
+        [[0.1, 0.2]],
+        {"a": 1},
+    )
     for action in bad:
         with pytest.raises(ValueError, match="action"):
             env.step(action)
     assert env.unwrapped.core.now.tobytes() == before.tobytes()
     assert env.unwrapped.core.step_count[0] == 0
-    obs, r, te, tr, info = env.step(np.array([5.0, 0.0]))
+    obs, r, _te, _tr, info = env.step(np.array([5.0, 0.0]))
     assert info["clipped"] and np.isfinite(r) and np.all(np.isfinite(obs))
-    obs, r, te, tr, info = env.step(np.zeros(2))
+    obs, r, _te, _tr, info = env.step(np.zeros(2))
     assert not info["clipped"]
 
 
@@ -291,7 +320,7 @@ def test_documented_defaults_match_the_signature():
     """The Arguments table of the class docstring states the real defaults (design.md §5)."""
     doc = ContactForceEnv.__doc__
     sig = inspect.signature(ContactForceEnv.__init__)
-    rows = dict(re.findall(r"^\s*\| ``(\w+)`` \| ([^|]+) \|", doc, flags=re.M))
+    rows = dict(re.findall(r"^\s*\| ``(\w+)`` \| ([^|]+) \|", doc, flags=re.MULTILINE))
     for name, param in sig.parameters.items():
         if name == "self":
             continue
@@ -306,8 +335,15 @@ def test_the_signature_is_the_validators():
     env_params = {k: p.default for k, p in inspect.signature(ContactForceEnv.__init__).parameters.items()}
     config_params = {k: p.default for k, p in inspect.signature(make_config).parameters.items()}
     assert {k: v for k, v in env_params.items() if k in config_params} == config_params
-    assert set(env_params) - set(config_params) == {"self", "render_mode", "width", "height", "camera_name", "camera_id",
-                                                    "default_camera_config"}  # fmt: skip
+    assert set(env_params) - set(config_params) == {
+        "self",
+        "render_mode",
+        "width",
+        "height",
+        "camera_name",
+        "camera_id",
+        "default_camera_config",
+    }
 
 
 def test_frame_skip_and_episode_length():
@@ -333,8 +369,14 @@ def test_decide_at_contact_ends_the_contact_step_at_the_impact_and_keeps_the_epi
     """The step that first senses contact ends at that control step (the next action is chosen at
     the impact); every other step has frame_skip control steps, the episode the same duration.  A
     constant action makes the same episode either way, bit for bit (only when the agent decides moves)."""
-    kw = dict(action_mode="gains", frame_skip=5, task="regulation", sensor_delay=2, force_filter_hz=200.0,
-              force_noise_std=0.05)  # fmt: skip
+    kw = dict(
+        action_mode="gains",
+        frame_skip=5,
+        task="regulation",
+        sensor_delay=2,
+        force_filter_hz=200.0,
+        force_noise_std=0.05,
+    )
     records = {}
     for decide in (False, True):
         env = gym.make("ContactForce-v0", decide_at_contact=decide, **kw)

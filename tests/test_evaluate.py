@@ -13,18 +13,26 @@ from agents.evaluation import _fmt, paired_comparisons
 from rcforce_gym.metrics import METRIC_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
-FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "sensitivity.png", "randomized.png", "tilted.png",
-           "training_curves.png", "paired.png")
+FIGURES = (
+    "path.png",
+    "regulation_force.png",
+    "tracking_force.png",
+    "sensitivity.png",
+    "randomized.png",
+    "tilted.png",
+    "training_curves.png",
+    "paired.png",
+)
 
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("eval") / "tmp"
     cmd = [sys.executable, "evaluate.py", "--quick", "--out", str(out)]
-    first = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    first = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert first.returncode == 0, first.stderr[-3000:]
     text = (out / "metrics.json").read_text()
-    second = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    second = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert second.returncode == 0, second.stderr[-3000:]
     return out, text, first.stdout
 
@@ -37,7 +45,7 @@ def test_quick_run_writes_every_file(quick_run):
 
 
 def test_metrics_json_schema_and_no_nan(quick_run):
-    out, text, _ = quick_run
+    _out, text, _ = quick_run
     assert "NaN" not in text and "Infinity" not in text
     doc = json.loads(text)
     assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names", "paired_comparisons"}
@@ -45,8 +53,16 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     policies = {e["policy"] for e in doc["episodes"]}
     assert {"position_only", "parallel", "reaction_compensation"} <= policies
     groups = {e["group"] for e in doc["episodes"]}
-    assert groups == {"regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor",
-                      "tilted"}
+    assert groups == {
+        "regulation",
+        "tracking",
+        "sensitivity",
+        "randomized",
+        "randomized_ood",
+        "torque_limited",
+        "sensor",
+        "tilted",
+    }
     for e in doc["episodes"]:
         assert set(METRIC_NAMES) <= set(e)
         assert isinstance(e["seed"], int)
@@ -59,7 +75,9 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     # configurations: every policy, with a mean, an interval where there are several samples, a median
     configs = {c["configuration"] for c in doc["configurations"]}
     assert {"parallel", "reaction_compensation", "impedance", "admittance", "hybrid"} <= configs
-    randomized = [c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "parallel"][0]
+    randomized = next(
+        c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "parallel"
+    )
     rms = randomized["metrics"]["rms_force_error_N"]
     assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
     assert str(ROOT) not in text  # no absolute machine paths (issue 11, item 17)
@@ -82,8 +100,14 @@ def test_metrics_csv_matches_json(quick_run):
         rows = list(csv.DictReader(fh))
     episodes = [r for r in rows if r["row"] == "episode"]
     assert len(episodes) == len(doc["episodes"])
-    assert {r["row"] for r in rows} == {"episode", "seed_mean", "configuration_mean", "configuration_ci_low",
-                                        "configuration_ci_high", "configuration_median"}
+    assert {r["row"] for r in rows} == {
+        "episode",
+        "seed_mean",
+        "configuration_mean",
+        "configuration_ci_low",
+        "configuration_ci_high",
+        "configuration_median",
+    }
     assert "nan" not in (out / "metrics.csv").read_text().lower()
 
 
@@ -104,7 +128,7 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     names = rows_header(header)
     assert lines[start + 2] == header
     rows = {}
-    for line in lines[start + 4:]:
+    for line in lines[start + 4 :]:
         if not line.startswith("|"):
             break
         rows[line.split("|")[1].strip()] = [cell.strip() for cell in line.split("|")[2:-1]]
@@ -133,14 +157,27 @@ def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
 def test_paired_comparisons_pair_by_episode_and_count_wins():
     """Two seeds of "x" against RC on three episodes: a wall where RC sensed no contact leaves the pairs,
     a terminated learned episode is no win, and the estimate is the ratio of the paired means."""
-    def episode(policy, seed, rms, terminated=0.0):
-        return {"policy": policy, "scenario": "randomized", "seed": seed, "rms_force_error_N": rms,
-                "terminated": terminated}  # fmt: skip
 
-    episodes = [episode("reaction_compensation", 1, 1.0), episode("reaction_compensation", 2, 2.0),
-                episode("reaction_compensation", 3, None),
-                episode("x_s0", 1, 0.5), episode("x_s0", 2, 2.5), episode("x_s0", 3, 0.1),
-                episode("x_s1", 1, 0.9, terminated=1.0), episode("x_s1", 2, 1.9), episode("x_s1", 3, 0.1)]  # fmt: skip
+    def episode(policy, seed, rms, terminated=0.0):
+        return {
+            "policy": policy,
+            "scenario": "randomized",
+            "seed": seed,
+            "rms_force_error_N": rms,
+            "terminated": terminated,
+        }
+
+    episodes = [
+        episode("reaction_compensation", 1, 1.0),
+        episode("reaction_compensation", 2, 2.0),
+        episode("reaction_compensation", 3, None),
+        episode("x_s0", 1, 0.5),
+        episode("x_s0", 2, 2.5),
+        episode("x_s0", 3, 0.1),
+        episode("x_s1", 1, 0.9, terminated=1.0),
+        episode("x_s1", 2, 1.9),
+        episode("x_s1", 3, 0.1),
+    ]
     (entry,) = paired_comparisons(episodes, ["x"], baselines=("reaction_compensation",))
     assert entry["seeds"] == ["x_s0", "x_s1"] and entry["n_episodes"] == 2 and entry["pairs"] == 4
     assert entry["terminated"] == 1 and entry["wins"] == 2  # x_s0 on wall 1 and x_s1 on wall 2
@@ -178,8 +215,14 @@ def test_two_runs_give_identical_metrics_json(quick_run):
 
 
 def test_bad_model_path_is_a_clear_error(tmp_path):
-    res = subprocess.run([sys.executable, "evaluate.py", "--quick", "--model", str(tmp_path / "nope.zip"),
-                          "--out", str(tmp_path / "o")], cwd=ROOT, capture_output=True, text=True, timeout=120)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "evaluate.py", "--quick", "--model", str(tmp_path / "nope.zip"), "--out", str(tmp_path / "o")],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode != 0 and "nope.zip" in res.stderr
 
 
@@ -209,13 +252,25 @@ def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path):
     """`--policies ppo_gains` runs the three shipped seeds (the tables' name for them); a bad name is still
     an error that lists the configurations."""
     out = tmp_path / "run"
-    cmd = [sys.executable, "evaluate.py", "--policies", "ppo_gains", "reaction_compensation", "--scenarios", "regulation",
-           "--no-plots", "--out", str(out)]
-    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
+    cmd = [
+        sys.executable,
+        "evaluate.py",
+        "--policies",
+        "ppo_gains",
+        "reaction_compensation",
+        "--scenarios",
+        "regulation",
+        "--no-plots",
+        "--out",
+        str(out),
+    ]
+    done = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stderr[-3000:]
     policies = {e["policy"] for e in json.loads((out / "metrics.json").read_text())["episodes"]}
     assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s2", "reaction_compensation"}
-    bad = subprocess.run([*cmd[:3], "ppo_gain", *cmd[4:]], cwd=ROOT, capture_output=True, text=True, timeout=120)
+    bad = subprocess.run(
+        [*cmd[:3], "ppo_gain", *cmd[4:]], cwd=ROOT, check=False, capture_output=True, text=True, timeout=120
+    )
     assert bad.returncode == 2 and "unknown --policies ['ppo_gain']" in bad.stderr and "'ppo_gains'" in bad.stderr
 
 
@@ -224,11 +279,21 @@ def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_p
 
     def entry(config, baseline, scenario, estimate):
         low, high = (None, None) if estimate is None else (estimate - 0.01, estimate + 0.01)
-        return {"configuration": config, "baseline": baseline, "scenario": scenario, "relative_difference": estimate,
-                "ci_low": low, "ci_high": high}  # fmt: skip
+        return {
+            "configuration": config,
+            "baseline": baseline,
+            "scenario": scenario,
+            "relative_difference": estimate,
+            "ci_low": low,
+            "ci_high": high,
+        }
 
-    paired = [entry("a", "reaction_compensation", "regulation", -0.05), entry("a", "stable_poles", "regulation", 0.02),
-              entry("b", "reaction_compensation", "sensor_regulation", None), entry("b", "stable_poles", "tracking", 4.0)]
+    paired = [
+        entry("a", "reaction_compensation", "regulation", -0.05),
+        entry("a", "stable_poles", "regulation", 0.02),
+        entry("b", "reaction_compensation", "sensor_regulation", None),
+        entry("b", "stable_poles", "tracking", 4.0),
+    ]
     path = plot_paired(paired, tmp_path)
     assert path == tmp_path / "paired.png" and path.stat().st_size > 10_000
     assert plot_paired([], tmp_path / "none") is None

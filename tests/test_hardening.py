@@ -1,7 +1,6 @@
 """Issue 11: every defect that fuzzing and a first-time user found, each held by a test (numbered)."""
 
 import copy
-import json
 import re
 import subprocess
 import sys
@@ -18,12 +17,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 # 1. both ends of every randomize range are checked like the fixed arguments
-@pytest.mark.parametrize("randomize, names", [
-    ({"wall_stiffness": (100.0, 1e9)}, ["randomize['wall_stiffness'] high", "(0, 100000] N/m"]),
-    ({"force_target": (0.05, 0.08)}, ["contact_threshold", "force_target"]),
-    ({"force_noise_std": (-1.0, 0.1)}, ["randomize['force_noise_std'] low"]),
-    ({"sensor_delay": (0, 500)}, ["randomize['sensor_delay'] high"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "randomize, names",
+    [
+        ({"wall_stiffness": (100.0, 1e9)}, ["randomize['wall_stiffness'] high", "(0, 100000] N/m"]),
+        ({"force_target": (0.05, 0.08)}, ["contact_threshold", "force_target"]),
+        ({"force_noise_std": (-1.0, 0.1)}, ["randomize['force_noise_std'] low"]),
+        ({"sensor_delay": (0, 500)}, ["randomize['sensor_delay'] high"]),
+    ],
+)
 def test_1_randomize_ranges_are_checked_at_both_ends(randomize, names):
     with pytest.raises(ValueError) as err:
         ContactForceEnv(randomize=randomize)
@@ -32,31 +34,49 @@ def test_1_randomize_ranges_are_checked_at_both_ends(randomize, names):
 
 
 # 2. malformed randomize values raise ValueError naming the key
-@pytest.mark.parametrize("randomize, key", [
-    ({"wall_position": 1.2}, "wall_position"), ({"wall_position": None}, "wall_position"),
-    ({"wall_position": ("a", "b")}, "wall_position"), ({"start_offset": "0.05"}, "start_offset"),
-    ({"wall_position": (1.2,)}, "wall_position"), ({"wall_position": (1.1, 1.2, 1.3)}, "wall_position"),
-    ({"wall_position": (1.2, 1.1)}, "low <= high"), ({"task": "regulation"}, "task"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "randomize, key",
+    [
+        ({"wall_position": 1.2}, "wall_position"),
+        ({"wall_position": None}, "wall_position"),
+        ({"wall_position": ("a", "b")}, "wall_position"),
+        ({"start_offset": "0.05"}, "start_offset"),
+        ({"wall_position": (1.2,)}, "wall_position"),
+        ({"wall_position": (1.1, 1.2, 1.3)}, "wall_position"),
+        ({"wall_position": (1.2, 1.1)}, "low <= high"),
+        ({"task": "regulation"}, "task"),
+    ],
+)
 def test_2_malformed_randomize_values_name_the_key(randomize, key):
     with pytest.raises(ValueError, match=re.escape(key)):
         ContactForceEnv(randomize=randomize)
 
 
 # 3. only real numbers and the documented types are taken
-@pytest.mark.parametrize("kwargs", [{"wall_stiffness": "150"}, {"stiffness_estimate": True}, {"task": ["regulation"]},
-                                    {"force_target": np.array([20.0])}, {"torque_limit": "100"}])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"wall_stiffness": "150"},
+        {"stiffness_estimate": True},
+        {"task": ["regulation"]},
+        {"force_target": np.array([20.0])},
+        {"torque_limit": "100"},
+    ],
+)
 def test_3_no_strings_bools_or_lists_for_numbers(kwargs):
-    with pytest.raises(ValueError, match=list(kwargs)[0]):
+    with pytest.raises(ValueError, match=next(iter(kwargs))):
         ContactForceEnv(**kwargs)
 
 
 # 4. an error that needs several arguments names the combination and the fix
-@pytest.mark.parametrize("kwargs, words", [
-    ({"wall_stiffness": 1e-3}, ["wall_position + force_target / wall_stiffness", "stiffen"]),
-    ({"force_limit": 10.0}, ["force_target (20 N) must be below force_limit (10 N)"]),
-    ({"force_target": 1e-6}, ["contact_threshold (0.1 N) must be below force_target"]),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "kwargs, words",
+    [
+        ({"wall_stiffness": 1e-3}, ["wall_position + force_target / wall_stiffness", "stiffen"]),
+        ({"force_limit": 10.0}, ["force_target (20 N) must be below force_limit (10 N)"]),
+        ({"force_target": 1e-6}, ["contact_threshold (0.1 N) must be below force_target"]),
+    ],
+)
 def test_4_combination_errors_name_the_combination(kwargs, words):
     with pytest.raises(ValueError) as err:
         ContactForceEnv(**kwargs)
@@ -111,7 +131,9 @@ def test_8_randomize_dict_draws_only_its_keys():
         positions.add(info["wall_position"])
         assert info["wall_stiffness"] == 300.0 and info["force_target"] == 20.0
     assert len(positions) == 5
-    _, info = ContactForceEnv(randomize={"force_noise_std": (10, 10)}, contact_threshold=0.1, force_limit=1e3).reset(seed=0)
+    _, info = ContactForceEnv(randomize={"force_noise_std": (10, 10)}, contact_threshold=0.1, force_limit=1e3).reset(
+        seed=0
+    )
 
 
 # 9. reset options override one episode's physical parameters, validated; unknown keys refused
@@ -122,8 +144,11 @@ def test_9_reset_options_override_the_episode():
     _, info = env.reset(seed=0)
     assert info["wall_stiffness"] == 150.0  # for that episode only
     before = env.core.now.tobytes()
-    for bad, word in (({"gravity": 1}, "unknown"), ({"wall_stiffness": -1}, "wall_stiffness"),
-                      ({"force_target": 150, "wall_stiffness": 50}, "wall_position + force_target")):  # fmt: skip
+    for bad, word in (
+        ({"gravity": 1}, "unknown"),
+        ({"wall_stiffness": -1}, "wall_stiffness"),
+        ({"force_target": 150, "wall_stiffness": 50}, "wall_position + force_target"),
+    ):
         with pytest.raises(ValueError, match=re.escape(word)):
             env.reset(options=bad)
     assert env.core.now.tobytes() == before
@@ -137,8 +162,13 @@ def test_10_dt_and_render_fps():
 
 # 11. render size, camera and depth as in Reacher-v5
 def test_11_render_arguments():
-    env = ContactForceEnv(render_mode="rgb_array", width=100, height=80, camera_id=-1,
-                          default_camera_config={"distance": 4.0, "lookat": np.array([0.8, 0.6, 0.0])})  # fmt: skip
+    env = ContactForceEnv(
+        render_mode="rgb_array",
+        width=100,
+        height=80,
+        camera_id=-1,
+        default_camera_config={"distance": 4.0, "lookat": np.array([0.8, 0.6, 0.0])},
+    )
     env.reset(seed=0)
     assert env.render().shape == (80, 100, 3)
     env.close()
@@ -168,8 +198,14 @@ def test_12_reward_scale_does_not_grow_with_frame_skip():
 
 # 15. evaluate.py checks its output folder before running
 def test_15_evaluate_refuses_an_unwritable_out():
-    res = subprocess.run([sys.executable, "evaluate.py", "--out", "/proc/x", "--quick"], cwd=ROOT, capture_output=True,
-                         text=True, timeout=120)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "evaluate.py", "--out", "/proc/x", "--quick"],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2 and "--out /proc/x" in res.stderr and "Traceback" not in res.stderr
 
 
@@ -190,12 +226,28 @@ def test_18_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
     figures = {}
     monkeypatch.setattr(plots, "_save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)
     t = np.linspace(0, 2, 201)
-    rec = {"time": t, "force": np.minimum(40 * t, 20), "force_desired": np.full(t.size, 20.0),
-           "position": np.column_stack([1 + 0.1 * t, np.ones(t.size)]), "position_desired": np.tile([1.5, 0.886], (t.size, 1)),
-           "terminated": True}  # fmt: skip
-    rows = [{"policy": "reaction_compensation", "scenario": s, "group": s, "record": rec} for s in ("regulation", "tracking")]
-    sens = [{"policy": "reaction_compensation", "scenario": "sensitivity_+10", "group": "sensitivity", "record": rec,
-             "stiffness_estimate": 165.0, "contact_time_s": 0.1}]  # fmt: skip
+    rec = {
+        "time": t,
+        "force": np.minimum(40 * t, 20),
+        "force_desired": np.full(t.size, 20.0),
+        "position": np.column_stack([1 + 0.1 * t, np.ones(t.size)]),
+        "position_desired": np.tile([1.5, 0.886], (t.size, 1)),
+        "terminated": True,
+    }
+    rows = [
+        {"policy": "reaction_compensation", "scenario": s, "group": s, "record": rec}
+        for s in ("regulation", "tracking")
+    ]
+    sens = [
+        {
+            "policy": "reaction_compensation",
+            "scenario": "sensitivity_+10",
+            "group": "sensitivity",
+            "record": rec,
+            "stiffness_estimate": 165.0,
+            "contact_time_s": 0.1,
+        }
+    ]
     plots.plot_paths(rows, tmp_path)
     plots.plot_regulation_force(rows, tmp_path)
     plots.plot_sensitivity(rows + sens, tmp_path)

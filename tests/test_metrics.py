@@ -3,8 +3,16 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.metrics import (METRIC_NAMES, aggregate, bootstrap_interval, episode_metrics, make_record,
-                                 paired_relative_difference, record_from_infos, settling_time)
+from rcforce_gym.metrics import (
+    METRIC_NAMES,
+    aggregate,
+    bootstrap_interval,
+    episode_metrics,
+    make_record,
+    paired_relative_difference,
+    record_from_infos,
+    settling_time,
+)
 
 DT = 1e-3
 
@@ -16,9 +24,18 @@ def _record(t, f, fd, y=None, yd=None, tau=None, contact=None, normal=(1.0, 0.0)
     yd = np.zeros(n) if yd is None else yd
     normal = np.asarray(normal, dtype=float)
     tangent = np.array([-normal[1], normal[0]])
-    return make_record(t, np.outer(f, normal), np.outer(fd, normal), np.outer(np.ones(n), normal) + np.outer(y, tangent),
-                       np.outer(np.ones(n), normal) + np.outer(yd, tangent), np.zeros((n, 2)) if tau is None else tau,
-                       f > 0.1 if contact is None else contact, np.zeros(n, bool), False, normal)  # fmt: skip
+    return make_record(
+        t,
+        np.outer(f, normal),
+        np.outer(fd, normal),
+        np.outer(np.ones(n), normal) + np.outer(y, tangent),
+        np.outer(np.ones(n), normal) + np.outer(yd, tangent),
+        np.zeros((n, 2)) if tau is None else tau,
+        f > 0.1 if contact is None else contact,
+        np.zeros(n, bool),
+        False,
+        normal,
+    )
 
 
 def second_order_step(zeta=0.3, wn=20.0, tc=0.2, target=20.0, duration=2.0):
@@ -79,8 +96,15 @@ def test_a_signal_that_never_settles():
 def test_an_episode_with_no_contact():
     t = np.arange(0, 2 + DT / 2, DT)
     m = episode_metrics(_record(t, np.zeros(t.size), np.zeros(t.size), y=np.full(t.size, 0.1)))
-    for key in ("contact_time_s", "peak_force_N", "overshoot_pct", "force_error_1s_N", "settling_time_s",
-                "steady_state_error_N", "rms_force_error_N"):
+    for key in (
+        "contact_time_s",
+        "peak_force_N",
+        "overshoot_pct",
+        "force_error_1s_N",
+        "settling_time_s",
+        "steady_state_error_N",
+        "rms_force_error_N",
+    ):
         assert m[key] is None, key
     assert m["contact_losses"] == 0 and m["rms_tangential_error_m"] == pytest.approx(0.1)
     assert set(m) == set(METRIC_NAMES)
@@ -101,8 +125,15 @@ def test_torque_effort_contact_losses_and_clipping():
 
 
 def test_record_from_infos_expands_substeps_and_aggregate_skips_none():
-    base = dict(force_true=np.array([0.0, 0]), force_desired=np.zeros(2), position=np.ones(2),
-                position_desired=np.ones(2), torque=np.zeros(2), contact=False, clipped=False)  # fmt: skip
+    base = dict(
+        force_true=np.array([0.0, 0]),
+        force_desired=np.zeros(2),
+        position=np.ones(2),
+        position_desired=np.ones(2),
+        torque=np.zeros(2),
+        contact=False,
+        clipped=False,
+    )
     infos = [dict(base, time=0.0), dict(base, time=0.002, substeps=[dict(base, time=0.001), dict(base, time=0.002)])]
     rec = record_from_infos(infos)
     assert np.allclose(rec["time"], [0.0, 0.001, 0.002])

@@ -153,7 +153,9 @@ def test_the_drawn_wall_is_where_the_spring_is():
     for sim, angle in ((0, 0.0), (1, 0.3)):
         data = p.mj_data(sim)
         np.testing.assert_allclose(data.geom_xmat[wall], data.site_xmat[site], atol=1e-12)
-        np.testing.assert_allclose(data.geom_xmat[wall].reshape(3, 3)[:2, 0], [np.cos(angle), np.sin(angle)], atol=1e-12)
+        np.testing.assert_allclose(
+            data.geom_xmat[wall].reshape(3, 3)[:2, 0], [np.cos(angle), np.sin(angle)], atol=1e-12
+        )
         # the slab's face toward the arm lies on the wall plane
         half = p.mj_model(sim).geom_size[wall, 0]
         face = data.geom_xpos[wall, :2] - half * p.wall_normal[sim]
@@ -183,9 +185,14 @@ def test_model_loads_and_steps_without_warnings_and_names_everything():
         assert p.step(np.array([[5.0, -3.0]])).all()
     assert p.warning_count()[0] == 0
     m = p.model
-    for objtype, count in ((mujoco.mjtObj.mjOBJ_BODY, m.nbody), (mujoco.mjtObj.mjOBJ_JOINT, m.njnt),
-                           (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom), (mujoco.mjtObj.mjOBJ_SITE, m.nsite),
-                           (mujoco.mjtObj.mjOBJ_SENSOR, m.nsensor), (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu)):  # fmt: skip
+    for objtype, count in (
+        (mujoco.mjtObj.mjOBJ_BODY, m.nbody),
+        (mujoco.mjtObj.mjOBJ_JOINT, m.njnt),
+        (mujoco.mjtObj.mjOBJ_GEOM, m.ngeom),
+        (mujoco.mjtObj.mjOBJ_SITE, m.nsite),
+        (mujoco.mjtObj.mjOBJ_SENSOR, m.nsensor),
+        (mujoco.mjtObj.mjOBJ_ACTUATOR, m.nu),
+    ):
         for i in range(1 if objtype == mujoco.mjtObj.mjOBJ_BODY else 0, count):
             name = mujoco.mj_id2name(m, objtype, i)
             assert name and name == name.lower(), f"unnamed or non-snake_case {objtype} {i}: {name!r}"

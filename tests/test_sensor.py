@@ -4,7 +4,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-import rcforce_gym  # noqa: F401
+import rcforce_gym
 from agents import ReactionCompensation
 from rcforce_gym import sensor
 
@@ -50,9 +50,18 @@ def test_filter_step_response_is_first_order():
     zeros = np.zeros((n, 2))  # the empty state is settled on a zero reading
     out = []
     for _ in range(200):
-        sensed, state.head[0] = sensor.sensor_step(np.array([[10.0, 0.0]]), zeros, np.zeros(n), state.noise_block,
-                                                   state.noise_pos, alpha, state.filtered, state.delay_line,
-                                                   state.head[0], np.zeros(n, dtype=np.int64))  # fmt: skip
+        sensed, state.head[0] = sensor.sensor_step(
+            np.array([[10.0, 0.0]]),
+            zeros,
+            np.zeros(n),
+            state.noise_block,
+            state.noise_pos,
+            alpha,
+            state.filtered,
+            state.delay_line,
+            state.head[0],
+            np.zeros(n, dtype=np.int64),
+        )
         out.append(sensed[0, 0])
     t = period * np.arange(1, 201)
     expected = 10.0 * (1.0 - np.exp(-2.0 * np.pi * cutoff * t))
@@ -82,9 +91,18 @@ def test_noise_has_its_std_and_is_reproducible():
 
 def test_reading_saturates_at_the_range():
     state = sensor.SensorState.empty(1, 0, 4)
-    sensed, _ = sensor.sensor_step(np.array([[3e4, -3e4]]), np.zeros((1, 2)), np.zeros(1), state.noise_block,
-                                   state.noise_pos, np.ones(1), state.filtered, state.delay_line, 0,
-                                   np.zeros(1, dtype=np.int64))  # fmt: skip
+    sensed, _ = sensor.sensor_step(
+        np.array([[3e4, -3e4]]),
+        np.zeros((1, 2)),
+        np.zeros(1),
+        state.noise_block,
+        state.noise_pos,
+        np.ones(1),
+        state.filtered,
+        state.delay_line,
+        0,
+        np.zeros(1, dtype=np.int64),
+    )
     assert sensed.tolist() == [[sensor.SENSOR_RANGE, -sensor.SENSOR_RANGE]]
 
 
@@ -105,7 +123,9 @@ def test_reaction_compensation_winds_up_on_a_biased_sensor():
     """Before contact fd = 0, so ef = −bias, and the paper's kfi = 6000 1/s integrates it in free space."""
     from rcforce_gym.rollout import evaluate
 
-    biased = evaluate(ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0])[0]
+    biased = evaluate(
+        ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0]
+    )[0]
     assert biased.metrics["terminated"] or biased.metrics["rms_tangential_error_m"] > 0.01
 
 

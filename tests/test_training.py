@@ -24,16 +24,34 @@ TINY = {
 
 
 def _tiny(algo, out, seed=0, name=None, mode="gains"):
-    cfg = TrainConfig(algo=algo, action_mode=mode, timesteps=150, seed=seed, n_envs=6, out=str(out), name=name,
-                      overrides=TINY[algo], eval_freq=100, validation_episodes=1, progress_bar=False)  # fmt: skip
+    cfg = TrainConfig(
+        algo=algo,
+        action_mode=mode,
+        timesteps=150,
+        seed=seed,
+        n_envs=6,
+        out=str(out),
+        name=name,
+        overrides=TINY[algo],
+        eval_freq=100,
+        validation_episodes=1,
+        progress_bar=False,
+    )
     return train(cfg)
 
 
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     run = _tiny(algo, tmp_path)
-    for name in ("config.yml", "agent.json", "model.zip", "vecnormalize.pkl", "best_model.zip", "best_vecnormalize.pkl",
-                 "curve.csv"):  # fmt: skip
+    for name in (
+        "config.yml",
+        "agent.json",
+        "model.zip",
+        "vecnormalize.pkl",
+        "best_model.zip",
+        "best_vecnormalize.pkl",
+        "curve.csv",
+    ):
         assert (run / name).exists(), name
     meta = json.loads((run / "agent.json").read_text())
     assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
@@ -46,8 +64,12 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     assert agent.action_mode == "gains"
     assert agent.env_kwargs()["frame_skip"] == load_hyperparams(algo, "gains")["env_kwargs"]["frame_skip"]
     # it observes what its YAML says (the gains YAML: the loop's entries too)
-    n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(load_hyperparams(algo, "gains")["env_kwargs"].get("observe_loop"))
-    assert agent.model.observation_space.shape == (n_obs,) and agent.env_kwargs().get("observe_loop", False) == (n_obs > 25)
+    n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(
+        load_hyperparams(algo, "gains")["env_kwargs"].get("observe_loop")
+    )
+    assert agent.model.observation_space.shape == (n_obs,) and agent.env_kwargs().get("observe_loop", False) == (
+        n_obs > 25
+    )
     obs = np.zeros(n_obs, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == (3,) and np.all(np.abs(action) <= 1)
@@ -69,23 +91,33 @@ def test_same_seed_same_parameters(tmp_path):
 def test_hyperparameters_resolve_from_yaml_and_overrides():
     hp = load_hyperparams("sac", "residual")
     assert hp["policy"] == "MlpPolicy" and hp["env_kwargs"]["action_mode"] == "residual"
-    conf = resolve(TrainConfig(algo="td3", action_mode="torque", overrides={"learning_rate": 0.01},
-                               env_overrides={"torque_scale": 20.0}))  # fmt: skip
+    conf = resolve(
+        TrainConfig(
+            algo="td3", action_mode="torque", overrides={"learning_rate": 0.01}, env_overrides={"torque_scale": 20.0}
+        )
+    )
     assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_scale"] == 20.0
     with pytest.raises(ValueError, match="algorithm"):
         resolve(TrainConfig(algo="dqn"))
 
 
 def _force_error_weights(conf):
-    return {c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
-            for c in conf["conditions"]}  # fmt: skip
+    return {
+        c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
+        for c in conf["conditions"]
+    }
 
 
 def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only():
     conf = resolve(TrainConfig(action_mode="gains"))
     assert _force_error_weights(conf) == {
-        "regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0, "torque_limited_tracking": 2.0,
-        "sensor_regulation": 0.0, "sensor_tracking": 0.0}  # fmt: skip
+        "regulation": 2.0,
+        "tracking": 2.0,
+        "torque_limited_regulation": 2.0,
+        "torque_limited_tracking": 2.0,
+        "sensor_regulation": 0.0,
+        "sensor_tracking": 0.0,
+    }
     # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the constant law (0.7, 1.0, -0.3)
     assert conf["env_kwargs"]["gains_stiffness_margin"] == 8.0
     assert conf["hyperparams"]["initial_action"] == [0.7, 1.0, -0.3]
@@ -94,14 +126,31 @@ def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditi
 def test_condition_overrides_reach_only_their_condition(monkeypatch):
     bare = {"env_kwargs": {"action_mode": "gains"}, "policy": "MlpPolicy"}
     monkeypatch.setattr("agents.training.load_hyperparams", lambda algo, mode: dict(bare))
-    conf = resolve(TrainConfig(env_overrides={"reward_force_error": 2.0},
-                               condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))  # fmt: skip
-    assert _force_error_weights(conf) == {"regulation": 2.0, "tracking": 2.0, "torque_limited_regulation": 2.0,
-                                          "torque_limited_tracking": 2.0, "sensor_regulation": 2.0, "sensor_tracking": 0.0}  # fmt: skip
+    conf = resolve(
+        TrainConfig(
+            env_overrides={"reward_force_error": 2.0},
+            condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}},
+        )
+    )
+    assert _force_error_weights(conf) == {
+        "regulation": 2.0,
+        "tracking": 2.0,
+        "torque_limited_regulation": 2.0,
+        "torque_limited_tracking": 2.0,
+        "sensor_regulation": 2.0,
+        "sensor_tracking": 0.0,
+    }
     # the command line's override goes over the YAML's train_py block
-    monkeypatch.setattr("agents.training.load_hyperparams",
-                        lambda algo, mode: {**bare, "condition_env_kwargs": {"tracking": {"reward_force_error": 1.0},
-                                                                             "sensor_tracking": {"reward_force_error": 3.0}}})  # fmt: skip
+    monkeypatch.setattr(
+        "agents.training.load_hyperparams",
+        lambda algo, mode: {
+            **bare,
+            "condition_env_kwargs": {
+                "tracking": {"reward_force_error": 1.0},
+                "sensor_tracking": {"reward_force_error": 3.0},
+            },
+        },
+    )
     conf = resolve(TrainConfig(condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
     kw = {c["name"]: c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]}
     assert kw["tracking"] == 1.0 and kw["sensor_tracking"] == 0.0 and kw["regulation"] is None
@@ -112,8 +161,10 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     assert [c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]] == [1.0]
     with pytest.raises(ValueError, match="name no training condition"):
         resolve(TrainConfig(conditions="task", condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
-    monkeypatch.setattr("agents.training.load_hyperparams",
-                        lambda algo, mode: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}})
+    monkeypatch.setattr(
+        "agents.training.load_hyperparams",
+        lambda algo, mode: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}},
+    )
     with pytest.raises(ValueError, match="YAML's condition_env_kwargs"):
         resolve(TrainConfig())
     # the module's condition table is left as it was
@@ -135,8 +186,14 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     ],
 )
 def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, args, message):
-    res = subprocess.run([sys.executable, "train.py", "--out", str(tmp_path), "--no-progress", *args], cwd=ROOT,
-                         capture_output=True, text=True, timeout=120)  # fmt: skip
+    res = subprocess.run(
+        [sys.executable, "train.py", "--out", str(tmp_path), "--no-progress", *args],
+        cwd=ROOT,
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert res.returncode == 2, res.stderr[-2000:]
     assert message in res.stderr and "Traceback" not in res.stderr
     assert list(tmp_path.iterdir()) == []
@@ -188,9 +245,20 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
 def test_the_time_budget_holds_the_final_validation_too(tmp_path):
     """train_seconds, which counts every validation, the final one included, stays within the budget."""
     budget = 15.0
-    cfg = TrainConfig(algo="ppo", action_mode="gains", conditions="task", timesteps=10**7, time_budget=budget, seed=0,
-                      n_envs=6, out=str(tmp_path), overrides=TINY["ppo"], eval_freq=300, validation_episodes=1,
-                      progress_bar=False)  # fmt: skip
+    cfg = TrainConfig(
+        algo="ppo",
+        action_mode="gains",
+        conditions="task",
+        timesteps=10**7,
+        time_budget=budget,
+        seed=0,
+        n_envs=6,
+        out=str(tmp_path),
+        overrides=TINY["ppo"],
+        eval_freq=300,
+        validation_episodes=1,
+        progress_bar=False,
+    )
     meta = json.loads((train(cfg) / "agent.json").read_text())
     assert 0.5 * budget < meta["train_seconds"] <= budget
     assert meta["samples"] < 10**7  # the budget, not the step count, ended it
@@ -216,7 +284,6 @@ def test_initial_action_starts_ppo_at_a_given_law():
         set_initial_action(SAC("MlpPolicy", venv, seed=0, device="cpu", buffer_size=10), [0.0, 0.0, 0.0])
 
 
-
 def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_path):
     """frame_stack k: training wraps VecFrameStack over the normalized observations, agent.json
     records k, and the loaded policy rebuilds SB3's stacks from single observations (through
@@ -227,9 +294,18 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     from agents.learned import LearnedPolicy
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
-    cfg = TrainConfig(algo="ppo", action_mode="gains", timesteps=150, seed=0, n_envs=6, out=str(tmp_path),
-                      overrides={**TINY["ppo"], "frame_stack": 3}, eval_freq=100, validation_episodes=1,
-                      progress_bar=False)  # fmt: skip
+    cfg = TrainConfig(
+        algo="ppo",
+        action_mode="gains",
+        timesteps=150,
+        seed=0,
+        n_envs=6,
+        out=str(tmp_path),
+        overrides={**TINY["ppo"], "frame_stack": 3},
+        eval_freq=100,
+        validation_episodes=1,
+        progress_bar=False,
+    )
     run = train(cfg)
     assert json.loads((run / "agent.json").read_text())["frame_stack"] == 3
     agent = load_agent(run)

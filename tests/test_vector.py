@@ -10,8 +10,17 @@ from rcforce_gym.env import ContactForceEnv
 from rcforce_gym.sb3 import ContactForceSB3VecEnv
 from rcforce_gym.vector import ContactForceVectorEnv
 
-KWARGS = dict(randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "force_noise_std": (0.0, 0.1),
-                         "force_bias": (-0.02, 0.02), "start_offset": 0.05}, frame_skip=4, action_mode="torque")  # fmt: skip
+KWARGS = dict(
+    randomize={
+        "wall_position": (1.1, 1.25),
+        "wall_stiffness": (50.0, 600.0),
+        "force_noise_std": (0.0, 0.1),
+        "force_bias": (-0.02, 0.02),
+        "start_offset": 0.05,
+    },
+    frame_skip=4,
+    action_mode="torque",
+)
 
 
 def _actions(n, steps, seed=0):
@@ -22,7 +31,7 @@ def test_make_vec_uses_the_native_vector_env():
     envs = gym.make_vec("ContactForce-v0", num_envs=3, vectorization_mode="vector_entry_point", action_mode="gains")
     assert isinstance(envs.unwrapped, ContactForceVectorEnv) and envs.num_envs == 3
     assert envs.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
-    obs, info = envs.reset(seed=0)
+    obs, _info = envs.reset(seed=0)
     assert obs.shape == (3, 25) and envs.single_action_space.shape == (3,)
     envs.close()
 
@@ -67,9 +76,20 @@ def test_decide_at_contact_replays_the_single_env_while_envs_stop_at_different_c
     step envs execute different numbers of control steps: each env still replays the single env bit
     for bit, its delayed, filtered sensor included (each delay line advances with its own env)."""
     n, seed, steps = 4, 5, 420  # 2 s regulation at frame_skip 5, two episodes each
-    kwargs = dict(action_mode="gains", frame_skip=5, decide_at_contact=True, sensor_delay=2, force_filter_hz=200.0,
-                  randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0),
-                             "force_noise_std": (0.0, 0.1), "force_bias": (-0.02, 0.02), "start_offset": 0.05})  # fmt: skip
+    kwargs = dict(
+        action_mode="gains",
+        frame_skip=5,
+        decide_at_contact=True,
+        sensor_delay=2,
+        force_filter_hz=200.0,
+        randomize={
+            "wall_position": (1.1, 1.25),
+            "wall_stiffness": (50.0, 600.0),
+            "force_noise_std": (0.0, 0.1),
+            "force_bias": (-0.02, 0.02),
+            "start_offset": 0.05,
+        },
+    )
     venv = ContactForceVectorEnv(n, **kwargs)
     actions = np.random.default_rng(0).uniform(-1.0, 1.0, (steps, n, 3))
     vobs, _ = venv.reset(seed=seed)
@@ -101,10 +121,10 @@ def test_decide_at_contact_replays_the_single_env_while_envs_stop_at_different_c
 
 def test_infos_are_dicts_of_arrays_with_masks_and_substeps():
     venv = ContactForceVectorEnv(3, frame_skip=5, task="tracking")
-    obs, info = venv.reset(seed=0)
+    _obs, info = venv.reset(seed=0)
     assert info["force"].shape == (3, 2) and info["_force"].all() and not info["_contact_time"].any()
     for _ in range(40):
-        obs, r, te, tr, info = venv.step(np.zeros((3, 2)))
+        _obs, _r, _te, _tr, info = venv.step(np.zeros((3, 2)))
     assert info["_contact_time"].all() and np.all(info["contact_time"] > 0)
     assert info["substeps"]["force_true"].shape == (3, 5, 2) and info["substep_count"].tolist() == [5, 5, 5]
     np.testing.assert_array_equal(info["substeps"]["time"][:, -1], info["time"])
@@ -132,7 +152,7 @@ def test_disabled_autoreset_freezes_ended_envs():
     venv = ContactForceVectorEnv(2, autoreset_mode=AutoresetMode.DISABLED, frame_skip=100)
     venv.reset(seed=0)
     for _ in range(20):
-        obs, r, te, tr, info = venv.step(np.zeros((2, 2)))
+        obs, _r, _te, tr, _info = venv.step(np.zeros((2, 2)))
     assert tr.all()
     obs2, r2, te2, tr2, _ = venv.step(np.zeros((2, 2)))
     assert np.array_equal(obs, obs2) and not r2.any() and not (te2 | tr2).any()
@@ -161,7 +181,7 @@ def test_sb3_adapter_replays_the_single_env_and_resets_in_the_same_step():
     dones, infos = [], []
     actions = _actions(n, steps, seed=1)
     for k in range(steps):
-        o, r, d, info = venv.step(actions[k])
+        o, _r, d, info = venv.step(actions[k])
         obs.append(o)
         dones.append(d)
         infos.append(info)
@@ -171,7 +191,7 @@ def test_sb3_adapter_replays_the_single_env_and_resets_in_the_same_step():
         o, _ = env.reset(seed=5 + i)
         assert np.array_equal(o, obs[0][i])
         for k in range(steps):
-            o, r, te, tr, _ = env.step(actions[k, i])
+            o, _r, te, tr, _ = env.step(actions[k, i])
             assert dones[k][i] == (te or tr)
             if te or tr:
                 assert np.array_equal(infos[k][i]["terminal_observation"], o)
@@ -184,8 +204,10 @@ def test_sb3_algorithms_train_through_the_adapter_with_vecnormalize(tmp_path):
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    for algo, kwargs in ((PPO, dict(n_steps=32, batch_size=32, n_epochs=1)), (SAC, dict(learning_starts=20, batch_size=16,
-                                                                                            buffer_size=500))):  # fmt: skip
+    for algo, kwargs in (
+        (PPO, dict(n_steps=32, batch_size=32, n_epochs=1)),
+        (SAC, dict(learning_starts=20, batch_size=16, buffer_size=500)),
+    ):
         venv = VecNormalize(VecMonitor(ContactForceSB3VecEnv(4, action_mode="gains", frame_skip=10)))
         model = algo("MlpPolicy", venv, seed=0, device="cpu", policy_kwargs={"net_arch": [16]}, **kwargs)
         model.learn(200)
@@ -213,8 +235,14 @@ def test_the_batched_rollout_records_every_control_step_when_steps_end_at_the_im
     when contact steps are shorter (decide_at_contact) and the policy switches laws at contact."""
     from rcforce_gym.rollout import BatchMember, evaluate, evaluate_batch
 
-    kw = dict(action_mode="gains", frame_skip=5, decide_at_contact=True, task="regulation", sensor_delay=1,
-              randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "start_offset": 0.05})  # fmt: skip
+    kw = dict(
+        action_mode="gains",
+        frame_skip=5,
+        decide_at_contact=True,
+        task="regulation",
+        sensor_delay=1,
+        randomize={"wall_position": (1.1, 1.25), "wall_stiffness": (50.0, 600.0), "start_offset": 0.05},
+    )
     seeds = [0, 1, 2, 3, 4]
     single = evaluate(_SwitchAtContact(), kw, seeds)
     batch = evaluate_batch(kw, [BatchMember(_SwitchAtContact(), seeds)])[0]
