@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from rcforce_gym.arguments import SCENARIO_ARGUMENTS
 from rcforce_gym.config import make_config
 from rcforce_gym.metrics import METRIC_NAMES, aggregate, bootstrap_interval, paired_relative_difference
 
@@ -75,17 +76,7 @@ GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood
 #: reset options; the rest must be equal within a core)
 PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
-SCENARIO_KWARGS = (
-    "task",
-    "randomize",
-    "torque_limit",
-    "control_frequency",
-    "sensor_delay",
-    "force_filter_hz",
-    "force_noise_std",
-    "force_bias",
-    "wall_normal_angle",
-)
+SCENARIO_KWARGS = SCENARIO_ARGUMENTS
 
 
 @dataclass(frozen=True)

@@ -34,6 +34,8 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rcforce_gym.arguments import INTERFACE_ARGUMENTS
+
 from .learned import (
     AGENT_FILE,
     BEST_MODEL_FILE,
@@ -59,23 +61,8 @@ NON_ALGO_KEYS = (
 )
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
-#: env arguments that define how an agent acts (kept for evaluation); the rest define the scenario
-INTERFACE_KWARGS = (
-    "action_mode",
-    "frame_skip",
-    "residual_base",
-    "residual_scale",
-    "gains_parametrization",
-    "torque_base",
-    "torque_scale",
-    "stiffness_estimate",
-    "observe_loop",
-    "gains_integral",
-    "gains_stiffness_margin",
-    "decide_at_contact",
-    "residual_contact_scale",
-    "poles_base_action",
-)
+#: env arguments that define how an agent acts (kept for evaluation): the interface group
+INTERFACE_KWARGS = INTERFACE_ARGUMENTS
 PACKAGES = ("rcforce_gym", "gymnasium", "mujoco", "numba", "numpy", "stable_baselines3", "torch")
 #: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
 TRAIN_RANDOMIZATION = {

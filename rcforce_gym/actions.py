@@ -1,20 +1,10 @@
 """Action mappings: an action in [−1, 1]ⁿ to a physical command, and back (pure functions).
 
 Each mode has a learner-friendly default, under which a uniformly random action explores
-without ending the episode, and the paper's exact semantics for the analytic policies:
-
-| mode | option | command | mapping |
-|---|---|---|---|
-| residual | ``residual_base="position"`` (default) | v of eq. 7, N | v = s a, s = ``residual_scale`` (100 N): the whole force law, bounded |
-| residual | ``residual_base="reaction_compensation"`` | v, N | v = v_RC(obs) + (s + σ (s_c − s)) a: a bounded correction of the paper's law, larger (s_c = ``residual_contact_scale``, 2000 N) along loaded directions |
-| residual | ``residual_base="poles"`` | v, N | as "reaction_compensation", on the law of the gains action ``poles_base_action`` (poles, with ``gains_stiffness_margin`` if set) instead of the paper's gains |
-| residual | ``residual_base="none"`` | v, N | v = v_s sinh(a asinh(v_max / v_s)), v_s = 20 N, v_max = 3e4 N: the paper's full range |
-| torque | ``torque_base="servo"`` (default) | joint torques, N m | τ = τ_servo(v = 0) + s_τ a, s_τ = ``torque_scale`` (50 N m) |
-| torque | ``torque_base="poles"`` | joint torques, N m | τ = τ_servo(v = v_law) + s_τ a: a torque correction on the servo driven by the law of the gains action ``poles_base_action`` (as residual's "poles") |
-| torque | ``torque_base="none"`` | joint torques, N m | τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
-| gains | ``gains_parametrization="poles"`` (default) | kfp, kfv, kfi | the force loop's poles, log-uniform on POLE_RANGES: stable on the estimated wall |
-| gains | ``gains_stiffness_margin=m`` (poles) | kfp, kfv, kfi | ωf log-uniform on [30 rad/s, ωf_top(ζ)]: stable on the episode's own sampled loop on walls from K̂e to m K̂e |
-| gains | ``gains_parametrization="paper"`` | kfp (1), kfv (s), kfi (1/s) | log-uniform on GAIN_RANGES; a = 0 is the paper's gains |
+without ending the episode, and the paper's exact semantics for the analytic policies.  What an
+action means in each mode and option is written once, in :data:`ACTION_MAPPINGS`: the env's
+docstring, ``docs/reference.md`` (:func:`mappings_table`) and the one-line summary of a
+configuration (:meth:`rcforce_gym.config.EnvConfig.action_summary`) all print it.
 
 The poles parametrization (design.md §2's third-order force dynamics on the estimated wall K̂e):
 the action sets the natural frequency ωf (rad/s) and damping ratio ζ of the fast pair and the
@@ -40,6 +30,8 @@ maps a0 onto [30 rad/s, ``MARGIN_SAFETY`` × the table interpolated at ζ].
 from __future__ import annotations
 
 import math
+import re
+from dataclasses import dataclass
 
 import numpy as np
 from numba import vectorize
@@ -70,11 +62,95 @@ MARGIN_PS = np.geomspace(POLE_RANGES[2][0], POLE_RANGES[2][1], 5)
 MARGIN_SAFETY = 0.95
 _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
+ACTION_MODES = ("residual", "torque", "gains")
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
 #: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
 POLES_BASE_ACTION = (0.7, 1.0, -0.3)
 TORQUE_BASES = ("servo", "none", "poles")
 GAINS_PARAMETRIZATIONS = ("poles", "paper")
+#: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
+GAINS_INTEGRALS = ("paper", "bumpless")
+#: the argument that picks a mode's mapping
+MODE_OPTION = {"residual": "residual_base", "gains": "gains_parametrization", "torque": "torque_base"}
+
+
+@dataclass(frozen=True)
+class ActionMapping:
+    """What an action a ∈ [−1, 1]ⁿ sets in one mode and option.
+
+    Attributes:
+        mode: the ``action_mode``.
+        option: the value of the mode's option (:data:`MODE_OPTION`) that selects it.
+        role: whether the action tunes, corrects or replaces the force law.
+        command: what is commanded, with its unit.
+        meaning: the mapping; ``{name}`` marks an argument's value (its name in the docs, its value
+            with its unit in a configuration's summary; ``{torque_max}`` is ``torque_limit`` or 100 N m).
+    """
+
+    mode: str
+    option: str
+    role: str
+    command: str
+    meaning: str
+
+
+ACTION_MAPPINGS = (
+    ActionMapping("residual", "position", "replaces the force law from scratch", "v of eq. 7 (N)",
+                  "v = {residual_scale} · a on plain position control; a = 0 is position control"),
+    ActionMapping("residual", "reaction_compensation", "corrects RC's law", "v (N)",
+                  "v = v_RC + a · ({residual_scale} free, {residual_contact_scale} loaded): the paper's law "
+                  "(its gains, K̂e = stiffness_estimate) plus a correction whose scale grows with each "
+                  "direction's contact switch σ"),
+    ActionMapping("residual", "poles", "corrects a fixed stable law", "v (N)",
+                  "v = v_law + a · ({residual_scale} free, {residual_contact_scale} loaded), v_law the law of the "
+                  "gains action {poles_base_action}, fixed per episode"),
+    ActionMapping("residual", "none", "replaces the force law from scratch with the paper's input", "v (N)",
+                  "v = 20 N · sinh(a · asinh(1500)), |v| ≤ 3e4 N: the paper's full range"),
+    ActionMapping("gains", "poles", "tunes the force law", "kfp, kfv, kfi",
+                  "RC's gains by pole placement on K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, "
+                  "each log-uniform; every action is stable on K̂e; the paper's gains are (0.81, 0.59, 0.31)"),
+    ActionMapping("gains", "paper", "tunes the force law", "kfp (1), kfv (s), kfi (1/s)",
+                  "RC's gains kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is "
+                  "the paper's (1000, 5, 6000)"),
+    ActionMapping("torque", "servo", "replaces the force law from scratch", "joint torques (N m)",
+                  "τ = τ_servo(v = 0) + {torque_scale} · a, on position control's torques"),
+    ActionMapping("torque", "poles", "corrects the servo torques of a fixed stable law", "joint torques (N m)",
+                  "τ = τ_servo(v_law) + {torque_scale} · a, v_law the law of the gains action {poles_base_action}"),
+    ActionMapping("torque", "none", "sets raw joint torques", "joint torques (N m)",
+                  "τ = {torque_max} · a"),
+)  # fmt: skip
+#: where a poles law uses ``gains_stiffness_margin``, what it adds to the mapping
+MARGIN_MEANING = (
+    "ωf bounded so that the law is stable on the episode's own loop on walls up to {gains_stiffness_margin} K̂e"
+)
+#: how the docs name the placeholders that are not arguments
+PLACEHOLDER_NAMES = {"torque_max": "τ_max (torque_limit, or 100 N m without one)"}
+
+
+def mapping(mode: str, option: str) -> ActionMapping:
+    """The mapping of ``mode`` with its option's value ``option``."""
+    for m in ACTION_MAPPINGS:
+        if m.mode == mode and m.option == option:
+            return m
+    raise ValueError(f"no action mapping for action_mode={mode!r} with {MODE_OPTION.get(mode)}={option!r}")
+
+
+def mappings_table(code: str = "``") -> str:
+    """The Markdown table of every mapping (mode, option, role, command, meaning), placeholders as argument names."""
+    names = {k: v for k, v in PLACEHOLDER_NAMES.items()}
+
+    def symbolic(text: str) -> str:
+        return re.sub(r"\{(\w+)\}", lambda m: names.get(m[1], f"{code}{m[1]}{code}"), text)
+
+    rows = ["| mode | option | the action | command | mapping |", "|---|---|---|---|---|"]
+    for m in ACTION_MAPPINGS:
+        option = f"{code}{MODE_OPTION[m.mode]}={m.option!r}{code}".replace("'", '"')
+        rows.append(f"| {code}{m.mode}{code} | {option} | {m.role} | {m.command} | {symbolic(m.meaning)} |")
+    rows.append(
+        f"| {code}gains{code}, {code}poles{code} bases | {code}gains_stiffness_margin=m{code} | – | – | "
+        f"{symbolic(MARGIN_MEANING).replace(code + 'gains_stiffness_margin' + code, 'm')} |"
+    )
+    return "\n".join(rows)
 
 
 @vectorize(["float64(float64)"], cache=True)

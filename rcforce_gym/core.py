@@ -27,7 +27,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from gymnasium.utils import seeding
@@ -46,7 +46,7 @@ NOISE_BLOCK = 256
 #: Link lengths (m), design.md §1; for the inverse kinematics of the start pose.
 LINK_LENGTHS = (1.0, 1.0)
 #: A start position given in ``reset(options=...)``: within the arm's reach, in front of the wall.
-START_SPEC = Spec("m", -2.0, 2.0, vector=True)
+START_SPEC = Spec("m", -2.0, 2.0, size=2)
 
 OBSERVATION_NAMES = (
     "q1", "q2",                      # joint angles, rad
@@ -64,6 +64,28 @@ OBSERVATION_NAMES = (
     "contact",                       # 1 while a contact force is sensed, else 0
 )  # fmt: skip
 OBS_INDEX = {n: i for i, n in enumerate(OBSERVATION_NAMES)}
+# the kernels' observation indices, by name (numba reads them as constants); each (x, y) pair is adjacent
+OBS_Q, OBS_Q_DOT, OBS_X, OBS_X_DOT = (OBS_INDEX[n] for n in ("q1", "q1_dot", "x", "x_dot"))
+OBS_X_DES, OBS_X_DOT_DES, OBS_X_DDOT_DES = (OBS_INDEX[n] for n in ("x_des", "x_dot_des", "x_ddot_des"))
+OBS_F, OBS_F_DES, OBS_F_DOT_DES = (OBS_INDEX[n] for n in ("f_x", "f_des_x", "f_dot_des_x"))
+OBS_EF, OBS_INT_EF, OBS_CONTACT = OBS_INDEX["ef_x"], OBS_INDEX["int_ef_x"], OBS_INDEX["contact"]
+assert all(
+    OBSERVATION_NAMES[i + 1].replace("2", "1").replace("y", "x") == OBSERVATION_NAMES[i]
+    for i in (
+        OBS_Q,
+        OBS_Q_DOT,
+        OBS_X,
+        OBS_X_DOT,
+        OBS_X_DES,
+        OBS_X_DOT_DES,
+        OBS_X_DDOT_DES,
+        OBS_F,
+        OBS_F_DES,
+        OBS_F_DOT_DES,
+        OBS_EF,
+        OBS_INT_EF,
+    )
+)
 #: With ``observe_loop=True``, entries appended to the observation: the controller's own loop, which
 #: any implementation knows (not the wall, the noise or the bias): a learner can tell a fast clean
 #: loop from a slow, delayed, filtered one, on which other gains are stable.
@@ -138,7 +160,6 @@ STEP_DTYPE = np.dtype(
         ("clipped", "?"),
     ]
 )
-_MODES = {"residual": 0, "gains": 1, "torque": 2}
 #: parameters whose None ("off") is kept as inf in the arrays
 _OFF_IS_INF = ("force_filter_hz", "torque_limit")
 #: The per-control-step record (``info`` and the metrics): its keys and where ``now`` holds them.
@@ -158,6 +179,61 @@ RECORD_KEYS = tuple(RECORD_SOURCES)
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
 RESET_OPTIONS = (*EPISODE_KEYS, "start_position")
 _PAPER_GAINS = (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)
+
+
+class Dispatch(NamedTuple):
+    """What an action sets and which stages run, as named switches for the kernels.
+
+    One configuration's mode and options (:data:`rcforce_gym.actions.ACTION_MAPPINGS`) become these
+    flags once, in :func:`dispatch`; the kernels read the flags, never a mode's name or code.
+    """
+
+    #: residual mode: the action sets v (N) or its correction
+    action_sets_v: bool
+    #: gains mode: the action sets the force law's gains
+    action_sets_gains: bool
+    #: torque mode: the action adds joint torques to the servo's (or is them, without the servo)
+    action_sets_torque: bool
+    #: residual base "none": v = v_s sinh(a asinh(v_max / v_s)), the paper's full range
+    v_full_range: bool
+    #: residual bases "reaction_compensation" and "poles": v corrects a law, scaled with each direction's σ
+    v_corrects_law: bool
+    #: the reaction-compensation law runs in the environment (gains mode, a law base)
+    law_runs: bool
+    #: that law's gains are the episode's (gains mode, "poles" bases), else the paper's
+    law_gains_of_episode: bool
+    #: gains mode, bumpless: the law's integral term is Σ kfi ef T
+    bumpless: bool
+    #: gains mode: the action places poles (else it sets the gains log-uniformly)
+    gains_by_poles: bool
+    #: the poles box is bounded by the episode's ``gains_stiffness_margin`` table
+    margin: bool
+    #: the position servo runs (all but raw torques)
+    servo_runs: bool
+    #: a "poles" base: the fixed law of ``poles_base_action`` is set per episode
+    episode_base_law: bool
+
+
+def dispatch(config: EnvConfig) -> Dispatch:
+    """The kernels' switches for ``config``."""
+    mode, option = config.action_mode, config.mode_option
+    residual, gains, torque = mode == "residual", mode == "gains", mode == "torque"
+    corrects = residual and option in ("reaction_compensation", "poles")
+    base_law = option == "poles" and not gains
+    return Dispatch(
+        action_sets_v=residual,
+        action_sets_gains=gains,
+        action_sets_torque=torque,
+        v_full_range=residual and option == "none",
+        v_corrects_law=corrects,
+        law_runs=gains or corrects or (torque and option == "poles"),
+        law_gains_of_episode=gains or base_law,
+        bumpless=gains and config.gains_integral == "bumpless",
+        gains_by_poles=config.gains_parametrization == "poles",
+        margin=config.gains_stiffness_margin is not None,
+        servo_runs=not (torque and option == "none"),
+        episode_base_law=base_law,
+    )
 
 
 #: α's step in the margin tables' cache: α is rounded down to it (a heavier filter, less phase margin)
@@ -214,13 +290,11 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(
-    step, stepping, action, mode, ep, residual_base, residual_scale, torque_scale, gains_poles, margin, ka, kv, kp
-):
+def _begin(step, stepping, action, d, ep, residual_scale, torque_scale, ka, kv, kp):
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
-    (:mod:`rcforce_gym.actions`): v or its correction (residual, N), the law's gains (gains, into
-    ``ep``) or joint torques or their correction (torque, N m).  With the reaction-compensation
-    base the residual's scale depends on contact, so :func:`_controller` applies it."""
+    (:mod:`rcforce_gym.actions`, switched by the :class:`Dispatch` ``d``): v or its correction
+    (residual, N), the law's gains (gains, into ``ep``) or joint torques or their correction (torque,
+    N m).  A correction of a law is scaled by contact, so :func:`_controller` applies its scale."""
     a = np.empty(3)
     for i in range(step.shape[0]):
         r = step[i]
@@ -234,28 +308,28 @@ def _begin(
                 clipped = True
                 a[k] = min(max(a[k], -1.0), 1.0)
         r.clipped_action = clipped
-        if mode == 0:
+        if d.action_sets_v:
             for k in range(2):
-                if residual_base == 2:
+                if d.v_full_range:
                     r.v[k] = actions.action_to_v(a[k])
-                elif residual_base == 1 or residual_base == 3:  # scaled with σ in _controller
+                elif d.v_corrects_law:  # scaled with σ in _controller
                     r.v[k] = a[k]
                 else:
                     r.v[k] = residual_scale * a[k]
-        elif mode == 1:
+        elif d.action_sets_gains:
             e = ep[i]
-            if gains_poles and margin:
+            if d.gains_by_poles and d.margin:
                 e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(
                     a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp, e.wf_top
                 )
-            elif gains_poles:
+            elif d.gains_by_poles:
                 e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(
                     a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp
                 )
             else:
                 for k in range(3):
                     e.gains[k] = actions.gain_at(k, a[k])
-        else:
+        elif d.action_sets_torque:
             for k in range(2):
                 r.torque_command[k] = torque_scale * a[k]
 
@@ -284,33 +358,14 @@ def _end(step, termination_penalty, needs_reset):
 
 
 @jit
-def _controller(
-    mode,
-    residual_base,
-    torque_base,
-    residual_scale,
-    contact_scale,
-    bumpless,
-    now,
-    ep,
-    step,
-    sparse_mass,
-    mass_index,
-    bias,
-    l1,
-    l2,
-    ka,
-    kv,
-    kp,
-):
-    """Before MuJoCo's step: each active env's force law, servo and torque limit.
+def _controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp):
+    """Before MuJoCo's step: each active env's force law, servo and torque limit (switched by ``d``).
 
-    v is the residual command (with ``residual_base`` 1 the paper's law plus the action times a
-    scale that grows from ``residual_scale`` to ``contact_scale`` with the contact switch σ of
-    each direction; with 3 the same on the episode's base law, its gains in ``ep.gains``), the
-    gains mode's law, or in torque mode 0 or (``torque_base`` 2) the law of the base gains in ``ep.gains``;
-    the servo runs unless the torque mode's base is none (``torque_base`` 1), and a torque command adds
-    to it; the env's torque limit clips it.  Writes ``step.torque``
+    v is the residual's command; or, where the law runs, the reaction-compensation law of the
+    paper's gains or the episode's (``ep.gains``), to which a residual correction adds its action
+    times a scale that grows from ``residual_scale`` to ``contact_scale`` with each direction's
+    contact switch σ; or 0.  The servo turns v into torques (unless the action is raw torques), a
+    torque action adds to them, and the env's torque limit clips them.  Writes ``step.torque``
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
     """
@@ -319,43 +374,42 @@ def _controller(
         if not r.active:
             continue
         x, e = now[i], ep[i]
-        torque_on_law = mode == 2 and torque_base == 2
-        if mode == 1 or (mode == 0 and (residual_base == 1 or residual_base == 3)) or torque_on_law:
+        if d.law_runs:
             # the reaction-compensation law, from the observation the agent receives (float32)
             o = x.obs
-            if mode == 1 or residual_base == 3 or torque_on_law:
+            if d.law_gains_of_episode:
                 kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
             else:
                 kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
-            int0, int1 = float(o[22]), float(o[23])
-            if mode == 1 and bumpless:  # the integral term is Σ kfi ef T: a change of kfi moves v continuously
+            int0, int1 = float(o[OBS_INT_EF]), float(o[OBS_INT_EF + 1])
+            if d.bumpless:  # the integral term is Σ kfi ef T: a change of kfi moves v continuously
                 int0, int1, kfi = x.law_integral[0], x.law_integral[1], 1.0
             v0, v1 = control.reaction_compensation_at(
-                float(o[20]),
-                float(o[21]),
+                float(o[OBS_EF]),
+                float(o[OBS_EF + 1]),
                 int0,
                 int1,
-                float(o[18]),
-                float(o[19]),
-                float(o[6]),
-                float(o[7]),
-                float(o[14]),
-                float(o[15]),
+                float(o[OBS_F_DOT_DES]),
+                float(o[OBS_F_DOT_DES + 1]),
+                float(o[OBS_X_DOT]),
+                float(o[OBS_X_DOT + 1]),
+                float(o[OBS_F]),
+                float(o[OBS_F + 1]),
                 kfp,
                 kfv,
                 kfi,
                 e.stiffness_estimate,
             )
-            if mode != 0:
-                r.v_law[0], r.v_law[1] = v0, v1
-            else:  # the residual's correction on the base law, scaled up along loaded directions (σ)
-                s0 = residual_scale + control.contact_switch_at(float(o[14])) * (contact_scale - residual_scale)
-                s1 = residual_scale + control.contact_switch_at(float(o[15])) * (contact_scale - residual_scale)
+            if d.v_corrects_law:  # the residual's correction on the law, scaled up along loaded directions (σ)
+                s0 = residual_scale + control.contact_switch_at(float(o[OBS_F])) * (contact_scale - residual_scale)
+                s1 = residual_scale + control.contact_switch_at(float(o[OBS_F + 1])) * (contact_scale - residual_scale)
                 r.v_law[0], r.v_law[1] = v0 + s0 * r.v[0], v1 + s1 * r.v[1]
+            else:
+                r.v_law[0], r.v_law[1] = v0, v1
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
-        if mode != 2 or torque_base != 1:
+        if d.servo_runs:
             u0, u1 = control.commanded_acceleration_at(
                 x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
             )
@@ -364,7 +418,7 @@ def _controller(
             t0, t1 = control.servo_at(
                 m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
             )
-        if mode == 2:
+        if d.action_sets_torque:
             t0 += r.torque_command[0]
             t1 += r.torque_command[1]
         limit = e.torque_limit
@@ -468,12 +522,12 @@ def _observer(
             x.integral[k] = 0.0 if resetting else x.integral[k] + ef * period
             # the bumpless integral term Σ kfi ef T, with the gains of the step that produced ef
             x.law_integral[k] = 0.0 if resetting else x.law_integral[k] + e.gains[2] * ef * period
-            o[0 + k] = (x.q[k] + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [−π, π)
-            o[2 + k], o[4 + k], o[6 + k] = x.qdot[k], x.position[k], x.velocity[k]
-            o[8 + k], o[10 + k], o[12 + k] = x.xd[k], x.xd_dot[k], x.xd_ddot[k]
-            o[14 + k], o[16 + k], o[18 + k] = x.sensed[k], x.fd[k], x.fd_dot[k]
-            o[20 + k], o[22 + k] = ef, x.integral[k]
-        o[24] = 1.0 if x.contact else 0.0
+            o[OBS_Q + k] = (x.q[k] + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [−π, π)
+            o[OBS_Q_DOT + k], o[OBS_X + k], o[OBS_X_DOT + k] = x.qdot[k], x.position[k], x.velocity[k]
+            o[OBS_X_DES + k], o[OBS_X_DOT_DES + k], o[OBS_X_DDOT_DES + k] = x.xd[k], x.xd_dot[k], x.xd_ddot[k]
+            o[OBS_F + k], o[OBS_F_DES + k], o[OBS_F_DOT_DES + k] = x.sensed[k], x.fd[k], x.fd_dot[k]
+            o[OBS_EF + k], o[OBS_INT_EF + k] = ef, x.integral[k]
+        o[OBS_CONTACT] = 1.0 if x.contact else 0.0
         x.torque[0], x.torque[1], x.clipped = r.torque[0], r.torque[1], r.clipped
         if resetting:
             continue
@@ -544,15 +598,7 @@ class ContactForceCore:
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = self.torque_max if c.torque_base == "none" else c.torque_scale
-        self._mode = _MODES[c.action_mode]
-        self._bumpless = c.gains_integral == "bumpless"
-        self._gains_poles = c.gains_parametrization == "poles"
-        self._margin = c.gains_stiffness_margin is not None
-        self._base_poles = (c.action_mode == "residual" and c.residual_base == "poles") or (
-            c.action_mode == "torque" and c.torque_base == "poles"
-        )
-        self._residual_base = actions.RESIDUAL_BASES.index(c.residual_base)
-        self._torque_base = actions.TORQUE_BASES.index(c.torque_base)
+        self.dispatch = dispatch(c)
         self._weights = c.reward_weights.as_array()
         self.rngs: list[np.random.Generator | None] = [None] * n
         self.params: dict[str, np.ndarray] = {}  # the episode's physical parameters, (N,) or (N, 2)
@@ -665,7 +711,7 @@ class ContactForceCore:
         e["task"][ids] = [t.parameters for t in tasks_]
         e["episode_steps"][ids] = [round(t.duration * self.config.control_frequency) for t in tasks_]
         e["torque_limit"][ids] = p["torque_limit"][ids]
-        if self._margin:
+        if self.dispatch.margin:
             c = self.config
             for i in np.atleast_1d(ids):
                 e["wf_top"][i] = margin_table(
@@ -684,7 +730,7 @@ class ContactForceCore:
         K̂e (and, with ``gains_stiffness_margin``, its loop's pole box), fixed for the episode."""
         c, g, e = self.config, self.config.position_gains, self.ep
         for i in np.atleast_1d(ids):
-            top = e["wf_top"][i] if self._margin else None
+            top = e["wf_top"][i] if self.dispatch.margin else None
             e["gains"][i] = actions.action_to_pole_gains(
                 c.poles_base_action, e["stiffness_estimate"][i], g.ka, g.kv, g.kp, top
             )
@@ -769,7 +815,7 @@ class ContactForceCore:
         e["contact_time"][ids] = 0.0
         e["force_phase"][ids] = False
         e["gains"][ids] = _PAPER_GAINS
-        if self._base_poles:
+        if self.dispatch.episode_base_law:
             self._set_base_gains(ids)
         self.sensor.noise_pos[ids] = NOISE_BLOCK  # a fresh block at the first noisy reading
         self.needs_reset[ids] = False
@@ -793,16 +839,7 @@ class ContactForceCore:
     def _control(self, step: np.ndarray) -> None:
         c = self.config
         _controller(
-            self._mode,
-            self._residual_base,
-            self._torque_base,
-            c.residual_scale,
-            c.residual_contact_scale,
-            self._bumpless,
-            self.now,
-            self.ep,
-            step,
-            *self._control_args,
+            self.dispatch, c.residual_scale, c.residual_contact_scale, self.now, self.ep, step, *self._control_args
         )
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
@@ -830,19 +867,7 @@ class ContactForceCore:
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
         _begin(
-            step,
-            stepping,
-            action,
-            self._mode,
-            self.ep,
-            self._residual_base,
-            c.residual_scale,
-            self.torque_action_scale,
-            self._gains_poles,
-            self._margin,
-            g.ka,
-            g.kv,
-            g.kp,
+            step, stepping, action, self.dispatch, self.ep, c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp
         )
         substeps = [] if record else None
         for _ in range(c.frame_skip):

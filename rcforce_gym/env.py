@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import inspect
+from textwrap import indent
 from typing import Any
 
 import gymnasium as gym
@@ -9,150 +11,14 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from . import actions
+from . import arguments
+from .actions import mappings_table
+from .arguments import RENDER_ARGUMENTS, arguments_table, check_names, resolve
 from .config import make_config
-from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES, ContactForceCore, StepResult
+from .core import ContactForceCore, StepResult
+from .rendering import RenderSettings, SceneRenderer
 from .reward import REWARD_TERMS
-from .sensor import SENSOR_RANGE
-
-
-def _bounds(*pairs):
-    return {name: rng for names, rng in pairs for name in names}
-
-
-#: Observation bounds and why they hold: angles are wrapped to [−π, π]; joint rates end the episode
-#: above 200 rad/s, so the tip speed is below l1·200 + l2·400 = 600 m/s; positions lie within the
-#: 2 m reach; the references are those of the tasks; the sensor saturates at ±1e4 N; fd is at most
-#: 1.25 × 1000 N and ḟd at most 2π × 250 N/s; ∫ef over 4 s of |ef| ≤ 1.2e4 N stays below 1e5 N s.
-OBSERVATION_BOUNDS = _bounds(
-    (("q1", "q2"), (-np.pi, np.pi)),
-    (("q1_dot", "q2_dot"), (-200.0, 200.0)),
-    (("x", "y", "x_des", "y_des"), (-2.0, 2.0)),
-    (("x_dot", "y_dot"), (-600.0, 600.0)),
-    (("x_dot_des", "y_dot_des"), (-10.0, 10.0)),
-    (("x_ddot_des", "y_ddot_des"), (-100.0, 100.0)),
-    (("f_x", "f_y"), (-SENSOR_RANGE, SENSOR_RANGE)),
-    (("f_des_x", "f_des_y"), (-2000.0, 2000.0)),
-    (("f_dot_des_x", "f_dot_des_y"), (-1.0e4, 1.0e4)),
-    (("ef_x", "ef_y"), (-2.0e4, 2.0e4)),
-    (("int_ef_x", "int_ef_y"), (-1.0e5, 1.0e5)),
-    (("contact",), (0.0, 1.0)),
-    # observe_loop: the control period's and the delay's valid ranges; α of a first-order low-pass
-    (("control_period",), (1.0e-4, 0.1)),
-    (("sensor_delay",), (0.0, 100.0)),
-    (("filter_alpha",), (0.0, 1.0)),
-)
-
-
-def observation_space(observe_loop: bool = False) -> spaces.Box:
-    """The single env's observation space: finite physical bounds, each one a guarantee; with
-    ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow."""
-    names = OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ())
-    low = np.array([OBSERVATION_BOUNDS[n][0] for n in names], dtype=np.float32)
-    high = np.array([OBSERVATION_BOUNDS[n][1] for n in names], dtype=np.float32)
-    return spaces.Box(low, high, dtype=np.float32)
-
-
-def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool = False) -> np.ndarray:
-    """``action`` as a float64 array of ``shape``, or ValueError saying what was given.
-
-    Only real numeric arrays pass (bool, int, float; not strings, objects, datetimes or masked
-    arrays), and only finite values.  With ``env_axis`` the first axis indexes envs, and a
-    non-finite value names its env.
-    """
-    if isinstance(action, np.ma.MaskedArray):
-        raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
-    kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"
-    if kind not in "biuf":
-        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}")
-    try:
-        a = np.asarray(action, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
-        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}") from None
-    if a.shape != shape:
-        raise ValueError(f"action must have shape {shape} in {mode!r} mode, got shape {a.shape}")
-    finite = np.isfinite(a)
-    if not finite.all():
-        if env_axis:
-            bad = np.flatnonzero(~finite.reshape(a.shape[0], -1).all(axis=1)).tolist()
-            raise ValueError(f"action of envs {bad} is not finite: {a[bad]}; no env's state changed")
-        raise ValueError(f"action must be finite, got {a}; the environment's state is unchanged")
-    return a
-
-
-class PhysicalActions:
-    """The public action mappings of both faces: analytic policies act in N, N m and gains through them.
-
-    Needs ``self.core`` (a :class:`~rcforce_gym.core.ContactForceCore`) and ``self.config``.
-    """
-
-    @property
-    def observation_names(self) -> tuple[str, ...]:
-        """Name of every observation entry (see the Observation Space table)."""
-        return self.core.observation_names
-
-    @property
-    def position_gains(self):
-        """The servo's position gains (ka kg, kv N s/m, kp N/m)."""
-        return self.config.position_gains
-
-    @property
-    def stiffness_estimate(self) -> float:
-        """K̂e (N/m) of the gains-mode law, unless a reset option overrides it."""
-        return self.config.fixed["stiffness_estimate"]
-
-    @property
-    def control_period(self) -> float:
-        """T, s: one control step."""
-        return self.config.control_period
-
-    @property
-    def torque_action_max(self) -> float:
-        """τ (N m) of a torque action of 1: the correction's scale (``torque_base`` "servo" or "poles"),
-        or the raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
-        return self.core.torque_action_scale
-
-    def action_to_v(self, action) -> np.ndarray:
-        """Residual action → v (N): s a (``residual_base`` "position"; for "reaction_compensation"
-        and "poles" the correction in free space, which grows to s_c a along a loaded direction), or
-        v_s sinh(a asinh(v_max / v_s)) ("none")."""
-        if self.config.residual_base == "none":
-            return actions.action_to_v(action)
-        return np.asarray(action, dtype=float) * self.config.residual_scale
-
-    def v_to_action(self, v) -> np.ndarray:
-        """Inverse of :meth:`action_to_v`; out-of-range values map outside [−1, 1] (and are clipped)."""
-        if self.config.residual_base == "none":
-            return actions.v_to_action(v)
-        return np.asarray(v, dtype=float) / self.config.residual_scale
-
-    def action_to_torque(self, action) -> np.ndarray:
-        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base`` "servo" and "poles"."""
-        return actions.action_to_torque(action, self.torque_action_max)
-
-    def torque_to_action(self, torque) -> np.ndarray:
-        """Inverse of :meth:`action_to_torque`."""
-        return actions.torque_to_action(torque, self.torque_action_max)
-
-    def action_to_gains(self, action) -> np.ndarray:
-        """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
-        log-uniform on ``GAIN_RANGES`` ("paper").  With ``gains_stiffness_margin`` the ωf range is
-        the current episode's (env 0's in a vector env)."""
-        if self.config.gains_parametrization == "poles":
-            g = self.position_gains
-            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.action_to_gains(action)
-
-    def gains_to_action(self, gains) -> np.ndarray:
-        """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
-        if self.config.gains_parametrization == "poles":
-            g = self.position_gains
-            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.gains_to_action(gains)
-
-    def _wf_top(self):
-        """The ``gains_stiffness_margin`` table of env 0's episode, or None without a margin."""
-        return None if self.config.gains_stiffness_margin is None else self.core.ep["wf_top"][0].copy()
+from .spaces import PhysicalActions, observation_space, validate_actions
 
 
 class ContactForceEnv(PhysicalActions, gym.Env):
@@ -190,11 +56,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     stay available (``residual_base="none"``, ``gains_parametrization="paper"``,
     ``torque_base="none"``), and the analytic policies use them.
 
-    | mode | shape | default mapping | other options |
-    |---|---|---|---|
-    | ``"residual"`` | (2,) | v of eq. 7 (N) = s a, s = ``residual_scale`` = 100 N: a bounded law; a = 0 is pure position control | ``"reaction_compensation"``: v = v_RC + (s + σ (s_c − s)) a per direction, a bounded correction of the paper's law (paper's gains, K̂e = ``stiffness_estimate``) whose scale grows with the contact switch σ from s in free space to s_c = ``residual_contact_scale`` = 2000 N along a loaded direction (there 1000 N of v is what 1 N of force error gives the paper's law); ``"poles"``: the same correction of the law of the gains action ``poles_base_action`` (poles, in the loop's stable box with ``gains_stiffness_margin``), fixed per episode; ``"none"``: v = 20 N sinh(a asinh(1500)), |v| ≤ 3e4 N |
-    | ``"gains"`` | (3,) | the force loop's poles on the estimated wall K̂e: ωf ∈ [30, 500] rad/s, ζ ∈ [0.5, 1.2], p ∈ [0.3, 30] 1/s, each log-uniform; kfp, kfv, kfi follow, and every action is stable on the estimated wall; the paper's (1000, 5, 6000) is the action (0.81, 0.59, 0.31); with ``gains_stiffness_margin`` m, ωf ∈ [30, ωf_top(ζ)], every action stable on the episode's own loop on walls from K̂e to m K̂e | ``"paper"``: kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is the paper's gains |
-    | ``"torque"`` | (2,) | joint torques (N m) = the servo's (v = 0, position control) + s_τ a, s_τ = ``torque_scale`` = 50 N m | ``"poles"``: the same correction on the servo driven by the law of the gains action ``poles_base_action`` (as the residual's "poles" base); ``"none"``: τ = a τ_max, τ_max = ``torque_limit`` or 100 N m |
+    ACTION_TABLE
 
     In ``"gains"`` mode the environment applies the reaction-compensation law
     v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef at every control step with the latest gains and
@@ -295,47 +157,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     ## Arguments
 
-    | argument | default | unit | valid | meaning |
-    |---|---|---|---|---|
-    | ``action_mode`` | ``"residual"`` | – | "residual", "torque", "gains" | what the action commands |
-    | ``residual_base`` | ``"position"`` | – | "position", "reaction_compensation", "poles", "none" | residual mode: what the action adds to (see Action Space) |
-    | ``poles_base_action`` | (0.7, 1.0, -0.3) | – | 3 numbers in [−1, 1] | ``residual_base`` or ``torque_base`` "poles": the gains action (poles parametrization) of the base law |
-    | ``residual_scale`` | 100.0 | N | (0, 1e5] | residual mode: v (or, in free space, its correction) of an action of 1 |
-    | ``residual_contact_scale`` | 2000.0 | N | (0, 1e5] | residual mode, reaction-compensation and poles bases: the correction of an action of 1 along a loaded direction (σ = 1) |
-    | ``gains_parametrization`` | ``"poles"`` | – | "poles", "paper" | gains mode: the action's meaning |
-    | ``torque_base`` | ``"servo"`` | – | "servo", "poles", "none" | torque mode: a correction on the position servo, on the servo driven by the "poles" base law, or raw torques |
-    | ``torque_scale`` | 50.0 | N m | (0, 1e5] | torque mode with the servo or poles base: the correction of an action of 1 |
-    | ``task`` | ``"regulation"`` | – | "regulation", "tracking" | scenario (design.md §3) |
-    | ``wall_position`` | 1.2 | m | (1.02, 1.75 − force_target/wall_stiffness) | x0 of the wall plane |
-    | ``wall_stiffness`` | 150.0 | N/m | (0, 1e5] | ke of the wall |
-    | ``wall_normal_angle`` | 0.0 | rad | [−0.6, 0.6] | the wall's normal turned from +x about +z, through the nominal contact point (1.2, 0.9544) m; 0 = the paper's wall |
-    | ``stiffness_estimate`` | None | N/m | (0, 1e5] | K̂e of the gains-mode law; None = ``wall_stiffness`` |
-    | ``force_target`` | 20.0 | N | (0, min(force_limit, 1000)) | desired contact force |
-    | ``frame_skip`` | 1 | control steps | 1 … 100 | control steps per ``step`` |
-    | ``control_frequency`` | 1000.0 | Hz | [10, 10000] | rate of the policy, force law, sensor and servo |
-    | ``physics_timestep`` | None | s | (0, 0.001], dividing the control period | MuJoCo's step; None = the largest ≤ 1 ms that divides the control period |
-    | ``integrator`` | ``"RK4"`` | – | "RK4", "Euler", "implicitfast" | MuJoCo's integrator |
-    | ``torque_limit`` | None | N m | (0, ∞) or None | symmetric actuator saturation; None = ideal |
-    | ``force_noise_std`` | 0.0 | N | [0, 10] | std of white Gaussian sensor noise per axis |
-    | ``force_bias`` | (0.0, 0.0) | N | each in [−100, 100] | constant sensor offset (x, y) |
-    | ``sensor_delay`` | 0 | control steps | 0 … 100 | pure delay of the force reading |
-    | ``force_filter_hz`` | None | Hz | (0, 1e6] or None | cutoff of the sensor's first-order low-pass; None = off |
-    | ``randomize`` | False | – | False, True or a dict of ranges | per-reset randomization (``rcforce_gym.parameters``) |
-    | ``force_limit`` | 200.0 | N | (0, ∞] | unsafe normal force: terminates the episode |
-    | ``contact_threshold`` | 0.1 | N | (0, force_target) | sensed normal force above which contact is sensed, plus 3 noise std |
-    | ``observe_loop`` | False | – | True, False | append the control period, the sensor delay and the filter's α to the observation |
-    | ``reward_force_error`` | 0.0 | – | [0, 100] | weight of the reward's quadratic force error after contact (0: the kernels alone, as the residual and torque agents trained; the gains agents: 2 on the clean-loop conditions) |
-    | ``reward_force_error_cap`` | 10.0 | N | (0, 1000] | the error above which the quadratic force error stops growing |
-    | ``reward_force_error_before_contact`` | False | – | bool | the quadratic force error before contact too, against the target force (staying off the wall costs the capped error) |
-    | ``gains_integral`` | ``"paper"`` | – | "paper", "bumpless" | gains mode: the integral term kfi ∫ef with the latest kfi (the paper's law), or ∫ kfi ef dt, which a change of kfi does not make jump (bumpless transfer) |
-    | ``gains_stiffness_margin`` | None | – | [1, 100] or None | gains mode, poles (and the poles residual base's law): ωf's upper end, per ζ, is the fastest law stable on the episode's own sampled loop (control period, sensor delay, filter) on walls from K̂e to m K̂e (``rcforce_gym.control.fastest_stable_wf``); None = 500 rad/s, stable on K̂e at 1 kHz |
-    | ``decide_at_contact`` | False | – | True, False | with ``frame_skip`` > 1: the step that first senses contact ends at that control step, so the next action is chosen at the impact (instead of up to frame_skip − 1 control steps later); the episode's duration is unchanged |
-    | ``render_mode`` | None | – | None, "rgb_array", "depth_array", "human" | rendering |
-    | ``width`` | 640 | px | ≥ 1 | render width |
-    | ``height`` | 480 | px | ≥ 1 | render height |
-    | ``camera_name`` | None | – | a camera of the model | render camera; None (and no camera_id) = ``"side_view"`` |
-    | ``camera_id`` | None | – | a camera index | render camera by index (not with camera_name) |
-    | ``default_camera_config`` | None | – | dict of MjvCamera fields | free camera (``camera_id=-1``) setup, as in Reacher-v5 |
+    Every argument is a keyword of ``gymnasium.make``, defined once in
+    :data:`rcforce_gym.arguments.ARGUMENTS` (this table is printed from it); the registered
+    presets (``rcforce_gym.presets``) set some of them.
+
+    ARGUMENT_TABLE
 
     ``randomize=True`` draws the wall position (1.1–1.25 m), stiffness (50–600 N/m), target force
     (10–20 N), start (±5 cm) and sensor noise (0–0.05 N); a dict draws only the keys it names
@@ -346,87 +172,12 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)
 
-    def __init__(
-        self,
-        action_mode: str = "residual",
-        residual_base: str = "position",
-        residual_scale: float = 100.0,
-        residual_contact_scale: float = 2000.0,
-        gains_parametrization: str = "poles",
-        torque_base: str = "servo",
-        torque_scale: float = 50.0,
-        task: str = "regulation",
-        wall_position: float = 1.2,
-        wall_stiffness: float = 150.0,
-        wall_normal_angle: float = 0.0,
-        stiffness_estimate: float | None = None,
-        force_target: float = 20.0,
-        frame_skip: int = 1,
-        control_frequency: float = 1000.0,
-        physics_timestep: float | None = None,
-        integrator: str = "RK4",
-        torque_limit: float | None = None,
-        force_noise_std: float = 0.0,
-        force_bias: tuple[float, float] = (0.0, 0.0),
-        sensor_delay: int = 0,
-        force_filter_hz: float | None = None,
-        randomize: bool | dict = False,
-        force_limit: float = 200.0,
-        contact_threshold: float = 0.1,
-        observe_loop: bool = False,
-        reward_force_error: float = 0.0,
-        reward_force_error_cap: float = 10.0,
-        reward_force_error_before_contact: bool = False,
-        gains_integral: str = "paper",
-        gains_stiffness_margin: float | None = None,
-        decide_at_contact: bool = False,
-        poles_base_action: tuple[float, float, float] = actions.POLES_BASE_ACTION,
-        render_mode: str | None = None,
-        width: int = 640,
-        height: int = 480,
-        camera_name: str | None = None,
-        camera_id: int | None = None,
-        default_camera_config: dict[str, Any] | None = None,
-    ):
-        self.config = make_config(
-            action_mode=action_mode,
-            residual_base=residual_base,
-            residual_scale=residual_scale,
-            residual_contact_scale=residual_contact_scale,
-            gains_parametrization=gains_parametrization,
-            torque_base=torque_base,
-            torque_scale=torque_scale,
-            task=task,
-            wall_position=wall_position,
-            wall_stiffness=wall_stiffness,
-            wall_normal_angle=wall_normal_angle,
-            stiffness_estimate=stiffness_estimate,
-            force_target=force_target,
-            frame_skip=frame_skip,
-            control_frequency=control_frequency,
-            physics_timestep=physics_timestep,
-            integrator=integrator,
-            torque_limit=torque_limit,
-            force_noise_std=force_noise_std,
-            force_bias=force_bias,
-            sensor_delay=sensor_delay,
-            force_filter_hz=force_filter_hz,
-            randomize=randomize,
-            force_limit=force_limit,
-            contact_threshold=contact_threshold,
-            observe_loop=observe_loop,
-            reward_force_error=reward_force_error,
-            reward_force_error_cap=reward_force_error_cap,
-            reward_force_error_before_contact=reward_force_error_before_contact,
-            gains_integral=gains_integral,
-            gains_stiffness_margin=gains_stiffness_margin,
-            decide_at_contact=decide_at_contact,
-            poles_base_action=poles_base_action,
-        )
-        from .rendering import RenderSettings
-
+    def __init__(self, render_mode: str | None = None, **kwargs: Any):
+        check_names(kwargs, "ContactForceEnv")
+        render = {k: kwargs.pop(k) for k in RENDER_ARGUMENTS if k in kwargs}
+        self.config = make_config(**kwargs)
         self._render_settings = RenderSettings.make(
-            render_mode, width, height, camera_name, camera_id, default_camera_config, self.metadata["render_modes"]
+            resolve({"render_mode": render_mode, **render}, ("render",)), self.metadata["render_modes"]
         )
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, 1)
@@ -511,8 +262,6 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         if self._ended is None:
             raise ResetNeeded("call reset() before render()")
         if self._renderer is None:
-            from .rendering import SceneRenderer
-
             self._renderer = SceneRenderer(self.core.physics, self._render_settings)
         return self._renderer.render(self.render_mode, sim=0)
 
@@ -525,6 +274,14 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None  # ctypes pointers of the GL context do not pickle; a new one is made on demand
         return state
+
+
+ContactForceEnv.__doc__ = ContactForceEnv.__doc__.replace(
+    "ACTION_TABLE", indent(mappings_table(), "    ").lstrip()
+).replace("ARGUMENT_TABLE", indent(arguments_table(), "    ").lstrip())
+ContactForceEnv.__init__.__signature__ = arguments.signature(
+    inspect.Parameter("render_mode", inspect.Parameter.POSITIONAL_OR_KEYWORD, default=None)
+)
 
 
 def _record_at(rec: dict[str, np.ndarray], i: int) -> dict[str, Any]:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -34,13 +34,13 @@ def real_number(name: str, value: Any) -> float:
 
 @dataclass(frozen=True)
 class Spec:
-    """Valid values of one parameter.
+    """Valid values of one numeric parameter.
 
     Attributes:
         unit: SI unit, for messages and docs.
         low, high: bounds; ``low_open``/``high_open`` say whether they are excluded.
         integer: the value must be an integer.
-        vector: the value is an (x, y) pair, each component within the bounds.
+        size: 0 for a number; n for a sequence of n numbers, each within the bounds.
         optional: None is a valid value (meaning "off").
     """
 
@@ -50,26 +50,36 @@ class Spec:
     low_open: bool = False
     high_open: bool = False
     integer: bool = False
-    vector: bool = False
+    size: int = 0
     optional: bool = False
 
     def describe(self) -> str:
         lb, rb = "(" if self.low_open else "[", ")" if self.high_open else "]"
-        kind = "an integer" if self.integer else ("an (x, y) pair with components" if self.vector else "a number")
+        kind = "an integer" if self.integer else "a number"
+        if self.size == 2:
+            kind = "an (x, y) pair with components"
+        elif self.size:
+            kind = f"{self.size} numbers"
         none = " or None" if self.optional else ""
-        return f"{kind} in {lb}{self.low:g}, {self.high:g}{rb} {self.unit}{none}".rstrip()
+        return f"{kind} in {lb}{self.low:g}, {self.high:g}{rb} {self.unit}{none}".replace("  ", " ").rstrip()
 
     def check(self, name: str, value: Any):
-        """The validated value (float, int, (x, y) tuple or None), or ValueError naming ``name``."""
+        """The validated value (float, int, tuple of floats or None), or ValueError naming ``name``."""
         if value is None and self.optional:
             return None
-        if self.vector:
-            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != 2:
+        if self.size:
+            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != self.size:
                 raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
             return tuple(self._check_scalar(f"{name}[{i}]", v) for i, v in enumerate(value))
         return self._check_scalar(name, value)
 
+    def scalar(self) -> Spec:
+        """The same bounds for one component (a ``randomize`` range's ends)."""
+        return replace(self, size=0, optional=False)
+
     def _check_scalar(self, name: str, value: Any):
+        if self.size:  # one component: say what a component must be
+            return self.scalar()._check_scalar(name, value)
         if self.integer:
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
                 raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
@@ -89,18 +99,74 @@ class Spec:
 
 @dataclass(frozen=True)
 class Choice:
-    """Valid values of a named parameter: one of ``options``."""
+    """Valid values of a named parameter: one of ``options`` (or None, if ``optional``)."""
 
     options: tuple[str, ...]
     unit: str = ""
+    optional: bool = False
 
     def describe(self) -> str:
-        return "one of " + ", ".join(repr(o) for o in self.options)
+        return "one of " + ", ".join(repr(o) for o in self.options) + (" or None" if self.optional else "")
 
-    def check(self, name: str, value: Any) -> str:
+    def check(self, name: str, value: Any) -> str | None:
+        if value is None and self.optional:
+            return None
         if not isinstance(value, str) or value not in self.options:
             raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
         return value
+
+
+@dataclass(frozen=True)
+class Flag:
+    """A switch: True or False (numpy's bools too)."""
+
+    unit: str = ""
+
+    def describe(self) -> str:
+        return "True or False"
+
+    def check(self, name: str, value: Any) -> bool:
+        if not isinstance(value, (bool, np.bool_)):
+            raise ValueError(f"{name} must be True or False, got {value!r}")
+        return bool(value)
+
+
+@dataclass(frozen=True)
+class Text:
+    """A string, or None (``optional``)."""
+
+    what: str
+    unit: str = ""
+    optional: bool = True
+
+    def describe(self) -> str:
+        return self.what + (" or None" if self.optional else "")
+
+    def check(self, name: str, value: Any) -> str | None:
+        if value is None and self.optional:
+            return None
+        if not isinstance(value, str):
+            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+        return value
+
+
+@dataclass(frozen=True)
+class Mapping:
+    """A dict, or None (``optional``)."""
+
+    what: str
+    unit: str = ""
+    optional: bool = True
+
+    def describe(self) -> str:
+        return self.what + (" or None" if self.optional else "")
+
+    def check(self, name: str, value: Any) -> dict | None:
+        if value is None and self.optional:
+            return None
+        if not isinstance(value, dict):
+            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+        return dict(value)
 
 
 #: Per-episode parameters: constructor arguments, ``randomize`` keys, ``reset`` options.
@@ -113,7 +179,7 @@ EPISODE_PARAMETERS: dict[str, Spec | Choice] = {
     "stiffness_estimate": Spec("N/m", 0.0, 1.0e5, low_open=True),
     "force_target": Spec("N", 0.0, MAX_FORCE_TARGET, low_open=True, high_open=True),
     "force_noise_std": Spec("N", 0.0, 10.0),
-    "force_bias": Spec("N", -100.0, 100.0, vector=True),
+    "force_bias": Spec("N", -100.0, 100.0, size=2),
     "sensor_delay": Spec("control steps", 0, MAX_SENSOR_DELAY, integer=True),
     "force_filter_hz": Spec("Hz", 0.0, 1.0e6, low_open=True, optional=True),
 }
@@ -177,13 +243,27 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
         if isinstance(value, (str, bytes, dict)) or not hasattr(value, "__len__") or len(value) != 2:
             raise ValueError(f"randomize[{key!r}] must be a (low, high) pair, got {value!r}")
         spec = EPISODE_PARAMETERS[key]
-        scalar = Spec(spec.unit, spec.low, spec.high, spec.low_open, spec.high_open, spec.integer)
+        scalar = spec.scalar()
         lo = scalar.check(f"randomize[{key!r}] low", value[0])
         hi = scalar.check(f"randomize[{key!r}] high", value[1])
         if lo > hi:
             raise ValueError(f"randomize[{key!r}] must have low <= high, got {tuple(value)!r}")
         ranges[key] = (lo, hi)
     return ranges
+
+
+@dataclass(frozen=True)
+class Randomization:
+    """Valid values of ``randomize``: False, True (the defaults) or a dict of ranges (:func:`parse_randomize`)."""
+
+    unit: str = ""
+
+    def describe(self) -> str:
+        return "False, True or a dict of ranges (keys of RANDOMIZABLE)"
+
+    def check(self, name: str, value: Any):
+        parse_randomize(value)  # raises ValueError naming the key
+        return value
 
 
 def draw(

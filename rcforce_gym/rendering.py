@@ -33,24 +33,19 @@ class RenderSettings:
     default_camera_config: dict[str, Any] | None
 
     @classmethod
-    def make(cls, render_mode, width, height, camera_name, camera_id, default_camera_config, modes) -> RenderSettings:
+    def make(cls, values: dict[str, Any], modes) -> RenderSettings:
+        """The settings of a face that renders ``modes``, from the render arguments (each already
+        validated by its definition, :data:`rcforce_gym.arguments.ARGUMENTS`)."""
+        render_mode, camera_name, camera_id = values["render_mode"], values["camera_name"], values["camera_id"]
+        config = values["default_camera_config"]
         if render_mode is not None and render_mode not in modes:
-            raise ValueError(f"render_mode must be None or one of {modes}, got {render_mode!r}")
-        for name, value in (("width", width), ("height", height)):
-            if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or not 1 <= value <= 8192:
-                raise ValueError(f"{name} must be an integer in [1, 8192] px, got {value!r}")
+            raise ValueError(f"render_mode must be None or one of {list(modes)}, got {render_mode!r}")
         if camera_name is not None and camera_id is not None:
             raise ValueError("give camera_name or camera_id, not both")
-        if camera_name is not None and not isinstance(camera_name, str):
-            raise ValueError(f"camera_name must be a string, got {camera_name!r}")
-        if camera_id is not None and (isinstance(camera_id, bool) or not isinstance(camera_id, (int, np.integer))):
-            raise ValueError(f"camera_id must be an integer (-1 = free camera), got {camera_id!r}")
-        if default_camera_config is not None and not isinstance(default_camera_config, dict):
-            raise ValueError(f"default_camera_config must be a dict of MjvCamera fields, got {default_camera_config!r}")
         if camera_name is None and camera_id is None:
-            camera_name = DEFAULT_CAMERA if default_camera_config is None else None
-            camera_id = None if default_camera_config is None else -1
-        return cls(render_mode, int(width), int(height), camera_name, camera_id, default_camera_config)
+            camera_name = DEFAULT_CAMERA if config is None else None
+            camera_id = None if config is None else -1
+        return cls(render_mode, values["width"], values["height"], camera_name, camera_id, config)
 
     def check_camera(self, model: mujoco.MjModel) -> None:
         """ValueError if the camera is not one of ``model``'s."""

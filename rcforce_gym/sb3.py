@@ -15,16 +15,17 @@ keys (SB3 needs no more, and N dicts a step are the adapter's main cost); wrap i
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
 from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from .config import make_config
+from . import arguments
+from .config import CONFIG_GROUPS, make_config
 from .core import ContactForceCore
-from .env import observation_space, validate_actions
-from .vector import check_nthread, check_num_envs
+from .spaces import check_nthread, check_num_envs, observation_space, validate_actions
 
 
 class ContactForceSB3VecEnv(VecEnv):
@@ -198,3 +199,12 @@ class MixtureVecEnv(VecEnv):
 
     def get_images(self):
         raise NotImplementedError("MixtureVecEnv does not render")
+
+
+_P = inspect.Parameter
+ContactForceSB3VecEnv.__init__.__signature__ = arguments.signature(
+    _P("num_envs", _P.POSITIONAL_OR_KEYWORD, default=1),
+    _P("nthread", _P.POSITIONAL_OR_KEYWORD, default=None),
+    _P("env_options", _P.POSITIONAL_OR_KEYWORD, default=None),
+    groups=CONFIG_GROUPS,
+)

@@ -26,6 +26,7 @@ Semantics (Gymnasium 1.x):
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -34,36 +35,13 @@ from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from . import arguments
+from .arguments import RENDER_ARGUMENTS, check_names, resolve
 from .config import make_config
 from .core import RECORD_KEYS, ContactForceCore, StepResult
-from .env import PhysicalActions, observation_space, validate_actions
+from .rendering import RenderSettings, SceneRenderer
 from .reward import REWARD_TERMS
-
-
-def check_num_envs(num_envs: Any) -> int:
-    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
-    return int(num_envs)
-
-
-def check_nthread(nthread: Any) -> int | None:
-    if nthread is None:
-        return None
-    if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) or nthread < 1:
-        raise ValueError(f"nthread must be None (every core) or an integer >= 1, got {nthread!r}")
-    return int(nthread)
-
-
-def seeds_for(seed, num_envs: int) -> list[int | None] | None:
-    """Per-env seeds of a vector reset: s + i for an int s, a list as given, or None."""
-    if seed is None:
-        return None
-    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
-        return [int(seed) + i for i in range(num_envs)]
-    seeds = list(seed)
-    if len(seeds) != num_envs:
-        raise ValueError(f"seed must be an int or a list of {num_envs} seeds (one per env), got {len(seeds)}")
-    return seeds
+from .spaces import PhysicalActions, check_nthread, check_num_envs, observation_space, seeds_for, validate_actions
 
 
 class ContactForceVectorEnv(PhysicalActions, VectorEnv):
@@ -90,15 +68,8 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         autoreset_mode=AutoresetMode.NEXT_STEP,
         env_options: list[dict] | None = None,
         render_mode: str | None = None,
-        width: int = 640,
-        height: int = 480,
-        camera_name: str | None = None,
-        camera_id: int | None = None,
-        default_camera_config: dict | None = None,
-        **env_kwargs,
+        **kwargs: Any,
     ):
-        from .rendering import RenderSettings
-
         try:
             autoreset_mode = AutoresetMode(autoreset_mode)
         except ValueError:
@@ -107,10 +78,12 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
             ) from None
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED):
             raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}")
+        check_names(kwargs, "ContactForceVectorEnv")
+        render = {k: kwargs.pop(k) for k in RENDER_ARGUMENTS if k in kwargs}
         self.num_envs = check_num_envs(num_envs)
-        self.config = make_config(**env_kwargs)
+        self.config = make_config(**kwargs)
         self._render_settings = RenderSettings.make(
-            render_mode, width, height, camera_name, camera_id, default_camera_config, self.metadata["render_modes"]
+            resolve({"render_mode": render_mode, **render}, ("render",)), self.metadata["render_modes"]
         )
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
@@ -208,8 +181,6 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         if not self._started:
             raise ResetNeeded("call reset() before render()")
         if self._renderer is None:
-            from .rendering import SceneRenderer
-
             self._renderer = SceneRenderer(self.core.physics, self._render_settings)
         return tuple(self._renderer.render(self.render_mode, sim=i) for i in range(self.num_envs))
 
@@ -217,3 +188,13 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
+
+
+_P = inspect.Parameter
+ContactForceVectorEnv.__init__.__signature__ = arguments.signature(
+    _P("num_envs", _P.POSITIONAL_OR_KEYWORD, default=1),
+    _P("nthread", _P.POSITIONAL_OR_KEYWORD, default=None),
+    _P("autoreset_mode", _P.POSITIONAL_OR_KEYWORD, default=AutoresetMode.NEXT_STEP),
+    _P("env_options", _P.POSITIONAL_OR_KEYWORD, default=None),
+    _P("render_mode", _P.POSITIONAL_OR_KEYWORD, default=None),
+)

@@ -211,7 +211,7 @@ def test_poles_base_with_zero_action_is_its_constant_gains_law(loop, task, mode)
 
 def test_the_poles_base_is_checked():
     for bad in ((0.0, 0.0), (0.0, 2.0, 0.0), (0.0, float("nan"), 0.0), "fast"):
-        with pytest.raises(ValueError, match=r"poles_base_action must be 3 numbers in \[-1, 1\]"):
+        with pytest.raises(ValueError, match=r"poles_base_action(\[\d\])? must be (3 numbers|a number) in \[-1, 1\]"):
             gym.make("ContactForce-v0", residual_base="poles", poles_base_action=bad)
     with pytest.raises(ValueError, match="residual_base='poles' .* needs gains_parametrization='poles'"):
         gym.make("ContactForce-v0", residual_base="poles", gains_parametrization="paper")

@@ -316,34 +316,34 @@ def test_bad_constructor_arguments_name_the_argument_and_range(kwargs, argument)
     assert re.search(r"must|valid|unknown", str(err.value))
 
 
-def test_documented_defaults_match_the_signature():
-    """The Arguments table of the class docstring states the real defaults (design.md §5)."""
-    doc = ContactForceEnv.__doc__
-    sig = inspect.signature(ContactForceEnv.__init__)
-    rows = dict(re.findall(r"^\s*\| ``(\w+)`` \| ([^|]+) \|", doc, flags=re.MULTILINE))
-    for name, param in sig.parameters.items():
-        if name == "self":
-            continue
-        assert name in rows, f"{name} missing from the docstring's Arguments table"
-        assert rows[name].strip().strip("`") == repr(param.default).replace("'", '"'), name
+def test_every_argument_is_defined_once_and_every_face_states_it():
+    """The signature, the docstring's table and the validators all come from one definition per argument."""
+    from rcforce_gym.arguments import ARGUMENTS, GROUPS, arguments_table
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    from rcforce_gym.vector import ContactForceVectorEnv
+
+    assert {a.group for a in ARGUMENTS.values()} == set(GROUPS)
+    own = {"self", "num_envs", "nthread", "autoreset_mode", "env_options"}
+    for face in (ContactForceEnv, ContactForceVectorEnv, ContactForceSB3VecEnv):
+        params = inspect.signature(face.__init__).parameters
+        stated = {k: p.default for k, p in params.items() if k not in own}
+        assert stated == {k: ARGUMENTS[k].default for k in stated}, face.__name__
+    assert set(inspect.signature(ContactForceEnv.__init__).parameters) - {"self"} == set(ARGUMENTS)
+    assert arguments_table() in inspect.cleandoc(ContactForceEnv.__doc__)
+    rows = re.findall(r"^\| ``(\w+)`` \| (\w+) \| ([^|]+) \|", arguments_table(), flags=re.MULTILINE)
+    assert [name for name, _, _ in rows] == list(ARGUMENTS)
+    for name, group, default in rows:
+        assert group == ARGUMENTS[name].group, name
+        assert default.strip().strip("`") == repr(ARGUMENTS[name].default).replace("'", '"'), name
 
 
-def test_the_signature_is_the_validators():
-    """ContactForceEnv spells out make_config's arguments (for help() and IDEs): the same names and defaults."""
-    from rcforce_gym.config import make_config
+def test_a_misspelled_argument_is_a_type_error_that_names_the_close_match():
+    with pytest.raises(TypeError, match=r"'wall_stifness'.*did you mean 'wall_stiffness'"):
+        gym.make("ContactForce-v0", wall_stifness=100.0)
+    from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
-    env_params = {k: p.default for k, p in inspect.signature(ContactForceEnv.__init__).parameters.items()}
-    config_params = {k: p.default for k, p in inspect.signature(make_config).parameters.items()}
-    assert {k: v for k, v in env_params.items() if k in config_params} == config_params
-    assert set(env_params) - set(config_params) == {
-        "self",
-        "render_mode",
-        "width",
-        "height",
-        "camera_name",
-        "camera_id",
-        "default_camera_config",
-    }
+    with pytest.raises(TypeError, match="render argument"):
+        ContactForceSB3VecEnv(2, render_mode="rgb_array")
 
 
 def test_frame_skip_and_episode_length():

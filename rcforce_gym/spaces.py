@@ -1,0 +1,182 @@
+"""What the three faces share: the observation space, action validation, the public action maps.
+
+The single env (:mod:`.env`), the vector env (:mod:`.vector`) and the SB3 adapter (:mod:`.sb3`)
+sit side by side on the core (:mod:`.core`); none imports another, and each takes from here what
+they have in common.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+from . import actions
+from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES
+from .sensor import SENSOR_RANGE
+
+
+def _bounds(*pairs):
+    return {name: rng for names, rng in pairs for name in names}
+
+
+#: Observation bounds and why they hold: angles are wrapped to [−π, π]; joint rates end the episode
+#: above 200 rad/s, so the tip speed is below l1·200 + l2·400 = 600 m/s; positions lie within the
+#: 2 m reach; the references are those of the tasks; the sensor saturates at ±1e4 N; fd is at most
+#: 1.25 × 1000 N and ḟd at most 2π × 250 N/s; ∫ef over 4 s of |ef| ≤ 1.2e4 N stays below 1e5 N s.
+OBSERVATION_BOUNDS = _bounds(
+    (("q1", "q2"), (-np.pi, np.pi)),
+    (("q1_dot", "q2_dot"), (-200.0, 200.0)),
+    (("x", "y", "x_des", "y_des"), (-2.0, 2.0)),
+    (("x_dot", "y_dot"), (-600.0, 600.0)),
+    (("x_dot_des", "y_dot_des"), (-10.0, 10.0)),
+    (("x_ddot_des", "y_ddot_des"), (-100.0, 100.0)),
+    (("f_x", "f_y"), (-SENSOR_RANGE, SENSOR_RANGE)),
+    (("f_des_x", "f_des_y"), (-2000.0, 2000.0)),
+    (("f_dot_des_x", "f_dot_des_y"), (-1.0e4, 1.0e4)),
+    (("ef_x", "ef_y"), (-2.0e4, 2.0e4)),
+    (("int_ef_x", "int_ef_y"), (-1.0e5, 1.0e5)),
+    (("contact",), (0.0, 1.0)),
+    # observe_loop: the control period's and the delay's valid ranges; α of a first-order low-pass
+    (("control_period",), (1.0e-4, 0.1)),
+    (("sensor_delay",), (0.0, 100.0)),
+    (("filter_alpha",), (0.0, 1.0)),
+)
+
+
+def observation_space(observe_loop: bool = False) -> spaces.Box:
+    """The single env's observation space: finite physical bounds, each one a guarantee; with
+    ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow."""
+    names = OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ())
+    low = np.array([OBSERVATION_BOUNDS[n][0] for n in names], dtype=np.float32)
+    high = np.array([OBSERVATION_BOUNDS[n][1] for n in names], dtype=np.float32)
+    return spaces.Box(low, high, dtype=np.float32)
+
+
+def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool = False) -> np.ndarray:
+    """``action`` as a float64 array of ``shape``, or ValueError saying what was given.
+
+    Only real numeric arrays pass (bool, int, float; not strings, objects, datetimes or masked
+    arrays), and only finite values.  With ``env_axis`` the first axis indexes envs, and a
+    non-finite value names its env.
+    """
+    if isinstance(action, np.ma.MaskedArray):
+        raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
+    kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"
+    if kind not in "biuf":
+        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}")
+    try:
+        a = np.asarray(action, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}") from None
+    if a.shape != shape:
+        raise ValueError(f"action must have shape {shape} in {mode!r} mode, got shape {a.shape}")
+    finite = np.isfinite(a)
+    if not finite.all():
+        if env_axis:
+            bad = np.flatnonzero(~finite.reshape(a.shape[0], -1).all(axis=1)).tolist()
+            raise ValueError(f"action of envs {bad} is not finite: {a[bad]}; no env's state changed")
+        raise ValueError(f"action must be finite, got {a}; the environment's state is unchanged")
+    return a
+
+
+class PhysicalActions:
+    """The public action mappings of both faces: analytic policies act in N, N m and gains through them.
+
+    Needs ``self.core`` (a :class:`~rcforce_gym.core.ContactForceCore`) and ``self.config``.
+    """
+
+    @property
+    def observation_names(self) -> tuple[str, ...]:
+        """Name of every observation entry (see the Observation Space table)."""
+        return self.core.observation_names
+
+    @property
+    def position_gains(self):
+        """The servo's position gains (ka kg, kv N s/m, kp N/m)."""
+        return self.config.position_gains
+
+    @property
+    def stiffness_estimate(self) -> float:
+        """K̂e (N/m) of the gains-mode law, unless a reset option overrides it."""
+        return self.config.fixed["stiffness_estimate"]
+
+    @property
+    def control_period(self) -> float:
+        """T, s: one control step."""
+        return self.config.control_period
+
+    @property
+    def torque_action_max(self) -> float:
+        """τ (N m) of a torque action of 1: the correction's scale (``torque_base`` "servo" or "poles"),
+        or the raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
+        return self.core.torque_action_scale
+
+    def action_to_v(self, action) -> np.ndarray:
+        """Residual action → v (N): s a (``residual_base`` "position"; for "reaction_compensation"
+        and "poles" the correction in free space, which grows to s_c a along a loaded direction), or
+        v_s sinh(a asinh(v_max / v_s)) ("none")."""
+        if self.config.residual_base == "none":
+            return actions.action_to_v(action)
+        return np.asarray(action, dtype=float) * self.config.residual_scale
+
+    def v_to_action(self, v) -> np.ndarray:
+        """Inverse of :meth:`action_to_v`; out-of-range values map outside [−1, 1] (and are clipped)."""
+        if self.config.residual_base == "none":
+            return actions.v_to_action(v)
+        return np.asarray(v, dtype=float) / self.config.residual_scale
+
+    def action_to_torque(self, action) -> np.ndarray:
+        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base`` "servo" and "poles"."""
+        return actions.action_to_torque(action, self.torque_action_max)
+
+    def torque_to_action(self, torque) -> np.ndarray:
+        """Inverse of :meth:`action_to_torque`."""
+        return actions.torque_to_action(torque, self.torque_action_max)
+
+    def action_to_gains(self, action) -> np.ndarray:
+        """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
+        log-uniform on ``GAIN_RANGES`` ("paper").  With ``gains_stiffness_margin`` the ωf range is
+        the current episode's (env 0's in a vector env)."""
+        if self.config.gains_parametrization == "poles":
+            g = self.position_gains
+            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
+        return actions.action_to_gains(action)
+
+    def gains_to_action(self, gains) -> np.ndarray:
+        """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
+        if self.config.gains_parametrization == "poles":
+            g = self.position_gains
+            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
+        return actions.gains_to_action(gains)
+
+    def _wf_top(self):
+        """The ``gains_stiffness_margin`` table of env 0's episode, or None without a margin."""
+        return None if self.config.gains_stiffness_margin is None else self.core.ep["wf_top"][0].copy()
+
+
+def check_num_envs(num_envs: Any) -> int:
+    if isinstance(num_envs, bool) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
+        raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
+    return int(num_envs)
+
+
+def check_nthread(nthread: Any) -> int | None:
+    if nthread is None:
+        return None
+    if isinstance(nthread, bool) or not isinstance(nthread, (int, np.integer)) or nthread < 1:
+        raise ValueError(f"nthread must be None (every core) or an integer >= 1, got {nthread!r}")
+    return int(nthread)
+
+
+def seeds_for(seed, num_envs: int) -> list[int | None] | None:
+    """Per-env seeds of a vector reset: s + i for an int s, a list as given, or None."""
+    if seed is None:
+        return None
+    if isinstance(seed, (int, np.integer)) and not isinstance(seed, bool):
+        return [int(seed) + i for i in range(num_envs)]
+    seeds = list(seed)
+    if len(seeds) != num_envs:
+        raise ValueError(f"seed must be an int or a list of {num_envs} seeds (one per env), got {len(seeds)}")
+    return seeds
