@@ -15,20 +15,13 @@ import sys
 from dataclasses import asdict
 from pathlib import Path
 
-from agents.evaluation import (
-    GROUPS,
-    baseline_specs,
-    configuration_of,
-    default_scenarios,
-    learned_spec,
-    print_report,
-    run_benchmark,
-    shipped_agent_dirs,
-    summary,
-    write_outputs,
-)
-from agents.plots import plot_all
-from agents.training import git_commit, package_versions
+from evaluation.plots import plot_all
+from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
+from evaluation.provenance import git_commit, package_versions
+from evaluation.report import print_report, summary, write_outputs
+from evaluation.runner import run_benchmark
+from evaluation.scenarios import GROUPS, default_scenarios
+from evaluation.statistics import configuration_of
 
 
 def writable_folder(path: Path) -> str | None:

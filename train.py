@@ -1,11 +1,11 @@
-"""Train an SB3 agent on ContactForce-v0 that tunes (gains) or replaces (residual, torque) the force law.
+"""Train an SB3 agent on a ContactForce-v0 preset that tunes, corrects or replaces the force law.
 
-    python train.py --algo ppo --action-mode gains --seed 0 --out runs     # every condition, 600 s
+    python train.py --env ContactForceGains-v0 --algo ppo --seed 0 --out runs     # every condition, 600 s
 
 The agent trains on every condition the evaluation uses (both tasks on randomized walls, a
 100 N m torque limit, a realistic 500 Hz sensor loop; ``--conditions task`` for one task only)
 on ``--n-envs`` batched envs, for at most ``--time-budget`` seconds.  Hyperparameters come from
-agents/hyperparams/{algo}_{action_mode}.yml (rl-baselines3-zoo layout) and can be overridden
+agents/hyperparams/{algo}_{preset name}.yml (rl-baselines3-zoo layout, keyed by the id) and can be overridden
 with --hyperparams key=value ..., --env-kwargs key=value ... and, for one training condition,
 --condition-env-kwargs condition:key=value ...; values are parsed as YAML.
 Every argument is checked before anything is written; an invalid one exits with status 2 and a
@@ -23,17 +23,10 @@ import numbers
 import yaml
 
 from agents.learned import algorithm_class
-from agents.training import (
-    CONDITIONS,
-    NON_ALGO_KEYS,
-    TrainConfig,
-    check_initial_action,
-    command_line,
-    compare_with_baselines,
-    part_kwargs,
-    resolve,
-    train,
-)
+from rcforce_gym.config import make_config
+from rcforce_gym.presets import PRESETS
+from training.config import CONDITIONS, NON_ALGO_KEYS, TrainConfig, check_initial_action, part_kwargs, resolve
+from training.run import command_line, compare_with_baselines, train
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -62,15 +55,13 @@ def _condition_pairs(ap: argparse.ArgumentParser, items) -> dict:
 
 def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
     """Everything train() would fail on later, as argparse errors (exit 2), before a file is written."""
-    from rcforce_gym.config import make_config
-
     try:
         conf = resolve(cfg)
     except (ValueError, FileNotFoundError) as err:
         ap.error(str(err))
     algo = algorithm_class(cfg.algo)
     accepted = set(inspect.signature(algo.__init__).parameters)
-    defaults = resolve(TrainConfig(algo=cfg.algo, action_mode=cfg.action_mode))["hyperparams"]
+    defaults = resolve(TrainConfig(algo=cfg.algo, env_id=cfg.env_id))["hyperparams"]
     for key, value in cfg.overrides.items():
         if key in NON_ALGO_KEYS:  # train.py's own (policy, normalize, frame_stack, ...): resolve checked them
             continue
@@ -83,18 +74,18 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
             ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
     initial = conf["hyperparams"].get("initial_action")
     if initial is not None:
-        n = 3 if cfg.action_mode == "gains" else 2
+        n = make_config(**conf["env_kwargs"]).n_actions
         if cfg.algo != "ppo":
             ap.error(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not --algo {cfg.algo}")
         try:
             check_initial_action(initial, n)
         except ValueError as err:
-            ap.error(f"{err} (--action-mode {cfg.action_mode})")
+            ap.error(f"{err} (--env {cfg.env_id})")
     for condition in conf["conditions"]:
         try:
             make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
         except TypeError as err:
-            ap.error(f"--env-kwargs: {err}".replace("make_config()", "ContactForce-v0"))
+            ap.error(f"--env-kwargs: {err}")
         except ValueError as err:
             ap.error(f"--env-kwargs: {err}")
     starts = conf["hyperparams"].get("learning_starts")
@@ -106,13 +97,14 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
 
 
 def main(argv=None):
-    ap = argparse.ArgumentParser(description="Train an SB3 agent on ContactForce-v0.")
+    ap = argparse.ArgumentParser(description="Train an SB3 agent on a ContactForce-v0 preset.")
     ap.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo", help="SB3 algorithm (default: ppo)")
     ap.add_argument(
-        "--action-mode",
-        choices=("gains", "residual", "torque"),
-        default="gains",
-        help="gains: tune the force law; residual: replace it (v, N); torque: joint torques (default: gains)",
+        "--env",
+        choices=[p.id for p in PRESETS.values() if p.name not in ("default", "paper", "stable_gains")],
+        default="ContactForceGains-v0",
+        help="the registered preset to train in; its hyperparameters are agents/hyperparams/ALGO_NAME.yml "
+        "(default: ContactForceGains-v0, the gains recipe)",
     )
     ap.add_argument(
         "--conditions",
@@ -131,7 +123,7 @@ def main(argv=None):
         "--n-envs", type=int, default=None, help="parallel envs on the batched core (default: the YAML's n_envs)"
     )
     ap.add_argument("--out", default="runs", help="parent folder of the run folder (default: runs)")
-    ap.add_argument("--name", default=None, help="run folder name (default: algo_mode_conditions_sSEED)")
+    ap.add_argument("--name", default=None, help="run folder name (default: ALGO_NAME_CONDITIONS_sSEED)")
     ap.add_argument("--hyperparams", nargs="*", metavar="KEY=VALUE", help="override YAML hyperparameters")
     ap.add_argument("--env-kwargs", nargs="*", metavar="KEY=VALUE", help="override environment arguments")
     ap.add_argument(
@@ -163,7 +155,7 @@ def main(argv=None):
         ap.error(f"--time-budget must be >= 0 s, got {args.time_budget}")
     cfg = TrainConfig(
         algo=args.algo,
-        action_mode=args.action_mode,
+        env_id=args.env,
         conditions=args.conditions,
         task=args.task,
         randomize=not args.no_randomize,

@@ -19,6 +19,7 @@ import numpy as np
 
 from rcforce_gym import control, physics, sensor
 from rcforce_gym.actions import GAIN_RANGES
+from rcforce_gym.presets import DEFAULT_ID, PAPER_ID, PRESETS, STABLE_GAINS_ID
 
 from .base import Policy
 
@@ -28,8 +29,9 @@ from .base import Policy
 PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0
 #: The nominal wall stiffness (N/m) every analytic policy assumes unless told otherwise.
 NOMINAL_STIFFNESS = 150.0
-#: The env arguments the analytic policies act through (residual mode, the paper's full-range v).
-ENV_KWARGS = {"action_mode": "residual", "residual_base": "none"}
+#: The env arguments the analytic policies act through (residual mode, the paper's full-range v):
+#: the registered ``ContactForcePaper-v0``.
+ENV_KWARGS = PRESETS[PAPER_ID].interface()
 
 
 class StabilityWarning(UserWarning):
@@ -37,6 +39,7 @@ class StabilityWarning(UserWarning):
 
 
 class _AnalyticPolicy(Policy):
+    env_id = PAPER_ID
     #: the residual bases a policy of this class may act through (the paper's full-range v only)
     residual_bases = ("none",)
     residual_interface = "the paper's full-range v (up to 3e4 N)"
@@ -47,12 +50,13 @@ class _AnalyticPolicy(Policy):
         if base.action_mode != self.action_mode:
             raise ValueError(
                 f"{type(self).__name__} acts in {self.action_mode!r} mode but the environment's action_mode is "
-                f"{base.action_mode!r}; make the env with action_mode={self.action_mode!r}"
+                f"{base.action_mode!r}; make the env with gymnasium.make({self.env_id!r})"
             )
         if self.action_mode == "residual" and base.config.residual_base not in self.residual_bases:
             raise ValueError(
                 f"{type(self).__name__} commands {self.residual_interface}, but the env's residual_base is "
-                f"{base.config.residual_base!r}; make the env with residual_base={self.residual_bases[0]!r}"
+                f"{base.config.residual_base!r}; make the env with gymnasium.make({self.env_id!r}) "
+                f"(residual_base={self.residual_bases[0]!r})"
             )
         self._idx = {n: i for i, n in enumerate(base.observation_names)}
         self._columns: dict[tuple[str, ...], np.ndarray] = {}  # names -> indices, built once per tuple
@@ -91,9 +95,6 @@ class _AnalyticPolicy(Policy):
     def v(self, observation) -> np.ndarray:
         """The force law's v (N), shape (..., 2)."""
         raise NotImplementedError
-
-    def env_kwargs(self):
-        return dict(ENV_KWARGS)
 
 
 class PositionOnly(_AnalyticPolicy):
@@ -281,6 +282,7 @@ class BoundedReactionCompensation(ReactionCompensation):
     """
 
     name = "bounded_reaction_compensation"
+    env_id = DEFAULT_ID
     action_modes = ("residual",)
     residual_bases = ("position",)
     residual_interface = "the from-scratch residual's bounded v = s a"
@@ -312,6 +314,7 @@ class BoundedTorqueReactionCompensation(ReactionCompensation):
     """
 
     name = "bounded_torque_reaction_compensation"
+    env_id = DEFAULT_ID
     action_modes = ("torque",)
 
     def __init__(self, env, *args, **kwargs):
@@ -363,7 +366,7 @@ class BoundedTorqueReactionCompensation(ReactionCompensation):
 FASTEST_STABLE_POLES = (1.0, 1.0, -0.3)
 #: The env arguments :class:`StablePoles` acts through: the gains mode's pole box, with ωf's top
 #: the fastest law stable on the episode's own sampled loop for walls from K̂e to 8 K̂e
-STABLE_POLES_ENV_KWARGS = {"action_mode": "gains", "gains_stiffness_margin": 8.0}
+STABLE_POLES_ENV_KWARGS = PRESETS[STABLE_GAINS_ID].interface()
 
 
 class StablePoles(Policy):
@@ -384,14 +387,15 @@ class StablePoles(Policy):
 
     name = "stable_poles"
     action_mode = "gains"
+    env_id = STABLE_GAINS_ID
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
         base = getattr(env, "unwrapped", env)
         c = base.config
         if base.action_mode != "gains" or c.gains_parametrization != "poles" or c.gains_stiffness_margin is None:
             raise ValueError(
-                "StablePoles sends a poles action in the stability-aware box: make the env with "
-                f"{STABLE_POLES_ENV_KWARGS} (got action_mode={base.action_mode!r}, gains_parametrization="
+                f"StablePoles sends a poles action in the stability-aware box: make the env with gymnasium.make("
+                f"{STABLE_GAINS_ID!r}) (got action_mode={base.action_mode!r}, gains_parametrization="
                 f"{c.gains_parametrization!r}, gains_stiffness_margin={c.gains_stiffness_margin!r})"
             )
         a = np.asarray(action, dtype=np.float64)
@@ -402,6 +406,3 @@ class StablePoles(Policy):
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         o = np.asarray(observation)
         return (np.tile(self.action, (o.shape[0], 1)) if o.ndim == 2 else self.action.copy()), state
-
-    def env_kwargs(self):
-        return dict(STABLE_POLES_ENV_KWARGS)

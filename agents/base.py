@@ -6,6 +6,8 @@ from typing import Any
 
 import numpy as np
 
+from rcforce_gym.presets import preset
+
 
 class Policy:
     """Base of every policy, analytic or learned.
@@ -18,6 +20,8 @@ class Policy:
     name: str = "policy"
     #: the action mode the policy acts in ("residual", "torque" or "gains")
     action_mode: str = "residual"
+    #: the registered id of the interface it acts through (``gymnasium.make(env_id)`` needs nothing else)
+    env_id: str = "ContactForce-v0"
 
     def predict(
         self,
@@ -32,5 +36,5 @@ class Policy:
         """Forget any internal state at the start of an episode (analytic policies have none)."""
 
     def env_kwargs(self) -> dict[str, Any]:
-        """Environment arguments this policy needs (its action mode, and for some its K̂e)."""
-        return {"action_mode": self.action_mode}
+        """The interface arguments of its ``env_id`` (what ``gymnasium.make(env_id)`` sets)."""
+        return preset(self.env_id).interface()

@@ -12,6 +12,8 @@ from typing import Any
 
 import numpy as np
 
+from rcforce_gym.presets import DEFAULT_ID, preset
+
 from .base import Policy
 
 ALGORITHMS = ("sac", "td3", "ppo")
@@ -44,12 +46,13 @@ class LearnedPolicy(Policy):
     Args:
         model: a loaded SB3 model.
         obs_normalizer: a ``VecNormalize`` (its statistics only are used) or None.
-        env_kwargs: the environment arguments the agent acts in (action mode, frame skip).
+        env_kwargs: the interface arguments the agent acts in (action mode, frame skip, ...).
         name: label in tables and plots.
         frame_stack: observations the model sees at once (SB3's ``VecFrameStack`` over the
             normalized observation, oldest first, zeros before the episode's first); 1 for none.
             The history travels in ``predict``'s ``state``: pass back the state it returns, and
             ``episode_start`` True where an episode begins (a ``state`` of None starts every row).
+        env_id: the registered id of its interface (``env_kwargs`` adds to that id's arguments).
     """
 
     def __init__(
@@ -59,8 +62,10 @@ class LearnedPolicy(Policy):
         env_kwargs: dict[str, Any] | None = None,
         name: str = "learned",
         frame_stack: int = 1,
+        env_id: str = DEFAULT_ID,
     ):
         self.model = model
+        self.env_id = preset(env_id).id
         self.obs_normalizer = obs_normalizer
         self._env_kwargs = dict(env_kwargs or {})
         self.action_mode = self._env_kwargs.get("action_mode", "residual")
@@ -187,9 +192,12 @@ def load_agent(
     if model is None:
         raise ValueError(f"could not load model file {model_file} ({'; '.join(errors)})")
     stats = _load_stats(stats_file) if stats_file.exists() else None
+    env_id = meta.get("env_id", DEFAULT_ID)
     if env_kwargs is None:
         env_kwargs = meta.get("env_kwargs")
-    if env_kwargs is None:
+    if env_kwargs is not None:
+        env_kwargs = {**preset(env_id).interface(), **env_kwargs}
+    else:
         env_kwargs = {"action_mode": _guess_mode(model)}
         warnings.warn(
             f"no agent.json beside {model_file}: its env arguments are unknown, so {env_kwargs} with every other "
@@ -199,7 +207,12 @@ def load_agent(
             stacklevel=2,
         )
     return LearnedPolicy(
-        model, stats, env_kwargs, name=name or meta.get("name") or folder.name, frame_stack=meta.get("frame_stack", 1)
+        model,
+        stats,
+        env_kwargs,
+        name=name or meta.get("name") or folder.name,
+        frame_stack=meta.get("frame_stack", 1),
+        env_id=env_id,
     )
 
 

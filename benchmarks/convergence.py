@@ -24,7 +24,7 @@ import numpy as np
 
 from agents import PositionOnly, ReactionCompensation
 from agents.analytic import ENV_KWARGS
-from rcforce_gym.rollout import BatchMember, evaluate_batch
+from evaluation.rollout import BatchMember, evaluate_batch
 from rcforce_gym.tasks import START_POSITION, TARGET_POSITION
 
 STEPS_MS = (1.0, 0.5, 0.25, 0.125)

@@ -51,20 +51,13 @@ from agents.analytic import (
     BoundedTorqueReactionCompensation,
 )
 from agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from agents.evaluation import (
-    HELD_OUT_SEED,
-    OUT_OF_RANGE,
-    PolicySpec,
-    configuration_of,
-    configurations,
-    default_scenarios,
-    learned_spec,
-    run_benchmark,
-    shipped_agent_dirs,
-)
-from agents.training import package_versions
+from evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
+from evaluation.provenance import package_versions
+from evaluation.rollout import evaluate
+from evaluation.runner import run_benchmark
+from evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, default_scenarios
+from evaluation.statistics import configuration_of, configurations
 from rcforce_gym import actions, control
-from rcforce_gym.rollout import evaluate
 from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 

@@ -8,8 +8,8 @@ import pytest
 
 import rcforce_gym  # noqa: F401
 from agents import Parallel, ReactionCompensation
+from evaluation.rollout import evaluate
 from rcforce_gym import actions, control
-from rcforce_gym.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 
 

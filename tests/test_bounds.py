@@ -7,9 +7,9 @@ from agents import BoundedReactionCompensation, ReactionCompensation
 from agents.analytic import BOUNDED_ENV_KWARGS, ENV_KWARGS
 from agents.base import Policy
 from agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from agents.evaluation import HELD_OUT_SEED
+from evaluation.rollout import BatchMember, evaluate, evaluate_batch
+from evaluation.scenarios import HELD_OUT_SEED
 from rcforce_gym import actions, control
-from rcforce_gym.rollout import BatchMember, evaluate, evaluate_batch
 
 NOMINAL = {"start_x": 1.0, "wall_position": 1.2, "stiffness": 150.0, "force_target": 20.0, "contact_level": 0.1}
 

@@ -9,8 +9,9 @@ from pathlib import Path
 
 import pytest
 
-from agents.evaluation import _fmt, paired_comparisons
-from rcforce_gym.metrics import METRIC_NAMES
+from evaluation.metrics import METRIC_NAMES
+from evaluation.report import _fmt
+from evaluation.statistics import paired_comparisons
 
 ROOT = Path(__file__).resolve().parents[1]
 FIGURES = (
@@ -231,7 +232,9 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     import shutil
 
     import agents.learned
-    from agents.evaluation import Scenario, learned_spec, run_benchmark, shipped_agent_dirs
+    from evaluation.policies import learned_spec, shipped_agent_dirs
+    from evaluation.runner import run_benchmark
+    from evaluation.scenarios import Scenario
 
     folder = tmp_path / "agent"
     shutil.copytree(shipped_agent_dirs()[0], folder)
@@ -275,7 +278,7 @@ def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path):
 
 
 def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_path):
-    from agents.plots import plot_paired
+    from evaluation.plots import plot_paired
 
     def entry(config, baseline, scenario, estimate):
         low, high = (None, None) if estimate is None else (estimate - 0.01, estimate + 0.01)

@@ -3,16 +3,8 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.metrics import (
-    METRIC_NAMES,
-    aggregate,
-    bootstrap_interval,
-    episode_metrics,
-    make_record,
-    paired_relative_difference,
-    record_from_infos,
-    settling_time,
-)
+from evaluation.metrics import METRIC_NAMES, episode_metrics, make_record, record_from_infos, settling_time
+from evaluation.statistics import aggregate, bootstrap_interval, paired_relative_difference
 
 DT = 1e-3
 

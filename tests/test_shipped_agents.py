@@ -6,17 +6,10 @@ import json
 import numpy as np
 import pytest
 
-from agents.evaluation import (
-    HELD_OUT_SEED,
-    OUT_OF_RANGE,
-    REALISTIC_SENSOR,
-    TORQUE_LIMIT,
-    Scenario,
-    configuration_of,
-    learned_spec,
-    run_benchmark,
-    shipped_agent_dirs,
-)
+from evaluation.policies import learned_spec, shipped_agent_dirs
+from evaluation.runner import run_benchmark
+from evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, REALISTIC_SENSOR, TORQUE_LIMIT, Scenario
+from evaluation.statistics import configuration_of
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
 CONFIGURATIONS = {}

@@ -12,8 +12,10 @@ import torch
 
 import rcforce_gym
 from agents.learned import load_agent
-from agents.training import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve, train
 from rcforce_gym.config import make_config
+from rcforce_gym.presets import PRESETS
+from training.config import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve
+from training.run import train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -23,10 +25,10 @@ TINY = {
 }
 
 
-def _tiny(algo, out, seed=0, name=None, mode="gains"):
+def _tiny(algo, out, seed=0, name=None, env_id="ContactForceGains-v0"):
     cfg = TrainConfig(
         algo=algo,
-        action_mode=mode,
+        env_id=env_id,
         timesteps=150,
         seed=seed,
         n_envs=6,
@@ -60,13 +62,12 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     config = (run / "config.yml").read_text()
     assert "n_timesteps" not in config and "timesteps: 150" in config  # no stale budget beside the real one
     agent = load_agent(run)
-    # the agent acts at the decision period it trained at (its YAML's frame skip)
-    assert agent.action_mode == "gains"
-    assert agent.env_kwargs()["frame_skip"] == load_hyperparams(algo, "gains")["env_kwargs"]["frame_skip"]
-    # it observes what its YAML says (the gains YAML: the loop's entries too)
-    n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(
-        load_hyperparams(algo, "gains")["env_kwargs"].get("observe_loop")
-    )
+    # the agent acts at the decision period it trained at (its preset's frame skip) and names its id
+    gains = PRESETS["ContactForceGains-v0"].kwargs
+    assert agent.action_mode == "gains" and agent.env_id == meta["env_id"] == "ContactForceGains-v0"
+    assert agent.env_kwargs()["frame_skip"] == gains["frame_skip"]
+    # it observes what its preset says (the gains preset: the loop's entries too)
+    n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(gains.get("observe_loop"))
     assert agent.model.observation_space.shape == (n_obs,) and agent.env_kwargs().get("observe_loop", False) == (
         n_obs > 25
     )
@@ -89,14 +90,21 @@ def test_same_seed_same_parameters(tmp_path):
 
 
 def test_hyperparameters_resolve_from_yaml_and_overrides():
-    hp = load_hyperparams("sac", "residual")
-    assert hp["policy"] == "MlpPolicy" and hp["env_kwargs"]["action_mode"] == "residual"
+    hp = load_hyperparams("sac", "ContactForceResidual-v0")
+    assert hp["policy"] == "MlpPolicy" and "env_kwargs" not in hp  # the preset sets the env
     conf = resolve(
         TrainConfig(
-            algo="td3", action_mode="torque", overrides={"learning_rate": 0.01}, env_overrides={"torque_scale": 20.0}
+            algo="td3",
+            env_id="ContactForceTorque-v0",
+            overrides={"learning_rate": 0.01},
+            env_overrides={"torque_scale": 20.0},
         )
     )
     assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_scale"] == 20.0
+    assert conf["env_id"] == "ContactForceTorque-v0" and conf["env_kwargs"]["action_mode"] == "torque"
+    assert conf["name"].startswith("td3_torque_")
+    with pytest.raises(ValueError, match="not an rcforce_gym id"):
+        resolve(TrainConfig(env_id="ContactForce-v9"))
     with pytest.raises(ValueError, match="algorithm"):
         resolve(TrainConfig(algo="dqn"))
 
@@ -109,7 +117,7 @@ def _force_error_weights(conf):
 
 
 def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only():
-    conf = resolve(TrainConfig(action_mode="gains"))
+    conf = resolve(TrainConfig(env_id="ContactForceGains-v0"))
     assert _force_error_weights(conf) == {
         "regulation": 2.0,
         "tracking": 2.0,
@@ -124,8 +132,8 @@ def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditi
 
 
 def test_condition_overrides_reach_only_their_condition(monkeypatch):
-    bare = {"env_kwargs": {"action_mode": "gains"}, "policy": "MlpPolicy"}
-    monkeypatch.setattr("agents.training.load_hyperparams", lambda algo, mode: dict(bare))
+    bare = {"policy": "MlpPolicy"}
+    monkeypatch.setattr("training.config.load_hyperparams", lambda algo, env_id: dict(bare))
     conf = resolve(
         TrainConfig(
             env_overrides={"reward_force_error": 2.0},
@@ -142,8 +150,8 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     }
     # the command line's override goes over the YAML's train_py block
     monkeypatch.setattr(
-        "agents.training.load_hyperparams",
-        lambda algo, mode: {
+        "training.config.load_hyperparams",
+        lambda algo, env_id: {
             **bare,
             "condition_env_kwargs": {
                 "tracking": {"reward_force_error": 1.0},
@@ -162,8 +170,8 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     with pytest.raises(ValueError, match="name no training condition"):
         resolve(TrainConfig(conditions="task", condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
     monkeypatch.setattr(
-        "agents.training.load_hyperparams",
-        lambda algo, mode: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}},
+        "training.config.load_hyperparams",
+        lambda algo, env_id: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}},
     )
     with pytest.raises(ValueError, match="YAML's condition_env_kwargs"):
         resolve(TrainConfig())
@@ -226,7 +234,7 @@ def test_loader_errors_name_the_file(tmp_path):
 
 
 def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys):
-    from agents.training import compare_with_baselines
+    from training.run import compare_with_baselines
 
     run = _tiny("ppo", tmp_path, name="cmp")
     summary = compare_with_baselines(run, episodes=1)
@@ -247,7 +255,7 @@ def test_the_time_budget_holds_the_final_validation_too(tmp_path):
     budget = 15.0
     cfg = TrainConfig(
         algo="ppo",
-        action_mode="gains",
+        env_id="ContactForceGains-v0",
         conditions="task",
         timesteps=10**7,
         time_budget=budget,
@@ -269,8 +277,8 @@ def test_initial_action_starts_ppo_at_a_given_law():
     that action for any observation; other algorithms and out-of-box values are refused."""
     from stable_baselines3 import PPO, SAC
 
-    from agents.training import set_initial_action
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    from training.run import set_initial_action
 
     venv = ContactForceSB3VecEnv(2, action_mode="gains", observe_loop=True)
     model = PPO("MlpPolicy", venv, seed=0, device="cpu")
@@ -296,7 +304,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
 
     cfg = TrainConfig(
         algo="ppo",
-        action_mode="gains",
+        env_id="ContactForceGains-v0",
         timesteps=150,
         seed=0,
         n_envs=6,
@@ -311,7 +319,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     agent = load_agent(run)
     assert agent.frame_stack == 3 and agent.model.observation_space.shape == (3 * 28,)  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
-    from agents.evaluation import _load
+    from evaluation.policies import _load
 
     assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
     stats = agent.obs_normalizer

@@ -1,8 +1,8 @@
 """rl_zoo3 on ContactForce-v0 end to end: train, enjoy, record a video, and an Optuna study on SQLite.
 
-rl_zoo3 2.9 applies a conf file's ``env_kwargs`` to the training env only; passed on its command
-line (``--env-kwargs``) they reach the evaluation env too, and ``enjoy``/``record_video`` restore
-them from the run's ``args.yml``.  These are the README's commands.
+The registered preset carries every env argument, so ``--env ContactForceGains-v0 --conf-file``
+is all rl_zoo3 needs: its training, evaluation, ``enjoy`` and ``record_video`` envs all run in the
+gains recipe's interface.  These are the docs' commands.
 """
 
 import os
@@ -13,19 +13,7 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-ZOO_ENV = ["--env", "ContactForce-v0", "--gym-packages", "rcforce_gym"]
-# ppo_gains.yml's env_kwargs
-GAINS = [
-    "--env-kwargs",
-    "action_mode:'gains'",
-    "frame_skip:5",
-    "observe_loop:True",
-    "gains_integral:'bumpless'",
-    "gains_stiffness_margin:8.0",
-    "reward_force_error:2.0",
-    "reward_force_error_cap:20.0",
-    "decide_at_contact:True",
-]
+ZOO_ENV = ["--env", "ContactForceGains-v0", "--gym-packages", "rcforce_gym"]
 pytestmark = pytest.mark.slow
 
 
@@ -53,7 +41,6 @@ def test_rl_zoo_trains_with_evaluation_then_enjoys_and_records(tmp_path):
             *ZOO_ENV,
             "--conf-file",
             str(ROOT / "agents/hyperparams/ppo_gains.yml"),
-            *GAINS,
             "-n",
             "2048",
             "--eval-freq",
@@ -68,11 +55,11 @@ def test_rl_zoo_trains_with_evaluation_then_enjoys_and_records(tmp_path):
             "batch_size:64",
         ]
     )
-    assert list(logs.rglob("ContactForce-v0.zip")) and list(logs.rglob("evaluations.npz"))
+    assert list(logs.rglob("ContactForceGains-v0.zip")) and list(logs.rglob("evaluations.npz"))
     from stable_baselines3 import PPO
 
-    # the command line's env arguments reached the env: the loop observed (25 + 3 entries)
-    assert PPO.load(next(logs.rglob("ContactForce-v0.zip"))).observation_space.shape == (28,)
+    # the preset's arguments reached the env: the loop observed (25 + 3 entries)
+    assert PPO.load(next(logs.rglob("ContactForceGains-v0.zip"))).observation_space.shape == (28,)
     _run(["rl_zoo3.enjoy", "--algo", "ppo", *ZOO_ENV, "-f", str(logs), "--exp-id", "1", "-n", "50", "--no-render"])
     # record_video has no --gym-packages: rcforce_gym.zoo registers the env and runs it
     _run(
@@ -82,7 +69,7 @@ def test_rl_zoo_trains_with_evaluation_then_enjoys_and_records(tmp_path):
             "--algo",
             "ppo",
             "--env",
-            "ContactForce-v0",
+            "ContactForceGains-v0",
             "-f",
             str(logs),
             "--exp-id",
@@ -106,7 +93,6 @@ def test_rl_zoo_optuna_study_on_sqlite(tmp_path):
             *ZOO_ENV,
             "--conf-file",
             str(ROOT / "agents/hyperparams/ppo_gains.yml"),
-            *GAINS,
             "-optimize",
             "--n-trials",
             "2",

@@ -1,7 +1,9 @@
-# PPO on ContactForce-v0, action_mode=residual.  rl-baselines3-zoo layout: keyed by env id, with a
-# default: block for any other env; usable as rl_zoo3.train --conf-file.  train.py resolves
-# default <- ContactForce-v0 <- command-line overrides.  32 envs on the batched core; the 600 s
-# time budget of train.py stops a run long before n_timesteps.
+# PPO on ContactForceResidual-v0: the from-scratch residual (ppo_residual).
+# rl-baselines3-zoo layout, keyed by the registered id (the preset sets every env argument, so
+# `python -m rl_zoo3.train --algo ppo --env ContactForceResidual-v0 --gym-packages rcforce_gym --conf-file
+# <this file>` trains and evaluates in the same interface).  train.py resolves default <- ContactForceResidual-v0
+# <- its train_py block <- command-line overrides.
+# 32 envs on the batched core; the 600 s time budget of train.py stops a run long before n_timesteps.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 10000000
@@ -16,6 +18,5 @@ default: &defaults
   ent_coef: 0.0
   normalize: true
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
-ContactForce-v0:
+ContactForceResidual-v0:
   <<: *defaults
-  env_kwargs: {action_mode: residual, frame_skip: 5}

@@ -1,6 +1,8 @@
-# SAC on ContactForce-v0, action_mode=torque.  rl-baselines3-zoo layout: keyed by env id, with a
-# default: block for any other env; usable as rl_zoo3.train --conf-file.  train.py resolves
-# default <- ContactForce-v0 <- command-line overrides.
+# SAC on ContactForceTorque-v0: the torque preset, off-policy (not shipped).
+# rl-baselines3-zoo layout, keyed by the registered id (the preset sets every env argument, so
+# `python -m rl_zoo3.train --algo sac --env ContactForceTorque-v0 --gym-packages rcforce_gym --conf-file
+# <this file>` trains and evaluates in the same interface).  train.py resolves default <- ContactForceTorque-v0
+# <- its train_py block <- command-line overrides.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 100000
@@ -16,6 +18,5 @@ default: &defaults
   normalize: true
   n_envs: 1
   policy_kwargs: {net_arch: [64, 64]}
-ContactForce-v0:
+ContactForceTorque-v0:
   <<: *defaults
-  env_kwargs: {action_mode: torque, frame_skip: 5}

@@ -1,4 +1,8 @@
-# TD3 on ContactForce-v0, action_mode=gains (rl-baselines3-zoo layout; see sac_gains.yml).
+# TD3 on ContactForceGains-v0: the gains preset, off-policy (not shipped).
+# rl-baselines3-zoo layout, keyed by the registered id (the preset sets every env argument, so
+# `python -m rl_zoo3.train --algo td3 --env ContactForceGains-v0 --gym-packages rcforce_gym --conf-file
+# <this file>` trains and evaluates in the same interface).  train.py resolves default <- ContactForceGains-v0
+# <- its train_py block <- command-line overrides.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 100000
@@ -14,6 +18,5 @@ default: &defaults
   normalize: true
   n_envs: 1
   policy_kwargs: {net_arch: [64, 64]}
-ContactForce-v0:
+ContactForceGains-v0:
   <<: *defaults
-  env_kwargs: {action_mode: gains, frame_skip: 10}

@@ -1,4 +1,8 @@
-# TD3 on ContactForce-v0, action_mode=torque (rl-baselines3-zoo layout; see sac_torque.yml).
+# TD3 on ContactForceTorque-v0: the torque preset, off-policy (not shipped).
+# rl-baselines3-zoo layout, keyed by the registered id (the preset sets every env argument, so
+# `python -m rl_zoo3.train --algo td3 --env ContactForceTorque-v0 --gym-packages rcforce_gym --conf-file
+# <this file>` trains and evaluates in the same interface).  train.py resolves default <- ContactForceTorque-v0
+# <- its train_py block <- command-line overrides.
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 100000
@@ -14,6 +18,5 @@ default: &defaults
   normalize: true
   n_envs: 1
   policy_kwargs: {net_arch: [64, 64]}
-ContactForce-v0:
+ContactForceTorque-v0:
   <<: *defaults
-  env_kwargs: {action_mode: torque, frame_skip: 5}

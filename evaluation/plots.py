@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import csv
+import json
 from pathlib import Path
 from typing import Any
 
@@ -11,7 +13,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
 
-from .evaluation import configuration_of
+from rcforce_gym.tasks import NOMINAL_WALL_POINT
+
+from .statistics import TERMINATED_RMS, configuration_of
 
 #: line style per baseline; learned agents get thin solid lines in other colours
 STYLES = {
@@ -217,7 +221,6 @@ def plot_randomized(rows, out: Path) -> Path:
 
 def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
     """Force and path on a wall tilted by ``angle`` (rad), every policy drawn (issue 12)."""
-    from rcforce_gym.tasks import NOMINAL_WALL_POINT
 
     order = list(dict.fromkeys(r["policy"] for r in rows))
     fig, axes = plt.subplots(2, 2, figsize=(14, 8.4), layout="constrained")
@@ -376,16 +379,8 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
     line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv.
     With ``references`` the analytic baselines' scores on the same validation episodes are drawn
     as horizontal lines: agent.json's ``validation_baselines`` (train.py records them), else
-    computed (:func:`agents.training.baseline_validation`, a few seconds per run set)."""
-    import csv
-    import json
-
-    import yaml
-
-    from .training import TERMINATED_RMS, baseline_validation
-
+    nothing for a run without them."""
     curves: dict[str, list[tuple[str, np.ndarray]]] = {}
-    first_run: dict[str, Path] = {}
     recorded: dict[str, dict[str, float] | None] = {}  # agent.json's validation_baselines, per configuration
     for run in map(Path, run_dirs):
         if not (run / "curve.csv").exists():
@@ -398,22 +393,11 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
         name = meta.get("name", run.name)
         data = np.array([[float(r["timesteps"]), float(r["score"]), float(r["episode_return"])] for r in rows])
         curves.setdefault(configuration_of(name), []).append((name, data))
-        first_run.setdefault(configuration_of(name), run)
         recorded.setdefault(configuration_of(name), meta.get("validation_baselines"))
     if not curves:
         return None
-    # the baselines on each configuration's validation episodes (runs of one configuration share them)
-    scores: dict[str, dict[str, float]] = {}
-    by_episodes: dict[str, dict[str, float]] = {}  # configurations validated on the same episodes share them
-    for config, run in first_run.items() if references else ():
-        if recorded[config] is not None:  # recorded by train.py beside the curve
-            scores[config] = recorded[config]
-            continue
-        conf = yaml.safe_load((run / "config.yml").read_text())
-        key = json.dumps([conf["conditions"], conf["validation_episodes"]], sort_keys=True)
-        scores[config] = (
-            by_episodes[key] if key in by_episodes else by_episodes.setdefault(key, baseline_validation(run))
-        )
+    # the baselines on each configuration's validation episodes, as train.py recorded them beside the curve
+    scores = {config: recorded[config] for config in curves if references and recorded[config] is not None}
     fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False)
     for row, (config, seeds) in zip(axes, sorted(curves.items())):
         color = LEARNED_COLORS[sorted(curves).index(config) % len(LEARNED_COLORS)]

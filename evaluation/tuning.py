@@ -16,7 +16,7 @@ ka s³ + kv s² + kp (1 + ke CF) s + kp ke CI need CI < kv (1 + ke CF)/(ka ke) =
 read as position gains it contradicts "the gains of the position controller remain unaltered".
 The command evaluates the paper's pair as (CF, CI) beside the grid and says so.
 
-    python -m agents.tuning --policy parallel      # and impedance, admittance, hybrid (agents.classic)
+    python -m evaluation.tuning --policy parallel      # and impedance, admittance, hybrid (agents.classic)
 
 Each writes its grid to agents/tuning_grids/POLICY.csv.
 """
@@ -31,7 +31,10 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from rcforce_gym.rollout import BatchMember, evaluate_batch
+from agents.analytic import ENV_KWARGS, Parallel
+
+from .policies import CLASSIC
+from .rollout import BatchMember, evaluate_batch
 
 #: the paper's tuned pair, read as (CF, CI)
 PAPER_PAIR = (0.001, 0.7)
@@ -52,7 +55,7 @@ def objective(metrics: dict, force_target: float = 20.0) -> float:
     return metrics["overshoot_pct"] / 100.0 + metrics["force_error_1s_N"] / force_target
 
 
-#: the grids of the classic baselines (python -m agents.tuning --policy NAME), two gains each, log-spaced
+#: the grids of the classic baselines (python -m evaluation.tuning --policy NAME), two gains each, log-spaced
 GRIDS = {
     "parallel": {"cf": CF_GRID, "ci": CI_GRID},
     "impedance": {"md": tuple(np.logspace(-4, 1, 16)), "bd": tuple(np.logspace(-1, 2.5, 15))},
@@ -62,16 +65,11 @@ GRIDS = {
 
 
 def _policy_class(name: str):
-    from agents.analytic import Parallel
-    from agents.evaluation import CLASSIC
-
     return {"parallel": Parallel, **CLASSIC}[name]
 
 
 def tune(policy: str = "parallel", progress: bool = True, grid: dict | None = None) -> list[dict]:
     """Score every pair of ``policy``'s grid in batched rollouts; rows sorted by objective (best first)."""
-    from agents.analytic import ENV_KWARGS
-
     cls = _policy_class(policy)
     (name_a, values_a), (name_b, values_b) = (grid or GRIDS[policy]).items()
     pairs = [{name_a: float(a), name_b: float(b)} for a in values_a for b in values_b]

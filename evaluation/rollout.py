@@ -20,6 +20,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
+from gymnasium.vector import AutoresetMode
+
+import rcforce_gym  # noqa: F401  (registers the ids)
+from rcforce_gym.vector import ContactForceVectorEnv
 
 from .metrics import episode_metrics, make_record, record_from_infos
 
@@ -76,8 +80,6 @@ def evaluate(
         seeds: one episode per seed.
         progress: called after every episode (a progress bar's update).
     """
-    import rcforce_gym  # noqa: F401  (registers the id)
-
     env = gym.make("ContactForce-v0", **env_kwargs)
     try:
         pol = policy(env) if _builds(policy) else policy
@@ -138,10 +140,6 @@ def evaluate_batch(
 
 
 def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
-    from gymnasium.vector import AutoresetMode
-
-    from .vector import ContactForceVectorEnv
-
     n = len(chunk)
     venv = ContactForceVectorEnv(n, nthread=nthread, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
     try:

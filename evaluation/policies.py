@@ -1,0 +1,141 @@
+"""The policies a benchmark runs, described so that any process can build them.
+
+A :class:`PolicySpec` names an analytic baseline (built on each env) or a learned agent (loaded
+once per process); :func:`baseline_specs` and :func:`shipped_agent_dirs` are the default set.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import agents
+from agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
+from agents.learned import LearnedPolicy, load_agent
+from rcforce_gym.presets import DEFAULT_ID
+
+CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
+#: the class of each analytic kind
+ANALYTIC = {
+    "position_only": PositionOnly,
+    "parallel": Parallel,
+    "reaction_compensation": ReactionCompensation,
+    "stable_poles": StablePoles,
+    **CLASSIC,
+}
+
+
+@dataclass(frozen=True)
+class PolicySpec:
+    """How to build a policy.
+
+    Attributes:
+        name: label in tables, files and plots.
+        kind: "position_only", "parallel", "reaction_compensation", "stable_poles", "impedance",
+            "admittance", "hybrid", "learned" or "object".
+        params: constructor arguments (analytic), {"path": run folder or model file, "mode",
+            "name", "env_id", "env_kwargs"} (learned) or {"policy", "mode", "env_id", "env_kwargs"} (object).
+    """
+
+    name: str
+    kind: str
+    params: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def env_id(self) -> str:
+        """The registered id of the interface it acts through (an analytic class's, a learned agent's own)."""
+        if self.kind in ANALYTIC:
+            return ANALYTIC[self.kind].env_id
+        return self.params.get("env_id", DEFAULT_ID)
+
+    @property
+    def learned(self) -> bool:
+        """A learned agent: from disk ("learned") or in memory ("object", params["policy"])."""
+        return self.kind in ("learned", "object")
+
+    @property
+    def has_stiffness_estimate(self) -> bool:
+        """True for policies whose force law uses K̂e (RC, the stable-poles law, gains-mode learned agents)."""
+        if self.kind in ("reaction_compensation", "stable_poles"):
+            return True
+        return self.learned and self.params.get("mode") == "gains"
+
+    @property
+    def estimate_in_env(self) -> bool:
+        """K̂e goes in the env's reset options (the env applies the law), not to the policy (RC)."""
+        return self.has_stiffness_estimate and self.kind != "reaction_compensation"
+
+
+def baseline_specs() -> list[PolicySpec]:
+    """The analytic controllers with their default (paper or tuned) gains: the paper's three
+    (position only, parallel, reaction compensation), RC's law by stable pole placement
+    (:class:`agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
+    impedance, admittance and hybrid laws (:mod:`agents.classic`)."""
+    return [
+        PolicySpec("position_only", "position_only"),
+        PolicySpec("parallel", "parallel"),
+        PolicySpec("reaction_compensation", "reaction_compensation"),
+        PolicySpec("stable_poles", "stable_poles"),
+        PolicySpec("impedance", "impedance"),
+        PolicySpec("admittance", "admittance"),
+        PolicySpec("hybrid", "hybrid"),
+    ]
+
+
+#: agents loaded in this process, by path and the files' modification times (a load costs
+#: about 0.6 s; a predict keeps its frame stack in the state it returns, not in the object, so
+#: one object serves every batch)
+_LOADED: dict[tuple, Any] = {}
+
+
+def _load(path: str | Path, name: str | None):
+    path = Path(path).resolve()
+    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    key = (str(path), tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
+    if key not in _LOADED:
+        _LOADED[key] = load_agent(path)
+    agent = _LOADED[key]
+    if name is None or name == agent.name:
+        return agent
+    return LearnedPolicy(
+        agent.model,
+        agent.obs_normalizer,
+        agent.env_kwargs(),
+        name=name,
+        frame_stack=agent.frame_stack,
+        env_id=agent.env_id,
+    )  # another label, one model
+
+
+def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
+    """A spec for a saved agent (a run folder or an SB3 model file)."""
+    agent = _load(path, name)  # fails early, naming the file, if it cannot be loaded
+    params = {
+        "path": str(path),
+        "mode": agent.action_mode,
+        "name": agent.name,
+        "env_id": agent.env_id,
+        "env_kwargs": agent.env_kwargs(),
+    }
+    return PolicySpec(agent.name, "learned", params)
+
+
+def shipped_agent_dirs() -> list[Path]:
+    """Run folders of the agents that ship with the repository (``agents/trained/*``)."""
+    root = Path(agents.__file__).parent / "trained"
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []
+
+
+def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
+    """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process: ``_LOADED``)."""
+    if spec.kind == "reaction_compensation":
+        return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind in ANALYTIC:
+        cls = ANALYTIC[spec.kind]
+        return lambda env: cls(env, **spec.params)
+    if spec.kind == "object":
+        return spec.params["policy"]
+    if spec.kind == "learned":
+        return _load(spec.params["path"], spec.params.get("name"))
+    raise ValueError(f"unknown policy kind {spec.kind!r}")

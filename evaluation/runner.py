@@ -1,0 +1,102 @@
+"""Run every (policy, scenario) job of a benchmark, batched, through one rollout and one metrics module.
+
+Jobs whose environments share every argument (the scenario's and the policy's interface) run in
+one batched rollout (:func:`evaluation.rollout.evaluate_batch`); each episode's record goes through
+:func:`evaluation.metrics.episode_metrics`, whatever the policy.
+"""
+
+from __future__ import annotations
+
+import json
+from typing import Any
+
+from tqdm import tqdm
+
+from agents.analytic import NOMINAL_STIFFNESS
+from rcforce_gym.arguments import SCENARIO_ARGUMENTS
+from rcforce_gym.presets import preset
+
+from .policies import PolicySpec, _policy_factory
+from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario
+
+#: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
+SCENARIO_KWARGS = SCENARIO_ARGUMENTS
+
+
+def _stiffness_estimate(scenario: Scenario) -> float:
+    return NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
+
+
+def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
+    """The scenario's arguments with the policy's interface: its id's interface arguments (action mode,
+    frame skip and the like) and a learned agent's own.  The reward is the benchmark's, the default.
+
+    A learned agent keeps its decision period: at another control rate its frame skip scales.
+    """
+    kwargs = dict(scenario.env_kwargs)
+    if not spec.learned:
+        kwargs.update(preset(spec.env_id).interface())
+        return kwargs
+    interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
+    trained_rate = float(interface.pop("control_frequency", 1000.0))
+    if "frame_skip" in interface:
+        rate = float(kwargs.get("control_frequency", 1000.0))
+        interface["frame_skip"] = max(1, round(interface["frame_skip"] * rate / trained_rate))
+    kwargs.update(interface)
+    return kwargs
+
+
+def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
+    """Every (policy, scenario) pair; sensitivity only for the policies with a stiffness estimate."""
+    return [(p, s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
+
+
+def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+    """Run every job in batches and return its rows (metrics per episode) in a fixed order.
+
+    Jobs whose environments share every argument (the scenario's and the policy's interface) run in
+    one batched rollout; K̂e of a gains-mode agent goes in its episodes' reset options.
+    """
+
+    from evaluation.rollout import BatchMember, evaluate_batch
+
+    jobs = jobs_for(specs, scenarios)
+    groups: dict[str, list[int]] = {}
+    per_job: list[dict[str, Any]] = []
+    for j, (spec, scenario) in enumerate(jobs):
+        kwargs = _env_kwargs(spec, scenario)
+        # the task and the torque limit vary per env within one batch (reset options)
+        per_job.append({k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs})
+        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
+    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
+    results: list[list | None] = [None] * len(jobs)
+    for key, members in groups.items():
+        batch = []
+        for j in members:
+            spec, scenario = jobs[j]
+            khat = _stiffness_estimate(scenario)
+            options = dict(per_job[j])
+            if spec.estimate_in_env:
+                options["stiffness_estimate"] = khat
+            batch.append(BatchMember(_policy_factory(spec, khat), scenario.seeds, options or None))
+        for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):
+            results[j] = res
+    bar.close()
+    rows = []
+    for (spec, scenario), episode_results in zip(jobs, results):
+        khat = _stiffness_estimate(scenario)
+        for res in episode_results:
+            row = {
+                "policy": spec.name,
+                "env_id": spec.env_id,
+                "scenario": scenario.name,
+                "group": scenario.group,
+                "seed": res.seed,
+                "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
+                "episode_return": res.episode_return,
+                **res.metrics,
+            }
+            if scenario.group in PLOTTED_GROUPS:
+                row["record"] = res.record
+            rows.append(row)
+    return rows

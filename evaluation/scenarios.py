@@ -1,0 +1,88 @@
+"""The benchmark's scenarios: the paper's section 3 and the splits that test what it leaves out.
+
+Each :class:`Scenario` is a set of environment arguments (task, wall, actuator, sensor) and the
+seeds of its episodes; :func:`default_scenarios` is the benchmark ``evaluate.py`` runs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+#: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
+SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
+QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
+#: held-out seeds of the randomized benchmark (training uses seeds below 100 000)
+HELD_OUT_SEED = 1_000_000
+#: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
+OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
+#: torque-limited scenario: a 100 N m actuator (the paper's RC peaks near 6300 N m at the impact)
+TORQUE_LIMIT = 100.0
+#: the realistic sensor and control rate of the ``sensor`` scenario, each a representative value:
+REALISTIC_SENSOR = {
+    # the external-control rate of common industrial arm interfaces (Universal Robots' RTDE runs
+    # at 500 Hz on the e-Series; KUKA's RSI at 250 Hz, Franka's FCI at 1 kHz)
+    "control_frequency": 500.0,
+    # one control cycle between the F/T sensor's sample and the controller (bus latency)
+    "sensor_delay": 1,
+    # the anti-noise low-pass of the sensor's electronics, of the order of 100 Hz–1 kHz
+    "force_filter_hz": 200.0,
+    # white noise of about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
+    "force_noise_std": 0.05,
+    # the offset left after taring by drift, about 0.1 % of a 20 N full scale
+    "force_bias": (0.02, -0.01),
+}
+
+#: scenarios whose per-step records are kept for the plots
+PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
+#: wall tilts (rad) of the tilted scenario (issue 12): the controllers are not told the normal
+TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
+#: every scenario group of the default benchmark
+GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")
+#: scenario arguments that may differ between the envs of one batched core (given as per-env
+#: reset options; the rest must be equal within a core)
+PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One evaluation setting.
+
+    Attributes:
+        name: e.g. "regulation", "sensitivity_-40", "randomized".
+        group: one of ``GROUPS``.
+        env_kwargs: environment arguments (task, randomize, torque limit, sensor, ...).
+        seeds: one episode per seed.
+        stiffness_error: K̂e = 150 (1 + error) for the policies that have an estimate; None = nominal.
+    """
+
+    name: str
+    group: str
+    env_kwargs: dict[str, Any]
+    seeds: tuple[int, ...]
+    stiffness_error: float | None = None
+
+
+def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
+    """Regulation, tracking, stiffness sensitivity, randomized (held-out), out-of-range,
+    torque-limited and realistic-sensor scenarios."""
+    errors = QUICK_SENSITIVITY_ERRORS if quick else SENSITIVITY_ERRORS
+    held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
+    ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
+    scenarios = [
+        Scenario("regulation", "regulation", {"task": "regulation"}, (0,)),
+        Scenario("tracking", "tracking", {"task": "tracking"}, (0,)),
+        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation"}, (0,), e) for e in errors),
+        Scenario("randomized", "randomized", {"task": "regulation", "randomize": True}, held_out),
+        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
+    ]
+    for task in ("regulation", "tracking"):
+        scenarios.append(
+            Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,))
+        )
+        scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
+        for angle in TILT_ANGLES:
+            scenarios.append(
+                Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,))
+            )
+    return scenarios

@@ -1,0 +1,244 @@
+"""Statistics over episodes, seeds and pairs: what the tables report, computed once for every policy.
+
+Per-episode metrics (:mod:`evaluation.metrics`) aggregate per (policy, scenario); a configuration
+(a training recipe's seeds) gets its mean over seeds with a percentile-bootstrap interval; each
+learned configuration is paired with the analytic baselines on the same episodes.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from scipy import stats
+
+from .metrics import METRIC_NAMES
+
+
+def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
+    """Mean, std, median, min and max of each metric over episodes (None values left out; count kept)."""
+    agg = {}
+    for name in METRIC_NAMES:
+        vals = np.array([m[name] for m in per_episode if m.get(name) is not None], dtype=float)
+        if vals.size == 0:
+            agg[name] = {"mean": None, "std": None, "median": None, "min": None, "max": None, "n": 0}
+        else:
+            agg[name] = {
+                "mean": float(vals.mean()),
+                "std": float(vals.std()),
+                "median": float(np.median(vals)),
+                "min": float(vals.min()),
+                "max": float(vals.max()),
+                "n": int(vals.size),
+            }
+    return agg
+
+
+def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) -> tuple[float | None, float | None]:
+    """Percentile bootstrap interval of the mean (rliable's interval estimate for one task), or
+    (None, None) for fewer than two values.  Deterministic: the resampling generator is seeded."""
+
+    vals = np.asarray([v for v in values if v is not None], dtype=float)
+    if vals.size < 2:
+        return None, None
+    if np.all(vals == vals[0]):
+        return float(vals[0]), float(vals[0])
+    res = stats.bootstrap(
+        (vals,),
+        np.mean,
+        confidence_level=confidence,
+        n_resamples=resamples,
+        method="percentile",
+        rng=np.random.default_rng(0),
+    )
+    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+
+
+def paired_relative_difference(
+    values, reference, confidence: float = 0.95, resamples: int = 2000
+) -> tuple[float, float | None, float | None]:
+    """mean(values) / mean(reference) − 1 on paired episodes, with a two-way percentile bootstrap interval.
+
+    ``values`` is (seeds, episodes): one configuration's metric, each training seed on the same
+    episodes; ``reference`` is (episodes,): one policy's metric on those episodes.  Seeds and episodes
+    are resampled independently (the spread over training runs and over walls), the reference with
+    the episodes it shares, so the interval is paired.  Deterministic (the generator is seeded).
+
+    Returns:
+        (estimate, low, high), fractions (−0.05: 5 % below the reference); low and high are None with
+        one seed and one episode.
+    """
+    x, y = np.asarray(values, dtype=float), np.asarray(reference, dtype=float)
+    if x.ndim != 2 or y.ndim != 1 or x.shape[1] != y.shape[0] or x.size == 0:
+        raise ValueError(f"values must be (seeds, episodes) and reference (episodes,), got {x.shape} and {y.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and y.mean() > 0):
+        raise ValueError("paired_relative_difference needs finite values and a reference with a positive mean")
+    estimate = float(x.mean() / y.mean() - 1.0)
+    seeds, episodes = x.shape
+    if seeds * episodes < 2:
+        return estimate, None, None
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, seeds, (resamples, seeds))
+    j = rng.integers(0, episodes, (resamples, episodes))
+    ratios = x[i[:, :, None], j[:, None, :]].mean(axis=(1, 2)) / y[j].mean(axis=1) - 1.0
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(ratios, [tail, 100.0 - tail])
+    return estimate, float(low), float(high)
+
+
+def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Mean, std, min, max of each metric per (policy, scenario)."""
+    out = []
+    keys = list(dict.fromkeys((r["policy"], r["scenario"]) for r in rows))
+    for policy, scenario in keys:
+        group = [r for r in rows if r["policy"] == policy and r["scenario"] == scenario]
+        out.append({"policy": policy, "env_id": group[0].get("env_id"), "scenario": scenario, "episodes": len(group),
+                    "metrics": aggregate(group)})  # fmt: skip
+    return out
+
+
+def _clean(value):
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, (np.floating, np.integer)):
+        return _clean(value.item())
+    return value
+
+
+def configuration_of(policy: str) -> str:
+    """A learned agent's configuration: its name without the seed suffix ("ppo_gains_all_s2" → "ppo_gains_all")."""
+    return re.sub(r"_s\d+$", "", policy)
+
+
+def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Per (configuration, scenario): the mean over seeds of each seed's mean, its 95 % bootstrap
+    interval over seeds (rliable's estimate; over episodes for a single-seed policy such as the
+    analytic ones), and the median over every episode.
+
+    A configuration groups the seeds of one training recipe; an analytic policy is its own.
+    """
+    out = []
+    keys = list(dict.fromkeys((configuration_of(r["policy"]), r["scenario"]) for r in rows))
+    for config, scenario in keys:
+        group = [r for r in rows if configuration_of(r["policy"]) == config and r["scenario"] == scenario]
+        seeds = list(dict.fromkeys(r["policy"] for r in group))
+        entry = {
+            "configuration": config,
+            "env_id": group[0].get("env_id"),
+            "scenario": scenario,
+            "group": group[0]["group"],
+            "seeds": seeds,
+            "n_seeds": len(seeds),
+            "n_episodes": len(group),
+            "interval_over": "seeds" if len(seeds) > 1 else "episodes",
+            "metrics": {},
+        }
+        for metric in METRIC_NAMES:
+            per_seed = [
+                np.mean(v)
+                for v in ([r[metric] for r in group if r["policy"] == s and r[metric] is not None] for s in seeds)
+                if v
+            ]
+            every = [r[metric] for r in group if r[metric] is not None]
+            samples = per_seed if len(seeds) > 1 else every
+            low, high = bootstrap_interval(samples)
+            entry["metrics"][metric] = {
+                "mean": float(np.mean(per_seed)) if per_seed else None,
+                "ci_low": low,
+                "ci_high": high,
+                "median": float(np.median(every)) if every else None,
+                "per_seed": [float(v) for v in per_seed] if len(seeds) > 1 else None,
+            }
+        out.append(entry)
+    return out
+
+
+def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
+    """The learned policies' specs a run recorded (``config["policies"]``; none where it records none)."""
+    return [p for p in config.get("policies", []) if p["kind"] in ("learned", "object")]
+
+
+#: the analytic policies every learned configuration is paired with: the paper's law, and the fixed
+#: fastest law of the stability-aware box (the law the `poles` corrections are added to, no learning)
+PAIRED_BASELINES = ("reaction_compensation", "stable_poles")
+
+
+def paired_comparisons(
+    episodes: list[dict[str, Any]], learned: list[str], baselines=PAIRED_BASELINES, metric: str = "rms_force_error_N"
+) -> list[dict[str, Any]]:
+    """Each learned configuration against each baseline on the same episodes (scenario and env seed).
+
+    Per (configuration, baseline, scenario): the relative difference of the mean metric,
+    mean(configuration) / mean(baseline) − 1 over the episodes that both have it defined
+    (:func:`rcforce_gym.metrics.paired_relative_difference`, its interval resampling seeds and
+    episodes), and in how many of the (seed, episode) pairs the configuration's value is lower (a
+    pair whose learned episode ended terminated is no win: its metric covers a shorter episode;
+    ``terminated`` counts them).  An episode where either side sensed no contact (metric undefined)
+    is left out of the pairs.
+    """
+    # per scenario and policy: env seed -> (metric, terminated)
+    runs: dict[str, dict[str, dict[int, tuple[Any, bool]]]] = {}
+    for e in episodes:
+        runs.setdefault(e["scenario"], {}).setdefault(e["policy"], {})[e["seed"]] = (e[metric], bool(e["terminated"]))
+    out = []
+    for config in learned:
+        for baseline in baselines:
+            for scenario, by_policy in runs.items():
+                seeds = [p for p in by_policy if configuration_of(p) == config]
+                reference = by_policy.get(baseline)
+                if not seeds or not reference or baseline == config:
+                    continue
+                common = [
+                    seed
+                    for seed, (v, _) in reference.items()
+                    if v is not None and all(by_policy[p].get(seed, (None,))[0] is not None for p in seeds)
+                ]
+                entry = {
+                    "configuration": config,
+                    "baseline": baseline,
+                    "scenario": scenario,
+                    "metric": metric,
+                    "seeds": seeds,
+                    "n_episodes": len(common),
+                    "relative_difference": None,
+                    "ci_low": None,
+                    "ci_high": None,
+                    "wins": 0,
+                    "pairs": 0,
+                    "terminated": 0,
+                }
+                if common:
+                    x = np.array([[by_policy[p][seed][0] for seed in common] for p in seeds])
+                    y = np.array([reference[seed][0] for seed in common])
+                    terminated = np.array([[by_policy[p][seed][1] for seed in common] for p in seeds])
+                    estimate, low, high = paired_relative_difference(x, y)
+                    entry.update(
+                        relative_difference=estimate,
+                        ci_low=low,
+                        ci_high=high,
+                        wins=int(((x < y) & ~terminated).sum()),
+                        pairs=int(x.size),
+                        terminated=int(terminated.sum()),
+                    )
+                out.append(entry)
+    return out
+
+
+#: RMS force error (N) a terminated validation episode counts as
+TERMINATED_RMS = 100.0
+
+
+def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
+    """score: the mean RMS force error (N; a terminated episode, or one without contact, counts as
+    TERMINATED_RMS); the termination rate; the mean return."""
+    rms = [
+        TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows
+    ]
+    return {
+        "score": float(np.mean(rms)),
+        "terminated": float(np.mean([r["terminated"] for r in rows])),
+        "episode_return": float(np.mean([r["episode_return"] for r in rows])),
+    }

@@ -1,0 +1,119 @@
+"""Registered presets: one Gymnasium id per interface a policy of this project acts through.
+
+A preset is ``ContactForce-v0`` with some of its arguments set (Gymnasium's convention:
+``LunarLanderContinuous-v3`` is ``LunarLander`` with ``continuous=True``), so that
+``gymnasium.make(ID)`` and ``python -m rl_zoo3.train --env ID --conf-file F`` need nothing else.
+``import rcforce_gym`` registers them all; any argument can still be overridden in ``make``.
+
+- ``ContactForce-v0``: the defaults.
+- ``ContactForcePaper-v0``: the paper's interface, where the analytic and classic baselines act.
+- ``ContactForceStableGains-v0``: the stable gains box, where ``stable_poles`` acts.
+- One id per shipped recipe (``ContactForceGains-v0`` ...): the interface and training reward of
+  a configuration in ``agents/trained``; its hyperparameters are ``agents/hyperparams/ppo_<name>.yml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from .arguments import ARGUMENTS, check_names, names_in
+
+
+@dataclass(frozen=True)
+class Preset:
+    """One registered id.
+
+    Attributes:
+        id: the Gymnasium id.
+        name: its short name: a shipped configuration is ``<algo>_<name>``, its hyperparameters
+            ``agents/hyperparams/<algo>_<name>.yml``.
+        summary: one line for the docs.
+        kwargs: the arguments it sets (the rest keep their defaults).
+    """
+
+    id: str
+    name: str
+    summary: str
+    kwargs: dict[str, Any] = field(default_factory=dict)
+
+    def interface(self) -> dict[str, Any]:
+        """The interface arguments it sets: how an agent acting through it acts (reward and scenario aside)."""
+        return {k: v for k, v in self.kwargs.items() if k in names_in("interface")}
+
+
+#: what every shipped correction and the gains recipe share: the loop observed, the impact met
+#: with a decision, a pole box stable on the episode's own loop for walls up to 8 K̂e
+_LOOP_AWARE = {"frame_skip": 5, "observe_loop": True, "decide_at_contact": True, "gains_stiffness_margin": 8.0}
+#: the poles base of the shipped corrections: the box's fastest corner (ζ 1.2, p 1.5 1/s)
+_FASTEST_CORNER = (1.0, 1.0, -0.3)
+
+PRESETS: dict[str, Preset] = {
+    p.id: p
+    for p in (
+        Preset("ContactForce-v0", "default",
+               "the defaults: a bounded residual v = 100 N · a on position control, one action per 1 ms"),
+        Preset("ContactForcePaper-v0", "paper",
+               "the paper's interface: v of eq. 7 over its full range (3e4 N), one action per 1 ms; the analytic "
+               "and classic baselines act here",
+               {"action_mode": "residual", "residual_base": "none"}),
+        Preset("ContactForceStableGains-v0", "stable_gains",
+               "RC's gains by pole placement in the box stable on the episode's own loop for walls up to 8 K̂e, "
+               "one action per 1 ms; stable_poles acts here",
+               {"action_mode": "gains", "gains_stiffness_margin": 8.0}),
+        Preset("ContactForceGains-v0", "gains",
+               "the gains recipe (ppo_gains): tunes RC's law every 5 ms in the stable box, the loop observed, a "
+               "bumpless integral, a decision at the impact; trains with the quadratic force error (w 2, cap 20 N)",
+               {"action_mode": "gains", **_LOOP_AWARE, "gains_integral": "bumpless", "reward_force_error": 2.0,
+                "reward_force_error_cap": 20.0}),
+        Preset("ContactForceResidualPoles-v0", "residual_poles",
+               "the residual correction recipe (ppo_residual_poles): v = v_law + a · (10 N free, 500 N loaded) "
+               "on the stable box's fastest constant law, every 5 ms",
+               {"action_mode": "residual", "residual_base": "poles", "residual_scale": 10.0,
+                "residual_contact_scale": 500.0, "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE}),
+        Preset("ContactForceTorquePoles-v0", "torque_poles",
+               "the torque correction recipe (ppo_torque_poles): ±50 N·m on the servo driven by the stable box's "
+               "fastest constant law, every 5 ms",
+               {"action_mode": "torque", "torque_base": "poles", "torque_scale": 50.0,
+                "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE}),
+        Preset("ContactForceResidual-v0", "residual",
+               "the from-scratch residual (ppo_residual): v = 100 N · a on position control, every 5 ms",
+               {"action_mode": "residual", "frame_skip": 5}),
+        Preset("ContactForceTorque-v0", "torque",
+               "the from-scratch torque correction (ppo_torque): ±50 N·m on position control's torques, every 10 ms",
+               {"action_mode": "torque", "frame_skip": 10}),
+    )
+}  # fmt: skip
+DEFAULT_ID = "ContactForce-v0"
+PAPER_ID = "ContactForcePaper-v0"
+STABLE_GAINS_ID = "ContactForceStableGains-v0"
+
+for _preset in PRESETS.values():  # every preset is valid ContactForce-v0 arguments
+    check_names(_preset.kwargs, _preset.id, ("interface", "scenario", "loop", "reward"))
+    for _name, _value in _preset.kwargs.items():
+        ARGUMENTS[_name].check(_value)
+
+
+def preset(env_id: str) -> Preset:
+    """The preset registered as ``env_id`` (a leading ``rcforce_gym:`` is allowed), or ValueError listing them."""
+    key = env_id.split(":", 1)[1] if env_id.startswith("rcforce_gym:") else env_id
+    if key not in PRESETS:
+        raise ValueError(f"{env_id!r} is not an rcforce_gym id; registered: {', '.join(PRESETS)}")
+    return PRESETS[key]
+
+
+def by_name(name: str) -> Preset:
+    """The preset whose short name is ``name`` ("gains" → ``ContactForceGains-v0``)."""
+    for p in PRESETS.values():
+        if p.name == name:
+            return p
+    raise ValueError(f"no preset named {name!r}; names: {', '.join(p.name for p in PRESETS.values())}")
+
+
+def presets_table(code: str = "`") -> str:
+    """The Markdown table of the presets: id, the arguments it sets, what it is."""
+    rows = ["| id | sets | what it is |", "|---|---|---|"]
+    for p in PRESETS.values():
+        sets = ", ".join(f"{code}{k}={v!r}{code}".replace("'", '"') for k, v in p.kwargs.items()) or "–"
+        rows.append(f"| {code}{p.id}{code} | {sets} | {p.summary} |")
+    return "\n".join(rows)

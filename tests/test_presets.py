@@ -1,0 +1,100 @@
+"""Registered presets: every id makes, passes Gymnasium's checker and runs; the baselines and the
+shipped agents act through their ids with nothing else; rl_zoo3 trains a recipe from its conf file alone."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import rcforce_gym
+from agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
+from evaluation.policies import shipped_agent_dirs
+from rcforce_gym.config import make_config
+from rcforce_gym.presets import PAPER_ID, PRESETS, STABLE_GAINS_ID, by_name, preset
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.mark.parametrize("env_id", list(PRESETS))
+def test_every_preset_makes_checks_and_runs(env_id):
+    env = gym.make(env_id)
+    check_env(env.unwrapped, skip_render_check=True)
+    obs, _ = env.reset(seed=0)
+    for _ in range(20):
+        obs, reward, terminated, _truncated, _ = env.step(env.action_space.sample())
+        assert np.all(np.isfinite(obs)) and np.isfinite(reward) and not terminated
+    # the id's arguments are the env's, and make() can still override one
+    arguments = env.unwrapped.config.arguments
+    assert all(arguments[k] == make_config(**{k: v}).arguments[k] for k, v in PRESETS[env_id].kwargs.items())
+    assert gym.make(env_id, task="tracking").unwrapped.config.arguments["task"] == "tracking"
+    envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
+    assert envs.unwrapped.config.arguments == arguments
+    envs.close()
+
+
+@pytest.mark.parametrize("policy", [PositionOnly, Parallel, ReactionCompensation, Impedance, Admittance, Hybrid])
+def test_the_papers_baselines_run_on_the_papers_id_with_no_other_argument(policy):
+    env = gym.make(PAPER_ID)
+    pol = policy(env)
+    assert pol.env_id == PAPER_ID
+    obs, _ = env.reset(seed=0)
+    for _ in range(200):
+        action, _ = pol.predict(obs)
+        obs, _, terminated, _, _ = env.step(action)
+        assert not terminated
+    assert obs[rcforce_gym.OBSERVATION_NAMES.index("x")] > 1.0  # on its way to the wall
+
+
+def test_stable_poles_runs_on_its_id_and_a_wrong_env_names_the_id():
+    env = gym.make(STABLE_GAINS_ID)
+    pol = StablePoles(env)
+    obs, _ = env.reset(seed=0)
+    action, _ = pol.predict(obs)
+    assert env.step(action)[4]["gains"][0] > 0
+    with pytest.raises(ValueError, match=STABLE_GAINS_ID):
+        StablePoles(gym.make("ContactForce-v0"))
+    with pytest.raises(ValueError, match=PAPER_ID):
+        ReactionCompensation(gym.make("ContactForce-v0"))
+
+
+def test_every_shipped_agent_names_the_id_of_its_interface():
+    dirs = shipped_agent_dirs()
+    assert dirs
+    for run in dirs:
+        meta = json.loads((run / "agent.json").read_text())
+        p = preset(meta["env_id"])
+        assert meta["name"].startswith(f"{meta['algo']}_{p.name}_s"), run.name
+        assert make_config(**p.interface()).arguments == make_config(**meta["env_kwargs"]).arguments, run.name
+
+
+def test_preset_lookups_name_the_registered_ids():
+    assert by_name("gains").id == "ContactForceGains-v0" and preset("rcforce_gym:ContactForce-v0").name == "default"
+    with pytest.raises(ValueError, match="registered: ContactForce-v0"):
+        preset("ContactForceGain-v0")
+    with pytest.raises(ValueError, match="names: default"):
+        by_name("gain")
+
+
+def test_rl_zoo_trains_the_gains_recipe_from_its_conf_file_alone(tmp_path):
+    """rl_zoo3 applies a conf file's env_kwargs to its training env only; the preset's id carries the
+    arguments, so its periodic evaluation runs in the gains mode too (the loop observed: 28 entries;
+    an evaluation env in the default mode would crash on the 25-entry observation)."""
+    logs = tmp_path / "logs"
+    res = subprocess.run(
+        [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "ContactForceGains-v0", "--gym-packages",
+         "rcforce_gym", "--conf-file", str(ROOT / "agents/hyperparams/ppo_gains.yml"), "-n", "256", "--eval-freq",
+         "64", "--eval-episodes", "1", "--log-folder", str(logs), "-params", "n_envs:2", "n_steps:64",
+         "batch_size:64", "n_epochs:1"],
+        cwd=ROOT, check=False, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"},
+    )  # fmt: skip
+    assert res.returncode == 0, (res.stdout[-2000:], res.stderr[-3000:])
+    evaluations = np.load(next(logs.rglob("evaluations.npz")))
+    assert len(evaluations["timesteps"]) >= 1 and np.all(np.isfinite(evaluations["results"]))
+    args = (next(logs.rglob("args.yml"))).read_text()
+    assert "env_kwargs: null" in args or "env_kwargs: {}" in args or "- null" in args

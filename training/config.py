@@ -1,0 +1,230 @@
+"""What a training run is: the preset, the hyperparameters, the conditions, resolved into one config.
+
+:func:`resolve` turns a :class:`TrainConfig` into the dictionary that ``config.yml`` records and
+:func:`training.run.train` runs: the preset's arguments (:mod:`rcforce_gym.presets`) under the
+YAML's and the command line's, the training conditions (:data:`CONDITIONS`) with their shares,
+the hyperparameters and the budget.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from agents.learned import algorithm_class, check_frame_stack
+from rcforce_gym.arguments import INTERFACE_ARGUMENTS
+from rcforce_gym.presets import preset
+
+#: keys of a hyperparameter block that are not arguments of the SB3 algorithm
+NON_ALGO_KEYS = (
+    "n_timesteps",
+    "policy",
+    "normalize",
+    "n_envs",
+    "env_kwargs",
+    "noise_type",
+    "noise_std",
+    "initial_action",
+    "frame_stack",
+)
+#: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
+TRAIN_PY_BLOCK = "train_py"
+#: env arguments that define how an agent acts (kept for evaluation): the interface group
+INTERFACE_KWARGS = INTERFACE_ARGUMENTS
+#: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
+TRAIN_RANDOMIZATION = {
+    "wall_position": (1.1, 1.25),
+    "wall_stiffness": (50.0, 600.0),
+    "force_target": (10.0, 20.0),
+    "force_noise_std": (0.0, 0.05),
+    "start_offset": 0.05,
+}
+#: the realistic sensor loop, randomized around the evaluation's (agents.evaluation.REALISTIC_SENSOR)
+SENSOR_RANDOMIZATION = {
+    **TRAIN_RANDOMIZATION,
+    "sensor_delay": (0, 2),
+    "force_filter_hz": (100.0, 1000.0),
+    "force_noise_std": (0.0, 0.1),
+    "force_bias": (-0.02, 0.02),
+}
+#: training conditions: (name, share of the envs, env arguments)
+CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
+    "all": [
+        ("regulation", 0.3, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION}),
+        ("tracking", 0.3, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION}),
+        (
+            "torque_limited_regulation",
+            0.1,
+            {"task": "regulation", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0},
+        ),
+        ("torque_limited_tracking", 0.1, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
+        (
+            "sensor_regulation",
+            0.1,
+            {"task": "regulation", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0},
+        ),
+        ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
+    ],
+}
+#: validation seeds (training seeds env i with seed + i, each generator running on across episodes; the
+#: benchmark holds out 1 000 000 on)
+VALIDATION_SEED = 500_000
+
+
+#: env arguments that define how an agent acts (kept for evaluation): the interface group
+INTERFACE_KWARGS = INTERFACE_ARGUMENTS
+
+
+@dataclass
+class TrainConfig:
+    """What to train.
+
+    Attributes:
+        algo: "ppo" (default), "sac" or "td3".
+        env_id: the registered preset to train in (:mod:`rcforce_gym.presets`): its arguments, and its
+            hyperparameters ``agents/hyperparams/{algo}_{preset name}.yml``.
+        conditions: "all" (every evaluation condition, :data:`CONDITIONS`) or "task" (only
+            ``task`` with ``randomize``).
+        task: "regulation" or "tracking" (with ``conditions="task"``).
+        randomize: randomize the walls (with ``conditions="task"``).
+        timesteps: env steps at most; None takes the YAML's n_timesteps.
+        time_budget: seconds of training at most (the run stops there), None for none.
+        seed: one seed for the envs, the networks and the validation.
+        n_envs: parallel environments; None takes the YAML's.
+        out: parent folder of the run folder.
+        name: run folder name; default "{algo}_{preset name}_{conditions or task}_s{seed}".
+        overrides: hyperparameters that replace the YAML's (e.g. {"learning_rate": 1e-3}).
+        env_overrides: environment arguments over the preset's and the YAML's env_kwargs.
+        condition_overrides: environment arguments per training condition, by condition name,
+            over that condition's own, the env_overrides and the YAML's ``train_py:
+            condition_env_kwargs`` (e.g. ``{"sensor_regulation": {"reward_force_error": 0.0}}``:
+            a reward term on the other conditions only).
+        eval_freq: env steps between validations (all envs together).
+        validation_episodes: validation episodes per condition.
+        final_eval_episodes: episodes of the final comparison with the baselines.
+        progress_bar: show SB3's progress bar.
+        command: the command line, recorded in agent.json.
+    """
+
+    algo: str = "ppo"
+    env_id: str = "ContactForceGains-v0"
+    conditions: str = "all"
+    task: str = "regulation"
+    randomize: bool = True
+    timesteps: int | None = None
+    time_budget: float | None = 600.0
+    seed: int = 0
+    n_envs: int | None = None
+    out: str = "runs"
+    name: str | None = None
+    overrides: dict[str, Any] = field(default_factory=dict)
+    env_overrides: dict[str, Any] = field(default_factory=dict)
+    condition_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
+    eval_freq: int = 50_000
+    validation_episodes: int = 4
+    final_eval_episodes: int = 10
+    progress_bar: bool = True
+    command: str | None = None
+
+
+def hyperparams_file(algo: str, env_id: str) -> Path:
+    """``agents/hyperparams/{algo}_{name}.yml`` for the preset ``env_id`` (rl-baselines3-zoo layout, keyed by the id)."""
+    return Path(str(resources.files("agents") / "hyperparams" / f"{algo}_{preset(env_id).name}.yml"))
+
+
+def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
+    """The YAML's ``default`` block updated by its ``env_id`` block, then by its ``train_py`` block
+    (train.py's own options: ``initial_action``, ``condition_env_kwargs``)."""
+    path = hyperparams_file(algo, env_id)
+    if not path.exists():
+        raise FileNotFoundError(f"no hyperparameter file {path} for algo={algo!r}, env_id={env_id!r}")
+    data = yaml.safe_load(path.read_text())
+    merged = copy.deepcopy(data.get("default", {}))
+    merged.update(copy.deepcopy(data.get(preset(env_id).id, {})))
+    merged.update(copy.deepcopy(data.get(TRAIN_PY_BLOCK, {})))
+    return merged
+
+
+def check_initial_action(action, n_actions: int) -> np.ndarray:
+    """``action`` as an (n_actions,) array of finite values in [−1, 1], or ValueError saying what was given."""
+    try:
+        a = np.asarray(action, dtype=float) if isinstance(action, (list, tuple, np.ndarray)) else np.array(np.nan)
+    except (TypeError, ValueError):
+        a = np.array(np.nan)
+    if a.shape != (n_actions,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
+        raise ValueError(f"initial_action must be {n_actions} numbers in [-1, 1], got {action!r}")
+    return a
+
+
+def resolve(cfg: TrainConfig) -> dict[str, Any]:
+    """The full configuration of a run: hyperparameters, env arguments, conditions, budget, seed."""
+    algorithm_class(cfg.algo)  # validates the name
+    if cfg.conditions not in (*CONDITIONS, "task"):
+        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
+    env = preset(cfg.env_id)
+    hp = load_hyperparams(cfg.algo, env.id)
+    hp.update(cfg.overrides)
+    check_frame_stack(hp.get("frame_stack", 1))
+    interface = {**env.kwargs, **(hp.pop("env_kwargs", {}) or {}), **cfg.env_overrides}
+    # the YAML's per-condition arguments apply to those of its conditions a run has (none of the
+    # sensor ones with --conditions task); the command line's must name one of the run's own
+    per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
+    known = {c for parts in CONDITIONS.values() for c, _, _ in parts}  # the task names among them
+    if set(per_condition) - known:
+        raise ValueError(
+            f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
+            f"(valid: {sorted(known)})"
+        )
+    for c, kw in cfg.condition_overrides.items():
+        per_condition.setdefault(c, {}).update(kw)
+    # the budget and the env count live at the top of the resolved config only (no stale copies)
+    yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
+    timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
+    n_envs = int(cfg.n_envs if cfg.n_envs is not None else yaml_envs)
+    if timesteps <= 0 or n_envs <= 0:
+        raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
+    if cfg.conditions == "task":
+        parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
+    else:
+        parts = CONDITIONS[cfg.conditions]
+    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
+    if unknown:
+        raise ValueError(
+            f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})"
+        )
+    parts = [(c, share, {**kw, **per_condition.get(c, {})}) for c, share, kw in parts]
+    scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
+    name = cfg.name or f"{cfg.algo}_{env.name}_{scope}_s{cfg.seed}"
+    return {
+        "name": name,
+        "algo": cfg.algo,
+        "seed": int(cfg.seed),
+        "timesteps": timesteps,
+        "time_budget_s": cfg.time_budget,
+        "n_envs": n_envs,
+        "env_id": env.id,
+        "env_kwargs": interface,
+        "conditions": [{"name": c, "share": share, "env_kwargs": kw} for c, share, kw in parts],
+        "hyperparams": hp,
+        "eval_freq": cfg.eval_freq,
+        "validation_episodes": cfg.validation_episodes,
+        "final_eval_episodes": cfg.final_eval_episodes,
+    }
+
+
+def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[str, Any]:
+    """A condition's env arguments with the agent's interface; the frame skip keeps the agent's
+    decision period at the condition's control rate."""
+    kwargs = {**interface, **condition}
+    rate = float(condition.get("control_frequency", 1000.0))
+    if "frame_skip" in interface:
+        kwargs["frame_skip"] = max(
+            1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0)))
+        )
+    return kwargs
