@@ -72,6 +72,11 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
             )
         if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
             ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
+    for condition in conf["conditions"]:
+        try:
+            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
+        except (TypeError, ValueError) as err:
+            ap.error(f"--env-kwargs: {err}")
     initial = conf["hyperparams"].get("initial_action")
     if initial is not None:
         n = make_config(**conf["env_kwargs"]).n_actions
@@ -81,13 +86,6 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
             check_initial_action(initial, n)
         except ValueError as err:
             ap.error(f"{err} (--env {cfg.env_id})")
-    for condition in conf["conditions"]:
-        try:
-            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
-        except TypeError as err:
-            ap.error(f"--env-kwargs: {err}")
-        except ValueError as err:
-            ap.error(f"--env-kwargs: {err}")
     starts = conf["hyperparams"].get("learning_starts")
     if starts is not None and conf["timesteps"] <= starts:
         ap.error(

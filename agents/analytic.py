@@ -1,4 +1,4 @@
-"""The paper's analytic force laws as policies (design.md §2).
+"""The paper's analytic force laws as policies (docs/design.md §2).
 
 They read only the observation, by the environment's ``observation_names``, and act through the
 environment's public action mapping (``v_to_action``, ``gains_to_action``).  All act in
@@ -35,7 +35,7 @@ ENV_KWARGS = PRESETS[PAPER_ID].interface()
 
 
 class StabilityWarning(UserWarning):
-    """Gains outside the stability bound of design.md §2."""
+    """Gains outside the stability bound of docs/design.md §2."""
 
 
 class _AnalyticPolicy(Policy):
@@ -147,7 +147,7 @@ class ReactionCompensation(_AnalyticPolicy):
         stiffness_estimate: K̂e (N/m), the law's estimate of the wall stiffness; default 150.
 
     Warns:
-        StabilityWarning: if kfi exceeds the stability bound of design.md §2 for K̂e, or if the
+        StabilityWarning: if kfi exceeds the stability bound of docs/design.md §2 for K̂e, or if the
             loop sampled at the environment's control rate (with its sensor delay and filter) is
             unstable (:func:`rcforce_gym.control.sampled_force_loop_poles`).
     """
@@ -200,7 +200,7 @@ class ReactionCompensation(_AnalyticPolicy):
         if self.kfi >= bound:
             warnings.warn(
                 f"kfi = {self.kfi:g} 1/s is outside the stability bound kfi < (kv + ke kfv)(kp + ke kfp)/(ka ke) "
-                f"= {bound:g} 1/s (design.md §2, ke = K̂e = {self.stiffness_estimate:g} N/m): the force will diverge",
+                f"= {bound:g} 1/s (docs/design.md §2, ke = K̂e = {self.stiffness_estimate:g} N/m): the force will diverge",
                 StabilityWarning,
                 stacklevel=3,
             )

@@ -2,7 +2,7 @@
 
 A learned agent's error in a bounded action space mixes two things, the space's limit and the
 learning's shortfall.  These functions bound the first from below for *every* policy, learned or
-analytic, at any decision rate, from the closed-loop model of design.md §2, so that a gap to a
+analytic, at any decision rate, from the closed-loop model of docs/design.md §2, so that a gap to a
 target can be told apart from a failure to learn (``benchmarks/replacement_ceiling.py``).
 """
 

@@ -3,7 +3,7 @@
 Each acts through the same interface as the paper's policies (``residual`` mode with the paper's
 full-range v, :data:`agents.analytic.ENV_KWARGS`) and reads only the observation, in the world
 frame.  With the servo's full force compensation, v sets the position error dynamics
-Ka ëp + Kv ėp + Kp ep = −v (ep = xd − x, design.md §2), so each law below is the v that turns
+Ka ëp + Kv ėp + Kp ep = −v (ep = xd − x, docs/design.md §2), so each law below is the v that turns
 them into the controller's own closed loop.  The gains come from ``python -m agents.tuning``
 (the parallel controller's objective and grid style; the grids are in agents/tuning_grids/).
 

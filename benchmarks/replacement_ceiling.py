@@ -4,13 +4,13 @@ The from-scratch residual agent (``ppo_residual``) acts with v = s a, a in [−1
 ``residual_scale`` = 100 N, held for frame_skip 5 control steps (``residual_base="position"``);
 the from-scratch torque agent (``ppo_torque``) with τ = τ_servo(v = 0) + s_τ a, s_τ =
 ``torque_scale`` = 50 N m, held for frame_skip 10 (``torque_base="servo"``).  Both are the
-learner-friendly defaults of issue 10: a uniformly random action never ends an episode.
+learner-friendly defaults: a uniformly random action never ends an episode.
 
 Here RC's law (eq. 8), with the paper's gains and five pole placements of the gains mode (ζ 1.2,
 p 1.5 1/s, ωf from slow to the fastest stable on K̂e), is computed from the same observation and
 clipped to each space (:class:`agents.analytic.BoundedReactionCompensation`,
 :class:`agents.analytic.BoundedTorqueReactionCompensation`), at the agent's scale and wider ones,
-at its decision period and at every control step, on the scenarios of issue 10's targets (nominal
+at its decision period and at every control step, on the scenarios of the replacing configurations' targets (nominal
 regulation and tracking, the randomized and out-of-range held-out splits, the 100 N m torque
 limit), beside RC itself and the shipped seeds.  The widest scale at frame_skip 1 with the paper's
 gains is RC (its full-range input saturates at 3e4 N too): the check row.  Each space's table is
@@ -61,7 +61,7 @@ from rcforce_gym import actions, control
 from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 
-#: the scenarios issue 10's targets name
+#: the scenarios the replacing configurations' targets name
 TARGET_SCENARIOS = (
     "regulation",
     "tracking",

@@ -1,4 +1,4 @@
-"""The metrics of design.md §4, computed the same way for every policy from an episode's record.
+"""The metrics of docs/design.md §4, computed the same way for every policy from an episode's record.
 
 An episode record is a dict of equal-length per-control-step arrays, built by :func:`make_record`
 (:func:`record_from_infos` from a single env's ``info`` dicts, the batched rollout from a vector
@@ -13,9 +13,9 @@ from collections.abc import Sequence
 
 import numpy as np
 
-#: settling band: ±2 % of the desired force (design.md §4)
+#: settling band: ±2 % of the desired force (docs/design.md §4)
 SETTLING_BAND = 0.02
-#: steady-state window: the last 0.2 s of the episode (design.md §4)
+#: steady-state window: the last 0.2 s of the episode (docs/design.md §4)
 STEADY_STATE_WINDOW = 0.2
 #: the force error is read one second after contact (paper §3.1: "after a period of one time unit")
 ERROR_DELAY = 1.0
@@ -138,7 +138,7 @@ def settling_time(
 
 
 def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
-    """All metrics of design.md §4 for one episode record.
+    """All metrics of docs/design.md §4 for one episode record.
 
     - contact_time_s: first time a contact force is sensed (s).
     - peak_force_N: largest normal force after contact.

@@ -220,7 +220,7 @@ def plot_randomized(rows, out: Path) -> Path:
 
 
 def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
-    """Force and path on a wall tilted by ``angle`` (rad), every policy drawn (issue 12)."""
+    """Force and path on a wall tilted by ``angle`` (rad), every policy drawn."""
 
     order = list(dict.fromkeys(r["policy"] for r in rows))
     fig, axes = plt.subplots(2, 2, figsize=(14, 8.4), layout="constrained")

@@ -35,7 +35,7 @@ REALISTIC_SENSOR = {
 
 #: scenarios whose per-step records are kept for the plots
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
-#: wall tilts (rad) of the tilted scenario (issue 12): the controllers are not told the normal
+#: wall tilts (rad) of the tilted scenario: the controllers are not told the normal
 TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
 #: every scenario group of the default benchmark
 GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")

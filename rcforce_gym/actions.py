@@ -6,7 +6,7 @@ action means in each mode and option is written once, in :data:`ACTION_MAPPINGS`
 docstring, ``docs/reference.md`` (:func:`mappings_table`) and the one-line summary of a
 configuration (:meth:`rcforce_gym.config.EnvConfig.action_summary`) all print it.
 
-The poles parametrization (design.md §2's third-order force dynamics on the estimated wall K̂e):
+The poles parametrization (docs/design.md §2's third-order force dynamics on the estimated wall K̂e):
 the action sets the natural frequency ωf (rad/s) and damping ratio ζ of the fast pair and the
 slow pole p (1/s), and the gains follow from
 

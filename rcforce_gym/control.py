@@ -1,4 +1,4 @@
-"""The paper's control laws as small pure functions (design.md §2), and their stability.
+"""The paper's control laws as small pure functions (docs/design.md §2), and their stability.
 
 Units: positions m, velocities m/s, forces N, torques N m, time s.  Each law is a compiled
 per-env helper (``*_at``, :mod:`._jit`), which the environment's core calls, and a batch
@@ -11,7 +11,7 @@ Inverse-dynamics position loop (paper eqs. 2–5):
     α = J⁻¹ (a − J̇ q̇)
     τ = M α + C q̇ + G + Jᵀ h
 
-Partial reaction compensation in the form consistent for any Ka (design.md §2):
+Partial reaction compensation in the form consistent for any Ka (docs/design.md §2):
 
     h = f + Λ Ka⁻¹ v,   Λ = (J M⁻¹ Jᵀ)⁻¹   ⇒   Ka ëp + Kv ėp + Kp ep = −v
 
@@ -19,7 +19,7 @@ Since Jᵀ Λ = M J⁻¹ for this arm's square Jacobian, the servo computes
 τ = M J⁻¹ (a − J̇ q̇ + Ka⁻¹ v) + C q̇ + G + Jᵀ f: the same torque with one 2×2 solve and no
 inverse of M (tests hold it to the textbook form within 1e-9).
 
-Stability: :func:`max_stable_kfi` is the continuous bound of design.md §2;
+Stability: :func:`max_stable_kfi` is the continuous bound of docs/design.md §2;
 :func:`sampled_force_loop_poles` the poles of the loop as it runs, sampled once per control
 period with the torque held, through the force sensor's filter and delay.
 """
@@ -40,7 +40,7 @@ from ._jit import jit
 class PositionGains:
     """Gains of the inverse-dynamics position loop, Ka = ka I, Kv = kv I, Kp = kp I.
 
-    Defaults (design.md §2): critically damped at 10 rad/s, "tuned for satisfactory free motion".
+    Defaults (docs/design.md §2): critically damped at 10 rad/s, "tuned for satisfactory free motion".
     """
 
     ka: float = 1.0  #: kg
@@ -239,7 +239,7 @@ def parallel_v(force_error, force_error_integral, cf, ci, gains: PositionGains =
 
 
 def max_stable_kfi(kfp, kfv, stiffness, gains: PositionGains = PositionGains()):
-    """The largest kfi (1/s) for which the third-order force dynamics are stable (design.md §2).
+    """The largest kfi (1/s) for which the third-order force dynamics are stable (docs/design.md §2).
 
     ka s³ + (kv + ke kfv) s² + (kp + ke kfp) s + ke kfi  is Hurwitz  ⇔
     kfi < (kv + ke kfv)(kp + ke kfp) / (ka ke)      (with kfi, kfv, kfp ≥ 0, ke > 0).
@@ -254,7 +254,7 @@ def force_dynamics_poles(kfp, kfv, kfi, stiffness, gains: PositionGains = Positi
 
 
 #: Apparent inverse mass (1/kg) of the tip along the wall normal at the nominal contact pose,
-#: n·J M⁻¹ Jᵀ n at the tip (1.2, 0.9544) m (the arm of design.md §1).
+#: n·J M⁻¹ Jᵀ n at the tip (1.2, 0.9544) m (the arm of docs/design.md §1).
 NOMINAL_INVERSE_MASS = 2.9408
 
 

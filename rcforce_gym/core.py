@@ -1,6 +1,6 @@
 """The one simulation core of ContactForce-v0: N environments stepped together on arrays.
 
-A value flows one way (design.md §5): action → action map → force law → servo → MuJoCo →
+A value flows one way (docs/design.md §5): action → action map → force law → servo → MuJoCo →
 sensor → observation, reward.  Every stage is a small module of pure array functions
 (:mod:`.actions`, :mod:`.control`, :mod:`.physics`, :mod:`.sensor`, :mod:`.tasks`, :mod:`.reward`);
 this module holds the per-env state and runs them in order.  The single env
@@ -43,7 +43,7 @@ from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 MAX_JOINT_RATE = 200.0
 #: Control steps of sensor noise drawn at once per env.
 NOISE_BLOCK = 256
-#: Link lengths (m), design.md §1; for the inverse kinematics of the start pose.
+#: Link lengths (m), docs/design.md §1; for the inverse kinematics of the start pose.
 LINK_LENGTHS = (1.0, 1.0)
 #: A start position given in ``reset(options=...)``: within the arm's reach, in front of the wall.
 START_SPEC = Spec("m", -2.0, 2.0, size=2)

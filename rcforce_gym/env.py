@@ -40,11 +40,11 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     The environment contains the paper's inverse-dynamics position loop (eqs. 2–5, Ka = 1 kg,
     Kv = 20 N s/m, Kp = 100 N/m) as a servo, and the partial reaction compensation
-    h = f + Λ Ka⁻¹ v that makes the error dynamics Ka ëp + Kv ėp + Kp ep = −v (design.md §2).
+    h = f + Λ Ka⁻¹ v that makes the error dynamics Ka ëp + Kv ėp + Kp ep = −v (docs/design.md §2).
     The policy, the force law, the force sensor and the servo all run once per control step
     (``control_frequency``, 1 kHz by default); the servo's torque is held over the step (a digital
     controller's zero-order hold) while MuJoCo integrates it with RK4 in physics steps of at most
-    1 ms.  Every measurement describes the state after the physics step (design.md §1).
+    1 ms.  Every measurement describes the state after the physics step (docs/design.md §1).
     ``frame_skip`` control steps make one ``step``; with ``decide_at_contact`` the step in which
     contact is first sensed ends at that control step (it executes fewer), so that an agent
     deciding every few milliseconds meets the impact with a decision taken at it.

@@ -199,7 +199,7 @@ RANDOMIZABLE = (
     "wall_normal_angle",
     "task",
 )
-#: What ``randomize=True`` draws (design.md §3: wall, stiffness, target, start, noise).
+#: What ``randomize=True`` draws (docs/design.md §3: wall, stiffness, target, start, noise).
 DEFAULT_RANDOMIZATION: dict[str, Any] = dict(
     wall_position=(1.1, 1.25),
     wall_stiffness=(50.0, 600.0),

@@ -8,7 +8,7 @@ the world frame: task-space vectors are (N, 2) arrays (x, y) in m, m/s or N, joi
 
 **Every query describes the current state.**  ``mj_step`` runs its forward pass (sensors
 included) first and integrates last, so after it ``sensordata`` describes the state *before* the
-step and the other derived fields RK4's last stage (design.md §1).  :meth:`ArmWallPhysics.step`
+step and the other derived fields RK4's last stage (docs/design.md §1).  :meth:`ArmWallPhysics.step`
 therefore asks the batch for ``stage=mjSTAGE_VEL`` after the last substep: MuJoCo's position and
 velocity stages and their sensors (mj_fwdPosition, mj_sensorPos, mj_fwdVelocity, mj_sensorVel)
 run once more at the new state.  That is the cheapest correct way: the acceleration stage, which

@@ -1,4 +1,4 @@
-"""Task logic: the scenarios of design.md §3 as references xd, ẋd, ẍd, fd, ḟd for N envs at once.
+"""Task logic: the scenarios of docs/design.md §3 as references xd, ẋd, ẍd, fd, ḟd for N envs at once.
 
 References are functions of each env's control time t (N,), s, and its contact time tc (N,), s
 (the force phase starts once contact is sensed).  They are laid out in the wall's frame: the
@@ -143,7 +143,7 @@ def _references(t, contact_time, force_phase, force_target, target, normal, tang
 TASKS = {
     # paper §3.2: step to (1.5, 0.886) m, 20 N once in contact, 2 s
     "regulation": Task("regulation", duration=2.0),
-    # paper §3.3 / design.md §3: y sinusoid 0.2 m at 0.5 Hz; fd = 20 + 5 sin(2π·1 Hz·(t − tc)), 4 s
+    # paper §3.3 / docs/design.md §3: y sinusoid 0.2 m at 0.5 Hz; fd = 20 + 5 sin(2π·1 Hz·(t − tc)), 4 s
     "tracking": Task(
         "tracking",
         duration=4.0,

@@ -1,4 +1,13 @@
 import os
 
+import pytest
+
 # headless rendering must be chosen before mujoco is imported
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+
+def pytest_collection_modifyitems(config, items):
+    """The fast tier (``-m fast``): every test that is neither slow nor an end-to-end integration run."""
+    for item in items:
+        if not any(item.iter_markers(name) for name in ("slow", "integration")):
+            item.add_marker(pytest.mark.fast)

@@ -23,7 +23,7 @@ from rcforce_gym.vector import ContactForceVectorEnv
 )
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 def test_uniformly_random_actions_do_not_end_episodes_at_the_defaults(kwargs, task):
-    """Issue 10: at least 19 of 20 random-action episodes survive (frame_skip 10, nominal wall)."""
+    """Learner-friendly defaults: at least 19 of 20 random-action episodes survive (frame_skip 10, nominal wall)."""
     n = 20
     envs = ContactForceVectorEnv(n, task=task, frame_skip=10, **kwargs)
     envs.action_space.seed(0)

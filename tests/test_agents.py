@@ -55,7 +55,7 @@ def test_residual_and_gains_routes_give_the_same_episode():
 
 
 def test_force_error_follows_the_linear_third_order_model():
-    """After the switch is on, fd − f obeys eq. 10 in the consistent form of design.md §2.
+    """After the switch is on, fd − f obeys eq. 10 in the consistent form of docs/design.md §2.
 
     z = ∫ef: (ka/ke) z''' + (kv/ke + kfv) z'' + (kp/ke + kfp) z' + kfi z = φd, with
     φd = kp (x0 − xd) + kp fd/ke for the regulation scenario.  The comparison starts 30 ms after
@@ -186,7 +186,7 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
     parametrization differs from RC, so the RMS force error agrees to 1 mN.  In the space the agent
     learns in (residual: s 100 N, frame_skip 5; torque: s_τ 50 N m, frame_skip 10; random actions
     survive in both) the paper's gains, a slow and the fastest stable pole placement all stay above
-    1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): issue 10's nominal
+    1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): the replacing configurations' nominal
     target is out of reach of this law family there."""
     from agents.analytic import (
         BOUNDED_ENV_KWARGS,
@@ -262,7 +262,7 @@ def test_classic_baselines_regulate_the_nominal_wall():
 
 
 def test_rc_tracks_the_tangential_reference_once_the_impact_is_past():
-    """Issue 8: with an exactly normal wall force nothing integrates along the wall; RC's tangential
+    """With an exactly normal wall force nothing integrates along the wall; RC's tangential
     error after tc + 0.5 s is the position loop's own (measured 0.14 mm RMS; 1.22 mm with the
     tendon wall's tangential leak, 0.10 mm in an exact-spring simulation of the same loop)."""
     res = evaluate(ReactionCompensation, {"task": "tracking", **ENV_KWARGS}, [0])[0]
@@ -271,7 +271,7 @@ def test_rc_tracks_the_tangential_reference_once_the_impact_is_past():
 
 
 def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
-    """Issue 12: on a wall tilted 0.4 rad, RC's normal force settles within 1 % of fd, computed from
+    """On a wall tilted 0.4 rad, RC's normal force settles within 1 % of fd, computed from
     the tip's penetration along the true normal, and the tip stays on the wall, sliding along it.
 
     Its motion along the wall lags the reference: the paper's switch σ is per world axis, so once

@@ -86,7 +86,7 @@ def test_no_policy_beats_the_bound_episode_by_episode():
 
 
 def test_in_the_from_scratch_residual_space_no_policy_meets_the_nominal_or_randomized_target():
-    """Issue 10's targets against the bound at s = 100 N (any policy, any decision rate): nominal
+    """The replacing configurations' targets against the bound at s = 100 N (any policy, any decision rate): nominal
     regulation at most 1.5× RC (1.23 N; bound 1.28 N, 1.24 N even with 10 % more push for the
     model's error), and below RC's mean on the 50 held-out randomized walls (0.495 N; bound 0.586 N)."""
     rc_nominal = evaluate(ReactionCompensation, {"task": "regulation", **ENV_KWARGS}, [0])[0].metrics

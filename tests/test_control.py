@@ -11,7 +11,7 @@ def _inv(m):
 
 
 def textbook_torque(mass, bias, jac, jdq, accel, f, v, ka):
-    """τ = M J⁻¹ (a − J̇q̇) + bias + Jᵀ h with h = f + Λ Ka⁻¹ v, Λ = (J M⁻¹ Jᵀ)⁻¹ (design.md §2), as written."""
+    """τ = M J⁻¹ (a − J̇q̇) + bias + Jᵀ h with h = f + Λ Ka⁻¹ v, Λ = (J M⁻¹ Jᵀ)⁻¹ (docs/design.md §2), as written."""
     lam = _inv(jac @ _inv(mass) @ jac.T)
     h = f + lam @ v / ka
     return mass @ _inv(jac) @ (accel - jdq) + bias + jac.T @ h
@@ -77,7 +77,7 @@ def test_stability_bound_and_poles_agree():
         assert np.all(control.force_dynamics_poles(kfp, kfv, 0.98 * bound, ke).real < 0)
         assert np.any(control.force_dynamics_poles(kfp, kfv, 1.02 * bound, ke).real > 0)
     poles = np.sort(control.force_dynamics_poles(1000, 5, 6000, 150).real)
-    np.testing.assert_allclose(poles, [-403.8, -360.0, -6.19], rtol=2e-3)  # design.md §2
+    np.testing.assert_allclose(poles, [-403.8, -360.0, -6.19], rtol=2e-3)  # docs/design.md §2
 
 
 def test_contact_switch_is_off_in_free_motion_and_on_in_contact():

@@ -81,7 +81,7 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     )
     rms = randomized["metrics"]["rms_force_error_N"]
     assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
-    assert str(ROOT) not in text  # no absolute machine paths (issue 11, item 17)
+    assert str(ROOT) not in text  # no absolute machine paths
 
 
 def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env(quick_run):
@@ -232,6 +232,7 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     import shutil
 
     import agents.learned
+    import evaluation.policies
     from evaluation.policies import learned_spec, shipped_agent_dirs
     from evaluation.runner import run_benchmark
     from evaluation.scenarios import Scenario
@@ -240,7 +241,7 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     shutil.copytree(shipped_agent_dirs()[0], folder)
     loads = []
     real = agents.learned.load_agent
-    monkeypatch.setattr(agents.learned, "load_agent", lambda *a, **k: loads.append(a) or real(*a, **k))
+    monkeypatch.setattr(evaluation.policies, "load_agent", lambda *a, **k: loads.append(a) or real(*a, **k))
     spec = learned_spec(folder)  # as evaluate.py makes it
     rows = run_benchmark([spec], [Scenario("regulation", "regulation", {"task": "regulation"}, (0,))], progress=False)
     assert len(rows) == 1 and len(loads) == 1  # the spec's check and the rollout share one load

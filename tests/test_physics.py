@@ -14,7 +14,7 @@ G = 9.81
 
 
 def closed_form(q, qd):
-    """Tip x and ẋ, M(q), C(q, q̇)q̇ + G(q), J(q) and J̇q̇ of two uniform rods (design.md §1)."""
+    """Tip x and ẋ, M(q), C(q, q̇)q̇ + G(q), J(q) and J̇q̇ of two uniform rods (docs/design.md §1)."""
     c2, s2 = np.cos(q[1]), np.sin(q[1])
     m11 = M1 * LC**2 + I_ROD + M2 * (L1**2 + LC**2 + 2 * L1 * LC * c2) + I_ROD
     m12 = M2 * (LC**2 + L1 * LC * c2) + I_ROD
@@ -54,7 +54,7 @@ def _check_current(p: ArmWallPhysics, ke: float, x0: float, atol: float = 1e-9) 
 
 
 def test_every_query_describes_the_state_after_every_step():
-    """The core defect of issue 8: after each step, sensors, M, J, J̇q̇ and the wall force are current."""
+    """The state after the step: after each step, sensors, M, J, J̇q̇ and the wall force are current."""
     n, ke, x0 = 4, 150.0, 1.2
     p = ArmWallPhysics(n, timestep=0.001)
     p.set_walls(None, np.tile([x0, 0.95], (n, 1)), np.zeros(n), np.full(n, ke))
@@ -101,7 +101,7 @@ def test_quasi_static_force_is_the_linear_spring_and_normal(y):
         p.set_state(None, [_pose_for_tip(x0 + f / ke, y)], np.zeros((1, 2)))
         sensed = p.wall_force()[0]
         assert abs(sensed[0] - f) < 0.01 * f
-        assert abs(sensed[1]) <= 1e-8 * sensed[0]  # the tangential part (issue 8: at most 1e-8)
+        assert abs(sensed[1]) <= 1e-8 * sensed[0]  # the tangential part (at most 1e-8)
         # MuJoCo applies that same force to the arm: the wall actuator's generalised force is −Jᵀ f
         data = p.mj_data(0)
         np.testing.assert_allclose(data.qfrc_actuator, -p.jacobian()[0].T @ sensed, atol=1e-9)

@@ -16,7 +16,7 @@ CONFIGURATIONS = {}
 for _name in SHIPPED:
     CONFIGURATIONS.setdefault(configuration_of(_name), []).append(_name)
 #: the tuning agent (gains), the corrections of a stable law (residual and torque on "poles") and the
-#: replacing agents (residual; torque, which regulates contact) of issue 10
+#: replacing agents (residual; torque, which regulates contact)
 REQUIRED = {"ppo_gains", "ppo_residual_poles", "ppo_torque_poles", "ppo_residual", "ppo_torque"}
 
 

@@ -1,7 +1,7 @@
 <!--
   ContactForce-v0: the planar two-link rotational arm against a compliant wall of
   Tanner & Kyriakopoulos, "Position and Force Control by Reaction Compensation", §3.1,
-  with the values that the paper leaves out fixed by shared/design.md §1.
+  with the values that the paper leaves out fixed by docs/design.md §1.
 
   Frame: the arm moves in the vertical x-y plane, base at the origin, gravity along -y,
   both joints rotate about +z.  q1 is measured from +x, q2 is link 2 relative to link 1.
@@ -13,7 +13,7 @@
   normal, into the wall).  Its length is then exactly d = n . (p_tip - p_wall), its moment arm is
   n^T J_tip, and its force is affine in its length, bias = -ke d, clamped by forcerange to
   (-inf, 0]: the wall pushes back along -n with ke d when d > 0 and never pulls.  The force has no
-  tangential part at all (a tendon to a far anchor has one of |y - y_anchor| / L0, design.md §1),
+  tangential part at all (a tendon to a far anchor has one of |y - y_anchor| / L0, docs/design.md §1),
   no mass and no contact solver.  Its control input has gain 0: nothing but the tip moves it.
   The environment moves and turns the wall frame, and sets ke, per simulation.
   Nothing collides: every geom has contype 0.
@@ -23,7 +23,7 @@
   <!-- physics step 1 ms = the default control period, RK4: the convergence study in the README
        (benchmarks/convergence.py) puts RC overshoot within 0.01 points of the converged value at
        1 ms.  The environment sets the step from its control_frequency and physics_timestep.
-       Gravity 9.81 m/s² along -y (design.md §1).  Contacts and the constraint solver are off:
+       Gravity 9.81 m/s² along -y (docs/design.md §1).  Contacts and the constraint solver are off:
        the model has no contact, limit, friction-loss or equality constraint (turn constraint
        back on if you add joint limits or friction loss). -->
   <option timestep="0.001" integrator="RK4" gravity="0 -9.81 0">
@@ -38,7 +38,7 @@
 
   <default>
     <default class="link">
-      <!-- design.md §1: no damping, friction, armature or limits by default -->
+      <!-- docs/design.md §1: no damping, friction, armature or limits by default -->
       <joint type="hinge" axis="0 0 1" damping="0" armature="0" frictionloss="0"/>
       <!-- visual only: mass and inertia come from the explicit <inertial> elements -->
       <geom type="capsule" size="0.03" contype="0" conaffinity="0" mass="0" rgba="0.25 0.45 0.75 1"/>
@@ -66,7 +66,7 @@
 
     <body name="link1" childclass="link">
       <joint name="shoulder"/>
-      <!-- uniform slender rod, paper §3.1 / design.md §1: l1 = 1 m, m1 = 1 kg,
+      <!-- uniform slender rod, paper §3.1 / docs/design.md §1: l1 = 1 m, m1 = 1 kg,
            centre of mass at mid-link, inertia about it m l^2 / 12 = 1/12 kg m^2 -->
       <inertial pos="0.5 0 0" mass="1.0" diaginertia="1e-6 0.0833333333333333 0.0833333333333333"/>
       <geom name="link1_geom" fromto="0 0 0 1 0 0"/>

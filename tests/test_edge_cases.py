@@ -1,4 +1,5 @@
-"""Issue 11: every defect that fuzzing and a first-time user found, each held by a test (numbered)."""
+"""The edges a first-time user and a fuzzer hit: malformed arguments and actions, stepping past the end,
+rendering and copying, reset options, reward scale, output folders and figures."""
 
 import copy
 import re
@@ -16,7 +17,7 @@ from rcforce_gym.env import ContactForceEnv
 ROOT = Path(__file__).resolve().parents[1]
 
 
-# 1. both ends of every randomize range are checked like the fixed arguments
+# both ends of every randomize range are checked like the fixed arguments
 @pytest.mark.parametrize(
     "randomize, names",
     [
@@ -26,14 +27,14 @@ ROOT = Path(__file__).resolve().parents[1]
         ({"sensor_delay": (0, 500)}, ["randomize['sensor_delay'] high"]),
     ],
 )
-def test_1_randomize_ranges_are_checked_at_both_ends(randomize, names):
+def test_randomize_ranges_are_checked_at_both_ends(randomize, names):
     with pytest.raises(ValueError) as err:
         ContactForceEnv(randomize=randomize)
     for name in names:
         assert name in str(err.value)
 
 
-# 2. malformed randomize values raise ValueError naming the key
+# malformed randomize values raise ValueError naming the key
 @pytest.mark.parametrize(
     "randomize, key",
     [
@@ -47,12 +48,12 @@ def test_1_randomize_ranges_are_checked_at_both_ends(randomize, names):
         ({"task": "regulation"}, "task"),
     ],
 )
-def test_2_malformed_randomize_values_name_the_key(randomize, key):
+def test_malformed_randomize_values_name_the_key(randomize, key):
     with pytest.raises(ValueError, match=re.escape(key)):
         ContactForceEnv(randomize=randomize)
 
 
-# 3. only real numbers and the documented types are taken
+# only real numbers and the documented types are taken
 @pytest.mark.parametrize(
     "kwargs",
     [
@@ -63,12 +64,12 @@ def test_2_malformed_randomize_values_name_the_key(randomize, key):
         {"torque_limit": "100"},
     ],
 )
-def test_3_no_strings_bools_or_lists_for_numbers(kwargs):
+def test_no_strings_bools_or_lists_for_numbers(kwargs):
     with pytest.raises(ValueError, match=next(iter(kwargs))):
         ContactForceEnv(**kwargs)
 
 
-# 4. an error that needs several arguments names the combination and the fix
+# an error that needs several arguments names the combination and the fix
 @pytest.mark.parametrize(
     "kwargs, words",
     [
@@ -77,15 +78,15 @@ def test_3_no_strings_bools_or_lists_for_numbers(kwargs):
         ({"force_target": 1e-6}, ["contact_threshold (0.1 N) must be below force_target"]),
     ],
 )
-def test_4_combination_errors_name_the_combination(kwargs, words):
+def test_combination_errors_name_the_combination(kwargs, words):
     with pytest.raises(ValueError) as err:
         ContactForceEnv(**kwargs)
     for w in words:
         assert w in str(err.value)
 
 
-# 5. actions that are not real numeric arrays are refused with what was given (see test_env too)
-def test_5_action_messages_say_what_was_given():
+# actions that are not real numeric arrays are refused with what was given (see test_env too)
+def test_action_messages_say_what_was_given():
     env = ContactForceEnv()
     env.reset(seed=0)
     for action in (None, "0.5", [10**400, 0]):
@@ -94,8 +95,8 @@ def test_5_action_messages_say_what_was_given():
         assert repr(action)[:4] in str(err.value) or "shape" in str(err.value)
 
 
-# 6. a raw env refuses step/render before reset and after the end; MuJoCo never prints (test_env, test_physics)
-def test_6_stepping_a_terminated_episode_raises_instead_of_feeding_nan(tmp_path, monkeypatch):
+# a raw env refuses step/render before reset and after the end; MuJoCo never prints (test_env, test_physics)
+def test_stepping_a_terminated_episode_raises_instead_of_feeding_nan(tmp_path, monkeypatch):
     from gymnasium.error import ResetNeeded
 
     monkeypatch.chdir(tmp_path)
@@ -110,8 +111,8 @@ def test_6_stepping_a_terminated_episode_raises_instead_of_feeding_nan(tmp_path,
     assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
 
 
-# 7. a rendered env pickles and deep-copies (the renderer is dropped and made again on demand)
-def test_7_rendered_env_deepcopies_without_noise(capfd):
+# a rendered env pickles and deep-copies (the renderer is dropped and made again on demand)
+def test_rendered_env_deepcopies_without_noise(capfd):
     env = ContactForceEnv(render_mode="rgb_array", width=64, height=48)
     env.reset(seed=0)
     env.render()
@@ -122,8 +123,8 @@ def test_7_rendered_env_deepcopies_without_noise(capfd):
     clone.close()
 
 
-# 8. a randomize dict randomizes only the keys it names; a degenerate range is a fixed value
-def test_8_randomize_dict_draws_only_its_keys():
+# a randomize dict randomizes only the keys it names; a degenerate range is a fixed value
+def test_randomize_dict_draws_only_its_keys():
     env = ContactForceEnv(randomize={"wall_position": (1.1, 1.2)}, wall_stiffness=300.0, force_noise_std=0.0)
     positions = set()
     for seed in range(5):
@@ -136,8 +137,8 @@ def test_8_randomize_dict_draws_only_its_keys():
     )
 
 
-# 9. reset options override one episode's physical parameters, validated; unknown keys refused
-def test_9_reset_options_override_the_episode():
+# reset options override one episode's physical parameters, validated; unknown keys refused
+def test_reset_options_override_the_episode():
     env = ContactForceEnv()
     _, info = env.reset(seed=0, options={"wall_stiffness": 300, "wall_position": 1.15, "force_target": 15})
     assert (info["wall_stiffness"], info["wall_position"], info["force_target"]) == (300.0, 1.15, 15.0)
@@ -154,14 +155,14 @@ def test_9_reset_options_override_the_episode():
     assert env.core.now.tobytes() == before
 
 
-# 10. dt is the control period × frame_skip and render_fps is 1/dt (test_env)
-def test_10_dt_and_render_fps():
+# dt is the control period × frame_skip and render_fps is 1/dt (test_env)
+def test_dt_and_render_fps():
     env = gym.make("ContactForce-v0", frame_skip=20, control_frequency=500.0)
     assert env.unwrapped.dt == pytest.approx(0.04) and env.metadata["render_fps"] == 25
 
 
-# 11. render size, camera and depth as in Reacher-v5
-def test_11_render_arguments():
+# render size, camera and depth as in Reacher-v5
+def test_render_arguments():
     env = ContactForceEnv(
         render_mode="rgb_array",
         width=100,
@@ -180,8 +181,8 @@ def test_11_render_arguments():
         ContactForceEnv(camera_name="side_view", camera_id=0)
 
 
-# 12. the reward is per control step, the mean over a step's control steps (test_env checks its range)
-def test_12_reward_scale_does_not_grow_with_frame_skip():
+# the reward is per control step, the mean over a step's control steps (test_env checks its range)
+def test_reward_scale_does_not_grow_with_frame_skip():
     returns = {}
     for frame_skip in (1, 100):
         env = ContactForceEnv(frame_skip=frame_skip)
@@ -196,8 +197,8 @@ def test_12_reward_scale_does_not_grow_with_frame_skip():
     assert returns[100] == pytest.approx(returns[1], rel=0.05)
 
 
-# 15. evaluate.py checks its output folder before running
-def test_15_evaluate_refuses_an_unwritable_out():
+# evaluate.py checks its output folder before running
+def test_evaluate_refuses_an_unwritable_out():
     res = subprocess.run(
         [sys.executable, "evaluate.py", "--out", "/proc/x", "--quick"],
         cwd=ROOT,
@@ -209,8 +210,8 @@ def test_15_evaluate_refuses_an_unwritable_out():
     assert res.returncode == 2 and "--out /proc/x" in res.stderr and "Traceback" not in res.stderr
 
 
-# 17. saved records carry no absolute machine paths
-def test_17_portable_policy_specs():
+# saved records carry no absolute machine paths
+def test_portable_policy_specs():
     sys.path.insert(0, str(ROOT))
     from evaluate import portable
 
@@ -219,8 +220,8 @@ def test_17_portable_policy_specs():
     assert portable({"params": {"path": "/somewhere/else/run_7"}})["params"]["path"] == "run_7"
 
 
-# 18. figures mark terminated episodes, name the sensitivity figure's policy and label fd
-def test_18_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
+# figures mark terminated episodes, name the sensitivity figure's policy and label fd
+def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
     from agents import plots
 
     figures = {}
