@@ -90,21 +90,23 @@ def main(argv=None) -> int:
         return args.policies is None or name in args.policies or configuration_of(name) in args.policies
 
     specs = baseline_specs()
-    # load only the shipped agents that will run (each load costs about 0.6 s)
-    shipped = [p for p in shipped_agent_dirs() if chosen(p.name)]
-    try:
-        specs += [learned_spec(p) for p in shipped]
-        models = [learned_spec(p) for p in args.model]
-    except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+    shipped_dirs = shipped_agent_dirs()
     if args.policies:
-        agents = {p.name for p in shipped_agent_dirs()}
+        agents = {p.name for p in shipped_dirs}
         known = {s.name for s in specs} | agents | {configuration_of(a) for a in agents}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
         specs = [s for s in specs if chosen(s.name)]
+    # the --model files first (a bad path fails before anything else loads), then only the shipped
+    # agents that will run
+    shipped = [p for p in shipped_dirs if chosen(p.name)]
+    try:
+        models = [learned_spec(p) for p in args.model]
+        specs += [learned_spec(p) for p in shipped]
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
     specs += models  # a --model always runs, beside the policies chosen
     scenarios = [
         s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios

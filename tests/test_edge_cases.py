@@ -222,7 +222,7 @@ def test_portable_policy_specs():
 
 # figures mark terminated episodes, name the sensitivity figure's policy and label fd
 def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
-    from agents import plots
+    from evaluation import plots
 
     figures = {}
     monkeypatch.setattr(plots, "_save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)

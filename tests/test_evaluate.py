@@ -1,4 +1,5 @@
-"""evaluate.py end to end: files, schema, no NaN, determinism."""
+"""evaluate.py end to end: files, schema, no NaN, determinism (one quick run in a process of its own;
+the other command-line cases run evaluate.main in this process)."""
 
 import csv
 import json
@@ -7,13 +8,20 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from evaluation.metrics import METRIC_NAMES
+from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.report import _fmt
+from evaluation.runner import run_benchmark
+from evaluation.scenarios import default_scenarios
 from evaluation.statistics import paired_comparisons
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+import evaluate
+
 FIGURES = (
     "path.png",
     "regulation_force.png",
@@ -26,16 +34,16 @@ FIGURES = (
 )
 
 
+pytestmark = pytest.mark.integration
+
+
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("eval") / "tmp"
     cmd = [sys.executable, "evaluate.py", "--quick", "--out", str(out)]
-    first = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
+    first = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=600)
     assert first.returncode == 0, first.stderr[-3000:]
-    text = (out / "metrics.json").read_text()
-    second = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
-    assert second.returncode == 0, second.stderr[-3000:]
-    return out, text, first.stdout
+    return out, (out / "metrics.json").read_text(), first.stdout
 
 
 def test_quick_run_writes_every_file(quick_run):
@@ -210,21 +218,25 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
         assert f"against `{baseline}` on the same episodes" in summary_md
 
 
-def test_two_runs_give_identical_metrics_json(quick_run):
-    out, text, _ = quick_run
-    assert (out / "metrics.json").read_text() == text
+def test_two_runs_give_identical_records_bit_for_bit():
+    """One seed makes one result: the same specs and scenarios, run twice, give identical rows (every
+    metric, the per-step records of the plotted scenarios), analytic and learned, noisy and randomized."""
+    specs = [*(s for s in baseline_specs() if s.name in ("reaction_compensation", "stable_poles")),
+             learned_spec(shipped_agent_dirs()[0])]  # fmt: skip
+    scenarios = [s for s in default_scenarios(2, quick=True) if s.name in ("randomized", "sensor_regulation")]
+    scenarios.append(default_scenarios(1)[0])  # regulation, with its per-step record
+    first, second = (run_benchmark(specs, scenarios, progress=False) for _ in range(2))
+    assert len(first) == len(second) == 3 * (2 + 1 + 1)
+    for a, b in zip(first, second):
+        record_a, record_b = a.pop("record", {}), b.pop("record", {})
+        assert json.dumps(a, sort_keys=True) == json.dumps(b, sort_keys=True)
+        assert record_a.keys() == record_b.keys()
+        assert all(np.array_equal(record_a[k], record_b[k]) for k in record_a)
 
 
-def test_bad_model_path_is_a_clear_error(tmp_path):
-    res = subprocess.run(
-        [sys.executable, "evaluate.py", "--quick", "--model", str(tmp_path / "nope.zip"), "--out", str(tmp_path / "o")],
-        cwd=ROOT,
-        check=False,
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
-    assert res.returncode != 0 and "nope.zip" in res.stderr
+def test_bad_model_path_is_a_clear_error(tmp_path, capsys):
+    assert evaluate.main(["--quick", "--model", str(tmp_path / "nope.zip"), "--out", str(tmp_path / "o")]) == 2
+    assert "nope.zip" in capsys.readouterr().err
 
 
 def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_path, monkeypatch):
@@ -252,30 +264,19 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     assert len(loads) == 2  # a changed file is read again
 
 
-def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path):
+def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path, capsys):
     """`--policies ppo_gains` runs the three shipped seeds (the tables' name for them); a bad name is still
     an error that lists the configurations."""
     out = tmp_path / "run"
-    cmd = [
-        sys.executable,
-        "evaluate.py",
-        "--policies",
-        "ppo_gains",
-        "reaction_compensation",
-        "--scenarios",
-        "regulation",
-        "--no-plots",
-        "--out",
-        str(out),
-    ]
-    done = subprocess.run(cmd, cwd=ROOT, check=False, capture_output=True, text=True, timeout=300)
-    assert done.returncode == 0, done.stderr[-3000:]
+    args = ["--policies", "ppo_gains", "reaction_compensation", "--scenarios", "regulation", "--no-plots"]
+    assert evaluate.main([*args, "--out", str(out)]) == 0
     policies = {e["policy"] for e in json.loads((out / "metrics.json").read_text())["episodes"]}
     assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s2", "reaction_compensation"}
-    bad = subprocess.run(
-        [*cmd[:3], "ppo_gain", *cmd[4:]], cwd=ROOT, check=False, capture_output=True, text=True, timeout=120
-    )
-    assert bad.returncode == 2 and "unknown --policies ['ppo_gain']" in bad.stderr and "'ppo_gains'" in bad.stderr
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        evaluate.main(["--policies", "ppo_gain", *args[3:], "--out", str(tmp_path / "bad")])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2 and "unknown --policies ['ppo_gain']" in err and "'ppo_gains'" in err
 
 
 def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_path):

@@ -2,6 +2,7 @@
 
 import json
 import pickle
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,6 +18,9 @@ from rcforce_gym.presets import PRESETS
 from training.config import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve
 from training.run import train
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+import train as train_script
+
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
     "sac": {"learning_starts": 50, "batch_size": 32, "buffer_size": 1000},
@@ -25,26 +29,37 @@ TINY = {
 }
 
 
-def _tiny(algo, out, seed=0, name=None, env_id="ContactForceGains-v0"):
+pytestmark = pytest.mark.integration
+
+
+def _tiny(algo, out, seed=0, name=None, env_id="ContactForceGains-v0", conditions="task"):
+    """A run of 150 env steps (PPO: one rollout), validated at its first step and at its end."""
     cfg = TrainConfig(
         algo=algo,
         env_id=env_id,
+        conditions=conditions,
         timesteps=150,
         seed=seed,
         n_envs=6,
         out=str(out),
         name=name,
         overrides=TINY[algo],
-        eval_freq=100,
+        eval_freq=10**6,
         validation_episodes=1,
         progress_bar=False,
     )
     return train(cfg)
 
 
+@pytest.fixture(scope="module")
+def ppo_run(tmp_path_factory):
+    """One tiny PPO run on every training condition, shared by the tests that read a run folder."""
+    return _tiny("ppo", tmp_path_factory.mktemp("ppo"), name="cmp", conditions="all")
+
+
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
-def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
-    run = _tiny(algo, tmp_path)
+def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path, ppo_run):
+    run = ppo_run if algo == "ppo" else _tiny(algo, tmp_path)
     for name in (
         "config.yml",
         "agent.json",
@@ -58,7 +73,8 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path):
     meta = json.loads((run / "agent.json").read_text())
     assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
     assert meta["samples"] >= 150 and meta["train_seconds"] > 0 and meta["git_commit"]
-    assert len(meta["conditions"]) == 6  # every evaluation condition, one env each
+    # PPO's run: every evaluation condition, one env each; the others: one task
+    assert len(meta["conditions"]) == (6 if algo == "ppo" else 1)
     config = (run / "config.yml").read_text()
     assert "n_timesteps" not in config and "timesteps: 150" in config  # no stale budget beside the real one
     agent = load_agent(run)
@@ -193,22 +209,30 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
         (["--algo", "sac", "--timesteps", "2000", "--hyperparams", "learning_starts=2000"], "no gradient step"),
     ],
 )
-def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, args, message):
+def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, args, message, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        train_script.main(["--out", str(tmp_path), "--no-progress", *args])
+    err = capsys.readouterr().err
+    assert exit_.value.code == 2, err[-2000:]
+    assert message in err and len(err.strip().splitlines()[-1]) > 0
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_script_exits_2_with_one_line_in_a_process_of_its_own(tmp_path):
     res = subprocess.run(
-        [sys.executable, "train.py", "--out", str(tmp_path), "--no-progress", *args],
+        [sys.executable, "train.py", "--out", str(tmp_path), "--no-progress", "--env-kwargs", "wall_stiffness=-1"],
         cwd=ROOT,
         check=False,
         capture_output=True,
         text=True,
         timeout=120,
     )
-    assert res.returncode == 2, res.stderr[-2000:]
-    assert message in res.stderr and "Traceback" not in res.stderr
+    assert res.returncode == 2 and "wall_stiffness" in res.stderr and "Traceback" not in res.stderr
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_bare_sb3_zip_warns_that_its_env_arguments_are_unknown(tmp_path):
-    run = _tiny("ppo", tmp_path, name="bare")
+def test_a_bare_sb3_zip_warns_that_its_env_arguments_are_unknown(tmp_path, ppo_run):
+    run = ppo_run
     bare = tmp_path / "bare.zip"
     bare.write_bytes((run / "model.zip").read_bytes())
     with pytest.warns(UserWarning, match="frame_skip"):
@@ -217,14 +241,15 @@ def test_a_bare_sb3_zip_warns_that_its_env_arguments_are_unknown(tmp_path):
     assert load_agent(bare, env_kwargs={"action_mode": "gains", "frame_skip": 10}).env_kwargs()["frame_skip"] == 10
 
 
-def test_loader_errors_name_the_file(tmp_path):
+def test_loader_errors_name_the_file(tmp_path, ppo_run):
     with pytest.raises(FileNotFoundError, match="missing.zip"):
         load_agent(tmp_path / "missing.zip")
     bad = tmp_path / "bad.zip"
     bad.write_bytes(b"not a zip")
     with pytest.raises(ValueError, match="bad.zip"):
         load_agent(bad)
-    run = _tiny("sac", tmp_path, name="r")
+    run = tmp_path / "r"
+    shutil.copytree(ppo_run, run)
     (run / "best_vecnormalize.pkl").write_bytes(b"garbage")
     with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
         load_agent(run)
@@ -233,10 +258,11 @@ def test_loader_errors_name_the_file(tmp_path):
         load_agent(run)
 
 
-def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys):
+def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys, ppo_run):
     from training.run import compare_with_baselines
 
-    run = _tiny("ppo", tmp_path, name="cmp")
+    run = tmp_path / "cmp"
+    shutil.copytree(ppo_run, run)
     summary = compare_with_baselines(run, episodes=1)
     out = capsys.readouterr().out
     for header in ("RMS force error (N)", "|ef| at tc+1 s (N)", "RMS tangential (m)", "peak torque (N m)"):
@@ -252,7 +278,7 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
 
 def test_the_time_budget_holds_the_final_validation_too(tmp_path):
     """train_seconds, which counts every validation, the final one included, stays within the budget."""
-    budget = 15.0
+    budget = 8.0
     cfg = TrainConfig(
         algo="ppo",
         env_id="ContactForceGains-v0",
@@ -310,7 +336,8 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
         n_envs=6,
         out=str(tmp_path),
         overrides={**TINY["ppo"], "frame_stack": 3},
-        eval_freq=100,
+        conditions="task",
+        eval_freq=10**6,
         validation_episodes=1,
         progress_bar=False,
     )
