@@ -1,16 +1,20 @@
 """Evaluate every policy, analytic and learned, on the same scenarios, seeds and metrics.
 
     python evaluate.py                      # all baselines + shipped agents, all scenarios
-    python evaluate.py --quick --out tmp    # a 30-second version
-    python evaluate.py --model runs/sac_gains_regulation_rand_s0 --scenarios randomized
+    python evaluate.py --quick --out tmp    # a smoke run
+    python evaluate.py --model runs/ppo_gains_all_s0 --scenarios randomized
 
-Writes to --out: metrics.json (config, versions, one record per policy, scenario and episode,
-aggregates, the paper's claims), metrics.csv and the PNG figures; prints the table and claims.
+Every argument is checked before anything loads.  The results are written into a fresh folder
+that replaces --out at the end (so no figure of an older run survives beside new metrics):
+metrics.json (config, versions, one record per policy, scenario and episode, aggregates, the
+paper's claims), metrics.csv, summary.md and the PNG figures; the tables and claims are printed.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
+import shutil
 import sys
 from dataclasses import asdict
 from pathlib import Path
@@ -18,22 +22,12 @@ from pathlib import Path
 from evaluation.plots import plot_all
 from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.provenance import git_commit, package_versions
-from evaluation.report import print_report, summary, write_outputs
+from evaluation.report import RESULT_FILES, print_report, summary, writable, write_outputs
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import GROUPS, default_scenarios
 from evaluation.statistics import configuration_of
 
-
-def writable_folder(path: Path) -> str | None:
-    """Why the results cannot go to ``path`` (a folder made if missing), or None if they can."""
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-        probe = path / ".write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as err:
-        return f"cannot write there ({err.strerror or err})"
-    return None
+ROOT = Path(__file__).resolve().parent
 
 
 def portable(spec: dict) -> dict:
@@ -43,32 +37,36 @@ def portable(spec: dict) -> dict:
     if "path" in params:
         path = Path(params["path"]).resolve()
         try:
-            params["path"] = str(path.relative_to(Path(__file__).resolve().parent))
+            params["path"] = str(path.relative_to(ROOT))
         except ValueError:
             params["path"] = path.name
     return {**spec, "params": params}
 
 
+def replaceable(out: Path) -> str | None:
+    """Why ``out`` cannot be replaced by a new run's folder, or None: it must be missing, empty or an
+    earlier run's folder (it holds metrics.json), and its parent writable."""
+    if out.exists():
+        if not out.is_dir():
+            return "it is a file"
+        if any(out.iterdir()) and not (out / "metrics.json").exists():
+            return "it holds files that are not an evaluate.py run; choose a new or empty folder"
+    return writable(out.parent if out.exists() else out)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
-    ap.add_argument(
-        "--policies",
-        nargs="*",
-        default=None,
-        help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
-        "(default: every baseline and every shipped agent)",
-    )
+    ap.add_argument("--policies", nargs="*", default=None,
+                    help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
+                    "(default: every baseline and every shipped agent)")  # fmt: skip
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
-    ap.add_argument(
-        "--model",
-        action="append",
-        default=[],
-        metavar="PATH",
-        help="an SB3 model (.zip, VecNormalize stats beside it) or a train.py run folder; repeatable",
-    )
-    ap.add_argument("--out", default="results", help="output folder (default: results)")
-    ap.add_argument("--quick", action="store_true", help="4 randomized episodes, 4 sensitivity cases")
+    ap.add_argument("--model", action="append", default=[], metavar="PATH",
+                    help="an agent folder (train.py's run folder), or an SB3 zip with --trust-pickle; repeatable")  # fmt: skip
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="open --model SB3 zips with SB3's loader, which unpickles them: only for files you trust")  # fmt: skip
+    ap.add_argument("--out", default="results", help="output folder, replaced at the end (default: results)")
+    ap.add_argument("--quick", action="store_true", help="a smoke run: 4 randomized episodes, 4 sensitivity cases")
     ap.add_argument(
         "--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)"
     )
@@ -79,11 +77,13 @@ def main(argv=None) -> int:
     if args.nthread is not None and args.nthread < 1:
         ap.error(f"--nthread must be >= 1, got {args.nthread}")
     out = Path(args.out)
-    problem = writable_folder(out)
+    problem = replaceable(out)
     if problem:
         ap.error(f"--out {args.out}: {problem}")
-
-    episodes = 4 if args.quick else args.episodes
+    for model in args.model:
+        if not Path(model).exists():
+            print(f"error: --model {model} does not exist", file=sys.stderr)
+            return 2
 
     def chosen(name: str) -> bool:
         """Whether --policies asks for this policy, by its name or its configuration's (all its seeds)."""
@@ -98,19 +98,17 @@ def main(argv=None) -> int:
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
         specs = [s for s in specs if chosen(s.name)]
-    # the --model files first (a bad path fails before anything else loads), then only the shipped
-    # agents that will run
+    # the --model files first (a bad one fails before anything else loads), then the shipped agents that run
     shipped = [p for p in shipped_dirs if chosen(p.name)]
     try:
-        models = [learned_spec(p) for p in args.model]
+        models = [learned_spec(p, trust_pickle=args.trust_pickle) for p in args.model]
         specs += [learned_spec(p) for p in shipped]
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
     specs += models  # a --model always runs, beside the policies chosen
-    scenarios = [
-        s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios
-    ]
+    episodes = 4 if args.quick else args.episodes
+    scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
 
     rows = run_benchmark(specs, scenarios, nthread=args.nthread)
     config = {
@@ -123,14 +121,20 @@ def main(argv=None) -> int:
         "versions": package_versions(),
     }
     doc = summary(rows, config)
-    write_outputs(doc, out)
+    work = out.parent / f".{out.name}.partial-{os.getpid()}"
+    write_outputs(doc, work)
     run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
-    figures = [] if args.no_plots else plot_all(rows, out, run_dirs, doc["paired_comparisons"])
+    figures = [] if args.no_plots else plot_all(rows, work, run_dirs, doc["paired_comparisons"])
+    if out.exists():  # an earlier run's folder (replaceable checked it): replaced whole
+        old = out.parent / f".{out.name}.replaced-{os.getpid()}"
+        out.rename(old)
+        work.rename(out)
+        shutil.rmtree(old)
+    else:
+        work.rename(out)
     print_report(doc)
-    print(
-        f"wrote {out / 'metrics.json'}, {out / 'metrics.csv'}, {out / 'summary.md'}"
-        + "".join(f", {f}" for f in figures)
-    )
+    written = [out / name for name in RESULT_FILES] + [out / f.name for f in figures]
+    print("wrote " + ", ".join(str(p) for p in written))
     return 0
 
 

@@ -9,24 +9,23 @@ agents/hyperparams/{algo}_{preset name}.yml (rl-baselines3-zoo layout, keyed by 
 with --hyperparams key=value ..., --env-kwargs key=value ... and, for one training condition,
 --condition-env-kwargs condition:key=value ...; values are parsed as YAML.
 Every argument is checked before anything is written; an invalid one exits with status 2 and a
-one-line message.  The run folder (--out/NAME) keeps the resolved config, the command, the git
-commit, seed, package versions, the training curve, the final and best models with their
-VecNormalize statistics, and the agent evaluated beside the analytic baselines.
+one-line message.  The run folder (--out/NAME, never overwritten without --force, written under a
+hidden name and renamed when complete) keeps the resolved config, the command, the git commit,
+seed, package versions, the training curve, the agent in the data format (agents.learned: the
+best and the final weights, the observation statistics) with SB3 zips beside it, and the agent
+evaluated beside the analytic baselines.
 """
 
 from __future__ import annotations
 
 import argparse
-import inspect
-import numbers
+import math
 
 import yaml
 
-from agents.learned import algorithm_class
-from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
-from training.config import CONDITIONS, NON_ALGO_KEYS, TrainConfig, check_initial_action, part_kwargs, resolve
-from training.run import command_line, compare_with_baselines, train
+from training.config import CONDITIONS, TrainConfig, check_run
+from training.run import command_line, run_folder, train
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -54,44 +53,12 @@ def _condition_pairs(ap: argparse.ArgumentParser, items) -> dict:
 
 
 def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
-    """Everything train() would fail on later, as argparse errors (exit 2), before a file is written."""
+    """Everything train() would fail on later, as argparse errors (exit 2, one line), before a file is written."""
     try:
-        conf = resolve(cfg)
+        conf = check_run(cfg)
+        run_folder(cfg, conf["name"])
     except (ValueError, FileNotFoundError) as err:
         ap.error(str(err))
-    algo = algorithm_class(cfg.algo)
-    accepted = set(inspect.signature(algo.__init__).parameters)
-    defaults = resolve(TrainConfig(algo=cfg.algo, env_id=cfg.env_id))["hyperparams"]
-    for key, value in cfg.overrides.items():
-        if key in NON_ALGO_KEYS:  # train.py's own (policy, normalize, frame_stack, ...): resolve checked them
-            continue
-        if key not in accepted:
-            ap.error(
-                f"--hyperparams {key}: not an argument of {algo.__name__} nor of train.py "
-                f"(valid: {', '.join(sorted((accepted - {'self', 'env'}) | set(NON_ALGO_KEYS)))})"
-            )
-        if isinstance(defaults.get(key), numbers.Real) and not isinstance(value, numbers.Real):
-            ap.error(f"--hyperparams {key} must be a number like the YAML's {defaults[key]!r}, got {value!r}")
-    for condition in conf["conditions"]:
-        try:
-            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
-        except (TypeError, ValueError) as err:
-            ap.error(f"--env-kwargs: {err}")
-    initial = conf["hyperparams"].get("initial_action")
-    if initial is not None:
-        n = make_config(**conf["env_kwargs"]).n_actions
-        if cfg.algo != "ppo":
-            ap.error(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not --algo {cfg.algo}")
-        try:
-            check_initial_action(initial, n)
-        except ValueError as err:
-            ap.error(f"{err} (--env {cfg.env_id})")
-    starts = conf["hyperparams"].get("learning_starts")
-    if starts is not None and conf["timesteps"] <= starts:
-        ap.error(
-            f"--timesteps {conf['timesteps']} <= learning_starts {starts}: {algo.__name__} would take no gradient "
-            "step; lower it with --hyperparams learning_starts=N"
-        )
 
 
 def main(argv=None):
@@ -139,6 +106,7 @@ def main(argv=None):
         help="episodes of the final comparison with the baselines, 0 to skip (default: 10)",
     )
     ap.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    ap.add_argument("--force", action="store_true", help="replace a finished run of the same --name")
     args = ap.parse_args(argv)
     for flag, value, low in (
         ("--timesteps", args.timesteps, 1),
@@ -149,8 +117,8 @@ def main(argv=None):
     ):
         if value is not None and value < low:
             ap.error(f"{flag} must be >= {low}, got {value}")
-    if args.time_budget < 0:
-        ap.error(f"--time-budget must be >= 0 s, got {args.time_budget}")
+    if not (math.isfinite(args.time_budget) and args.time_budget >= 0):
+        ap.error(f"--time-budget must be a finite number of seconds >= 0 (0: none), got {args.time_budget}")
     cfg = TrainConfig(
         algo=args.algo,
         env_id=args.env,
@@ -171,12 +139,11 @@ def main(argv=None):
         final_eval_episodes=args.final_eval_episodes,
         progress_bar=not args.no_progress,
         command=command_line() if argv is None else " ".join(["python", "train.py", *argv]),
+        force=args.force,
     )
     _check(ap, cfg)
     run = train(cfg)
     print(f"run folder: {run}")
-    if args.final_eval_episodes > 0:
-        compare_with_baselines(run, episodes=args.final_eval_episodes, seed=args.seed)
 
 
 if __name__ == "__main__":

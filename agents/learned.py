@@ -1,26 +1,54 @@
-"""Learned agents: a saved SB3 model, its VecNormalize statistics and its frame stack as a
-common-interface policy."""
+"""Learned agents as data: loaded without unpickling, run without torch.
+
+An agent folder holds only data:
+
+- ``agent.json``: the format, the algorithm, the actor's architecture, the env id and interface,
+  the frame stack and the provenance (command, commit, seed, samples, training time, versions);
+  checked against :data:`SCHEMA` when it is read;
+- ``policy.safetensors``: the deterministic actor's weights (float32), read with safetensors' numpy
+  API;
+- ``normalization.json``: the observation statistics of SB3's ``VecNormalize`` (mean, var, count,
+  clip, epsilon), if the agent trained with them;
+- ``model.zip``: the same weights as an SB3 zip, for SB3 users; this loader never opens it unless told
+  to (:func:`load_agent`'s ``trust_pickle``, or weights only from a given architecture).
+
+:class:`LearnedPolicy` is the actor's forward pass in numpy (PPO's Gaussian mean clipped to the
+action box, SAC's squashed mean, TD3's actor) behind the normalization and the frame stack.  A
+folder that a run left incomplete (``INCOMPLETE`` beside its files) is refused.
+"""
 
 from __future__ import annotations
 
 import json
-import pickle
+import math
+import numbers
 import warnings
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+from safetensors import SafetensorError
+from safetensors.numpy import load_file, save_file
 
+from rcforce_gym.config import make_config
 from rcforce_gym.presets import DEFAULT_ID, preset
 
 from .base import Policy
 
 ALGORITHMS = ("sac", "td3", "ppo")
-#: files of a run folder (see ``agents.training``)
-MODEL_FILE, BEST_MODEL_FILE = "model.zip", "best_model.zip"
-STATS_FILE, BEST_STATS_FILE = "vecnormalize.pkl", "best_vecnormalize.pkl"
+FORMAT = "rcforce_gym.agent/1"
 AGENT_FILE = "agent.json"
+WEIGHTS_FILE, STATS_FILE, SB3_FILE = "policy.safetensors", "normalization.json", "model.zip"
+#: a run's last weights, beside the best checkpoint that the folder ships as its policy
+FINAL_WEIGHTS_FILE, FINAL_STATS_FILE, FINAL_SB3_FILE = "final_policy.safetensors", "final_normalization.json", "final_model.zip"  # fmt: skip
+#: written first into a run folder and removed last: a folder that has it was never finished
+INCOMPLETE_FILE = "INCOMPLETE"
+ACTIVATIONS = {"tanh": np.tanh, "relu": lambda x: np.maximum(x, 0.0)}
+#: how the actor's last layer becomes an action in [−1, 1]: clipped (PPO's Gaussian mean), or
+#: squashed by tanh (SAC's mean, TD3's actor) and mapped back onto the box as SB3 does
+OUTPUTS = ("clip", "tanh")
 
 
 def check_frame_stack(frame_stack) -> int:
@@ -30,47 +58,154 @@ def check_frame_stack(frame_stack) -> int:
     return int(frame_stack)
 
 
-def algorithm_class(name: str):
-    """The SB3 class of ``name`` ("sac", "td3" or "ppo")."""
-    import stable_baselines3 as sb3
+@dataclass(frozen=True)
+class Architecture:
+    """The deterministic actor: an MLP from the (stacked, normalized) observation to the action.
 
-    classes = {"sac": sb3.SAC, "td3": sb3.TD3, "ppo": sb3.PPO}
-    if name not in classes:
-        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {name!r}")
-    return classes[name]
+    Attributes:
+        obs_dim: inputs (the observation's length times the frame stack).
+        act_dim: outputs.
+        net_arch: hidden widths.
+        activation: "tanh" (PPO's default) or "relu" (SAC's, TD3's).
+        output: "clip" or "tanh" (:data:`OUTPUTS`).
+    """
+
+    obs_dim: int
+    act_dim: int
+    net_arch: tuple[int, ...]
+    activation: str
+    output: str
+
+    def __post_init__(self):
+        for name in ("obs_dim", "act_dim"):
+            if not _positive_int(getattr(self, name)):
+                raise ValueError(f"architecture {name} must be a positive integer, got {getattr(self, name)!r}")
+        if not all(_positive_int(w) for w in self.net_arch):
+            raise ValueError(f"architecture net_arch must be positive integers, got {list(self.net_arch)!r}")
+        if self.activation not in ACTIVATIONS or self.output not in OUTPUTS:
+            raise ValueError(f"architecture activation must be one of {list(ACTIVATIONS)} and output one of "
+                             f"{list(OUTPUTS)}, got {self.activation!r}, {self.output!r}")  # fmt: skip
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Architecture:
+        return cls(data["obs_dim"], data["act_dim"], tuple(data["net_arch"]), data["activation"], data["output"])
+
+    def to_json(self) -> dict[str, Any]:
+        return {"obs_dim": self.obs_dim, "act_dim": self.act_dim, "net_arch": list(self.net_arch),
+                "activation": self.activation, "output": self.output}  # fmt: skip
+
+    def layer_shapes(self) -> list[tuple[int, int]]:
+        """(out, in) of each linear layer, the last one the action's."""
+        widths = [self.obs_dim, *self.net_arch, self.act_dim]
+        return list(zip(widths[1:], widths[:-1]))
+
+
+def _positive_int(v) -> bool:
+    return isinstance(v, numbers.Integral) and not isinstance(v, bool) and v > 0
+
+
+@dataclass(frozen=True)
+class ObservationNormalizer:
+    """SB3's ``VecNormalize`` observation transform with frozen statistics:
+    clip((obs − mean) / √(var + ε), −clip, clip), in float64 as SB3 computes it."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    count: float
+    clip: float
+    epsilon: float
+
+    def normalize(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any], where: str) -> ObservationNormalizer:
+        try:
+            mean, var = np.array(data["mean"], dtype=np.float64), np.array(data["var"], dtype=np.float64)
+            count, clip, eps = float(data["count"]), float(data["clip"]), float(data["epsilon"])
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(
+                f"{where}: observation statistics need mean, var, count, clip and epsilon ({err})"
+            ) from None
+        if mean.ndim != 1 or mean.shape != var.shape or not (np.isfinite(mean).all() and np.isfinite(var).all()):
+            raise ValueError(f"{where}: mean and var must be finite vectors of one length")
+        if (var < 0).any() or not (clip > 0 and eps >= 0 and math.isfinite(clip)):
+            raise ValueError(f"{where}: var must be >= 0, clip > 0 and epsilon >= 0")
+        return cls(mean, var, count, clip, eps)
+
+    def to_json(self) -> dict[str, Any]:
+        return {"mean": self.mean.tolist(), "var": self.var.tolist(), "count": self.count, "clip": self.clip,
+                "epsilon": self.epsilon}  # fmt: skip
+
+
+class MlpActor:
+    """The forward pass of :class:`Architecture` with its weights (float32, as trained)."""
+
+    def __init__(self, architecture: Architecture, weights: dict[str, np.ndarray], where: str = "weights"):
+        self.architecture = architecture
+        self.layers = []
+        for k, (n_out, n_in) in enumerate(architecture.layer_shapes()):
+            w, b = weights.get(f"layer{k}.weight"), weights.get(f"layer{k}.bias")
+            if w is None or b is None or w.shape != (n_out, n_in) or b.shape != (n_out,):
+                got = None if w is None or b is None else (w.shape, b.shape)
+                raise ValueError(f"{where}: layer {k} must be a ({n_out}, {n_in}) weight and a ({n_out},) bias "
+                                 f"for the recorded architecture, got {got}")  # fmt: skip
+            if not (np.isfinite(w).all() and np.isfinite(b).all()):
+                raise ValueError(f"{where}: layer {k} holds non-finite weights")
+            self.layers.append((np.ascontiguousarray(w.T, dtype=np.float32), b.astype(np.float32)))
+        extra = sorted(set(weights) - {f"layer{k}.{p}" for k in range(len(self.layers)) for p in ("weight", "bias")})
+        if extra:
+            raise ValueError(f"{where}: tensors {extra} are not part of the recorded architecture")
+        self._activation = ACTIVATIONS[architecture.activation]
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """Actions in [−1, 1] (N, act_dim) for float32 observations (N, obs_dim)."""
+        h = obs
+        for w, b in self.layers[:-1]:
+            h = self._activation(h @ w + b)
+        w, b = self.layers[-1]
+        out = h @ w + b
+        if self.architecture.output == "tanh":  # squashed, then SB3's unscale_action onto [-1, 1]
+            return -1.0 + 0.5 * (np.tanh(out) + 1.0) * 2.0
+        return np.clip(out, -1.0, 1.0)
+
+    def weights(self) -> dict[str, np.ndarray]:
+        return {name: arr for k, (w, b) in enumerate(self.layers) for name, arr in
+                ((f"layer{k}.weight", np.ascontiguousarray(w.T)), (f"layer{k}.bias", b))}  # fmt: skip
 
 
 class LearnedPolicy(Policy):
-    """An SB3 model with the observation normalisation it was trained with.
+    """A trained actor with the observation normalization and frame stack it was trained with.
 
     Args:
-        model: a loaded SB3 model.
-        obs_normalizer: a ``VecNormalize`` (its statistics only are used) or None.
+        actor: the deterministic actor (:class:`MlpActor`).
+        normalizer: the observation statistics, or None.
         env_kwargs: the interface arguments the agent acts in (action mode, frame skip, ...).
         name: label in tables and plots.
-        frame_stack: observations the model sees at once (SB3's ``VecFrameStack`` over the
+        frame_stack: observations the actor sees at once (SB3's ``VecFrameStack`` over the
             normalized observation, oldest first, zeros before the episode's first); 1 for none.
             The history travels in ``predict``'s ``state``: pass back the state it returns, and
             ``episode_start`` True where an episode begins (a ``state`` of None starts every row).
         env_id: the registered id of its interface (``env_kwargs`` adds to that id's arguments).
+        algo: the algorithm that trained it ("ppo", "sac", "td3").
     """
 
-    def __init__(
-        self,
-        model,
-        obs_normalizer=None,
-        env_kwargs: dict[str, Any] | None = None,
-        name: str = "learned",
-        frame_stack: int = 1,
-        env_id: str = DEFAULT_ID,
-    ):
-        self.model = model
+    def __init__(self, actor: MlpActor, normalizer: ObservationNormalizer | None = None,
+                 env_kwargs: dict[str, Any] | None = None, name: str = "learned", frame_stack: int = 1,
+                 env_id: str = DEFAULT_ID, algo: str = "ppo"):  # fmt: skip
+        self.actor = actor
+        self.normalizer = normalizer
         self.env_id = preset(env_id).id
-        self.obs_normalizer = obs_normalizer
         self._env_kwargs = dict(env_kwargs or {})
         self.action_mode = self._env_kwargs.get("action_mode", "residual")
         self.name = name
         self.frame_stack = check_frame_stack(frame_stack)
+        self.algo = algo
+
+    def relabelled(self, name: str) -> LearnedPolicy:
+        """The same agent under another label (one actor, no copy)."""
+        return LearnedPolicy(self.actor, self.normalizer, self._env_kwargs, name, self.frame_stack, self.env_id,
+                             self.algo)  # fmt: skip
 
     def _stack(self, obs: np.ndarray, state, episode_start) -> np.ndarray:
         """The stacked observations (as ``VecFrameStack`` builds them) of one or a batch of envs."""
@@ -87,146 +222,198 @@ class LearnedPolicy(Policy):
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         obs = np.asarray(observation, dtype=np.float32)
-        if self.obs_normalizer is not None and self.obs_normalizer.norm_obs:
-            obs = self.obs_normalizer.normalize_obs(obs).astype(np.float32)
+        if self.normalizer is not None:
+            obs = self.normalizer.normalize(obs).astype(np.float32)
         if self.frame_stack > 1:
             stack = self._stack(obs, state, episode_start)
-            actions, _ = self._predict(stack, None, None, deterministic)
+            actions = self.actor(stack)
             return (actions if obs.ndim == 2 else actions[0]), stack
-        return self._predict(obs, state, episode_start, deterministic)
-
-    def _predict(self, obs, state, episode_start, deterministic):
-        policy = self.model.policy
-        if not (deterministic and obs.ndim == 2 and obs.shape[1:] == policy.observation_space.shape):
-            return self.model.predict(obs, state=state, episode_start=episode_start, deterministic=deterministic)
-        # a batch, deterministic: SB3's predict without its per-call checks and mode switch, and for
-        # a Gaussian actor-critic (PPO, A2C) the mean without building the distribution object
-        # (together about 3/4 of SB3's time on this small network); the same arithmetic, tests hold
-        # them equal
-        import torch
-        from stable_baselines3.common.distributions import DiagGaussianDistribution
-        from stable_baselines3.common.policies import ActorCriticPolicy, BaseModel
-
-        if policy.training:
-            policy.set_training_mode(False)
-        with torch.no_grad():
-            x = torch.from_numpy(obs)
-            if isinstance(policy, ActorCriticPolicy) and isinstance(policy.action_dist, DiagGaussianDistribution):
-                features = BaseModel.extract_features(policy, x, policy.pi_features_extractor)
-                actions = policy.action_net(policy.mlp_extractor.forward_actor(features)).numpy()
-            else:
-                actions = policy._predict(x, deterministic=True).numpy()
-        space = policy.action_space
-        actions = policy.unscale_action(actions) if policy.squash_output else np.clip(actions, space.low, space.high)
-        return actions, state
+        actions = self.actor(obs.reshape(-1, obs.shape[-1]))
+        return (actions if obs.ndim == 2 else actions[0]), state
 
     def env_kwargs(self) -> dict[str, Any]:
         return dict(self._env_kwargs)
 
 
-def _load_stats(path: Path):
+# --- the folder ---------------------------------------------------------------------------------
+#: agent.json's required fields and their JSON types (provenance fields beside them are free)
+SCHEMA: dict[str, tuple[type, ...]] = {
+    "format": (str,),
+    "name": (str,),
+    "algo": (str,),
+    "env_id": (str,),
+    "env_kwargs": (dict,),
+    "frame_stack": (int,),
+    "policy": (dict,),
+}
+POLICY_SCHEMA: dict[str, tuple[type, ...]] = {
+    "architecture": (dict,),
+    "weights": (str,),
+    "normalization": (str, type(None)),
+}
+
+
+def _check_fields(data: Any, schema: dict[str, tuple[type, ...]], where: str) -> None:
+    if not isinstance(data, dict):
+        raise ValueError(f"{where} must hold a JSON object, got {type(data).__name__}")
+    for key, types in schema.items():
+        if key not in data:
+            raise ValueError(f"{where} lacks {key!r} (format {FORMAT}: {', '.join(schema)})")
+        if not isinstance(data[key], types) or (int in types and isinstance(data[key], bool)):
+            raise ValueError(f"{where}: {key!r} must be {' or '.join(t.__name__ for t in types)}, got {data[key]!r}")
+
+
+def read_agent_json(folder: Path) -> dict[str, Any]:
+    """agent.json of ``folder``, checked against :data:`SCHEMA` and its env id, or ValueError naming the problem."""
+    path = folder / AGENT_FILE
     try:
-        with open(path, "rb") as fh:
-            stats = pickle.load(fh)
-    except (pickle.UnpicklingError, EOFError, AttributeError, ValueError, TypeError) as err:
+        meta = json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"agent file {path} is not valid JSON: {err}") from None
+    _check_fields(meta, SCHEMA, str(path))
+    if meta["format"] != FORMAT:
+        raise ValueError(f"{path}: format {meta['format']!r} is not {FORMAT!r}")
+    if meta["algo"] not in ALGORITHMS:
+        raise ValueError(f"{path}: algo must be one of {ALGORITHMS}, got {meta['algo']!r}")
+    for key in ("policy", *(["final_policy"] if "final_policy" in meta else [])):
+        _check_fields(meta[key], POLICY_SCHEMA, f"{path} {key}")
+    preset(meta["env_id"])  # a registered id
+    check_frame_stack(meta["frame_stack"])
+    return meta
+
+
+def _inside(folder: Path, name: str, where: str) -> Path:
+    """``folder / name`` for a plain file name (no path leaves the agent's folder)."""
+    if Path(name).name != name or name in ("", ".", ".."):
+        raise ValueError(f"{where}: {name!r} must be a file name inside the agent's folder")
+    return folder / name
+
+
+def check_interface(architecture: Architecture, env_id: str, env_kwargs: dict[str, Any], frame_stack: int,
+                    where: str) -> dict[str, Any]:  # fmt: skip
+    """The agent's env arguments (its id's interface and its own), valid and matching the actor's
+    input and output sizes, or ValueError naming the mismatch."""
+    kwargs = {**preset(env_id).interface(), **env_kwargs}
+    try:
+        config = make_config(**kwargs)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: its env arguments are not valid for {env_id}: {err}") from None
+    n_obs = 25 + 3 * config.observe_loop
+    if architecture.obs_dim != n_obs * frame_stack or architecture.act_dim != config.n_actions:
         raise ValueError(
-            f"VecNormalize statistics file {path} is corrupt or not a VecNormalize pickle: {err}"
-        ) from None
-    if not hasattr(stats, "normalize_obs"):
-        raise ValueError(f"{path} does not hold VecNormalize statistics (got {type(stats).__name__})")
-    return stats
+            f"{where}: the actor takes {architecture.obs_dim} inputs and gives {architecture.act_dim} actions, but "
+            f"{env_id} with {env_kwargs} observes {n_obs} entries (x{frame_stack} stacked) and takes "
+            f"{config.n_actions} actions ({config.action_mode} mode)"
+        )
+    return kwargs
 
 
-def load_agent(
-    path: str | Path,
-    algo: str | None = None,
-    name: str | None = None,
-    best: bool = True,
-    env_kwargs: dict[str, Any] | None = None,
-) -> LearnedPolicy:
-    """Load a trained agent as a policy.
+def load_agent(path: str | Path, name: str | None = None, best: bool = True, env_kwargs: dict[str, Any] | None = None,
+               trust_pickle: bool = False, architecture: Architecture | None = None,
+               algo: str | None = None) -> LearnedPolicy:  # fmt: skip
+    """Load a trained agent as a policy, from data only.
 
     Args:
-        path: a run folder of ``train.py`` (holding agent.json, model.zip or best_model.zip and the
-            VecNormalize statistics) or a model ``.zip`` (any SB3 model; statistics are taken from
-            ``vecnormalize.pkl`` beside it, if there).
-        algo: "sac", "td3" or "ppo"; read from agent.json when omitted, else each is tried.
-        name: label; defaults to agent.json's name or the folder name.
-        best: in a run folder, prefer the best validation checkpoint (with its statistics).
-        env_kwargs: the env arguments the agent acts in (action mode, frame skip, action options);
-            taken from agent.json when omitted.  Without either, a warning says that the defaults
-            are assumed (an SB3 zip does not record its env's frame skip).
+        path: an agent folder (:data:`FORMAT`: ``train.py``'s run folders and ``agents/trained/*``), or
+            an SB3 ``.zip``.
+        name: label; defaults to agent.json's name or the folder's.
+        best: in a run folder, the best validation checkpoint (the folder's ``policy``); False: the
+            final weights (``final_policy``).
+        env_kwargs: for a zip, the env arguments the agent acts in (its action mode, frame skip, ...).
+        trust_pickle: open an SB3 zip with SB3's own loader, which unpickles (runs) whatever the zip
+            carries: only for a zip from a source you trust.
+        architecture: for a zip without ``trust_pickle``: the actor's architecture, so that only its
+            weights are read (SB3's ``set_parameters``, ``torch.load(weights_only=True)``).
+        algo: for a zip, its algorithm ("ppo", "sac", "td3"); with ``trust_pickle`` each is tried.
 
     Raises:
         FileNotFoundError: naming the missing file.
-        ValueError: naming a corrupt file.
+        ValueError: naming a corrupt, incomplete, mismatched or untrusted file, and what to do.
     """
     path = Path(path)
-    folder = path if path.is_dir() else path.parent
-    meta = _read_meta(folder)
     if path.is_dir():
-        candidates = [(BEST_MODEL_FILE, BEST_STATS_FILE)] if best else []
-        candidates.append((MODEL_FILE, STATS_FILE))
-        for model_name, stats_name in candidates:
-            if (folder / model_name).exists():
-                model_file, stats_file = folder / model_name, folder / stats_name
-                if not stats_file.exists():
-                    stats_file = folder / STATS_FILE
-                break
-        else:
-            raise FileNotFoundError(f"no {MODEL_FILE} or {BEST_MODEL_FILE} in {folder}; train one with train.py --out")
-    else:
-        if not path.exists():
-            raise FileNotFoundError(f"model file {path} does not exist")
-        model_file, stats_file = path, folder / STATS_FILE
-    if not zipfile.is_zipfile(model_file):
-        raise ValueError(f"model file {model_file} is corrupt or not an SB3 .zip archive")
-    algos = [algo or meta.get("algo")] if (algo or meta.get("algo")) else list(ALGORITHMS)
-    model, errors = None, []
-    for a in algos:
-        try:
-            model = algorithm_class(a).load(model_file, device="cpu")
-            break
-        except Exception as err:  # noqa: BLE001 - report every failed try below
-            errors.append(f"{a}: {err}")
-    if model is None:
-        raise ValueError(f"could not load model file {model_file} ({'; '.join(errors)})")
-    stats = _load_stats(stats_file) if stats_file.exists() else None
-    env_id = meta.get("env_id", DEFAULT_ID)
+        return _load_folder(path, name, best)
+    if not path.exists():
+        raise FileNotFoundError(f"model file {path} does not exist")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"model file {path} is corrupt or not an SB3 .zip archive")
+    if not (trust_pickle or architecture is not None):
+        raise ValueError(
+            f"{path} is an SB3 zip: SB3 unpickles its contents, which can run any code the file carries, so it is not "
+            "opened by default. Convert it (train.py writes the data format beside its zip), give its architecture "
+            "to load the weights only (architecture=Architecture(...)), or, for a file you trust, pass "
+            "trust_pickle=True (evaluate.py --trust-pickle)"
+        )
+    from . import sb3_models  # torch and SB3: only to open an SB3 zip
+
     if env_kwargs is None:
-        env_kwargs = meta.get("env_kwargs")
-    if env_kwargs is not None:
-        env_kwargs = {**preset(env_id).interface(), **env_kwargs}
-    else:
-        env_kwargs = {"action_mode": _guess_mode(model)}
+        env_kwargs = {"action_mode": "residual"}
         warnings.warn(
-            f"no agent.json beside {model_file}: its env arguments are unknown, so {env_kwargs} with every other "
-            "argument at its default (frame_skip 1) is assumed; pass env_kwargs (the training run's frame_skip and "
-            "action options) or keep the run folder's agent.json",
+            f"{path}: an SB3 zip does not record its env arguments, so {env_kwargs} with every other argument at its "
+            "default (frame_skip 1) is assumed; pass env_kwargs (the training run's frame_skip and action options)",
             UserWarning,
             stacklevel=2,
         )
-    return LearnedPolicy(
-        model,
-        stats,
-        env_kwargs,
-        name=name or meta.get("name") or folder.name,
-        frame_stack=meta.get("frame_stack", 1),
-        env_id=env_id,
-    )
+    return sb3_models.policy_from_zip(path, name or path.stem, env_kwargs, trust_pickle, architecture, algo)
 
 
-def _read_meta(folder: Path) -> dict[str, Any]:
-    """agent.json of a run folder, or {} where there is none."""
-    meta_file = folder / AGENT_FILE
-    if not meta_file.exists():
-        return {}
+def _load_folder(folder: Path, name: str | None, best: bool) -> LearnedPolicy:
+    if (folder / INCOMPLETE_FILE).exists():
+        raise ValueError(f"{folder} is an unfinished run (it holds {INCOMPLETE_FILE}): train.py was interrupted "
+                         "before it wrote the agent; train again (train.py --force to replace it)")  # fmt: skip
+    if not (folder / AGENT_FILE).exists():
+        raise FileNotFoundError(f"no {AGENT_FILE} in {folder}: not an agent folder (train one with train.py)")
+    meta = read_agent_json(folder)
+    where = str(folder / AGENT_FILE)
+    key = "policy" if best or "final_policy" not in meta else "final_policy"
+    entry = meta[key]
     try:
-        return json.loads(meta_file.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"agent file {meta_file} is not valid JSON: {err}") from None
+        architecture = Architecture.from_json(entry["architecture"])
+    except (KeyError, TypeError) as err:
+        raise ValueError(
+            f"{where}: {key}'s architecture needs obs_dim, act_dim, net_arch, activation, output ({err})"
+        ) from None
+    frame_stack = check_frame_stack(meta["frame_stack"])
+    kwargs = check_interface(architecture, meta["env_id"], meta["env_kwargs"], frame_stack, where)
+    weights_path = _inside(folder, entry["weights"], where)
+    if not weights_path.exists():
+        raise FileNotFoundError(f"{where} names {entry['weights']}, which is not in {folder}")
+    try:
+        weights = load_file(str(weights_path))
+    except (SafetensorError, OSError, ValueError) as err:
+        raise ValueError(f"{weights_path} is corrupt or not a safetensors file: {err}") from None
+    actor = MlpActor(architecture, weights, str(weights_path))
+    normalizer = None
+    if entry["normalization"] is not None:
+        stats_path = _inside(folder, entry["normalization"], where)
+        try:
+            data = json.loads(stats_path.read_text())
+        except FileNotFoundError:
+            raise FileNotFoundError(f"{where} names {entry['normalization']}, which is not in {folder}") from None
+        except json.JSONDecodeError as err:
+            raise ValueError(f"{stats_path} is not valid JSON: {err}") from None
+        normalizer = ObservationNormalizer.from_json(data, str(stats_path))
+        if normalizer.mean.shape != (architecture.obs_dim // frame_stack,):
+            raise ValueError(f"{stats_path}: statistics of {normalizer.mean.shape[0]} entries for an observation of "
+                             f"{architecture.obs_dim // frame_stack}")  # fmt: skip
+    return LearnedPolicy(actor, normalizer, kwargs, name or meta["name"], frame_stack, meta["env_id"], meta["algo"])
 
 
-def _guess_mode(model) -> str:
-    # without agent.json a 2-D action cannot tell residual from torque: residual, the env default
-    return "gains" if model.action_space.shape == (3,) else "residual"
+def save_agent(folder: Path, policy: LearnedPolicy, meta: dict[str, Any], final: LearnedPolicy | None = None) -> None:
+    """Write ``policy`` (and a run's ``final`` weights) into ``folder`` in :data:`FORMAT`, with ``meta``'s
+    provenance in agent.json.  The SB3 zips are the caller's (train.py writes them beside)."""
+
+    def entry(p: LearnedPolicy, weights: str, stats: str) -> dict[str, Any]:
+        save_file(p.actor.weights(), str(folder / weights))
+        if p.normalizer is not None:
+            (folder / stats).write_text(json.dumps(p.normalizer.to_json(), indent=1))
+        return {"architecture": p.actor.architecture.to_json(), "weights": weights,
+                "normalization": stats if p.normalizer is not None else None}  # fmt: skip
+
+    doc = {"format": FORMAT, "name": meta.get("name", policy.name), "algo": policy.algo, "env_id": policy.env_id,
+           "env_kwargs": policy.env_kwargs(), "frame_stack": policy.frame_stack,
+           "policy": entry(policy, WEIGHTS_FILE, STATS_FILE)}  # fmt: skip
+    if final is not None:
+        doc["final_policy"] = entry(final, FINAL_WEIGHTS_FILE, FINAL_STATS_FILE)
+    doc.update({k: v for k, v in meta.items() if k not in doc})
+    (folder / AGENT_FILE).write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")

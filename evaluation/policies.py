@@ -83,35 +83,26 @@ def baseline_specs() -> list[PolicySpec]:
     ]
 
 
-#: agents loaded in this process, by path and the files' modification times (a load costs
-#: about 0.6 s; a predict keeps its frame stack in the state it returns, not in the object, so
-#: one object serves every batch)
+#: agents loaded in this process, by path and the files' modification times (a predict keeps its
+#: frame stack in the state it returns, not in the object, so one object serves every batch)
 _LOADED: dict[tuple, Any] = {}
 
 
-def _load(path: str | Path, name: str | None):
+def _load(path: str | Path, name: str | None, trust_pickle: bool = False) -> LearnedPolicy:
     path = Path(path).resolve()
     files = sorted(path.iterdir()) if path.is_dir() else [path]
-    key = (str(path), tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
+    key = (str(path), trust_pickle, tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
     if key not in _LOADED:
-        _LOADED[key] = load_agent(path)
+        _LOADED[key] = load_agent(path, trust_pickle=trust_pickle)
     agent = _LOADED[key]
-    if name is None or name == agent.name:
-        return agent
-    return LearnedPolicy(
-        agent.model,
-        agent.obs_normalizer,
-        agent.env_kwargs(),
-        name=name,
-        frame_stack=agent.frame_stack,
-        env_id=agent.env_id,
-    )  # another label, one model
+    return agent if name is None or name == agent.name else agent.relabelled(name)  # another label, one actor
 
 
-def learned_spec(path: str | Path, name: str | None = None) -> PolicySpec:
-    """A spec for a saved agent (a run folder or an SB3 model file)."""
-    agent = _load(path, name)  # fails early, naming the file, if it cannot be loaded
+def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
+    """A spec for a saved agent (an agent folder, or an SB3 zip with ``trust_pickle``)."""
+    agent = _load(path, name, trust_pickle)  # fails early, naming the file, if it cannot be loaded
     params = {
+        "trust_pickle": trust_pickle,
         "path": str(path),
         "mode": agent.action_mode,
         "name": agent.name,
@@ -137,5 +128,5 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == "learned":
-        return _load(spec.params["path"], spec.params.get("name"))
+        return _load(spec.params["path"], spec.params.get("name"), spec.params.get("trust_pickle", False))
     raise ValueError(f"unknown policy kind {spec.kind!r}")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import tempfile
 from pathlib import Path
 from typing import Any
 
@@ -23,6 +25,23 @@ from .statistics import (
     configurations,
     paired_comparisons,
 )
+
+#: the files every run writes (the figures beside them are evaluation.plots')
+RESULT_FILES = ("metrics.json", "metrics.csv", "summary.md")
+
+
+def writable(path: Path) -> str | None:
+    """Why nothing can be written at ``path`` (a folder, made later if missing), or None; writes nothing."""
+    probe = Path(path).absolute()
+    while not probe.exists():
+        probe = probe.parent
+    if not probe.is_dir():
+        return f"{probe} is not a folder"
+    try:  # a folder made and removed at once: the permission bits alone mislead root and read-only mounts
+        os.rmdir(tempfile.mkdtemp(dir=probe, prefix=".write-test-"))
+    except OSError as err:
+        return f"{probe} is not writable ({err.strerror or err})"
+    return None
 
 
 def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any]:

@@ -4,6 +4,7 @@ the other command-line cases run evaluate.main in this process)."""
 import csv
 import json
 import re
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -258,7 +259,7 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     rows = run_benchmark([spec], [Scenario("regulation", "regulation", {"task": "regulation"}, (0,))], progress=False)
     assert len(rows) == 1 and len(loads) == 1  # the spec's check and the rollout share one load
     assert learned_spec(folder, name="copy").name == "copy" and len(loads) == 1  # another label, the same model
-    model = folder / "best_model.zip"
+    model = folder / "policy.safetensors"
     os.utime(model, ns=(model.stat().st_atime_ns, model.stat().st_mtime_ns + 1_000_000_000))
     learned_spec(folder)
     assert len(loads) == 2  # a changed file is read again
@@ -303,3 +304,32 @@ def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_p
     assert path == tmp_path / "paired.png" and path.stat().st_size > 10_000
     assert plot_paired([], tmp_path / "none") is None
     assert plot_paired([entry("a", "stable_poles", "tilted_regulation_+0.2", 0.1)], tmp_path / "none") is None
+
+
+def test_out_is_replaced_whole_and_a_foreign_folder_is_refused(tmp_path, capsys):
+    """A rerun into --out leaves no file of the older run (a figure drawn then, metrics written now);
+    a folder that is not an evaluate.py run is never replaced."""
+    out = tmp_path / "run"
+    args = ["--policies", "reaction_compensation", "--scenarios", "regulation", "--out", str(out)]
+    assert evaluate.main(args) == 0
+    assert (out / "path.png").exists()
+    assert evaluate.main([*args, "--no-plots"]) == 0
+    assert not (out / "path.png").exists() and (out / "metrics.json").exists()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no partial folder left
+    foreign = tmp_path / "mine"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("keep me")
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        evaluate.main([*args[:-1], str(foreign)])
+    assert exit_.value.code == 2 and "not an evaluate.py run" in capsys.readouterr().err
+    assert (foreign / "notes.txt").read_text() == "keep me"
+
+
+def test_a_broken_agent_folder_is_an_error_that_names_it_before_anything_runs(tmp_path, capsys):
+    folder = tmp_path / "agent"
+    shutil.copytree(shipped_agent_dirs()[0], folder)
+    (folder / "agent.json").write_text("[1, 2]")
+    assert evaluate.main(["--model", str(folder), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "agent.json must hold a JSON object" in err and not (tmp_path / "o").exists()

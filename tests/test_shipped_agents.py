@@ -43,7 +43,7 @@ def test_every_shipped_agent_loads_and_acts(name):
     agent = load_agent(SHIPPED[name])
     # what it observes: the env's 25 entries, and the loop's 3 where it trained with observe_loop
     n_obs = 25 + 3 * bool(agent.env_kwargs().get("observe_loop", False))
-    assert agent.model.observation_space.shape == (n_obs,), name
+    assert agent.actor.architecture.obs_dim == n_obs, name
     obs = np.zeros(n_obs, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == ((3,) if agent.action_mode == "gains" else (2,))

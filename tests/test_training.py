@@ -1,17 +1,20 @@
 """train.py's machinery on tiny budgets: every algorithm trains, saves, reloads, reproduces."""
 
 import json
-import pickle
 import shutil
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import torch
+from safetensors.numpy import load_file
 
 import rcforce_gym
+import training.config
+from agents import sb3_models
 from agents.learned import load_agent
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
@@ -60,16 +63,10 @@ def ppo_run(tmp_path_factory):
 @pytest.mark.parametrize("algo", ["sac", "td3", "ppo"])
 def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path, ppo_run):
     run = ppo_run if algo == "ppo" else _tiny(algo, tmp_path)
-    for name in (
-        "config.yml",
-        "agent.json",
-        "model.zip",
-        "vecnormalize.pkl",
-        "best_model.zip",
-        "best_vecnormalize.pkl",
-        "curve.csv",
-    ):
+    for name in ("config.yml", "agent.json", "policy.safetensors", "normalization.json", "final_policy.safetensors",
+                 "final_normalization.json", "model.zip", "final_model.zip", "curve.csv"):  # fmt: skip
         assert (run / name).exists(), name
+    assert not list(run.glob("*.pkl")) and not (run / "INCOMPLETE").exists()  # no pickle is written
     meta = json.loads((run / "agent.json").read_text())
     assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
     assert meta["samples"] >= 150 and meta["train_seconds"] > 0 and meta["git_commit"]
@@ -84,25 +81,25 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path, ppo_run):
     assert agent.env_kwargs()["frame_skip"] == gains["frame_skip"]
     # it observes what its preset says (the gains preset: the loop's entries too)
     n_obs = len(rcforce_gym.OBSERVATION_NAMES) + 3 * bool(gains.get("observe_loop"))
-    assert agent.model.observation_space.shape == (n_obs,) and agent.env_kwargs().get("observe_loop", False) == (
-        n_obs > 25
-    )
+    assert agent.actor.architecture.obs_dim == n_obs and agent.env_kwargs().get("observe_loop", False) == (n_obs > 25)
     obs = np.zeros(n_obs, dtype=np.float32)
     action, _ = agent.predict(obs)
     assert action.shape == (3,) and np.all(np.abs(action) <= 1)
-    # the batch fast path gives SB3's own deterministic predict exactly (squashed or clipped)
+    # the numpy forward pass gives SB3's own deterministic predict (squashed or clipped) within 1e-6
+    model = sb3_models.algorithm_class(algo).load(run / "model.zip", device="cpu")  # our own file: trusted
+    stats = json.loads((run / "normalization.json").read_text())
     batch = np.random.default_rng(0).normal(0.0, 3.0, (64, n_obs)).astype(np.float32)
-    expected, _ = agent.model.predict(agent.obs_normalizer.normalize_obs(batch).astype(np.float32), deterministic=True)
+    normalized = np.clip((batch - stats["mean"]) / np.sqrt(np.array(stats["var"]) + stats["epsilon"]), -10, 10)
+    expected, _ = model.predict(normalized.astype(np.float32), deterministic=True)
     fast, _ = agent.predict(batch)
-    assert fast.shape == (64, 3) and np.array_equal(fast, expected)
+    assert fast.shape == (64, 3) and np.abs(fast - expected).max() < 1e-6
 
 
 def test_same_seed_same_parameters(tmp_path):
-    a = load_agent(_tiny("sac", tmp_path, name="a"), best=False).model.policy.state_dict()
-    b = load_agent(_tiny("sac", tmp_path, name="b"), best=False).model.policy.state_dict()
-    c = load_agent(_tiny("sac", tmp_path, seed=1, name="c"), best=False).model.policy.state_dict()
-    assert all(torch.equal(a[k], b[k]) for k in a)
-    assert not all(torch.equal(a[k], c[k]) for k in a)
+    a, b, c = (load_file(str(_tiny("sac", tmp_path, seed=s, name=n) / "final_policy.safetensors"))
+               for s, n in ((0, "a"), (0, "b"), (1, "c")))  # fmt: skip
+    assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+    assert not all(np.array_equal(a[k], c[k]) for k in a)
 
 
 def test_hyperparameters_resolve_from_yaml_and_overrides():
@@ -205,17 +202,83 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
         (["--condition-env-kwargs", "nosuch:wall_stiffness=1"], "name no training condition"),
         (["--condition-env-kwargs", "sensor_tracking:wall_stiffness=-1"], "wall_stiffness"),
         (["--condition-env-kwargs", "reward_force_error=0"], "expects CONDITION:KEY=VALUE"),
-        (["--hyperparams", "learning_rate=notanumber"], "learning_rate must be a number"),
+        (["--hyperparams", "learning_rate=notanumber"], "learning_rate must be a finite number"),
         (["--algo", "sac", "--timesteps", "2000", "--hyperparams", "learning_starts=2000"], "no gradient step"),
+        (["--seed", "-1"], "seed must be an integer in [0, 2**32)"),
+        (["--seed", str(2**33)], "seed must be an integer in [0, 2**32)"),
+        (["--hyperparams", "n_steps=1.5"], "n_steps must be an integer >= 2"),
+        (["--hyperparams", "batch_size=0"], "batch_size must be an integer >= 2"),
+        (["--hyperparams", "learning_rate=-1"], "learning_rate must be a finite number in (0, inf]"),
+        (["--hyperparams", "learning_rate=.nan"], "learning_rate must be a finite number"),
+        (["--hyperparams", "policy=X"], "policy must be 'MlpPolicy'"),
+        (["--hyperparams", "policy_kwargs={net_arch: foo}"], "policy_kwargs must be a dict of net_arch"),
+        (["--hyperparams", "gamma=2"], "gamma must be a finite number in (0, 1]"),
+        (["--hyperparams", "normalize=maybe"], "normalize must be true or false"),
+        (["--time-budget", "nan"], "--time-budget must be a finite number"),
+        (["--env-kwargs", "control_frequency=0"], "control_frequency"),
+        (["--env-kwargs", "frame_skip=0"], "frame_skip must be an integer in [1, 100]"),
+        (["--env-kwargs", "randomize=true"], "every training condition sets its own randomize"),
+        (["--env-kwargs", "task=tracking"], "every training condition sets its own task"),
+        (["--env-kwargs", "torque_limit=50"], "every training condition sets its own torque_limit"),
+        (["--env-kwargs", "action_mode=torque"], "the preset sets the action mode"),
+        (["--condition-env-kwargs", "regulation:frame_skip=0"], "frame_skip must be an integer in [1, 100]"),
+        (["--name", "../x"], "--name must be one plain folder name"),
+        (["--name", "/abs"], "--name must be one plain folder name"),
     ],
 )
 def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, args, message, capsys):
     with pytest.raises(SystemExit) as exit_:
-        train_script.main(["--out", str(tmp_path), "--no-progress", *args])
+        train_script.main(["--out", str(tmp_path), "--no-progress", "--time-budget", "5", *args])
     err = capsys.readouterr().err
     assert exit_.value.code == 2, err[-2000:]
-    assert message in err and len(err.strip().splitlines()[-1]) > 0
+    assert message in err.strip().splitlines()[-1]  # the one line that says what is wrong
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    "yaml_block, message",
+    [({"foo": 1}, "hyperparameter 'foo' is not one of ppo's"), ({"n_steps": "128"}, "n_steps must be an integer")],
+)
+def test_a_yaml_with_an_unknown_key_or_a_wrong_type_exits_2(tmp_path, capsys, monkeypatch, yaml_block, message):
+    real = training.config.load_hyperparams
+    monkeypatch.setattr(training.config, "load_hyperparams", lambda algo, env_id: {**real(algo, env_id), **yaml_block})
+    with pytest.raises(SystemExit) as exit_:
+        train_script.main(["--out", str(tmp_path), "--no-progress"])
+    assert exit_.value.code == 2 and message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_an_existing_run_or_an_unusable_out_is_refused_before_anything_is_written(tmp_path, capsys):
+    (tmp_path / "ppo_gains_all_s0").mkdir()
+    (tmp_path / "ppo_gains_all_s0" / "agent.json").write_text("{}")
+    with pytest.raises(SystemExit) as exit_:
+        train_script.main(["--out", str(tmp_path), "--no-progress"])
+    assert exit_.value.code == 2 and "is never overwritten" in capsys.readouterr().err
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["agent.json", "ppo_gains_all_s0"]
+    (tmp_path / "a_file").write_text("")
+    for out, message in ((tmp_path / "a_file", "is not a folder"), (Path("/proc/x"), "is not writable")):
+        with pytest.raises(SystemExit) as exit_:
+            train_script.main(["--out", str(out), "--no-progress"])
+        assert exit_.value.code == 2 and message in capsys.readouterr().err
+
+
+def test_an_interrupted_run_leaves_a_folder_that_is_never_loaded_as_a_complete_one(tmp_path):
+    """SIGINT in the middle of training: no folder takes the run's name, and the hidden partial one is
+    refused by the loader with a message; a rerun with --force replaces a finished run."""
+    cmd = [sys.executable, "train.py", "--out", str(tmp_path), "--name", "cut", "--no-progress", "--conditions",
+           "task", "--n-envs", "2", "--time-budget", "120", "--eval-freq", "200", "--validation-episodes", "1",
+           "--final-eval-episodes", "0", "--hyperparams", "n_steps=64", "batch_size=64"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 120
+    while time.time() < deadline and not list(tmp_path.glob(".cut.partial-*/curve.csv")):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    proc.communicate(timeout=120)
+    assert not (tmp_path / "cut").exists()
+    (partial,) = tmp_path.glob(".cut.partial-*")
+    assert (partial / "INCOMPLETE").exists()
+    with pytest.raises(ValueError, match="unfinished run"):
+        load_agent(partial)
 
 
 def test_the_script_exits_2_with_one_line_in_a_process_of_its_own(tmp_path):
@@ -231,14 +294,23 @@ def test_the_script_exits_2_with_one_line_in_a_process_of_its_own(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_a_bare_sb3_zip_warns_that_its_env_arguments_are_unknown(tmp_path, ppo_run):
-    run = ppo_run
+def test_a_bare_sb3_zip_is_refused_unless_trusted_or_its_architecture_is_given(tmp_path, ppo_run):
     bare = tmp_path / "bare.zip"
-    bare.write_bytes((run / "model.zip").read_bytes())
+    bare.write_bytes((ppo_run / "model.zip").read_bytes())
+    with pytest.raises(ValueError, match="trust_pickle=True"):
+        load_agent(bare)
     with pytest.warns(UserWarning, match="frame_skip"):
-        agent = load_agent(bare)
-    assert agent.env_kwargs() == {"action_mode": "gains"}
-    assert load_agent(bare, env_kwargs={"action_mode": "gains", "frame_skip": 10}).env_kwargs()["frame_skip"] == 10
+        agent = load_agent(bare, trust_pickle=True)
+    assert agent.env_kwargs() == {"action_mode": "residual"}  # an SB3 zip records no env arguments
+    # weights only: the architecture of the run's own agent.json, the statistics from its JSON beside the zip
+    (tmp_path / "normalization.json").write_bytes((ppo_run / "normalization.json").read_bytes())
+    gains = {"action_mode": "gains", "observe_loop": True, "frame_skip": 10}
+    trusted = load_agent(bare, env_kwargs=gains, trust_pickle=True)
+    assert trusted.env_kwargs()["frame_skip"] == 10
+    shipped = load_agent(ppo_run)
+    weights_only = load_agent(bare, env_kwargs=gains, architecture=shipped.actor.architecture, algo="ppo")
+    obs = np.random.default_rng(1).normal(0.0, 2.0, (16, 28)).astype(np.float32)
+    assert np.array_equal(weights_only.predict(obs)[0], trusted.predict(obs)[0])
 
 
 def test_loader_errors_name_the_file(tmp_path, ppo_run):
@@ -250,11 +322,14 @@ def test_loader_errors_name_the_file(tmp_path, ppo_run):
         load_agent(bad)
     run = tmp_path / "r"
     shutil.copytree(ppo_run, run)
-    (run / "best_vecnormalize.pkl").write_bytes(b"garbage")
-    with pytest.raises(ValueError, match="best_vecnormalize.pkl"):
+    (run / "normalization.json").write_text("garbage")
+    with pytest.raises(ValueError, match="normalization.json"):
         load_agent(run)
-    (run / "best_vecnormalize.pkl").write_bytes(pickle.dumps({"not": "stats"}))
-    with pytest.raises(ValueError, match="VecNormalize"):
+    (run / "normalization.json").write_text(json.dumps({"not": "stats"}))
+    with pytest.raises(ValueError, match="mean, var, count"):
+        load_agent(run)
+    (run / "policy.safetensors").write_bytes(b"garbage")
+    with pytest.raises(ValueError, match="policy.safetensors"):
         load_agent(run)
 
 
@@ -344,20 +419,20 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     run = train(cfg)
     assert json.loads((run / "agent.json").read_text())["frame_stack"] == 3
     agent = load_agent(run)
-    assert agent.frame_stack == 3 and agent.model.observation_space.shape == (3 * 28,)  # the loop observed
+    assert agent.frame_stack == 3 and agent.actor.architecture.obs_dim == 3 * 28  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
     from evaluation.policies import _load
 
     assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
-    stats = agent.obs_normalizer
+    stats = agent.normalizer
 
     class NormalizedObs(VecEnvWrapper):  # VecNormalize's observation transform, frozen statistics
         def reset(self):
-            return stats.normalize_obs(self.venv.reset()).astype(np.float32)
+            return stats.normalize(self.venv.reset()).astype(np.float32)
 
         def step_wait(self):
             obs, reward, done, info = self.venv.step_wait()
-            return stats.normalize_obs(obs).astype(np.float32), reward, done, info
+            return stats.normalize(obs).astype(np.float32), reward, done, info
 
     def make():
         env = ContactForceSB3VecEnv(3, **agent.env_kwargs())
@@ -366,7 +441,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
 
     reference_env, env = VecFrameStack(NormalizedObs(make()), 3), make()
     reference, obs = reference_env.reset(), env.reset()
-    frame_stack_one = LearnedPolicy(agent.model, None, agent.env_kwargs())  # acts on a given stack
+    frame_stack_one = LearnedPolicy(agent.actor, None, agent.env_kwargs())  # acts on a given stack
     state, start, ends = None, np.ones(3, dtype=bool), 0
     rng = np.random.default_rng(0)
     for _ in range(410):

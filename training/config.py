@@ -9,6 +9,7 @@ the hyperparameters and the budget.
 from __future__ import annotations
 
 import copy
+import math
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -17,8 +18,10 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.learned import algorithm_class, check_frame_stack
+from agents.learned import ALGORITHMS, check_frame_stack
+from evaluation.report import writable
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
+from rcforce_gym.config import make_config
 from rcforce_gym.presets import preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
@@ -110,6 +113,7 @@ class TrainConfig:
         final_eval_episodes: episodes of the final comparison with the baselines.
         progress_bar: show SB3's progress bar.
         command: the command line, recorded in agent.json.
+        force: replace a finished run of the same name (never done without it).
     """
 
     algo: str = "ppo"
@@ -131,6 +135,7 @@ class TrainConfig:
     final_eval_episodes: int = 10
     progress_bar: bool = True
     command: str | None = None
+    force: bool = False
 
 
 def hyperparams_file(algo: str, env_id: str) -> Path:
@@ -164,7 +169,8 @@ def check_initial_action(action, n_actions: int) -> np.ndarray:
 
 def resolve(cfg: TrainConfig) -> dict[str, Any]:
     """The full configuration of a run: hyperparameters, env arguments, conditions, budget, seed."""
-    algorithm_class(cfg.algo)  # validates the name
+    if cfg.algo not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algo!r}")
     if cfg.conditions not in (*CONDITIONS, "task"):
         raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
     env = preset(cfg.env_id)
@@ -220,11 +226,136 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
 
 def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[str, Any]:
     """A condition's env arguments with the agent's interface; the frame skip keeps the agent's
-    decision period at the condition's control rate."""
+    decision period at the condition's control rate (unless the condition sets its own)."""
     kwargs = {**interface, **condition}
     rate = float(condition.get("control_frequency", 1000.0))
-    if "frame_skip" in interface:
+    if "frame_skip" in interface and "frame_skip" not in condition:
         kwargs["frame_skip"] = max(
             1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0)))
         )
     return kwargs
+
+
+#: env arguments that every training condition sets itself: an --env-kwargs of one would be replaced
+CONDITION_ARGUMENTS = ("task", "randomize", "torque_limit", "control_frequency")
+
+
+def _int(low: int):
+    return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), f"an integer >= {low}"
+
+
+def _real(low: float, high: float = math.inf, low_open: bool = True):
+    def ok(v) -> bool:
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            return False
+        return (v > low if low_open else v >= low) and v <= high
+
+    return ok, f"a finite number in {'(' if low_open else '['}{low:g}, {high:g}]"
+
+
+def _net_arch(v) -> bool:
+    widths = lambda x: isinstance(x, list) and all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in x)
+    return widths(v) or (isinstance(v, dict) and set(v) <= {"pi", "vf", "qf"} and all(widths(x) for x in v.values()))
+
+
+def _policy_kwargs(v) -> bool:
+    if not isinstance(v, dict) or not set(v) <= {"net_arch", "log_std_init", "ortho_init"}:
+        return False
+    return (_net_arch(v.get("net_arch", [64, 64])) and _real(-math.inf)[0](v.get("log_std_init", 0.0))
+            and isinstance(v.get("ortho_init", True), bool))  # fmt: skip
+
+
+#: what each hyperparameter a YAML or --hyperparams may set must be (rl-baselines3-zoo's keys)
+HYPERPARAMETERS: dict[str, tuple] = {
+    "policy": (lambda v: v == "MlpPolicy", "'MlpPolicy'"),
+    "normalize": (lambda v: isinstance(v, bool), "true or false"),
+    "n_timesteps": _int(1),
+    "n_envs": _int(1),
+    "frame_stack": _int(1),
+    "n_steps": _int(2),
+    "batch_size": _int(2),
+    "n_epochs": _int(1),
+    "buffer_size": _int(1),
+    "learning_starts": _int(0),
+    "train_freq": _int(1),
+    "gradient_steps": _int(1),
+    "policy_delay": _int(1),
+    "learning_rate": _real(0.0),
+    "gamma": _real(0.0, 1.0),
+    "gae_lambda": _real(0.0, 1.0),
+    "tau": _real(0.0, 1.0),
+    "clip_range": _real(0.0),
+    "max_grad_norm": _real(0.0),
+    "vf_coef": _real(0.0, low_open=False),
+    "target_policy_noise": _real(0.0, low_open=False),
+    "target_noise_clip": _real(0.0, low_open=False),
+    "ent_coef": (
+        lambda v: _real(0.0, low_open=False)[0](v) or (isinstance(v, str) and v.startswith("auto")),
+        "a number >= 0 or 'auto'",
+    ),
+    "noise_type": (lambda v: v == "normal", "'normal'"),
+    "noise_std": _real(0.0, low_open=False),
+    "policy_kwargs": (_policy_kwargs, "a dict of net_arch (widths, or pi/vf/qf widths), log_std_init, ortho_init"),
+    "initial_action": (lambda v: True, "checked against the action space"),
+}
+#: the algorithms' own arguments among them (the rest are train.py's or rl_zoo3's)
+ALGORITHM_ARGUMENTS = {
+    "ppo": {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef",
+            "vf_coef", "max_grad_norm", "policy_kwargs"},
+    "sac": {"learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "train_freq",
+            "gradient_steps", "ent_coef", "policy_kwargs"},
+    "td3": {"learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "train_freq",
+            "gradient_steps", "policy_delay", "target_policy_noise", "target_noise_clip", "policy_kwargs"},
+}  # fmt: skip
+
+
+def check_hyperparams(algo: str, hp: dict[str, Any]) -> None:
+    """ValueError naming the first hyperparameter that is not one of ``algo``'s or train.py's, or not valid."""
+    own = set(NON_ALGO_KEYS) | {"condition_env_kwargs"}
+    for key, value in hp.items():
+        if key not in ALGORITHM_ARGUMENTS[algo] and key not in own:
+            valid = sorted(ALGORITHM_ARGUMENTS[algo] | set(NON_ALGO_KEYS))
+            raise ValueError(
+                f"hyperparameter {key!r} is not one of {algo}'s nor train.py's (valid: {', '.join(valid)})"
+            )
+        if key == "condition_env_kwargs":
+            continue
+        ok, what = HYPERPARAMETERS[key]
+        if not ok(value):
+            raise ValueError(f"hyperparameter {key} must be {what}, got {value!r}")
+
+
+def check_run(cfg: TrainConfig) -> dict[str, Any]:
+    """Every check a run needs before its first write, then the resolved config; ValueError naming the problem."""
+    if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or not 0 <= cfg.seed < 2**32:
+        raise ValueError(f"seed must be an integer in [0, 2**32), got {cfg.seed!r}")
+    if cfg.time_budget is not None and not (isinstance(cfg.time_budget, (int, float)) and math.isfinite(cfg.time_budget)
+                                            and cfg.time_budget > 0):  # fmt: skip
+        raise ValueError(f"time budget must be a finite number of seconds > 0 (or none), got {cfg.time_budget!r}")
+    for key in cfg.env_overrides:
+        if key in CONDITION_ARGUMENTS:
+            raise ValueError(f"--env-kwargs {key}: every training condition sets its own {key}; use "
+                             f"--condition-env-kwargs CONDITION:{key}=... or --conditions task")  # fmt: skip
+        if key == "action_mode":
+            raise ValueError("--env-kwargs action_mode: the preset sets the action mode; choose another --env")
+    conf = resolve(cfg)
+    check_hyperparams(cfg.algo, conf["hyperparams"])
+    for condition in conf["conditions"]:
+        try:
+            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"env arguments of condition {condition['name']!r}: {err}") from None
+    config = make_config(**conf["env_kwargs"])
+    initial = conf["hyperparams"].get("initial_action")
+    if initial is not None:
+        if cfg.algo != "ppo":
+            raise ValueError(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not {cfg.algo}")
+        check_initial_action(initial, config.n_actions)
+    starts = conf["hyperparams"].get("learning_starts")
+    if starts is not None and conf["timesteps"] <= starts:
+        raise ValueError(f"timesteps {conf['timesteps']} <= learning_starts {starts}: {cfg.algo} would take no gradient "
+                         "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
+    problem = writable(Path(cfg.out))
+    if problem:
+        raise ValueError(f"--out {cfg.out}: {problem}")
+    return conf

@@ -22,7 +22,9 @@ from __future__ import annotations
 import csv
 import json
 import math
+import os
 import shlex
+import shutil
 import sys
 import time
 from pathlib import Path
@@ -36,16 +38,8 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
 
-from agents.learned import (
-    AGENT_FILE,
-    BEST_MODEL_FILE,
-    BEST_STATS_FILE,
-    MODEL_FILE,
-    STATS_FILE,
-    LearnedPolicy,
-    algorithm_class,
-    check_frame_stack,
-)
+from agents.learned import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, check_frame_stack, save_agent
+from agents.sb3_models import algorithm_class, policy_of
 from evaluation.policies import PolicySpec, baseline_specs, learned_spec
 from evaluation.provenance import git_commit, package_versions
 from evaluation.report import print_report, summary
@@ -155,12 +149,29 @@ def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
     return kwargs
 
 
+def run_folder(cfg: TrainConfig, name: str) -> Path:
+    """Where the run goes, or ValueError: ``name`` one plain folder name, and no finished run there unless
+    ``cfg.force``."""
+    if not name or Path(name).name != name or name in (".", "..") or name.startswith("."):
+        raise ValueError(f"--name must be one plain folder name (no '/', not hidden), got {name!r}")
+    run = Path(cfg.out) / name
+    if run.exists() and not cfg.force:
+        raise ValueError(f"{run} exists: a run is never overwritten; choose another --name or pass --force")
+    return run
+
+
 def train(cfg: TrainConfig) -> Path:
-    """Train one agent; return its run folder."""
+    """Train one agent; return its run folder.
+
+    The run is written into a hidden sibling folder that holds an ``INCOMPLETE`` marker until the
+    agent is saved; only then does it take its name (replacing an older run only with ``force``).
+    An interrupted run leaves the sibling, which :func:`agents.learned.load_agent` refuses."""
     conf = resolve(cfg)
-    run = Path(cfg.out) / conf["name"]
-    run.mkdir(parents=True, exist_ok=True)
-    (run / "config.yml").write_text(yaml.dump(conf, Dumper=_PlainDumper, sort_keys=False))
+    run = run_folder(cfg, conf["name"])
+    work = run.parent / f".{run.name}.partial-{os.getpid()}"
+    work.mkdir(parents=True)
+    (work / INCOMPLETE_FILE).write_text("train.py has not finished this run\n")
+    (work / "config.yml").write_text(yaml.dump(conf, Dumper=_PlainDumper, sort_keys=False))
     # one seeding block: python, numpy, torch and the envs all derive from conf["seed"]
     torch.set_num_threads(1)
     set_random_seed(conf["seed"])
@@ -169,11 +180,16 @@ def train(cfg: TrainConfig) -> Path:
     frame_stack = int(hp.get("frame_stack", 1))
     venv = make_training_env(conf, conf["n_envs"], conf["seed"], normalize, training=True)
     scenarios = validation_scenarios(conf, conf["validation_episodes"])
+    interface = {k: v for k, v in conf["env_kwargs"].items() if k in INTERFACE_KWARGS}
     curve_rows: list[dict[str, Any]] = []
-    best = {"score": math.inf}
+    best: dict[str, Any] = {"score": math.inf, "policy": None}
     start = time.time()
 
     budget = conf["time_budget_s"]
+
+    def snapshot(model, name: str) -> LearnedPolicy:
+        """The model's actor and the live statistics as data (numpy inference, as the evaluation runs it)."""
+        return policy_of(model, model.get_vec_normalize_env(), interface, name, frame_stack, conf["env_id"])
 
     class Validate(BaseCallback):
         """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best.
@@ -206,41 +222,24 @@ def train(cfg: TrainConfig) -> Path:
                 self.previous = time.time()
             return True
 
-        def validate(self) -> None:
+        def validate(self) -> LearnedPolicy:
             self.last = self.num_timesteps
             began = time.time()
-            # the live statistics: they do not move while the validation runs
-            policy = LearnedPolicy(
-                self.model,
-                self.model.get_vec_normalize_env(),
-                conf["env_kwargs"],
-                name="candidate",
-                frame_stack=frame_stack,
-                env_id=conf["env_id"],
-            )
-            spec = PolicySpec(
-                "candidate",
-                "object",
-                {
-                    "policy": policy,
-                    "env_id": conf["env_id"],
-                    "env_kwargs": conf["env_kwargs"],
-                    "mode": policy.action_mode,
-                },
-            )
+            policy = snapshot(self.model, conf["name"])
+            spec = PolicySpec("candidate", "object", {"policy": policy, "env_id": conf["env_id"],
+                                                      "env_kwargs": conf["env_kwargs"], "mode": policy.action_mode})  # fmt: skip
             score = validation_score(run_benchmark([spec], scenarios, progress=False))
             self.seconds = time.time() - began
             row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - start, 1), **score}
             curve_rows.append(row)
-            with open(run / "curve.csv", "w", newline="") as fh:
+            with open(work / "curve.csv", "w", newline="") as fh:
                 writer = csv.DictWriter(fh, fieldnames=list(row))
                 writer.writeheader()
                 writer.writerows(curve_rows)
             if score["score"] < best["score"]:
-                best.update(row)
-                self.model.save(run / BEST_MODEL_FILE)
-                if normalize:
-                    self.model.get_vec_normalize_env().save(str(run / BEST_STATS_FILE))
+                best.update(row, policy=policy)
+                self.model.save(work / SB3_FILE)  # the same weights as an SB3 zip, for SB3 users
+            return policy
 
     validate = Validate()
     algo_cls = algorithm_class(conf["algo"])
@@ -250,41 +249,46 @@ def train(cfg: TrainConfig) -> Path:
         seed=conf["seed"],
         device="cpu",
         verbose=0,
-        tensorboard_log=str(run / "tb"),
+        tensorboard_log=str(work / "tb"),
         **_algo_kwargs(hp, venv.action_space.shape[0]),
     )
     if hp.get("initial_action") is not None:
         set_initial_action(model, hp["initial_action"])
     model.learn(total_timesteps=conf["timesteps"], callback=validate, progress_bar=cfg.progress_bar)
-    validate.validate()  # a last validation of the final weights
+    final = validate.validate()  # a last validation of the final weights
     wall = time.time() - start
-    model.save(run / MODEL_FILE)
-    if normalize:
-        venv.save(str(run / STATS_FILE))
-    agent = {
+    model.save(work / FINAL_SB3_FILE)
+    meta = {
         "name": conf["name"],
-        "algo": conf["algo"],
         "seed": conf["seed"],
         "command": cfg.command,
         "git_commit": git_commit(),
-        "env_id": conf["env_id"],
-        "env_kwargs": {k: v for k, v in conf["env_kwargs"].items() if k in INTERFACE_KWARGS},
-        "frame_stack": frame_stack,
         "conditions": [c["name"] for c in conf["conditions"]],
         "samples": int(model.num_timesteps),
         # env steps × frame_skip: with decide_at_contact an upper bound (each episode's contact step is shorter)
         "control_steps": int(model.num_timesteps) * int(conf["env_kwargs"].get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
-        "shipped_model": f"{BEST_MODEL_FILE}: the lowest validation score (mean RMS force error, a terminated episode "
-        f"counted as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples",
+        "shipped_model": f"policy: the lowest validation score (mean RMS force error, a terminated episode counted "
+        f"as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples; final_policy: "
+        "the last weights",
         "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
         # the analytic laws on the same validation episodes, with the same code: the reference lines
         # of the training-curve figure (computed after the clock stopped)
-        "validation_baselines": baseline_validation(run),
+        "validation_baselines": baseline_validation(work),
         "versions": package_versions(),
     }
-    (run / AGENT_FILE).write_text(json.dumps(agent, indent=2))
+    save_agent(work, best["policy"], meta, final=final)
     venv.close()
+    (work / INCOMPLETE_FILE).unlink()
+    if cfg.final_eval_episodes > 0:
+        compare_with_baselines(work, episodes=cfg.final_eval_episodes, seed=cfg.seed)
+    if run.exists():  # cfg.force: the finished run replaces the old one in two renames
+        old = run.parent / f".{run.name}.replaced-{os.getpid()}"
+        run.rename(old)
+        work.rename(run)
+        shutil.rmtree(old)
+    else:
+        work.rename(run)
     return run
 
 
