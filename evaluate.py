@@ -1,7 +1,8 @@
 """Evaluate every policy, analytic and learned, on the same scenarios, seeds and metrics.
 
-    python evaluate.py                      # all baselines + shipped agents, all scenarios
-    python evaluate.py --quick --out tmp    # a smoke run
+    python evaluate.py                      # the headline benchmark: every policy on the ranking scenarios
+    python evaluate.py --full               # everything: the paper's whole section 3, every tilt
+    python evaluate.py --quick --out tmp    # a smoke run: one episode per scenario
     python evaluate.py --model runs/ppo_gains_all_s0 --scenarios randomized
 
 Every argument is checked before anything loads.  The results are written into a fresh folder
@@ -13,18 +14,21 @@ paper's claims), metrics.csv, summary.md and the PNG figures; the tables and cla
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import shutil
 import sys
+import time
 from dataclasses import asdict
 from pathlib import Path
 
-from evaluation.plots import plot_all
+import evaluation
 from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.provenance import git_commit, package_versions
-from evaluation.report import RESULT_FILES, print_report, summary, writable, write_outputs
+from evaluation.report import RESULT_FILES, budget_report, print_budget, print_report, summary, writable, write_outputs
+from evaluation.rollout import BUDGET
 from evaluation.runner import run_benchmark
-from evaluation.scenarios import GROUPS, default_scenarios
+from evaluation.scenarios import GROUPS, benchmark_scenarios
 from evaluation.statistics import configuration_of
 
 ROOT = Path(__file__).resolve().parent
@@ -66,7 +70,10 @@ def main(argv=None) -> int:
     ap.add_argument("--trust-pickle", action="store_true",
                     help="open --model SB3 zips with SB3's loader, which unpickles them: only for files you trust")  # fmt: skip
     ap.add_argument("--out", default="results", help="output folder, replaced at the end (default: results)")
-    ap.add_argument("--quick", action="store_true", help="a smoke run: 4 randomized episodes, 4 sensitivity cases")
+    content = ap.add_mutually_exclusive_group()
+    content.add_argument("--full", action="store_true",
+                         help="every scenario: the whole sensitivity sweep and every tilt (the docs' complete results)")  # fmt: skip
+    content.add_argument("--quick", action="store_true", help="a smoke run: the default's scenarios, one episode each")
     ap.add_argument(
         "--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)"
     )
@@ -107,24 +114,40 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     specs += models  # a --model always runs, beside the policies chosen
-    episodes = 4 if args.quick else args.episodes
-    scenarios = [s for s in default_scenarios(episodes, quick=args.quick) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
+    level = "full" if args.full else "quick" if args.quick else "headline"
+    scenarios = [s for s in benchmark_scenarios(level, args.episodes) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
+    episodes = max(len(s.seeds) for s in scenarios) if scenarios else 0
 
+    fixed = time.perf_counter() - evaluation.STARTED
+    BUDGET.__init__()
+    began = time.perf_counter()
     rows = run_benchmark(specs, scenarios, nthread=args.nthread)
+    rollouts = time.perf_counter() - began
     config = {
         "command": sys.argv if argv is None else ["evaluate.py", *argv],
         "git_commit": git_commit(),
         "policies": [portable(asdict(s)) for s in specs],
         "scenarios": [asdict(s) for s in scenarios],
         "episodes": episodes,
+        "content": level,
         "quick": args.quick,
         "versions": package_versions(),
     }
+    began = time.perf_counter()
     doc = summary(rows, config)
     work = out.parent / f".{out.name}.partial-{os.getpid()}"
     write_outputs(doc, work)
+    reports = time.perf_counter() - began
+    began = time.perf_counter()
     run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
-    figures = [] if args.no_plots else plot_all(rows, work, run_dirs, doc["paired_comparisons"])
+    figures = []
+    if not args.no_plots:
+        # matplotlib takes 0.6 s to import: only a run that draws needs it
+        from evaluation.plots import plot_all
+
+        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"])
+    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began)
+    (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
     if out.exists():  # an earlier run's folder (replaceable checked it): replaced whole
         old = out.parent / f".{out.name}.replaced-{os.getpid()}"
         out.rename(old)
@@ -133,7 +156,8 @@ def main(argv=None) -> int:
     else:
         work.rename(out)
     print_report(doc)
-    written = [out / name for name in RESULT_FILES] + [out / f.name for f in figures]
+    print_budget(budget)
+    written = [out / name for name in (*RESULT_FILES, "budget.json")] + [out / f.name for f in figures]
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
 

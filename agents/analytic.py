@@ -76,7 +76,10 @@ class _AnalyticPolicy(Policy):
         )
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        action = self.v_to_action(self.v(observation))
+        # a law that diverges (an admittance out of its range) overflows: the env ends that episode
+        # (the action saturates below and the force or the joint rates go out of bounds), quietly
+        with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+            action = self.v_to_action(self.v(np.asarray(observation, dtype=np.float64)))
         if not np.isfinite(action).all():
             # a diverged law (v infinite or NaN) saturates instead of handing the env a non-finite
             # action: the env clips and flags it, and the episode ends as the law makes it end

@@ -157,14 +157,19 @@ class MlpActor:
         if extra:
             raise ValueError(f"{where}: tensors {extra} are not part of the recorded architecture")
         self._activation = ACTIVATIONS[architecture.activation]
+        self._layers64 = [(w.astype(np.float64), b.astype(np.float64)) for w, b in self.layers]
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        """Actions in [−1, 1] (N, act_dim) for float32 observations (N, obs_dim)."""
+        """Actions in [−1, 1] (N, act_dim) for float32 observations (N, obs_dim).
+
+        Each layer accumulates in float64 and rounds to float32, as trained: a row's action then
+        does not depend on the other rows of the batch (float32 BLAS kernels sum in an order that
+        varies with the batch's size)."""
         h = obs
-        for w, b in self.layers[:-1]:
-            h = self._activation(h @ w + b)
-        w, b = self.layers[-1]
-        out = h @ w + b
+        for w, b in self._layers64[:-1]:
+            h = self._activation((h @ w + b).astype(np.float32))
+        w, b = self._layers64[-1]
+        out = (h @ w + b).astype(np.float32)
         if self.architecture.output == "tanh":  # squashed, then SB3's unscale_action onto [-1, 1]
             return -1.0 + 0.5 * (np.tanh(out) + 1.0) * 2.0
         return np.clip(out, -1.0, 1.0)

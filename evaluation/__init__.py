@@ -3,3 +3,8 @@
 ``evaluate.py`` is a thin command line over this package; ``train.py`` scores its validation
 episodes with the same runner and metrics.
 """
+
+import time
+
+#: when this package began to load: evaluate.py's fixed cost (imports, agents) is counted from here
+STARTED = time.perf_counter()

@@ -302,3 +302,37 @@ def print_report(doc: dict[str, Any]) -> None:
             c["section"], c["claim"], paper, measured, "[green]yes[/]" if c["holds"] else "[red]no[/]", c["detail"]
         )
     console.print(claims)
+
+
+def budget_report(fixed: float, rollouts: float, budget: Any, reports: float, figures: float) -> dict[str, Any]:
+    """Where a run's time went (s): the fixed cost (imports, loading the agents), the rollouts split into
+    MuJoCo's stepping, the policies, the rest of the core's control steps, recording and metrics, the
+    reports and the figures; with MuJoCo's share of the rollouts and the control steps per second."""
+    parts = {"mujoco_s": budget.mujoco, "policies_s": budget.policies, "core_s": budget.core,
+             "recording_s": budget.recording, "metrics_s": budget.metrics, "batch_setup_s": budget.setup}  # fmt: skip
+    return {
+        "fixed_s": fixed,
+        "rollouts_s": rollouts,
+        **parts,
+        "rollouts_other_s": max(0.0, rollouts - sum(parts.values())),
+        "reports_s": reports,
+        "figures_s": figures,
+        "total_s": fixed + rollouts + reports + figures,
+        "mujoco_share_of_rollouts": budget.mujoco / rollouts if rollouts > 0 else None,
+        "control_steps": budget.control_steps,
+        "control_steps_per_s": budget.control_steps / rollouts if rollouts > 0 else None,
+    }
+
+
+def print_budget(b: dict[str, Any]) -> None:
+    """The run's budget as one table."""
+    table = Table(title="Where the time went (s)")
+    for col in ("fixed", "rollouts", "MuJoCo", "policies", "core", "recording", "metrics", "reports", "figures",
+                "total", "MuJoCo share", "control steps/s"):  # fmt: skip
+        table.add_column(col, justify="right")
+    share = b["mujoco_share_of_rollouts"]
+    table.add_row(*(f"{b[k]:.1f}" for k in ("fixed_s", "rollouts_s", "mujoco_s", "policies_s", "core_s", "recording_s",
+                                           "metrics_s", "reports_s", "figures_s", "total_s")),
+                  "–" if share is None else f"{100 * share:.0f} %",
+                  "–" if b["control_steps_per_s"] is None else f"{b['control_steps_per_s']:,.0f}")  # fmt: skip
+    Console(width=max(120, Console().width)).print(table)

@@ -14,6 +14,7 @@ arithmetic for learned ones.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -23,10 +24,14 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
+from rcforce_gym.core import RECORD_SOURCES
 from rcforce_gym.vector import ContactForceVectorEnv
 
 from .metrics import episode_metrics, make_record, record_from_infos
 
+#: what the metrics read of each control step: record key -> the field of the core's ``now`` (the true
+#: force, not the sensed one)
+RECORDED = {key: source for key, source in RECORD_SOURCES.items() if key != "force"}
 #: Most envs stepped in one batch (records of 4 s episodes cost about 0.5 MB per env).
 MAX_BATCH = 256
 
@@ -102,12 +107,19 @@ class BatchMember:
     Attributes:
         policy: a policy with ``predict``, or a callable that builds one from the vector env.
         seeds: one episode per seed.
-        options: ``reset`` options of its episodes (per-episode physical parameters), or None.
+        options: ``reset`` options of its episodes (per-episode physical parameters): one dict for
+            all, a list of one dict per seed, or None.
     """
 
     policy: Any
     seeds: Sequence[int]
-    options: dict[str, Any] | None = None
+    options: dict[str, Any] | list[dict[str, Any]] | None = None
+
+    def options_of(self, k: int) -> dict[str, Any]:
+        """The reset options of episode ``k``."""
+        if isinstance(self.options, list):
+            return self.options[k] or {}
+        return self.options or {}
 
 
 def evaluate_batch(
@@ -132,26 +144,61 @@ def evaluate_batch(
     for begin in range(0, len(jobs), max_batch):
         chunk = jobs[begin : begin + max_batch]
         for (m, k, _), result in zip(chunk, _run_chunk(env_kwargs, members, chunk, nthread)):
-            result.env_kwargs = dict(env_kwargs, **(members[m].options or {}))
+            result.env_kwargs = dict(env_kwargs, **members[m].options_of(k))
             out[m][k] = result
         if progress is not None:
             progress(len(chunk))
     return out  # type: ignore[return-value]
 
 
+@dataclass
+class Budget:
+    """Where a benchmark's time goes (s): MuJoCo's stepping, the policies' predicts, the rest of the core's
+    control step (force laws, servo, sensor, reward kernels), recording, metrics; filled by the rollouts."""
+
+    mujoco: float = 0.0
+    policies: float = 0.0
+    core: float = 0.0
+    recording: float = 0.0
+    metrics: float = 0.0
+    setup: float = 0.0
+    control_steps: int = 0
+
+    @property
+    def rollouts(self) -> float:
+        return self.mujoco + self.policies + self.core + self.recording + self.metrics + self.setup
+
+    def add(self, other: Budget) -> None:
+        for name in ("mujoco", "policies", "core", "recording", "metrics", "setup", "control_steps"):
+            setattr(self, name, getattr(self, name) + getattr(other, name))
+
+
+#: the budget of every rollout of this process (evaluate.py prints it)
+BUDGET = Budget()
+
+
 def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
+    """One batch of episodes, stepped on the vector env's core (the face's per-step validation and info
+    dicts skipped: the same core calls, so the same episodes bit for bit), recorded into preallocated
+    arrays at every control step."""
+    budget = Budget()
+    began = time.perf_counter()
     n = len(chunk)
     venv = ContactForceVectorEnv(n, nthread=nthread, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
+    core, physics = venv.core, venv.core.physics
     try:
         # per-env reset options: the members' values, and the env's own where a member has none
-        keys = sorted({key for m, _, _ in chunk for key in (members[m].options or {})})
+        keys = sorted({key for m, k, _ in chunk for key in members[m].options_of(k)})
         options = {
-            key: [(members[m].options or {}).get(key, venv.config.fixed.get(key)) for m, _, _ in chunk] for key in keys
+            key: [members[m].options_of(k).get(key, venv.config.fixed.get(key)) for m, k, _ in chunk] for key in keys
         }
         obs, info = venv.reset(seed=[int(seed) for _, _, seed in chunk], options=options)
-        groups: dict[int, list[int]] = {}
+        groups: dict[int, list[int] | slice] = {}
         for row, (m, _, _) in enumerate(chunk):
             groups.setdefault(m, []).append(row)
+        # a member's rows are contiguous: a slice reads and writes them without a copy
+        groups = {m: slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
+                  for m, rows in groups.items()}  # fmt: skip
         policies = {}
         for m in groups:
             policy = members[m].policy
@@ -160,75 +207,97 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
                 policies[m].reset()
         frame_skip = venv.config.frame_skip
         # with decide_at_contact the step that senses contact is shorter: one step more at most
-        steps = -(-int(venv.core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
-        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, info)  # a step of slack: see _Recorder.add
+        steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
+        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.now, info["wall_normal"])
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
         states = {m: None for m in groups}
-        starts = {m: np.ones(len(rows), dtype=bool) for m, rows in groups.items()}
+        starts = {m: np.ones(len(range(n)[rows]), dtype=bool) for m, rows in groups.items()}
         actions = np.zeros((n, venv.single_action_space.shape[0]))  # float64: what a single env would get
-        for k in range(steps):
+        on_control_step = recorder.control_step if frame_skip > 1 else None
+        budget.setup = time.perf_counter() - began
+        physics_before = physics.stepping_seconds
+        for _ in range(steps):
+            t0 = time.perf_counter()
             for m, rows in groups.items():
                 actions[rows], states[m] = policies[m].predict(
                     obs[rows], state=states[m], episode_start=starts[m], deterministic=True
                 )
-                starts[m] = np.zeros(len(rows), dtype=bool)
-            obs, reward, terminated, truncated, info = venv.step(actions)
-            recorder.add(k, info, frame_skip, running=~done)
-            returns += np.where(done, 0.0, reward)
-            terminated_any |= terminated & ~done
-            done |= terminated | truncated
+                starts[m] = np.zeros(len(starts[m]), dtype=bool)
+            if not np.isfinite(actions).all():
+                raise ValueError(
+                    f"a policy returned non-finite actions for envs {np.flatnonzero(~np.isfinite(actions).all(axis=1)).tolist()}"
+                )
+            t1 = time.perf_counter()
+            skip = core.needs_reset.copy()  # ended envs stay as they ended (the vector env's DISABLED autoreset)
+            recorder.begin_step()
+            result = core.step(actions, skip=skip if skip.any() else None, on_control_step=on_control_step)
+            t2 = time.perf_counter()
+            recorder.end_step(core.now, result.substep_count, running=~done, frame_skip=frame_skip)
+            obs = result.observation
+            returns += np.where(done, 0.0, result.reward)
+            terminated_any |= result.terminated & ~done
+            done |= result.terminated | result.truncated
+            t3 = time.perf_counter()
+            budget.policies += t1 - t0
+            budget.core += t2 - t1
+            budget.recording += t3 - t2
+            budget.control_steps += int(result.substep_count.sum())
             if done.all():
                 break
+        mujoco = physics.stepping_seconds - physics_before
+        budget.mujoco, budget.core = mujoco, budget.core - mujoco
+        t0 = time.perf_counter()
         results = []
         for row, (_, _, seed) in enumerate(chunk):
             record = recorder.record(row, bool(terminated_any[row]))
             results.append(EpisodeResult(int(seed), {}, record, episode_metrics(record), float(returns[row])))
+        budget.metrics = time.perf_counter() - t0
+        BUDGET.add(budget)
         return results
     finally:
         venv.close()
 
 
 class _Recorder:
-    """Per-control-step records of a batch, in preallocated arrays (envs × control steps)."""
+    """Per-control-step records of a batch, in preallocated arrays (envs × control steps), read from the
+    core's per-env state (``now``) as each control step ends."""
 
-    KEYS = ("time", "force_true", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
-
-    def __init__(self, n: int, length: int, reset_info: dict[str, Any]):
-        self.data = {
-            key: np.zeros((n, length) + np.shape(reset_info[key])[1:], dtype=np.asarray(reset_info[key]).dtype)
-            for key in self.KEYS
-        }
-        for key in self.KEYS:
-            self.data[key][:, 0] = reset_info[key]
+    def __init__(self, n: int, length: int, now: np.ndarray, normal: np.ndarray):
+        self.data = {key: np.zeros((n, length) + now.dtype[src].shape, dtype=now.dtype[src].base)
+                     for key, src in RECORDED.items()}  # fmt: skip
+        for key, src in RECORDED.items():
+            self.data[key][:, 0] = now[src]
+        self.rows = np.arange(n)
         self.length = np.ones(n, dtype=np.int64)
-        self.normal = np.asarray(reset_info["wall_normal"]).copy()
+        self.column = 0
+        self.normal = np.asarray(normal).copy()
 
-    def add(self, k: int, info: dict[str, Any], frame_skip: int, running: np.ndarray) -> None:
+    def begin_step(self) -> None:
+        self.column = 0
+
+    def control_step(self, now: np.ndarray) -> None:
+        """After each control step of a frame skip: every env's state at the column where its record goes on
+        (an env that stopped earlier in the step writes past its end: overwritten by its next step, or never read)."""
+        cols = self.length + self.column
+        for key, src in RECORDED.items():
+            self.data[key][self.rows, cols] = now[src]
+        self.column += 1
+
+    def end_step(self, now: np.ndarray, counts: np.ndarray, running: np.ndarray, frame_skip: int) -> None:
+        """After a step: with one control step per step, its state (an env that ended within it keeps its last
+        finite one); with a frame skip, each env's record advances by the control steps it executed."""
         if frame_skip == 1:
-            for key in self.KEYS:
-                self.data[key][:, 1 + k] = info[key]
+            cols = self.length
+            for key, src in RECORDED.items():
+                self.data[key][self.rows, cols] = now[src]
             self.length += running
-            return
-        # each env's control steps go on where its record ends (a step may execute fewer than frame_skip);
-        # the entries past an env's count are overwritten by its next step or never read
-        rows, cols = np.arange(len(self.length))[:, None], self.length[:, None] + np.arange(frame_skip)
-        for key in self.KEYS:
-            self.data[key][rows, cols] = info["substeps"][key]
-        self.length += np.where(running, info["substep_count"], 0)
+        else:
+            self.length += np.where(running, counts, 0)
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
         d, end = self.data, int(self.length[row])
-        return make_record(
-            d["time"][row, :end],
-            d["force_true"][row, :end],
-            d["force_desired"][row, :end],
-            d["position"][row, :end],
-            d["position_desired"][row, :end],
-            d["torque"][row, :end],
-            d["contact"][row, :end],
-            d["clipped"][row, :end],
-            terminated,
-            self.normal[row],
-        )
+        return make_record(d["time"][row, :end], d["force_true"][row, :end], d["force_desired"][row, :end],
+                           d["position"][row, :end], d["position_desired"][row, :end], d["torque"][row, :end],
+                           d["contact"][row, :end], d["clipped"][row, :end], terminated, self.normal[row])  # fmt: skip

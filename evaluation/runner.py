@@ -17,6 +17,7 @@ from rcforce_gym.arguments import SCENARIO_ARGUMENTS
 from rcforce_gym.presets import preset
 
 from .policies import PolicySpec, _policy_factory
+from .rollout import BatchMember, evaluate_batch
 from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario
 
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
@@ -55,32 +56,43 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
-    one batched rollout; K̂e of a gains-mode agent goes in its episodes' reset options.
+    one batched rollout, and within it the jobs of one policy share one policy object, which
+    predicts once per step over all their episodes (the task, torque limit and tilt of each
+    episode, and K̂e of a policy whose env applies the law, go in its reset options).
     """
-
-    from evaluation.rollout import BatchMember, evaluate_batch
-
     jobs = jobs_for(specs, scenarios)
     groups: dict[str, list[int]] = {}
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
         kwargs = _env_kwargs(spec, scenario)
         # the task and the torque limit vary per env within one batch (reset options)
-        per_job.append({k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs})
+        options = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
+        if spec.estimate_in_env:
+            options["stiffness_estimate"] = _stiffness_estimate(scenario)
+        per_job.append(options)
         groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
-    for key, members in groups.items():
-        batch = []
-        for j in members:
+    for key, group in groups.items():
+        # one member per policy object: a spec, and K̂e where the policy itself takes it (RC)
+        members: dict[tuple, list[int]] = {}
+        for j in group:
             spec, scenario = jobs[j]
-            khat = _stiffness_estimate(scenario)
-            options = dict(per_job[j])
-            if spec.estimate_in_env:
-                options["stiffness_estimate"] = khat
-            batch.append(BatchMember(_policy_factory(spec, khat), scenario.seeds, options or None))
-        for j, res in zip(members, evaluate_batch(json.loads(key), batch, nthread=nthread, progress=bar.update)):
-            results[j] = res
+            own_estimate = spec.has_stiffness_estimate and not spec.estimate_in_env
+            members.setdefault((specs.index(spec), _stiffness_estimate(scenario) if own_estimate else None), []).append(
+                j
+            )
+        batch = []
+        for (s, khat), js in members.items():
+            seeds = [seed for j in js for seed in jobs[j][1].seeds]
+            options = [per_job[j] for j in js for _ in jobs[j][1].seeds]
+            batch.append(BatchMember(_policy_factory(specs[s], khat), seeds, options))
+        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key), batch, nthread=nthread,
+                                                                           progress=bar.update)):  # fmt: skip
+            start = 0
+            for j in js:
+                n = len(jobs[j][1].seeds)
+                results[j], start = member_results[start : start + n], start + n
     bar.close()
     rows = []
     for (spec, scenario), episode_results in zip(jobs, results):

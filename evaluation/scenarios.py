@@ -40,8 +40,9 @@ TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
 #: every scenario group of the default benchmark
 GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")
 #: scenario arguments that may differ between the envs of one batched core (given as per-env
-#: reset options; the rest must be equal within a core)
-PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle")
+#: reset options; the rest must be equal within a core): the nominal, randomized and out-of-range
+#: walls of one interface share a core
+PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle", "randomize")
 
 
 @dataclass(frozen=True)
@@ -63,10 +64,27 @@ class Scenario:
     stiffness_error: float | None = None
 
 
-def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
-    """Regulation, tracking, stiffness sensitivity, randomized (held-out), out-of-range,
-    torque-limited and realistic-sensor scenarios."""
-    errors = QUICK_SENSITIVITY_ERRORS if quick else SENSITIVITY_ERRORS
+#: what each content level of the benchmark runs: ``full`` is every scenario there is (the paper's
+#: section 3 with its whole sensitivity sweep, every tilt); ``headline`` (evaluate.py's default) the
+#: scenarios that rank the policies, the tilted wall at its largest angle only; ``quick`` a smoke run:
+#: one episode of each of the headline's groups (regulation where a group has both tasks)
+CONTENTS = ("full", "headline", "quick")
+#: the scenarios of the quick run
+QUICK_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
+                   "sensor_regulation", "tilted_regulation_+0.4")  # fmt: skip
+#: the tilts of the headline and quick runs: the largest angle, either way
+HEADLINE_TILTS = (-0.4, 0.4)
+
+
+def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[Scenario]:
+    """The scenarios of ``content`` (:data:`CONTENTS`), with ``episodes`` held-out episodes per randomized split
+    (one in ``quick``)."""
+    if content not in CONTENTS:
+        raise ValueError(f"content must be one of {CONTENTS}, got {content!r}")
+    if content == "quick":
+        episodes = 1
+    errors = SENSITIVITY_ERRORS if content == "full" else ()
+    tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
     held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
     ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
     scenarios = [
@@ -81,8 +99,20 @@ def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]
             Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,))
         )
         scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
-        for angle in TILT_ANGLES:
+        for angle in tilts:
             scenarios.append(
                 Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,))
             )
+    if content == "quick":
+        scenarios = [s for s in scenarios if s.name in QUICK_SCENARIOS]
+    return scenarios
+
+
+def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
+    """Every scenario (the ``full`` content), with a shorter sensitivity sweep and ``episodes`` per split
+    when ``quick``: the benchmark's whole set, as small tests use it."""
+    scenarios = benchmark_scenarios("full", episodes)
+    if quick:
+        keep = {f"sensitivity_{round(100 * e):+d}" for e in QUICK_SENSITIVITY_ERRORS}
+        scenarios = [s for s in scenarios if s.group != "sensitivity" or s.name in keep]
     return scenarios

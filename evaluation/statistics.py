@@ -13,7 +13,6 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from scipy import stats
 
 from .metrics import METRIC_NAMES
 
@@ -46,6 +45,10 @@ def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) 
         return None, None
     if np.all(vals == vals[0]):
         return float(vals[0]), float(vals[0])
+    # scipy.stats takes 0.9 s to import, a third of evaluate.py's fixed cost: the reports, after the
+    # rollouts, are the only place that needs it
+    from scipy import stats
+
     res = stats.bootstrap(
         (vals,),
         np.mean,

@@ -19,7 +19,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
-from numba import njit
+from numba import njit, typeof
 
 _PACKAGE = Path(__file__).resolve().parent
 _STAMP = "numba-kernels.stamp"
@@ -58,3 +58,14 @@ invalidate_stale_cache()
 
 #: decorator of every kernel and helper: compiled on first call, cached, GIL released
 jit = njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+
+
+def bind(kernel, *args):
+    """``kernel`` compiled for the types of ``args``, as its entry point: a call then skips numba's
+    per-call type dispatch (about 3 µs of a 15-argument kernel, with five kernel calls in a control
+    step).  Every later call must pass arguments of the same types (same dtypes and layouts); where
+    numba keeps its compiled code elsewhere, the dispatcher itself is returned."""
+    signature = tuple(typeof(a) for a in args)
+    kernel.compile(signature)
+    overload = getattr(kernel, "overloads", {}).get(signature)
+    return getattr(overload, "entry_point", None) or kernel

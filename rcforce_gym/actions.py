@@ -34,7 +34,6 @@ import re
 from dataclasses import dataclass
 
 import numpy as np
-from numba import vectorize
 
 from ._jit import jit
 
@@ -153,16 +152,36 @@ def mappings_table(code: str = "``") -> str:
     return "\n".join(rows)
 
 
-@vectorize(["float64(float64)"], cache=True)
-def action_to_v(action):
-    """Residual action → v (N): v = v_s sinh(a asinh(v_max / v_s)); a ufunc."""
+@jit
+def action_to_v_at(action):
+    """Residual action → v (N): v = v_s sinh(a asinh(v_max / v_s)), one value (the kernels' form)."""
     return RESIDUAL_V_SOFT * math.sinh(action * _RESIDUAL_K)
 
 
-@vectorize(["float64(float64)"], cache=True)
-def v_to_action(v):
-    """Inverse of :func:`action_to_v`; |v| > 3e4 N maps outside [−1, 1] (and is clipped); a ufunc."""
+@jit
+def v_to_action_at(v):
+    """Inverse of :func:`action_to_v_at`."""
     return math.asinh(v / RESIDUAL_V_SOFT) / _RESIDUAL_K
+
+
+@jit
+def _each(values, inverse):
+    out = np.empty_like(values)
+    for i in range(values.size):
+        out[i] = v_to_action_at(values[i]) if inverse else action_to_v_at(values[i])
+    return out
+
+
+def action_to_v(action):
+    """Residual action(s) → v (N), elementwise (the kernels' own arithmetic, compiled once, lazily)."""
+    a = np.asarray(action, dtype=np.float64)
+    return _each(np.ascontiguousarray(a).ravel(), False).reshape(a.shape)[()]
+
+
+def v_to_action(v):
+    """Inverse of :func:`action_to_v`; |v| > 3e4 N maps outside [−1, 1] (and is clipped)."""
+    x = np.asarray(v, dtype=np.float64)
+    return _each(np.ascontiguousarray(x).ravel(), True).reshape(x.shape)[()]
 
 
 def action_to_torque(action, torque_max: float) -> np.ndarray:

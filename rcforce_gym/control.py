@@ -30,7 +30,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import vectorize
 
 from . import actions
 from ._jit import jit
@@ -72,15 +71,23 @@ def contact_switch_at(sensed_force):
     return _switch(sensed_force, SWITCH_FORCE)
 
 
-@vectorize(["float64(float64)"], cache=True)
+@jit
+def _switches(forces):
+    out = np.empty_like(forces)
+    for i in range(forces.size):
+        out[i] = _switch(forces[i], SWITCH_FORCE)
+    return out
+
+
 def contact_switch(sensed_force):
     """σ ∈ [0, 1) per direction: 1 − exp(−(f/f_s)²), smooth, ≈ 0 in free motion, ≈ 1 in contact.
 
-    A ufunc of the sensed force (N), any shape.  With f_s = 0.5 N, σ > 0.999 from 1.3 N on; the
-    free direction (no force) keeps σ = 0 and so pure position control (paper §2.2: "(almost)
-    zero ... when there is no force error").
+    Elementwise over the sensed force (N), any shape, with the kernels' own arithmetic.  With
+    f_s = 0.5 N, σ > 0.999 from 1.3 N on; the free direction (no force) keeps σ = 0 and so pure
+    position control (paper §2.2: "(almost) zero ... when there is no force error").
     """
-    return _switch(sensed_force, SWITCH_FORCE)
+    f = np.asarray(sensed_force, dtype=np.float64)
+    return _switches(np.ascontiguousarray(f).ravel()).reshape(f.shape)[()]
 
 
 @jit

@@ -25,7 +25,9 @@ Everything handed out (observations, records) is a copy.
 from __future__ import annotations
 
 import functools
+import json
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -33,9 +35,9 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from . import actions, control, physics, reward, sensor, tasks
-from ._jit import jit
+from ._jit import bind, jit
 from .config import EnvConfig
-from .parameters import EPISODE_PARAMETERS, Spec, check_combination, draw
+from .parameters import EPISODE_PARAMETERS, Randomization, Spec, check_combination, draw, parse_randomize
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 
@@ -177,7 +179,9 @@ RECORD_SOURCES = {
 RECORD_KEYS = tuple(RECORD_SOURCES)
 #: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.parameters).
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
-RESET_OPTIONS = (*EPISODE_KEYS, "start_position")
+#: reset options beside the per-episode parameters: where the tip starts, and what is drawn
+RESET_ONLY_OPTIONS = {"start_position": START_SPEC, "randomize": Randomization()}
+RESET_OPTIONS = (*EPISODE_KEYS, *RESET_ONLY_OPTIONS)
 _PAPER_GAINS = (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)
 
 
@@ -276,7 +280,18 @@ def _refuse_unknown(options: dict[str, Any], where: str) -> None:
 
 def _check_option(where: str, key: str, value: Any) -> Any:
     """A reset option's value, checked like the constructor's argument (``where`` names it)."""
-    return (START_SPEC if key == "start_position" else EPISODE_PARAMETERS[key]).check(where, value)
+    return (RESET_ONLY_OPTIONS.get(key) or EPISODE_PARAMETERS[key]).check(where, value)
+
+
+def _ranges(randomize: Any) -> dict[str, Any]:
+    """The parsed ranges of a ``randomize`` option (cached by value: a batch's envs share a few)."""
+    key = json.dumps(randomize, sort_keys=True, default=str)
+    if key not in _RANGES:
+        _RANGES[key] = parse_randomize(randomize)
+    return _RANGES[key]
+
+
+_RANGES: dict[str, dict[str, Any]] = {}
 
 
 def _for_env(key: str, value: Any, i: int, n: int) -> Any:
@@ -311,7 +326,7 @@ def _begin(step, stepping, action, d, ep, residual_scale, torque_scale, ka, kv, 
         if d.action_sets_v:
             for k in range(2):
                 if d.v_full_range:
-                    r.v[k] = actions.action_to_v(a[k])
+                    r.v[k] = actions.action_to_v_at(a[k])
                 elif d.v_corrects_law:  # scaled with σ in _controller
                     r.v[k] = a[k]
                 else:
@@ -637,11 +652,25 @@ class ContactForceCore:
             s.head,
         )
         self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact)
+        # the kernels' entry points for these arguments' types (no per-call type dispatch)
+        n, example = self.num_envs, np.zeros(self.num_envs, dtype=STEP_DTYPE)
+        self._all = np.ones(n, dtype=bool)
+        self._begin = bind(_begin, example, self._all, np.zeros((n, c.n_actions)), self.dispatch, self.ep,
+                           c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp)  # fmt: skip
+        self._controller = bind(_controller, self.dispatch, c.residual_scale, c.residual_contact_scale, self.now,
+                                self.ep, example, *self._control_args)  # fmt: skip
+        self._observer = bind(_observer, False, self.now, self.ep, example, self._all, *self._observe_args,
+                              *self._observe_constants)  # fmt: skip
+        self._end = bind(_end, example, c.reward_weights.termination, self.needs_reset)
+
+    #: attributes rebuilt after unpickling: the batch's live arrays and compiled entry points
+    _UNPICKLED = ("_control_args", "_observe_args", "_observe_constants", "_all", "_begin", "_controller", "_observer",
+                  "_end")  # fmt: skip
 
     def __getstate__(self):
         state = self.__dict__.copy()
-        for key in ("_control_args", "_observe_args", "_observe_constants"):
-            del state[key]  # they hold the batch's live arrays, which the physics rebuilds when unpickled
+        for key in self._UNPICKLED:
+            del state[key]  # the physics rebuilds its live arrays when unpickled; the kernels are bound again
         return state
 
     def __setstate__(self, state):
@@ -749,11 +778,15 @@ class ContactForceCore:
         return env_options
 
     def _episode_values(self, i: int, options: dict[str, Any]) -> tuple[dict[str, Any], np.ndarray]:
-        """Env i's parameters for a new episode: fixed, drawn (randomize), overridden (its
-        ``env_options``, then this reset's ``options``)."""
+        """Env i's parameters for a new episode: fixed, drawn (the config's ``randomize``, or this env's
+        own ``randomize`` option), overridden (its ``env_options``, then this reset's ``options``)."""
         c = self.config
-        values, start = draw(self.rngs[i], c.ranges, c.fixed, START_POSITION)
         merged = {**self.env_options[i], **{k: _for_env(k, v, i, self.num_envs) for k, v in options.items()}}
+        randomize = merged.pop("randomize", None)
+        ranges = (
+            c.ranges if randomize is None else _ranges(_check_option("options['randomize']", "randomize", randomize))
+        )
+        values, start = draw(self.rngs[i], ranges, c.fixed, START_POSITION)
         for key, v in merged.items():
             checked = _check_option(f"options[{key!r}]", key, v)
             if key == "start_position":
@@ -778,7 +811,8 @@ class ContactForceCore:
             seeds: None (each env's generator continues; a new one from OS entropy if it has none),
                 or one int or None per env of ``ids``: that env's generator restarts from it.
             options: per-episode overrides of the physical parameters (keys of
-                :data:`rcforce_gym.parameters.EPISODE_PARAMETERS`, plus ``start_position``), a
+                :data:`rcforce_gym.parameters.EPISODE_PARAMETERS`, plus ``start_position`` and
+                ``randomize``, which replaces the configuration's randomization for those envs), a
                 scalar for every env or a sequence with one value per env of the whole batch.
                 Validated like the constructor's arguments; nothing changes if one is invalid.
         """
@@ -824,7 +858,7 @@ class ContactForceCore:
         step["active"][ids] = True
         step["ok"][ids] = True
         self._refill_noise(step["active"])
-        self._observe(True, step, step["ok"])
+        self._observe(True, step, step["ok"].copy())  # a contiguous copy: the kernel's argument types
 
     # --- one control step -------------------------------------------------------------------------
     def _refill_noise(self, active: np.ndarray) -> None:
@@ -838,37 +872,40 @@ class ContactForceCore:
 
     def _control(self, step: np.ndarray) -> None:
         c = self.config
-        _controller(
-            self.dispatch, c.residual_scale, c.residual_contact_scale, self.now, self.ep, step, *self._control_args
-        )
+        self._controller(self.dispatch, c.residual_scale, c.residual_contact_scale, self.now, self.ep, step,
+                         *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
-        return _observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args, *self._observe_constants)
+        return self._observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args,
+                              *self._observe_constants)  # fmt: skip
 
     def record_of(self, now: np.ndarray | None = None) -> dict[str, np.ndarray]:
         """The per-control-step record (``RECORD_KEYS``, (N, ...) views) of ``now`` (default: the latest)."""
         now = self.now if now is None else now
         return {key: now[source] for key, source in RECORD_SOURCES.items()}
 
-    def step(self, action: np.ndarray, record: bool = False, skip: np.ndarray | None = None) -> StepResult:
+    def step(self, action: np.ndarray, record: bool = False, skip: np.ndarray | None = None,
+             on_control_step: Callable[[np.ndarray], None] | None = None) -> StepResult:  # fmt: skip
         """Advance every env by ``frame_skip`` control steps under ``action`` (N, n_act).
 
         ``action`` must be finite (the faces validate it); values outside [−1, 1] are clipped and
         flagged.  An env that ends within the frame skip stops there.  Envs whose episode has
         ended must be reset before they step again.  Envs in the mask ``skip`` (N,) do not move:
         their observation stays and their reward is 0 (a vector env's autoreset step).
+        With ``record`` the result holds a copy of ``now`` after every control step; a recorder
+        that reads them in place passes ``on_control_step``, called with ``now`` after each.
         """
         c, n = self.config, self.num_envs
-        stepping = np.ones(n, dtype=bool) if skip is None else ~np.asarray(skip, dtype=bool)
+        stepping = self._all if skip is None else ~np.asarray(skip, dtype=bool)
         if self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any():
             raise RuntimeError(
                 f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step"
             )
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
-        _begin(
-            step, stepping, action, self.dispatch, self.ep, c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp
-        )
+        action = np.ascontiguousarray(action, dtype=np.float64)
+        self._begin(step, stepping, action, self.dispatch, self.ep, c.residual_scale, self.torque_action_scale, g.ka,
+                    g.kv, g.kp)  # fmt: skip
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             self._control(step)
@@ -878,9 +915,11 @@ class ContactForceCore:
             running = self._observe(False, step, ok)
             if substeps is not None:
                 substeps.append(self.now.copy())
+            if on_control_step is not None:  # a recorder reads the state in place
+                on_control_step(self.now)
             if not running:
                 break
-        reward, terminated, truncated, unstable, unsafe, terms = _end(
+        reward, terminated, truncated, unstable, unsafe, terms = self._end(
             step, c.reward_weights.termination, self.needs_reset
         )
         return StepResult(

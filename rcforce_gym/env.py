@@ -232,26 +232,22 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     def _info(self, result: StepResult | None) -> dict[str, Any]:
         core = self.core
-        info = _record_at(core.record_of(), 0)
-        contact_time = float(core.contact_time[0]) if core.force_phase[0] else None
-        p = core.params
-        info.update(
-            contact_time=contact_time,
-            sim_unstable=bool(result is not None and result.sim_unstable[0]),
-            unsafe_force=bool(result is not None and result.unsafe_force[0]),
-            wall_position=float(p["wall_position"][0]),
-            wall_stiffness=float(p["wall_stiffness"][0]),
-            wall_normal=core.normal[0].copy(),
-            force_target=float(p["force_target"][0]),
-        )
+        info = _record_of(core.now, 0)
+        e, p = core.ep, core.params
+        info["contact_time"] = float(e["contact_time"][0]) if e["force_phase"][0] else None
+        info["sim_unstable"] = bool(result is not None and result.sim_unstable[0])
+        info["unsafe_force"] = bool(result is not None and result.unsafe_force[0])
+        info["wall_position"] = float(p["wall_position"][0])
+        info["wall_stiffness"] = float(p["wall_stiffness"][0])
+        info["wall_normal"] = e["normal"][0].copy()
+        info["force_target"] = float(p["force_target"][0])
         if self.action_mode == "gains":
-            info["gains"] = core.gains[0].copy()
-        terms = np.zeros(4) if result is None else result.reward_terms[0]
-        info.update({f"reward_{k}": float(v) for k, v in zip(REWARD_TERMS, terms)})
+            info["gains"] = e["gains"][0].copy()
+        terms = (0.0, 0.0, 0.0, 0.0) if result is None else result.reward_terms[0].tolist()
+        for key, value in zip(_REWARD_KEYS, terms):
+            info[key] = value
         if result is not None and result.substeps:
-            info["substeps"] = [
-                _record_at(core.record_of(now), 0) for now in result.substeps[: int(result.substep_count[0])]
-            ]
+            info["substeps"] = [_record_of(now, 0) for now in result.substeps[: int(result.substep_count[0])]]
         return info
 
     # --- rendering ---------------------------------------------------------------------------------
@@ -284,16 +280,20 @@ ContactForceEnv.__init__.__signature__ = arguments.signature(
 )
 
 
-def _record_at(rec: dict[str, np.ndarray], i: int) -> dict[str, Any]:
-    """Env i's per-control-step record as plain Python values and fresh arrays."""
+_REWARD_KEYS = tuple(f"reward_{k}" for k in REWARD_TERMS)
+
+
+def _record_of(now: np.ndarray, i: int) -> dict[str, Any]:
+    """Env i's per-control-step record (``core.RECORD_SOURCES``) of ``now``: plain Python values and
+    fresh arrays (a copy per field: numpy copies a whole structured record ten times slower)."""
     return {
-        "time": float(rec["time"][i]),
-        "force": rec["force"][i].copy(),
-        "force_true": rec["force_true"][i].copy(),
-        "force_desired": rec["force_desired"][i].copy(),
-        "position": rec["position"][i].copy(),
-        "position_desired": rec["position_desired"][i].copy(),
-        "torque": rec["torque"][i].copy(),
-        "contact": bool(rec["contact"][i]),
-        "clipped": bool(rec["clipped"][i]),
+        "time": float(now["time"][i]),
+        "force": now["sensed"][i].copy(),
+        "force_true": now["wall_force"][i].copy(),
+        "force_desired": now["fd"][i].copy(),
+        "position": now["position"][i].copy(),
+        "position_desired": now["xd"][i].copy(),
+        "torque": now["torque"][i].copy(),
+        "contact": bool(now["contact"][i]),
+        "clipped": bool(now["clipped"][i]),
     }

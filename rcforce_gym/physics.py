@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 import warnings
 from importlib import resources
 from typing import NamedTuple
@@ -33,7 +34,7 @@ import mujoco
 import numpy as np
 from mujoco.batch import Batch
 
-from ._jit import jit
+from ._jit import bind, jit
 
 MODEL_FILE = "two_link_wall.xml"
 #: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
@@ -295,6 +296,9 @@ class ArmWallPhysics:
             for k in range(model.M_rowadr[row], model.M_rowadr[row] + model.M_rownnz[row]):
                 dense_to_sparse[row, model.M_colind[k]] = dense_to_sparse[model.M_colind[k], row] = k
         self._mass_index = dense_to_sparse.ravel()
+        #: wall-clock seconds spent in MuJoCo's batch step since the batch was built (a benchmark's budget reads it)
+        self.stepping_seconds = 0.0
+        self._stable = bind(_stable, b.warning, self._qvel, self._warning_baseline)
 
     # --- pickling: the batch is a C++ object; its state rows and per-simulation fields travel ----
     def __getstate__(self):
@@ -367,8 +371,10 @@ class ArmWallPhysics:
             self._ctrl[:, :2] = torque
         else:
             self._ctrl[ids, :2] = torque[ids]
+        began = time.perf_counter()
         self.batch.step(ids, nstep=n_steps, stage=_STAGE_VEL)
-        return _stable(self.batch.warning, self._qvel, self._warning_baseline)
+        self.stepping_seconds += time.perf_counter() - began
+        return self._stable(self.batch.warning, self._qvel, self._warning_baseline)
 
     def _reset_warning_baseline(self) -> None:
         self._warning_baseline = np.add.reduce(self.batch.warning[:, _WARN_FIRST:_WARN_STOP, 1], axis=1).astype(

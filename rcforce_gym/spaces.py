@@ -7,6 +7,7 @@ they have in common.
 
 from __future__ import annotations
 
+import math
 from typing import Any
 
 import numpy as np
@@ -61,6 +62,10 @@ def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool =
     arrays), and only finite values.  With ``env_axis`` the first axis indexes envs, and a
     non-finite value names its env.
     """
+    if type(action) is np.ndarray and action.dtype.kind in "biuf" and action.shape == shape:  # the common case
+        a = action.astype(np.float64)
+        if math.isfinite(a.sum()):  # one reduction: a NaN or an inf makes the sum non-finite
+            return a
     if isinstance(action, np.ma.MaskedArray):
         raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
     kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"

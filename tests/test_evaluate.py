@@ -23,11 +23,11 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import evaluate
 
+#: the quick run's figures (sensitivity.png needs the full run's sweep)
 FIGURES = (
     "path.png",
     "regulation_force.png",
     "tracking_force.png",
-    "sensitivity.png",
     "randomized.png",
     "tilted.png",
     "training_curves.png",
@@ -51,6 +51,9 @@ def test_quick_run_writes_every_file(quick_run):
     out, _, stdout = quick_run
     for name in ("metrics.json", "metrics.csv", *FIGURES):
         assert (out / name).stat().st_size > 1000, name
+    budget = json.loads((out / "budget.json").read_text())
+    assert budget["mujoco_s"] > 0 and 0 < budget["mujoco_share_of_rollouts"] < 1 and budget["control_steps"] > 0
+    assert "Where the time went" in stdout
     assert "paper's claims" in stdout.lower() or "claims" in stdout
 
 
@@ -63,10 +66,9 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     policies = {e["policy"] for e in doc["episodes"]}
     assert {"position_only", "parallel", "reaction_compensation"} <= policies
     groups = {e["group"] for e in doc["episodes"]}
-    assert groups == {
+    assert groups == {  # the quick run: one episode of every headline group
         "regulation",
         "tracking",
-        "sensitivity",
         "randomized",
         "randomized_ood",
         "torque_limited",
@@ -79,25 +81,26 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     for a in doc["aggregates"]:
         assert set(a["metrics"]) == set(METRIC_NAMES)
     claims = {c["section"] for c in doc["paper_claims"]}
-    assert claims == {"3", "3.2", "3.3", "3.4"}
+    assert claims == {"3", "3.2", "3.3"}  # §3.4 needs the full run's sensitivity sweep
     for c in doc["paper_claims"]:
         assert isinstance(c["holds"], bool) and (c["measured"] is None or isinstance(c["measured"], float))
     # configurations: every policy, with a mean, an interval where there are several samples, a median
     configs = {c["configuration"] for c in doc["configurations"]}
     assert {"parallel", "reaction_compensation", "impedance", "admittance", "hybrid"} <= configs
     randomized = next(
-        c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "parallel"
+        c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "ppo_gains"
     )
-    rms = randomized["metrics"]["rms_force_error_N"]
+    rms = randomized["metrics"]["rms_force_error_N"]  # three seeds: an interval over seeds
     assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
     assert str(ROOT) not in text  # no absolute machine paths
 
 
-def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env(quick_run):
+def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env():
     """The stable-poles law places its poles on the env's K̂e, so the sensitivity scenarios must reach
     the env (reset options), not only the recorded row: its error moves with the estimate."""
-    _, text, _ = quick_run
-    rows = [e for e in json.loads(text)["episodes"] if e["policy"] == "stable_poles" and e["group"] == "sensitivity"]
+    specs = [s for s in baseline_specs() if s.name == "stable_poles"]
+    scenarios = [s for s in default_scenarios(1, quick=True) if s.group == "sensitivity"]
+    rows = run_benchmark(specs, scenarios, progress=False)
     by_estimate = {round(e["stiffness_estimate"]): e["rms_force_error_N"] for e in rows}
     assert set(by_estimate) == {90, 135, 165, 210}  # the quick study's −40, −10, +10, +40 %
     assert by_estimate[90] < by_estimate[135] < by_estimate[165] < by_estimate[210]
