@@ -6,8 +6,9 @@ import pytest
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 
+@pytest.hookimpl(tryfirst=True)  # before the -m selection reads the markers
 def pytest_collection_modifyitems(config, items):
     """The fast tier (``-m fast``): every test that is neither slow nor an end-to-end integration run."""
     for item in items:
-        if not any(item.iter_markers(name) for name in ("slow", "integration")):
+        if not any(item.get_closest_marker(name) for name in ("slow", "integration")):
             item.add_marker(pytest.mark.fast)

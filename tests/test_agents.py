@@ -118,6 +118,7 @@ def test_paper_gains_are_within_the_bound_and_do_not_warn():
     assert control.PAPER_KFI < control.max_stable_kfi(control.PAPER_KFP, control.PAPER_KFV, 150.0)
 
 
+@pytest.mark.integration
 def test_stiffness_sensitivity_behaves_as_section_3_4_describes():
     """Paper §3.4: K̂e off by up to ±40 %.
 
@@ -296,6 +297,7 @@ def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
     assert 0.05 < np.ptp(along[after]) < 0.5 * np.ptp(reference[after])  # it slides, but lags the reference
 
 
+@pytest.mark.integration
 def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
     from agents import Hybrid
     from evaluation.rollout import BatchMember, evaluate_batch
@@ -337,6 +339,7 @@ class _ConstantGains:
         return self.action.copy(), None
 
 
+@pytest.mark.integration
 def test_the_fast_clean_loop_law_fails_the_sensor_loop():
     """Why the gains agents observe the loop (README, observe_loop): the fixed law of poles
     (500 rad/s, ζ 1.0, p 1.5 1/s) beats RC on the clean 1 kHz loop, and on the 500 Hz sensor loop

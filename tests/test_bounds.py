@@ -53,6 +53,7 @@ def test_the_env_approaches_the_wall_as_the_bounds_model_says():
     assert abs((env_fd - env_contact) - (model_fd - model_contact)) < 0.01 * (model_fd - model_contact)
 
 
+@pytest.mark.integration
 def test_no_policy_beats_the_bound_episode_by_episode():
     """RC's law clipped to 100 N (three gain sets, every 1 and 5 ms) and RC at its full range: each
     episode's RMS force error on the nominal wall and on 8 held-out randomized walls is at or above its bound."""
@@ -85,6 +86,7 @@ def test_no_policy_beats_the_bound_episode_by_episode():
         assert np.all(rms >= any_policy_bound(v_max=3.0e4, duration=2.0, **wall))
 
 
+@pytest.mark.integration
 def test_in_the_from_scratch_residual_space_no_policy_meets_the_nominal_or_randomized_target():
     """The replacing configurations' targets against the bound at s = 100 N (any policy, any decision rate): nominal
     regulation at most 1.5× RC (1.23 N; bound 1.28 N, 1.24 N even with 10 % more push for the

@@ -197,6 +197,7 @@ def test_reward_scale_does_not_grow_with_frame_skip():
     assert returns[100] == pytest.approx(returns[1], rel=0.05)
 
 
+@pytest.mark.integration
 # evaluate.py checks its output folder before running
 def test_evaluate_refuses_an_unwritable_out():
     res = subprocess.run(

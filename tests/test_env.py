@@ -57,6 +57,7 @@ def test_same_seed_same_episode_bit_for_bit():
     assert not np.array_equal(other[0][0], _episode(env, 7, actions)[0][0])
 
 
+@pytest.mark.integration
 def test_env_pickles_and_deepcopies_even_after_rendering_and_runs_in_vector_envs():
     env = gym.make("ContactForce-v0", render_mode="rgb_array")
     env.reset(seed=0)

@@ -81,6 +81,7 @@ def test_preset_lookups_name_the_registered_ids():
         by_name("gain")
 
 
+@pytest.mark.integration
 def test_rl_zoo_trains_the_gains_recipe_from_its_conf_file_alone(tmp_path):
     """rl_zoo3 applies a conf file's env_kwargs to its training env only; the preset's id carries the
     arguments, so its periodic evaluation runs in the gains mode too (the loop observed: 28 entries;

@@ -50,6 +50,7 @@ def test_every_shipped_agent_loads_and_acts(name):
     assert np.all(np.abs(action) <= 1.0)
 
 
+@pytest.mark.integration
 def test_no_shipped_agent_terminates_where_the_analytic_laws_struggle():
     """Quick versions of the evaluation's hardest scenarios, every shipped agent, no termination:
     walls out of the training range, the torque limit and the realistic sensor on tracking, and

@@ -49,6 +49,7 @@ def _tiny(algo, out, seed=0, name=None, env_id="ContactForceGains-v0", condition
         overrides=TINY[algo],
         eval_freq=10**6,
         validation_episodes=1,
+        final_eval_episodes=0,
         progress_bar=False,
     )
     return train(cfg)
@@ -366,6 +367,7 @@ def test_the_time_budget_holds_the_final_validation_too(tmp_path):
         overrides=TINY["ppo"],
         eval_freq=300,
         validation_episodes=1,
+        final_eval_episodes=0,
         progress_bar=False,
     )
     meta = json.loads((train(cfg) / "agent.json").read_text())
@@ -414,6 +416,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
         conditions="task",
         eval_freq=10**6,
         validation_episodes=1,
+        final_eval_episodes=0,
         progress_bar=False,
     )
     run = train(cfg)

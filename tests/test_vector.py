@@ -36,6 +36,7 @@ def test_make_vec_uses_the_native_vector_env():
     envs.close()
 
 
+@pytest.mark.integration
 @pytest.mark.parametrize("nthread", [1, 2])
 def test_env_i_replays_the_single_env_with_seed_s_plus_i_over_several_episodes(nthread):
     """Bit for bit, including autoresets (each env's generator continues) and sensor noise."""
@@ -200,6 +201,7 @@ def test_sb3_adapter_replays_the_single_env_and_resets_in_the_same_step():
             assert np.array_equal(o, obs[k + 1][i]), (i, k)
 
 
+@pytest.mark.integration
 def test_sb3_algorithms_train_through_the_adapter_with_vecnormalize(tmp_path):
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
