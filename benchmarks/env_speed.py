@@ -9,9 +9,12 @@ Everything is measured in this process on this machine, so the ratios are the fi
 - the physics ceiling: MuJoCo's batch stepping alone (one RK4 step with the current-state stages);
 - memory per env at N = 1024.
 
-    python benchmarks/env_speed.py [--seconds 2] [--out results/speed]
+    python benchmarks/env_speed.py [--seconds 2] [--out results/speed] [--check]
 
-Prints a table and writes speed.json and speed.png (steps/s against N).
+Prints a table and writes speed.json (with the ratios to Reacher-v5 and the machine's kind) and
+speed.png (steps/s against N).  ``--check`` compares the ratios with those recorded for this kind of
+machine in benchmarks/speed_reference.json and exits 1 where one fell more than 20 % below it (the
+slow regression test runs it); ``--record`` writes this run's ratios there.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from __future__ import annotations
 import argparse
 import gc
 import json
+import os
+import platform
 import time
 from pathlib import Path
 
@@ -95,6 +100,8 @@ def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="seconds per measurement (default: %(default)s)")
     ap.add_argument("--out", default="results/speed", help="output folder (default: %(default)s)")
+    ap.add_argument("--check", action="store_true", help="fail where a ratio fell > 20 %% below the recorded one")
+    ap.add_argument("--record", action="store_true", help="record this run's ratios for this kind of machine")
     args = ap.parse_args(argv)
     sec = args.seconds
     res: dict = {"reacher_v5": single_env(gym.make("Reacher-v5"), sec, scale=1.0)}
@@ -154,12 +161,56 @@ def main(argv=None) -> dict:
     print(f"memory at N = 1024: {res['memory_per_env_kib_n1024']:.1f} KiB per env")
     envs.close()
 
+    res["machine"] = machine_kind()
+    res["ratios"] = ratios(res)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "speed.json").write_text(json.dumps(res, indent=2))
     _plot(res, out / "speed.png")
     print(f"wrote {out / 'speed.json'}, {out / 'speed.png'}")
+    recorded = json.loads(REFERENCE.read_text()) if REFERENCE.exists() else {}
+    if args.record:
+        recorded[res["machine"]] = res["ratios"]
+        REFERENCE.write_text(json.dumps(recorded, indent=2, sort_keys=True) + "\n")
+        print(f"recorded the ratios of {res['machine']} in {REFERENCE}")
+    if args.check:
+        fallen = regressions(res["ratios"], recorded.get(res["machine"]))
+        if fallen:
+            raise SystemExit("speed regression: " + "; ".join(fallen))
+        print(f"every ratio within 20 % of {REFERENCE.name}'s for {res['machine']}")
     return res
+
+
+#: the ratios recorded per kind of machine, the regression guard's reference
+REFERENCE = Path(__file__).resolve().parent / "speed_reference.json"
+#: how far below its recorded value a ratio may fall before the guard fails
+TOLERANCE = 0.2
+
+
+def machine_kind() -> str:
+    """The kind of machine (architecture and core count): ratios are compared within a kind only."""
+    return f"{platform.machine()}-{os.cpu_count()}cpu"
+
+
+def ratios(res: dict) -> dict[str, float]:
+    """The figures the guard holds: each against a reference measured in the same process."""
+    reacher = res["reacher_v5"]
+    out = {
+        f"single_{mode}_x_reacher": res["single"][f"{mode}_fs1"] / reacher for mode in ("residual", "gains", "torque")
+    }
+    out["vector_n256_t2_x_reacher"] = res["vector"]["n256_t2"] / reacher
+    out["sb3_n64_x_reacher"] = res["sb3_n64"] / reacher
+    out["vector_n64_x_sync_n64"] = res["vector"]["n64_t2"] / res["sync"]["n64"]
+    out["vector_n256_t2_x_ceiling"] = res["vector"]["n256_t2"] / res["ceiling"]["t2"]
+    return out
+
+
+def regressions(now: dict[str, float], recorded: dict[str, float] | None) -> list[str]:
+    """The ratios that fell more than :data:`TOLERANCE` below the recorded ones (none recorded: none)."""
+    if not recorded:
+        return []
+    return [f"{k} {now[k]:.2f} < {(1 - TOLERANCE) * v:.2f} (recorded {v:.2f})" for k, v in recorded.items()
+            if k in now and now[k] < (1 - TOLERANCE) * v]  # fmt: skip
 
 
 def _plot(res: dict, path: Path) -> None:

@@ -210,7 +210,18 @@ def markdown_report(doc: dict[str, Any]) -> str:
                 *paired_table(entries),
                 "",
             ]
+    config = doc.get("config", {})
+    header = []
+    if config.get("command"):
+        command = (
+            " ".join(["python", *config["command"]]) if config["command"][0].endswith(".py") else config["command"]
+        )
+        versions = ", ".join(f"{k} {v}" for k, v in config.get("versions", {}).items())
+        provenance = (f"Written by `{command}` at commit {config.get('git_commit') or 'unknown'} ({versions}); "
+                      "the command regenerates every table.  How the benchmark runs: [benchmark.md](benchmark.md).")  # fmt: skip
+        header = ["# Results", "", provenance, ""]
     lines = [
+        *header,
         (
             "RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
             "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
