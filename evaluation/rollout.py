@@ -24,14 +24,11 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
-from rcforce_gym.core import RECORD_SOURCES
+from rcforce_gym.core import split_records
 from rcforce_gym.vector import ContactForceVectorEnv
 
 from .metrics import episode_metrics, make_record, record_from_infos
 
-#: what the metrics read of each control step: record key -> the field of the core's ``now`` (the true
-#: force, not the sensed one)
-RECORDED = {key: source for key, source in RECORD_SOURCES.items() if key != "force"}
 #: Most envs stepped in one batch (records of 4 s episodes cost about 0.5 MB per env).
 MAX_BATCH = 256
 
@@ -208,7 +205,7 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         frame_skip = venv.config.frame_skip
         # with decide_at_contact the step that senses contact is shorter: one step more at most
         steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
-        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.now, info["wall_normal"])
+        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"])
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
@@ -234,7 +231,7 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
             recorder.begin_step()
             result = core.step(actions, skip=skip if skip.any() else None, on_control_step=on_control_step)
             t2 = time.perf_counter()
-            recorder.end_step(core.now, result.substep_count, running=~done, frame_skip=frame_skip)
+            recorder.end_step(core.records, result.substep_count, running=~done, frame_skip=frame_skip)
             obs = result.observation
             returns += np.where(done, 0.0, result.reward)
             terminated_any |= result.terminated & ~done
@@ -261,14 +258,13 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
 
 
 class _Recorder:
-    """Per-control-step records of a batch, in preallocated arrays (envs × control steps), read from the
-    core's per-env state (``now``) as each control step ends."""
+    """Per-control-step records of a batch, in one preallocated array (envs × control steps × the core's
+    flat record, ``rcforce_gym.core.RECORD_COLUMNS``), filled from the core's record rows as each
+    control step ends."""
 
-    def __init__(self, n: int, length: int, now: np.ndarray, normal: np.ndarray):
-        self.data = {key: np.zeros((n, length) + now.dtype[src].shape, dtype=now.dtype[src].base)
-                     for key, src in RECORDED.items()}  # fmt: skip
-        for key, src in RECORDED.items():
-            self.data[key][:, 0] = now[src]
+    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray):
+        self.data = np.zeros((n, length, rows.shape[1]))
+        self.data[:, 0] = rows
         self.rows = np.arange(n)
         self.length = np.ones(n, dtype=np.int64)
         self.column = 0
@@ -277,27 +273,22 @@ class _Recorder:
     def begin_step(self) -> None:
         self.column = 0
 
-    def control_step(self, now: np.ndarray) -> None:
-        """After each control step of a frame skip: every env's state at the column where its record goes on
+    def control_step(self, rows: np.ndarray) -> None:
+        """After each control step of a frame skip: every env's record at the column where its record goes on
         (an env that stopped earlier in the step writes past its end: overwritten by its next step, or never read)."""
-        cols = self.length + self.column
-        for key, src in RECORDED.items():
-            self.data[key][self.rows, cols] = now[src]
+        self.data[self.rows, self.length + self.column] = rows
         self.column += 1
 
-    def end_step(self, now: np.ndarray, counts: np.ndarray, running: np.ndarray, frame_skip: int) -> None:
-        """After a step: with one control step per step, its state (an env that ended within it keeps its last
+    def end_step(self, rows: np.ndarray, counts: np.ndarray, running: np.ndarray, frame_skip: int) -> None:
+        """After a step: with one control step per step, its record (an env that ended within it keeps its last
         finite one); with a frame skip, each env's record advances by the control steps it executed."""
         if frame_skip == 1:
-            cols = self.length
-            for key, src in RECORDED.items():
-                self.data[key][self.rows, cols] = now[src]
+            self.data[self.rows, self.length] = rows
             self.length += running
         else:
             self.length += np.where(running, counts, 0)
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
-        d, end = self.data, int(self.length[row])
-        return make_record(d["time"][row, :end], d["force_true"][row, :end], d["force_desired"][row, :end],
-                           d["position"][row, :end], d["position_desired"][row, :end], d["torque"][row, :end],
-                           d["contact"][row, :end], d["clipped"][row, :end], terminated, self.normal[row])  # fmt: skip
+        r = split_records(self.data[row, : int(self.length[row])])
+        return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
+                           r["torque"], r["contact"], r["clipped"], terminated, self.normal[row])  # fmt: skip

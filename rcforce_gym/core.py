@@ -164,19 +164,14 @@ STEP_DTYPE = np.dtype(
 )
 #: parameters whose None ("off") is kept as inf in the arrays
 _OFF_IS_INF = ("force_filter_hz", "torque_limit")
-#: The per-control-step record (``info`` and the metrics): its keys and where ``now`` holds them.
-RECORD_SOURCES = {
-    "time": "time",
-    "force": "sensed",
-    "force_true": "wall_force",
-    "force_desired": "fd",
-    "position": "position",
-    "position_desired": "xd",
-    "torque": "torque",
-    "contact": "contact",
-    "clipped": "clipped",
-}
-RECORD_KEYS = tuple(RECORD_SOURCES)
+#: The per-control-step record (``info`` and the metrics) as one flat float64 row per env
+#: (``ContactForceCore.records``), written by the observer kernel: its keys and columns (one copy of a row
+#: hands out the whole record; numpy copies a structured record ten times slower)
+RECORD_COLUMNS = {"time": slice(0, 1), "force": slice(1, 3), "force_true": slice(3, 5), "force_desired": slice(5, 7),
+                  "position": slice(7, 9), "position_desired": slice(9, 11), "torque": slice(11, 13),
+                  "contact": slice(13, 14), "clipped": slice(14, 15)}  # fmt: skip
+RECORD_WIDTH = 15
+RECORD_KEYS = tuple(RECORD_COLUMNS)
 #: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.parameters).
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
 #: reset options beside the per-episode parameters: where the tip starts, and what is drawn
@@ -449,6 +444,7 @@ def _controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, ma
 def _observer(
     resetting,
     now,
+    records,
     ep,
     step,
     physics_ok,
@@ -544,6 +540,13 @@ def _observer(
             o[OBS_EF + k], o[OBS_INT_EF + k] = ef, x.integral[k]
         o[OBS_CONTACT] = 1.0 if x.contact else 0.0
         x.torque[0], x.torque[1], x.clipped = r.torque[0], r.torque[1], r.clipped
+        row = records[i]  # RECORD_COLUMNS' layout
+        row[0] = t
+        for k in range(2):
+            row[1 + k], row[3 + k], row[5 + k] = x.sensed[k], x.wall_force[k], x.fd[k]
+            row[7 + k], row[9 + k], row[11 + k] = x.position[k], x.xd[k], x.torque[k]
+        row[13] = 1.0 if x.contact else 0.0
+        row[14] = 1.0 if x.clipped else 0.0
         if resetting:
             continue
         # the reward and the episode end use the true force, in the wall's frame
@@ -563,6 +566,20 @@ def _observer(
     return any_active
 
 
+def split_records(rows: np.ndarray) -> dict[str, np.ndarray]:
+    """Flat record rows (..., RECORD_WIDTH) as the record's fresh arrays: time (...), the 2-vectors (..., 2),
+    contact and clipped bool (...)."""
+    out = {}
+    for key, cols in RECORD_COLUMNS.items():
+        if key in ("contact", "clipped"):
+            out[key] = rows[..., cols.start] > 0.5
+        elif key == "time":
+            out[key] = rows[..., 0].copy()
+        else:
+            out[key] = rows[..., cols].copy()
+    return out
+
+
 @dataclass
 class StepResult:
     """What :meth:`ContactForceCore.step` returns for the N envs.
@@ -573,8 +590,8 @@ class StepResult:
             reward, plus the termination penalty on a terminating step.
         terminated, truncated, sim_unstable, unsafe_force: (N,) bool.
         reward_terms: (N, 4): force, position, torque, termination (they sum to ``reward``).
-        substeps: a copy of ``now`` after every control step executed, when recording was asked
-            for (``ContactForceCore.record_of`` turns one into a record).
+        substeps: a copy of the flat ``records`` after every control step executed, when recording
+            was asked for (``ContactForceCore.record_of`` turns one into a record).
         substep_count: (N,) control steps each env executed in this step.
     """
 
@@ -633,6 +650,8 @@ class ContactForceCore:
         self.sensor = sensor.SensorState.empty(n, EPISODE_PARAMETERS["sensor_delay"].high, NOISE_BLOCK)
         self.needs_reset = np.ones(n, dtype=bool)
         self.now = np.zeros(n, dtype=NOW_DTYPE)
+        #: (N, RECORD_WIDTH) the latest control step's record of each env, flat (RECORD_COLUMNS)
+        self.records = np.zeros((n, RECORD_WIDTH))
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
         self._refresh_derived(np.arange(n))
@@ -659,8 +678,8 @@ class ContactForceCore:
                            c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp)  # fmt: skip
         self._controller = bind(_controller, self.dispatch, c.residual_scale, c.residual_contact_scale, self.now,
                                 self.ep, example, *self._control_args)  # fmt: skip
-        self._observer = bind(_observer, False, self.now, self.ep, example, self._all, *self._observe_args,
-                              *self._observe_constants)  # fmt: skip
+        self._observer = bind(_observer, False, self.now, self.records, self.ep, example, self._all,
+                              *self._observe_args, *self._observe_constants)  # fmt: skip
         self._end = bind(_end, example, c.reward_weights.termination, self.needs_reset)
 
     #: attributes rebuilt after unpickling: the batch's live arrays and compiled entry points
@@ -876,13 +895,12 @@ class ContactForceCore:
                          *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
-        return self._observer(resetting, self.now, self.ep, step, physics_ok, *self._observe_args,
+        return self._observer(resetting, self.now, self.records, self.ep, step, physics_ok, *self._observe_args,
                               *self._observe_constants)  # fmt: skip
 
-    def record_of(self, now: np.ndarray | None = None) -> dict[str, np.ndarray]:
-        """The per-control-step record (``RECORD_KEYS``, (N, ...) views) of ``now`` (default: the latest)."""
-        now = self.now if now is None else now
-        return {key: now[source] for key, source in RECORD_SOURCES.items()}
+    def record_of(self, records: np.ndarray | None = None) -> dict[str, np.ndarray]:
+        """The per-control-step record (``RECORD_KEYS``) of flat ``records`` (default: the latest), fresh arrays."""
+        return split_records(self.records if records is None else records)
 
     def step(self, action: np.ndarray, record: bool = False, skip: np.ndarray | None = None,
              on_control_step: Callable[[np.ndarray], None] | None = None) -> StepResult:  # fmt: skip
@@ -892,8 +910,8 @@ class ContactForceCore:
         flagged.  An env that ends within the frame skip stops there.  Envs whose episode has
         ended must be reset before they step again.  Envs in the mask ``skip`` (N,) do not move:
         their observation stays and their reward is 0 (a vector env's autoreset step).
-        With ``record`` the result holds a copy of ``now`` after every control step; a recorder
-        that reads them in place passes ``on_control_step``, called with ``now`` after each.
+        With ``record`` the result holds a copy of the flat ``records`` after every control step; a
+        recorder that reads them in place passes ``on_control_step``, called with them after each.
         """
         c, n = self.config, self.num_envs
         stepping = self._all if skip is None else ~np.asarray(skip, dtype=bool)
@@ -914,9 +932,9 @@ class ContactForceCore:
             self._refill_noise(active)
             running = self._observe(False, step, ok)
             if substeps is not None:
-                substeps.append(self.now.copy())
-            if on_control_step is not None:  # a recorder reads the state in place
-                on_control_step(self.now)
+                substeps.append(self.records.copy())
+            if on_control_step is not None:  # a recorder reads the record rows in place
+                on_control_step(self.records)
             if not running:
                 break
         reward, terminated, truncated, unstable, unsafe, terms = self._end(

@@ -232,7 +232,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     def _info(self, result: StepResult | None) -> dict[str, Any]:
         core = self.core
-        info = _record_of(core.now, 0)
+        info = _record_of(core.records[0].copy())
         e, p = core.ep, core.params
         info["contact_time"] = float(e["contact_time"][0]) if e["force_phase"][0] else None
         info["sim_unstable"] = bool(result is not None and result.sim_unstable[0])
@@ -247,7 +247,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         for key, value in zip(_REWARD_KEYS, terms):
             info[key] = value
         if result is not None and result.substeps:
-            info["substeps"] = [_record_of(now, 0) for now in result.substeps[: int(result.substep_count[0])]]
+            info["substeps"] = [_record_of(rows[0]) for rows in result.substeps[: int(result.substep_count[0])]]
         return info
 
     # --- rendering ---------------------------------------------------------------------------------
@@ -283,17 +283,17 @@ ContactForceEnv.__init__.__signature__ = arguments.signature(
 _REWARD_KEYS = tuple(f"reward_{k}" for k in REWARD_TERMS)
 
 
-def _record_of(now: np.ndarray, i: int) -> dict[str, Any]:
-    """Env i's per-control-step record (``core.RECORD_SOURCES``) of ``now``: plain Python values and
-    fresh arrays (a copy per field: numpy copies a whole structured record ten times slower)."""
+def _record_of(row: np.ndarray) -> dict[str, Any]:
+    """The per-control-step record of one env's fresh copy of its flat record row (``core.RECORD_COLUMNS``):
+    plain Python values, and arrays that are views of that copy (nobody else holds it)."""
     return {
-        "time": float(now["time"][i]),
-        "force": now["sensed"][i].copy(),
-        "force_true": now["wall_force"][i].copy(),
-        "force_desired": now["fd"][i].copy(),
-        "position": now["position"][i].copy(),
-        "position_desired": now["xd"][i].copy(),
-        "torque": now["torque"][i].copy(),
-        "contact": bool(now["contact"][i]),
-        "clipped": bool(now["clipped"][i]),
+        "time": float(row[0]),
+        "force": row[1:3],
+        "force_true": row[3:5],
+        "force_desired": row[5:7],
+        "position": row[7:9],
+        "position_desired": row[9:11],
+        "torque": row[11:13],
+        "contact": bool(row[13]),
+        "clipped": bool(row[14]),
     }

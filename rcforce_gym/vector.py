@@ -38,7 +38,7 @@ from gymnasium.vector.utils import batch_space
 from . import arguments
 from .arguments import RENDER_ARGUMENTS, check_names, resolve
 from .config import make_config
-from .core import RECORD_KEYS, ContactForceCore, StepResult
+from .core import RECORD_KEYS, ContactForceCore, StepResult, split_records
 from .rendering import RenderSettings, SceneRenderer
 from .reward import REWARD_TERMS
 from .spaces import PhysicalActions, check_nthread, check_num_envs, observation_space, seeds_for, validate_actions
@@ -149,7 +149,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
 
         record = core.record_of()
         for key in RECORD_KEYS:
-            put(key, record[key].copy())
+            put(key, record[key])
         put("contact_time", np.where(core.force_phase, core.contact_time, 0.0), core.force_phase.copy())
         zeros = np.zeros(n, dtype=bool)
         put("sim_unstable", zeros if result is None else result.sim_unstable.copy())
@@ -164,8 +164,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
             put(f"reward_{key}", terms[:, j].copy())
         if result is not None and result.substeps:
             k = len(result.substeps)
-            records = [core.record_of(now) for now in result.substeps]
-            sub = {key: np.stack([r[key] for r in records], axis=1) for key in RECORD_KEYS}
+            sub = split_records(np.stack(result.substeps, axis=1))
             if k < self.config.frame_skip:  # every env ended early: pad with the last record
                 sub = {
                     key: np.concatenate([v, np.repeat(v[:, -1:], self.config.frame_skip - k, axis=1)], axis=1)
