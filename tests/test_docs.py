@@ -29,7 +29,7 @@ def test_the_readme_is_short_and_names_every_preset_and_both_commands():
     commands = re.findall(r"^python3 -m venv .*$", text, flags=re.MULTILINE)
     assert len(commands) == 2 and commands[1].endswith("python -m pytest")
     ci = (ROOT / ".ci" / "run").read_text()
-    assert 'pip install -e ".[test]"' in ci and "python -m pytest" in ci
+    assert 'pip install -e ".[test]"' in ci and "python -m pytest" in ci and "ruff check" in ci
 
 
 def test_every_link_of_the_docs_points_inside_the_repository():
