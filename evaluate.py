@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 import time
 from dataclasses import asdict
@@ -25,7 +24,16 @@ from pathlib import Path
 import evaluation
 from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.provenance import git_commit, package_versions
-from evaluation.report import RESULT_FILES, budget_report, print_budget, print_report, summary, writable, write_outputs
+from evaluation.report import (
+    RESULT_FILES,
+    budget_report,
+    print_budget,
+    print_report,
+    publish,
+    summary,
+    writable,
+    write_outputs,
+)
 from evaluation.rollout import BUDGET
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import GROUPS, benchmark_scenarios
@@ -148,13 +156,7 @@ def main(argv=None) -> int:
         figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"])
     budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began)
     (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
-    if out.exists():  # an earlier run's folder (replaceable checked it): replaced whole
-        old = out.parent / f".{out.name}.replaced-{os.getpid()}"
-        out.rename(old)
-        work.rename(out)
-        shutil.rmtree(old)
-    else:
-        work.rename(out)
+    publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole
     print_report(doc)
     print_budget(budget)
     written = [out / name for name in (*RESULT_FILES, "budget.json")] + [out / f.name for f in figures]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,18 @@ from .statistics import (
 
 #: the files every run writes (the figures beside them are evaluation.plots')
 RESULT_FILES = ("metrics.json", "metrics.csv", "summary.md")
+
+
+def publish(work: Path, target: Path) -> None:
+    """Give the finished folder ``work`` the name ``target``, replacing an older ``target`` whole in two
+    renames (a reader never sees half of either)."""
+    if target.exists():
+        old = target.parent / f".{target.name}.replaced-{os.getpid()}"
+        target.rename(old)
+        work.rename(target)
+        shutil.rmtree(old)
+    else:
+        work.rename(target)
 
 
 def writable(path: Path) -> str | None:

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from . import actions, control
-from .arguments import ARGUMENTS, check_names, names_in, resolve
+from .arguments import ARGUMENTS, check_names, resolve
 from .parameters import (
     EPISODE_PARAMETERS,
     check_combination,
@@ -96,10 +96,6 @@ class EnvConfig:
         """Whether a poles law of this configuration is bounded by ``gains_stiffness_margin``."""
         poles = self.mode_option == "poles"
         return self.gains_stiffness_margin is not None and poles
-
-    def interface(self) -> dict[str, Any]:
-        """The interface arguments that differ from their defaults: what an agent acting here records."""
-        return {n: v for n in names_in("interface") if (v := self.arguments[n]) != ARGUMENTS[n].default}
 
     def action_summary(self) -> str:
         """One line on what an action a ∈ [−1, 1]ⁿ sets (its :data:`rcforce_gym.actions.ACTION_MAPPINGS`

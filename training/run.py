@@ -24,7 +24,6 @@ import json
 import math
 import os
 import shlex
-import shutil
 import sys
 import time
 from pathlib import Path
@@ -42,7 +41,7 @@ from agents.learned import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPol
 from agents.sb3_models import algorithm_class, policy_of
 from evaluation.policies import PolicySpec, baseline_specs, learned_spec
 from evaluation.provenance import git_commit, package_versions
-from evaluation.report import print_report, summary
+from evaluation.report import print_report, publish, summary
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import PER_ENV_OPTIONS, Scenario
 from evaluation.statistics import TERMINATED_RMS, validation_score
@@ -282,13 +281,7 @@ def train(cfg: TrainConfig) -> Path:
     (work / INCOMPLETE_FILE).unlink()
     if cfg.final_eval_episodes > 0:
         compare_with_baselines(work, episodes=cfg.final_eval_episodes, seed=cfg.seed)
-    if run.exists():  # cfg.force: the finished run replaces the old one in two renames
-        old = run.parent / f".{run.name}.replaced-{os.getpid()}"
-        run.rename(old)
-        work.rename(run)
-        shutil.rmtree(old)
-    else:
-        work.rename(run)
+    publish(work, run)  # with cfg.force, the finished run replaces the old one
     return run
 
 
