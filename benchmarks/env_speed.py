@@ -38,18 +38,27 @@ from rcforce_gym.vector import ContactForceVectorEnv
 SIZES = (1, 16, 64, 256)
 
 
+#: slices of each measurement: the fastest is the figure (a shared machine only ever slows a slice down)
+SLICES = 5
+
+
 def _timed(step, seconds: float, batch: int = 1) -> float:
-    """Steps/s of ``step()`` (each call = ``batch`` env steps), measured for about ``seconds``."""
+    """Steps/s of ``step()`` (each call = ``batch`` env steps): the fastest of :data:`SLICES` slices of
+    ``seconds`` / SLICES each, as ``timeit`` takes the best of its repeats."""
     for _ in range(5):
         step()
-    n, start = 0, time.perf_counter()
-    while True:
-        for _ in range(20):
-            step()
-        n += 20
-        elapsed = time.perf_counter() - start
-        if elapsed >= seconds:
-            return n * batch / elapsed
+    best = 0.0
+    for _ in range(SLICES):
+        n, start = 0, time.perf_counter()
+        while True:
+            for _ in range(20):
+                step()
+            n += 20
+            elapsed = time.perf_counter() - start
+            if elapsed >= seconds / SLICES:
+                best = max(best, n * batch / elapsed)
+                break
+    return best
 
 
 def single_env(env: gym.Env, seconds: float, scale: float = 0.1) -> float:
