@@ -147,7 +147,8 @@ def main(argv=None) -> int:
     write_outputs(doc, work)
     reports = time.perf_counter() - began
     began = time.perf_counter()
-    run_dirs = [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
+    # the training curves come from the agents' own files, the same in every run: a smoke run skips them
+    run_dirs = [] if args.quick else [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
     figures = []
     if not args.no_plots:
         # matplotlib takes 0.6 s to import: only a run that draws needs it

@@ -40,8 +40,9 @@ def _style(policy: str, order: list[str]) -> dict[str, Any]:
     return dict(color=color, ls="-", lw=1.1, label=policy)
 
 
-def _save(fig, out: Path, name: str) -> Path:
-    if fig.get_layout_engine() is None:
+def _save(fig, out: Path, name: str, fixed: bool = False) -> Path:
+    """Write the figure (laid out tight unless it has a layout engine or a ``fixed`` grid)."""
+    if fig.get_layout_engine() is None and not fixed:
         fig.tight_layout()
     path = out / name
     fig.savefig(path, dpi=120)
@@ -114,15 +115,11 @@ def plot_tracking_force(rows, out: Path) -> Path:
     n = max(1, len(recs))
     cols = 1 if n < 4 else 3
     nrows = -(-n // cols)
-    fig, axes = plt.subplots(
-        nrows,
-        cols,
-        figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8),
-        sharex=True,
-        sharey=True,
-        squeeze=False,
-        layout="constrained",
-    )
+    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8), sharex=True, sharey=True,
+                             squeeze=False)  # fmt: skip
+    # a fixed grid: a layout engine spends seconds on 20 panels that share their axes
+    height = 2.3 * nrows + 0.8  # inches
+    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.5 / height, top=1 - 0.75 / height, hspace=0.45, wspace=0.08)
     for ax, (policy, rec) in zip(axes.flat, recs.items()):
         st = _style(policy, order)
         ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7)
@@ -137,8 +134,9 @@ def plot_tracking_force(rows, out: Path) -> Path:
     for ax in axes[-1, :]:
         ax.set_xlabel("time (s)")
         ax.xaxis.set_tick_params(labelbottom=True)
-    fig.suptitle("Force tracking (Figs. 5 and 6); thin black: desired fd = 20 + 5 sin(2π(t − tc)) N")
-    return _save(fig, out, "tracking_force.png")
+    fig.suptitle("Force tracking (Figs. 5 and 6); thin black: desired fd = 20 + 5 sin(2π(t − tc)) N",
+                 y=1 - 0.2 / height)  # fmt: skip
+    return _save(fig, out, "tracking_force.png", fixed=True)
 
 
 def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:

@@ -23,16 +23,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 import evaluate
 
-#: the quick run's figures (sensitivity.png needs the full run's sweep)
-FIGURES = (
-    "path.png",
-    "regulation_force.png",
-    "tracking_force.png",
-    "randomized.png",
-    "tilted.png",
-    "training_curves.png",
-    "paired.png",
-)
+#: the quick run's figures (sensitivity.png needs the full run's sweep; the training curves, the same in
+#: every run, are left to the default and full runs)
+FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "randomized.png", "tilted.png", "paired.png")
 
 
 pytestmark = pytest.mark.integration
