@@ -154,7 +154,7 @@ def main(argv=None) -> int:
         # matplotlib takes 0.6 s to import: only a run that draws needs it
         from evaluation.plots import plot_all
 
-        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"])
+        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"])
     budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began)
     (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
     publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole

@@ -74,8 +74,9 @@ def main(argv=None):
     ap.add_argument(
         "--conditions",
         choices=(*CONDITIONS, "task"),
-        default="all",
-        help="all: every evaluation condition; task: --task only (default: all)",
+        default=None,
+        help="all: every evaluation condition; hardware: those and the randomized hardware; task: --task only "
+        "(default: the hyperparameter file's train_py conditions, else all)",
     )
     ap.add_argument("--task", choices=("regulation", "tracking"), default="regulation", help="with --conditions task")
     ap.add_argument("--no-randomize", action="store_true", help="with --conditions task: the nominal wall only")

@@ -33,6 +33,7 @@ from safetensors import SafetensorError
 from safetensors.numpy import load_file, save_file
 
 from rcforce_gym.config import make_config
+from rcforce_gym.core import observation_names
 from rcforce_gym.presets import DEFAULT_ID, preset
 
 from .base import Policy
@@ -303,7 +304,7 @@ def check_interface(architecture: Architecture, env_id: str, env_kwargs: dict[st
         config = make_config(**kwargs)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: its env arguments are not valid for {env_id}: {err}") from None
-    n_obs = 25 + 3 * config.observe_loop
+    n_obs = len(observation_names(config.observe_loop, config.observe_history))
     if architecture.obs_dim != n_obs * frame_stack or architecture.act_dim != config.n_actions:
         raise ValueError(
             f"{where}: the actor takes {architecture.obs_dim} inputs and gives {architecture.act_dim} actions, but "

@@ -31,6 +31,7 @@ METRIC_NAMES = (
     "rms_force_error_N",
     "rms_tangential_error_m",
     "peak_torque_Nm",
+    "rms_torque_Nm",
     "effort_N2m2s",
     "contact_losses",
     "clipped_fraction",
@@ -52,13 +53,16 @@ def make_record(
     clipped,
     terminated: bool,
     wall_normal=(1.0, 0.0),
+    force_target: float | None = None,
 ) -> dict[str, np.ndarray]:
     """An episode record from per-control-step arrays in the world frame (n steps).
 
     Args:
         time: (n,) s; force_true, force_desired: (n, 2) N, the true force on the wall and fd;
         position, position_desired: (n, 2) m; torque: (n, 2) N m; contact, clipped: (n,) bool;
-        terminated: the episode ended unsafe or unstable; wall_normal: the wall's unit normal.
+        terminated: the episode ended unsafe or unstable; wall_normal: the wall's unit normal;
+        force_target: the episode's target normal force, N (the error of an episode that never
+            touches the wall; None: such an episode's force metrics stay undefined).
 
     The record keeps the forces along the wall normal (``force``, ``force_desired``, N) and the
     reference error along the wall tangent (``tangential_error``, m): the wall's frame, which is
@@ -79,6 +83,7 @@ def make_record(
         "clipped": np.asarray(clipped, dtype=bool),
         "terminated": bool(terminated),
         "wall_normal": normal,
+        "force_target": None if force_target is None else float(force_target),
     }
 
 
@@ -109,6 +114,7 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         stack("clipped"),
         terminated,
         infos[0].get("wall_normal", (1.0, 0.0)),
+        infos[0].get("force_target"),
     )
 
 
@@ -150,7 +156,9 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     - rms_force_error_N: RMS of fd − f from contact on.
     - rms_tangential_error_m: RMS of the reference error along the wall from contact on (whole
       episode without contact).
-    - peak_torque_Nm: largest |τ_i|; effort_N2m2s: Σ ‖τ‖² Δt.
+    - rms_force_error_N of an episode that never senses contact: its target force (the error of
+      pressing with no force), where the record has it; the other force metrics stay None.
+    - peak_torque_Nm: largest |τ_i|; rms_torque_Nm: RMS of ‖τ‖; effort_N2m2s: Σ ‖τ‖² Δt.
     - contact_losses: contact → no-contact transitions after first contact.
     - clipped_fraction: fraction of steps whose command was clipped.
     """
@@ -162,6 +170,7 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     dt = float(np.median(np.diff(t))) if t.size > 1 else 0.0
     out: dict[str, float | None] = {k: None for k in METRIC_NAMES}
     out["peak_torque_Nm"] = float(np.max(np.abs(tau))) if tau.size else 0.0
+    out["rms_torque_Nm"] = float(np.sqrt(np.mean(np.sum(np.square(tau), axis=-1)))) if tau.size else 0.0
     out["effort_N2m2s"] = float(np.sum(np.square(tau)) * dt)
     out["clipped_fraction"] = float(np.mean(record["clipped"][1:])) if t.size > 1 else 0.0
     out["episode_length_s"] = float(t[-1] - t[0])
@@ -172,6 +181,8 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     if hits.size == 0:
         out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t**2)))
         out["contact_losses"] = 0.0
+        if record.get("force_target") is not None:  # it never pressed: the whole target is its error
+            out["rms_force_error_N"] = float(record["force_target"])
         return out
     c = int(hits[0])
     tc = t[c]

@@ -26,6 +26,8 @@ STYLES = {
     "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
     "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
     "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
+    "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified, sensor tared)"),
+    "oracle": dict(color="black", ls=":", lw=1.2, label="oracle (best fixed law told the wall)"),
 }
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan")
 
@@ -180,10 +182,14 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
     return _save(fig, out, "sensitivity.png")
 
 
+#: the randomized splits, in the order the randomized figure draws them
+RANDOMIZED_GROUPS = ("randomized", "randomized_ood", "randomized_hardware")
+
+
 def plot_randomized(rows, out: Path) -> Path:
-    """Randomized benchmark: RMS force error and overshoot per policy, held-out and out-of-range."""
+    """Randomized benchmark: RMS force error and overshoot per policy, held-out, out-of-range and hardware."""
     order = list(dict.fromkeys(r["policy"] for r in rows))
-    groups = [g for g in ("randomized", "randomized_ood") if any(r["group"] == g for r in rows)]
+    groups = [g for g in RANDOMIZED_GROUPS if any(r["group"] == g for r in rows)]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
     width = 0.8 / max(1, len(groups))
     for ax, metric, label in zip(
@@ -202,7 +208,8 @@ def plot_randomized(rows, out: Path) -> Path:
                     np.mean(vals),
                     width * 0.9,
                     color=_style(policy, order)["color"],
-                    alpha=1.0 if gi == 0 else 0.45,
+                    alpha=(1.0, 0.45, 0.75)[gi % 3],
+                    hatch=("", "", "//")[gi % 3],
                     edgecolor="k",
                     lw=0.5,
                 )
@@ -211,7 +218,7 @@ def plot_randomized(rows, out: Path) -> Path:
         ax.set_ylabel(label)
         ax.set_yscale("symlog", linthresh=1.0)  # position only reaches hundreds; keep the rest readable
         ax.grid(alpha=0.3, axis="y")
-    axes[0].set_title("held-out walls (solid) · out-of-range walls (pale)")
+    axes[0].set_title("held-out walls (solid) · out of range (pale) · hardware (hatched)")
     axes[1].set_title("dots: single episodes, bars: means")
     fig.suptitle("Randomized benchmark: every policy keeps K̂e = 150 N/m")
     return _save(fig, out, "randomized.png")
@@ -274,6 +281,7 @@ PAIRED_SCENARIOS = (
     "tracking",
     "randomized",
     "randomized_ood",
+    "randomized_hardware",
     "torque_limited_regulation",
     "torque_limited_tracking",
     "sensor_regulation",
@@ -343,9 +351,9 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     return _save(fig, out, "paired.png")
 
 
-def plot_all(rows, out: Path, run_dirs=(), paired=None) -> list[Path]:
+def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None) -> list[Path]:
     """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
-    given a run's ``paired_comparisons``, the paired figure."""
+    given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures."""
     out.mkdir(parents=True, exist_ok=True)
     groups = {r["group"] for r in rows}
     made = []
@@ -357,7 +365,7 @@ def plot_all(rows, out: Path, run_dirs=(), paired=None) -> list[Path]:
         made.append(plot_tracking_force(rows, out))
     if "sensitivity" in groups:
         made.append(plot_sensitivity(rows, out))
-    if {"randomized", "randomized_ood"} & groups:
+    if set(RANDOMIZED_GROUPS) & groups:
         made.append(plot_randomized(rows, out))
     if "tilted" in groups:
         tilted = plot_tilted(rows, out)
@@ -369,7 +377,54 @@ def plot_all(rows, out: Path, run_dirs=(), paired=None) -> list[Path]:
     figure = plot_paired(paired or [], out)
     if figure is not None:
         made.append(figure)
+    figure = plot_gap(gaps or [], out)
+    if figure is not None:
+        made.append(figure)
     return made
+
+
+#: the scenarios of the gap figure, top to bottom
+GAP_SCENARIOS = ("randomized", "randomized_ood", "randomized_hardware", "sensor_regulation", "sensor_tracking",
+                 "torque_limited_regulation", "torque_limited_tracking", "regulation", "tracking")  # fmt: skip
+
+
+def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
+    """The fraction of the gap from ``stable_poles`` to the oracle that each configuration closes, per scenario,
+    with its paired 95 % interval (:func:`evaluation.statistics.gap_closed`)."""
+    entries = [g for g in gaps if g["fraction"] is not None and g["scenario"] in GAP_SCENARIOS]
+    if not entries:
+        return None
+    scenarios = [s for s in GAP_SCENARIOS if any(g["scenario"] == s for g in entries)]
+    configs = list(dict.fromkeys(g["configuration"] for g in entries))
+    cell = {(g["configuration"], g["scenario"]): g for g in entries}
+    fig, ax = plt.subplots(figsize=(8.5, 0.6 * len(scenarios) + 2.0), layout="constrained")
+    step = 0.8 / len(configs)
+    for ci, config in enumerate(configs):
+        color = STYLES[config]["color"] if config in STYLES else _style(config, configs)["color"]
+        for si, scenario in enumerate(scenarios):
+            g = cell.get((config, scenario))
+            if g is None:
+                continue
+            y = si + (ci - (len(configs) - 1) / 2) * step
+            if g["ci_low"] is not None:
+                ax.plot([100.0 * g["ci_low"], 100.0 * g["ci_high"]], [y, y], color=color, lw=1.6)
+            ax.plot(100.0 * g["fraction"], y, "o", color=color, ms=4.5, label=config if si == 0 or ci == 0 else None)
+    for si, scenario in enumerate(scenarios):
+        g = next(g for g in entries if g["scenario"] == scenario)
+        ax.text(1.01, si, f"{g['reference_mean']:.3g} → {g['ceiling_mean']:.3g} N", transform=ax.get_yaxis_transform(),
+                va="center", fontsize=7, color="0.3")  # fmt: skip
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.axvline(100.0, color="k", lw=0.8, ls=":")
+    ax.set_xscale("symlog", linthresh=100.0)
+    ax.set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
+    ax.invert_yaxis()
+    ax.set(xlabel="gap closed (%): 0 = stable_poles, 100 = oracle", title="The gap from the fixed law to the oracle, "
+           "and who closes it (95 % interval over seeds and episodes)")  # fmt: skip
+    handles, labels = ax.get_legend_handles_labels()
+    unique = dict(zip(labels, handles))
+    fig.legend(unique.values(), unique.keys(), fontsize=8, loc="outside lower center", ncol=min(4, len(unique)))
+    ax.grid(alpha=0.3, axis="x")
+    return _save(fig, out, "gap.png")
 
 
 def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path | None:

@@ -12,8 +12,9 @@ from typing import Any
 
 import agents
 from agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
+from agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
 from agents.learned import LearnedPolicy, load_agent
-from rcforce_gym.presets import DEFAULT_ID
+from rcforce_gym.presets import DEFAULT_ID, preset
 
 CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
 #: the class of each analytic kind
@@ -22,8 +23,12 @@ ANALYTIC = {
     "parallel": Parallel,
     "reaction_compensation": ReactionCompensation,
     "stable_poles": StablePoles,
+    "adaptive_poles": AdaptivePoles,
+    "oracle_law": OracleLaw,
     **CLASSIC,
 }
+#: the oracle: per episode, the best of the grid's laws told the episode's wall (:mod:`agents.adaptive`)
+ORACLE = "oracle"
 
 
 @dataclass(frozen=True)
@@ -32,8 +37,9 @@ class PolicySpec:
 
     Attributes:
         name: label in tables, files and plots.
-        kind: "position_only", "parallel", "reaction_compensation", "stable_poles", "impedance",
-            "admittance", "hybrid", "learned" or "object".
+        kind: "position_only", "parallel", "reaction_compensation", "stable_poles", "adaptive_poles",
+            "impedance", "admittance", "hybrid", "oracle" (the best per episode of the ``oracle_law``
+            grid), "oracle_law" (one of its laws), "learned" or "object".
         params: constructor arguments (analytic), {"path": run folder or model file, "mode",
             "name", "env_id", "env_kwargs"} (learned) or {"policy", "mode", "env_id", "env_kwargs"} (object).
     """
@@ -47,6 +53,8 @@ class PolicySpec:
         """The registered id of the interface it acts through (an analytic class's, a learned agent's own)."""
         if self.kind in ANALYTIC:
             return ANALYTIC[self.kind].env_id
+        if self.kind == ORACLE:
+            return OracleLaw.env_id
         return self.params.get("env_id", DEFAULT_ID)
 
     @property
@@ -62,6 +70,26 @@ class PolicySpec:
         return self.learned and self.params.get("mode") == "gains"
 
     @property
+    def told_the_wall(self) -> bool:
+        """An oracle law told the wall: each episode's K̂e is its true stiffness (the evaluation knows each seed's)."""
+        return self.kind == "oracle_law" and self.params.get("told", False)
+
+    @property
+    def interface(self) -> dict[str, Any]:
+        """An analytic policy's env interface: its id's, with its own overrides (an oracle law's box)."""
+        return {**preset(self.env_id).interface(), **self.params.get("interface", {})}
+
+    def expand(self) -> list[PolicySpec]:
+        """The specs that run: the oracle's grid of laws (each ``oracle[k]``), else itself."""
+        if self.kind != ORACLE:
+            return [self]
+        return [
+            PolicySpec(f"{ORACLE}[{k}]", "oracle_law",
+                       {"action": a, "told": told, "interface": {"gains_stiffness_margin": margin}})
+            for k, (told, margin, a) in enumerate(ORACLE_GRID)
+        ]  # fmt: skip
+
+    @property
     def estimate_in_env(self) -> bool:
         """K̂e goes in the env's reset options (the env applies the law), not to the policy (RC)."""
         return self.has_stiffness_estimate and self.kind != "reaction_compensation"
@@ -71,12 +99,16 @@ def baseline_specs() -> list[PolicySpec]:
     """The analytic controllers with their default (paper or tuned) gains: the paper's three
     (position only, parallel, reaction compensation), RC's law by stable pole placement
     (:class:`agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
-    impedance, admittance and hybrid laws (:mod:`agents.classic`)."""
+    impedance, admittance and hybrid laws (:mod:`agents.classic`); the adaptive anchor
+    (:class:`agents.adaptive.AdaptivePoles`: the wall identified, the poles placed on it, the sensor
+    tared) and the oracle (per episode, the best law of a grid told the wall and the loop)."""
     return [
         PolicySpec("position_only", "position_only"),
         PolicySpec("parallel", "parallel"),
         PolicySpec("reaction_compensation", "reaction_compensation"),
         PolicySpec("stable_poles", "stable_poles"),
+        PolicySpec("adaptive_poles", "adaptive_poles"),
+        PolicySpec(ORACLE, ORACLE),
         PolicySpec("impedance", "impedance"),
         PolicySpec("admittance", "admittance"),
         PolicySpec("hybrid", "hybrid"),
@@ -122,6 +154,8 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
     """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process: ``_LOADED``)."""
     if spec.kind == "reaction_compensation":
         return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+    if spec.kind == "oracle_law":
+        return lambda env: OracleLaw(env, spec.params["action"])
     if spec.kind in ANALYTIC:
         cls = ANALYTIC[spec.kind]
         return lambda env: cls(env, **spec.params)

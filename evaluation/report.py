@@ -24,6 +24,7 @@ from .statistics import (
     aggregates,
     configuration_of,
     configurations,
+    gap_closed,
     paired_comparisons,
 )
 
@@ -69,6 +70,7 @@ def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any
         "aggregates": aggregates(episodes),
         "configurations": configurations(episodes),
         "paired_comparisons": paired_comparisons(episodes, learned),
+        "gap_closed": gap_closed(episodes, learned),
         "paper_claims": paper_claims(rows),
     }
 
@@ -163,7 +165,29 @@ def markdown_report(doc: dict[str, Any]) -> str:
                 f" [{_fmt(scale * m['ci_low'], 3)}, {_fmt(scale * m['ci_high'], 3)}] · {_fmt(scale * m['median'], 3)}"
             )
         ended = round(c["metrics"]["terminated"]["mean"] * c["n_episodes"])
-        return out + (f" ✗{ended}/{c['n_episodes']}" if ended else "")
+        out += f" ✗{ended}/{c['n_episodes']}" if ended else ""
+        untouched = c.get("no_contact", 0)
+        return out + (f" ⊘{untouched}/{c['n_episodes']}" if untouched and metric == "rms_force_error_N" else "")
+
+    def gap_table(entries: list[dict[str, Any]]) -> list[str]:
+        closers = list(dict.fromkeys(g["configuration"] for g in entries))
+        cells = {(g["configuration"], g["scenario"]): g for g in entries}
+        out = ["| scenario | stable_poles (N) | oracle (N) | " + " | ".join(closers) + " |",
+               "|---" * (len(closers) + 3) + "|"]  # fmt: skip
+        for scenario in dict.fromkeys(g["scenario"] for g in entries):
+            first = next(g for g in entries if g["scenario"] == scenario and g["reference_mean"] is not None)
+            row = [_fmt(first["reference_mean"], 3), _fmt(first["ceiling_mean"], 3)]
+            for name in closers:
+                g = cells.get((name, scenario))
+                if g is None:
+                    row.append("–")
+                elif g["fraction"] is None:
+                    row.append("no gap")
+                else:
+                    interval = "" if g["ci_low"] is None else f" [{100 * g['ci_low']:+.0f}, {100 * g['ci_high']:+.0f}]"
+                    row.append(f"{100 * g['fraction']:+.0f} %{interval}")
+            out.append(f"| {scenario} | " + " | ".join(row) + " |")
+        return out
 
     def paired_table(entries: list[dict[str, Any]]) -> list[str]:
         learned = list(dict.fromkeys(p["configuration"] for p in entries))
@@ -223,6 +247,19 @@ def markdown_report(doc: dict[str, Any]) -> str:
                 *paired_table(entries),
                 "",
             ]
+    gaps = []
+    entries = [g for g in doc.get("gap_closed", []) if g["reference_mean"] is not None]
+    if entries:
+        gaps = [
+            "The gap from `stable_poles` (the fixed law) to the `oracle` (per episode, the best fixed law told the "
+            "wall and the loop), and the fraction of it each configuration closes on the same episodes: "
+            "(stable_poles − configuration) / (stable_poles − oracle) of the mean RMS force error [95 % bootstrap "
+            "interval over seeds and episodes]; 100 %: at the oracle, 0: no better than the fixed law, below 0: worse; "
+            "no gap: the oracle is no better than the fixed law there.",
+            "",
+            *gap_table(entries),
+            "",
+        ]
     config = doc.get("config", {})
     header = []
     if config.get("command"):
@@ -237,12 +274,21 @@ def markdown_report(doc: dict[str, Any]) -> str:
         *header,
         (
             "RMS force error (N): mean over seeds [95 % bootstrap interval] · median over episodes; "
-            "✗k/n: k of n episodes terminated (unsafe force or unstable); no contact: no force was "
-            "sensed, so the force metrics are undefined; –: not run (the sensitivity study needs a "
-            "policy with a stiffness estimate)."
+            "✗k/n: k of n episodes terminated (unsafe force or unstable); ⊘k/n: in k of n episodes no "
+            "force was ever sensed, and each counts its target force as its error; –: not run (the "
+            "sensitivity study needs a policy with a stiffness estimate)."
         ),
         "",
         *table("rms_force_error_N", 1.0, "no contact"),
+        "",
+        *gaps,
+        "Effort beside the error: peak joint torque (N m), max |τ_i| over the episode, the same statistics.",
+        "",
+        *table("peak_torque_Nm", 1.0, "–"),
+        "",
+        "RMS joint torque (N m), the RMS of ‖τ‖ over the episode, the same statistics.",
+        "",
+        *table("rms_torque_Nm", 1.0, "–"),
         "",
         *legend,
         *paired,
@@ -288,6 +334,7 @@ def print_report(doc: dict[str, Any]) -> None:
         ("|ef| at tc+1 s (N)", "right"),
         ("RMS tangential (m)", "right"),
         ("peak torque (N m)", "right"),
+        ("RMS torque (N m)", "right"),
         ("terminated", "right"),
     ):
         table.add_column(col, justify=justify, no_wrap=col in ("scenario", "configuration"))
@@ -309,6 +356,7 @@ def print_report(doc: dict[str, Any]) -> None:
             _fmt(m["force_error_1s_N"]["mean"]),
             _fmt(m["rms_tangential_error_m"]["mean"]),
             _fmt(m["peak_torque_Nm"]["mean"]),
+            _fmt(m["rms_torque_Nm"]["mean"]),
             _fmt(m["terminated"]["mean"], 2),
         )
     console.print(table)

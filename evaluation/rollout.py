@@ -205,7 +205,8 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         frame_skip = venv.config.frame_skip
         # with decide_at_contact the step that senses contact is shorter: one step more at most
         steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
-        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"])
+        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"],
+                             core.params["force_target"])  # fmt: skip
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
@@ -262,13 +263,14 @@ class _Recorder:
     flat record, ``rcforce_gym.core.RECORD_COLUMNS``), filled from the core's record rows as each
     control step ends."""
 
-    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray):
+    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray):
         self.data = np.zeros((n, length, rows.shape[1]))
         self.data[:, 0] = rows
         self.rows = np.arange(n)
         self.length = np.ones(n, dtype=np.int64)
         self.column = 0
         self.normal = np.asarray(normal).copy()
+        self.force_target = np.asarray(force_target, dtype=float).copy()
 
     def begin_step(self) -> None:
         self.column = 0
@@ -291,4 +293,5 @@ class _Recorder:
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
         r = split_records(self.data[row, : int(self.length[row])])
         return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
-                           r["torque"], r["contact"], r["clipped"], terminated, self.normal[row])  # fmt: skip
+                           r["torque"], r["contact"], r["clipped"], terminated, self.normal[row],
+                           self.force_target[row])  # fmt: skip

@@ -14,11 +14,11 @@ from tqdm import tqdm
 
 from agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import SCENARIO_ARGUMENTS
-from rcforce_gym.presets import preset
+from rcforce_gym.parameters import parse_randomize
 
-from .policies import PolicySpec, _policy_factory
+from .policies import ORACLE, PolicySpec, _policy_factory
 from .rollout import BatchMember, evaluate_batch
-from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario
+from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario, drawn_parameters
 
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
 SCENARIO_KWARGS = SCENARIO_ARGUMENTS
@@ -36,7 +36,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     """
     kwargs = dict(scenario.env_kwargs)
     if not spec.learned:
-        kwargs.update(preset(spec.env_id).interface())
+        kwargs.update(spec.interface)
         return kwargs
     interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
     trained_rate = float(interface.pop("control_frequency", 1000.0))
@@ -52,14 +52,41 @@ def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[P
     return [(p, s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
 
 
+def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The oracle's grid rows (``oracle[k]``) replaced by one row per episode: the grid's best law on it
+    (the lowest RMS force error; a terminated episode or one without the metric is never the best
+    while another law has it), named ``oracle``; the other rows as they are."""
+    out: list[dict[str, Any]] = []
+    best: dict[tuple, dict[str, Any]] = {}
+
+    def badness(r):
+        return (bool(r["terminated"]), float("inf") if r["rms_force_error_N"] is None else r["rms_force_error_N"])
+
+    for r in rows:
+        if not r["policy"].startswith(ORACLE + "["):
+            out.append(r)
+            continue
+        key = (r["scenario"], r["seed"])
+        if key not in best:
+            best[key] = dict(r, policy=ORACLE)
+            out.append(best[key])
+        elif badness(r) < badness(best[key]):
+            best[key].clear()
+            best[key].update(r, policy=ORACLE)
+    return out
+
+
 def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
     one batched rollout, and within it the jobs of one policy share one policy object, which
     predicts once per step over all their episodes (the task, torque limit and tilt of each
-    episode, and K̂e of a policy whose env applies the law, go in its reset options).
+    episode, and K̂e of a policy whose env applies the law, go in its reset options).  The oracle
+    runs as its grid of laws, each told every episode's wall (its K̂e, drawn from the episode's
+    seed as the env draws it), and keeps each episode's best (:func:`_oracle_rows`).
     """
+    specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
     groups: dict[str, list[int]] = {}
     per_job: list[dict[str, Any]] = []
@@ -70,7 +97,10 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
-        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
+        # a batch fills a per-env option that an episode lacks with the env's default, which would replace
+        # that episode's own draw of it (a randomized torque limit): jobs that draw one batch apart
+        drawn = sorted(set(parse_randomize(options.get("randomize", False))) & set(PER_ENV_OPTIONS))
+        groups.setdefault(json.dumps([kwargs, drawn], sort_keys=True), []).append(j)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
     for key, group in groups.items():
@@ -85,9 +115,9 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         batch = []
         for (s, khat), js in members.items():
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
-            options = [per_job[j] for j in js for _ in jobs[j][1].seeds]
+            options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
             batch.append(BatchMember(_policy_factory(specs[s], khat), seeds, options))
-        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key), batch, nthread=nthread,
+        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key)[0], batch, nthread=nthread,
                                                                            progress=bar.update)):  # fmt: skip
             start = 0
             for j in js:
@@ -111,4 +141,12 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             if scenario.group in PLOTTED_GROUPS:
                 row["record"] = res.record
             rows.append(row)
-    return rows
+    return _oracle_rows(rows)
+
+
+def _episode_options(job: tuple[PolicySpec, Scenario], options: dict[str, Any], seed: int) -> dict[str, Any]:
+    """An episode's reset options: its job's, and for a law told the wall its true stiffness as K̂e."""
+    spec, scenario = job
+    if not spec.told_the_wall:
+        return options
+    return {**options, "stiffness_estimate": drawn_parameters(scenario.env_kwargs, seed)["wall_stiffness"]}

@@ -6,8 +6,16 @@ seeds of its episodes; :func:`default_scenarios` is the benchmark ``evaluate.py`
 
 from __future__ import annotations
 
+import functools
+import json
 from dataclasses import dataclass
 from typing import Any
+
+from gymnasium.utils import seeding
+
+from rcforce_gym.config import make_config
+from rcforce_gym.parameters import draw
+from rcforce_gym.tasks import START_POSITION
 
 #: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
 SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
@@ -33,12 +41,34 @@ REALISTIC_SENSOR = {
     "force_bias": (0.02, -0.01),
 }
 
+#: the randomized_hardware split: the training walls (docs/design.md §3) on a sensor loop and an
+#: actuator drawn per episode, each range around a real one:
+HARDWARE_RANDOMIZATION = {
+    # the walls, targets and starts of training and of the randomized split
+    "wall_position": (1.1, 1.25),
+    "wall_stiffness": (50.0, 600.0),
+    "force_target": (10.0, 20.0),
+    "start_offset": 0.05,
+    # 0–2 control periods between the F/T sample and the controller (a fieldbus cycle or two at 1 kHz)
+    "sensor_delay": (0, 2),
+    # the selectable low-pass of F/T sensor electronics, of the order of 100 Hz–1 kHz
+    "force_filter_hz": (100.0, 1000.0),
+    # the offset left by drift after taring, up to 0.25 % of a 20 N full scale per axis
+    "force_bias": (-0.05, 0.05),
+    # white noise up to about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
+    "force_noise_std": (0.0, 0.05),
+    # joint torque ratings of the order of collaborative arms' (Franka Panda's joints 87 N m, KUKA
+    # LBR iiwa 14's base joints 320 N m): 100 N m, the torque-limited scenario's, to 400 N m
+    "torque_limit": (100.0, 400.0),
+}
+
 #: scenarios whose per-step records are kept for the plots
 PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
 #: wall tilts (rad) of the tilted scenario: the controllers are not told the normal
 TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
 #: every scenario group of the default benchmark
-GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "torque_limited", "sensor", "tilted")
+GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "randomized_hardware",
+          "torque_limited", "sensor", "tilted")  # fmt: skip
 #: scenario arguments that may differ between the envs of one batched core (given as per-env
 #: reset options; the rest must be equal within a core): the nominal, randomized and out-of-range
 #: walls of one interface share a core
@@ -70,7 +100,8 @@ class Scenario:
 #: one episode of each of the headline's groups (regulation where a group has both tasks)
 CONTENTS = ("full", "headline", "quick")
 #: the scenarios of the quick run
-QUICK_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "torque_limited_regulation",
+QUICK_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "randomized_hardware",
+                   "torque_limited_regulation",
                    "sensor_regulation", "tilted_regulation_+0.4")  # fmt: skip
 #: the tilts of the headline and quick runs: the largest angle, either way
 HEADLINE_TILTS = (-0.4, 0.4)
@@ -87,13 +118,16 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
     tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
     held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
     ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
+    hardware = tuple(range(HELD_OUT_SEED + 100_000, HELD_OUT_SEED + 100_000 + episodes))
     scenarios = [
         Scenario("regulation", "regulation", {"task": "regulation"}, (0,)),
         Scenario("tracking", "tracking", {"task": "tracking"}, (0,)),
         *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation"}, (0,), e) for e in errors),
         Scenario("randomized", "randomized", {"task": "regulation", "randomize": True}, held_out),
         Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
-    ]
+        Scenario("randomized_hardware", "randomized_hardware",
+                 {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION)}, hardware),
+    ]  # fmt: skip
     for task in ("regulation", "tracking"):
         scenarios.append(
             Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,))
@@ -116,3 +150,17 @@ def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]
         keep = {f"sensitivity_{round(100 * e):+d}" for e in QUICK_SENSITIVITY_ERRORS}
         scenarios = [s for s in scenarios if s.group != "sensitivity" or s.name in keep]
     return scenarios
+
+
+@functools.lru_cache(maxsize=64)
+def _config_of(key: str):
+    return make_config(**json.loads(key))
+
+
+def drawn_parameters(env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
+    """The physical parameters of the episode that ``reset(seed=seed)`` starts in an env made with
+    ``env_kwargs`` (its scenario's arguments): the env's own draw, on the generator the seed starts
+    (what an oracle is told; tests hold it to the env's)."""
+    config = _config_of(json.dumps(env_kwargs, sort_keys=True))
+    values, _ = draw(seeding.np_random(int(seed))[0], config.ranges, config.fixed, START_POSITION)
+    return values

@@ -137,6 +137,7 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
             "n_seeds": len(seeds),
             "n_episodes": len(group),
             "interval_over": "seeds" if len(seeds) > 1 else "episodes",
+            "no_contact": sum(r.get("contact_time_s") is None for r in group),
             "metrics": {},
         }
         for metric in METRIC_NAMES:
@@ -164,9 +165,13 @@ def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
     return [p for p in config.get("policies", []) if p["kind"] in ("learned", "object")]
 
 
-#: the analytic policies every learned configuration is paired with: the paper's law, and the fixed
-#: fastest law of the stability-aware box (the law the `poles` corrections are added to, no learning)
-PAIRED_BASELINES = ("reaction_compensation", "stable_poles")
+#: the analytic policies every learned configuration is paired with: the paper's law, the fixed
+#: fastest law of the stability-aware box (the law the `poles` corrections are added to, no
+#: learning), the adaptive anchor (identification without learning) and the oracle (the best fixed
+#: law told each episode's wall)
+PAIRED_BASELINES = ("reaction_compensation", "stable_poles", "adaptive_poles", "oracle")
+#: the gap table's ends: from the fixed law to the oracle, and who closes it besides the learned ones
+GAP_REFERENCE, GAP_CEILING, GAP_ANCHORS = "stable_poles", "oracle", ("adaptive_poles",)
 
 
 def paired_comparisons(
@@ -227,6 +232,70 @@ def paired_comparisons(
                         terminated=int(terminated.sum()),
                     )
                 out.append(entry)
+    return out
+
+
+def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resamples: int = 2000):
+    """The fraction of the gap from ``reference`` to ``ceiling`` that ``values`` close, on paired episodes:
+    (mean(reference) − mean(values)) / (mean(reference) − mean(ceiling)), with a two-way percentile
+    bootstrap interval (seeds and episodes resampled as in :func:`paired_relative_difference`).
+
+    ``values`` (seeds, episodes); ``reference`` and ``ceiling`` (episodes,).  1: at the ceiling; 0: no
+    better than the reference; None where the gap is not positive.  Returns (estimate, low, high);
+    low and high are None with one seed and one episode.
+    """
+    x, y, z = (np.asarray(a, dtype=float) for a in (values, reference, ceiling))
+    if x.ndim != 2 or y.shape != (x.shape[1],) or z.shape != y.shape or x.size == 0:
+        raise ValueError(f"values must be (seeds, episodes), reference and ceiling (episodes,), got {x.shape}, "
+                         f"{y.shape}, {z.shape}")  # fmt: skip
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
+        raise ValueError("paired_gap_closed needs finite values")
+    gap = y.mean() - z.mean()
+    if gap <= 0.0:
+        return None, None, None
+    estimate = float((y.mean() - x.mean()) / gap)
+    seeds, episodes = x.shape
+    if seeds * episodes < 2:
+        return estimate, None, None
+    rng = np.random.default_rng(0)
+    i = rng.integers(0, seeds, (resamples, seeds))
+    j = rng.integers(0, episodes, (resamples, episodes))
+    gaps = y[j].mean(axis=1) - z[j].mean(axis=1)
+    closed = (y[j].mean(axis=1) - x[i[:, :, None], j[:, None, :]].mean(axis=(1, 2))) / np.where(gaps > 0, gaps, np.nan)
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.nanpercentile(closed, [tail, 100.0 - tail])
+    return estimate, float(low), float(high)
+
+
+def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str = "rms_force_error_N",
+               reference: str = GAP_REFERENCE, ceiling: str = GAP_CEILING, anchors=GAP_ANCHORS) -> list[dict[str, Any]]:  # fmt: skip
+    """Per scenario: the reference's and the ceiling's mean metric on their common episodes, and the
+    fraction of the gap between them that each learned configuration and each anchor closes
+    (:func:`paired_gap_closed`) on the episodes all three have the metric on."""
+    runs: dict[str, dict[str, dict[int, Any]]] = {}
+    for e in episodes:
+        runs.setdefault(e["scenario"], {}).setdefault(e["policy"], {})[e["seed"]] = e[metric]
+    out = []
+    for scenario, by_policy in runs.items():
+        ref, top = by_policy.get(reference), by_policy.get(ceiling)
+        if not ref or not top:
+            continue
+        for config in [*anchors, *learned]:
+            seeds = [p for p in by_policy if configuration_of(p) == config]
+            if not seeds:
+                continue
+            common = [s for s, v in ref.items() if v is not None and top.get(s) is not None
+                      and all(by_policy[p].get(s) is not None for p in seeds)]  # fmt: skip
+            entry = {"configuration": config, "scenario": scenario, "reference": reference, "ceiling": ceiling,
+                     "metric": metric, "n_episodes": len(common), "reference_mean": None, "ceiling_mean": None,
+                     "fraction": None, "ci_low": None, "ci_high": None}  # fmt: skip
+            if common:
+                x = np.array([[by_policy[p][s] for s in common] for p in seeds])
+                y, z = np.array([ref[s] for s in common]), np.array([top[s] for s in common])
+                fraction, low, high = paired_gap_closed(x, y, z)
+                entry.update(reference_mean=float(y.mean()), ceiling_mean=float(z.mean()), fraction=fraction,
+                             ci_low=low, ci_high=high)  # fmt: skip
+            out.append(entry)
     return out
 
 

@@ -18,7 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import actions
-from .parameters import EPISODE_PARAMETERS, MAX_FORCE_TARGET, Choice, Flag, Mapping, Randomization, Spec, Text
+from .parameters import EPISODE_PARAMETERS, MAX_FORCE_TARGET, MAX_HISTORY, Choice, Flag, Mapping, Randomization, Spec, Text
 from .physics import INTEGRATORS
 
 #: The groups, in the order the docs list them, with what each holds.
@@ -110,6 +110,13 @@ ARGUMENTS: dict[str, Argument] = {
                  "is chosen at the impact (the episode's length is unchanged)"),
         Argument("observe_loop", "interface", False, Flag(),
                  "append the control period, the sensor delay and the filter's α to the observation"),
+        Argument("observe_history", "interface", 0, Spec("control steps", 0, MAX_HISTORY, integer=True),
+                 "append the sensed force, tip position and tip velocity of each of the last k control steps "
+                 "to the observation (memory, kept in the core); 0: none"),
+        Argument("tare_force", "interface", False, Flag(),
+                 "the controller tares its force sensor: until contact it averages the readings (the offset, "
+                 "with no load) and subtracts that mean from every reading its law, its contact detection and "
+                 "the observation use"),
         # --- the scenario --------------------------------------------------------------------
         Argument("task", "scenario", "regulation", _episode("task"),
                  "regulation (a step to a point behind the wall, 20 N) or tracking (a sinusoid along the wall "

@@ -60,6 +60,8 @@ class EnvConfig:
     force_limit: float
     contact_threshold: float
     observe_loop: bool
+    observe_history: int
+    tare_force: bool
     gains_integral: str
     gains_stiffness_margin: float | None
     poles_base_action: tuple[float, float, float]
@@ -196,6 +198,8 @@ def make_config(**kwargs: Any) -> EnvConfig:
         force_limit=force_limit,
         contact_threshold=contact_threshold,
         observe_loop=a["observe_loop"],
+        observe_history=a["observe_history"],
+        tare_force=a["tare_force"],
         gains_integral=a["gains_integral"],
         gains_stiffness_margin=a["gains_stiffness_margin"],
         poles_base_action=a["poles_base_action"],

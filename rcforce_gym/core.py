@@ -96,6 +96,24 @@ LOOP_OBSERVATION_NAMES = (
     "sensor_delay",  # pure delay of the force reading, control steps
     "filter_alpha",  # the force low-pass's α = 1 − exp(−2π fc T); 1 = no filter
 )
+#: With ``observe_history=k``, the entries of each of the last k control steps appended to the
+#: observation (newest first): what the controller sensed and measured then, from which a learner
+#: can tell the wall's stiffness (force against depth), the sensor's lag and the actuator's limit.
+HISTORY_ENTRIES = ("f_x", "f_y", "x", "y", "x_dot", "y_dot")
+
+
+def history_names(steps: int) -> tuple[str, ...]:
+    """Names of the history's entries: ``f_x_lag1`` ... ``y_dot_lag{steps}`` (lag j: j control steps ago)."""
+    return tuple(f"{name}_lag{j}" for j in range(1, steps + 1) for name in HISTORY_ENTRIES)
+
+
+def observation_names(observe_loop: bool = False, observe_history: int = 0) -> tuple[str, ...]:
+    """Every observation entry's name: ``OBSERVATION_NAMES``, the loop's, the history's."""
+    return (
+        OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ()) + history_names(observe_history)
+    )
+
+
 #: One record per env of what the last control step measured and computed (SI units).
 NOW_DTYPE = np.dtype(
     [
@@ -135,6 +153,7 @@ EPISODE_DTYPE = np.dtype(
         ("wall_stiffness", "f8"),
         ("noise_std", "f8"),
         ("bias", "f8", 2),
+        ("tare", "f8", 2),
         ("alpha", "f8"),
         ("delay", "i8"),
         ("gains", "f8", 3),
@@ -211,6 +230,8 @@ class Dispatch(NamedTuple):
     servo_runs: bool
     #: a "poles" base: the fixed law of ``poles_base_action`` is set per episode
     episode_base_law: bool
+    #: the controller tares its force readings (``tare_force``)
+    tare: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -232,6 +253,7 @@ def dispatch(config: EnvConfig) -> Dispatch:
         margin=config.gains_stiffness_margin is not None,
         servo_runs=not (torque and option == "none"),
         episode_base_law=base_law,
+        tare=config.tare_force,
     )
 
 
@@ -459,13 +481,19 @@ def _observer(
     force_limit,
     weights,
     decide_at_contact,
+    tare,
+    history,
 ):
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
 
     ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
     entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
-    that first senses contact stops stepping for this step.  Returns whether any env is still active.
+    that first senses contact stops stepping for this step.  With ``tare`` the readings are tared: until
+    contact each env averages its readings (``ep.tare``) and subtracts that mean from every reading.
+    ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
+    (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.  Returns whether any env
+    is still active.
     """
     any_active = False
     for i in range(now.shape[0]):
@@ -478,6 +506,14 @@ def _observer(
             r.unstable = True  # this env keeps its last (finite) record
             r.active = False
             continue
+        lags = history.shape[1]
+        if lags > 0 and not resetting:  # the previous step's measurement moves into the history
+            for j in range(lags - 1, 0, -1):
+                for m in range(6):
+                    history[i, j, m] = history[i, j - 1, m]
+            h = history[i, 0]
+            h[0], h[1], h[2], h[3] = x.sensed[0], x.sensed[1], x.position[0], x.position[1]
+            h[4], h[5] = x.velocity[0], x.velocity[1]
         x.q[0], x.q[1], x.qdot[0], x.qdot[1] = q1, q2, qd1, qd2
         x.position[0], x.position[1], x.velocity[0], x.velocity[1] = px, py, vx, vy
         x.wall_force[0], x.wall_force[1] = f0, f1
@@ -503,6 +539,12 @@ def _observer(
                 head[i],
             )
             e.step_count += 1
+        if tare:
+            if not e.force_phase:  # the running mean of the unloaded readings: the sensor's offset
+                w = 1.0 / (e.step_count + 1)
+                e.tare[0] += w * (s0 - e.tare[0])
+                e.tare[1] += w * (s1 - e.tare[1])
+            s0, s1 = s0 - e.tare[0], s1 - e.tare[1]
         x.sensed[0], x.sensed[1] = s0, s1
         t = e.step_count * period
         x.time = t
@@ -548,6 +590,9 @@ def _observer(
         row[13] = 1.0 if x.contact else 0.0
         row[14] = 1.0 if x.clipped else 0.0
         if resetting:
+            for j in range(lags):
+                h = history[i, j]
+                h[0], h[1], h[2], h[3], h[4], h[5] = s0, s1, px, py, vx, vy
             continue
         # the reward and the episode end use the true force, in the wall's frame
         normal_force = f0 * e.normal[0] + f1 * e.normal[1]
@@ -654,6 +699,8 @@ class ContactForceCore:
         self.records = np.zeros((n, RECORD_WIDTH))
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
+        #: (N, k, 6) each env's last k control steps' sensed force and tip state, newest first (HISTORY_ENTRIES)
+        self.history = np.zeros((n, c.observe_history, len(HISTORY_ENTRIES)))
         self._refresh_derived(np.arange(n))
         self._bind_kernel_arguments()
 
@@ -670,7 +717,8 @@ class ContactForceCore:
             s.delay_line,
             s.head,
         )
-        self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact)
+        self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact, c.tare_force,
+                                   self.history)  # fmt: skip
         # the kernels' entry points for these arguments' types (no per-call type dispatch)
         n, example = self.num_envs, np.zeros(self.num_envs, dtype=STEP_DTYPE)
         self._all = np.ones(n, dtype=bool)
@@ -729,16 +777,23 @@ class ContactForceCore:
 
     @property
     def observation_names(self) -> tuple[str, ...]:
-        """Name of every observation entry: ``OBSERVATION_NAMES``, then with ``observe_loop`` the loop's."""
-        return OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if self.config.observe_loop else ())
+        """Name of every observation entry: ``OBSERVATION_NAMES``, then with ``observe_loop`` the loop's,
+        then with ``observe_history`` the history's (:func:`history_names`)."""
+        c = self.config
+        return observation_names(c.observe_loop, c.observe_history)
 
     def observation(self) -> np.ndarray:
         """(N, n_obs) float32, a fresh copy: each env's latest observation (with ``observe_loop``, the
-        loop's entries appended)."""
-        if self.config.observe_loop:  # the loop's entries, from the episode's own parameters
-            loop = np.column_stack((np.full(len(self.ep), self.period), self.ep["delay"], self.ep["alpha"]))
-            return np.concatenate([self.now["obs"], loop.astype(np.float32)], axis=1)
-        return self.now["obs"].copy()
+        loop's entries appended, then with ``observe_history`` the history, newest first)."""
+        c = self.config
+        if not (c.observe_loop or c.observe_history):
+            return self.now["obs"].copy()
+        parts = [self.now["obs"]]
+        if c.observe_loop:  # the loop's entries, from the episode's own parameters
+            parts.append(np.column_stack((np.full(len(self.ep), self.period), self.ep["delay"], self.ep["alpha"])))
+        if c.observe_history:
+            parts.append(self.history.reshape(self.num_envs, -1))
+        return np.concatenate(parts, axis=1, dtype=np.float32)
 
     # --- per-episode parameters ------------------------------------------------------------------
     def _refresh_derived(self, ids) -> None:
@@ -865,6 +920,7 @@ class ContactForceCore:
         self.physics.set_state(ids, qpos, np.zeros((len(ids), 2)))
         e = self.ep
         e["step_count"][ids] = 0
+        e["tare"][ids] = 0.0
         e["contact_time"][ids] = 0.0
         e["force_phase"][ids] = False
         e["gains"][ids] = _PAPER_GAINS

@@ -191,7 +191,7 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         self.contact_threshold = c.contact_threshold
         self.reward_weights = c.reward_weights
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
-        self.observation_space = observation_space(c.observe_loop)
+        self.observation_space = observation_space(c.observe_loop, c.observe_history)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
         self._renderer = None
         self._ended = None  # None before the first reset, else whether the episode has ended

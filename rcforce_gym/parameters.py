@@ -23,6 +23,8 @@ MAX_REACH_X = 1.75
 MAX_FORCE_TARGET = 1000.0
 #: Longest sensor delay (control steps) the environment accepts.
 MAX_SENSOR_DELAY = 100
+#: Longest observation history (control steps) the environment keeps.
+MAX_HISTORY = 100
 
 
 def real_number(name: str, value: Any) -> float:
@@ -198,6 +200,7 @@ RANDOMIZABLE = (
     "force_filter_hz",
     "wall_normal_angle",
     "task",
+    "torque_limit",
 )
 #: What ``randomize=True`` draws (docs/design.md §3: wall, stiffness, target, start, noise).
 DEFAULT_RANDOMIZATION: dict[str, Any] = dict(

@@ -79,6 +79,23 @@ PRESETS: dict[str, Preset] = {
         Preset("ContactForceResidual-v0", "residual",
                "the from-scratch residual (ppo_residual): v = 100 N · a on position control, every 5 ms",
                {"action_mode": "residual", "frame_skip": 5}),
+        Preset("ContactForceMemory-v0", "memory",
+               "the memory recipe (ppo_memory): ±50 N·m on the servo driven by the fastest constant law of the box "
+               "stable on the episode's loop up to 6 K̂e (900 N/m, the stiffest wall evaluated), every 5 ms, the "
+               "sensor tared, the last 10 control steps' force and tip state observed; trains on every condition "
+               "and the randomized hardware",
+               {"action_mode": "torque", "torque_base": "poles", "torque_scale": 50.0,
+                "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE, "gains_stiffness_margin": 6.0,
+                "tare_force": True, "observe_history": 10}),
+        Preset("ContactForceAdaptive-v0", "adaptive",
+               "the adaptive anchor's interface: the force law's raw gains every 1 ms (bumpless), the loop "
+               "observed, the sensor tared; adaptive_poles acts here",
+               {"action_mode": "gains", "gains_parametrization": "paper", "gains_integral": "bumpless",
+                "observe_loop": True, "tare_force": True}),
+        Preset("ContactForceOracle-v0", "oracle",
+               "the oracle's interface: a poles action in the box stable on the episode's loop for walls up to "
+               "2 K̂e, the sensor tared; the oracle's laws act here with K̂e set to each episode's true wall",
+               {"action_mode": "gains", "gains_stiffness_margin": 2.0, "tare_force": True}),
         Preset("ContactForceTorque-v0", "torque",
                "the from-scratch torque correction (ppo_torque): ±50 N·m on position control's torques, every 10 ms",
                {"action_mode": "torque", "frame_skip": 10}),
@@ -87,6 +104,8 @@ PRESETS: dict[str, Preset] = {
 DEFAULT_ID = "ContactForce-v0"
 PAPER_ID = "ContactForcePaper-v0"
 STABLE_GAINS_ID = "ContactForceStableGains-v0"
+ADAPTIVE_ID = "ContactForceAdaptive-v0"
+ORACLE_ID = "ContactForceOracle-v0"
 
 for _preset in PRESETS.values():  # every preset is valid ContactForce-v0 arguments
     check_names(_preset.kwargs, _preset.id, ("interface", "scenario", "loop", "reward"))

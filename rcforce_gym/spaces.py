@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import actions
-from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES
+from .core import observation_names
 from .sensor import SENSOR_RANGE
 
 
@@ -46,12 +46,19 @@ OBSERVATION_BOUNDS = _bounds(
 )
 
 
-def observation_space(observe_loop: bool = False) -> spaces.Box:
+def _bound(name: str) -> tuple[float, float]:
+    """An entry's bounds; a history entry (``f_x_lag3``) has its quantity's."""
+    base = name.rsplit("_lag", 1)[0] if "_lag" in name else name
+    return OBSERVATION_BOUNDS[base]
+
+
+def observation_space(observe_loop: bool = False, observe_history: int = 0) -> spaces.Box:
     """The single env's observation space: finite physical bounds, each one a guarantee; with
-    ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow."""
-    names = OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ())
-    low = np.array([OBSERVATION_BOUNDS[n][0] for n in names], dtype=np.float32)
-    high = np.array([OBSERVATION_BOUNDS[n][1] for n in names], dtype=np.float32)
+    ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow, then with
+    ``observe_history`` k the last k control steps' ``HISTORY_ENTRIES``."""
+    names = observation_names(observe_loop, observe_history)
+    low = np.array([_bound(n)[0] for n in names], dtype=np.float32)
+    high = np.array([_bound(n)[1] for n in names], dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)
 
 

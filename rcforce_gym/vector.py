@@ -88,7 +88,7 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         self.render_mode = render_mode
         self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
         self._render_settings.check_camera(self.core.physics.model)
-        self.single_observation_space = observation_space(self.config.observe_loop)
+        self.single_observation_space = observation_space(self.config.observe_loop, self.config.observe_history)
         self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -20,6 +20,7 @@ import yaml
 
 from agents.learned import ALGORITHMS, check_frame_stack
 from evaluation.report import writable
+from evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import preset
@@ -35,6 +36,7 @@ NON_ALGO_KEYS = (
     "noise_std",
     "initial_action",
     "frame_stack",
+    "conditions",
 )
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
@@ -56,6 +58,9 @@ SENSOR_RANDOMIZATION = {
     "force_noise_std": (0.0, 0.1),
     "force_bias": (-0.02, 0.02),
 }
+#: the randomized hardware of the evaluation's held-out split, on training seeds
+HARDWARE_RANDOMIZATION = dict(EVALUATION_HARDWARE)
+_HARDWARE_CONDITION = ("randomized_hardware", 0.2, {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION})
 #: training conditions: (name, share of the envs, env arguments)
 CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
     "all": [
@@ -75,6 +80,10 @@ CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
         ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
     ],
 }
+#: "hardware": every condition of "all" and the randomized hardware, the clean walls' share given to it
+CONDITIONS["hardware"] = [
+    (name, share - 0.1 if name in ("regulation", "tracking") else share, kw) for name, share, kw in CONDITIONS["all"]
+] + [_HARDWARE_CONDITION]
 #: validation seeds (training seeds env i with seed + i, each generator running on across episodes; the
 #: benchmark holds out 1 000 000 on)
 VALIDATION_SEED = 500_000
@@ -92,8 +101,9 @@ class TrainConfig:
         algo: "ppo" (default), "sac" or "td3".
         env_id: the registered preset to train in (:mod:`rcforce_gym.presets`): its arguments, and its
             hyperparameters ``agents/hyperparams/{algo}_{preset name}.yml``.
-        conditions: "all" (every evaluation condition, :data:`CONDITIONS`) or "task" (only
-            ``task`` with ``randomize``).
+        conditions: "all" (every evaluation condition, :data:`CONDITIONS`), "hardware" (those and
+            the randomized hardware) or "task" (only ``task`` with ``randomize``); None: the YAML's
+            ``train_py: conditions``, else "all".
         task: "regulation" or "tracking" (with ``conditions="task"``).
         randomize: randomize the walls (with ``conditions="task"``).
         timesteps: env steps at most; None takes the YAML's n_timesteps.
@@ -118,7 +128,7 @@ class TrainConfig:
 
     algo: str = "ppo"
     env_id: str = "ContactForceGains-v0"
-    conditions: str = "all"
+    conditions: str | None = None
     task: str = "regulation"
     randomize: bool = True
     timesteps: int | None = None
@@ -171,11 +181,13 @@ def resolve(cfg: TrainConfig) -> dict[str, Any]:
     """The full configuration of a run: hyperparameters, env arguments, conditions, budget, seed."""
     if cfg.algo not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algo!r}")
-    if cfg.conditions not in (*CONDITIONS, "task"):
-        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
     env = preset(cfg.env_id)
     hp = load_hyperparams(cfg.algo, env.id)
     hp.update(cfg.overrides)
+    yaml_conditions = hp.pop("conditions", "all")
+    cfg = replace(cfg, conditions=cfg.conditions if cfg.conditions is not None else yaml_conditions)
+    if cfg.conditions not in (*CONDITIONS, "task"):
+        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
     check_frame_stack(hp.get("frame_stack", 1))
     interface = {**env.kwargs, **(hp.pop("env_kwargs", {}) or {}), **cfg.env_overrides}
     # the YAML's per-condition arguments apply to those of its conditions a run has (none of the

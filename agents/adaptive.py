@@ -1,0 +1,203 @@
+"""The classical adaptive anchor and the oracle's laws: what identification without learning reaches,
+and the best a fixed law told the episode can do.
+
+:class:`AdaptivePoles` is certainty-equivalence pole placement: the env tares its sensor before
+contact (``tare_force``: the offset, estimated with no load), and after contact the policy fits the
+wall's stiffness to the sensed force against the tip's position (least squares) and places the
+force loop's poles on that estimate, in the box that the episode's own sampled loop keeps stable
+on walls from the estimate to twice it.  Until it has an estimate it is :class:`StablePoles` on
+the nominal wall.  No learning: a schedule of pole-placed gains over the estimated stiffness.
+
+:class:`OracleLaw` is one constant poles action on the episode's true wall (its K̂e is the wall's
+stiffness, given per episode), its sensor tared; the evaluation's oracle is, per episode, the best
+of a grid of such laws (:data:`ORACLE_GRID`), chosen after the fact: the measured ceiling of fixed
+laws told the wall and the loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from rcforce_gym import actions
+from rcforce_gym.control import PositionGains
+from rcforce_gym.core import OBS_CONTACT, OBS_F, OBS_X, margin_table
+from rcforce_gym.presets import ADAPTIVE_ID, ORACLE_ID
+
+from .analytic import FASTEST_STABLE_POLES, NOMINAL_STIFFNESS
+from .base import Policy
+
+#: the box's margin before the wall is identified (StablePoles'), and once it is: walls from the
+#: estimate to twice it (the fit's error on the evaluation's walls stays within ±30 %)
+PRIOR_MARGIN, IDENTIFIED_MARGIN = 8.0, 2.0
+#: the fit starts at this sensed force (N, above the contact threshold's noise) and gives an
+#: estimate after this many samples (control steps) spanning at least ``MIN_DEPTH_SPAN`` m
+FIT_FORCE, MIN_SAMPLES, MIN_DEPTH_SPAN = 1.0, 20, 5.0e-4
+#: the estimated stiffness is scheduled on a log grid of this ratio (a gain change per 10 %)
+SCHEDULE_RATIO = 1.1
+#: the oracle's laws, each (told, margin, action): a poles action (a0 → ωf within the episode's
+#: stable box, a1 → ζ, a2 → p) on K̂e = the episode's true wall (told) in the box stable on its
+#: loop up to 2 K̂e, or on the nominal wall in StablePoles' box (up to 8 K̂e: on clean walls the
+#: nominal law's poles run faster on a stiffer wall than any placement in the box, whose ωf tops at 500 rad/s)
+ORACLE_GRID = (
+    (True, 2.0, (1.0, 1.0, -0.3)),
+    (True, 2.0, (0.6, 1.0, -0.3)),
+    (True, 2.0, (1.0, 0.0, -0.3)),
+    (True, 2.0, (0.6, 1.0, 0.3)),
+    (False, PRIOR_MARGIN, (1.0, 1.0, -0.3)),
+    (False, PRIOR_MARGIN, (1.0, 0.0, -0.3)),
+)
+_LOOP = ("control_period", "sensor_delay", "filter_alpha")
+_PRIOR = -(2**40)  # the schedule's key before the wall is identified
+_PAST = 64  # control steps of the tip's past positions kept for the fit's lag
+
+
+class AdaptivePoles(Policy):
+    """Certainty-equivalence pole placement on the identified wall, on a tared sensor (the adaptive anchor).
+
+    Acts through ``ContactForceAdaptive-v0``: the gains mode's raw gains (``gains_parametrization
+    ="paper"``, a bumpless integral, so that a change of gains makes no jump), the loop observed,
+    the sensor tared by the env.  Per env, from contact on: the least-squares slope of the sensed
+    normal force against the tip's x over the samples above ``FIT_FORCE`` is K̃e; once the fit has
+    ``MIN_SAMPLES`` samples over ``MIN_DEPTH_SPAN``, the gains are the poles action ``action``
+    placed on K̃e (rounded to the ``SCHEDULE_RATIO`` grid) in the box stable on the episode's loop
+    for walls from K̃e to ``IDENTIFIED_MARGIN`` K̃e; before, on the nominal 150 N/m with the
+    ``PRIOR_MARGIN`` box (:class:`StablePoles`' law).
+
+    The env's law damps with kfv (ḟd − K̂e ẋ) on its own K̂e (the nominal wall): the policy scales
+    kfv so that the damping kfv K̂e is the placement's (ḟd's weight moves with it; regulation's ḟd is 0).
+
+    Args:
+        env: made with ``gymnasium.make("ContactForceAdaptive-v0")`` (or its vector/SB3 face).
+        action: the poles action placed on the estimate (default: the box's fastest corner).
+    """
+
+    name = "adaptive_poles"
+    action_mode = "gains"
+    env_id = ADAPTIVE_ID
+
+    def __init__(self, env, action=FASTEST_STABLE_POLES):
+        base = getattr(env, "unwrapped", env)
+        c = base.config
+        if not (base.action_mode == "gains" and c.gains_parametrization == "paper" and c.observe_loop and c.tare_force):
+            raise ValueError(
+                f"AdaptivePoles sets raw gains on a tared sensor with the loop observed: make the env with "
+                f"gymnasium.make({ADAPTIVE_ID!r})"
+            )
+        self.action = np.asarray(action, dtype=np.float64)
+        if self.action.shape != (3,) or not np.all(np.abs(self.action) <= 1.0):
+            raise ValueError(f"action must be 3 numbers in [-1, 1] (a poles action), got {action!r}")
+        self.gains = c.position_gains
+        self.env_stiffness = float(c.fixed["stiffness_estimate"] or NOMINAL_STIFFNESS)
+        self._loop = [base.observation_names.index(n) for n in _LOOP]
+        self._cache: dict[tuple, np.ndarray] = {}
+        self._sums = np.zeros((0, 5))  # per env: n, Σx, Σf, Σx², Σxf of the fit
+        self._span = np.zeros((0, 2))  # per env: the fit's smallest and largest x
+
+    def reset(self) -> None:
+        self._sums = np.zeros((0, 5))
+        self._span = np.zeros((0, 2))
+
+    #: the gains of each env's current key (``predict`` recomputes a row only when its key changes)
+    _out = np.zeros((0, 3), dtype=np.float32)
+    _key = np.zeros(0, dtype=np.int64)
+    _past = np.zeros((0, _PAST))
+
+    def gains_action(self, stiffness: float, margin: float, loop) -> np.ndarray:
+        """The raw gains action (3,) of the poles ``action`` placed on ``stiffness`` (N/m) in the box of
+        ``margin`` on the loop (period s, delay steps, filter α), kfv scaled to the env's K̂e."""
+        period, delay, alpha = float(loop[0]), int(round(loop[1])), float(loop[2])
+        key = (stiffness, margin, period, delay, alpha)
+        if key not in self._cache:
+            g: PositionGains = self.gains
+            top = margin_table(stiffness, margin, period, delay, alpha, g)
+            kfp, kfv, kfi = actions.action_to_pole_gains(self.action, stiffness, g.ka, g.kv, g.kp, top)
+            kfv *= stiffness / self.env_stiffness  # the damping kfv K̂e ẋ is the placement's
+            low, high = (np.array(b) for b in zip(*actions.GAIN_RANGES))
+            raw = np.clip([kfp, kfv, kfi], low, high)
+            self._cache[key] = np.clip(actions.gains_to_action(raw), -1.0, 1.0).astype(np.float32)
+        return self._cache[key]
+
+    def estimates(self) -> np.ndarray:
+        """Each env's fitted stiffness (N/m), NaN where the fit is not ready."""
+        n, sx, sf, sxx, sxf = self._sums.T
+        with np.errstate(invalid="ignore", divide="ignore"):
+            slope = (n * sxf - sx * sf) / (n * sxx - sx * sx)
+        ready = (n >= MIN_SAMPLES) & (self._span[:, 1] - self._span[:, 0] >= MIN_DEPTH_SPAN) & (slope > 0)
+        return np.where(ready, slope, np.nan)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation, dtype=np.float64)
+        single = o.ndim == 1
+        o = np.atleast_2d(o)
+        n = o.shape[0]
+        if self._sums.shape[0] != n:
+            self._sums, self._span = np.zeros((n, 5)), np.tile([np.inf, -np.inf], (n, 1))
+            self._key = np.full(n, -(2**62), dtype=np.int64)
+            self._out = np.zeros((n, 3), dtype=np.float32)
+        start = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
+        if episode_start is None:
+            start[:] = False
+        self._sums[start] = 0.0
+        self._span[start] = (np.inf, -np.inf)
+        # the reading lags the tip by the delay and the filter's group delay (1 − α)/α control steps: fit it
+        # against the tip as it was then (the loop is observed), or a fast impact biases the slope
+        if self._past.shape != (n, _PAST):
+            self._past = np.repeat(o[:, OBS_X : OBS_X + 1], _PAST, axis=1)
+        self._past[start] = o[start, OBS_X : OBS_X + 1]
+        self._past = np.roll(self._past, 1, axis=1)
+        self._past[:, 0] = o[:, OBS_X]
+        delay, alpha = o[:, self._loop[1]], np.maximum(o[:, self._loop[2]], 1e-3)
+        lag = np.clip(np.rint(delay + (1.0 - alpha) / alpha), 0, _PAST - 1).astype(np.int64)
+        x, f = self._past[np.arange(n), lag], o[:, OBS_F]
+        use = (o[:, OBS_CONTACT] > 0.5) & (f >= FIT_FORCE)
+        if use.any():
+            self._sums[use] += np.column_stack((np.ones(n), x, f, x * x, x * f))[use]
+            self._span[use, 0] = np.minimum(self._span[use, 0], x[use])
+            self._span[use, 1] = np.maximum(self._span[use, 1], x[use])
+        stiffness = self.estimates()
+        # the schedule's grid index of each env's estimate; PRIOR (a value no index takes) before one
+        with np.errstate(invalid="ignore", divide="ignore"):
+            key = np.where(np.isfinite(stiffness), np.round(np.log(stiffness) / math.log(SCHEDULE_RATIO)), _PRIOR)
+        key = key.astype(np.int64)
+        for i in np.flatnonzero((key != self._key) | start):  # the gains change only where the estimate moves
+            loop = o[i, self._loop]
+            if key[i] == _PRIOR:
+                self._out[i] = self.gains_action(NOMINAL_STIFFNESS, PRIOR_MARGIN, loop)
+            else:
+                self._out[i] = self.gains_action(float(SCHEDULE_RATIO ** key[i]), IDENTIFIED_MARGIN, loop)
+        self._key = key
+        out = self._out.copy()
+        return (out[0] if single else out), state
+
+
+class OracleLaw(Policy):
+    """One constant poles action on a tared sensor: a member of the oracle's grid (:data:`ORACLE_GRID`).
+
+    Acts through ``ContactForceOracle-v0`` (the gains box stable on the episode's loop for walls
+    up to twice K̂e, the sensor tared), with the episode's K̂e set to the true stiffness in its
+    reset options (the evaluation knows each seed's wall): a law told the wall and the loop; or
+    with ``gains_stiffness_margin=8`` on the nominal K̂e (StablePoles' box, tared).
+
+    Args:
+        env: made with ``gymnasium.make("ContactForceOracle-v0")``.
+        action: the poles action (3 numbers in [−1, 1]).
+    """
+
+    name = "oracle_law"
+    action_mode = "gains"
+    env_id = ORACLE_ID
+
+    def __init__(self, env, action=FASTEST_STABLE_POLES):
+        base = getattr(env, "unwrapped", env)
+        c = base.config
+        if not (base.action_mode == "gains" and c.gains_parametrization == "poles" and c.tare_force):
+            raise ValueError(f"OracleLaw sends a poles action on a tared sensor: make the env with gymnasium.make({ORACLE_ID!r})")
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation)
+        return (np.tile(self.action, (o.shape[0], 1)) if o.ndim == 2 else self.action.copy()), state
+
+
