@@ -21,8 +21,9 @@ import math
 import numpy as np
 
 from rcforce_gym import actions
+from rcforce_gym.config import EnvConfig
 from rcforce_gym.control import PositionGains
-from rcforce_gym.core import OBS_CONTACT, OBS_F, OBS_X, margin_table
+from rcforce_gym.core import OBS_F, OBS_X, margin_table, observation_names
 from rcforce_gym.presets import ADAPTIVE_ID, ORACLE_ID
 
 from .analytic import FASTEST_STABLE_POLES, NOMINAL_STIFFNESS
@@ -40,13 +41,13 @@ SCHEDULE_RATIO = 1.1
 #: stable box, a1 → ζ, a2 → p) on K̂e = the episode's true wall (told) in the box stable on its
 #: loop up to 2 K̂e, or on the nominal wall in StablePoles' box (up to 8 K̂e: on clean walls the
 #: nominal law's poles run faster on a stiffer wall than any placement in the box, whose ωf tops at 500 rad/s)
+#: (two more, (0.6, 1.0, 0.3) told and (1.0, 0.0, −0.3) nominal, were the best law of 0 and 2 of the 100
+#: episodes of the randomized and hardware splits: left out, for the evaluation's time)
 ORACLE_GRID = (
     (True, 2.0, (1.0, 1.0, -0.3)),
     (True, 2.0, (0.6, 1.0, -0.3)),
     (True, 2.0, (1.0, 0.0, -0.3)),
-    (True, 2.0, (0.6, 1.0, 0.3)),
     (False, PRIOR_MARGIN, (1.0, 1.0, -0.3)),
-    (False, PRIOR_MARGIN, (1.0, 0.0, -0.3)),
 )
 _LOOP = ("control_period", "sensor_delay", "filter_alpha")
 _PRIOR = -(2**40)  # the schedule's key before the wall is identified
@@ -78,9 +79,9 @@ class AdaptivePoles(Policy):
     env_id = ADAPTIVE_ID
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
-        base = getattr(env, "unwrapped", env)
-        c = base.config
-        if not (base.action_mode == "gains" and c.gains_parametrization == "paper" and c.observe_loop and c.tare_force):
+        # an env (any face) or its validated arguments (a learned agent built on this law has no env)
+        c = env if isinstance(env, EnvConfig) else getattr(env, "unwrapped", env).config
+        if not (c.action_mode == "gains" and c.gains_parametrization == "paper" and c.observe_loop and c.tare_force):
             raise ValueError(
                 f"AdaptivePoles sets raw gains on a tared sensor with the loop observed: make the env with "
                 f"gymnasium.make({ADAPTIVE_ID!r})"
@@ -90,7 +91,17 @@ class AdaptivePoles(Policy):
             raise ValueError(f"action must be 3 numbers in [-1, 1] (a poles action), got {action!r}")
         self.gains = c.position_gains
         self.env_stiffness = float(c.fixed["stiffness_estimate"] or NOMINAL_STIFFNESS)
-        self._loop = [base.observation_names.index(n) for n in _LOOP]
+        names = observation_names(c.observe_loop, c.observe_history)
+        self._loop = [names.index(n) for n in _LOOP]
+        # with a history, the fit reads every control step of a frame skip from it
+        self._history, self._steps, self._rate = c.observe_history, c.frame_skip, c.control_frequency
+        if self._history and self._history < self._steps:
+            raise ValueError(f"AdaptivePoles needs observe_history >= frame_skip ({c.frame_skip}) to see every "
+                             f"control step, got {self._history}")  # fmt: skip
+        if not self._history and self._steps > 1:
+            raise ValueError("AdaptivePoles with frame_skip > 1 needs observe_history >= frame_skip")
+        self._hist_f = {j: names.index(f"f_x_lag{j}") for j in range(1, self._history + 1)}
+        self._hist_x = {j: names.index(f"x_lag{j}") for j in range(1, self._history + 1)}
         self._cache: dict[tuple, np.ndarray] = {}
         self._sums = np.zeros((0, 5))  # per env: n, Σx, Σf, Σx², Σxf of the fit
         self._span = np.zeros((0, 2))  # per env: the fit's smallest and largest x
@@ -107,7 +118,7 @@ class AdaptivePoles(Policy):
     def gains_action(self, stiffness: float, margin: float, loop) -> np.ndarray:
         """The raw gains action (3,) of the poles ``action`` placed on ``stiffness`` (N/m) in the box of
         ``margin`` on the loop (period s, delay steps, filter α), kfv scaled to the env's K̂e."""
-        period, delay, alpha = float(loop[0]), int(round(loop[1])), float(loop[2])
+        period, delay, alpha = float(loop[0]), round(float(loop[1])), float(loop[2])
         key = (stiffness, margin, period, delay, alpha)
         if key not in self._cache:
             g: PositionGains = self.gains
@@ -118,6 +129,31 @@ class AdaptivePoles(Policy):
             raw = np.clip([kfp, kfv, kfi], low, high)
             self._cache[key] = np.clip(actions.gains_to_action(raw), -1.0, 1.0).astype(np.float32)
         return self._cache[key]
+
+    def _samples(self, o: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The sensed forces (n, m) of the m control steps since the last decision, each beside the tip's x as
+        it was one sensor lag earlier: the reading lags the tip by the delay and the filter's group delay
+        (1 − α)/α control steps (the loop is observed), and a fast impact would bias the slope otherwise.
+        With a history the m = frame_skip steps come from it; else the policy keeps the tip's past itself."""
+        n = o.shape[0]
+        delay, alpha = o[:, self._loop[1]], np.maximum(o[:, self._loop[2]], 1e-3)
+        lag = np.rint(delay + (1.0 - alpha) / alpha).astype(np.int64)
+        if self._history:
+            h = self._history
+            # the control steps of one decision at this loop's rate (the decision period is the interface's;
+            # a slower loop gets a frame skip rescaled as the evaluation and training rescale it)
+            m = min(h, max(1, round(self._steps * (1.0 / float(o[0, self._loop[0]])) / self._rate)))
+            fs = np.column_stack([o[:, OBS_F]] + [o[:, self._hist_f[j]] for j in range(1, m)])
+            xs = np.column_stack([o[:, OBS_X]] + [o[:, self._hist_x[j]] for j in range(1, h + 1)])  # lags 0 … h
+            cols = np.clip(np.arange(m)[None, :] + lag[:, None], 0, h)
+            return fs, np.take_along_axis(xs, cols, axis=1)
+        if self._past.shape != (n, _PAST):
+            self._past = np.repeat(o[:, OBS_X : OBS_X + 1], _PAST, axis=1)
+        self._past[start] = o[start, OBS_X : OBS_X + 1]
+        self._past = np.roll(self._past, 1, axis=1)
+        self._past[:, 0] = o[:, OBS_X]
+        x = self._past[np.arange(n), np.clip(lag, 0, _PAST - 1)]
+        return o[:, OBS_F : OBS_F + 1], x[:, None]
 
     def estimates(self) -> np.ndarray:
         """Each env's fitted stiffness (N/m), NaN where the fit is not ready."""
@@ -141,21 +177,15 @@ class AdaptivePoles(Policy):
             start[:] = False
         self._sums[start] = 0.0
         self._span[start] = (np.inf, -np.inf)
-        # the reading lags the tip by the delay and the filter's group delay (1 − α)/α control steps: fit it
-        # against the tip as it was then (the loop is observed), or a fast impact biases the slope
-        if self._past.shape != (n, _PAST):
-            self._past = np.repeat(o[:, OBS_X : OBS_X + 1], _PAST, axis=1)
-        self._past[start] = o[start, OBS_X : OBS_X + 1]
-        self._past = np.roll(self._past, 1, axis=1)
-        self._past[:, 0] = o[:, OBS_X]
-        delay, alpha = o[:, self._loop[1]], np.maximum(o[:, self._loop[2]], 1e-3)
-        lag = np.clip(np.rint(delay + (1.0 - alpha) / alpha), 0, _PAST - 1).astype(np.int64)
-        x, f = self._past[np.arange(n), lag], o[:, OBS_F]
-        use = (o[:, OBS_CONTACT] > 0.5) & (f >= FIT_FORCE)
+        f, x = self._samples(o, start)
+        use = f >= FIT_FORCE
+        use[start] = False
         if use.any():
-            self._sums[use] += np.column_stack((np.ones(n), x, f, x * x, x * f))[use]
-            self._span[use, 0] = np.minimum(self._span[use, 0], x[use])
-            self._span[use, 1] = np.maximum(self._span[use, 1], x[use])
+            w = use.astype(float)
+            self._sums += np.column_stack((w.sum(1), (w * x).sum(1), (w * f).sum(1), (w * x * x).sum(1),
+                                           (w * x * f).sum(1)))  # fmt: skip
+            self._span[:, 0] = np.minimum(self._span[:, 0], np.where(use, x, np.inf).min(axis=1))
+            self._span[:, 1] = np.maximum(self._span[:, 1], np.where(use, x, -np.inf).max(axis=1))
         stiffness = self.estimates()
         # the schedule's grid index of each env's estimate; PRIOR (a value no index takes) before one
         with np.errstate(invalid="ignore", divide="ignore"):

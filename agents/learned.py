@@ -194,11 +194,14 @@ class LearnedPolicy(Policy):
             ``episode_start`` True where an episode begins (a ``state`` of None starts every row).
         env_id: the registered id of its interface (``env_kwargs`` adds to that id's arguments).
         algo: the algorithm that trained it ("ppo", "sac", "td3").
+        base: None, or (name, scale): the agent corrects an analytic law of :data:`BASE_POLICIES`, its
+            action clip(a_law + scale · a_actor, −1, 1), a_law the law's action on the raw observation
+            (residual policy learning); the law runs in this object, built on the agent's interface.
     """
 
     def __init__(self, actor: MlpActor, normalizer: ObservationNormalizer | None = None,
                  env_kwargs: dict[str, Any] | None = None, name: str = "learned", frame_stack: int = 1,
-                 env_id: str = DEFAULT_ID, algo: str = "ppo"):  # fmt: skip
+                 env_id: str = DEFAULT_ID, algo: str = "ppo", base: tuple[str, float] | None = None):  # fmt: skip
         self.actor = actor
         self.normalizer = normalizer
         self.env_id = preset(env_id).id
@@ -207,11 +210,18 @@ class LearnedPolicy(Policy):
         self.name = name
         self.frame_stack = check_frame_stack(frame_stack)
         self.algo = algo
+        self.base = check_base(base)
+        self._law = None if self.base is None else base_law(self.base[0], {**preset(self.env_id).kwargs,
+                                                                             **self._env_kwargs})  # fmt: skip
 
     def relabelled(self, name: str) -> LearnedPolicy:
         """The same agent under another label (one actor, no copy)."""
         return LearnedPolicy(self.actor, self.normalizer, self._env_kwargs, name, self.frame_stack, self.env_id,
-                             self.algo)  # fmt: skip
+                             self.algo, self.base)  # fmt: skip
+
+    def reset(self) -> None:
+        if self._law is not None:
+            self._law.reset()
 
     def _stack(self, obs: np.ndarray, state, episode_start) -> np.ndarray:
         """The stacked observations (as ``VecFrameStack`` builds them) of one or a batch of envs."""
@@ -227,6 +237,13 @@ class LearnedPolicy(Policy):
         return stack
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        if self._law is None:
+            return self._predict(observation, state, episode_start)
+        law, _ = self._law.predict(observation, episode_start=episode_start)
+        correction, state = self._predict(observation, state, episode_start)
+        return np.clip(law + self.base[1] * correction, -1.0, 1.0).astype(np.float32), state
+
+    def _predict(self, observation, state, episode_start):
         obs = np.asarray(observation, dtype=np.float32)
         if self.normalizer is not None:
             obs = self.normalizer.normalize(obs).astype(np.float32)
@@ -239,6 +256,34 @@ class LearnedPolicy(Policy):
 
     def env_kwargs(self) -> dict[str, Any]:
         return dict(self._env_kwargs)
+
+
+def _adaptive_poles(config):
+    from .adaptive import AdaptivePoles  # the one base law; imported where an agent uses it
+
+    return AdaptivePoles(config)
+
+
+#: the analytic laws a learned agent may correct (``base`` in agent.json names one; no code is loaded)
+BASE_POLICIES = {"adaptive_poles": _adaptive_poles}
+
+
+def check_base(base) -> tuple[str, float] | None:
+    """``base`` as (name, scale), or ValueError: a name of :data:`BASE_POLICIES` and a scale in (0, 1]."""
+    if base is None:
+        return None
+    if isinstance(base, dict):
+        base = (base.get("policy"), base.get("scale"))
+    ok = isinstance(base, (tuple, list)) and len(base) == 2 and base[0] in BASE_POLICIES
+    scale = base[1] if ok else None
+    if not ok or isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale <= 1.0:
+        raise ValueError(f"base must name a law of {sorted(BASE_POLICIES)} with a scale in (0, 1], got {base!r}")
+    return str(base[0]), float(scale)
+
+
+def base_law(name: str, env_kwargs: dict[str, Any]):
+    """The analytic law ``name`` (:data:`BASE_POLICIES`) built on the interface ``env_kwargs``."""
+    return BASE_POLICIES[name](make_config(**env_kwargs))
 
 
 # --- the folder ---------------------------------------------------------------------------------
@@ -402,7 +447,12 @@ def _load_folder(folder: Path, name: str | None, best: bool) -> LearnedPolicy:
         if normalizer.mean.shape != (architecture.obs_dim // frame_stack,):
             raise ValueError(f"{stats_path}: statistics of {normalizer.mean.shape[0]} entries for an observation of "
                              f"{architecture.obs_dim // frame_stack}")  # fmt: skip
-    return LearnedPolicy(actor, normalizer, kwargs, name or meta["name"], frame_stack, meta["env_id"], meta["algo"])
+    try:
+        base = check_base(meta.get("base"))
+    except ValueError as err:
+        raise ValueError(f"{where}: {err}") from None
+    return LearnedPolicy(actor, normalizer, kwargs, name or meta["name"], frame_stack, meta["env_id"], meta["algo"],
+                         base)  # fmt: skip
 
 
 def save_agent(folder: Path, policy: LearnedPolicy, meta: dict[str, Any], final: LearnedPolicy | None = None) -> None:
@@ -419,6 +469,8 @@ def save_agent(folder: Path, policy: LearnedPolicy, meta: dict[str, Any], final:
     doc = {"format": FORMAT, "name": meta.get("name", policy.name), "algo": policy.algo, "env_id": policy.env_id,
            "env_kwargs": policy.env_kwargs(), "frame_stack": policy.frame_stack,
            "policy": entry(policy, WEIGHTS_FILE, STATS_FILE)}  # fmt: skip
+    if policy.base is not None:
+        doc["base"] = {"policy": policy.base[0], "scale": policy.base[1]}
     if final is not None:
         doc["final_policy"] = entry(final, FINAL_WEIGHTS_FILE, FINAL_STATS_FILE)
     doc.update({k: v for k, v in meta.items() if k not in doc})

@@ -97,10 +97,11 @@ def normalizer_of(vecnormalize) -> ObservationNormalizer | None:
 
 
 def policy_of(model, vecnormalize, env_kwargs: dict[str, Any], name: str, frame_stack: int = 1,
-              env_id: str = "ContactForce-v0") -> LearnedPolicy:  # fmt: skip
-    """A live model as a data-only policy (numpy inference): a snapshot of its weights and statistics."""
+              env_id: str = "ContactForce-v0", base=None) -> LearnedPolicy:  # fmt: skip
+    """A live model as a data-only policy (numpy inference): a snapshot of its weights and statistics
+    (and the analytic law it corrects, ``base``: (name, scale))."""
     actor, algo = actor_of(model)
-    return LearnedPolicy(actor, normalizer_of(vecnormalize), env_kwargs, name, frame_stack, env_id, algo)
+    return LearnedPolicy(actor, normalizer_of(vecnormalize), env_kwargs, name, frame_stack, env_id, algo, base)
 
 
 def build_model(algo: str, architecture: Architecture, env_id: str, env_kwargs: dict[str, Any], frame_stack: int):
@@ -162,7 +163,8 @@ def convert_folder(folder: Path, model_file: str = "best_model.zip", stats_file:
     model = algorithm_class(meta["algo"]).load(folder / model_file, device="cpu")
     with open(folder / stats_file, "rb") as fh:
         stats = pickle.load(fh)
-    policy = policy_of(model, stats, meta["env_kwargs"], meta["name"], meta.get("frame_stack", 1), meta["env_id"])
+    policy = policy_of(model, stats, meta["env_kwargs"], meta["name"], meta.get("frame_stack", 1), meta["env_id"],
+                       meta.get("base"))  # fmt: skip
     check_interface(policy.actor.architecture, policy.env_id, policy.env_kwargs(), policy.frame_stack, str(folder))
     provenance = {k: v for k, v in meta.items() if k not in ("env_kwargs", "frame_stack")}
     provenance["shipped_model"] = provenance.get("shipped_model", "").replace("best_model.zip", SB3_FILE)

@@ -45,6 +45,9 @@ class Preset:
 #: what every shipped correction and the gains recipe share: the loop observed, the impact met
 #: with a decision, a pole box stable on the episode's own loop for walls up to 8 K̂e
 _LOOP_AWARE = {"frame_skip": 5, "observe_loop": True, "decide_at_contact": True, "gains_stiffness_margin": 8.0}
+#: the adaptive anchor's interface: raw gains with a bumpless integral, the loop observed, the sensor tared
+_ADAPTIVE = {"action_mode": "gains", "gains_parametrization": "paper", "gains_integral": "bumpless",
+             "observe_loop": True, "tare_force": True}  # fmt: skip
 #: the poles base of the shipped corrections: the box's fastest corner (ζ 1.2, p 1.5 1/s)
 _FASTEST_CORNER = (1.0, 1.0, -0.3)
 
@@ -87,11 +90,15 @@ PRESETS: dict[str, Preset] = {
                {"action_mode": "torque", "torque_base": "poles", "torque_scale": 50.0,
                 "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE, "gains_stiffness_margin": 6.0,
                 "tare_force": True, "observe_history": 10}),
+        Preset("ContactForceAnchored-v0", "anchored",
+               "the anchored recipe (ppo_anchored): corrects the adaptive anchor's gains by ±0.15 of the gains "
+               "action every 5 ms (the anchor runs in the agent, on this interface's raw gains), the sensor tared, "
+               "the loop and the last 10 control steps' force and tip state observed",
+               {**_ADAPTIVE, "frame_skip": 5, "decide_at_contact": True, "observe_history": 10}),
         Preset("ContactForceAdaptive-v0", "adaptive",
                "the adaptive anchor's interface: the force law's raw gains every 1 ms (bumpless), the loop "
                "observed, the sensor tared; adaptive_poles acts here",
-               {"action_mode": "gains", "gains_parametrization": "paper", "gains_integral": "bumpless",
-                "observe_loop": True, "tare_force": True}),
+               _ADAPTIVE),
         Preset("ContactForceOracle-v0", "oracle",
                "the oracle's interface: a poles action in the box stable on the episode's loop for walls up to "
                "2 K̂e, the sensor tared; the oracle's laws act here with K̂e set to each episode's true wall",

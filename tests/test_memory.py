@@ -186,3 +186,50 @@ def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_i
     env = gym.make("ContactForceMemory-v0")
     assert PRESETS["ContactForceMemory-v0"].kwargs["observe_history"] == 10
     assert env.observation_space.shape == (25 + 3 + 10 * 6,)
+
+
+def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default(tmp_path):
+    from training.config import TrainConfig, check_run
+
+    conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path)))
+    names = [c["name"] for c in conf["conditions"]]
+    assert names[-1] == "randomized_hardware" and {"regulation", "sensor_tracking", "torque_limited_tracking"} <= set(names)
+    assert sum(c["share"] for c in conf["conditions"]) == pytest.approx(1.0)
+    hardware = conf["conditions"][-1]["env_kwargs"]["randomize"]
+    assert hardware == HARDWARE_RANDOMIZATION  # the held-out split's ranges, on training seeds
+    # the command line still chooses: --conditions all leaves the hardware out
+    conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path), conditions="all"))
+    assert "randomized_hardware" not in [c["name"] for c in conf["conditions"]]
+
+
+def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_saves_it(tmp_path):
+    """A learned agent that corrects the adaptive anchor: with a zero actor it is the anchor exactly; its
+    action is clip(law + scale · actor); agent.json names the law and the scale, and loading rebuilds both."""
+    from agents.learned import Architecture, LearnedPolicy, MlpActor, load_agent, save_agent
+
+    env_id = "ContactForceAnchored-v0"
+    kwargs = PRESETS[env_id].interface()
+    env = gym.make(env_id)
+    n_obs = env.observation_space.shape[0]
+    arch = Architecture(n_obs, 3, (8,), "tanh", "clip")
+    zero = {"layer0.weight": np.zeros((8, n_obs)), "layer0.bias": np.zeros(8),
+            "layer1.weight": np.zeros((3, 8)), "layer1.bias": np.full(3, 0.5)}  # fmt: skip
+    agent = LearnedPolicy(MlpActor(arch, zero, "test"), None, kwargs, "anchored_test", 1, env_id, "ppo",
+                          ("adaptive_poles", 0.15))  # fmt: skip
+    law = AdaptivePoles(env)
+    obs, _ = env.reset(seed=4)
+    start = np.ones(1, dtype=bool)
+    for _ in range(120):
+        a, _ = agent.predict(obs[None], episode_start=start)
+        b, _ = law.predict(obs[None], episode_start=start)
+        np.testing.assert_allclose(a, np.clip(b + 0.15 * 0.5, -1, 1), atol=1e-6)  # the actor's constant 0.5
+        start[:] = False
+        obs, *_ = env.step(a[0])
+    save_agent(tmp_path, agent, {"name": "anchored_test"})
+    loaded = load_agent(tmp_path)
+    assert loaded.base == ("adaptive_poles", 0.15)
+    import json
+
+    assert json.loads((tmp_path / "agent.json").read_text())["base"] == {"policy": "adaptive_poles", "scale": 0.15}
+    with pytest.raises(ValueError, match="base must name"):
+        LearnedPolicy(MlpActor(arch, zero, "test"), None, kwargs, "x", 1, env_id, "ppo", ("os.system", 0.1))

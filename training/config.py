@@ -18,7 +18,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.learned import ALGORITHMS, check_frame_stack
+from agents.learned import ALGORITHMS, BASE_POLICIES, check_frame_stack
 from evaluation.report import writable
 from evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
@@ -37,6 +37,8 @@ NON_ALGO_KEYS = (
     "initial_action",
     "frame_stack",
     "conditions",
+    "base_policy",
+    "base_scale",
 )
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
@@ -309,6 +311,8 @@ HYPERPARAMETERS: dict[str, tuple] = {
     "noise_std": _real(0.0, low_open=False),
     "policy_kwargs": (_policy_kwargs, "a dict of net_arch (widths, or pi/vf/qf widths), log_std_init, ortho_init"),
     "initial_action": (lambda v: True, "checked against the action space"),
+    "base_policy": (lambda v: v in BASE_POLICIES, f"one of {sorted(BASE_POLICIES)}"),
+    "base_scale": _real(0.0, 1.0),
 }
 #: the algorithms' own arguments among them (the rest are train.py's or rl_zoo3's)
 ALGORITHM_ARGUMENTS = {

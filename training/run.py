@@ -35,9 +35,18 @@ import yaml
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
-from stable_baselines3.common.vec_env import VecFrameStack, VecMonitor, VecNormalize
+from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMonitor, VecNormalize
 
-from agents.learned import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, check_frame_stack, save_agent
+from agents.learned import (
+    FINAL_SB3_FILE,
+    INCOMPLETE_FILE,
+    SB3_FILE,
+    LearnedPolicy,
+    base_law,
+    check_base,
+    check_frame_stack,
+    save_agent,
+)
 from agents.sb3_models import algorithm_class, policy_of
 from evaluation.policies import PolicySpec, baseline_specs, learned_spec
 from evaluation.provenance import git_commit, package_versions
@@ -75,6 +84,39 @@ def set_initial_action(model, action) -> None:
         head.bias.copy_(torch.as_tensor(a, dtype=head.bias.dtype))
 
 
+class CorrectedLawVecEnv(VecEnvWrapper):
+    """The agent's action as a correction of an analytic law (residual policy learning): the env receives
+    clip(a_law + scale · a, −1, 1), a_law the law's action on the raw observation, each env's law reset
+    where its episode begins (:data:`agents.learned.BASE_POLICIES`; the loaded agent computes the same)."""
+
+    def __init__(self, venv, law, scale: float):
+        super().__init__(venv)
+        self.law, self.scale = law, float(scale)
+        self._obs = None
+        self._starts = np.ones(venv.num_envs, dtype=bool)
+
+    def reset(self):
+        self._obs = self.venv.reset()
+        self._starts = np.ones(self.num_envs, dtype=bool)
+        self.law.reset()
+        return self._obs
+
+    def step_async(self, actions) -> None:
+        law, _ = self.law.predict(self._obs, episode_start=self._starts)
+        self.venv.step_async(np.clip(law + self.scale * np.clip(actions, -1.0, 1.0), -1.0, 1.0))
+
+    def step_wait(self):
+        obs, rewards, dones, infos = self.venv.step_wait()
+        self._obs, self._starts = obs, np.asarray(dones, dtype=bool).copy()  # a done env's obs begins its next episode
+        return obs, rewards, dones, infos
+
+
+def run_base(conf: dict[str, Any]) -> tuple[str, float] | None:
+    """The analytic law a run's agent corrects ((name, scale) from the YAML's ``base_policy``/``base_scale``)."""
+    hp = conf["hyperparams"]
+    return check_base((hp["base_policy"], hp.get("base_scale", 1.0))) if hp.get("base_policy") else None
+
+
 def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
     """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor``,
     optionally ``VecNormalize`` and, with the hyperparameter ``frame_stack`` k > 1,
@@ -94,6 +136,9 @@ def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: b
     parts = [ContactForceSB3VecEnv(len(options), env_options=options, **kwargs) for kwargs, options in cores.values()]
     venv = parts[0] if len(parts) == 1 else MixtureVecEnv(parts)
     venv.seed(seed)
+    base = run_base(conf)
+    if base is not None:  # the law reads the raw observation: inside the monitor and the normalization
+        venv = CorrectedLawVecEnv(venv, base_law(base[0], conf["env_kwargs"]), base[1])
     venv = VecMonitor(venv)
     if normalize:
         venv = VecNormalize(
@@ -188,7 +233,8 @@ def train(cfg: TrainConfig) -> Path:
 
     def snapshot(model, name: str) -> LearnedPolicy:
         """The model's actor and the live statistics as data (numpy inference, as the evaluation runs it)."""
-        return policy_of(model, model.get_vec_normalize_env(), interface, name, frame_stack, conf["env_id"])
+        return policy_of(model, model.get_vec_normalize_env(), interface, name, frame_stack, conf["env_id"],
+                         run_base(conf))  # fmt: skip
 
     class Validate(BaseCallback):
         """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best.

@@ -1,0 +1,201 @@
+name: ppo_memory_s2
+algo: ppo
+seed: 2
+timesteps: 10000000
+time_budget_s: 600.0
+n_envs: 32
+env_id: ContactForceMemory-v0
+env_kwargs:
+  action_mode: torque
+  torque_base: poles
+  torque_scale: 50.0
+  poles_base_action:
+  - 1.0
+  - 1.0
+  - -0.3
+  frame_skip: 5
+  observe_loop: true
+  decide_at_contact: true
+  gains_stiffness_margin: 6.0
+  tare_force: true
+  observe_history: 10
+conditions:
+- name: regulation
+  share: 0.19999999999999998
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+- name: tracking
+  share: 0.19999999999999998
+  env_kwargs:
+    task: tracking
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+- name: torque_limited_regulation
+  share: 0.1
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+    torque_limit: 100.0
+- name: torque_limited_tracking
+  share: 0.1
+  env_kwargs:
+    task: tracking
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+    torque_limit: 100.0
+- name: sensor_regulation
+  share: 0.1
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.1
+      start_offset: 0.05
+      sensor_delay:
+      - 0
+      - 2
+      force_filter_hz:
+      - 100.0
+      - 1000.0
+      force_bias:
+      - -0.02
+      - 0.02
+    control_frequency: 500.0
+- name: sensor_tracking
+  share: 0.1
+  env_kwargs:
+    task: tracking
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.1
+      start_offset: 0.05
+      sensor_delay:
+      - 0
+      - 2
+      force_filter_hz:
+      - 100.0
+      - 1000.0
+      force_bias:
+      - -0.02
+      - 0.02
+    control_frequency: 500.0
+- name: randomized_hardware
+  share: 0.2
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      start_offset: 0.05
+      sensor_delay:
+      - 0
+      - 2
+      force_filter_hz:
+      - 100.0
+      - 1000.0
+      force_bias:
+      - -0.05
+      - 0.05
+      force_noise_std:
+      - 0.0
+      - 0.05
+      torque_limit:
+      - 100.0
+      - 400.0
+hyperparams:
+  policy: MlpPolicy
+  n_steps: 128
+  batch_size: 1024
+  n_epochs: 10
+  learning_rate: 0.0003
+  gamma: 0.99
+  gae_lambda: 0.95
+  clip_range: 0.2
+  ent_coef: 0.0
+  normalize: true
+  policy_kwargs:
+    net_arch:
+    - 128
+    - 128
+    log_std_init: -2.0
+eval_freq: 100000
+validation_episodes: 8
+final_eval_episodes: 0
