@@ -255,7 +255,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             "wall and the loop), and the fraction of it each configuration closes on the same episodes: "
             "(stable_poles − configuration) / (stable_poles − oracle) of the mean RMS force error [95 % bootstrap "
             "interval over seeds and episodes]; 100 %: at the oracle, 0: no better than the fixed law, below 0: worse; "
-            "no gap: the oracle is no better than the fixed law there.",
+            "no gap: the oracle is within 1 % of the fixed law there.",
             "",
             *gap_table(entries),
             "",

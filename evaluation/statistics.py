@@ -172,6 +172,8 @@ def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
 PAIRED_BASELINES = ("reaction_compensation", "stable_poles", "adaptive_poles", "oracle")
 #: the gap table's ends: from the fixed law to the oracle, and who closes it besides the learned ones
 GAP_REFERENCE, GAP_CEILING, GAP_ANCHORS = "stable_poles", "oracle", ("adaptive_poles",)
+#: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report
+MIN_GAP = 0.01
 
 
 def paired_comparisons(
@@ -241,7 +243,8 @@ def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resa
     bootstrap interval (seeds and episodes resampled as in :func:`paired_relative_difference`).
 
     ``values`` (seeds, episodes); ``reference`` and ``ceiling`` (episodes,).  1: at the ceiling; 0: no
-    better than the reference; None where the gap is not positive.  Returns (estimate, low, high);
+    better than the reference; None where the gap is below ``MIN_GAP`` of the reference's mean (a
+    fraction of next to nothing says nothing).  Returns (estimate, low, high);
     low and high are None with one seed and one episode.
     """
     x, y, z = (np.asarray(a, dtype=float) for a in (values, reference, ceiling))
@@ -251,7 +254,7 @@ def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resa
     if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y)) and np.all(np.isfinite(z))):
         raise ValueError("paired_gap_closed needs finite values")
     gap = y.mean() - z.mean()
-    if gap <= 0.0:
+    if gap <= MIN_GAP * y.mean():
         return None, None, None
     estimate = float((y.mean() - x.mean()) / gap)
     seeds, episodes = x.shape

@@ -233,3 +233,9 @@ def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_s
     assert json.loads((tmp_path / "agent.json").read_text())["base"] == {"policy": "adaptive_poles", "scale": 0.15}
     with pytest.raises(ValueError, match="base must name"):
         LearnedPolicy(MlpActor(arch, zero, "test"), None, kwargs, "x", 1, env_id, "ppo", ("os.system", 0.1))
+
+
+def test_a_gap_of_next_to_nothing_reports_no_fraction():
+    ref = np.array([1.0, 1.0])
+    assert paired_gap_closed(np.array([[0.9, 0.9]]), ref, ref * 0.995) == (None, None, None)  # a 0.5 % gap
+    assert paired_gap_closed(np.array([[0.99, 0.99]]), ref, ref * 0.98)[0] == pytest.approx(0.5)
