@@ -223,11 +223,11 @@ class OracleLaw(Policy):
         base = getattr(env, "unwrapped", env)
         c = base.config
         if not (base.action_mode == "gains" and c.gains_parametrization == "poles" and c.tare_force):
-            raise ValueError(f"OracleLaw sends a poles action on a tared sensor: make the env with gymnasium.make({ORACLE_ID!r})")
+            raise ValueError(
+                f"OracleLaw sends a poles action on a tared sensor: make the env with gymnasium.make({ORACLE_ID!r})"
+            )
         self.action = np.asarray(action, dtype=np.float32)
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):
         o = np.asarray(observation)
         return (np.tile(self.action, (o.shape[0], 1)) if o.ndim == 2 else self.action.copy()), state
-
-

@@ -29,7 +29,7 @@ STYLES = {
     "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified, sensor tared)"),
     "oracle": dict(color="black", ls=":", lw=1.2, label="oracle (best fixed law told the wall)"),
 }
-LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan")
+LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
 
 
 def _style(policy: str, order: list[str]) -> dict[str, Any]:
@@ -299,17 +299,21 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         return None
     configs = sorted({p["configuration"] for p in paired})
     cell = {(p["configuration"], p["baseline"], p["scenario"]): p for p in paired}
+    ncols = min(2, len(baselines))
+    nrows = -(-len(baselines) // ncols)
     fig, axes = plt.subplots(
-        1,
-        len(baselines),
-        figsize=(6.2 * len(baselines), 0.55 * len(scenarios) + 2.2),
+        nrows,
+        ncols,
+        figsize=(6.2 * ncols, (0.55 * len(scenarios) + 1.6) * nrows + 0.6),
         sharey=True,
         layout="constrained",
         squeeze=False,
     )
+    for ax in axes.flat[len(baselines) :]:
+        ax.set_visible(False)
     step = 0.8 / len(configs)
     handles = {}
-    for ax, baseline in zip(axes[0], baselines):
+    for ax, baseline in zip(axes.flat, baselines):
         for ci, config in enumerate(configs):
             color = _style(config, configs)["color"]
             for si, scenario in enumerate(scenarios):
@@ -339,7 +343,8 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         ax.set_xticks(ticks, [f"{v:+d} %" if v else "0" for v in ticks], fontsize=7)
         ax.set(title=f"against {baseline.replace('_', ' ')}", xlabel="RMS force error, learned against baseline")
         ax.grid(alpha=0.3, axis="x")
-    axes[0, 0].set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
+    for row in axes:
+        row[0].set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
     axes[0, 0].invert_yaxis()
     labels = [c for c in configs if c in handles]
     fig.legend([handles[c] for c in labels], labels, fontsize=8, loc="outside lower center", ncol=max(1, len(labels)))
@@ -419,7 +424,7 @@ def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
     ax.set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
     ax.invert_yaxis()
     ax.set(xlabel="gap closed (%): 0 = stable_poles, 100 = oracle", title="The gap from the fixed law to the oracle, "
-           "and who closes it (95 % interval over seeds and episodes)")  # fmt: skip
+           "and who closes it\n(95 % interval over seeds and episodes; right: the two ends' errors)")  # fmt: skip
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles))
     fig.legend(unique.values(), unique.keys(), fontsize=8, loc="outside lower center", ncol=min(4, len(unique)))

@@ -251,11 +251,13 @@ def markdown_report(doc: dict[str, Any]) -> str:
     entries = [g for g in doc.get("gap_closed", []) if g["reference_mean"] is not None]
     if entries:
         gaps = [
-            "The gap from `stable_poles` (the fixed law) to the `oracle` (per episode, the best fixed law told the "
-            "wall and the loop), and the fraction of it each configuration closes on the same episodes: "
-            "(stable_poles − configuration) / (stable_poles − oracle) of the mean RMS force error [95 % bootstrap "
-            "interval over seeds and episodes]; 100 %: at the oracle, 0: no better than the fixed law, below 0: worse; "
-            "no gap: the oracle is within 1 % of the fixed law there.",
+            (
+                "The gap from `stable_poles` (the fixed law) to the `oracle` (per episode, the best fixed law told the "
+                "wall and the loop), and the fraction of it each configuration closes on the same episodes: "
+                "(stable_poles − configuration) / (stable_poles − oracle) of the mean RMS force error [95 % "
+                "bootstrap interval over seeds and episodes]; 100 %: at the oracle, 0: no better than the fixed law, "
+                "below 0: worse; no gap: the oracle is within 1 % of the fixed law there."
+            ),
             "",
             *gap_table(entries),
             "",

@@ -18,7 +18,17 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import actions
-from .parameters import EPISODE_PARAMETERS, MAX_FORCE_TARGET, MAX_HISTORY, Choice, Flag, Mapping, Randomization, Spec, Text
+from .parameters import (
+    EPISODE_PARAMETERS,
+    MAX_FORCE_TARGET,
+    MAX_HISTORY,
+    Choice,
+    Flag,
+    Mapping,
+    Randomization,
+    Spec,
+    Text,
+)
 from .physics import INTEGRATORS
 
 #: The groups, in the order the docs list them, with what each holds.

@@ -109,9 +109,7 @@ def history_names(steps: int) -> tuple[str, ...]:
 
 def observation_names(observe_loop: bool = False, observe_history: int = 0) -> tuple[str, ...]:
     """Every observation entry's name: ``OBSERVATION_NAMES``, the loop's, the history's."""
-    return (
-        OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ()) + history_names(observe_history)
-    )
+    return OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ()) + history_names(observe_history)
 
 
 #: One record per env of what the last control step measured and computed (SI units).

@@ -51,7 +51,9 @@ class ContactForceSB3VecEnv(VecEnv):
         self.observation_names = self.core.observation_names
         self.dt = self.config.control_period * self.config.frame_skip
         action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
-        super().__init__(num_envs, observation_space(self.config.observe_loop, self.config.observe_history), action_space)
+        super().__init__(
+            num_envs, observation_space(self.config.observe_loop, self.config.observe_history), action_space
+        )
         self._actions: np.ndarray | None = None
 
     # --- VecEnv API ---------------------------------------------------------------------------------

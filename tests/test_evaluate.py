@@ -25,7 +25,15 @@ import evaluate
 
 #: the quick run's figures (sensitivity.png needs the full run's sweep; the training curves, the same in
 #: every run, are left to the default and full runs)
-FIGURES = ("path.png", "regulation_force.png", "tracking_force.png", "randomized.png", "tilted.png", "paired.png")
+FIGURES = (
+    "path.png",
+    "regulation_force.png",
+    "tracking_force.png",
+    "randomized.png",
+    "tilted.png",
+    "paired.png",
+    "gap.png",
+)
 
 
 pytestmark = pytest.mark.integration

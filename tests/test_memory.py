@@ -132,7 +132,7 @@ def test_the_adaptive_anchor_fits_the_wall_it_touches(stiffness):
     for _ in range(400):
         action, _ = policy.predict(obs[None], episode_start=start)
         start[:] = False
-        obs, _, terminated, truncated, _ = env.step(action[0])
+        obs, _, terminated, _truncated, _ = env.step(action[0])
         assert not terminated
     fitted = policy.estimates()[0]
     assert policy._sums[0, 0] >= MIN_SAMPLES
@@ -193,7 +193,9 @@ def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default
 
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path)))
     names = [c["name"] for c in conf["conditions"]]
-    assert names[-1] == "randomized_hardware" and {"regulation", "sensor_tracking", "torque_limited_tracking"} <= set(names)
+    assert names[-1] == "randomized_hardware" and {"regulation", "sensor_tracking", "torque_limited_tracking"} <= set(
+        names
+    )
     assert sum(c["share"] for c in conf["conditions"]) == pytest.approx(1.0)
     hardware = conf["conditions"][-1]["env_kwargs"]["randomize"]
     assert hardware == HARDWARE_RANDOMIZATION  # the held-out split's ranges, on training seeds
