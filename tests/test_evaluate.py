@@ -17,7 +17,7 @@ from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.report import _fmt
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import default_scenarios
-from evaluation.statistics import paired_comparisons
+from evaluation.statistics import PAIRED_BASELINES, paired_comparisons
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
@@ -62,16 +62,19 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     _out, text, _ = quick_run
     assert "NaN" not in text and "Infinity" not in text
     doc = json.loads(text)
-    assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names", "paired_comparisons"}
+    assert set(doc) >= {"config", "episodes", "aggregates", "paper_claims", "metric_names", "paired_comparisons",
+                        "gap_closed"}  # fmt: skip
     assert "versions" in doc["config"] and doc["config"]["quick"] is True
     policies = {e["policy"] for e in doc["episodes"]}
-    assert {"position_only", "parallel", "reaction_compensation"} <= policies
+    assert {"position_only", "parallel", "reaction_compensation", "adaptive_poles", "oracle"} <= policies
+    assert not any(p.startswith("oracle[") for p in policies)  # the oracle's laws are scored as one
     groups = {e["group"] for e in doc["episodes"]}
     assert groups == {  # the quick run: one episode of every headline group
         "regulation",
         "tracking",
         "randomized",
         "randomized_ood",
+        "randomized_hardware",
         "torque_limited",
         "sensor",
         "tilted",
@@ -160,8 +163,9 @@ def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
     out, _, stdout = quick_run
     text = (out / "summary.md").read_text()
     lines = {line.split("`")[1]: line for line in text.splitlines() if line.startswith("- `")}
-    assert set(lines) == {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque"}
-    assert "tunes the force law" in lines["ppo_gains"]
+    assert set(lines) == {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque",
+                          "ppo_memory"}  # fmt: skip
+    assert "tunes the force law" in lines["ppo_gains"] and "corrects" in lines["ppo_memory"]
     assert "corrects" in lines["ppo_residual_poles"] and "corrects" in lines["ppo_torque_poles"]
     assert "from scratch: v = 100 N · a" in lines["ppo_residual"] and "per 5 ms" in lines["ppo_residual"]
     assert "from scratch: τ = τ_servo(v = 0) + 50 N·m · a" in lines["ppo_torque"] and "per 10 ms" in lines["ppo_torque"]
@@ -208,10 +212,10 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
     out, text, _ = quick_run
     doc = json.loads(text)
     means = {(c["configuration"], c["scenario"]): c for c in doc["configurations"]}
-    learned = {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque"}
+    learned = {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
     checked = 0
     for p in doc["paired_comparisons"]:
-        assert p["configuration"] in learned and p["baseline"] in ("reaction_compensation", "stable_poles")
+        assert p["configuration"] in learned and p["baseline"] in PAIRED_BASELINES
         mine, theirs = means[p["configuration"], p["scenario"]], means[p["baseline"], p["scenario"]]
         if p["n_episodes"] == theirs["n_episodes"] == mine["n_episodes"] // mine["n_seeds"]:
             ratio = mine["metrics"]["rms_force_error_N"]["mean"] / theirs["metrics"]["rms_force_error_N"]["mean"]

@@ -347,7 +347,8 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
     assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}
     assert "cmp: " in out and "one action per" in out  # the agent's action summary
     paired = {p["baseline"]: p for p in summary["paired_comparisons"]}
-    assert set(paired) == {"reaction_compensation", "stable_poles"} and paired["reaction_compensation"]["pairs"] == 1
+    assert set(paired) == {"reaction_compensation", "stable_poles", "adaptive_poles", "oracle"}
+    assert paired["reaction_compensation"]["pairs"] == 1
     text = (run / "evaluation.json").read_text()
     assert str(tmp_path) not in text  # no absolute paths saved
 
