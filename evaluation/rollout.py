@@ -25,9 +25,11 @@ from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
 from rcforce_gym.core import split_records
+from rcforce_gym.parameters import parse_randomize
 from rcforce_gym.vector import ContactForceVectorEnv
 
 from .metrics import episode_metrics, make_record, record_from_infos
+from .scenarios import drawn_parameters
 
 #: Most envs stepped in one batch (records of 4 s episodes cost about 0.5 MB per env).
 MAX_BATCH = 256
@@ -184,11 +186,11 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
     venv = ContactForceVectorEnv(n, nthread=nthread, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
     core, physics = venv.core, venv.core.physics
     try:
-        # per-env reset options: the members' values, and the env's own where a member has none
+        # per-env reset options: the members' values, and where a member has none the value its env would
+        # take: its own draw where its randomization draws the key (a drawn torque limit), else the default
         keys = sorted({key for m, k, _ in chunk for key in members[m].options_of(k)})
-        options = {
-            key: [members[m].options_of(k).get(key, venv.config.fixed.get(key)) for m, k, _ in chunk] for key in keys
-        }
+        options = {key: [_option(env_kwargs, members[m].options_of(k), key, seed, venv.config.fixed.get(key))
+                         for m, k, seed in chunk] for key in keys}  # fmt: skip
         obs, info = venv.reset(seed=[int(seed) for _, _, seed in chunk], options=options)
         groups: dict[int, list[int] | slice] = {}
         for row, (m, _, _) in enumerate(chunk):
@@ -256,6 +258,17 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         return results
     finally:
         venv.close()
+
+
+def _option(env_kwargs: dict[str, Any], options: dict[str, Any], key: str, seed: int, default: Any) -> Any:
+    """An episode's value of the reset option ``key``: its own, else its randomization's draw of it (the
+    draw ``reset(seed=seed)`` makes, which a filled-in default would replace), else ``default``."""
+    if key in options:
+        return options[key]
+    randomize = options.get("randomize", env_kwargs.get("randomize", False))
+    if randomize and key in parse_randomize(randomize):
+        return drawn_parameters({**env_kwargs, "randomize": randomize}, seed)[key]
+    return default
 
 
 class _Recorder:

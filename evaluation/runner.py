@@ -14,7 +14,6 @@ from tqdm import tqdm
 
 from agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import SCENARIO_ARGUMENTS
-from rcforce_gym.parameters import parse_randomize
 
 from .policies import ORACLE, PolicySpec, _policy_factory
 from .rollout import BatchMember, evaluate_batch
@@ -97,10 +96,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
-        # a batch fills a per-env option that an episode lacks with the env's default, which would replace
-        # that episode's own draw of it (a randomized torque limit): jobs that draw one batch apart
-        drawn = sorted(set(parse_randomize(options.get("randomize", False))) & set(PER_ENV_OPTIONS))
-        groups.setdefault(json.dumps([kwargs, drawn], sort_keys=True), []).append(j)
+        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
     for key, group in groups.items():
@@ -117,7 +113,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
             batch.append(BatchMember(_policy_factory(specs[s], khat), seeds, options))
-        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key)[0], batch, nthread=nthread,
+        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key), batch, nthread=nthread,
                                                                            progress=bar.update)):  # fmt: skip
             start = 0
             for j in js:

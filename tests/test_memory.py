@@ -241,3 +241,19 @@ def test_a_gap_of_next_to_nothing_reports_no_fraction():
     ref = np.array([1.0, 1.0])
     assert paired_gap_closed(np.array([[0.9, 0.9]]), ref, ref * 0.995) == (None, None, None)  # a 0.5 % gap
     assert paired_gap_closed(np.array([[0.99, 0.99]]), ref, ref * 0.98)[0] == pytest.approx(0.5)
+
+
+@pytest.mark.integration
+def test_the_memory_agents_never_terminate_on_the_hardware_they_trained_for():
+    from evaluation.policies import learned_spec, shipped_agent_dirs
+
+    agents = [learned_spec(p) for p in shipped_agent_dirs() if p.name.startswith("ppo_memory_s")]
+    assert len(agents) == 3
+    # the held-out episodes where the agents trained before the split (and stable_poles) terminate
+    seeds = (1_100_009, 1_100_011, 1_100_014, 1_100_023)
+    hardware = Scenario("randomized_hardware", "randomized_hardware",
+                        {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION}, seeds)  # fmt: skip
+    rows = run_benchmark(agents, [hardware], progress=False)
+    assert len(rows) == 3 * len(seeds)
+    assert not [r["seed"] for r in rows if r["terminated"]]
+    assert all(r["contact_time_s"] is not None for r in rows)  # the tare: every episode reaches the wall
