@@ -228,8 +228,6 @@ class Dispatch(NamedTuple):
     servo_runs: bool
     #: a "poles" base: the fixed law of ``poles_base_action`` is set per episode
     episode_base_law: bool
-    #: the controller tares its force readings (``tare_force``)
-    tare: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -251,7 +249,6 @@ def dispatch(config: EnvConfig) -> Dispatch:
         margin=config.gains_stiffness_margin is not None,
         servo_runs=not (torque and option == "none"),
         episode_base_law=base_law,
-        tare=config.tare_force,
     )
 
 
