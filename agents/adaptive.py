@@ -26,7 +26,7 @@ from rcforce_gym.control import PositionGains
 from rcforce_gym.core import OBS_F, OBS_X, margin_table, observation_names
 from rcforce_gym.presets import ADAPTIVE_ID, ORACLE_ID
 
-from .analytic import FASTEST_STABLE_POLES, NOMINAL_STIFFNESS
+from .analytic import FASTEST_STABLE_POLES, NOMINAL_STIFFNESS, StablePoles
 from .base import Policy
 
 #: the box's margin before the wall is identified (StablePoles'), and once it is: walls from the
@@ -202,7 +202,7 @@ class AdaptivePoles(Policy):
         return (out[0] if single else out), state
 
 
-class OracleLaw(Policy):
+class OracleLaw(StablePoles):
     """One constant poles action on a tared sensor: a member of the oracle's grid (:data:`ORACLE_GRID`).
 
     Acts through ``ContactForceOracle-v0`` (the gains box stable on the episode's loop for walls
@@ -220,14 +220,8 @@ class OracleLaw(Policy):
     env_id = ORACLE_ID
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
-        base = getattr(env, "unwrapped", env)
-        c = base.config
-        if not (base.action_mode == "gains" and c.gains_parametrization == "poles" and c.tare_force):
+        if not getattr(env, "unwrapped", env).config.tare_force:
             raise ValueError(
                 f"OracleLaw sends a poles action on a tared sensor: make the env with gymnasium.make({ORACLE_ID!r})"
             )
-        self.action = np.asarray(action, dtype=np.float32)
-
-    def predict(self, observation, state=None, episode_start=None, deterministic=True):
-        o = np.asarray(observation)
-        return (np.tile(self.action, (o.shape[0], 1)) if o.ndim == 2 else self.action.copy()), state
+        super().__init__(env, action)  # the gains box and the action, checked as StablePoles checks them

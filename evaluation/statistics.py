@@ -60,6 +60,13 @@ def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) 
     return float(res.confidence_interval.low), float(res.confidence_interval.high)
 
 
+def _two_way_resamples(seeds: int, episodes: int, resamples: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seed indices (resamples, seeds) and episode indices (resamples, episodes) of a two-way bootstrap
+    that resamples seeds and episodes independently (the generator is seeded: deterministic)."""
+    rng = np.random.default_rng(0)
+    return rng.integers(0, seeds, (resamples, seeds)), rng.integers(0, episodes, (resamples, episodes))
+
+
 def paired_relative_difference(
     values, reference, confidence: float = 0.95, resamples: int = 2000
 ) -> tuple[float, float | None, float | None]:
@@ -83,9 +90,7 @@ def paired_relative_difference(
     seeds, episodes = x.shape
     if seeds * episodes < 2:
         return estimate, None, None
-    rng = np.random.default_rng(0)
-    i = rng.integers(0, seeds, (resamples, seeds))
-    j = rng.integers(0, episodes, (resamples, episodes))
+    i, j = _two_way_resamples(seeds, episodes, resamples)
     ratios = x[i[:, :, None], j[:, None, :]].mean(axis=(1, 2)) / y[j].mean(axis=1) - 1.0
     tail = 50.0 * (1.0 - confidence)
     low, high = np.percentile(ratios, [tail, 100.0 - tail])
@@ -260,9 +265,7 @@ def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resa
     seeds, episodes = x.shape
     if seeds * episodes < 2:
         return estimate, None, None
-    rng = np.random.default_rng(0)
-    i = rng.integers(0, seeds, (resamples, seeds))
-    j = rng.integers(0, episodes, (resamples, episodes))
+    i, j = _two_way_resamples(seeds, episodes, resamples)
     gaps = y[j].mean(axis=1) - z[j].mean(axis=1)
     closed = (y[j].mean(axis=1) - x[i[:, :, None], j[:, None, :]].mean(axis=(1, 2))) / np.where(gaps > 0, gaps, np.nan)
     tail = 50.0 * (1.0 - confidence)
