@@ -38,6 +38,7 @@ from evaluation.rollout import BUDGET
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import GROUPS, benchmark_scenarios
 from evaluation.statistics import configuration_of
+from rcforce_gym.physics import default_threads
 
 ROOT = Path(__file__).resolve().parent
 
@@ -82,8 +83,14 @@ def main(argv=None) -> int:
     content.add_argument("--full", action="store_true",
                          help="every scenario: the whole sensitivity sweep and every tilt (the docs' complete results)")  # fmt: skip
     content.add_argument("--quick", action="store_true", help="a smoke run: the default's scenarios, one episode each")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="processes that run the batches side by side (default: one per core; the results are the "
+                         "same bit for bit at any count)")  # fmt: skip
     ap.add_argument(
-        "--nthread", type=int, default=None, help="threads of MuJoCo's batch executor (default: every core)"
+        "--nthread",
+        type=int,
+        default=None,
+        help="threads of MuJoCo's batch executor in each worker (default: the cores over the workers)",
     )
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
     args = ap.parse_args(argv)
@@ -91,6 +98,8 @@ def main(argv=None) -> int:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     if args.nthread is not None and args.nthread < 1:
         ap.error(f"--nthread must be >= 1, got {args.nthread}")
+    if args.workers is not None and args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
     out = Path(args.out)
     problem = replaceable(out)
     if problem:
@@ -129,7 +138,8 @@ def main(argv=None) -> int:
     fixed = time.perf_counter() - evaluation.STARTED
     BUDGET.__init__()
     began = time.perf_counter()
-    rows = run_benchmark(specs, scenarios, nthread=args.nthread)
+    workers = default_threads() if args.workers is None else args.workers
+    rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
     rollouts = time.perf_counter() - began
     config = {
         "command": sys.argv if argv is None else ["evaluate.py", *argv],
@@ -139,6 +149,7 @@ def main(argv=None) -> int:
         "episodes": episodes,
         "content": level,
         "quick": args.quick,
+        "workers": workers,
         "versions": package_versions(),
     }
     began = time.perf_counter()
@@ -154,8 +165,8 @@ def main(argv=None) -> int:
         # matplotlib takes 0.6 s to import: only a run that draws needs it
         from evaluation.plots import plot_all
 
-        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"])
-    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began)
+        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"], workers=workers)
+    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began, workers)
     (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
     publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole
     print_report(doc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import multiprocessing
 from pathlib import Path
 from typing import Any
 
@@ -111,23 +112,34 @@ def plot_regulation_force(rows, out: Path) -> Path:
 
 
 def plot_tracking_force(rows, out: Path) -> Path:
-    """Figs. 5 and 6: force tracking, one panel per controller."""
+    """Figs. 5 and 6: force tracking, one panel per controller (a learned configuration's seeds share one)."""
     recs = {p: r for p, r in _records(rows, "tracking").items() if p != "position_only"}
     order = list(dict.fromkeys(r["policy"] for r in rows))
-    n = max(1, len(recs))
+    panels: dict[str, list[str]] = {}
+    for policy in recs:
+        panels.setdefault(policy if policy in STYLES else configuration_of(policy), []).append(policy)
+    n = max(1, len(panels))
     cols = 1 if n < 4 else 3
     nrows = -(-n // cols)
     fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8), sharex=True, sharey=True,
                              squeeze=False)  # fmt: skip
-    # a fixed grid: a layout engine spends seconds on 20 panels that share their axes
+    # a fixed grid: a layout engine spends seconds on panels that share their axes
     height = 2.3 * nrows + 0.8  # inches
     fig.subplots_adjust(left=0.05, right=0.99, bottom=0.5 / height, top=1 - 0.75 / height, hspace=0.45, wspace=0.08)
-    for ax, (policy, rec) in zip(axes.flat, recs.items()):
-        st = _style(policy, order)
-        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.9, alpha=0.7)
-        ax.plot(rec["time"], rec["force"], **st)
-        _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
-        ax.set_title(st["label"] + (" — terminated ×" if rec.get("terminated") else ""), fontsize=10)
+    for ax, (panel, policies) in zip(axes.flat, panels.items()):
+        first = recs[policies[0]]
+        ax.plot(first["time"], first["force_desired"], color="k", lw=0.9, alpha=0.7)
+        ended = []
+        for k, policy in enumerate(policies):
+            rec, st = recs[policy], _style(policy, order)
+            if len(policies) > 1:  # the seeds of one configuration: one colour, solid, dashed, dotted
+                st.update(ls=("-", "--", ":")[k % 3], label=None)
+            ax.plot(rec["time"], rec["force"], **st)
+            _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
+            if rec.get("terminated"):
+                ended.append(policy)
+        title = STYLES[panel]["label"] if panel in STYLES else f"{panel} ({len(policies)} seeds)"
+        ax.set_title(title + (f" — {', '.join(ended)} terminated ×" if ended else ""), fontsize=10)
         ax.grid(alpha=0.3)
     for ax in axes.flat[n:]:
         ax.set_visible(False)
@@ -356,36 +368,47 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     return _save(fig, out, "paired.png")
 
 
-def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None) -> list[Path]:
+def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None, workers: int = 1) -> list[Path]:
     """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
-    given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures."""
+    given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures; drawn on
+    ``workers`` forked processes side by side (each figure whole in one)."""
     out.mkdir(parents=True, exist_ok=True)
     groups = {r["group"] for r in rows}
-    made = []
-    if {"regulation", "tracking"} & groups:
-        made.append(plot_paths(rows, out))
-    if "regulation" in groups:
-        made.append(plot_regulation_force(rows, out))
+    figures = []  # the most panels first, so that the workers finish together
     if "tracking" in groups:
-        made.append(plot_tracking_force(rows, out))
-    if "sensitivity" in groups:
-        made.append(plot_sensitivity(rows, out))
+        figures.append(lambda: plot_tracking_force(rows, out))
     if set(RANDOMIZED_GROUPS) & groups:
-        made.append(plot_randomized(rows, out))
+        figures.append(lambda: plot_randomized(rows, out))
+    figures.append(lambda: plot_paired(paired or [], out))
     if "tilted" in groups:
-        tilted = plot_tilted(rows, out)
-        if tilted is not None:
-            made.append(tilted)
-    curves = plot_training_curves(run_dirs, out)
-    if curves is not None:
-        made.append(curves)
-    figure = plot_paired(paired or [], out)
-    if figure is not None:
-        made.append(figure)
-    figure = plot_gap(gaps or [], out)
-    if figure is not None:
-        made.append(figure)
-    return made
+        figures.append(lambda: plot_tilted(rows, out))
+    if {"regulation", "tracking"} & groups:
+        figures.append(lambda: plot_paths(rows, out))
+    if "regulation" in groups:
+        figures.append(lambda: plot_regulation_force(rows, out))
+    if "sensitivity" in groups:
+        figures.append(lambda: plot_sensitivity(rows, out))
+    figures.append(lambda: plot_training_curves(run_dirs, out))
+    figures.append(lambda: plot_gap(gaps or [], out))
+    global _FIGURES
+    workers = max(1, min(int(workers), len(figures)))
+    if workers == 1:
+        made = [draw() for draw in figures]
+    else:
+        _FIGURES = figures  # the children inherit them at the fork: nothing is pickled but the paths back
+        try:
+            with multiprocessing.get_context("fork").Pool(workers) as pool:
+                made = pool.map(_draw, range(len(figures)), chunksize=1)
+        finally:
+            _FIGURES = []
+    return [path for path in made if path is not None]
+
+
+_FIGURES: list = []
+
+
+def _draw(index: int) -> Path | None:
+    return _FIGURES[index]()
 
 
 #: the scenarios of the gap figure, top to bottom

@@ -378,21 +378,25 @@ def print_report(doc: dict[str, Any]) -> None:
     console.print(claims)
 
 
-def budget_report(fixed: float, rollouts: float, budget: Any, reports: float, figures: float) -> dict[str, Any]:
-    """Where a run's time went (s): the fixed cost (imports, loading the agents), the rollouts split into
-    MuJoCo's stepping, the policies, the rest of the core's control steps, recording and metrics, the
-    reports and the figures; with MuJoCo's share of the rollouts and the control steps per second."""
+def budget_report(fixed: float, rollouts: float, budget: Any, reports: float, figures: float,
+                  workers: int = 1) -> dict[str, Any]:  # fmt: skip
+    """Where a run's time went (s): the fixed cost (imports, loading the agents), the rollouts (wall time)
+    and their work split into MuJoCo's stepping, the policies, the rest of the core's control steps,
+    recording and metrics (summed over the ``workers`` processes that ran them side by side), the reports
+    and the figures; with MuJoCo's share of that work and the control steps per wall second."""
     parts = {"mujoco_s": budget.mujoco, "policies_s": budget.policies, "core_s": budget.core,
              "recording_s": budget.recording, "metrics_s": budget.metrics, "batch_setup_s": budget.setup}  # fmt: skip
+    work = sum(parts.values())
     return {
         "fixed_s": fixed,
         "rollouts_s": rollouts,
+        "workers": workers,
         **parts,
-        "rollouts_other_s": max(0.0, rollouts - sum(parts.values())),
+        "rollouts_other_s": max(0.0, rollouts - work) if workers == 1 else None,
         "reports_s": reports,
         "figures_s": figures,
         "total_s": fixed + rollouts + reports + figures,
-        "mujoco_share_of_rollouts": budget.mujoco / rollouts if rollouts > 0 else None,
+        "mujoco_share_of_rollouts": budget.mujoco / work if work > 0 else None,
         "control_steps": budget.control_steps,
         "control_steps_per_s": budget.control_steps / rollouts if rollouts > 0 else None,
     }
@@ -400,7 +404,11 @@ def budget_report(fixed: float, rollouts: float, budget: Any, reports: float, fi
 
 def print_budget(b: dict[str, Any]) -> None:
     """The run's budget as one table."""
-    table = Table(title="Where the time went (s)")
+    workers = b.get("workers", 1)
+    title = "Where the time went (s)"
+    if workers > 1:
+        title += f": MuJoCo … metrics summed over the {workers} processes that ran the rollouts side by side"
+    table = Table(title=title)
     for col in ("fixed", "rollouts", "MuJoCo", "policies", "core", "recording", "metrics", "reports", "figures",
                 "total", "MuJoCo share", "control steps/s"):  # fmt: skip
         table.add_column(col, justify="right")

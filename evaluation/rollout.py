@@ -163,12 +163,14 @@ class Budget:
     setup: float = 0.0
     control_steps: int = 0
 
+    FIELDS = ("mujoco", "policies", "core", "recording", "metrics", "setup", "control_steps")
+
     @property
     def rollouts(self) -> float:
         return self.mujoco + self.policies + self.core + self.recording + self.metrics + self.setup
 
     def add(self, other: Budget) -> None:
-        for name in ("mujoco", "policies", "core", "recording", "metrics", "setup", "control_steps"):
+        for name in self.FIELDS:
             setattr(self, name, getattr(self, name) + getattr(other, name))
 
 

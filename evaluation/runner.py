@@ -8,15 +8,18 @@ one batched rollout (:func:`evaluation.rollout.evaluate_batch`); each episode's 
 from __future__ import annotations
 
 import json
+import multiprocessing
 from typing import Any
 
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import SCENARIO_ARGUMENTS
+from rcforce_gym.physics import default_threads
 
 from .policies import ORACLE, PolicySpec, _policy_factory
-from .rollout import BatchMember, evaluate_batch
+from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
 from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario, drawn_parameters
 
 #: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
@@ -75,7 +78,8 @@ def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True) -> list[dict[str, Any]]:
+def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True,
+                  workers: int = 1) -> list[dict[str, Any]]:  # fmt: skip
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
@@ -84,6 +88,14 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     episode, and K̂e of a policy whose env applies the law, go in its reset options).  The oracle
     runs as its grid of laws, each told every episode's wall (its K̂e, drawn from the episode's
     seed as the env draws it), and keeps each episode's best (:func:`_oracle_rows`).
+
+    Args:
+        specs: the policies; scenarios: the scenarios (:func:`jobs_for` pairs them).
+        nthread: threads of MuJoCo's batch executor per process (default: the cores over the workers).
+        progress: a progress bar over the episodes.
+        workers: processes that run the batches side by side (forked: each batch runs whole in one of
+            them, so the rows are the same bit for bit at any count).  On 2 cores 2 workers take about
+            half the per-step Python's wall time; 1 runs everything in this process.
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
@@ -97,8 +109,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
         groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
-    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
-    results: list[list | None] = [None] * len(jobs)
+    batches = []
     for key, group in groups.items():
         # one member per policy object: a spec, and K̂e where the policy itself takes it (RC)
         members: dict[tuple, list[int]] = {}
@@ -113,12 +124,17 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
             batch.append(BatchMember(_policy_factory(specs[s], khat), seeds, options))
-        for (_, js), member_results in zip(members.items(), evaluate_batch(json.loads(key), batch, nthread=nthread,
-                                                                           progress=bar.update)):  # fmt: skip
+        # the records the figures draw from; the rest are dropped where they are made
+        keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
+        batches.append((json.loads(key), batch, keep, list(members.values())))
+    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
+    results: list[list | None] = [None] * len(jobs)
+    for index, member_results in _run_batches(batches, nthread, workers, bar):
+        for js, episodes in zip(batches[index][3], member_results):
             start = 0
             for j in js:
                 n = len(jobs[j][1].seeds)
-                results[j], start = member_results[start : start + n], start + n
+                results[j], start = episodes[start : start + n], start + n
     bar.close()
     rows = []
     for (spec, scenario), episode_results in zip(jobs, results):
@@ -138,6 +154,53 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
                 row["record"] = res.record
             rows.append(row)
     return _oracle_rows(rows)
+
+
+#: the batches a forked worker runs (set before the fork: the children inherit them, nothing is pickled in)
+_BATCHES: list = []
+_NTHREAD: int | None = None
+
+
+def _run_batch(index: int) -> tuple[int, list[list], Budget]:
+    """One batch, whole; each episode's record kept only where a figure draws it; with its budget."""
+    env_kwargs, batch, keep, _ = _BATCHES[index]
+    before = Budget()
+    before.add(BUDGET)
+    # one BLAS thread: the policies' products are small (256 × 64 at most) and the batches' processes
+    # already hold every core; more threads only contend (the learned policies' time tripled with two)
+    with threadpool_limits(limits=1, user_api="blas"):
+        member_results = evaluate_batch(env_kwargs, batch, nthread=_NTHREAD)
+    for flags, episodes in zip(keep, member_results):
+        for kept, res in zip(flags, episodes):
+            if not kept:
+                res.record = {}
+    spent = Budget()
+    for name in Budget.FIELDS:
+        setattr(spent, name, getattr(BUDGET, name) - getattr(before, name))
+    return index, member_results, spent
+
+
+def _run_batches(batches, nthread: int | None, workers: int, bar):
+    """Yield (index, results per member) for every batch: here, or on ``workers`` forked processes, the
+    largest batches first; a worker's budget is added to this process's."""
+    global _BATCHES, _NTHREAD
+    workers = max(1, min(int(workers), len(batches)))
+    _BATCHES, _NTHREAD = batches, nthread
+    try:
+        if workers == 1:
+            for index, batch in enumerate(batches):
+                yield _run_batch(index)[:2]
+                bar.update(sum(len(m.seeds) for m in batch[1]))
+            return
+        order = sorted(range(len(batches)), key=lambda i: -sum(len(m.seeds) for m in batches[i][1]))
+        _NTHREAD = nthread if nthread is not None else max(1, default_threads() // workers)
+        with multiprocessing.get_context("fork").Pool(workers) as pool:
+            for index, member_results, spent in pool.imap_unordered(_run_batch, order):
+                BUDGET.add(spent)
+                bar.update(sum(len(m.seeds) for m in batches[index][1]))
+                yield index, member_results
+    finally:
+        _BATCHES = []
 
 
 def _episode_options(job: tuple[PolicySpec, Scenario], options: dict[str, Any], seed: int) -> dict[str, Any]:

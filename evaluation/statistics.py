@@ -45,19 +45,14 @@ def bootstrap_interval(values, confidence: float = 0.95, resamples: int = 2000) 
         return None, None
     if np.all(vals == vals[0]):
         return float(vals[0]), float(vals[0])
-    # scipy.stats takes 0.9 s to import, a third of evaluate.py's fixed cost: the reports, after the
-    # rollouts, are the only place that needs it
-    from scipy import stats
-
-    res = stats.bootstrap(
-        (vals,),
-        np.mean,
-        confidence_level=confidence,
-        n_resamples=resamples,
-        method="percentile",
-        rng=np.random.default_rng(0),
-    )
-    return float(res.confidence_interval.low), float(res.confidence_interval.high)
+    # scipy.stats.bootstrap's percentile method, written out: its import alone (1.4 s) was most of
+    # the reports' time.  The same resamples (rng.integers(0, n, (resamples, n))) and percentiles; the
+    # tests hold the two within 1e-12
+    rng = np.random.default_rng(0)
+    means = vals[rng.integers(0, vals.size, (resamples, vals.size))].mean(axis=-1)
+    tail = 50.0 * (1.0 - confidence)
+    low, high = np.percentile(means, [tail, 100.0 - tail])
+    return float(low), float(high)
 
 
 def _two_way_resamples(seeds: int, episodes: int, resamples: int) -> tuple[np.ndarray, np.ndarray]:

@@ -43,8 +43,9 @@ class Preset:
 
 
 #: what every shipped correction and the gains recipe share: the loop observed, the impact met
-#: with a decision, a pole box stable on the episode's own loop for walls up to 8 K̂e
-_LOOP_AWARE = {"frame_skip": 5, "observe_loop": True, "decide_at_contact": True, "gains_stiffness_margin": 8.0}
+#: with a decision, a pole box stable on the episode's own loop for walls up to 8 K̂e, the sensor tared
+_LOOP_AWARE = {"frame_skip": 5, "observe_loop": True, "decide_at_contact": True, "gains_stiffness_margin": 8.0,
+               "tare_force": True}  # fmt: skip
 #: the adaptive anchor's interface: raw gains with a bumpless integral, the loop observed, the sensor tared
 _ADAPTIVE = {"action_mode": "gains", "gains_parametrization": "paper", "gains_integral": "bumpless",
              "observe_loop": True, "tare_force": True}  # fmt: skip

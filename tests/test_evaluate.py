@@ -15,6 +15,7 @@ import pytest
 from evaluation.metrics import METRIC_NAMES
 from evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from evaluation.report import _fmt
+from evaluation.rollout import BUDGET
 from evaluation.runner import run_benchmark
 from evaluation.scenarios import default_scenarios
 from evaluation.statistics import PAIRED_BASELINES, paired_comparisons
@@ -229,12 +230,17 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
 
 def test_two_runs_give_identical_records_bit_for_bit():
     """One seed makes one result: the same specs and scenarios, run twice, give identical rows (every
-    metric, the per-step records of the plotted scenarios), analytic and learned, noisy and randomized."""
+    metric, the per-step records of the plotted scenarios), analytic and learned, noisy and randomized;
+    the second run on two worker processes, the first on this one."""
     specs = [*(s for s in baseline_specs() if s.name in ("reaction_compensation", "stable_poles")),
              learned_spec(shipped_agent_dirs()[0])]  # fmt: skip
     scenarios = [s for s in default_scenarios(2, quick=True) if s.name in ("randomized", "sensor_regulation")]
     scenarios.append(default_scenarios(1)[0])  # regulation, with its per-step record
-    first, second = (run_benchmark(specs, scenarios, progress=False) for _ in range(2))
+    steps = BUDGET.control_steps
+    first = run_benchmark(specs, scenarios, progress=False, workers=1)
+    serial = BUDGET.control_steps - steps
+    second = run_benchmark(specs, scenarios, progress=False, workers=2)
+    assert serial > 0 and BUDGET.control_steps - steps == 2 * serial  # the workers' budgets came back
     assert len(first) == len(second) == 3 * (2 + 1 + 1)
     for a, b in zip(first, second):
         record_a, record_b = a.pop("record", {}), b.pop("record", {})

@@ -47,8 +47,34 @@ def test_the_tare_removes_a_constant_offset_before_contact_and_keeps_it_after():
     tare = tared_env.unwrapped.core.ep["tare"][0]
     contact = [i for i, (_, info) in enumerate(tared) if info["contact"]]
     assert contact, "the residual v = 0 on the paper's law reaches the wall"
-    # the tare kept averaging until contact: within the approach's few sub-threshold readings of the offset
-    np.testing.assert_allclose(tare, BIAS, atol=5e-3)
+    # the tare averaged the first 50 ms, all in free space: the offset itself, to rounding
+    np.testing.assert_allclose(tare, BIAS, atol=1e-12)
+
+
+def test_the_tare_is_the_mean_of_the_first_50_ms_and_nothing_on_a_clean_sensor():
+    """With noise, the tare is the mean of exactly the first 50 readings (at 1 kHz) the untared env
+    senses, and the tared readings are those minus it; on a sensor with no offset and no noise the
+    tared env is the untared one bit for bit, through the contact and to the episode's end."""
+    kw = dict(force_bias=BIAS, force_noise_std=0.05, residual_base="none")
+    raw = _run(gym.make("ContactForce-v0", **kw), 400)
+    tared_env = gym.make("ContactForce-v0", tare_force=True, **kw)
+    tared = _run(tared_env, 400)
+    readings = np.array([obs[OBS_F : OBS_F + 2] for obs, _ in raw], dtype=np.float64)
+    tare = tared_env.unwrapped.core.ep["tare"][0]
+    assert tared_env.unwrapped.core.tare_readings == 50
+    # the observation is float32: the mean of its readings agrees with the core's float64 mean to 1e-7 N
+    np.testing.assert_allclose(tare, readings[:50].mean(axis=0), atol=1e-7)
+    assert np.abs(tare - readings[:51].mean(axis=0)).max() > 1e-6  # the 51st reading is not in it
+    # in free space both envs move alike (the noise tips neither over the contact threshold)
+    free = [i for i, (_, info) in enumerate(tared) if not info["contact"]]
+    assert free[:70] == list(range(70))
+    for i in (49, 50, 69):  # from the 50th reading on, the whole tare is subtracted
+        np.testing.assert_allclose(tared[i][0][OBS_F : OBS_F + 2], readings[i] - tare, atol=1e-6)
+    clean = dict(residual_base="none", task="tracking")
+    plain, with_tare = (_run(gym.make("ContactForce-v0", tare_force=t, **clean), 4000) for t in (False, True))
+    assert len(plain) == len(with_tare) and any(info["contact"] for _, info in plain)
+    for (o1, i1), (o2, i2) in zip(plain, with_tare):
+        assert np.array_equal(o1, o2) and np.array_equal(i1["force"], i2["force"])
 
 
 def test_the_history_holds_the_previous_control_steps_measurements_newest_first():

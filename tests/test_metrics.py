@@ -156,3 +156,20 @@ def test_pairing_resolves_a_difference_that_the_separate_intervals_do_not():
     learned_low, learned_high = bootstrap_interval(learned.mean(axis=0))
     reference_low, reference_high = bootstrap_interval(walls)
     assert learned_high > reference_low and reference_high > learned_low  # unpaired: no verdict
+
+
+def test_the_bootstrap_interval_is_scipys_percentile_bootstrap():
+    """The report's interval is scipy.stats.bootstrap's percentile method (same seeded resamples), written
+    out so that the reports need not import scipy: the two agree to 1e-12 relative on skewed samples of
+    every size the reports meet (2 seeds to 150 pairs), and at other confidence levels."""
+    from scipy import stats
+
+    gen = np.random.default_rng(11)
+    for n in (2, 3, 5, 50, 150):
+        for confidence in (0.9, 0.95):
+            values = gen.lognormal(size=n)
+            ref = stats.bootstrap((values,), np.mean, confidence_level=confidence, n_resamples=2000,
+                                  method="percentile", rng=np.random.default_rng(0))  # fmt: skip
+            low, high = bootstrap_interval(values, confidence)
+            np.testing.assert_allclose([low, high], [ref.confidence_interval.low, ref.confidence_interval.high],
+                                       rtol=1e-12)  # fmt: skip

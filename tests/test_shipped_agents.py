@@ -8,7 +8,14 @@ import pytest
 
 from evaluation.policies import learned_spec, shipped_agent_dirs
 from evaluation.runner import run_benchmark
-from evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, REALISTIC_SENSOR, TORQUE_LIMIT, Scenario
+from evaluation.scenarios import (
+    HARDWARE_RANDOMIZATION,
+    HELD_OUT_SEED,
+    OUT_OF_RANGE,
+    REALISTIC_SENSOR,
+    TORQUE_LIMIT,
+    Scenario,
+)
 from evaluation.statistics import configuration_of
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
@@ -56,17 +63,21 @@ def test_every_shipped_agent_loads_and_acts(name):
 def test_no_shipped_agent_terminates_where_the_analytic_laws_struggle():
     """Quick versions of the evaluation's hardest scenarios, every shipped agent, no termination:
     walls out of the training range, the torque limit and the realistic sensor on tracking, and
-    the steepest tilt on tracking (evaluate.py runs the full set; its table is in the README; on the
-    randomized hardware the agents trained before it terminate a few episodes, docs/training.md)."""
+    the steepest tilt on tracking, and the four held-out hardware episodes where an agent trained on an
+    untared sensor went over the force limit before its sensor was tared (evaluate.py runs the full set;
+    its table is in the README)."""
     seeds = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + 4))
+    hardware = tuple(HELD_OUT_SEED + 100_000 + k for k in (9, 11, 14, 23))
+    hardware_kwargs = {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION)}
     scenarios = [
         Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, seeds),
+        Scenario("randomized_hardware", "randomized_hardware", hardware_kwargs, hardware),
         Scenario("torque_limited_tracking", "torque_limited", {"task": "tracking", "torque_limit": TORQUE_LIMIT}, (0,)),
         Scenario("sensor_tracking", "sensor", {"task": "tracking", **REALISTIC_SENSOR}, (0,)),
         Scenario("tilted_tracking_+0.4", "tilted", {"task": "tracking", "wall_normal_angle": 0.4}, (0,)),
     ]
     rows = run_benchmark([learned_spec(p) for p in SHIPPED.values()], scenarios, progress=False)
-    assert len(rows) == len(SHIPPED) * (len(seeds) + 3)
+    assert len(rows) == len(SHIPPED) * (len(seeds) + len(hardware) + 3)
     ended = [(r["policy"], r["scenario"]) for r in rows if r["terminated"]]
     assert not ended, ended
     assert all(np.isfinite(r["rms_force_error_N"]) for r in rows)  # every episode reached the wall
