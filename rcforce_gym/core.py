@@ -183,6 +183,10 @@ STEP_DTYPE = np.dtype(
         ("torque", "f8", 2),
         ("clipped_action", "?"),
         ("clipped", "?"),
+        # the step's results (_end), handed out as views of this fresh array: no array to box per result
+        ("terminated", "?"),
+        ("reward", "f8"),
+        ("reward_terms", "f8", 4),
     ]
 )
 #: parameters whose None ("off") is kept as inf in the arrays
@@ -323,13 +327,22 @@ def _for_env(key: str, value: Any, i: int, n: int) -> Any:
 
 
 @jit
-def _begin(step, stepping, action, d, ep, residual_scale, torque_scale, ka, kv, kp):
+def _begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_scale, ka, kv, kp):
     """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
     (:mod:`rcforce_gym.actions`, switched by the :class:`Dispatch` ``d``): v or its correction
     (residual, N), the law's gains (gains, into ``ep``) or joint torques or their correction (torque,
-    N m).  A correction of a law is scaled by contact, so :func:`_controller` applies its scale."""
+    N m).  A correction of a law is scaled by contact, so :func:`_controller` applies its scale.
+    Returns the number of stepping envs that must be reset first; where there are any, it changes
+    nothing."""
+    n = step.shape[0]
+    waiting = 0
+    for i in range(n):
+        if stepping[i] and needs_reset[i]:
+            waiting += 1
+    if waiting:
+        return waiting
     a = np.empty(3)
-    for i in range(step.shape[0]):
+    for i in range(n):
         r = step[i]
         r.active = stepping[i]
         if not stepping[i]:
@@ -365,29 +378,25 @@ def _begin(step, stepping, action, d, ep, residual_scale, torque_scale, ka, kv, 
         elif d.action_sets_torque:
             for k in range(2):
                 r.torque_command[k] = torque_scale * a[k]
+    return 0
 
 
 @jit
 def _end(step, termination_penalty, needs_reset):
-    """The step's results per env: reward, terminated, truncated, unstable, unsafe, reward terms (N, 4)
-    (the mean of each term over the control steps executed, and the termination penalty)."""
-    n = step.shape[0]
-    reward, terms = np.empty(n), np.zeros((n, 4))
-    terminated, truncated = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
-    unstable, unsafe = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
-    for i in range(n):
+    """The step's results per env, into ``step``: terminated (unstable or unsafe), truncated (and not
+    terminated), the reward terms (the mean of each term over the control steps executed, and the
+    termination penalty) and the reward, their sum."""
+    for i in range(step.shape[0]):
         r = step[i]
-        unstable[i], unsafe[i] = r.unstable, r.unsafe
-        terminated[i] = r.unstable or r.unsafe
-        truncated[i] = r.truncated and not terminated[i]
+        r.terminated = r.unstable or r.unsafe
+        r.truncated = r.truncated and not r.terminated
         count = max(r.count, 1)
         for j in range(3):
-            terms[i, j] = r.terms[j] / count
-        terms[i, 3] = -termination_penalty if terminated[i] else 0.0
-        reward[i] = terms[i, 0] + terms[i, 1] + terms[i, 2] + terms[i, 3]
-        if terminated[i] or truncated[i]:
+            r.reward_terms[j] = r.terms[j] / count
+        r.reward_terms[3] = -termination_penalty if r.terminated else 0.0
+        r.reward = r.reward_terms[0] + r.reward_terms[1] + r.reward_terms[2] + r.reward_terms[3]
+        if r.terminated or r.truncated:
             needs_reset[i] = True
-    return reward, terminated, truncated, unstable, unsafe, terms
 
 
 @jit
@@ -402,10 +411,12 @@ def _controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, ma
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
     """
+    active = 0
     for i in range(now.shape[0]):
         r = step[i]
         if not r.active:
             continue
+        active += 1
         x, e = now[i], ep[i]
         if d.law_runs:
             # the reaction-compensation law, from the observation the agent receives (float32)
@@ -461,6 +472,7 @@ def _controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, ma
             r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
         else:
             r.torque[0] = r.torque[1] = 0.0
+    return active
 
 
 @jit
@@ -632,7 +644,8 @@ def split_records(rows: np.ndarray) -> dict[str, np.ndarray]:
 
 @dataclass
 class StepResult:
-    """What :meth:`ContactForceCore.step` returns for the N envs.
+    """What :meth:`ContactForceCore.step` returns for the N envs: arrays of its own (views of the step's
+    fresh per-env record, never reused by a later step).
 
     Attributes:
         observation: (N, n_obs) float32, fresh.
@@ -729,8 +742,8 @@ class ContactForceCore:
         # the kernels' entry points for these arguments' types (no per-call type dispatch)
         n, example = self.num_envs, np.zeros(self.num_envs, dtype=STEP_DTYPE)
         self._all = np.ones(n, dtype=bool)
-        self._begin = bind(_begin, example, self._all, np.zeros((n, c.n_actions)), self.dispatch, self.ep,
-                           c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp)  # fmt: skip
+        self._begin = bind(_begin, example, self._all, self.needs_reset, np.zeros((n, c.n_actions)), self.dispatch,
+                           self.ep, c.residual_scale, self.torque_action_scale, g.ka, g.kv, g.kp)  # fmt: skip
         self._controller = bind(_controller, self.dispatch, c.residual_scale, c.residual_contact_scale, self.now,
                                 self.ep, example, *self._control_args)  # fmt: skip
         self._observer = bind(_observer, False, self.now, self.records, self.ep, example, self._all,
@@ -952,9 +965,10 @@ class ContactForceCore:
             s.noise_block[i] = self.rngs[i].standard_normal((NOISE_BLOCK, 2))
             s.noise_pos[i] = 0
 
-    def _control(self, step: np.ndarray) -> None:
+    def _control(self, step: np.ndarray) -> int:
+        """The force laws and servos of the active envs; returns how many are active."""
         c = self.config
-        self._controller(self.dispatch, c.residual_scale, c.residual_contact_scale, self.now, self.ep, step,
+        return self._controller(self.dispatch, c.residual_scale, c.residual_contact_scale, self.now, self.ep, step,
                          *self._control_args)  # fmt: skip
 
     def _observe(self, resetting: bool, step: np.ndarray, physics_ok: np.ndarray) -> bool:
@@ -978,20 +992,19 @@ class ContactForceCore:
         """
         c, n = self.config, self.num_envs
         stepping = self._all if skip is None else ~np.asarray(skip, dtype=bool)
-        if self.needs_reset.any() if skip is None else (self.needs_reset & stepping).any():
-            raise RuntimeError(
-                f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step"
-            )
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
         action = np.ascontiguousarray(action, dtype=np.float64)
-        self._begin(step, stepping, action, self.dispatch, self.ep, c.residual_scale, self.torque_action_scale, g.ka,
-                    g.kv, g.kp)  # fmt: skip
+        if self._begin(step, stepping, self.needs_reset, action, self.dispatch, self.ep, c.residual_scale,
+                       self.torque_action_scale, g.ka, g.kv, g.kp):  # fmt: skip
+            raise RuntimeError(
+                f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step"
+            )
         substeps = [] if record else None
         for _ in range(c.frame_skip):
-            self._control(step)
+            active_count = self._control(step)
             active = step["active"]
-            ok = self.physics.step(step["torque"], c.substeps, None if active.all() else np.flatnonzero(active))
+            ok = self.physics.step(step["torque"], c.substeps, None if active_count == n else np.flatnonzero(active))
             self._refill_noise(active)
             running = self._observe(False, step, ok)
             if substeps is not None:
@@ -1000,9 +1013,6 @@ class ContactForceCore:
                 on_control_step(self.records)
             if not running:
                 break
-        reward, terminated, truncated, unstable, unsafe, terms = self._end(
-            step, c.reward_weights.termination, self.needs_reset
-        )
-        return StepResult(
-            self.observation(), reward, terminated, truncated, unstable, unsafe, terms, substeps, step["count"].copy()
-        )
+        self._end(step, c.reward_weights.termination, self.needs_reset)
+        return StepResult(self.observation(), step["reward"], step["terminated"], step["truncated"], step["unstable"],
+                          step["unsafe"], step["reward_terms"], substeps, step["count"])  # fmt: skip

@@ -195,6 +195,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
         self._renderer = None
         self._ended = None  # None before the first reset, else whether the episode has ended
+        self._action_shape, self._record_substeps = self.action_space.shape, self.frame_skip > 1
+        self._episode_info: dict[str, Any] = {}  # the info entries fixed for an episode, set at its reset
 
     # --- properties users expect ---------------------------------------------------------------
     @property
@@ -214,6 +216,10 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         self.core.rngs[0] = self.np_random  # the core draws from the env's own generator
         self.core.reset(options=options)
         self._ended = False
+        p = self.core.params
+        self._episode_info = {"wall_position": float(p["wall_position"][0]),
+                              "wall_stiffness": float(p["wall_stiffness"][0]),
+                              "force_target": float(p["force_target"][0])}  # fmt: skip
         return self.core.observation()[0], self._info(None)
 
     def step(self, action):
@@ -221,8 +227,8 @@ class ContactForceEnv(PhysicalActions, gym.Env):
             raise ResetNeeded("call reset() before step()")
         if self._ended:
             raise ResetNeeded("the episode has ended (terminated or truncated): call reset() before step()")
-        a = validate_actions(action, self.action_space.shape, self.action_mode)
-        result = self.core.step(a[None], record=self.frame_skip > 1)
+        a = validate_actions(action, self._action_shape, self.action_mode)
+        result = self.core.step(a[None], record=self._record_substeps)
         terminated, truncated = bool(result.terminated[0]), bool(result.truncated[0])
         self._ended = terminated or truncated
         info = self._info(result)
@@ -233,19 +239,15 @@ class ContactForceEnv(PhysicalActions, gym.Env):
     def _info(self, result: StepResult | None) -> dict[str, Any]:
         core = self.core
         info = _record_of(core.records[0].copy())
-        e, p = core.ep, core.params
-        info["contact_time"] = float(e["contact_time"][0]) if e["force_phase"][0] else None
+        e = core.ep[0]
+        info["contact_time"] = float(e["contact_time"]) if e["force_phase"] else None
         info["sim_unstable"] = bool(result is not None and result.sim_unstable[0])
         info["unsafe_force"] = bool(result is not None and result.unsafe_force[0])
-        info["wall_position"] = float(p["wall_position"][0])
-        info["wall_stiffness"] = float(p["wall_stiffness"][0])
-        info["wall_normal"] = e["normal"][0].copy()
-        info["force_target"] = float(p["force_target"][0])
+        info.update(self._episode_info)
+        info["wall_normal"] = e["normal"].copy()
         if self.action_mode == "gains":
-            info["gains"] = e["gains"][0].copy()
-        terms = (0.0, 0.0, 0.0, 0.0) if result is None else result.reward_terms[0].tolist()
-        for key, value in zip(_REWARD_KEYS, terms):
-            info[key] = value
+            info["gains"] = e["gains"].copy()
+        info.update(zip(_REWARD_KEYS, _NO_TERMS if result is None else result.reward_terms[0].tolist()))
         if result is not None and result.substeps:
             info["substeps"] = [_record_of(rows[0]) for rows in result.substeps[: int(result.substep_count[0])]]
         return info
@@ -281,6 +283,7 @@ ContactForceEnv.__init__.__signature__ = arguments.signature(
 
 
 _REWARD_KEYS = tuple(f"reward_{k}" for k in REWARD_TERMS)
+_NO_TERMS = (0.0,) * len(REWARD_TERMS)
 
 
 def _record_of(row: np.ndarray) -> dict[str, Any]:

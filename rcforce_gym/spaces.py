@@ -71,7 +71,8 @@ def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool =
     """
     if type(action) is np.ndarray and action.dtype.kind in "biuf" and action.shape == shape:  # the common case
         a = action.astype(np.float64)
-        if math.isfinite(a.sum()):  # one reduction: a NaN or an inf makes the sum non-finite
+        # one sum: a NaN or an inf makes it non-finite (Python's for one env's few entries: 6× numpy's)
+        if math.isfinite(sum(a.tolist()) if a.ndim == 1 else a.sum()):
             return a
     if isinstance(action, np.ma.MaskedArray):
         raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
