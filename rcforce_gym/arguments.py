@@ -124,9 +124,9 @@ ARGUMENTS: dict[str, Argument] = {
                  "append the sensed force, tip position and tip velocity of each of the last k control steps "
                  "to the observation (memory, kept in the core); 0: none"),
         Argument("tare_force", "interface", False, Flag(),
-                 "the controller tares its force sensor: it averages the readings of the episode's first "
-                 "50 ms in free space (the offset, with no load; fewer if it touches sooner) and subtracts that "
-                 "mean from every reading its law, its contact detection and the observation use"),
+                 "the controller tares its force sensor: until contact it averages the readings that read no "
+                 "load (the offset; a reading 3 noise deviations above it is left out) and subtracts that mean "
+                 "from every reading its law, its contact detection and the observation use"),
         # --- the scenario --------------------------------------------------------------------
         Argument("task", "scenario", "regulation", _episode("task"),
                  "regulation (a step to a point behind the wall, 20 N) or tracking (a sinusoid along the wall "

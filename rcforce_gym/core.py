@@ -100,12 +100,10 @@ LOOP_OBSERVATION_NAMES = (
 #: observation (newest first): what the controller sensed and measured then, from which a learner
 #: can tell the wall's stiffness (force against depth), the sensor's lag and the actuator's limit.
 HISTORY_ENTRIES = ("f_x", "f_y", "x", "y", "x_dot", "y_dot")
-#: With ``tare_force``, how long (s) the sensor's offset is averaged from the reset: 50 readings at 1 kHz
-#: put the mean of the randomized hardware's noisiest sensor (0.05 N) within 0.007 N, and the arm is in
-#: free space then in 98.8 % of the evaluation's episodes (the earliest contact: 36 ms, on a near wall);
-#: one that touches sooner stops taring at the contact.  A tare that averaged up to every contact would
-#: also average the start of the load that the contact threshold lets through.
-TARE_SECONDS = 0.05
+#: Noise deviations (of ``force_noise_std``) a reading may lie above the offset and still read no load:
+#: the contact threshold's margin over the threshold, and the band the tare averages.  On a sensor with
+#: no noise the tare then averages only readings equal to the offset, and is nothing on a clean one.
+NOISE_BAND = 3.0
 
 
 def history_names(steps: int) -> tuple[str, ...]:
@@ -158,6 +156,7 @@ EPISODE_DTYPE = np.dtype(
         ("noise_std", "f8"),
         ("bias", "f8", 2),
         ("tare", "f8", 2),
+        ("tare_count", "i8"),  # readings the tare has averaged
         ("alpha", "f8"),
         ("delay", "i8"),
         ("gains", "f8", 3),
@@ -502,9 +501,9 @@ def _observer(
 
     ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
     entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
-    that first senses contact stops stepping for this step.  With ``tare`` > 0 the readings are tared: each
-    env averages its first ``tare`` readings before contact (``ep.tare``, :data:`TARE_SECONDS` of them) and
-    subtracts that mean from every reading.
+    that first senses contact stops stepping for this step.  With ``tare`` the readings are tared: until
+    contact each env averages its readings that read no load (``ep.tare``, within :data:`NOISE_BAND` noise
+    deviations of the offset) and subtracts that mean from every reading.
     ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
     (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.  Returns whether any env
     is still active.
@@ -553,12 +552,14 @@ def _observer(
                 head[i],
             )
             e.step_count += 1
-        if tare > 0:
-            # the running mean of the first ``tare`` unloaded readings: the sensor's offset.  A reading that
-            # already reads contact against the offset so far is a load, not the offset: it is left out
-            loaded = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1] > e.contact_level
-            if not e.force_phase and e.step_count < tare and (e.step_count == 0 or not loaded):
-                w = 1.0 / (e.step_count + 1)
+        if tare:
+            # until contact, the running mean of the readings that read no load (the sensor's offset): a
+            # reading more than NOISE_BAND noise deviations above the offset so far, along the normal, is
+            # the start of the load the contact threshold lets through, and is left out
+            excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
+            if not e.force_phase and (e.tare_count == 0 or excess <= NOISE_BAND * e.noise_std):
+                e.tare_count += 1
+                w = 1.0 / e.tare_count
                 e.tare[0] += w * (s0 - e.tare[0])
                 e.tare[1] += w * (s1 - e.tare[1])
             s0, s1 = s0 - e.tare[0], s1 - e.tare[1]
@@ -690,8 +691,6 @@ class ContactForceCore:
         self.env_options = self._check_env_options(env_options)
         self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
         self.period = c.control_period
-        #: readings the tare averages (0: no tare)
-        self.tare_readings = max(1, round(TARE_SECONDS / self.period)) if c.tare_force else 0
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = self.torque_max if c.torque_base == "none" else c.torque_scale
@@ -737,7 +736,7 @@ class ContactForceCore:
             s.delay_line,
             s.head,
         )
-        self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact, self.tare_readings,
+        self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact, c.tare_force,
                                    self.history)  # fmt: skip
         # the kernels' entry points for these arguments' types (no per-call type dispatch)
         n, example = self.num_envs, np.zeros(self.num_envs, dtype=STEP_DTYPE)
@@ -823,7 +822,7 @@ class ContactForceCore:
         e["normal"][ids], e["tangent"][ids] = normal, tangent
         e["target"][ids] = reference_target(p["wall_normal_angle"][ids])
         e["force_target"][ids] = p["force_target"][ids]
-        e["contact_level"][ids] = self.config.contact_threshold + 3.0 * p["force_noise_std"][ids]
+        e["contact_level"][ids] = self.config.contact_threshold + NOISE_BAND * p["force_noise_std"][ids]
         e["stiffness_estimate"][ids] = p["stiffness_estimate"][ids]
         e["wall_stiffness"][ids] = p["wall_stiffness"][ids]
         e["noise_std"][ids] = p["force_noise_std"][ids]
@@ -941,6 +940,7 @@ class ContactForceCore:
         e = self.ep
         e["step_count"][ids] = 0
         e["tare"][ids] = 0.0
+        e["tare_count"][ids] = 0
         e["contact_time"][ids] = 0.0
         e["force_phase"][ids] = False
         e["gains"][ids] = _PAPER_GAINS

@@ -47,29 +47,38 @@ def test_the_tare_removes_a_constant_offset_before_contact_and_keeps_it_after():
     tare = tared_env.unwrapped.core.ep["tare"][0]
     contact = [i for i, (_, info) in enumerate(tared) if info["contact"]]
     assert contact, "the residual v = 0 on the paper's law reaches the wall"
-    # the tare averaged the first 50 ms, all in free space: the offset itself, to rounding
+    # no noise: every reading before the touch is the offset itself, and the touch's readings are loads
     np.testing.assert_allclose(tare, BIAS, atol=1e-12)
 
 
-def test_the_tare_is_the_mean_of_the_first_50_ms_and_nothing_on_a_clean_sensor():
-    """With noise, the tare is the mean of exactly the first 50 readings (at 1 kHz) the untared env
-    senses, and the tared readings are those minus it; on a sensor with no offset and no noise the
-    tared env is the untared one bit for bit, through the contact and to the episode's end."""
-    kw = dict(force_bias=BIAS, force_noise_std=0.05, residual_base="none")
-    raw = _run(gym.make("ContactForce-v0", **kw), 400)
+def test_the_tare_averages_the_readings_that_read_no_load_and_is_nothing_on_a_clean_sensor():
+    """On a noisy, offset sensor under zero raw torques (the same motion and the same noise draws with
+    and without the tare: the tip drifts into the wall after 0.4 s), the tare is the running mean of the
+    untared readings until contact, each taken only where it lies within 3 noise deviations of the mean
+    so far along the normal, and every tared reading is the untared one minus the tare at that step.  On
+    a sensor with no offset and no noise the tared env is the untared one bit for bit, through the
+    contact and to the episode's end."""
+    noise = 0.05
+    kw = dict(action_mode="torque", torque_base="none", force_bias=BIAS, force_noise_std=noise)
+    raw = _run(gym.make("ContactForce-v0", **kw), 1000)
     tared_env = gym.make("ContactForce-v0", tare_force=True, **kw)
-    tared = _run(tared_env, 400)
+    tared = _run(tared_env, 1000)
+    contact = next(k for k, (_, info) in enumerate(tared) if info["contact"])
+    assert contact > 300 and all(np.array_equal(a[1]["force_true"], b[1]["force_true"]) for a, b in zip(raw, tared))
     readings = np.array([obs[OBS_F : OBS_F + 2] for obs, _ in raw], dtype=np.float64)
-    tare = tared_env.unwrapped.core.ep["tare"][0]
-    assert tared_env.unwrapped.core.tare_readings == 50
-    # the observation is float32: the mean of its readings agrees with the core's float64 mean to 1e-7 N
-    np.testing.assert_allclose(tare, readings[:50].mean(axis=0), atol=1e-7)
-    assert np.abs(tare - readings[:51].mean(axis=0)).max() > 1e-6  # the 51st reading is not in it
-    # in free space both envs move alike (the noise tips neither over the contact threshold)
-    free = [i for i, (_, info) in enumerate(tared) if not info["contact"]]
-    assert free[:70] == list(range(70))
-    for i in (49, 50, 69):  # from the 50th reading on, the whole tare is subtracted
-        np.testing.assert_allclose(tared[i][0][OBS_F : OBS_F + 2], readings[i] - tare, atol=1e-6)
+    mean, count, left_out = np.zeros(2), 0, 0
+    for k, reading in enumerate(readings[: contact + 1]):
+        if count == 0 or reading[0] - mean[0] <= 3.0 * noise:  # the wall's normal is x
+            count += 1
+            mean += (reading - mean) / count
+        else:
+            left_out += 1
+        np.testing.assert_allclose(tared[k][0][OBS_F : OBS_F + 2], reading - mean, atol=1e-6)  # float32
+    assert readings[contact][0] - mean[0] > 3.0 * noise  # the reading that reads contact is a load: left out
+    assert 1 <= left_out < 10  # the contact's reading, and the noise's upper 0.13 % tail
+    assert tared_env.unwrapped.core.ep["tare_count"][0] == count
+    np.testing.assert_allclose(tared_env.unwrapped.core.ep["tare"][0], mean, atol=1e-6)
+    np.testing.assert_allclose(mean, BIAS, atol=4 * noise / np.sqrt(count))
     clean = dict(residual_base="none", task="tracking")
     plain, with_tare = (_run(gym.make("ContactForce-v0", tare_force=t, **clean), 4000) for t in (False, True))
     assert len(plain) == len(with_tare) and any(info["contact"] for _, info in plain)
