@@ -8,7 +8,7 @@ MuJoCo's step changes.  Measured, for each integrator and step:
 - the free-motion deviation: plain position control (residual action 0) against the closed-form
   error dynamics Ka ëp + Kv ėp + Kp ep = 0, largest |x − x_ideal| up to contact (mm).
 
-    python benchmarks/convergence.py [--out results/convergence]
+    python benchmarks/convergence.py [--out benchmarks/results/convergence]
 
 Prints a markdown table (the README's) and writes convergence.json and convergence.csv.
 """
@@ -63,7 +63,7 @@ def run_setting(integrator: str, step_ms: float) -> dict:
 
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--out", default="results/convergence", help="output folder (default: %(default)s)")
+    ap.add_argument("--out", default="benchmarks/results/convergence", help="output folder (default: %(default)s)")
     args = ap.parse_args(argv)
     reference = run_setting(*REFERENCE)
     rows = [run_setting(integ, dt) for integ in ("RK4", "Euler") for dt in STEPS_MS]

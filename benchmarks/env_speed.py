@@ -9,7 +9,7 @@ Everything is measured in this process on this machine, so the ratios are the fi
 - the physics ceiling: MuJoCo's batch stepping alone (one RK4 step with the current-state stages);
 - memory per env at N = 1024.
 
-    python benchmarks/env_speed.py [--seconds 2] [--out results/speed] [--check]
+    python benchmarks/env_speed.py [--seconds 2] [--out benchmarks/results/speed] [--check]
 
 Prints a table and writes speed.json (with the ratios to Reacher-v5 and the machine's kind) and
 speed.png (steps/s against N).  ``--check`` compares the ratios with those recorded for this kind of
@@ -108,7 +108,7 @@ def rss_mib() -> float:
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--seconds", type=float, default=2.0, help="seconds per measurement (default: %(default)s)")
-    ap.add_argument("--out", default="results/speed", help="output folder (default: %(default)s)")
+    ap.add_argument("--out", default="benchmarks/results/speed", help="output folder (default: %(default)s)")
     ap.add_argument("--check", action="store_true", help="fail where a ratio fell > 20 %% below the recorded one")
     ap.add_argument("--record", action="store_true", help="record this run's ratios for this kind of machine")
     args = ap.parse_args(argv)
@@ -207,10 +207,12 @@ def ratios(res: dict) -> dict[str, float]:
     out = {
         f"single_{mode}_x_reacher": res["single"][f"{mode}_fs1"] / reacher for mode in ("residual", "gains", "torque")
     }
-    out["vector_n256_t2_x_reacher"] = res["vector"]["n256_t2"] / reacher
-    out["sb3_n64_x_reacher"] = res["sb3_n64"] / reacher
-    out["vector_n64_x_sync_n64"] = res["vector"]["n64_t2"] / res["sync"]["n64"]
+    # a figure on two threads is held against a reference on two threads: against single-threaded
+    # Reacher-v5 it also measured how free the machine's second core was (8.0-10.7x within an hour)
+    out["vector_n256_t1_x_reacher"] = res["vector"]["n256_t1"] / reacher
     out["vector_n256_t2_x_ceiling"] = res["vector"]["n256_t2"] / res["ceiling"]["t2"]
+    out["sb3_n64_x_vector_n64_t2"] = res["sb3_n64"] / res["vector"]["n64_t2"]
+    out["vector_n64_x_sync_n64"] = res["vector"]["n64_t2"] / res["sync"]["n64"]
     return out
 
 

@@ -8,7 +8,7 @@ Both train on the same 32 batched envs (the recipe's hyperparameters, the hardwa
 walls), single-threaded torch, for ``--seconds`` each; the figure is env steps per second of
 training (collection and updates), in one process, one after the other.
 
-    python benchmarks/memory_throughput.py [--seconds 60] [--out results/memory_throughput]
+    python benchmarks/memory_throughput.py [--seconds 60] [--out benchmarks/results/memory_throughput]
 """
 
 from __future__ import annotations
@@ -75,7 +75,7 @@ def measure(name: str, seconds: float) -> dict:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=60.0, help="training time per policy (default 60)")
-    ap.add_argument("--out", default="results/memory_throughput", help="folder for memory_throughput.json")
+    ap.add_argument("--out", default="benchmarks/results/memory_throughput", help="folder for memory_throughput.json")
     args = ap.parse_args(argv)
     rows = [measure(name, args.seconds) for name in ("ppo_history", "recurrent_ppo")]
     for r in rows:

@@ -18,7 +18,7 @@ followed by how many of 20 uniformly random-action episodes survive (nominal wal
 10's explorability test) at each scale and frame skip.
 
     python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--laws paper ...]
-                                             [--out results/replacement_ceiling]
+                                             [--out benchmarks/results/replacement_ceiling]
 
 For the residual space the benchmark also bounds *every* policy, learned or not, at any decision
 rate (:func:`agents.bounds.any_policy_bound`): with |v_x| ≤ s the tip reaches each depth into the
@@ -266,7 +266,9 @@ def main(argv=None) -> None:
         default=None,
         help="the gain sets to sweep (default: all six)",
     )
-    ap.add_argument("--out", default="results/replacement_ceiling", help="output folder (default: %(default)s)")
+    ap.add_argument(
+        "--out", default="benchmarks/results/replacement_ceiling", help="output folder (default: %(default)s)"
+    )
     args = ap.parse_args(argv)
     if args.episodes < 1:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
