@@ -161,15 +161,17 @@ _BATCHES: list = []
 _NTHREAD: int | None = None
 
 
-def _run_batch(index: int) -> tuple[int, list[list], Budget]:
-    """One batch, whole; each episode's record kept only where a figure draws it; with its budget."""
+def _run_batch(index: int, progress=None) -> tuple[int, list[list], Budget]:
+    """One batch, whole; each episode's record kept only where a figure draws it; with its budget
+    (``progress``: called with the episodes of each chunk as it ends)."""
     env_kwargs, batch, keep, _ = _BATCHES[index]
     before = Budget()
     before.add(BUDGET)
     # one BLAS thread: the policies' products are small (256 × 64 at most) and the batches' processes
-    # already hold every core; more threads only contend (the learned policies' time tripled with two)
+    # already hold every core; more threads only contend (with two, the policies' time in a default run
+    # on two workers rose sixfold, 15 to 98 s)
     with threadpool_limits(limits=1, user_api="blas"):
-        member_results = evaluate_batch(env_kwargs, batch, nthread=_NTHREAD)
+        member_results = evaluate_batch(env_kwargs, batch, nthread=_NTHREAD, progress=progress)
     for flags, episodes in zip(keep, member_results):
         for kept, res in zip(flags, episodes):
             if not kept:
@@ -188,9 +190,8 @@ def _run_batches(batches, nthread: int | None, workers: int, bar):
     _BATCHES, _NTHREAD = batches, nthread
     try:
         if workers == 1:
-            for index, batch in enumerate(batches):
-                yield _run_batch(index)[:2]
-                bar.update(sum(len(m.seeds) for m in batch[1]))
+            for index in range(len(batches)):
+                yield _run_batch(index, bar.update)[:2]
             return
         order = sorted(range(len(batches)), key=lambda i: -sum(len(m.seeds) for m in batches[i][1]))
         _NTHREAD = nthread if nthread is not None else max(1, default_threads() // workers)
