@@ -103,17 +103,15 @@ class AdaptivePoles(Policy):
         self._hist_f = {j: names.index(f"f_x_lag{j}") for j in range(1, self._history + 1)}
         self._hist_x = {j: names.index(f"x_lag{j}") for j in range(1, self._history + 1)}
         self._cache: dict[tuple, np.ndarray] = {}
-        self._sums = np.zeros((0, 5))  # per env: n, Σx, Σf, Σx², Σxf of the fit
-        self._span = np.zeros((0, 2))  # per env: the fit's smallest and largest x
+        self.reset()
 
     def reset(self) -> None:
-        self._sums = np.zeros((0, 5))
-        self._span = np.zeros((0, 2))
-
-    #: the gains of each env's current key (``predict`` recomputes a row only when its key changes)
-    _out = np.zeros((0, 3), dtype=np.float32)
-    _key = np.zeros(0, dtype=np.int64)
-    _past = np.zeros((0, _PAST))
+        """Forget every env's fit; the next ``predict`` sizes the per-env state to its batch."""
+        self._sums = np.zeros((0, 5))  # per env: n, Σx, Σf, Σx², Σxf of the fit
+        self._span = np.zeros((0, 2))  # per env: the fit's smallest and largest x
+        self._key = np.zeros(0, dtype=np.int64)  # per env: the schedule key of its gains
+        self._out = np.zeros((0, 3), dtype=np.float32)  # the gains of each env's key (recomputed as it moves)
+        self._past = np.zeros((0, _PAST))  # without a history: the tip's past x, newest first
 
     def gains_action(self, stiffness: float, margin: float, loop) -> np.ndarray:
         """The raw gains action (3,) of the poles ``action`` placed on ``stiffness`` (N/m) in the box of
@@ -172,9 +170,7 @@ class AdaptivePoles(Policy):
             self._sums, self._span = np.zeros((n, 5)), np.tile([np.inf, -np.inf], (n, 1))
             self._key = np.full(n, -(2**62), dtype=np.int64)
             self._out = np.zeros((n, 3), dtype=np.float32)
-        start = np.ones(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
-        if episode_start is None:
-            start[:] = False
+        start = np.zeros(n, dtype=bool) if episode_start is None else np.asarray(episode_start, dtype=bool)
         self._sums[start] = 0.0
         self._span[start] = (np.inf, -np.inf)
         f, x = self._samples(o, start)

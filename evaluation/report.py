@@ -169,44 +169,40 @@ def markdown_report(doc: dict[str, Any]) -> str:
         untouched = c.get("no_contact", 0)
         return out + (f" ⊘{untouched}/{c['n_episodes']}" if untouched and metric == "rms_force_error_N" else "")
 
-    def gap_table(entries: list[dict[str, Any]]) -> list[str]:
-        closers = list(dict.fromkeys(g["configuration"] for g in entries))
-        cells = {(g["configuration"], g["scenario"]): g for g in entries}
-        out = ["| scenario | stable_poles (N) | oracle (N) | " + " | ".join(closers) + " |",
-               "|---" * (len(closers) + 3) + "|"]  # fmt: skip
-        for scenario in dict.fromkeys(g["scenario"] for g in entries):
-            first = next(g for g in entries if g["scenario"] == scenario and g["reference_mean"] is not None)
-            row = [_fmt(first["reference_mean"], 3), _fmt(first["ceiling_mean"], 3)]
-            for name in closers:
-                g = cells.get((name, scenario))
-                if g is None:
-                    row.append("–")
-                elif g["fraction"] is None:
-                    row.append("no gap")
-                else:
-                    interval = "" if g["ci_low"] is None else f" [{100 * g['ci_low']:+.0f}, {100 * g['ci_high']:+.0f}]"
-                    row.append(f"{100 * g['fraction']:+.0f} %{interval}")
+    def scenario_grid(entries: list[dict[str, Any]], lead: list[str], lead_cells, cell) -> list[str]:
+        """A table of one row per scenario and one column per configuration of ``entries``: the ``lead``
+        columns first (``lead_cells(scenario)``), then ``cell(entry)`` or "–" where there is none."""
+        columns = list(dict.fromkeys(e["configuration"] for e in entries))
+        cells = {(e["configuration"], e["scenario"]): e for e in entries}
+        out = ["| " + " | ".join(["scenario", *lead, *columns]) + " |", "|---" * (len(columns) + len(lead) + 1) + "|"]
+        for scenario in dict.fromkeys(e["scenario"] for e in entries):
+            row = [*lead_cells(scenario)]
+            row += ["–" if cells.get((name, scenario)) is None else cell(cells[name, scenario]) for name in columns]
             out.append(f"| {scenario} | " + " | ".join(row) + " |")
         return out
 
+    def gap_table(entries: list[dict[str, Any]]) -> list[str]:
+        def ends(scenario):
+            first = next(g for g in entries if g["scenario"] == scenario and g["reference_mean"] is not None)
+            return [_fmt(first["reference_mean"], 3), _fmt(first["ceiling_mean"], 3)]
+
+        def cell(g):
+            if g["fraction"] is None:
+                return "no gap"
+            interval = "" if g["ci_low"] is None else f" [{100 * g['ci_low']:+.0f}, {100 * g['ci_high']:+.0f}]"
+            return f"{100 * g['fraction']:+.0f} %{interval}"
+
+        return scenario_grid(entries, ["stable_poles (N)", "oracle (N)"], ends, cell)
+
     def paired_table(entries: list[dict[str, Any]]) -> list[str]:
-        learned = list(dict.fromkeys(p["configuration"] for p in entries))
-        cells = {(p["configuration"], p["scenario"]): p for p in entries}
-        out = ["| scenario | " + " | ".join(learned) + " |", "|---" * (len(learned) + 1) + "|"]
-        for scenario in dict.fromkeys(p["scenario"] for p in entries):
-            row = []
-            for name in learned:
-                p = cells.get((name, scenario))
-                if p is None:
-                    row.append("–")
-                elif p["relative_difference"] is None:
-                    row.append("no common contact")
-                else:
-                    interval = "" if p["ci_low"] is None else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]"
-                    ended = f" ✗{p['terminated']}/{p['pairs']}" if p["terminated"] else ""
-                    row.append(f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}")
-            out.append(f"| {scenario} | " + " | ".join(row) + " |")
-        return out
+        def cell(p):
+            if p["relative_difference"] is None:
+                return "no common contact"
+            interval = "" if p["ci_low"] is None else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]"
+            ended = f" ✗{p['terminated']}/{p['pairs']}" if p["terminated"] else ""
+            return f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}"
+
+        return scenario_grid(entries, [], lambda scenario: [], cell)
 
     def table(metric: str, scale: float, undefined: str) -> list[str]:
         out = ["| scenario | " + " | ".join(names) + " |", "|---" * (len(names) + 1) + "|"]
