@@ -21,10 +21,10 @@ import json
 from pathlib import Path
 
 import numpy as np
+from rcforce_gym.agents import PositionOnly, ReactionCompensation
+from rcforce_gym.agents.analytic import ENV_KWARGS
 
-from agents import PositionOnly, ReactionCompensation
-from agents.analytic import ENV_KWARGS
-from evaluation.rollout import BatchMember, evaluate_batch
+from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 from rcforce_gym.tasks import START_POSITION, TARGET_POSITION
 
 STEPS_MS = (1.0, 0.5, 0.25, 0.125)

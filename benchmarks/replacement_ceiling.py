@@ -42,22 +42,22 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from agents.analytic import (
+from rcforce_gym.agents.analytic import (
     BOUNDED_ENV_KWARGS,
     BOUNDED_TORQUE_ENV_KWARGS,
     NOMINAL_STIFFNESS,
     BoundedReactionCompensation,
     BoundedTorqueReactionCompensation,
 )
-from agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
-from evaluation.provenance import package_versions
-from evaluation.rollout import evaluate
-from evaluation.runner import run_benchmark
-from evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, default_scenarios
-from evaluation.statistics import configuration_of, configurations
+from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
+
 from rcforce_gym import actions, control
+from rcforce_gym.evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
+from rcforce_gym.evaluation.provenance import package_versions
+from rcforce_gym.evaluation.rollout import evaluate
+from rcforce_gym.evaluation.runner import run_benchmark
+from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, default_scenarios
+from rcforce_gym.evaluation.statistics import configuration_of, configurations
 from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 

@@ -5,11 +5,11 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
+from rcforce_gym.agents import Parallel, ReactionCompensation
 
 import rcforce_gym  # noqa: F401
-from agents import Parallel, ReactionCompensation
-from evaluation.rollout import evaluate
 from rcforce_gym import actions, control
+from rcforce_gym.evaluation.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 
 
@@ -251,7 +251,9 @@ def test_public_maps_follow_the_env_options():
     np.testing.assert_allclose(env.action_to_gains(env.gains_to_action([1000.0, 5.0, 6000.0])), [1000.0, 5.0, 6000.0])
 
 
-@pytest.mark.filterwarnings("ignore::agents.StabilityWarning")  # the gains outside the poles box are also unstable
+@pytest.mark.filterwarnings(
+    "ignore::rcforce_gym.agents.StabilityWarning"
+)  # the gains outside the poles box are also unstable
 def test_analytic_residual_policies_need_the_papers_full_range():
     with pytest.raises(ValueError, match="residual_base='none'"):
         Parallel(gym.make("ContactForce-v0"))

@@ -5,13 +5,13 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from rcforce_gym.agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from rcforce_gym.agents.analytic import ENV_KWARGS
 
 import rcforce_gym  # noqa: F401
-from agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
-from agents.analytic import ENV_KWARGS
-from evaluation.rollout import evaluate, run_episode
-from evaluation.tuning import PAPER_PAIR, objective, parallel_ci_bound
 from rcforce_gym import control
+from rcforce_gym.evaluation.rollout import evaluate, run_episode
+from rcforce_gym.evaluation.tuning import PAPER_PAIR, objective, parallel_ci_bound
 
 
 @pytest.fixture(scope="module")
@@ -162,8 +162,8 @@ def test_stable_poles_beats_rc_on_the_nominal_wall_and_holds_a_wall_eight_times_
     """RC's law with its poles placed in the stability-aware box (ζ 1.2, ωf at the box's top, 475 rad/s
     on the clean loop): below the paper's gains' RMS error on the nominal wall (0.78 against 0.82 N),
     and stable, settled within 0.1 N, on a wall of 8 K̂e (1200 N/m), which the box was built for."""
-    from agents import StablePoles
-    from agents.analytic import STABLE_POLES_ENV_KWARGS
+    from rcforce_gym.agents import StablePoles
+    from rcforce_gym.agents.analytic import STABLE_POLES_ENV_KWARGS
 
     nominal = evaluate(StablePoles, {"task": "regulation", **STABLE_POLES_ENV_KWARGS}, [0])[0].metrics
     assert nominal["rms_force_error_N"] < 0.97 * regulation["reaction_compensation"].metrics["rms_force_error_N"]
@@ -189,12 +189,13 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
     survive in both) the paper's gains, a slow and the fastest stable pole placement all stay above
     1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): the replacing configurations' nominal
     target is out of reach of this law family there."""
-    from agents.analytic import (
+    from rcforce_gym.agents.analytic import (
         BOUNDED_ENV_KWARGS,
         BOUNDED_TORQUE_ENV_KWARGS,
         BoundedReactionCompensation,
         BoundedTorqueReactionCompensation,
     )
+
     from rcforce_gym import actions
 
     policy, kwargs, scale, full, agent = {
@@ -226,8 +227,7 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
 def test_the_torque_instrument_uses_the_arms_own_inertia():
     """BoundedTorqueReactionCompensation's closed-form M(q) equals MuJoCo's at random joint angles."""
     import mujoco
-
-    from agents.analytic import BOUNDED_TORQUE_ENV_KWARGS, BoundedTorqueReactionCompensation
+    from rcforce_gym.agents.analytic import BOUNDED_TORQUE_ENV_KWARGS, BoundedTorqueReactionCompensation
 
     env = gym.make("ContactForce-v0", **BOUNDED_TORQUE_ENV_KWARGS)
     pol = BoundedTorqueReactionCompensation(env)
@@ -250,8 +250,9 @@ def test_tuning_objective_and_the_papers_pair():
 
 
 def test_classic_baselines_regulate_the_nominal_wall():
-    from agents import Admittance, Hybrid, Impedance
-    from evaluation.rollout import BatchMember, evaluate_batch
+    from rcforce_gym.agents import Admittance, Hybrid, Impedance
+
+    from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 
     results = evaluate_batch(
         {"task": "regulation", **ENV_KWARGS}, [BatchMember(c, [0]) for c in (Impedance, Admittance, Hybrid)]
@@ -299,8 +300,9 @@ def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
 
 @pytest.mark.integration
 def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
-    from agents import Hybrid
-    from evaluation.rollout import BatchMember, evaluate_batch
+    from rcforce_gym.agents import Hybrid
+
+    from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 
     rms = {}
     for angle in (0.0, 0.4):
@@ -344,7 +346,7 @@ def test_the_fast_clean_loop_law_fails_the_sensor_loop():
     """Why the gains agents observe the loop (README, observe_loop): the fixed law of poles
     (500 rad/s, ζ 1.0, p 1.5 1/s) beats RC on the clean 1 kHz loop, and on the 500 Hz sensor loop
     (delay, filter, bias) never touches the wall: no fixed law serves both."""
-    from evaluation.scenarios import REALISTIC_SENSOR
+    from rcforce_gym.evaluation.scenarios import REALISTIC_SENSOR
 
     fast = _ConstantGains((1.0, 0.59, -0.3))
     for task in ("regulation", "tracking"):

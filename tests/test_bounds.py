@@ -2,14 +2,14 @@
 
 import numpy as np
 import pytest
+from rcforce_gym.agents import BoundedReactionCompensation, ReactionCompensation
+from rcforce_gym.agents.analytic import BOUNDED_ENV_KWARGS, ENV_KWARGS
+from rcforce_gym.agents.base import Policy
+from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
 
-from agents import BoundedReactionCompensation, ReactionCompensation
-from agents.analytic import BOUNDED_ENV_KWARGS, ENV_KWARGS
-from agents.base import Policy
-from agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from evaluation.rollout import BatchMember, evaluate, evaluate_batch
-from evaluation.scenarios import HELD_OUT_SEED
 from rcforce_gym import actions, control
+from rcforce_gym.evaluation.rollout import BatchMember, evaluate, evaluate_batch
+from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED
 
 NOMINAL = {"start_x": 1.0, "wall_position": 1.2, "stiffness": 150.0, "force_target": 20.0, "contact_level": 0.1}
 

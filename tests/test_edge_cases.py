@@ -213,8 +213,7 @@ def test_evaluate_refuses_an_unwritable_out():
 
 # saved records carry no absolute machine paths
 def test_portable_policy_specs():
-    sys.path.insert(0, str(ROOT))
-    from evaluate import portable
+    from rcforce_gym.evaluation.cli import portable
 
     spec = portable({"name": "a", "kind": "learned", "params": {"path": str(ROOT / "agents/trained/x")}})
     assert spec["params"]["path"] == "agents/trained/x"
@@ -223,7 +222,7 @@ def test_portable_policy_specs():
 
 # figures mark terminated episodes, name the sensitivity figure's policy and label fd
 def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
-    from evaluation import plots
+    from rcforce_gym.evaluation import plots
 
     figures = {}
     monkeypatch.setattr(plots, "_save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)

@@ -5,15 +5,15 @@ episode that never touches the wall and the gap-closed statistic."""
 import gymnasium as gym
 import numpy as np
 import pytest
+from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 
 import rcforce_gym  # noqa: F401
-from agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
-from evaluation.metrics import episode_metrics, make_record
-from evaluation.policies import PolicySpec, baseline_specs
-from evaluation.runner import run_benchmark
-from evaluation.scenarios import HARDWARE_RANDOMIZATION, Scenario, benchmark_scenarios, drawn_parameters
-from evaluation.statistics import gap_closed, paired_gap_closed
 from rcforce_gym.core import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
+from rcforce_gym.evaluation.metrics import episode_metrics, make_record
+from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs
+from rcforce_gym.evaluation.runner import run_benchmark
+from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION, Scenario, benchmark_scenarios, drawn_parameters
+from rcforce_gym.evaluation.statistics import gap_closed, paired_gap_closed
 from rcforce_gym.presets import ADAPTIVE_ID, PRESETS
 
 BIAS = (0.04, -0.03)
@@ -224,7 +224,7 @@ def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_i
 
 
 def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default(tmp_path):
-    from training.config import TrainConfig, check_run
+    from rcforce_gym.training.config import TrainConfig, check_run
 
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path)))
     names = [c["name"] for c in conf["conditions"]]
@@ -242,7 +242,7 @@ def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default
 def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_saves_it(tmp_path):
     """A learned agent that corrects the adaptive anchor: with a zero actor it is the anchor exactly; its
     action is clip(law + scale · actor); agent.json names the law and the scale, and loading rebuilds both."""
-    from agents.learned import Architecture, LearnedPolicy, MlpActor, load_agent, save_agent
+    from rcforce_gym.agents.learned import Architecture, LearnedPolicy, MlpActor, load_agent, save_agent
 
     env_id = "ContactForceAnchored-v0"
     kwargs = PRESETS[env_id].interface()
@@ -280,7 +280,7 @@ def test_a_gap_of_next_to_nothing_reports_no_fraction():
 
 @pytest.mark.integration
 def test_the_memory_agents_never_terminate_on_the_hardware_they_trained_for():
-    from evaluation.policies import learned_spec, shipped_agent_dirs
+    from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
 
     agents = [learned_spec(p) for p in shipped_agent_dirs() if p.name.startswith("ppo_memory_s")]
     assert len(agents) == 3

@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from evaluation.metrics import METRIC_NAMES, episode_metrics, make_record, record_from_infos, settling_time
-from evaluation.statistics import aggregate, bootstrap_interval, paired_relative_difference
+from rcforce_gym.evaluation.metrics import METRIC_NAMES, episode_metrics, make_record, record_from_infos, settling_time
+from rcforce_gym.evaluation.statistics import aggregate, bootstrap_interval, paired_relative_difference
 
 DT = 1e-3
 

@@ -3,9 +3,9 @@
 import gymnasium as gym
 import numpy as np
 import pytest
+from rcforce_gym.agents import ReactionCompensation
 
 import rcforce_gym
-from agents import ReactionCompensation
 from rcforce_gym import sensor
 
 
@@ -25,7 +25,9 @@ def _episode(**kwargs):
 
 
 @pytest.mark.parametrize("delay", [1, 3, 7])
-@pytest.mark.filterwarnings("ignore::agents.StabilityWarning")  # 7 steps at 500 Hz: RC ends unstable, the delay holds
+@pytest.mark.filterwarnings(
+    "ignore::rcforce_gym.agents.StabilityWarning"
+)  # 7 steps at 500 Hz: RC ends unstable, the delay holds
 def test_delay_is_exactly_k_control_steps(delay):
     sensed, true, _, _ = _episode(sensor_delay=delay, control_frequency=500.0)
     assert np.array_equal(sensed[delay:], true[:-delay])
@@ -108,8 +110,9 @@ def test_reading_saturates_at_the_range():
 
 def test_metrics_and_reward_use_the_true_force():
     """The episode record (hence the metrics) holds the true normal force, not the biased reading."""
-    from agents import Parallel
-    from evaluation.rollout import evaluate
+    from rcforce_gym.agents import Parallel
+
+    from rcforce_gym.evaluation.rollout import evaluate
 
     biased = evaluate(Parallel, {"task": "regulation", "force_bias": (0.2, 0.0), "residual_base": "none"}, [0])[0]
     sensed, true, _, _ = _episode(force_bias=(0.2, 0.0))
@@ -121,7 +124,7 @@ def test_metrics_and_reward_use_the_true_force():
 
 def test_reaction_compensation_winds_up_on_a_biased_sensor():
     """Before contact fd = 0, so ef = −bias, and the paper's kfi = 6000 1/s integrates it in free space."""
-    from evaluation.rollout import evaluate
+    from rcforce_gym.evaluation.rollout import evaluate
 
     biased = evaluate(
         ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0]

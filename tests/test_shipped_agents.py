@@ -6,9 +6,9 @@ import json
 import numpy as np
 import pytest
 
-from evaluation.policies import learned_spec, shipped_agent_dirs
-from evaluation.runner import run_benchmark
-from evaluation.scenarios import (
+from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
+from rcforce_gym.evaluation.runner import run_benchmark
+from rcforce_gym.evaluation.scenarios import (
     HARDWARE_RANDOMIZATION,
     HELD_OUT_SEED,
     OUT_OF_RANGE,
@@ -16,7 +16,7 @@ from evaluation.scenarios import (
     TORQUE_LIMIT,
     Scenario,
 )
-from evaluation.statistics import configuration_of
+from rcforce_gym.evaluation.statistics import configuration_of
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
 CONFIGURATIONS = {}
@@ -45,7 +45,7 @@ def test_three_seeds_of_each_configuration_ship_each_trained_within_600_s():
 
 @pytest.mark.parametrize("name", sorted(SHIPPED))
 def test_every_shipped_agent_loads_and_acts(name):
-    from agents.learned import load_agent
+    from rcforce_gym.agents.learned import load_agent
 
     agent = load_agent(SHIPPED[name])
     # what it observes: the env's 25 entries, the loop's 3 where it trained with observe_loop, and 6 a

@@ -10,19 +10,17 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from rcforce_gym.agents import sb3_models
+from rcforce_gym.agents.learned import load_agent
 from safetensors.numpy import load_file
 
 import rcforce_gym
-import training.config
-from agents import sb3_models
-from agents.learned import load_agent
+import rcforce_gym.training.config
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
-from training.config import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve
-from training.run import train
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-import train as train_script
+from rcforce_gym.training import cli as train_script
+from rcforce_gym.training.config import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve
+from rcforce_gym.training.run import train
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = {
@@ -147,7 +145,7 @@ def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditi
 
 def test_condition_overrides_reach_only_their_condition(monkeypatch):
     bare = {"policy": "MlpPolicy"}
-    monkeypatch.setattr("training.config.load_hyperparams", lambda algo, env_id: dict(bare))
+    monkeypatch.setattr("rcforce_gym.training.config.load_hyperparams", lambda algo, env_id: dict(bare))
     conf = resolve(
         TrainConfig(
             env_overrides={"reward_force_error": 2.0},
@@ -164,7 +162,7 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     }
     # the command line's override goes over the YAML's train_py block
     monkeypatch.setattr(
-        "training.config.load_hyperparams",
+        "rcforce_gym.training.config.load_hyperparams",
         lambda algo, env_id: {
             **bare,
             "condition_env_kwargs": {
@@ -184,7 +182,7 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
     with pytest.raises(ValueError, match="name no training condition"):
         resolve(TrainConfig(conditions="task", condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
     monkeypatch.setattr(
-        "training.config.load_hyperparams",
+        "rcforce_gym.training.config.load_hyperparams",
         lambda algo, env_id: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}},
     )
     with pytest.raises(ValueError, match="YAML's condition_env_kwargs"):
@@ -241,8 +239,10 @@ def test_bad_train_arguments_exit_2_with_one_line_and_write_nothing(tmp_path, ar
     [({"foo": 1}, "hyperparameter 'foo' is not one of ppo's"), ({"n_steps": "128"}, "n_steps must be an integer")],
 )
 def test_a_yaml_with_an_unknown_key_or_a_wrong_type_exits_2(tmp_path, capsys, monkeypatch, yaml_block, message):
-    real = training.config.load_hyperparams
-    monkeypatch.setattr(training.config, "load_hyperparams", lambda algo, env_id: {**real(algo, env_id), **yaml_block})
+    real = rcforce_gym.training.config.load_hyperparams
+    monkeypatch.setattr(
+        rcforce_gym.training.config, "load_hyperparams", lambda algo, env_id: {**real(algo, env_id), **yaml_block}
+    )
     with pytest.raises(SystemExit) as exit_:
         train_script.main(["--out", str(tmp_path), "--no-progress"])
     assert exit_.value.code == 2 and message in capsys.readouterr().err
@@ -335,7 +335,7 @@ def test_loader_errors_name_the_file(tmp_path, ppo_run):
 
 
 def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys, ppo_run):
-    from training.run import compare_with_baselines
+    from rcforce_gym.training.run import compare_with_baselines
 
     run = tmp_path / "cmp"
     shutil.copytree(ppo_run, run)
@@ -382,7 +382,7 @@ def test_initial_action_starts_ppo_at_a_given_law():
     from stable_baselines3 import PPO, SAC
 
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
-    from training.run import set_initial_action
+    from rcforce_gym.training.run import set_initial_action
 
     venv = ContactForceSB3VecEnv(2, action_mode="gains", observe_loop=True)
     model = PPO("MlpPolicy", venv, seed=0, device="cpu")
@@ -401,9 +401,9 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     records k, and the loaded policy rebuilds SB3's stacks from single observations (through
     predict's state, zeros at an episode's start) along a rollout that crosses an episode's end
     (a regulation episode is 400 decisions); a bad k is refused by name."""
+    from rcforce_gym.agents.learned import LearnedPolicy
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack
 
-    from agents.learned import LearnedPolicy
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
     cfg = TrainConfig(
@@ -425,7 +425,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     agent = load_agent(run)
     assert agent.frame_stack == 3 and agent.actor.architecture.obs_dim == 3 * 28  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
-    from evaluation.policies import _load
+    from rcforce_gym.evaluation.policies import _load
 
     assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
     stats = agent.normalizer

@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from agents.analytic import ENV_KWARGS, Parallel
+from rcforce_gym.agents.analytic import ENV_KWARGS, Parallel
 
 from .policies import CLASSIC
 from .rollout import BatchMember, evaluate_batch

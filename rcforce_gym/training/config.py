@@ -18,11 +18,11 @@ from typing import Any
 import numpy as np
 import yaml
 
-from agents.learned import ALGORITHMS, BASE_POLICIES, check_frame_stack
-from evaluation.report import writable
-from evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
+from rcforce_gym.agents.learned import ALGORITHMS, BASE_POLICIES, check_frame_stack
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config
+from rcforce_gym.evaluation.report import writable
+from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
 from rcforce_gym.presets import preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm

@@ -22,7 +22,9 @@ def package_versions() -> dict[str, str]:
 
 def git_commit() -> str | None:
     """The repository's commit (with "+dirty" if the tree has changes), or None outside a checkout."""
-    root = Path(__file__).resolve().parents[1]
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():  # an installed wheel: its site-packages is no checkout
+        return None
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=root, capture_output=True, text=True, check=True

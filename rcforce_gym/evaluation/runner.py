@@ -14,7 +14,7 @@ from typing import Any
 from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
-from agents.analytic import NOMINAL_STIFFNESS
+from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import SCENARIO_ARGUMENTS
 from rcforce_gym.physics import default_threads
 

@@ -37,7 +37,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMonitor, VecNormalize
 
-from agents.learned import (
+from rcforce_gym.agents.learned import (
     FINAL_SB3_FILE,
     INCOMPLETE_FILE,
     SB3_FILE,
@@ -47,13 +47,13 @@ from agents.learned import (
     check_frame_stack,
     save_agent,
 )
-from agents.sb3_models import algorithm_class, policy_of
-from evaluation.policies import PolicySpec, baseline_specs, learned_spec
-from evaluation.provenance import git_commit, package_versions
-from evaluation.report import print_report, publish, summary
-from evaluation.runner import run_benchmark
-from evaluation.scenarios import PER_ENV_OPTIONS, Scenario
-from evaluation.statistics import TERMINATED_RMS, validation_score
+from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
+from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs, learned_spec
+from rcforce_gym.evaluation.provenance import git_commit, package_versions
+from rcforce_gym.evaluation.report import print_report, publish, summary
+from rcforce_gym.evaluation.runner import run_benchmark
+from rcforce_gym.evaluation.scenarios import PER_ENV_OPTIONS, Scenario
+from rcforce_gym.evaluation.statistics import TERMINATED_RMS, validation_score
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
 from .config import (
@@ -357,4 +357,7 @@ def compare_with_baselines(run: str | Path, episodes: int = 10, seed: int = 0) -
 
 def command_line() -> str:
     """This process's command line, quoted so that a shell replays it."""
-    return " ".join(shlex.quote(a) for a in ["python", *sys.argv])
+    # a console script's absolute path is recorded by its name alone (no machine's paths in a run folder)
+    argv0 = Path(sys.argv[0])
+    head = [argv0.name] if argv0.suffix != ".py" else ["python", sys.argv[0]]
+    return " ".join(shlex.quote(a) for a in [*head, *sys.argv[1:]])

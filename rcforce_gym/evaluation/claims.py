@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from agents.analytic import NOMINAL_STIFFNESS
+from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 
 from .statistics import aggregates
 

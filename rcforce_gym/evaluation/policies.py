@@ -10,10 +10,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import agents
-from agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
-from agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
-from agents.learned import LearnedPolicy, load_agent
+import rcforce_gym.agents
+from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
+from rcforce_gym.agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
+from rcforce_gym.agents.learned import LearnedPolicy, load_agent
 from rcforce_gym.presets import DEFAULT_ID, preset
 
 CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
@@ -146,7 +146,7 @@ def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool =
 
 def shipped_agent_dirs() -> list[Path]:
     """Run folders of the agents that ship with the repository (``agents/trained/*``)."""
-    root = Path(agents.__file__).parent / "trained"
+    root = Path(rcforce_gym.agents.__file__).parent / "trained"
     return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []
 
 

@@ -1,0 +1,182 @@
+"""Evaluate every policy, analytic and learned, on the same scenarios, seeds and metrics.
+
+``rcforce-evaluate`` once the package is installed (``python -m rcforce_gym.evaluation``, or
+``python evaluate.py`` in a checkout: the same ``main``):
+
+    rcforce-evaluate                      # the headline benchmark: every policy on the ranking scenarios
+    rcforce-evaluate --full               # everything: the paper's whole section 3, every tilt
+    rcforce-evaluate --quick --out tmp    # a smoke run: one episode per scenario
+    rcforce-evaluate --model runs/ppo_gains_all_s0 --scenarios randomized
+
+Every argument is checked before anything loads.  The results are written into a fresh folder
+that replaces --out at the end (so no figure of an older run survives beside new metrics):
+metrics.json (config, versions, one record per policy, scenario and episode, aggregates, the
+paper's claims), metrics.csv, summary.md and the PNG figures; the tables and claims are printed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+
+import rcforce_gym.agents
+import rcforce_gym.evaluation
+from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
+from rcforce_gym.evaluation.provenance import git_commit, package_versions
+from rcforce_gym.evaluation.report import (
+    RESULT_FILES,
+    budget_report,
+    print_budget,
+    print_report,
+    publish,
+    summary,
+    writable,
+    write_outputs,
+)
+from rcforce_gym.evaluation.rollout import BUDGET
+from rcforce_gym.evaluation.runner import run_benchmark
+from rcforce_gym.evaluation.scenarios import GROUPS, benchmark_scenarios
+from rcforce_gym.evaluation.statistics import configuration_of
+from rcforce_gym.physics import default_threads
+
+#: where model paths are recorded from: the repository root in a checkout, site-packages/rcforce_gym
+#: in a wheel (a shipped agent is agents/trained/NAME in both)
+ROOT = Path(rcforce_gym.agents.__file__).resolve().parent.parent
+
+
+def portable(spec: dict) -> dict:
+    """A policy spec for metrics.json: a model path relative to the repository (or just the agent's
+    name when it lies outside), so that no machine's absolute paths are saved."""
+    params = dict(spec.get("params", {}))
+    if "path" in params:
+        path = Path(params["path"]).resolve()
+        try:
+            params["path"] = str(path.relative_to(ROOT))
+        except ValueError:
+            params["path"] = path.name
+    return {**spec, "params": params}
+
+
+def replaceable(out: Path) -> str | None:
+    """Why ``out`` cannot be replaced by a new run's folder, or None: it must be missing, empty or an
+    earlier run's folder (it holds metrics.json), and its parent writable."""
+    if out.exists():
+        if not out.is_dir():
+            return "it is a file"
+        if any(out.iterdir()) and not (out / "metrics.json").exists():
+            return "it holds files that are not an evaluate.py run; choose a new or empty folder"
+    return writable(out.parent if out.exists() else out)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
+    ap.add_argument("--policies", nargs="*", default=None,
+                    help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
+                    "(default: every baseline and every shipped agent)")  # fmt: skip
+    ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
+    ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
+    ap.add_argument("--model", action="append", default=[], metavar="PATH",
+                    help="an agent folder (train.py's run folder), or an SB3 zip with --trust-pickle; repeatable")  # fmt: skip
+    ap.add_argument("--trust-pickle", action="store_true",
+                    help="open --model SB3 zips with SB3's loader, which unpickles them: only for files you trust")  # fmt: skip
+    ap.add_argument("--out", default="results", help="output folder, replaced at the end (default: results)")
+    content = ap.add_mutually_exclusive_group()
+    content.add_argument("--full", action="store_true",
+                         help="every scenario: the whole sensitivity sweep and every tilt (the docs' complete results)")  # fmt: skip
+    content.add_argument("--quick", action="store_true", help="a smoke run: the default's scenarios, one episode each")
+    ap.add_argument("--workers", type=int, default=None,
+                    help="processes that run the batches side by side (default: one per core; the results are the "
+                         "same bit for bit at any count)")  # fmt: skip
+    ap.add_argument(
+        "--nthread",
+        type=int,
+        default=None,
+        help="threads of MuJoCo's batch executor in each worker (default: the cores over the workers)",
+    )
+    ap.add_argument("--no-plots", action="store_true", help="skip the figures")
+    args = ap.parse_args(argv)
+    if args.episodes < 1:
+        ap.error(f"--episodes must be >= 1, got {args.episodes}")
+    if args.nthread is not None and args.nthread < 1:
+        ap.error(f"--nthread must be >= 1, got {args.nthread}")
+    if args.workers is not None and args.workers < 1:
+        ap.error(f"--workers must be >= 1, got {args.workers}")
+    out = Path(args.out)
+    problem = replaceable(out)
+    if problem:
+        ap.error(f"--out {args.out}: {problem}")
+    for model in args.model:
+        if not Path(model).exists():
+            print(f"error: --model {model} does not exist", file=sys.stderr)
+            return 2
+
+    def chosen(name: str) -> bool:
+        """Whether --policies asks for this policy, by its name or its configuration's (all its seeds)."""
+        return args.policies is None or name in args.policies or configuration_of(name) in args.policies
+
+    specs = baseline_specs()
+    shipped_dirs = shipped_agent_dirs()
+    if args.policies:
+        agents = {p.name for p in shipped_dirs}
+        known = {s.name for s in specs} | agents | {configuration_of(a) for a in agents}
+        unknown = set(args.policies) - known
+        if unknown:
+            ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
+        specs = [s for s in specs if chosen(s.name)]
+    # the --model files first (a bad one fails before anything else loads), then the shipped agents that run
+    shipped = [p for p in shipped_dirs if chosen(p.name)]
+    try:
+        models = [learned_spec(p, trust_pickle=args.trust_pickle) for p in args.model]
+        specs += [learned_spec(p) for p in shipped]
+    except (FileNotFoundError, ValueError) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    specs += models  # a --model always runs, beside the policies chosen
+    level = "full" if args.full else "quick" if args.quick else "headline"
+    scenarios = [s for s in benchmark_scenarios(level, args.episodes) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
+    episodes = max(len(s.seeds) for s in scenarios) if scenarios else 0
+
+    fixed = time.perf_counter() - rcforce_gym.evaluation.STARTED
+    BUDGET.__init__()
+    began = time.perf_counter()
+    workers = default_threads() if args.workers is None else args.workers
+    rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
+    rollouts = time.perf_counter() - began
+    config = {
+        "command": [Path(sys.argv[0]).name, *sys.argv[1:]] if argv is None else ["evaluate.py", *argv],
+        "git_commit": git_commit(),
+        "policies": [portable(asdict(s)) for s in specs],
+        "scenarios": [asdict(s) for s in scenarios],
+        "episodes": episodes,
+        "content": level,
+        "quick": args.quick,
+        "workers": workers,
+        "versions": package_versions(),
+    }
+    began = time.perf_counter()
+    doc = summary(rows, config)
+    work = out.parent / f".{out.name}.partial-{os.getpid()}"
+    write_outputs(doc, work)
+    reports = time.perf_counter() - began
+    began = time.perf_counter()
+    # the training curves come from the agents' own files, the same in every run: a smoke run skips them
+    run_dirs = [] if args.quick else [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
+    figures = []
+    if not args.no_plots:
+        # matplotlib takes 0.6 s to import: only a run that draws needs it
+        from rcforce_gym.evaluation.plots import plot_all
+
+        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"], workers=workers)
+    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began, workers)
+    (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
+    publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole
+    print_report(doc)
+    print_budget(budget)
+    written = [out / name for name in (*RESULT_FILES, "budget.json")] + [out / f.name for f in figures]
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
