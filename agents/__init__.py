@@ -17,13 +17,7 @@ from .analytic import (
 from .base import Policy
 from .classic import Admittance, Hybrid, Impedance
 
-#: name → class, for command lines
-POLICIES = {
-    cls.name: cls for cls in (PositionOnly, Parallel, ReactionCompensation, StablePoles, Impedance, Admittance, Hybrid)
-}
-
 __all__ = [
-    "POLICIES",
     "Admittance",
     "BoundedReactionCompensation",
     "BoundedTorqueReactionCompensation",

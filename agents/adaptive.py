@@ -22,8 +22,8 @@ import numpy as np
 
 from rcforce_gym import actions
 from rcforce_gym.config import EnvConfig
-from rcforce_gym.control import PositionGains
-from rcforce_gym.core import OBS_F, OBS_X, margin_table, observation_names
+from rcforce_gym.control import PositionGains, margin_table
+from rcforce_gym.observation import OBS_F, OBS_X, observation_names
 from rcforce_gym.presets import ADAPTIVE_ID, ORACLE_ID
 
 from .analytic import FASTEST_STABLE_POLES, NOMINAL_STIFFNESS, StablePoles

@@ -23,7 +23,7 @@ from rcforce_gym.presets import DEFAULT_ID, PAPER_ID, PRESETS, STABLE_GAINS_ID
 
 from .base import Policy
 
-#: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m agents.tuning`` on the regulation
+#: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m rcforce_gym.evaluation.tuning`` on the regulation
 #: scenario (17 x 17 log grid, CF 1e-5..0.1, CI 1e-4..1; objective overshoot/100 + |ef(tc+1 s)|/fd
 #: = 0.617: overshoot 58.7 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_grids/parallel.csv.
 PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0
@@ -38,7 +38,10 @@ class StabilityWarning(UserWarning):
     """Gains outside the stability bound of docs/design.md §2."""
 
 
-class _AnalyticPolicy(Policy):
+class AnalyticPolicy(Policy):
+    """The base of the analytic laws: they act through the paper's interface (:data:`ENV_KWARGS`) and
+    refuse an env of another action mode or residual base."""
+
     env_id = PAPER_ID
     #: the residual bases a policy of this class may act through (the paper's full-range v only)
     residual_bases = ("none",)
@@ -100,7 +103,7 @@ class _AnalyticPolicy(Policy):
         raise NotImplementedError
 
 
-class PositionOnly(_AnalyticPolicy):
+class PositionOnly(AnalyticPolicy):
     """Plain inverse-dynamics position control with full compensation: v = 0."""
 
     name = "position_only"
@@ -109,7 +112,7 @@ class PositionOnly(_AnalyticPolicy):
         return np.zeros(np.shape(observation)[:-1] + (2,))
 
 
-class Parallel(_AnalyticPolicy):
+class Parallel(AnalyticPolicy):
     """Chiaverini–Sciavicco parallel force/position control in the paper's loop.
 
     v = Kp (CF ef + CI ∫ef): the PI force action shifts the position reference by
@@ -135,7 +138,7 @@ class Parallel(_AnalyticPolicy):
         return control.parallel_v(ef, int_ef, self.cf, self.ci, self._env.position_gains)
 
 
-class ReactionCompensation(_AnalyticPolicy):
+class ReactionCompensation(AnalyticPolicy):
     """The paper's reaction-compensation force law (eq. 8 with the switch σ).
 
     v = kfp ef + kfv σ (ḟd − K̂e ẋ) + kfi ∫ef, σ = 1 − exp(−(f/0.5 N)²) per direction.

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from rcforce_gym import control
-from rcforce_gym.core import OBSERVATION_NAMES
+from rcforce_gym.observation import OBSERVATION_NAMES
 from rcforce_gym.tasks import TARGET_POSITION
 from rcforce_gym.vector import ContactForceVectorEnv
 

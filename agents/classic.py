@@ -1,11 +1,12 @@
 """The classic force controllers beside the paper's: impedance, admittance and hybrid position/force.
 
 Each acts through the same interface as the paper's policies (``residual`` mode with the paper's
-full-range v, :data:`agents.analytic.ENV_KWARGS`) and reads only the observation, in the world
-frame.  With the servo's full force compensation, v sets the position error dynamics
+full-range v, :data:`rcforce_gym.agents.analytic.ENV_KWARGS`) and reads only the observation, in the
+world frame.  With the servo's full force compensation, v sets the position error dynamics
 Ka ëp + Kv ėp + Kp ep = −v (ep = xd − x, docs/design.md §2), so each law below is the v that turns
-them into the controller's own closed loop.  The gains come from ``python -m agents.tuning``
-(the parallel controller's objective and grid style; the grids are in agents/tuning_grids/).
+them into the controller's own closed loop.  The gains come from
+``python -m rcforce_gym.evaluation.tuning`` (the parallel controller's objective and grid style; the
+grids are in agents/tuning_grids/).
 
 - :class:`Impedance` (Hogan 1985), with force tracking as Seraji & Colbaugh (1997): once a desired
   force is given, the target impedance Md ëp + Bd ėp + K ep = −(fd − f), K = Kd (I − n nᵀ) (n its
@@ -24,10 +25,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .analytic import _AnalyticPolicy
+from .analytic import AnalyticPolicy
 
-#: Tuned gains: the best of ``python -m agents.tuning --policy NAME`` on the regulation scenario
-#: (objective overshoot/100 + |ef(tc + 1 s)|/fd, as for the parallel controller; grids in
+#: Tuned gains: the best of ``python -m rcforce_gym.evaluation.tuning --policy NAME`` on the regulation
+#: scenario (objective overshoot/100 + |ef(tc + 1 s)|/fd, as for the parallel controller; grids in
 #: agents/tuning_grids/).  The objective rewards speed without counting effort, so it picks very
 #: light targets: Md = 0.22 g, Ma = 0.1 g, both inside their grids (1e-4 … 10 kg, 1e-6 … 10 kg).
 #: Kd = Kp and kd = Kv keep the servo's stiffness across the force and its damping along it.
@@ -36,7 +37,7 @@ ADMITTANCE_MA, ADMITTANCE_BA = 1.0e-4, 0.17783  # kg, N s/m: overshoot 3.7 %
 HYBRID_KF, HYBRID_KI, HYBRID_KD = 0.56234, 1.0e-3, 20.0  # 1, 1/s, N s/m: overshoot 0.01 %
 
 
-class Impedance(_AnalyticPolicy):
+class Impedance(AnalyticPolicy):
     """Impedance control with force tracking (Hogan; Seraji & Colbaugh).
 
     Args:
@@ -70,7 +71,7 @@ class Impedance(_AnalyticPolicy):
         return v.reshape(lead + (2,))
 
 
-class Admittance(_AnalyticPolicy):
+class Admittance(AnalyticPolicy):
     """Admittance control: the force error drives a reference offset through a virtual mass-damper.
 
     The offset Δ (m) and its rate are the policy's state, one per env of the batch it acts on,
@@ -116,7 +117,7 @@ class Admittance(_AnalyticPolicy):
         return v.reshape(lead + (2,))
 
 
-class Hybrid(_AnalyticPolicy):
+class Hybrid(AnalyticPolicy):
     """Hybrid position/force control (Raibert & Craig) with a selection matrix from a given normal.
 
     Args:

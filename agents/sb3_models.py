@@ -4,7 +4,7 @@ It takes a live SB3 model's deterministic actor and ``VecNormalize`` statistics 
 (:func:`policy_of`: what ``train.py`` validates and saves), opens an SB3 zip weights-only from a
 known architecture or, when trusted, with SB3's own loader (:func:`policy_from_zip`), and converts a
 run folder of SB3 files into the data format (:func:`convert_folder`,
-``python -m agents.sb3_models convert FOLDER``).
+``python -m rcforce_gym.agents.sb3_models convert FOLDER``).
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env import VecFrameStack
 
 from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
-from .learned import (
+from .agent_data import (  # not .learned, which imports this module to open a zip: no import cycle
     ALGORITHMS,
     SB3_FILE,
     Architecture,

@@ -8,23 +8,23 @@ learner-friendly defaults: a uniformly random action never ends an episode.
 
 Here RC's law (eq. 8), with the paper's gains and five pole placements of the gains mode (ζ 1.2,
 p 1.5 1/s, ωf from slow to the fastest stable on K̂e), is computed from the same observation and
-clipped to each space (:class:`agents.analytic.BoundedReactionCompensation`,
-:class:`agents.analytic.BoundedTorqueReactionCompensation`), at the agent's scale and wider ones,
+clipped to each space (:class:`rcforce_gym.agents.analytic.BoundedReactionCompensation`,
+:class:`rcforce_gym.agents.analytic.BoundedTorqueReactionCompensation`), at the agent's scale and wider ones,
 at its decision period and at every control step, on the scenarios of the replacing configurations' targets (nominal
 regulation and tracking, the randomized and out-of-range held-out splits, the 100 N m torque
 limit), beside RC itself and the shipped seeds.  The widest scale at frame_skip 1 with the paper's
 gains is RC (its full-range input saturates at 3e4 N too): the check row.  Each space's table is
-followed by how many of 20 uniformly random-action episodes survive (nominal wall, seed 0, issue
-10's explorability test) at each scale and frame skip.
+followed by how many of 20 uniformly random-action episodes survive (nominal wall, seed 0: whether random
+exploration reaches the wall and survives) at each scale and frame skip.
 
     python benchmarks/replacement_ceiling.py [--space residual torque] [--episodes 50] [--laws paper ...]
                                              [--out benchmarks/results/replacement_ceiling]
 
 For the residual space the benchmark also bounds *every* policy, learned or not, at any decision
-rate (:func:`agents.bounds.any_policy_bound`): with |v_x| ≤ s the tip reaches each depth into the
+rate (:func:`rcforce_gym.agents.bounds.any_policy_bound`): with |v_x| ≤ s the tip reaches each depth into the
 wall no faster than under v_x = +s throughout, so the force's first rise to fd takes a least time,
 and its error a least sum, on each regulation episode's own wall (nominal and both held-out
-splits); and it runs :class:`agents.bounds.PushBrake`, an oracle told the nominal wall, to show
+splits); and it runs :class:`rcforce_gym.agents.bounds.PushBrake`, an oracle told the nominal wall, to show
 how near a policy can come.
 
 Prints markdown tables (mean RMS force error, N, over the held-out episodes; ✗k: k terminated)
@@ -179,7 +179,7 @@ def specs(space: Space, laws) -> list[PolicySpec]:
 
 def table_rows(rows) -> list[dict]:
     """One row per (policy, scale, frame skip, scenario): the mean RMS force error over the
-    configuration's seeds and the episodes terminated (agents.evaluation.configurations)."""
+    configuration's seeds and the episodes terminated (:func:`rcforce_gym.evaluation.statistics.configurations`)."""
     out = []
     for c in configurations([{k: v for k, v in r.items() if k != "record"} for r in rows]):
         name = c["configuration"]

@@ -8,8 +8,8 @@ and :class:`rcforce_gym.sb3.ContactForceSB3VecEnv` is the same core as an SB3 ``
 
 from gymnasium.envs.registration import register, registry
 
-from .core import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES
 from .env import ContactForceEnv
+from .observation import LOOP_OBSERVATION_NAMES, OBSERVATION_NAMES
 from .presets import PRESETS
 from .vector import ContactForceVectorEnv
 

@@ -56,8 +56,12 @@ def invalidate_stale_cache() -> None:
 
 invalidate_stale_cache()
 
+_OPTIONS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 #: decorator of every kernel and helper: compiled on first call, cached, GIL released
-jit = njit(cache=True, nogil=True, fastmath=False, error_model="numpy")
+jit = njit(**_OPTIONS)
+#: decorator of a kernel's named stage: the same options, inlined into its caller (a stage called as a
+#: function cost the observer 3–5 % of its time at N = 256)
+stage = njit(**_OPTIONS, inline="always")
 
 
 def bind(kernel, *args):

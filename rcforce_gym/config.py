@@ -139,6 +139,13 @@ def physics_step_for(period: float, requested: float | None) -> float:
     return period / round(ratio)
 
 
+def rescaled_frame_skip(frame_skip: int, trained_frequency: float, control_frequency: float) -> int:
+    """The frame skip that keeps an agent's decision period (``frame_skip`` control periods at
+    ``trained_frequency``, Hz) at another ``control_frequency`` (Hz): the nearest whole number of
+    control periods, at least 1."""
+    return max(1, round(frame_skip * float(control_frequency) / float(trained_frequency)))
+
+
 def make_config(**kwargs: Any) -> EnvConfig:
     """Validate ContactForce-v0's arguments (:data:`rcforce_gym.arguments.ARGUMENTS`, without rendering).
 

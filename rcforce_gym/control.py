@@ -26,6 +26,7 @@ period with the torque held, through the force sensor's filter and delay.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -411,3 +412,21 @@ def fastest_stable_wf(
             lo, hi = (mid, hi) if stable(math.exp(mid), zeta) else (lo, mid)
         top[j] = math.exp(lo)
     return top
+
+
+#: α's step in the margin tables' cache: α is rounded down to it (a heavier filter, less phase margin)
+MARGIN_ALPHA_STEP = 0.02
+
+
+@functools.lru_cache(maxsize=512)
+def _margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> tuple:
+    return tuple(fastest_stable_wf(stiffness_estimate, margin, period, delay, alpha, gains))
+
+
+def margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> np.ndarray:
+    """``gains_stiffness_margin``'s table of ωf's upper end (rad/s) per ``actions.MARGIN_ZETAS`` for one
+    episode's loop: cached, with the filter's α rounded down to ``MARGIN_ALPHA_STEP`` (1 stays 1)."""
+    alpha = 1.0 if alpha >= 1.0 else max(MARGIN_ALPHA_STEP, math.floor(alpha / MARGIN_ALPHA_STEP) * MARGIN_ALPHA_STEP)
+    return np.array(
+        _margin_table(float(stiffness_estimate), float(margin), float(period), int(delay), round(alpha, 6), gains)
+    )

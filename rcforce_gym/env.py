@@ -287,7 +287,7 @@ _NO_TERMS = (0.0,) * len(REWARD_TERMS)
 
 
 def _record_of(row: np.ndarray) -> dict[str, Any]:
-    """The per-control-step record of one env's fresh copy of its flat record row (``core.RECORD_COLUMNS``):
+    """The per-control-step record of one env's fresh copy of its flat record row (``rcforce_gym.kernels.RECORD_COLUMNS``):
     plain Python values, and arrays that are views of that copy (nobody else holds it)."""
     return {
         "time": float(row[0]),

@@ -40,6 +40,8 @@ MODEL_FILE = "two_link_wall.xml"
 #: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
 #: from (1, 1) to (1.5, 0.886) m crosses the nominal wall x0 = 1.2 m.  A tilted wall turns about it.
 WALL_PIVOT_HEIGHT = 0.9544
+#: Link lengths (m), docs/design.md §1; for the inverse kinematics of the start pose.
+LINK_LENGTHS = (1.0, 1.0)
 #: Integrators the environment offers (MuJoCo's names).
 INTEGRATORS = {
     "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -227,6 +229,19 @@ def jacobian_dot_qdot(q, qdot, link_lengths=(1.0, 1.0)) -> np.ndarray:
     """J̇ q̇ (…, 2), m/s²: the tip's acceleration at zero joint acceleration (centripetal terms)."""
     q = np.asarray(q, dtype=float)
     return arm_jacobians(_batched(q), _batched(qdot), *link_lengths)[1].reshape(q.shape)
+
+
+def inverse_kinematics(tip) -> np.ndarray:
+    """Joint angles (…, 2), rad, that put the tip at ``tip`` (…, 2), m; elbow-down branch (q2 > 0)."""
+    l1, l2 = LINK_LENGTHS
+    tip = np.asarray(tip, dtype=float)
+    x, y = tip[..., 0], tip[..., 1]
+    c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if np.any(np.abs(c2) >= 1.0):
+        raise ValueError(f"tip position {tip.tolist()} m is outside the arm's reach ({abs(l1 - l2)}, {l1 + l2}) m")
+    q2 = np.arccos(c2)
+    q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
+    return np.stack([q1, q2], axis=-1)
 
 
 def _load_model(timestep: float, integrator: str) -> mujoco.MjModel:

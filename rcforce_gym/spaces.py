@@ -14,7 +14,7 @@ import numpy as np
 from gymnasium import spaces
 
 from . import actions
-from .core import observation_names
+from .observation import observation_names
 from .sensor import SENSOR_RANGE
 
 

@@ -38,7 +38,8 @@ from gymnasium.vector.utils import batch_space
 from . import arguments
 from .arguments import RENDER_ARGUMENTS, check_names, resolve
 from .config import make_config
-from .core import RECORD_KEYS, ContactForceCore, StepResult, split_records
+from .core import ContactForceCore, StepResult, split_records
+from .kernels import RECORD_KEYS
 from .rendering import RenderSettings, SceneRenderer
 from .reward import REWARD_TERMS
 from .spaces import PhysicalActions, check_nthread, check_num_envs, observation_space, seeds_for, validate_actions

@@ -115,8 +115,7 @@ def test_paper_gains_lose_stability_between_500_and_250_hz_and_delay_costs_rate(
 
 @pytest.mark.parametrize("mu", [control.NOMINAL_INVERSE_MASS])
 def test_nominal_inverse_mass_is_the_arms_at_the_contact_pose(mu):
-    from rcforce_gym.core import inverse_kinematics
-    from rcforce_gym.physics import ArmWallPhysics
+    from rcforce_gym.physics import ArmWallPhysics, inverse_kinematics
 
     p = ArmWallPhysics(1)
     p.set_state(None, inverse_kinematics([[1.2, 0.9544]]), np.zeros((1, 2)))

@@ -1,6 +1,9 @@
 """The docs stay true to the code: the reference is printed from the definitions, the README is short
-and names every preset, and nothing cites a file outside the repository or an issue number."""
+and names every preset, every module the code and the docs name imports, and nothing cites a file
+outside the repository or an issue number."""
 
+import importlib
+import importlib.util
 import re
 import subprocess
 from pathlib import Path
@@ -11,8 +14,11 @@ from rcforce_gym.presets import PRESETS
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _tracked(*patterns: str) -> list[Path]:
-    out = subprocess.run(["git", "ls-files", *patterns], cwd=ROOT, check=True, capture_output=True, text=True).stdout
+def _tracked(*patterns: str, untracked: bool = False) -> list[Path]:
+    """The repository's files matching ``patterns``; with ``untracked``, the new ones git does not ignore too."""
+    more = ["--others", "--exclude-standard"] if untracked else []
+    out = subprocess.run(["git", "ls-files", "--cached", *more, *patterns], cwd=ROOT, check=True, capture_output=True,
+                         text=True).stdout  # fmt: skip
     return [ROOT / p for p in out.split()]
 
 
@@ -46,3 +52,80 @@ def test_no_file_cites_design_notes_outside_the_repository_or_an_issue_number():
         for match in re.finditer(r"(\S*)design\.md", text):
             assert match[1].endswith("docs/") or path.parent.name == "docs", f"{path}: {match[0]}"
         assert not re.search(r"\b[Ii]ssues? ?#?\d+", text), f"{path} names an issue number"
+
+
+_NAME = r"[A-Za-z_]\w*"
+#: a dotted name in a Sphinx role (:mod:, :func:, :class:, :data:, :meth:, :attr:) or in backticks, in the
+#: package's namespace or in one of the old top-level ones
+_REFERENCE = re.compile(
+    rf"(?::(?:mod|func|class|data|meth|attr):`~?|``|(?<!`)`)((?:rcforce_gym|agents|evaluation|training)(?:\.{_NAME})+)"
+    r"(?=[`(\[])"
+)
+_RUN_MODULE = re.compile(rf"\bpython3? -m ({_NAME}(?:\.{_NAME})*)")
+#: the old top-level packages: now rcforce_gym.agents, rcforce_gym.evaluation and rcforce_gym.training
+_OLD_NAMESPACES = ("agents", "evaluation", "training")
+#: the endings of a file name such as ``evaluation.json``, which is no module
+_FILE_ENDINGS = {"json", "md", "csv", "yml", "yaml", "png", "py", "toml", "txt", "zip", "safetensors", "onnx", "xml"}
+
+
+def _resolve(name: str) -> str | None:
+    """Why the dotted ``name`` does not resolve (None where it does): its longest importable module prefix,
+    then each further part an attribute."""
+    parts = name.split(".")
+    for i in range(len(parts), 0, -1):
+        module_name = ".".join(parts[:i])
+        try:
+            obj = importlib.import_module(module_name)
+        except ModuleNotFoundError as err:
+            if err.name is not None and not module_name.startswith(err.name):  # a module it imports is missing
+                return f"importing {module_name} fails: {err}"
+            continue
+        except Exception as err:  # noqa: BLE001  (a module that fails to import is the finding)
+            return f"importing {module_name} fails: {type(err).__name__}: {err}"
+        for k, attr in enumerate(parts[i:], start=i):
+            if not hasattr(obj, attr):
+                return f"{'.'.join(parts[:k])} has no attribute {attr!r}"
+            obj = getattr(obj, attr)
+        return None
+    return f"no module {parts[0]}"
+
+
+def _runnable(module: str) -> str | None:
+    """Why ``module`` cannot run as a script with -m (None where it can): found, not imported (importing
+    a command's module would run it); an old top-level namespace is no module either, though the
+    checkout's agents/ folder would import from the working directory."""
+    if module.split(".")[0] in _OLD_NAMESPACES:
+        return "the old top-level namespace (it runs only from a checkout's root; name it under rcforce_gym.)"
+    try:
+        spec = importlib.util.find_spec(module)
+    except (ImportError, ValueError) as err:
+        return f"its package does not import: {err}"
+    if spec is None:
+        return "no such module"
+    if spec.submodule_search_locations is not None and importlib.util.find_spec(f"{module}.__main__") is None:
+        return "a package without __main__"
+    return None
+
+
+def test_every_module_the_code_and_the_docs_name_imports():
+    """Every dotted reference in backticks or a Sphinx role that begins rcforce_gym. names a module (and an
+    attribute past it) that imports; none names the old top-level agents, evaluation or training; every
+    ``python -m`` command names a module that runs."""
+    unresolved = []
+    for path in _tracked("*.py", "*.md", "*.yml", "*.toml", untracked=True):
+        if not path.exists():
+            continue
+        for number, line in enumerate(path.read_text().splitlines(), start=1):
+            where = f"{path.relative_to(ROOT)}:{number}"
+            for match in _REFERENCE.finditer(line):
+                name = match[1]
+                if name.rsplit(".", 1)[-1] in _FILE_ENDINGS:
+                    continue
+                if name.split(".")[0] in _OLD_NAMESPACES:
+                    unresolved.append(f"{where}: {name}: the old top-level namespace (name it under rcforce_gym.)")
+                elif problem := _resolve(name):
+                    unresolved.append(f"{where}: {name}: {problem}")
+            for match in _RUN_MODULE.finditer(line):
+                if problem := _runnable(match[1]):
+                    unresolved.append(f"{where}: python -m {match[1]}: {problem}")
+    assert not unresolved, f"{len(unresolved)} references do not resolve:\n" + "\n".join(unresolved)

@@ -211,6 +211,18 @@ def test_evaluate_refuses_an_unwritable_out():
     assert res.returncode == 2 and "--out /proc/x" in res.stderr and "Traceback" not in res.stderr
 
 
+# the tuning command writes its grid into the repository, never into the working directory
+def test_tuning_writes_to_the_checkouts_grids_and_needs_out_elsewhere(monkeypatch, capsys):
+    from rcforce_gym.evaluation import tuning
+
+    assert tuning.default_grid_path("hybrid") == ROOT / "agents" / "tuning_grids" / "hybrid.csv"
+    monkeypatch.setattr(tuning, "checkout_root", lambda: None)  # as from an installed wheel
+    assert tuning.default_grid_path("hybrid") is None
+    with pytest.raises(SystemExit) as exit_info:
+        tuning.main(["--policy", "hybrid"])
+    assert exit_info.value.code == 2 and "--out is required outside a checkout" in capsys.readouterr().err
+
+
 # saved records carry no absolute machine paths
 def test_portable_policy_specs():
     from rcforce_gym.evaluation.cli import portable

@@ -14,7 +14,7 @@ import pytest
 
 from rcforce_gym.evaluation.metrics import METRIC_NAMES
 from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.report import _fmt
+from rcforce_gym.evaluation.report import format_number
 from rcforce_gym.evaluation.rollout import BUDGET
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import default_scenarios
@@ -152,7 +152,7 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     assert set(rows) == scenarios
     for c in doc["configurations"]:
         mean = c["metrics"]["rms_tangential_error_m"]["mean"]
-        assert rows[c["scenario"]][names.index(c["configuration"])].split(" ")[0] == _fmt(1000.0 * mean, 3)
+        assert rows[c["scenario"]][names.index(c["configuration"])].split(" ")[0] == format_number(1000.0 * mean, 3)
     claim_rows = [line for line in lines if line.startswith("| 3")]
     assert len(claim_rows) == len(doc["paper_claims"])
     assert all(len(re.findall(r"(?<!\\)\|", row)) == 7 for row in claim_rows)  # six cells each, | escaped inside

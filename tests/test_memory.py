@@ -8,12 +8,12 @@ import pytest
 from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 
 import rcforce_gym  # noqa: F401
-from rcforce_gym.core import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
 from rcforce_gym.evaluation.metrics import episode_metrics, make_record
 from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION, Scenario, benchmark_scenarios, drawn_parameters
 from rcforce_gym.evaluation.statistics import gap_closed, paired_gap_closed
+from rcforce_gym.observation import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
 from rcforce_gym.presets import ADAPTIVE_ID, PRESETS
 
 BIAS = (0.04, -0.03)

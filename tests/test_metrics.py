@@ -3,7 +3,15 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.evaluation.metrics import METRIC_NAMES, episode_metrics, make_record, record_from_infos, settling_time
+from rcforce_gym.evaluation.claims import CLAIMS, COMPARISONS, paper_claims
+from rcforce_gym.evaluation.metrics import (
+    METRIC_NAMES,
+    RECORD_STEP_ARRAYS,
+    episode_metrics,
+    make_record,
+    record_from_infos,
+    settling_time,
+)
 from rcforce_gym.evaluation.statistics import aggregate, bootstrap_interval, paired_relative_difference
 
 DT = 1e-3
@@ -173,3 +181,34 @@ def test_the_bootstrap_interval_is_scipys_percentile_bootstrap():
             low, high = bootstrap_interval(values, confidence)
             np.testing.assert_allclose([low, high], [ref.confidence_interval.low, ref.confidence_interval.high],
                                        rtol=1e-12)  # fmt: skip
+
+
+def test_a_record_carries_every_step_array_one_entry_per_control_step():
+    t = np.arange(0, 0.5, DT)
+    rec = _record(t, np.full(t.size, 5.0), np.full(t.size, 5.0))
+    assert all(len(rec[key]) == t.size for key in RECORD_STEP_ARRAYS)
+
+
+def _claim_rows(parallel_overshoot, rc_overshoot, rc_terminated=False):
+    """A parallel and an RC regulation episode with the given overshoots (%), the rest fixed."""
+
+    def row(policy, overshoot, terminated):
+        metrics = dict.fromkeys(METRIC_NAMES, 1.0)
+        metrics.update(overshoot_pct=overshoot, terminated=float(terminated))
+        return {"policy": policy, "scenario": "regulation", "group": "regulation", "seed": 0, **metrics}
+
+    return [row("parallel", parallel_overshoot, False), row("reaction_compensation", rc_overshoot, rc_terminated)]
+
+
+def test_the_claims_table_holds_a_claim_at_its_threshold_and_names_why_one_is_unmeasured():
+    """(A − B)/A = 0.47 meets §3.2's 47 % (>=), a hair less does not; a terminated RC episode leaves the
+    claim unmeasured, not holding; a claim whose scenarios did not run is left out."""
+    assert len({c.id for c in CLAIMS}) == len(CLAIMS) and all(c.comparison in COMPARISONS for c in CLAIMS)
+    overshoot = "overshoot reduced by 47 % ((A - B)/A, A parallel, B reaction compensation)"
+    at = {c["claim"]: c for c in paper_claims(_claim_rows(50.0, 26.5))}
+    assert list(at) == [overshoot, "force error one second after contact reduced by 6 %"]  # no tracking, no tilt
+    assert at[overshoot]["measured"] == 0.47 and at[overshoot]["holds"] and at[overshoot]["paper"] == 0.47
+    assert not paper_claims(_claim_rows(50.0, 26.51))[0]["holds"]
+    failed = paper_claims(_claim_rows(50.0, 26.5, rc_terminated=True))[0]
+    assert failed["measured"] is None and not failed["holds"]
+    assert failed["detail"] == "reaction compensation's episode ended terminated"

@@ -1,5 +1,6 @@
 """train.py's machinery on tiny budgets: every algorithm trains, saves, reloads, reproduces."""
 
+import dataclasses
 import json
 import shutil
 import signal
@@ -19,7 +20,14 @@ import rcforce_gym.training.config
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
 from rcforce_gym.training import cli as train_script
-from rcforce_gym.training.config import CONDITIONS, TrainConfig, load_hyperparams, part_kwargs, resolve
+from rcforce_gym.training.config import (
+    CONDITIONS,
+    TrainConfig,
+    check_run,
+    load_hyperparams,
+    part_kwargs,
+    resolve,
+)
 from rcforce_gym.training.run import train
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -50,7 +58,7 @@ def _tiny(algo, out, seed=0, name=None, env_id="ContactForceGains-v0", condition
         final_eval_episodes=0,
         progress_bar=False,
     )
-    return train(cfg)
+    return train(resolve(cfg))
 
 
 @pytest.fixture(scope="module")
@@ -101,36 +109,37 @@ def test_same_seed_same_parameters(tmp_path):
     assert not all(np.array_equal(a[k], c[k]) for k in a)
 
 
-def test_hyperparameters_resolve_from_yaml_and_overrides():
+def test_hyperparameters_resolve_from_yaml_and_overrides(tmp_path):
     hp = load_hyperparams("sac", "ContactForceResidual-v0")
     assert hp["policy"] == "MlpPolicy" and "env_kwargs" not in hp  # the preset sets the env
-    conf = resolve(
+    spec = resolve(
         TrainConfig(
             algo="td3",
             env_id="ContactForceTorque-v0",
+            out=str(tmp_path),
             overrides={"learning_rate": 0.01},
             env_overrides={"torque_scale": 20.0},
         )
     )
-    assert conf["hyperparams"]["learning_rate"] == 0.01 and conf["env_kwargs"]["torque_scale"] == 20.0
-    assert conf["env_id"] == "ContactForceTorque-v0" and conf["env_kwargs"]["action_mode"] == "torque"
-    assert conf["name"].startswith("td3_torque_")
+    assert spec.hyperparams["learning_rate"] == 0.01 and spec.env_kwargs["torque_scale"] == 20.0
+    assert spec.env_id == "ContactForceTorque-v0" and spec.env_kwargs["action_mode"] == "torque"
+    assert spec.name.startswith("td3_torque_")
     with pytest.raises(ValueError, match="not an rcforce_gym id"):
-        resolve(TrainConfig(env_id="ContactForce-v9"))
+        resolve(TrainConfig(env_id="ContactForce-v9", out=str(tmp_path)))
     with pytest.raises(ValueError, match="algorithm"):
-        resolve(TrainConfig(algo="dqn"))
+        resolve(TrainConfig(algo="dqn", out=str(tmp_path)))
 
 
-def _force_error_weights(conf):
+def _force_error_weights(spec):
     return {
-        c["name"]: make_config(**part_kwargs(conf["env_kwargs"], c["env_kwargs"])).reward_weights.force_error
-        for c in conf["conditions"]
+        c.name: make_config(**part_kwargs(spec.env_kwargs, c.env_kwargs)).reward_weights.force_error
+        for c in spec.conditions
     }
 
 
-def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only():
-    conf = resolve(TrainConfig(env_id="ContactForceGains-v0"))
-    assert _force_error_weights(conf) == {
+def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only(tmp_path):
+    spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path)))
+    assert _force_error_weights(spec) == {
         "regulation": 2.0,
         "tracking": 2.0,
         "torque_limited_regulation": 2.0,
@@ -139,20 +148,21 @@ def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditi
         "sensor_tracking": 0.0,
     }
     # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the constant law (0.7, 1.0, -0.3)
-    assert conf["env_kwargs"]["gains_stiffness_margin"] == 8.0
-    assert conf["hyperparams"]["initial_action"] == [0.7, 1.0, -0.3]
+    assert spec.env_kwargs["gains_stiffness_margin"] == 8.0
+    assert spec.hyperparams["initial_action"] == [0.7, 1.0, -0.3]
 
 
-def test_condition_overrides_reach_only_their_condition(monkeypatch):
+def test_condition_overrides_reach_only_their_condition(monkeypatch, tmp_path):
     bare = {"policy": "MlpPolicy"}
     monkeypatch.setattr("rcforce_gym.training.config.load_hyperparams", lambda algo, env_id: dict(bare))
-    conf = resolve(
+    spec = resolve(
         TrainConfig(
+            out=str(tmp_path),
             env_overrides={"reward_force_error": 2.0},
             condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}},
         )
     )
-    assert _force_error_weights(conf) == {
+    assert _force_error_weights(spec) == {
         "regulation": 2.0,
         "tracking": 2.0,
         "torque_limited_regulation": 2.0,
@@ -171,24 +181,53 @@ def test_condition_overrides_reach_only_their_condition(monkeypatch):
             },
         },
     )
-    conf = resolve(TrainConfig(condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
-    kw = {c["name"]: c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]}
+    spec = resolve(TrainConfig(out=str(tmp_path), condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
+    kw = {c.name: c.env_kwargs.get("reward_force_error") for c in spec.conditions}
     assert kw["tracking"] == 1.0 and kw["sensor_tracking"] == 0.0 and kw["regulation"] is None
-    assert "condition_env_kwargs" not in conf["hyperparams"]
+    assert "condition_env_kwargs" not in spec.hyperparams
     # one task: the YAML's entry for that task applies, the rest wait for their conditions; a
     # misspelt condition is an error in the YAML and on the command line
-    conf = resolve(TrainConfig(conditions="task", task="tracking"))
-    assert [c["env_kwargs"].get("reward_force_error") for c in conf["conditions"]] == [1.0]
+    spec = resolve(TrainConfig(out=str(tmp_path), conditions="task", task="tracking"))
+    assert [c.env_kwargs.get("reward_force_error") for c in spec.conditions] == [1.0]
     with pytest.raises(ValueError, match="name no training condition"):
-        resolve(TrainConfig(conditions="task", condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}}))
+        resolve(
+            TrainConfig(
+                out=str(tmp_path),
+                conditions="task",
+                condition_overrides={"sensor_tracking": {"reward_force_error": 0.0}},
+            )
+        )
     monkeypatch.setattr(
         "rcforce_gym.training.config.load_hyperparams",
         lambda algo, env_id: {**bare, "condition_env_kwargs": {"trackign": {"reward_force_error": 1.0}}},
     )
     with pytest.raises(ValueError, match="YAML's condition_env_kwargs"):
-        resolve(TrainConfig())
+        resolve(TrainConfig(out=str(tmp_path)))
     # the module's condition table is left as it was
     assert "reward_force_error" not in CONDITIONS["all"][5][2]
+
+
+def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path):
+    """resolve() derives every part of the run (the YAML's train_py options among them); config.yml's
+    record is the spec's; train() takes nothing else."""
+    spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3))
+    assert spec.run == tmp_path / "ppo_gains_all_s3" and spec.frame_stack == 1 and spec.base is None
+    assert spec.initial_action == (0.7, 1.0, -0.3) and spec.normalize and spec.policy == "MlpPolicy"
+    assert "initial_action" not in spec.algo_kwargs and spec.algo_kwargs["n_steps"] == 128
+    assert spec.interface["frame_skip"] == 5 and "reward_force_error" not in spec.interface
+    # the sensor conditions run at 500 Hz: the agent's 5 ms decision period is round(2.5) = 2 control steps
+    skips = {c.name: c.make_kwargs["frame_skip"] for c in spec.conditions}
+    assert skips["regulation"] == 5 and skips["sensor_tracking"] == 2
+    assert [s.name for s in spec.validation_scenarios] == [c.name for c in spec.conditions]
+    assert spec.validation_scenarios[1].seeds == tuple(range(501_000, 501_004))  # condition k: 500 000 + 1000 k on
+    assert check_run(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3)) == spec.record()
+    anchored = resolve(TrainConfig(env_id="ContactForceAnchored-v0", out=str(tmp_path)))
+    assert anchored.base == ("adaptive_poles", 0.15) and anchored.conditions[-1].name == "randomized_hardware"
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        spec.seed = 1
+    with pytest.raises(TypeError, match="RunSpec"):
+        train(TrainConfig(out=str(tmp_path)))
+    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(
@@ -371,7 +410,7 @@ def test_the_time_budget_holds_the_final_validation_too(tmp_path):
         final_eval_episodes=0,
         progress_bar=False,
     )
-    meta = json.loads((train(cfg) / "agent.json").read_text())
+    meta = json.loads((train(resolve(cfg)) / "agent.json").read_text())
     assert 0.5 * budget < meta["train_seconds"] <= budget
     assert meta["samples"] < 10**7  # the budget, not the step count, ended it
 
@@ -420,12 +459,12 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
         final_eval_episodes=0,
         progress_bar=False,
     )
-    run = train(cfg)
+    run = train(resolve(cfg))
     assert json.loads((run / "agent.json").read_text())["frame_stack"] == 3
     agent = load_agent(run)
     assert agent.frame_stack == 3 and agent.actor.architecture.obs_dim == 3 * 28  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
-    from rcforce_gym.evaluation.policies import _load
+    from rcforce_gym.evaluation.policies import loaded_agent as _load
 
     assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
     stats = agent.normalizer
@@ -459,4 +498,4 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     assert ends >= 3  # every env began a new episode on the way
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="frame_stack must be an integer >= 1"):
-            resolve(TrainConfig(overrides={"frame_stack": bad}))
+            resolve(TrainConfig(out=str(tmp_path), overrides={"frame_stack": bad}))

@@ -26,6 +26,7 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
+from rcforce_gym.evaluation.folders import publish, writable
 from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.evaluation.provenance import git_commit, package_versions
 from rcforce_gym.evaluation.report import (
@@ -33,9 +34,7 @@ from rcforce_gym.evaluation.report import (
     budget_report,
     print_budget,
     print_report,
-    publish,
     summary,
-    writable,
     write_outputs,
 )
 from rcforce_gym.evaluation.rollout import BUDGET

@@ -304,7 +304,7 @@ PAIRED_SCENARIOS = (
 def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
     """Each learned configuration against RC and against ``stable_poles`` on the same episodes: the
     relative difference of the mean RMS force error with its paired 95 % interval, per scenario
-    (:func:`agents.evaluation.paired_comparisons`)."""
+    (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`)."""
     baselines = list(dict.fromkeys(p["baseline"] for p in paired))
     scenarios = [s for s in PAIRED_SCENARIOS if any(p["scenario"] == s for p in paired)]
     if not baselines or not scenarios:
@@ -418,7 +418,7 @@ GAP_SCENARIOS = ("randomized", "randomized_ood", "randomized_hardware", "sensor_
 
 def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
     """The fraction of the gap from ``stable_poles`` to the oracle that each configuration closes, per scenario,
-    with its paired 95 % interval (:func:`evaluation.statistics.gap_closed`)."""
+    with its paired 95 % interval (:func:`rcforce_gym.evaluation.statistics.gap_closed`)."""
     entries = [g for g in gaps if g["fraction"] is not None and g["scenario"] in GAP_SCENARIOS]
     if not entries:
         return None

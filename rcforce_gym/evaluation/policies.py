@@ -27,7 +27,7 @@ ANALYTIC = {
     "oracle_law": OracleLaw,
     **CLASSIC,
 }
-#: the oracle: per episode, the best of the grid's laws told the episode's wall (:mod:`agents.adaptive`)
+#: the oracle: per episode, the best of the grid's laws told the episode's wall (:mod:`rcforce_gym.agents.adaptive`)
 ORACLE = "oracle"
 
 
@@ -98,9 +98,9 @@ class PolicySpec:
 def baseline_specs() -> list[PolicySpec]:
     """The analytic controllers with their default (paper or tuned) gains: the paper's three
     (position only, parallel, reaction compensation), RC's law by stable pole placement
-    (:class:`agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
-    impedance, admittance and hybrid laws (:mod:`agents.classic`); the adaptive anchor
-    (:class:`agents.adaptive.AdaptivePoles`: the wall identified, the poles placed on it, the sensor
+    (:class:`rcforce_gym.agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
+    impedance, admittance and hybrid laws (:mod:`rcforce_gym.agents.classic`); the adaptive anchor
+    (:class:`rcforce_gym.agents.adaptive.AdaptivePoles`: the wall identified, the poles placed on it, the sensor
     tared) and the oracle (per episode, the best law of a grid told the wall and the loop)."""
     return [
         PolicySpec("position_only", "position_only"),
@@ -120,7 +120,9 @@ def baseline_specs() -> list[PolicySpec]:
 _LOADED: dict[tuple, Any] = {}
 
 
-def _load(path: str | Path, name: str | None, trust_pickle: bool = False) -> LearnedPolicy:
+def loaded_agent(path: str | Path, name: str | None = None, trust_pickle: bool = False) -> LearnedPolicy:
+    """The agent at ``path`` (an agent folder, or an SB3 zip with ``trust_pickle``), loaded once per process
+    and file version (``_LOADED``), under the label ``name`` where one is given."""
     path = Path(path).resolve()
     files = sorted(path.iterdir()) if path.is_dir() else [path]
     key = (str(path), trust_pickle, tuple((f.name, f.stat().st_mtime_ns) for f in files if f.is_file()))
@@ -132,7 +134,7 @@ def _load(path: str | Path, name: str | None, trust_pickle: bool = False) -> Lea
 
 def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
     """A spec for a saved agent (an agent folder, or an SB3 zip with ``trust_pickle``)."""
-    agent = _load(path, name, trust_pickle)  # fails early, naming the file, if it cannot be loaded
+    agent = loaded_agent(path, name, trust_pickle)  # fails early, naming the file, if it cannot be loaded
     params = {
         "trust_pickle": trust_pickle,
         "path": str(path),
@@ -150,8 +152,9 @@ def shipped_agent_dirs() -> list[Path]:
     return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []
 
 
-def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
-    """A callable env -> policy (analytic), or the loaded agent (learned, loaded once per process: ``_LOADED``)."""
+def policy_factory(spec: PolicySpec, stiffness_estimate: float):
+    """What a batch member runs (:class:`rcforce_gym.evaluation.rollout.BatchMember`): a callable env -> policy
+    (analytic; ``stiffness_estimate`` is RC's K̂e), or the loaded agent (learned, loaded once per process)."""
     if spec.kind == "reaction_compensation":
         return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
     if spec.kind == "oracle_law":
@@ -162,5 +165,5 @@ def _policy_factory(spec: PolicySpec, stiffness_estimate: float):
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == "learned":
-        return _load(spec.params["path"], spec.params.get("name"), spec.params.get("trust_pickle", False))
+        return loaded_agent(spec.params["path"], spec.params.get("name"), spec.params.get("trust_pickle", False))
     raise ValueError(f"unknown policy kind {spec.kind!r}")

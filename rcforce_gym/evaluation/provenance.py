@@ -1,4 +1,4 @@
-"""What a run folder records of where it came from: package versions and the git commit."""
+"""What a run folder records of where it came from: package versions and the git commit (in a checkout)."""
 
 from __future__ import annotations
 
@@ -20,10 +20,16 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def checkout_root() -> Path | None:
+    """The repository's root where the package runs from a checkout (an editable install), or None."""
+    root = Path(__file__).resolve().parents[2]
+    return root if (root / ".git").exists() else None  # an installed wheel: its site-packages is no checkout
+
+
 def git_commit() -> str | None:
     """The repository's commit (with "+dirty" if the tree has changes), or None outside a checkout."""
-    root = Path(__file__).resolve().parents[2]
-    if not (root / ".git").exists():  # an installed wheel: its site-packages is no checkout
+    root = checkout_root()
+    if root is None:
         return None
     try:
         sha = subprocess.run(

@@ -1,6 +1,6 @@
 """The rollout harness: run policies on seeded episodes and return records and metrics.
 
-A policy is anything with the SB3 ``predict`` interface (see ``agents.base.Policy``), or a
+A policy is anything with the SB3 ``predict`` interface (see :class:`rcforce_gym.agents.base.Policy`), or a
 callable ``env -> policy`` for policies that are built from the environment they act in (the
 analytic ones).  Episodes are seeded, so every policy meets the same walls.
 
@@ -275,7 +275,7 @@ def _option(env_kwargs: dict[str, Any], options: dict[str, Any], key: str, seed:
 
 class _Recorder:
     """Per-control-step records of a batch, in one preallocated array (envs × control steps × the core's
-    flat record, ``rcforce_gym.core.RECORD_COLUMNS``), filled from the core's record rows as each
+    flat record, ``rcforce_gym.kernels.RECORD_COLUMNS``), filled from the core's record rows as each
     control step ends."""
 
     def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray):

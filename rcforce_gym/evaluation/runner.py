@@ -1,8 +1,8 @@
 """Run every (policy, scenario) job of a benchmark, batched, through one rollout and one metrics module.
 
 Jobs whose environments share every argument (the scenario's and the policy's interface) run in
-one batched rollout (:func:`evaluation.rollout.evaluate_batch`); each episode's record goes through
-:func:`evaluation.metrics.episode_metrics`, whatever the policy.
+one batched rollout (:func:`rcforce_gym.evaluation.rollout.evaluate_batch`); each episode's record goes
+through :func:`rcforce_gym.evaluation.metrics.episode_metrics`, whatever the policy.
 """
 
 from __future__ import annotations
@@ -16,9 +16,10 @@ from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import SCENARIO_ARGUMENTS
+from rcforce_gym.config import rescaled_frame_skip
 from rcforce_gym.physics import default_threads
 
-from .policies import ORACLE, PolicySpec, _policy_factory
+from .policies import ORACLE, PolicySpec, policy_factory
 from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
 from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario, drawn_parameters
 
@@ -44,7 +45,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     trained_rate = float(interface.pop("control_frequency", 1000.0))
     if "frame_skip" in interface:
         rate = float(kwargs.get("control_frequency", 1000.0))
-        interface["frame_skip"] = max(1, round(interface["frame_skip"] * rate / trained_rate))
+        interface["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], trained_rate, rate)
     kwargs.update(interface)
     return kwargs
 
@@ -123,7 +124,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         for (s, khat), js in members.items():
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
-            batch.append(BatchMember(_policy_factory(specs[s], khat), seeds, options))
+            batch.append(BatchMember(policy_factory(specs[s], khat), seeds, options))
         # the records the figures draw from; the rest are dropped where they are made
         keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
         batches.append((json.loads(key), batch, keep, list(members.values())))

@@ -1,13 +1,12 @@
 """Statistics over episodes, seeds and pairs: what the tables report, computed once for every policy.
 
-Per-episode metrics (:mod:`evaluation.metrics`) aggregate per (policy, scenario); a configuration
+Per-episode metrics (:mod:`rcforce_gym.evaluation.metrics`) aggregate per (policy, scenario); a configuration
 (a training recipe's seeds) gets its mean over seeds with a percentile-bootstrap interval; each
 learned configuration is paired with the analytic baselines on the same episodes.
 """
 
 from __future__ import annotations
 
-import math
 import re
 from collections.abc import Sequence
 from typing import Any
@@ -103,14 +102,6 @@ def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _clean(value):
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, (np.floating, np.integer)):
-        return _clean(value.item())
-    return value
-
-
 def configuration_of(policy: str) -> str:
     """A learned agent's configuration: its name without the seed suffix ("ppo_gains_all_s2" → "ppo_gains_all")."""
     return re.sub(r"_s\d+$", "", policy)
@@ -160,11 +151,6 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def _learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
-    """The learned policies' specs a run recorded (``config["policies"]``; none where it records none)."""
-    return [p for p in config.get("policies", []) if p["kind"] in ("learned", "object")]
-
-
 #: the analytic policies every learned configuration is paired with: the paper's law, the fixed
 #: fastest law of the stability-aware box (the law the `poles` corrections are added to, no
 #: learning), the adaptive anchor (identification without learning) and the oracle (the best fixed
@@ -183,7 +169,7 @@ def paired_comparisons(
 
     Per (configuration, baseline, scenario): the relative difference of the mean metric,
     mean(configuration) / mean(baseline) − 1 over the episodes that both have it defined
-    (:func:`rcforce_gym.metrics.paired_relative_difference`, its interval resampling seeds and
+    (:func:`paired_relative_difference`, its interval resampling seeds and
     episodes), and in how many of the (seed, episode) pairs the configuration's value is lower (a
     pair whose learned episode ended terminated is no win: its metric covers a shorter episode;
     ``terminated`` counts them).  An episode where either side sensed no contact (metric undefined)

@@ -16,9 +16,11 @@ ka s³ + kv s² + kp (1 + ke CF) s + kp ke CI need CI < kv (1 + ke CF)/(ka ke) =
 read as position gains it contradicts "the gains of the position controller remain unaltered".
 The command evaluates the paper's pair as (CF, CI) beside the grid and says so.
 
-    python -m evaluation.tuning --policy parallel      # and impedance, admittance, hybrid (agents.classic)
+    python -m rcforce_gym.evaluation.tuning --policy parallel   # and impedance, admittance, hybrid
+                                                                # (rcforce_gym.agents.classic)
 
-Each writes its grid to agents/tuning_grids/POLICY.csv.
+In a checkout each writes its grid to the repository's agents/tuning_grids/POLICY.csv; an installed
+package has no such folder, and there --out is required.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ from tqdm import tqdm
 from rcforce_gym.agents.analytic import ENV_KWARGS, Parallel
 
 from .policies import CLASSIC
+from .provenance import checkout_root
 from .rollout import BatchMember, evaluate_batch
 
 #: the paper's tuned pair, read as (CF, CI)
@@ -55,7 +58,8 @@ def objective(metrics: dict, force_target: float = 20.0) -> float:
     return metrics["overshoot_pct"] / 100.0 + metrics["force_error_1s_N"] / force_target
 
 
-#: the grids of the classic baselines (python -m evaluation.tuning --policy NAME), two gains each, log-spaced
+#: the grids of the classic baselines (python -m rcforce_gym.evaluation.tuning --policy NAME), two gains each,
+#: log-spaced
 GRIDS = {
     "parallel": {"cf": CF_GRID, "ci": CI_GRID},
     "impedance": {"md": tuple(np.logspace(-4, 1, 16)), "bd": tuple(np.logspace(-1, 2.5, 15))},
@@ -94,7 +98,7 @@ def tune_parallel(cf_grid=CF_GRID, ci_grid=CI_GRID, progress: bool = True) -> li
     return tune("parallel", progress, {"cf": cf_grid, "ci": ci_grid})
 
 
-def write_csv(rows: list[dict], path: str) -> None:
+def write_csv(rows: list[dict], path: str | Path) -> None:
     """Write grid rows; inf objectives and undefined metrics are written as empty cells."""
     with open(path, "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=list(rows[0]))
@@ -105,14 +109,29 @@ def write_csv(rows: list[dict], path: str) -> None:
             )
 
 
+def default_grid_path(policy: str) -> Path | None:
+    """Where ``policy``'s grid is kept: the repository's agents/tuning_grids/POLICY.csv in a checkout, else None
+    (not the working directory's: the command may run from anywhere)."""
+    root = checkout_root()
+    return None if root is None else root / "agents" / "tuning_grids" / f"{policy}.csv"
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--policy", choices=sorted(GRIDS), default="parallel", help="the controller to tune (default: parallel)"
     )
-    ap.add_argument("--out", default=None, help="CSV of the grid (default: agents/tuning_grids/POLICY.csv)")
+    ap.add_argument(
+        "--out",
+        default=None,
+        help="CSV of the grid (default in a checkout: the repository's agents/tuning_grids/POLICY.csv)",
+    )
     args = ap.parse_args(argv)
-    out = args.out or f"agents/tuning_grids/{args.policy}.csv"
+    out = args.out or default_grid_path(args.policy)
+    if out is None:
+        ap.error(
+            "--out is required outside a checkout of the repository (an installed package has no agents/tuning_grids/)"
+        )
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     rows = tune(args.policy)
     write_csv(rows, out)

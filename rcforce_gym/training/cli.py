@@ -27,8 +27,8 @@ import math
 import yaml
 
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.training.config import CONDITIONS, TrainConfig, check_run
-from rcforce_gym.training.run import command_line, run_folder, train
+from rcforce_gym.training.config import CONDITIONS, RunSpec, TrainConfig, resolve
+from rcforce_gym.training.run import command_line, train
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -55,11 +55,11 @@ def _condition_pairs(ap: argparse.ArgumentParser, items) -> dict:
     return out
 
 
-def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> None:
-    """Everything train() would fail on later, as argparse errors (exit 2, one line), before a file is written."""
+def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> RunSpec:
+    """The run's spec (:func:`rcforce_gym.training.config.resolve`), or what it refuses as an argparse error
+    (exit 2, one line), before a file is written."""
     try:
-        conf = check_run(cfg)
-        run_folder(cfg, conf["name"])
+        return resolve(cfg)
     except (ValueError, FileNotFoundError) as err:
         ap.error(str(err))
 
@@ -145,7 +145,6 @@ def main(argv=None):
         command=command_line() if argv is None else " ".join(["python", "train.py", *argv]),
         force=args.force,
     )
-    _check(ap, cfg)
-    run = train(cfg)
+    run = train(_check(ap, cfg))
     print(f"run folder: {run}")
     return 0

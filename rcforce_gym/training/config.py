@@ -1,16 +1,19 @@
-"""What a training run is: the preset, the hyperparameters, the conditions, resolved into one config.
+"""What a training run is: the preset, the hyperparameters, the conditions, resolved once into a :class:`RunSpec`.
 
-:func:`resolve` turns a :class:`TrainConfig` into the dictionary that ``config.yml`` records and
-:func:`training.run.train` runs: the preset's arguments (:mod:`rcforce_gym.presets`) under the
-YAML's and the command line's, the training conditions (:data:`CONDITIONS`) with their shares,
-the hyperparameters and the budget.
+:func:`resolve` turns what the user asks for (a :class:`TrainConfig`) into the complete, validated
+spec of a run, every check done before its first write: the preset's arguments
+(:mod:`rcforce_gym.presets`) under the YAML's and the command line's, the training conditions
+(:data:`CONDITIONS`) with their shares and env arguments, the hyperparameters and what they set
+(the frame stack, the normalization, the base law, the initial action), the validation scenarios,
+the budget and the run folder.  :func:`rcforce_gym.training.run.train` only executes a spec;
+``config.yml`` records :meth:`RunSpec.record`.
 """
 
 from __future__ import annotations
 
 import copy
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -18,12 +21,14 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rcforce_gym.agents.learned import ALGORITHMS, BASE_POLICIES, check_frame_stack
+from rcforce_gym.agents.learned import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
-from rcforce_gym.config import make_config
-from rcforce_gym.evaluation.report import writable
+from rcforce_gym.config import make_config, rescaled_frame_skip
+from rcforce_gym.evaluation.folders import writable
 from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
-from rcforce_gym.presets import preset
+from rcforce_gym.evaluation.scenarios import Scenario
+from rcforce_gym.parameters import DEFAULT_RANDOMIZATION
+from rcforce_gym.presets import Preset, preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
 NON_ALGO_KEYS = (
@@ -44,17 +49,11 @@ NON_ALGO_KEYS = (
 TRAIN_PY_BLOCK = "train_py"
 #: env arguments that define how an agent acts (kept for evaluation): the interface group
 INTERFACE_KWARGS = INTERFACE_ARGUMENTS
-#: the walls, targets, starts and noise of training (the evaluation holds out its own seeds)
-TRAIN_RANDOMIZATION = {
-    "wall_position": (1.1, 1.25),
-    "wall_stiffness": (50.0, 600.0),
-    "force_target": (10.0, 20.0),
-    "force_noise_std": (0.0, 0.05),
-    "start_offset": 0.05,
-}
-#: the realistic sensor loop, randomized around the evaluation's (agents.evaluation.REALISTIC_SENSOR)
+#: the realistic sensor loop, randomized around the evaluation's
+#: (:data:`rcforce_gym.evaluation.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
+#: ``randomize=True`` (:data:`rcforce_gym.parameters.DEFAULT_RANDOMIZATION`, training's own)
 SENSOR_RANDOMIZATION = {
-    **TRAIN_RANDOMIZATION,
+    **DEFAULT_RANDOMIZATION,
     "sensor_delay": (0, 2),
     "force_filter_hz": (100.0, 1000.0),
     "force_noise_std": (0.0, 0.1),
@@ -63,17 +62,22 @@ SENSOR_RANDOMIZATION = {
 #: the randomized hardware of the evaluation's held-out split, on training seeds
 HARDWARE_RANDOMIZATION = dict(EVALUATION_HARDWARE)
 _HARDWARE_CONDITION = ("randomized_hardware", 0.2, {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION})
-#: training conditions: (name, share of the envs, env arguments)
+#: training conditions: (name, share of the envs, env arguments); the walls, targets, starts and noise
+#: of ``randomize=True`` (the evaluation holds out its own seeds)
 CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
     "all": [
-        ("regulation", 0.3, {"task": "regulation", "randomize": TRAIN_RANDOMIZATION}),
-        ("tracking", 0.3, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION}),
+        ("regulation", 0.3, {"task": "regulation", "randomize": DEFAULT_RANDOMIZATION}),
+        ("tracking", 0.3, {"task": "tracking", "randomize": DEFAULT_RANDOMIZATION}),
         (
             "torque_limited_regulation",
             0.1,
-            {"task": "regulation", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0},
+            {"task": "regulation", "randomize": DEFAULT_RANDOMIZATION, "torque_limit": 100.0},
         ),
-        ("torque_limited_tracking", 0.1, {"task": "tracking", "randomize": TRAIN_RANDOMIZATION, "torque_limit": 100.0}),
+        (
+            "torque_limited_tracking",
+            0.1,
+            {"task": "tracking", "randomize": DEFAULT_RANDOMIZATION, "torque_limit": 100.0},
+        ),
         (
             "sensor_regulation",
             0.1,
@@ -91,13 +95,9 @@ CONDITIONS["hardware"] = [
 VALIDATION_SEED = 500_000
 
 
-#: env arguments that define how an agent acts (kept for evaluation): the interface group
-INTERFACE_KWARGS = INTERFACE_ARGUMENTS
-
-
 @dataclass
 class TrainConfig:
-    """What to train.
+    """What to train: the user's request, resolved into a :class:`RunSpec` by :func:`resolve`.
 
     Attributes:
         algo: "ppo" (default), "sac" or "td3".
@@ -150,20 +150,136 @@ class TrainConfig:
     force: bool = False
 
 
+@dataclass(frozen=True)
+class Condition:
+    """One training condition of a run.
+
+    Attributes:
+        name: its name (:data:`CONDITIONS`, or the task's with ``conditions="task"``).
+        share: its share of the envs.
+        env_kwargs: its own env arguments, the YAML's and the command line's per-condition ones over
+            them (config.yml's; its validation scenario's, which the agent's interface joins there).
+        make_kwargs: every argument its training envs are made with: the run's env arguments and its
+            own, the frame skip scaled to its control rate (:func:`part_kwargs`).
+    """
+
+    name: str
+    share: float
+    env_kwargs: dict[str, Any]
+    make_kwargs: dict[str, Any]
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """A complete, validated training run (:func:`resolve`): what :func:`rcforce_gym.training.run.train`
+    executes, nothing of it derived again there.
+
+    Attributes:
+        name: the run folder's name.
+        algo: "ppo", "sac" or "td3".
+        preset: the preset trained in.
+        seed: the one seed of the envs, the networks and the validation.
+        timesteps: env steps at most.
+        time_budget_s: seconds of training at most, or None.
+        n_envs: parallel environments, shared out by the conditions.
+        env_kwargs: the run's env arguments: the preset's, the YAML's ``env_kwargs``, the command line's.
+        conditions: the training conditions.
+        hyperparams: the resolved hyperparameters (config.yml's: the YAML's, the overrides, without the
+            budget, the env count, the conditions and their env arguments).
+        eval_freq: env steps between validations.
+        validation_episodes: validation episodes per condition.
+        final_eval_episodes: episodes of the final comparison with the baselines (0: none).
+        interface: the env arguments the agent acts in (the interface group of ``env_kwargs``; agent.json's).
+        policy: SB3's policy class name.
+        algo_kwargs: the algorithm's own arguments among the hyperparameters.
+        action_noise_std: the std of the Gaussian action noise (``noise_type: normal``), or None.
+        normalize: train behind ``VecNormalize``.
+        gamma: the discount (the algorithm's, and ``VecNormalize``'s for its return statistics).
+        frame_stack: observations the actor sees at once (1: none).
+        base: None, or (name, scale) of the analytic law the agent corrects.
+        initial_action: PPO's initial deterministic action (in [−1, 1]ⁿ), or None.
+        validation_scenarios: the conditions as benchmark scenarios on validation seeds.
+        out: the parent folder of the run folder.
+        run: the run folder.
+        force: replace a finished run of the same name.
+        progress_bar: show SB3's progress bar.
+        command: the command line, recorded in agent.json.
+    """
+
+    name: str
+    algo: str
+    preset: Preset
+    seed: int
+    timesteps: int
+    time_budget_s: float | None
+    n_envs: int
+    env_kwargs: dict[str, Any]
+    conditions: tuple[Condition, ...]
+    hyperparams: dict[str, Any]
+    eval_freq: int
+    validation_episodes: int
+    final_eval_episodes: int
+    interface: dict[str, Any]
+    policy: str
+    algo_kwargs: dict[str, Any]
+    action_noise_std: float | None
+    normalize: bool
+    gamma: float
+    frame_stack: int
+    base: tuple[str, float] | None
+    initial_action: tuple[float, ...] | None
+    validation_scenarios: tuple[Scenario, ...]
+    out: Path
+    run: Path
+    force: bool
+    progress_bar: bool
+    command: str | None
+
+    @property
+    def env_id(self) -> str:
+        """The registered id trained in."""
+        return self.preset.id
+
+    def record(self) -> dict[str, Any]:
+        """What ``config.yml`` records of the run (a copy)."""
+        return copy.deepcopy(
+            {
+                "name": self.name,
+                "algo": self.algo,
+                "seed": self.seed,
+                "timesteps": self.timesteps,
+                "time_budget_s": self.time_budget_s,
+                "n_envs": self.n_envs,
+                "env_id": self.env_id,
+                "env_kwargs": self.env_kwargs,
+                "conditions": [{"name": c.name, "share": c.share, "env_kwargs": c.env_kwargs} for c in self.conditions],
+                "hyperparams": self.hyperparams,
+                "eval_freq": self.eval_freq,
+                "validation_episodes": self.validation_episodes,
+                "final_eval_episodes": self.final_eval_episodes,
+            }
+        )
+
+
 def hyperparams_file(algo: str, env_id: str) -> Path:
     """``agents/hyperparams/{algo}_{name}.yml`` for the preset ``env_id`` (rl-baselines3-zoo layout, keyed by the id)."""
-    return Path(str(resources.files("agents") / "hyperparams" / f"{algo}_{preset(env_id).name}.yml"))
+    return _hyperparams_path(algo, preset(env_id))
+
+
+def _hyperparams_path(algo: str, env: Preset) -> Path:
+    return Path(str(resources.files("rcforce_gym.agents") / "hyperparams" / f"{algo}_{env.name}.yml"))
 
 
 def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
     """The YAML's ``default`` block updated by its ``env_id`` block, then by its ``train_py`` block
     (train.py's own options: ``initial_action``, ``condition_env_kwargs``)."""
-    path = hyperparams_file(algo, env_id)
+    env = preset(env_id)
+    path = _hyperparams_path(algo, env)
     if not path.exists():
         raise FileNotFoundError(f"no hyperparameter file {path} for algo={algo!r}, env_id={env_id!r}")
     data = yaml.safe_load(path.read_text())
     merged = copy.deepcopy(data.get("default", {}))
-    merged.update(copy.deepcopy(data.get(preset(env_id).id, {})))
+    merged.update(copy.deepcopy(data.get(env.id, {})))
     merged.update(copy.deepcopy(data.get(TRAIN_PY_BLOCK, {})))
     return merged
 
@@ -179,74 +295,13 @@ def check_initial_action(action, n_actions: int) -> np.ndarray:
     return a
 
 
-def resolve(cfg: TrainConfig) -> dict[str, Any]:
-    """The full configuration of a run: hyperparameters, env arguments, conditions, budget, seed."""
-    if cfg.algo not in ALGORITHMS:
-        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algo!r}")
-    env = preset(cfg.env_id)
-    hp = load_hyperparams(cfg.algo, env.id)
-    hp.update(cfg.overrides)
-    yaml_conditions = hp.pop("conditions", "all")
-    cfg = replace(cfg, conditions=cfg.conditions if cfg.conditions is not None else yaml_conditions)
-    if cfg.conditions not in (*CONDITIONS, "task"):
-        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {cfg.conditions!r}")
-    check_frame_stack(hp.get("frame_stack", 1))
-    interface = {**env.kwargs, **(hp.pop("env_kwargs", {}) or {}), **cfg.env_overrides}
-    # the YAML's per-condition arguments apply to those of its conditions a run has (none of the
-    # sensor ones with --conditions task); the command line's must name one of the run's own
-    per_condition = copy.deepcopy(hp.pop("condition_env_kwargs", {}) or {})
-    known = {c for parts in CONDITIONS.values() for c, _, _ in parts}  # the task names among them
-    if set(per_condition) - known:
-        raise ValueError(
-            f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
-            f"(valid: {sorted(known)})"
-        )
-    for c, kw in cfg.condition_overrides.items():
-        per_condition.setdefault(c, {}).update(kw)
-    # the budget and the env count live at the top of the resolved config only (no stale copies)
-    yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
-    timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
-    n_envs = int(cfg.n_envs if cfg.n_envs is not None else yaml_envs)
-    if timesteps <= 0 or n_envs <= 0:
-        raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
-    if cfg.conditions == "task":
-        parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": TRAIN_RANDOMIZATION if cfg.randomize else False})]
-    else:
-        parts = CONDITIONS[cfg.conditions]
-    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
-    if unknown:
-        raise ValueError(
-            f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})"
-        )
-    parts = [(c, share, {**kw, **per_condition.get(c, {})}) for c, share, kw in parts]
-    scope = cfg.conditions if cfg.conditions != "task" else cfg.task + ("_rand" if cfg.randomize else "")
-    name = cfg.name or f"{cfg.algo}_{env.name}_{scope}_s{cfg.seed}"
-    return {
-        "name": name,
-        "algo": cfg.algo,
-        "seed": int(cfg.seed),
-        "timesteps": timesteps,
-        "time_budget_s": cfg.time_budget,
-        "n_envs": n_envs,
-        "env_id": env.id,
-        "env_kwargs": interface,
-        "conditions": [{"name": c, "share": share, "env_kwargs": kw} for c, share, kw in parts],
-        "hyperparams": hp,
-        "eval_freq": cfg.eval_freq,
-        "validation_episodes": cfg.validation_episodes,
-        "final_eval_episodes": cfg.final_eval_episodes,
-    }
-
-
 def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[str, Any]:
     """A condition's env arguments with the agent's interface; the frame skip keeps the agent's
     decision period at the condition's control rate (unless the condition sets its own)."""
     kwargs = {**interface, **condition}
-    rate = float(condition.get("control_frequency", 1000.0))
     if "frame_skip" in interface and "frame_skip" not in condition:
-        kwargs["frame_skip"] = max(
-            1, round(interface["frame_skip"] * rate / float(interface.get("control_frequency", 1000.0)))
-        )
+        kwargs["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], interface.get("control_frequency", 1000.0),
+                                                   condition.get("control_frequency", 1000.0))  # fmt: skip
     return kwargs
 
 
@@ -341,8 +396,99 @@ def check_hyperparams(algo: str, hp: dict[str, Any]) -> None:
             raise ValueError(f"hyperparameter {key} must be {what}, got {value!r}")
 
 
+def resolve(cfg: TrainConfig) -> RunSpec:
+    """The run ``cfg`` asks for as a complete spec, every check a run needs done before its first write.
+
+    Raises:
+        ValueError: naming the argument (or the YAML's key) that is not valid and what is.
+        FileNotFoundError: no hyperparameter file for the algorithm and the preset.
+    """
+    _check_request(cfg)
+    if cfg.algo not in ALGORITHMS:
+        raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algo!r}")
+    env = preset(cfg.env_id)
+    hp = load_hyperparams(cfg.algo, env.id)
+    hp.update(cfg.overrides)
+    yaml_conditions = hp.pop("conditions", "all")
+    scope = cfg.conditions if cfg.conditions is not None else yaml_conditions
+    if scope not in (*CONDITIONS, "task"):
+        raise ValueError(f"conditions must be one of {[*CONDITIONS, 'task']}, got {scope!r}")
+    frame_stack = check_frame_stack(hp.get("frame_stack", 1))
+    env_kwargs = {**env.kwargs, **(hp.pop("env_kwargs", {}) or {}), **cfg.env_overrides}
+    per_condition = _per_condition_kwargs(cfg, hp.pop("condition_env_kwargs", {}) or {})
+    # the budget and the env count live at the top of the spec only (no stale copies in the hyperparameters)
+    yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
+    timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
+    n_envs = int(cfg.n_envs if cfg.n_envs is not None else yaml_envs)
+    if timesteps <= 0 or n_envs <= 0:
+        raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
+    conditions = _conditions(cfg, scope, env_kwargs, per_condition)
+    check_hyperparams(cfg.algo, hp)
+    for c in conditions:
+        try:
+            make_config(**c.make_kwargs)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"env arguments of condition {c.name!r}: {err}") from None
+    initial_action = _initial_action(cfg.algo, hp, make_config(**env_kwargs).n_actions)
+    starts = hp.get("learning_starts")
+    if starts is not None and timesteps <= starts:
+        raise ValueError(f"timesteps {timesteps} <= learning_starts {starts}: {cfg.algo} would take no gradient "
+                         "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
+    problem = writable(Path(cfg.out))
+    if problem:
+        raise ValueError(f"--out {cfg.out}: {problem}")
+    label = scope if scope != "task" else cfg.task + ("_rand" if cfg.randomize else "")
+    name = cfg.name or f"{cfg.algo}_{env.name}_{label}_s{cfg.seed}"
+    if not name or Path(name).name != name or name in (".", "..") or name.startswith("."):
+        raise ValueError(f"--name must be one plain folder name (no '/', not hidden), got {name!r}")
+    run = Path(cfg.out) / name
+    check_free(run, cfg.force)
+    return RunSpec(
+        name=name,
+        algo=cfg.algo,
+        preset=env,
+        seed=int(cfg.seed),
+        timesteps=timesteps,
+        time_budget_s=cfg.time_budget,
+        n_envs=n_envs,
+        env_kwargs=env_kwargs,
+        conditions=conditions,
+        hyperparams=hp,
+        eval_freq=cfg.eval_freq,
+        validation_episodes=cfg.validation_episodes,
+        final_eval_episodes=cfg.final_eval_episodes,
+        interface={k: v for k, v in env_kwargs.items() if k in INTERFACE_KWARGS},
+        policy=hp.get("policy", "MlpPolicy"),
+        algo_kwargs={k: v for k, v in hp.items() if k not in NON_ALGO_KEYS},
+        action_noise_std=float(hp.get("noise_std", 0.1)) if hp.get("noise_type") else None,
+        normalize=bool(hp.get("normalize", True)),
+        gamma=float(hp.get("gamma", 0.99)),
+        frame_stack=frame_stack,
+        base=check_base((hp["base_policy"], hp.get("base_scale", 1.0))) if hp.get("base_policy") else None,
+        initial_action=initial_action,
+        validation_scenarios=_validation_scenarios(conditions, cfg.validation_episodes),
+        out=Path(cfg.out),
+        run=run,
+        force=cfg.force,
+        progress_bar=cfg.progress_bar,
+        command=cfg.command,
+    )
+
+
 def check_run(cfg: TrainConfig) -> dict[str, Any]:
-    """Every check a run needs before its first write, then the resolved config; ValueError naming the problem."""
+    """What ``config.yml`` would record of the run ``cfg`` asks for (:func:`resolve`'s spec as data), or
+    the error :func:`resolve` raises."""
+    return resolve(cfg).record()
+
+
+def check_free(run: Path, force: bool) -> None:
+    """ValueError if a run folder ``run`` exists and ``force`` does not replace it."""
+    if run.exists() and not force:
+        raise ValueError(f"{run} exists: a run is never overwritten; choose another --name or pass --force")
+
+
+def _check_request(cfg: TrainConfig) -> None:
+    """The seed, the time budget and the --env-kwargs, which no later check covers."""
     if isinstance(cfg.seed, bool) or not isinstance(cfg.seed, int) or not 0 <= cfg.seed < 2**32:
         raise ValueError(f"seed must be an integer in [0, 2**32), got {cfg.seed!r}")
     if cfg.time_budget is not None and not (isinstance(cfg.time_budget, (int, float)) and math.isfinite(cfg.time_budget)
@@ -354,24 +500,59 @@ def check_run(cfg: TrainConfig) -> dict[str, Any]:
                              f"--condition-env-kwargs CONDITION:{key}=... or --conditions task")  # fmt: skip
         if key == "action_mode":
             raise ValueError("--env-kwargs action_mode: the preset sets the action mode; choose another --env")
-    conf = resolve(cfg)
-    check_hyperparams(cfg.algo, conf["hyperparams"])
-    for condition in conf["conditions"]:
-        try:
-            make_config(**part_kwargs(conf["env_kwargs"], condition["env_kwargs"]))
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"env arguments of condition {condition['name']!r}: {err}") from None
-    config = make_config(**conf["env_kwargs"])
-    initial = conf["hyperparams"].get("initial_action")
-    if initial is not None:
-        if cfg.algo != "ppo":
-            raise ValueError(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not {cfg.algo}")
-        check_initial_action(initial, config.n_actions)
-    starts = conf["hyperparams"].get("learning_starts")
-    if starts is not None and conf["timesteps"] <= starts:
-        raise ValueError(f"timesteps {conf['timesteps']} <= learning_starts {starts}: {cfg.algo} would take no gradient "
-                         "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
-    problem = writable(Path(cfg.out))
-    if problem:
-        raise ValueError(f"--out {cfg.out}: {problem}")
-    return conf
+
+
+def _per_condition_kwargs(cfg: TrainConfig, from_yaml: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    """The env arguments by condition name: the YAML's ``condition_env_kwargs``, the command line's over them.
+
+    The YAML's apply to those of its conditions a run has (none of the sensor ones with ``--conditions
+    task``) but must name a training condition; the command line's are checked against the run's own."""
+    per_condition = copy.deepcopy(from_yaml)
+    known = {c for parts in CONDITIONS.values() for c, _, _ in parts}  # the task names among them
+    if set(per_condition) - known:
+        raise ValueError(
+            f"the YAML's condition_env_kwargs name no training condition: {sorted(set(per_condition) - known)} "
+            f"(valid: {sorted(known)})"
+        )
+    for c, kw in cfg.condition_overrides.items():
+        per_condition.setdefault(c, {}).update(kw)
+    return per_condition
+
+
+def _conditions(cfg: TrainConfig, scope: str, env_kwargs: dict[str, Any],
+                per_condition: dict[str, dict[str, Any]]) -> tuple[Condition, ...]:  # fmt: skip
+    """The training conditions of ``scope`` with their per-condition arguments."""
+    if scope == "task":
+        randomize = DEFAULT_RANDOMIZATION if cfg.randomize else False
+        parts = [(cfg.task, 1.0, {"task": cfg.task, "randomize": randomize})]
+    else:
+        parts = CONDITIONS[scope]
+    unknown = sorted(set(cfg.condition_overrides) - {c for c, _, _ in parts})
+    if unknown:
+        raise ValueError(
+            f"condition overrides name no training condition: {unknown} (valid: {[c for c, _, _ in parts]})"
+        )
+    out = []
+    for name, share, kw in parts:
+        own = {**kw, **per_condition.get(name, {})}
+        out.append(Condition(name, share, own, part_kwargs(env_kwargs, own)))
+    return tuple(out)
+
+
+def _initial_action(algo: str, hp: dict[str, Any], n_actions: int) -> tuple[float, ...] | None:
+    """The YAML's ``initial_action`` (PPO's only), checked against the action space."""
+    initial = hp.get("initial_action")
+    if initial is None:
+        return None
+    if algo != "ppo":
+        raise ValueError(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not {algo}")
+    return tuple(float(a) for a in check_initial_action(initial, n_actions))
+
+
+def _validation_scenarios(conditions: tuple[Condition, ...], episodes: int) -> tuple[Scenario, ...]:
+    """The conditions as benchmark scenarios on validation seeds (condition k from VALIDATION_SEED + 1000 k)."""
+    out = []
+    for k, c in enumerate(conditions):
+        seeds = tuple(range(VALIDATION_SEED + 1000 * k, VALIDATION_SEED + 1000 * k + episodes))
+        out.append(Scenario(c.name, "validation", dict(c.env_kwargs), seeds))
+    return tuple(out)

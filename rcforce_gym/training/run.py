@@ -1,24 +1,29 @@
-"""Training of SB3 agents on ContactForce-v0's presets (the importable core of ``train.py``).
+"""Training of SB3 agents on ContactForce-v0's presets: the execution of a resolved run (``train.py``'s core).
 
-The agent trains on every condition the evaluation uses at once: the training env is a
-:class:`~rcforce_gym.sb3.MixtureVecEnv` of batched cores, one per condition of
-:data:`training.config.CONDITIONS` (both tasks on randomized walls, a 100 N m torque limit, a
-realistic 500 Hz sensor loop), each with its share of the ``n_envs`` envs.  Every ``eval_freq``
-env steps the agent is scored with the benchmark's own metrics on validation seeds of the same
-conditions (:func:`evaluation.runner.run_benchmark`); the curve goes to ``curve.csv`` and the best
-checkpoint (lowest mean RMS force error, a terminated episode counted as ``TERMINATED_RMS``) is
-the one a run folder ships.
+:func:`train` executes a :class:`~rcforce_gym.training.config.RunSpec`
+(:func:`rcforce_gym.training.config.resolve`, where every value of the run is derived and checked) and
+derives none of it again.  The agent trains on every condition the evaluation uses at once: the
+training env is a :class:`~rcforce_gym.sb3.MixtureVecEnv` of batched cores, one per condition of
+:data:`rcforce_gym.training.config.CONDITIONS` (both tasks on randomized walls, a 100 N m torque limit,
+a realistic 500 Hz sensor loop), each with its share of the ``n_envs`` envs.  Every ``eval_freq`` env
+steps the agent is scored with the benchmark's own metrics on validation seeds of the same conditions
+(:func:`rcforce_gym.evaluation.runner.run_benchmark`, :class:`Validation`); the curve goes to
+``curve.csv`` and the best checkpoint (lowest mean RMS force error, a terminated episode counted as
+``TERMINATED_RMS``) is the one a run folder ships.
 
-A run folder holds: ``config.yml`` (the resolved configuration), ``agent.json`` (command, git
-commit, seed, samples, training time, the env id and arguments the agent acts in, package
-versions), ``model.zip`` and ``vecnormalize.pkl`` (final), ``best_model.zip`` and
-``best_vecnormalize.pkl`` (the best validation score), ``curve.csv`` (the training curve),
-``tb/`` (TensorBoard) and ``evaluation.json`` (the agent beside the analytic baselines, paired
-with RC and ``stable_poles``).
+A run folder holds: ``config.yml`` (the resolved configuration, :meth:`RunSpec.record`),
+``agent.json`` (the agent in the data format of :mod:`rcforce_gym.agents.learned` with its provenance:
+command, git commit, seed, samples, training time, the env id and arguments the agent acts in,
+package versions), ``policy.safetensors`` and ``normalization.json`` (the best validation score's
+actor and observation statistics), ``final_policy.safetensors`` and ``final_normalization.json`` (the
+last weights), ``model.zip`` and ``final_model.zip`` (the same two as SB3 zips, for SB3 users),
+``curve.csv`` (the training curve), ``tb/`` (TensorBoard) and ``evaluation.json`` (the agent beside
+the analytic baselines, paired with RC and ``stable_poles``).
 """
 
 from __future__ import annotations
 
+import copy
 import csv
 import json
 import math
@@ -37,34 +42,18 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMonitor, VecNormalize
 
-from rcforce_gym.agents.learned import (
-    FINAL_SB3_FILE,
-    INCOMPLETE_FILE,
-    SB3_FILE,
-    LearnedPolicy,
-    base_law,
-    check_base,
-    check_frame_stack,
-    save_agent,
-)
+from rcforce_gym.agents.learned import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, base_law, save_agent
 from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
+from rcforce_gym.evaluation.folders import publish
 from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs, learned_spec
 from rcforce_gym.evaluation.provenance import git_commit, package_versions
-from rcforce_gym.evaluation.report import print_report, publish, summary
+from rcforce_gym.evaluation.report import print_report, summary
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import PER_ENV_OPTIONS, Scenario
 from rcforce_gym.evaluation.statistics import TERMINATED_RMS, validation_score
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
-from .config import (
-    INTERFACE_KWARGS,
-    NON_ALGO_KEYS,
-    VALIDATION_SEED,
-    TrainConfig,
-    check_initial_action,
-    part_kwargs,
-    resolve,
-)
+from .config import VALIDATION_SEED, RunSpec, check_free, check_initial_action
 
 
 def set_initial_action(model, action) -> None:
@@ -87,7 +76,7 @@ def set_initial_action(model, action) -> None:
 class CorrectedLawVecEnv(VecEnvWrapper):
     """The agent's action as a correction of an analytic law (residual policy learning): the env receives
     clip(a_law + scale · a, −1, 1), a_law the law's action on the raw observation, each env's law reset
-    where its episode begins (:data:`agents.learned.BASE_POLICIES`; the loaded agent computes the same)."""
+    where its episode begins (:data:`rcforce_gym.agents.learned.BASE_POLICIES`; the loaded agent computes the same)."""
 
     def __init__(self, venv, law, scale: float):
         super().__init__(venv)
@@ -111,56 +100,32 @@ class CorrectedLawVecEnv(VecEnvWrapper):
         return obs, rewards, dones, infos
 
 
-def run_base(conf: dict[str, Any]) -> tuple[str, float] | None:
-    """The analytic law a run's agent corrects ((name, scale) from the YAML's ``base_policy``/``base_scale``)."""
-    hp = conf["hyperparams"]
-    return check_base((hp["base_policy"], hp.get("base_scale", 1.0))) if hp.get("base_policy") else None
-
-
-def make_training_env(conf: dict[str, Any], n_envs: int, seed: int, normalize: bool, training: bool):
-    """The conditions as one SB3 VecEnv (env i seeded with ``seed`` + i), with ``VecMonitor``,
-    optionally ``VecNormalize`` and, with the hyperparameter ``frame_stack`` k > 1,
-    ``VecFrameStack`` over the normalized observations (rl_zoo3's order).  Conditions that differ
-    only in per-env arguments (task, torque limit: ``agents.evaluation.PER_ENV_OPTIONS``) share one
-    batched core; the others (another control rate or randomization) get their own."""
-    conditions = conf["conditions"]
-    shares = np.array([c["share"] for c in conditions], dtype=float)
-    counts = np.maximum(1, np.floor(shares / shares.sum() * n_envs)).astype(int)
-    counts[np.argmax(shares)] += max(0, n_envs - counts.sum())
+def make_training_env(spec: RunSpec, training: bool = True):
+    """The run's conditions as one SB3 VecEnv (env i seeded with the run's seed + i), with ``VecMonitor``,
+    optionally ``VecNormalize`` and, with a frame stack k > 1, ``VecFrameStack`` over the normalized
+    observations (rl_zoo3's order).  Conditions that differ only in per-env arguments (task, torque
+    limit: :data:`rcforce_gym.evaluation.scenarios.PER_ENV_OPTIONS`) share one batched core; the others
+    (another control rate or randomization) get their own."""
+    shares = np.array([c.share for c in spec.conditions], dtype=float)
+    counts = np.maximum(1, np.floor(shares / shares.sum() * spec.n_envs)).astype(int)
+    counts[np.argmax(shares)] += max(0, spec.n_envs - counts.sum())
     cores: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]] = {}
-    for count, c in zip(counts, conditions):
-        kwargs = part_kwargs(conf["env_kwargs"], c["env_kwargs"])
+    for count, c in zip(counts, spec.conditions):
+        kwargs = dict(c.make_kwargs)
         per_env = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
         key = json.dumps(kwargs, sort_keys=True, default=str)
         cores.setdefault(key, (kwargs, []))[1].extend([per_env] * int(count))
     parts = [ContactForceSB3VecEnv(len(options), env_options=options, **kwargs) for kwargs, options in cores.values()]
     venv = parts[0] if len(parts) == 1 else MixtureVecEnv(parts)
-    venv.seed(seed)
-    base = run_base(conf)
-    if base is not None:  # the law reads the raw observation: inside the monitor and the normalization
-        venv = CorrectedLawVecEnv(venv, base_law(base[0], conf["env_kwargs"]), base[1])
+    venv.seed(spec.seed)
+    if spec.base is not None:  # the law reads the raw observation: inside the monitor and the normalization
+        venv = CorrectedLawVecEnv(venv, base_law(spec.base[0], spec.env_kwargs), spec.base[1])
     venv = VecMonitor(venv)
-    if normalize:
-        venv = VecNormalize(
-            venv,
-            norm_obs=True,
-            norm_reward=training,
-            training=training,
-            gamma=float(conf["hyperparams"].get("gamma", 0.99)),
-        )
-    frame_stack = check_frame_stack(conf["hyperparams"].get("frame_stack", 1))
-    if frame_stack > 1:
-        venv = VecFrameStack(venv, frame_stack)
+    if spec.normalize:
+        venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training, gamma=spec.gamma)
+    if spec.frame_stack > 1:
+        venv = VecFrameStack(venv, spec.frame_stack)
     return venv
-
-
-def validation_scenarios(conf: dict[str, Any], episodes: int):
-    """The conditions as benchmark scenarios on validation seeds."""
-    out = []
-    for k, c in enumerate(conf["conditions"]):
-        seeds = tuple(range(VALIDATION_SEED + 1000 * k, VALIDATION_SEED + 1000 * k + episodes))
-        out.append(Scenario(c["name"], "validation", dict(c["env_kwargs"]), seeds))
-    return out
 
 
 class _PlainDumper(yaml.SafeDumper):
@@ -174,144 +139,120 @@ class _PlainDumper(yaml.SafeDumper):
 REFERENCE_BASELINES = ("reaction_compensation", "parallel")
 
 
-def baseline_validation(run: str | Path, names=REFERENCE_BASELINES) -> dict[str, float]:
-    """The validation score of analytic baselines on a run's own validation conditions and seeds
-    (what its curve.csv scores the agent on), by name: the reference lines of the training curves."""
-    conf = yaml.safe_load((Path(run) / "config.yml").read_text())
+def baseline_validation(scenarios, names=REFERENCE_BASELINES) -> dict[str, float]:
+    """The validation score of analytic baselines on a run's validation scenarios
+    (:attr:`RunSpec.validation_scenarios`, what its curve.csv scores the agent on), by name: the
+    reference lines of the training curves."""
     specs = [s for s in baseline_specs() if s.name in names]
-    rows = run_benchmark(specs, validation_scenarios(conf, conf["validation_episodes"]), progress=False)
+    rows = run_benchmark(specs, list(scenarios), progress=False)
     return {s.name: validation_score([r for r in rows if r["policy"] == s.name])["score"] for s in specs}
 
 
-def _algo_kwargs(hp: dict[str, Any], n_actions: int) -> dict[str, Any]:
-    kwargs = {k: v for k, v in hp.items() if k not in NON_ALGO_KEYS}
-    if hp.get("noise_type"):
-        if hp["noise_type"] != "normal":
-            raise ValueError(f"noise_type {hp['noise_type']!r} is not supported; use 'normal'")
-        std = float(hp.get("noise_std", 0.1))
-        kwargs["action_noise"] = NormalActionNoise(np.zeros(n_actions), std * np.ones(n_actions))
-    return kwargs
+def snapshot(model, spec: RunSpec) -> LearnedPolicy:
+    """The model's actor and its live observation statistics as data (numpy inference, as the evaluation
+    runs it), in the run's interface."""
+    return policy_of(model, model.get_vec_normalize_env(), spec.interface, spec.name, spec.frame_stack, spec.env_id,
+                     spec.base)  # fmt: skip
 
 
-def run_folder(cfg: TrainConfig, name: str) -> Path:
-    """Where the run goes, or ValueError: ``name`` one plain folder name, and no finished run there unless
-    ``cfg.force``."""
-    if not name or Path(name).name != name or name in (".", "..") or name.startswith("."):
-        raise ValueError(f"--name must be one plain folder name (no '/', not hidden), got {name!r}")
-    run = Path(cfg.out) / name
-    if run.exists() and not cfg.force:
-        raise ValueError(f"{run} exists: a run is never overwritten; choose another --name or pass --force")
-    return run
+class Validation(BaseCallback):
+    """Every ``eval_freq`` env steps: the benchmark's metrics on the run's validation scenarios, the row
+    appended to ``curve.csv``; the best score's policy kept (``best``) and its SB3 zip saved.
+
+    With a time budget it also ends training early enough that the final validation ends within the
+    budget (train_seconds counts everything from ``start``, before the first env step): it reserves
+    1.2 × the latest validation's duration plus the longest gap between two env steps (an algorithm's
+    update), and skips a checkpoint validation that would eat into the reserve.
+
+    Args:
+        spec: the run.
+        work: the folder the run is written into.
+        start: the run's clock start (``time.time()``, s).
+    """
+
+    def __init__(self, spec: RunSpec, work: Path, start: float):
+        super().__init__()
+        self.spec, self.work, self.start = spec, work, start
+        self.rows: list[dict[str, Any]] = []
+        self.best: dict[str, Any] = {"score": math.inf, "policy": None}
+        self.last = -math.inf
+        self.seconds = 0.0  # the latest validation's duration
+        self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
+        self.previous = None
+
+    def _reserve(self) -> float:
+        return 1.2 * self.seconds + self.longest_gap
+
+    def _on_step(self) -> bool:
+        now, budget = time.time(), self.spec.time_budget_s
+        if self.previous is not None:
+            self.longest_gap = max(self.longest_gap, now - self.previous)
+        self.previous = now
+        if budget is not None and now - self.start + self._reserve() >= budget:
+            return False
+        due = self.num_timesteps - self.last >= self.spec.eval_freq
+        if due and (budget is None or now - self.start + self.seconds + self._reserve() < budget):
+            self.validate()
+            self.previous = time.time()
+        return True
+
+    def validate(self) -> LearnedPolicy:
+        """Score the current weights, record the row, keep them if best; return their policy."""
+        self.last = self.num_timesteps
+        began = time.time()
+        policy = snapshot(self.model, self.spec)
+        candidate = PolicySpec("candidate", "object", {"policy": policy, "env_id": self.spec.env_id,
+                                                       "env_kwargs": self.spec.env_kwargs,
+                                                       "mode": policy.action_mode})  # fmt: skip
+        score = validation_score(run_benchmark([candidate], list(self.spec.validation_scenarios), progress=False))
+        self.seconds = time.time() - began
+        row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - self.start, 1), **score}
+        self.rows.append(row)
+        with open(self.work / "curve.csv", "w", newline="") as fh:
+            writer = csv.DictWriter(fh, fieldnames=list(row))
+            writer.writeheader()
+            writer.writerows(self.rows)
+        if score["score"] < self.best["score"]:
+            self.best.update(row, policy=policy)
+            self.model.save(self.work / SB3_FILE)  # the same weights as an SB3 zip, for SB3 users
+        return policy
 
 
-def train(cfg: TrainConfig) -> Path:
-    """Train one agent; return its run folder.
-
-    The run is written into a hidden sibling folder that holds an ``INCOMPLETE`` marker until the
-    agent is saved; only then does it take its name (replacing an older run only with ``force``).
-    An interrupted run leaves the sibling, which :func:`agents.learned.load_agent` refuses."""
-    conf = resolve(cfg)
-    run = run_folder(cfg, conf["name"])
-    work = run.parent / f".{run.name}.partial-{os.getpid()}"
+def _start_folder(spec: RunSpec) -> Path:
+    """The hidden sibling of the run folder that the run is written into, holding an ``INCOMPLETE``
+    marker and ``config.yml``."""
+    check_free(spec.run, spec.force)  # again at the first write: another run may have taken the name since
+    work = spec.run.parent / f".{spec.run.name}.partial-{os.getpid()}"
     work.mkdir(parents=True)
     (work / INCOMPLETE_FILE).write_text("train.py has not finished this run\n")
-    (work / "config.yml").write_text(yaml.dump(conf, Dumper=_PlainDumper, sort_keys=False))
-    # one seeding block: python, numpy, torch and the envs all derive from conf["seed"]
-    torch.set_num_threads(1)
-    set_random_seed(conf["seed"])
-    hp = conf["hyperparams"]
-    normalize = bool(hp.get("normalize", True))
-    frame_stack = int(hp.get("frame_stack", 1))
-    venv = make_training_env(conf, conf["n_envs"], conf["seed"], normalize, training=True)
-    scenarios = validation_scenarios(conf, conf["validation_episodes"])
-    interface = {k: v for k, v in conf["env_kwargs"].items() if k in INTERFACE_KWARGS}
-    curve_rows: list[dict[str, Any]] = []
-    best: dict[str, Any] = {"score": math.inf, "policy": None}
-    start = time.time()
+    (work / "config.yml").write_text(yaml.dump(spec.record(), Dumper=_PlainDumper, sort_keys=False))
+    return work
 
-    budget = conf["time_budget_s"]
 
-    def snapshot(model, name: str) -> LearnedPolicy:
-        """The model's actor and the live statistics as data (numpy inference, as the evaluation runs it)."""
-        return policy_of(model, model.get_vec_normalize_env(), interface, name, frame_stack, conf["env_id"],
-                         run_base(conf))  # fmt: skip
+def _new_model(spec: RunSpec, venv, work: Path):
+    """The untrained SB3 model of the run on ``venv`` (TensorBoard logs in ``work``/tb), at its initial action."""
+    kwargs = copy.deepcopy(spec.algo_kwargs)  # SB3 keeps (and may fill in) its policy_kwargs: not the spec's
+    if spec.action_noise_std is not None:
+        n = venv.action_space.shape[0]
+        kwargs["action_noise"] = NormalActionNoise(np.zeros(n), spec.action_noise_std * np.ones(n))
+    model = algorithm_class(spec.algo)(spec.policy, venv, seed=spec.seed, device="cpu", verbose=0,
+                                       tensorboard_log=str(work / "tb"), **kwargs)  # fmt: skip
+    if spec.initial_action is not None:
+        set_initial_action(model, spec.initial_action)
+    return model
 
-    class Validate(BaseCallback):
-        """Every eval_freq env steps: the benchmark's metrics on validation seeds; keep the best.
 
-        With a time budget it also ends training early enough that the final validation ends
-        within the budget (train_seconds counts everything from the first env step): it reserves
-        1.2 × the latest validation's duration plus the longest gap between two env steps (an
-        algorithm's update), and skips a checkpoint validation that would eat into the reserve."""
-
-        def __init__(self):
-            super().__init__()
-            self.last = -math.inf
-            self.seconds = 0.0  # the latest validation's duration
-            self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
-            self.previous = None
-
-        def _reserve(self) -> float:
-            return 1.2 * self.seconds + self.longest_gap
-
-        def _on_step(self) -> bool:
-            now = time.time()
-            if self.previous is not None:
-                self.longest_gap = max(self.longest_gap, now - self.previous)
-            self.previous = now
-            if budget is not None and now - start + self._reserve() >= budget:
-                return False
-            due = self.num_timesteps - self.last >= conf["eval_freq"]
-            if due and (budget is None or now - start + self.seconds + self._reserve() < budget):
-                self.validate()
-                self.previous = time.time()
-            return True
-
-        def validate(self) -> LearnedPolicy:
-            self.last = self.num_timesteps
-            began = time.time()
-            policy = snapshot(self.model, conf["name"])
-            spec = PolicySpec("candidate", "object", {"policy": policy, "env_id": conf["env_id"],
-                                                      "env_kwargs": conf["env_kwargs"], "mode": policy.action_mode})  # fmt: skip
-            score = validation_score(run_benchmark([spec], scenarios, progress=False))
-            self.seconds = time.time() - began
-            row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - start, 1), **score}
-            curve_rows.append(row)
-            with open(work / "curve.csv", "w", newline="") as fh:
-                writer = csv.DictWriter(fh, fieldnames=list(row))
-                writer.writeheader()
-                writer.writerows(curve_rows)
-            if score["score"] < best["score"]:
-                best.update(row, policy=policy)
-                self.model.save(work / SB3_FILE)  # the same weights as an SB3 zip, for SB3 users
-            return policy
-
-    validate = Validate()
-    algo_cls = algorithm_class(conf["algo"])
-    model = algo_cls(
-        hp.get("policy", "MlpPolicy"),
-        venv,
-        seed=conf["seed"],
-        device="cpu",
-        verbose=0,
-        tensorboard_log=str(work / "tb"),
-        **_algo_kwargs(hp, venv.action_space.shape[0]),
-    )
-    if hp.get("initial_action") is not None:
-        set_initial_action(model, hp["initial_action"])
-    model.learn(total_timesteps=conf["timesteps"], callback=validate, progress_bar=cfg.progress_bar)
-    final = validate.validate()  # a last validation of the final weights
-    wall = time.time() - start
-    model.save(work / FINAL_SB3_FILE)
-    meta = {
-        "name": conf["name"],
-        "seed": conf["seed"],
-        "command": cfg.command,
+def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float) -> dict[str, Any]:
+    """agent.json's fields beside the agent: the command, commit, samples, time, the validation and versions."""
+    return {
+        "name": spec.name,
+        "seed": spec.seed,
+        "command": spec.command,
         "git_commit": git_commit(),
-        "conditions": [c["name"] for c in conf["conditions"]],
+        "conditions": [c.name for c in spec.conditions],
         "samples": int(model.num_timesteps),
         # env steps × frame_skip: with decide_at_contact an upper bound (each episode's contact step is shorter)
-        "control_steps": int(model.num_timesteps) * int(conf["env_kwargs"].get("frame_skip", 1)),
+        "control_steps": int(model.num_timesteps) * int(spec.env_kwargs.get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
         "shipped_model": f"policy: the lowest validation score (mean RMS force error, a terminated episode counted "
         f"as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples; final_policy: "
@@ -319,16 +260,37 @@ def train(cfg: TrainConfig) -> Path:
         "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
         # the analytic laws on the same validation episodes, with the same code: the reference lines
         # of the training-curve figure (computed after the clock stopped)
-        "validation_baselines": baseline_validation(work),
+        "validation_baselines": baseline_validation(spec.validation_scenarios),
         "versions": package_versions(),
     }
-    save_agent(work, best["policy"], meta, final=final)
+
+
+def train(spec: RunSpec) -> Path:
+    """Execute the run ``spec`` (:func:`rcforce_gym.training.config.resolve`); return its run folder.
+
+    The run is written into a hidden sibling folder that holds an ``INCOMPLETE`` marker until the
+    agent is saved; only then does it take its name (replacing an older run only with ``force``).
+    An interrupted run leaves the sibling, which :func:`rcforce_gym.agents.learned.load_agent` refuses."""
+    if not isinstance(spec, RunSpec):
+        raise TypeError(f"train() takes a RunSpec: train(resolve(TrainConfig(...))), got {type(spec).__name__}")
+    work = _start_folder(spec)
+    # one seeding block: python, numpy, torch and the envs all derive from the run's seed
+    torch.set_num_threads(1)
+    set_random_seed(spec.seed)
+    venv = make_training_env(spec, training=True)
+    validation = Validation(spec, work, start=time.time())
+    model = _new_model(spec, venv, work)
+    model.learn(total_timesteps=spec.timesteps, callback=validation, progress_bar=spec.progress_bar)
+    final = validation.validate()  # a last validation of the final weights
+    wall = time.time() - validation.start
+    model.save(work / FINAL_SB3_FILE)
+    save_agent(work, validation.best["policy"], _provenance(spec, model, validation.best, wall), final=final)
     venv.close()
     (work / INCOMPLETE_FILE).unlink()
-    if cfg.final_eval_episodes > 0:
-        compare_with_baselines(work, episodes=cfg.final_eval_episodes, seed=cfg.seed)
-    publish(work, run)  # with cfg.force, the finished run replaces the old one
-    return run
+    if spec.final_eval_episodes > 0:
+        compare_with_baselines(work, episodes=spec.final_eval_episodes, seed=spec.seed)
+    publish(work, spec.run)  # with force, the finished run replaces the old one
+    return spec.run
 
 
 def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> dict[str, Any]:

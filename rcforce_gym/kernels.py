@@ -1,0 +1,527 @@
+"""The compiled per-control-step kernels of the core, and the records they work on.
+
+Each control step runs four kernels (:mod:`._jit`), each a loop over the N envs that calls the
+stage modules' per-env helpers (:mod:`.actions`, :mod:`.control`, :mod:`.physics`, :mod:`.sensor`,
+:mod:`.tasks`, :mod:`.reward`): :func:`begin` maps the action once per step, :func:`controller`
+(force law, servo, torque limit) runs before MuJoCo's step, :func:`observer` (sensor, contact,
+references, observation, reward, episode end) after it, and :func:`end` sums the step's results.
+The state they work on lives in structured arrays, one record per env: ``now`` (:data:`NOW_DTYPE`,
+what the last control step measured and computed), ``ep`` (:data:`EPISODE_DTYPE`, the episode's
+derived parameters and progress) and a per-step scratch record (:data:`STEP_DTYPE`).  A kernel
+writes an env's record only while that env runs, so an env that has stopped keeps its last
+observation.  The kernels read named switches (:class:`Dispatch`), never a mode's name.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from . import actions, control, physics, reward, sensor, tasks
+from ._jit import jit, stage
+from .config import EnvConfig
+from .observation import (
+    OBS_CONTACT,
+    OBS_EF,
+    OBS_F,
+    OBS_F_DES,
+    OBS_F_DOT_DES,
+    OBS_INT_EF,
+    OBS_Q,
+    OBS_Q_DOT,
+    OBS_X,
+    OBS_X_DDOT_DES,
+    OBS_X_DES,
+    OBS_X_DOT,
+    OBS_X_DOT_DES,
+    OBSERVATION_NAMES,
+)
+
+#: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
+MAX_JOINT_RATE = 200.0
+
+#: Noise deviations (of ``force_noise_std``) a reading may lie above the offset and still read no load:
+#: the contact threshold's margin over the threshold, and the band the tare averages.  On a sensor with
+#: no noise the tare then averages only readings equal to the offset, and is nothing on a clean one.
+NOISE_BAND = 3.0
+
+
+#: One record per env of what the last control step measured and computed (SI units).
+NOW_DTYPE = np.dtype(
+    [
+        ("q", "f8", 2),
+        ("qdot", "f8", 2),
+        ("position", "f8", 2),
+        ("velocity", "f8", 2),
+        ("wall_force", "f8", 2),
+        ("sensed", "f8", 2),
+        ("contact", "?"),
+        ("xd", "f8", 2),
+        ("xd_dot", "f8", 2),
+        ("xd_ddot", "f8", 2),
+        ("fd", "f8", 2),
+        ("fd_dot", "f8", 2),
+        ("fd_normal", "f8"),
+        ("integral", "f8", 2),
+        ("law_integral", "f8", 2),
+        ("obs", "f4", len(OBSERVATION_NAMES)),
+        ("time", "f8"),
+        ("torque", "f8", 2),
+        ("clipped", "?"),
+    ]
+)
+#: One record per env of the episode's derived parameters and progress.
+EPISODE_DTYPE = np.dtype(
+    [
+        ("step_count", "i8"),
+        ("force_phase", "?"),
+        ("contact_time", "f8"),
+        ("normal", "f8", 2),
+        ("tangent", "f8", 2),
+        ("target", "f8", 2),
+        ("force_target", "f8"),
+        ("contact_level", "f8"),
+        ("stiffness_estimate", "f8"),
+        ("wall_stiffness", "f8"),
+        ("noise_std", "f8"),
+        ("bias", "f8", 2),
+        ("tare", "f8", 2),
+        ("tare_count", "i8"),  # readings the tare has averaged
+        ("alpha", "f8"),
+        ("delay", "i8"),
+        ("gains", "f8", 3),
+        ("task", "f8", 4),
+        ("episode_steps", "i8"),
+        ("torque_limit", "f8"),
+        ("wf_top", "f8", len(actions.MARGIN_ZETAS)),
+    ]
+)
+#: One record per env of a step's commands and bookkeeping (the kernels' scratch).
+STEP_DTYPE = np.dtype(
+    [
+        ("active", "?"),
+        ("ok", "?"),
+        ("unstable", "?"),
+        ("unsafe", "?"),
+        ("truncated", "?"),
+        ("count", "i8"),
+        ("terms", "f8", 3),
+        ("v", "f8", 2),
+        ("v_law", "f8", 2),
+        ("torque_command", "f8", 2),
+        ("torque", "f8", 2),
+        ("clipped_action", "?"),
+        ("clipped", "?"),
+        # the step's results (:func:`end`), handed out as views of this fresh array: no array to box per result
+        ("terminated", "?"),
+        ("reward", "f8"),
+        ("reward_terms", "f8", 4),
+    ]
+)
+#: The per-control-step record (``info`` and the metrics) as one flat float64 row per env
+#: (``ContactForceCore.records``), written by the observer kernel: its keys and columns (one copy of a row
+#: hands out the whole record; numpy copies a structured record ten times slower)
+RECORD_COLUMNS = {"time": slice(0, 1), "force": slice(1, 3), "force_true": slice(3, 5), "force_desired": slice(5, 7),
+                  "position": slice(7, 9), "position_desired": slice(9, 11), "torque": slice(11, 13),
+                  "contact": slice(13, 14), "clipped": slice(14, 15)}  # fmt: skip
+RECORD_WIDTH = 15
+RECORD_KEYS = tuple(RECORD_COLUMNS)
+
+
+class Dispatch(NamedTuple):
+    """What an action sets and which stages run, as named switches for the kernels.
+
+    One configuration's mode and options (:data:`rcforce_gym.actions.ACTION_MAPPINGS`) become these
+    flags once, in :func:`dispatch`; the kernels read the flags, never a mode's name or code.
+    """
+
+    #: residual mode: the action sets v (N) or its correction
+    action_sets_v: bool
+    #: gains mode: the action sets the force law's gains
+    action_sets_gains: bool
+    #: torque mode: the action adds joint torques to the servo's (or is them, without the servo)
+    action_sets_torque: bool
+    #: residual base "none": v = v_s sinh(a asinh(v_max / v_s)), the paper's full range
+    v_full_range: bool
+    #: residual bases "reaction_compensation" and "poles": v corrects a law, scaled with each direction's σ
+    v_corrects_law: bool
+    #: the reaction-compensation law runs in the environment (gains mode, a law base)
+    law_runs: bool
+    #: that law's gains are the episode's (gains mode, "poles" bases), else the paper's
+    law_gains_of_episode: bool
+    #: gains mode, bumpless: the law's integral term is Σ kfi ef T
+    bumpless: bool
+    #: gains mode: the action places poles (else it sets the gains log-uniformly)
+    gains_by_poles: bool
+    #: the poles box is bounded by the episode's ``gains_stiffness_margin`` table
+    margin: bool
+    #: the position servo runs (all but raw torques)
+    servo_runs: bool
+    #: a "poles" base: the fixed law of ``poles_base_action`` is set per episode
+    episode_base_law: bool
+
+
+def dispatch(config: EnvConfig) -> Dispatch:
+    """The kernels' switches for ``config``."""
+    mode, option = config.action_mode, config.mode_option
+    residual, gains, torque = mode == "residual", mode == "gains", mode == "torque"
+    corrects = residual and option in ("reaction_compensation", "poles")
+    base_law = option == "poles" and not gains
+    return Dispatch(
+        action_sets_v=residual,
+        action_sets_gains=gains,
+        action_sets_torque=torque,
+        v_full_range=residual and option == "none",
+        v_corrects_law=corrects,
+        law_runs=gains or corrects or (torque and option == "poles"),
+        law_gains_of_episode=gains or base_law,
+        bumpless=gains and config.gains_integral == "bumpless",
+        gains_by_poles=config.gains_parametrization == "poles",
+        margin=config.gains_stiffness_margin is not None,
+        servo_runs=not (torque and option == "none"),
+        episode_base_law=base_law,
+    )
+
+
+@jit
+def begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_scale, ka, kv, kp):
+    """Per env that steps: the action clipped into [−1, 1] (and flagged) and mapped to its command
+    (:mod:`rcforce_gym.actions`, switched by the :class:`Dispatch` ``d``): v or its correction
+    (residual, N), the law's gains (gains, into ``ep``) or joint torques or their correction (torque,
+    N m).  A correction of a law is scaled by contact, so :func:`controller` applies its scale.
+    Returns the number of stepping envs that must be reset first; where there are any, it changes
+    nothing."""
+    n = step.shape[0]
+    waiting = 0
+    for i in range(n):
+        if stepping[i] and needs_reset[i]:
+            waiting += 1
+    if waiting:
+        return waiting
+    a = np.empty(3)
+    for i in range(n):
+        r = step[i]
+        r.active = stepping[i]
+        if not stepping[i]:
+            continue
+        clipped = False
+        for k in range(action.shape[1]):
+            a[k] = action[i, k]
+            if a[k] > 1.0 or a[k] < -1.0:
+                clipped = True
+                a[k] = min(max(a[k], -1.0), 1.0)
+        r.clipped_action = clipped
+        if d.action_sets_v:
+            for k in range(2):
+                if d.v_full_range:
+                    r.v[k] = actions.action_to_v_at(a[k])
+                elif d.v_corrects_law:  # scaled with σ in controller
+                    r.v[k] = a[k]
+                else:
+                    r.v[k] = residual_scale * a[k]
+        elif d.action_sets_gains:
+            e = ep[i]
+            if d.gains_by_poles and d.margin:
+                e.gains[0], e.gains[1], e.gains[2] = actions.margin_pole_gains_at(
+                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp, e.wf_top
+                )
+            elif d.gains_by_poles:
+                e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(
+                    a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp
+                )
+            else:
+                for k in range(3):
+                    e.gains[k] = actions.gain_at(k, a[k])
+        elif d.action_sets_torque:
+            for k in range(2):
+                r.torque_command[k] = torque_scale * a[k]
+    return 0
+
+
+@jit
+def end(step, termination_penalty, needs_reset):
+    """The step's results per env, into ``step``: terminated (unstable or unsafe), truncated (and not
+    terminated), the reward terms (the mean of each term over the control steps executed, and the
+    termination penalty) and the reward, their sum."""
+    for i in range(step.shape[0]):
+        r = step[i]
+        r.terminated = r.unstable or r.unsafe
+        r.truncated = r.truncated and not r.terminated
+        count = max(r.count, 1)
+        for j in range(3):
+            r.reward_terms[j] = r.terms[j] / count
+        r.reward_terms[3] = -termination_penalty if r.terminated else 0.0
+        r.reward = r.reward_terms[0] + r.reward_terms[1] + r.reward_terms[2] + r.reward_terms[3]
+        if r.terminated or r.truncated:
+            needs_reset[i] = True
+
+
+@jit
+def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp):
+    """Before MuJoCo's step: each active env's force law, servo and torque limit (switched by ``d``).
+
+    v is the residual's command; or, where the law runs, the reaction-compensation law of the
+    paper's gains or the episode's (``ep.gains``), to which a residual correction adds its action
+    times a scale that grows from ``residual_scale`` to ``contact_scale`` with each direction's
+    contact switch σ; or 0.  The servo turns v into torques (unless the action is raw torques), a
+    torque action adds to them, and the env's torque limit clips them.  Writes ``step.torque``
+    (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
+    that env ends unstable).
+    """
+    active = 0
+    for i in range(now.shape[0]):
+        r = step[i]
+        if not r.active:
+            continue
+        active += 1
+        x, e = now[i], ep[i]
+        if d.law_runs:
+            # the reaction-compensation law, from the observation the agent receives (float32)
+            o = x.obs
+            if d.law_gains_of_episode:
+                kfp, kfv, kfi = e.gains[0], e.gains[1], e.gains[2]
+            else:
+                kfp, kfv, kfi = control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI
+            int0, int1 = float(o[OBS_INT_EF]), float(o[OBS_INT_EF + 1])
+            if d.bumpless:  # the integral term is Σ kfi ef T: a change of kfi moves v continuously
+                int0, int1, kfi = x.law_integral[0], x.law_integral[1], 1.0
+            v0, v1 = control.reaction_compensation_at(
+                float(o[OBS_EF]),
+                float(o[OBS_EF + 1]),
+                int0,
+                int1,
+                float(o[OBS_F_DOT_DES]),
+                float(o[OBS_F_DOT_DES + 1]),
+                float(o[OBS_X_DOT]),
+                float(o[OBS_X_DOT + 1]),
+                float(o[OBS_F]),
+                float(o[OBS_F + 1]),
+                kfp,
+                kfv,
+                kfi,
+                e.stiffness_estimate,
+            )
+            if d.v_corrects_law:  # the residual's correction on the law, scaled up along loaded directions (σ)
+                s0 = residual_scale + control.contact_switch_at(float(o[OBS_F])) * (contact_scale - residual_scale)
+                s1 = residual_scale + control.contact_switch_at(float(o[OBS_F + 1])) * (contact_scale - residual_scale)
+                r.v_law[0], r.v_law[1] = v0 + s0 * r.v[0], v1 + s1 * r.v[1]
+            else:
+                r.v_law[0], r.v_law[1] = v0, v1
+        else:
+            r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
+        t0 = t1 = 0.0
+        if d.servo_runs:
+            u0, u1 = control.commanded_acceleration_at(
+                x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
+            )
+            m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
+            j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
+            t0, t1 = control.servo_at(
+                m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
+            )
+        if d.action_sets_torque:
+            t0 += r.torque_command[0]
+            t1 += r.torque_command[1]
+        limit = e.torque_limit
+        r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
+        r.ok = abs(t0) < np.inf and abs(t1) < np.inf
+        if r.ok:
+            r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
+        else:
+            r.torque[0] = r.torque[1] = 0.0
+    return active
+
+
+@stage
+def _fill_history(history, i, s0, s1, px, py, vx, vy):
+    """At a reset every lag of env i's history holds its first measurement."""
+    for j in range(history.shape[1]):
+        h = history[i, j]
+        h[0], h[1], h[2], h[3], h[4], h[5] = s0, s1, px, py, vx, vy
+
+
+@stage
+def _tare(e, s0, s1):
+    """The reading (s0, s1) less the tare, the sensor's offset, which it updates until contact: the
+    running mean of the readings that read no load.  A reading more than NOISE_BAND noise deviations
+    above the offset so far, along the normal, is the start of the load the contact threshold lets
+    through, and is left out."""
+    excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
+    if not e.force_phase and (e.tare_count == 0 or excess <= NOISE_BAND * e.noise_std):
+        e.tare_count += 1
+        w = 1.0 / e.tare_count
+        e.tare[0] += w * (s0 - e.tare[0])
+        e.tare[1] += w * (s1 - e.tare[1])
+    return s0 - e.tare[0], s1 - e.tare[1]
+
+
+@stage
+def _detect_contact(x, e, t):
+    """Contact from the sensed force (``x.sensed``) at time t (s): ``x.contact`` while the force along
+    the normal exceeds the episode's contact level; the first contact starts the force phase.  Returns
+    whether this is the first contact."""
+    x.contact = x.sensed[0] * e.normal[0] + x.sensed[1] * e.normal[1] > e.contact_level
+    first_contact = x.contact and not e.force_phase
+    if first_contact:
+        e.force_phase = True
+        e.contact_time = t
+    return first_contact
+
+
+@stage
+def _write_observation(resetting, x, e, period):
+    """The observation (``x.obs``, the layout of :mod:`.observation`) from the measurement and the
+    references; ∫ef and the bumpless law's integral advance one control period (at a reset they start
+    at 0)."""
+    o = x.obs
+    for k in range(2):
+        ef = x.fd[k] - x.sensed[k]
+        x.integral[k] = 0.0 if resetting else x.integral[k] + ef * period
+        # the bumpless integral term Σ kfi ef T, with the gains of the step that produced ef
+        x.law_integral[k] = 0.0 if resetting else x.law_integral[k] + e.gains[2] * ef * period
+        o[OBS_Q + k] = (x.q[k] + np.pi) % (2.0 * np.pi) - np.pi  # wrapped to [−π, π)
+        o[OBS_Q_DOT + k], o[OBS_X + k], o[OBS_X_DOT + k] = x.qdot[k], x.position[k], x.velocity[k]
+        o[OBS_X_DES + k], o[OBS_X_DOT_DES + k], o[OBS_X_DDOT_DES + k] = x.xd[k], x.xd_dot[k], x.xd_ddot[k]
+        o[OBS_F + k], o[OBS_F_DES + k], o[OBS_F_DOT_DES + k] = x.sensed[k], x.fd[k], x.fd_dot[k]
+        o[OBS_EF + k], o[OBS_INT_EF + k] = ef, x.integral[k]
+    o[OBS_CONTACT] = 1.0 if x.contact else 0.0
+
+
+@stage
+def _write_record(row, x, t):
+    """The control step's flat record row (RECORD_COLUMNS' layout) from ``x`` at time t (s)."""
+    row[0] = t
+    for k in range(2):
+        row[1 + k], row[3 + k], row[5 + k] = x.sensed[k], x.wall_force[k], x.fd[k]
+        row[7 + k], row[9 + k], row[11 + k] = x.position[k], x.xd[k], x.torque[k]
+    row[13] = 1.0 if x.contact else 0.0
+    row[14] = 1.0 if x.clipped else 0.0
+
+
+@stage
+def _score(r, x, e, f0, f1, px, py, weights, force_limit):
+    """The control step's reward terms, added to ``r.terms``, and ``r.unsafe``: both from the true force
+    (f0, f1), N, in the wall's frame, and the tangential error of the tip (px, py), m."""
+    normal_force = f0 * e.normal[0] + f1 * e.normal[1]
+    goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
+    e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
+    terms = reward.reward_terms_at(
+        normal_force, goal, e.force_target, e_t, r.torque[0], r.torque[1], e.force_phase, weights
+    )
+    for j in range(3):
+        r.terms[j] += terms[j]
+    r.count += 1
+    r.unsafe = normal_force > force_limit
+
+
+@jit
+def observer(
+    resetting,
+    now,
+    records,
+    ep,
+    step,
+    physics_ok,
+    sensordata,
+    adr,
+    noise_block,
+    noise_pos,
+    filtered,
+    delay_line,
+    head,
+    period,
+    force_limit,
+    weights,
+    decide_at_contact,
+    tare,
+    history,
+):
+    """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
+    reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
+
+    ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
+    entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
+    that first senses contact stops stepping for this step.  With ``tare`` the readings are tared: until
+    contact each env averages its readings that read no load (``ep.tare``, within :data:`NOISE_BAND` noise
+    deviations of the offset) and subtracts that mean from every reading.
+    ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
+    (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.  Returns whether any env
+    is still active.
+    """
+    any_active = False
+    for i in range(now.shape[0]):
+        r = step[i]
+        if not r.active:
+            continue
+        x, e = now[i], ep[i]
+        q1, q2, qd1, qd2, px, py, vx, vy, f0, f1 = physics.sensors_at(sensordata[i], adr, e.wall_stiffness, e.normal)
+        if not resetting and not (r.ok and physics_ok[i] and abs(qd1) < MAX_JOINT_RATE and abs(qd2) < MAX_JOINT_RATE):
+            r.unstable = True  # this env keeps its last (finite) record
+            r.active = False
+            continue
+        lags = history.shape[1]
+        if lags > 0 and not resetting:  # the previous step's measurement moves into the history
+            for j in range(lags - 1, 0, -1):
+                for m in range(6):
+                    history[i, j, m] = history[i, j - 1, m]
+            h = history[i, 0]
+            h[0], h[1], h[2], h[3] = x.sensed[0], x.sensed[1], x.position[0], x.position[1]
+            h[4], h[5] = x.velocity[0], x.velocity[1]
+        x.q[0], x.q[1], x.qdot[0], x.qdot[1] = q1, q2, qd1, qd2
+        x.position[0], x.position[1], x.velocity[0], x.velocity[1] = px, py, vx, vy
+        x.wall_force[0], x.wall_force[1] = f0, f1
+        if resetting:
+            s0, s1 = sensor.settle_at(
+                i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered, delay_line
+            )
+        else:
+            head[i] = (head[i] + 1) % delay_line.shape[1]
+            s0, s1 = sensor.sense_at(
+                i,
+                f0,
+                f1,
+                e.bias[0],
+                e.bias[1],
+                e.noise_std,
+                e.alpha,
+                e.delay,
+                noise_block,
+                noise_pos,
+                filtered,
+                delay_line,
+                head[i],
+            )
+            e.step_count += 1
+        if tare:
+            s0, s1 = _tare(e, s0, s1)
+        x.sensed[0], x.sensed[1] = s0, s1
+        t = e.step_count * period
+        x.time = t
+        first_contact = _detect_contact(x, e, t)
+        x.fd_normal = tasks.references_at(
+            t,
+            e.contact_time,
+            e.force_phase,
+            e.force_target,
+            e.target,
+            e.normal,
+            e.tangent,
+            e.task,
+            x.xd,
+            x.xd_dot,
+            x.xd_ddot,
+            x.fd,
+            x.fd_dot,
+        )
+        _write_observation(resetting, x, e, period)
+        x.torque[0], x.torque[1], x.clipped = r.torque[0], r.torque[1], r.clipped
+        _write_record(records[i], x, t)
+        if resetting:
+            _fill_history(history, i, s0, s1, px, py, vx, vy)
+            continue
+        _score(r, x, e, f0, f1, px, py, weights, force_limit)
+        r.truncated = e.step_count >= e.episode_steps
+        r.active = not (r.unsafe or r.truncated or (decide_at_contact and first_contact))
+        any_active = any_active or r.active
+    return any_active
