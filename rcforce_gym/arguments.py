@@ -1,7 +1,7 @@
 """Every constructor argument of ContactForce-v0, defined once.
 
 Each :class:`Argument` gives a name, a group, a default, a unit, the valid values (a validator of
-:mod:`rcforce_gym.parameters`) and one line of meaning.  Everything else reads this table:
+:mod:`rcforce_gym.validators`) and one line of meaning.  Everything else reads this table:
 :func:`rcforce_gym.config.make_config` validates with it, the three faces take their keyword
 arguments and their signatures from it, the env's docstring and ``docs/reference.md`` print it
 (:func:`arguments_table`), and training and evaluation split an agent's interface from a
@@ -18,18 +18,10 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import actions
-from .parameters import (
-    EPISODE_PARAMETERS,
-    MAX_FORCE_TARGET,
-    MAX_HISTORY,
-    Choice,
-    Flag,
-    Mapping,
-    Randomization,
-    Spec,
-    Text,
-)
+from .episode import EPISODE_PARAMETERS, MAX_FORCE_TARGET, Randomization
+from .observation import MAX_HISTORY
 from .physics import INTEGRATORS
+from .validators import Choice, Flag, Mapping, Spec, Text
 
 #: The groups, in the order the docs list them, with what each holds.
 GROUPS = {
@@ -77,7 +69,7 @@ class Argument:
 
 
 def _episode(name: str, optional: bool = False):
-    """The per-episode parameter's validator (:data:`rcforce_gym.parameters.EPISODE_PARAMETERS`)."""
+    """The per-episode parameter's validator (:data:`rcforce_gym.episode.EPISODE_PARAMETERS`)."""
     spec = EPISODE_PARAMETERS[name]
     return replace(spec, optional=True) if optional else spec
 
@@ -140,7 +132,7 @@ ARGUMENTS: dict[str, Argument] = {
                  valid_text="(0, min(force_limit, 1000)) N"),
         Argument("randomize", "scenario", False, Randomization(),
                  "per-reset draws: True draws wall position, stiffness, target, start and noise; a dict draws "
-                 "the keys it names (rcforce_gym.parameters.RANDOMIZABLE)"),
+                 "the keys it names (rcforce_gym.episode.RANDOMIZABLE)"),
         Argument("torque_limit", "scenario", None, _episode("torque_limit"),
                  "symmetric joint torque saturation; None: ideal actuators"),
         Argument("force_noise_std", "scenario", 0.0, _episode("force_noise_std"),

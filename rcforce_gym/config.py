@@ -10,18 +10,12 @@ from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 from . import actions, control
-from .arguments import ARGUMENTS, check_names, resolve
-from .parameters import (
-    EPISODE_PARAMETERS,
-    check_combination,
-    check_start,
-    parse_randomize,
-    worst_case,
-)
+from .arguments import ARGUMENTS, check_names, names_in, resolve
+from .episode import EPISODE_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
 from .reward import RewardWeights
 from .tasks import TASKS, Task
 
@@ -29,45 +23,36 @@ from .tasks import TASKS, Task
 MAX_PHYSICS_TIMESTEP = 0.001
 #: The argument groups a configuration holds (rendering belongs to a face)
 CONFIG_GROUPS = ("interface", "scenario", "loop", "reward")
+#: The arguments a configuration holds, in the table's order
+CONFIG_ARGUMENTS = names_in(*CONFIG_GROUPS)
 
 
 @dataclass(frozen=True)
 class EnvConfig:
     """Validated arguments of one ``ContactForce-v0`` (see :mod:`rcforce_gym.arguments`).
 
-    ``arguments`` holds every argument's value (defaults filled in); the other fields are what the
-    core reads, derived from them.  ``fixed`` holds the per-episode physical parameters used when
-    they are not randomized; ``ranges`` the randomized ones (see
-    :func:`rcforce_gym.parameters.parse_randomize`).
+    ``arguments`` holds every argument's value (defaults filled in), and each of them is also an
+    attribute of that name (``config.frame_skip``), set from it when the configuration is made: the
+    definitions are the only list of them.  The fields below are derived, and where one has an
+    argument's name it replaces that attribute with what the core reads: ``task`` is the
+    :class:`~rcforce_gym.tasks.Task` (``arguments["task"]`` its name) and ``physics_timestep`` the
+    resolved step.  ``fixed`` holds the per-episode physical parameters used when they are not
+    randomized (``stiffness_estimate`` resolved); ``ranges`` the randomized ones (see
+    :func:`rcforce_gym.episode.parse_randomize`).
     """
 
     arguments: dict[str, Any]
-    action_mode: str
-    residual_base: str
-    residual_scale: float
-    residual_contact_scale: float
-    gains_parametrization: str
-    torque_base: str
-    torque_scale: float
     task: Task
+    physics_timestep: float
     fixed: dict[str, Any]
     ranges: dict[str, Any]
-    frame_skip: int
-    control_frequency: float
-    physics_timestep: float
-    integrator: str
-    torque_limit: float | None
-    force_limit: float
-    contact_threshold: float
-    observe_loop: bool
-    observe_history: int
-    tare_force: bool
-    gains_integral: str
-    gains_stiffness_margin: float | None
-    poles_base_action: tuple[float, float, float]
-    decide_at_contact: bool
     reward_weights: RewardWeights
     position_gains: control.PositionGains = field(default_factory=control.PositionGains)
+
+    def __post_init__(self):
+        # plain attributes, not a __getattr__: the core reads some of them on every step
+        for name in _PLAIN_ARGUMENTS:
+            object.__setattr__(self, name, self.arguments[name])
 
     @property
     def control_period(self) -> float:
@@ -123,6 +108,10 @@ class EnvConfig:
             return f"{v:g} {unit}".rstrip()
 
         return re.sub(r"\{(\w+)\}", value, template)
+
+
+#: the arguments an EnvConfig holds as they were given (the other names are derived fields)
+_PLAIN_ARGUMENTS = tuple(name for name in CONFIG_ARGUMENTS if name not in {f.name for f in fields(EnvConfig)})
 
 
 def physics_step_for(period: float, requested: float | None) -> float:
@@ -187,29 +176,9 @@ def make_config(**kwargs: Any) -> EnvConfig:
     )
     return EnvConfig(
         arguments=a,
-        action_mode=a["action_mode"],
-        residual_base=a["residual_base"],
-        residual_scale=a["residual_scale"],
-        residual_contact_scale=a["residual_contact_scale"],
-        gains_parametrization=a["gains_parametrization"],
-        torque_base=a["torque_base"],
-        torque_scale=a["torque_scale"],
         task=TASKS[a["task"]],
+        physics_timestep=physics_step_for(period, a["physics_timestep"]),
         fixed=fixed,
         ranges=ranges,
-        frame_skip=a["frame_skip"],
-        control_frequency=a["control_frequency"],
-        physics_timestep=physics_step_for(period, a["physics_timestep"]),
-        integrator=a["integrator"],
-        torque_limit=a["torque_limit"],
-        force_limit=force_limit,
-        contact_threshold=contact_threshold,
-        observe_loop=a["observe_loop"],
-        observe_history=a["observe_history"],
-        tare_force=a["tare_force"],
-        gains_integral=a["gains_integral"],
-        gains_stiffness_margin=a["gains_stiffness_margin"],
-        poles_base_action=a["poles_base_action"],
-        decide_at_contact=a["decide_at_contact"],
         reward_weights=weights,
     )

@@ -34,9 +34,9 @@ from . import actions, control, sensor
 from ._jit import bind
 from .config import EnvConfig
 from .control import margin_table
+from .episode import EPISODE_PARAMETERS, Randomization, check_combination, draw, parse_randomize
 from .kernels import (
     EPISODE_DTYPE,
-    NOISE_BAND,
     NOW_DTYPE,
     RECORD_COLUMNS,
     RECORD_WIDTH,
@@ -48,9 +48,9 @@ from .kernels import (
     observer,
 )
 from .observation import HISTORY_ENTRIES, observation_names
-from .parameters import EPISODE_PARAMETERS, Randomization, Spec, check_combination, draw, parse_randomize
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics, inverse_kinematics
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
+from .validators import Spec
 
 #: Control steps of sensor noise drawn at once per env.
 NOISE_BLOCK = 256
@@ -59,7 +59,7 @@ START_SPEC = Spec("m", -2.0, 2.0, size=2)
 
 #: parameters whose None ("off") is kept as inf in the arrays
 _OFF_IS_INF = ("force_filter_hz", "torque_limit")
-#: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.parameters).
+#: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.episode).
 EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
 #: reset options beside the per-episode parameters: where the tip starts, and what is drawn
 RESET_ONLY_OPTIONS = {"start_position": START_SPEC, "randomize": Randomization()}
@@ -293,7 +293,7 @@ class ContactForceCore:
         e["normal"][ids], e["tangent"][ids] = normal, tangent
         e["target"][ids] = reference_target(p["wall_normal_angle"][ids])
         e["force_target"][ids] = p["force_target"][ids]
-        e["contact_level"][ids] = self.config.contact_threshold + NOISE_BAND * p["force_noise_std"][ids]
+        e["contact_level"][ids] = self.config.contact_threshold + sensor.NOISE_BAND * p["force_noise_std"][ids]
         e["stiffness_estimate"][ids] = p["stiffness_estimate"][ids]
         e["wall_stiffness"][ids] = p["wall_stiffness"][ids]
         e["noise_std"][ids] = p["force_noise_std"][ids]
@@ -375,7 +375,7 @@ class ContactForceCore:
             seeds: None (each env's generator continues; a new one from OS entropy if it has none),
                 or one int or None per env of ``ids``: that env's generator restarts from it.
             options: per-episode overrides of the physical parameters (keys of
-                :data:`rcforce_gym.parameters.EPISODE_PARAMETERS`, plus ``start_position`` and
+                :data:`rcforce_gym.episode.EPISODE_PARAMETERS`, plus ``start_position`` and
                 ``randomize``, which replaces the configuration's randomization for those envs), a
                 scalar for every env or a sequence with one value per env of the whole batch.
                 Validated like the constructor's arguments; nothing changes if one is invalid.

@@ -8,20 +8,18 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
 from . import arguments
 from .actions import mappings_table
-from .arguments import RENDER_ARGUMENTS, arguments_table, check_names, resolve
-from .config import make_config
-from .core import ContactForceCore, StepResult
-from .rendering import RenderSettings, SceneRenderer
+from .arguments import arguments_table
+from .core import StepResult
+from .faces import GymnasiumFace
 from .reward import REWARD_TERMS
-from .spaces import PhysicalActions, observation_space, validate_actions
+from .spaces import validate_actions
 
 
-class ContactForceEnv(PhysicalActions, gym.Env):
+class ContactForceEnv(GymnasiumFace, gym.Env):
     """Two-link arm against a compliant wall: regulate the contact force while tracking position.
 
     ## Description
@@ -165,46 +163,41 @@ class ContactForceEnv(PhysicalActions, gym.Env):
 
     ``randomize=True`` draws the wall position (1.1–1.25 m), stiffness (50–600 N/m), target force
     (10–20 N), start (±5 cm) and sensor noise (0–0.05 N); a dict draws only the keys it names
-    (any of ``rcforce_gym.parameters.RANDOMIZABLE``: add ``force_bias``, ``sensor_delay``,
+    (any of ``rcforce_gym.episode.RANDOMIZABLE``: add ``force_bias``, ``sensor_delay``,
     ``force_filter_hz``, ...).  The gains-mode law keeps ``stiffness_estimate`` (default: the
     constructor's ``wall_stiffness``) whatever wall is drawn.
+
+    ## Version History
+
+    Every registered id, ``ContactForce-v0`` and each preset of ``rcforce_gym.presets``, is at v0.  From
+    now on a preset whose dynamics, reward or observation change gets a new version, so that a result
+    or an agent always names the environment it was made on: its old id goes to
+    ``rcforce_gym.presets.RETIRED``, and ``gymnasium.make`` of it raises ``gymnasium.error.DeprecatedEnv``
+    naming the successor.  A new preset, or a new argument whose default keeps the behaviour, needs no
+    new version.
+
+    * v0: initial version: the paper's two-link arm against a compliant wall on MuJoCo, the regulation
+      and tracking tasks, the residual, gains and torque action modes, the observation and the dense
+      reward above, and the presets of the registered ids.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any):
-        check_names(kwargs, "ContactForceEnv")
-        render = {k: kwargs.pop(k) for k in RENDER_ARGUMENTS if k in kwargs}
-        self.config = make_config(**kwargs)
-        self._render_settings = RenderSettings.make(
-            resolve({"render_mode": render_mode, **render}, ("render",)), self.metadata["render_modes"]
-        )
-        self.render_mode = render_mode
-        self.core = ContactForceCore(self.config, 1)
-        self._render_settings.check_camera(self.core.physics.model)
+        self._setup("ContactForceEnv", kwargs, render_mode)
         c = self.config
-        self.action_mode = c.action_mode
         self.task = c.task
         self.frame_skip = c.frame_skip
         self.torque_limit = c.torque_limit
         self.force_limit = c.force_limit
         self.contact_threshold = c.contact_threshold
         self.reward_weights = c.reward_weights
-        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
-        self.observation_space = observation_space(c.observe_loop, c.observe_history)
-        self.action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
-        self._renderer = None
+        self.observation_space, self.action_space = self._single_spaces()
         self._ended = None  # None before the first reset, else whether the episode has ended
         self._action_shape, self._record_substeps = self.action_space.shape, self.frame_skip > 1
         self._episode_info: dict[str, Any] = {}  # the info entries fixed for an episode, set at its reset
 
     # --- properties users expect ---------------------------------------------------------------
-    @property
-    def dt(self) -> float:
-        """Simulated time of one ``step``: control period × ``frame_skip``, s (with ``decide_at_contact``
-        the step that first senses contact is shorter: ``info["substeps"]`` has its control steps)."""
-        return self.config.control_period * self.config.frame_skip
-
     @property
     def physics(self):
         """The :class:`rcforce_gym.physics.ArmWallPhysics` behind this env (one simulation)."""
@@ -257,21 +250,10 @@ class ContactForceEnv(PhysicalActions, gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called with render_mode=None; pass render_mode='rgb_array' or 'human' to make()")
             return None
-        if self._ended is None:
-            raise ResetNeeded("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = SceneRenderer(self.core.physics, self._render_settings)
-        return self._renderer.render(self.render_mode, sim=0)
+        return self._render_frames(self._ended is not None, (0,))[0]
 
     def close(self):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-
-    def __getstate__(self):
-        state = self.__dict__.copy()
-        state["_renderer"] = None  # ctypes pointers of the GL context do not pickle; a new one is made on demand
-        return state
+        self._close_renderer()
 
 
 ContactForceEnv.__doc__ = ContactForceEnv.__doc__.replace(

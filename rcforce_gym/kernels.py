@@ -37,14 +37,10 @@ from .observation import (
     OBS_X_DOT_DES,
     OBSERVATION_NAMES,
 )
+from .sensor import NOISE_BAND
 
 #: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
 MAX_JOINT_RATE = 200.0
-
-#: Noise deviations (of ``force_noise_std``) a reading may lie above the offset and still read no load:
-#: the contact threshold's margin over the threshold, and the band the tare averages.  On a sensor with
-#: no noise the tare then averages only readings equal to the offset, and is nothing on a clean one.
-NOISE_BAND = 3.0
 
 
 #: One record per env of what the last control step measured and computed (SI units).
@@ -443,8 +439,9 @@ def observer(
     ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
     entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
     that first senses contact stops stepping for this step.  With ``tare`` the readings are tared: until
-    contact each env averages its readings that read no load (``ep.tare``, within :data:`NOISE_BAND` noise
-    deviations of the offset) and subtracts that mean from every reading.
+    contact each env averages its readings that read no load (``ep.tare``, within
+    :data:`rcforce_gym.sensor.NOISE_BAND` noise deviations of the offset) and subtracts that mean from
+    every reading.
     ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
     (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.  Returns whether any env
     is still active.

@@ -58,6 +58,8 @@ LOOP_OBSERVATION_NAMES = (
 #: observation (newest first): what the controller sensed and measured then, from which a learner
 #: can tell the wall's stiffness (force against depth), the sensor's lag and the actuator's limit.
 HISTORY_ENTRIES = ("f_x", "f_y", "x", "y", "x_dot", "y_dot")
+#: Longest observation history (control steps) the environment keeps.
+MAX_HISTORY = 100
 
 
 def history_names(steps: int) -> tuple[str, ...]:

@@ -10,12 +10,21 @@ A preset is ``ContactForce-v0`` with some of its arguments set (Gymnasium's conv
 - ``ContactForceStableGains-v0``: the stable gains box, where ``stable_poles`` acts.
 - One id per shipped recipe (``ContactForceGains-v0`` ...): the interface and training reward of
   a configuration in ``agents/trained``; its hyperparameters are ``agents/hyperparams/ppo_<name>.yml``.
+
+Ids are versioned as Gymnasium's are (the env's docstring keeps the Version History): a preset
+whose dynamics, reward or observation change gets a new version, and its old id goes to
+:data:`RETIRED`, so that ``gymnasium.make`` of it raises ``gymnasium.error.DeprecatedEnv`` naming
+the successor.
 """
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
+
+from gymnasium.envs.registration import get_env_id, parse_env_id, register, registry
+from gymnasium.error import DeprecatedEnv
 
 from .arguments import ARGUMENTS, check_names, names_in
 
@@ -119,6 +128,47 @@ for _preset in PRESETS.values():  # every preset is valid ContactForce-v0 argume
     check_names(_preset.kwargs, _preset.id, ("interface", "scenario", "loop", "reward"))
     for _name, _value in _preset.kwargs.items():
         ARGUMENTS[_name].check(_value)
+
+
+#: Retired ids, each with the registered id that replaces it: ``gymnasium.make`` of a retired id raises
+#: ``DeprecatedEnv`` naming its successor (none is retired yet: every id is at its first version).
+RETIRED: dict[str, str] = {}
+
+
+def retired_message(env_id: str) -> str:
+    """Why ``env_id`` (a key of :data:`RETIRED`) no longer makes an env, in Gymnasium's own words for a
+    deprecated version, naming the successor."""
+    ns, name, version = parse_env_id(env_id)
+    return (
+        f"Environment version v{version} for `{get_env_id(ns, name, None)}` is deprecated. "
+        f"Please use `{RETIRED[env_id]}` instead."
+    )
+
+
+def _refuse_retired(env_id: str, **kwargs: Any):
+    """The entry point of a retired id (single and vector): it makes nothing."""
+    raise DeprecatedEnv(retired_message(env_id))
+
+
+def register_ids() -> None:
+    """Register every preset with Gymnasium (single and vector entry points), and every retired id with
+    an entry point that raises ``DeprecatedEnv`` naming its successor; an id registered already stays."""
+    for p in PRESETS.values():
+        if p.id not in registry:
+            register(
+                id=p.id,
+                entry_point="rcforce_gym.env:ContactForceEnv",
+                vector_entry_point="rcforce_gym.vector:ContactForceVectorEnv",
+                kwargs=dict(p.kwargs),
+            )
+    for old, new in RETIRED.items():
+        if old in PRESETS or new not in PRESETS:
+            raise ValueError(
+                f"RETIRED[{old!r}] = {new!r}: a retired id must not be a preset, and its successor must be one"
+            )
+        if old not in registry:
+            refuse = functools.partial(_refuse_retired, old)
+            register(id=old, entry_point=refuse, vector_entry_point=refuse)
 
 
 def preset(env_id: str) -> Preset:

@@ -1,4 +1,4 @@
-"""The dense reward, per control step, for N envs at once (pure functions of arrays).
+"""The dense reward of one control step: a compiled per-env function the observer kernel calls for each env.
 
     r = r_force + r_position + r_torque            (+ r_termination on the step that ends an episode)
 
@@ -76,34 +76,19 @@ class RewardWeights:
         )
 
 
-def reward_terms(
-    normal_force, goal_force, force_target, tangential_error, torque, force_phase, w: RewardWeights
-) -> np.ndarray:
-    """(N, 3): the force, position and torque terms of one control step for N envs.
-
-    Args:
-        normal_force: true normal force on the wall (N,), N.
-        goal_force: fd after contact, the target force before it (N,), N.
-        force_target: the episode's target force (N,), N.
-        tangential_error: reference minus tip position along the wall tangent (N,), m.
-        torque: applied joint torques (N, 2), N m.
-        force_phase: (N,) bool, contact has been sensed (σ of the quadratic force error).
-        w: weights and scales.
-    """
-    return _reward_terms(
-        normal_force,
-        goal_force,
-        force_target,
-        tangential_error,
-        torque,
-        np.asarray(force_phase, dtype=bool),
-        w.as_array(),
-    )
-
-
 @jit
 def reward_terms_at(normal_force, goal_force, force_target, tangential_error, tau0, tau1, force_phase, w):
-    """One env's (r_force, r_position, r_torque); ``w`` is :meth:`RewardWeights.as_array`."""
+    """One env's (r_force, r_position, r_torque) of one control step.
+
+    Args:
+        normal_force: true normal force on the wall, N.
+        goal_force: fd after contact, the target force before it, N.
+        force_target: the episode's target force, N.
+        tangential_error: reference minus tip position along the wall tangent, m.
+        tau0, tau1: applied joint torques, N m.
+        force_phase: contact has been sensed (σ of the quadratic force error).
+        w: the weights and scales, :meth:`RewardWeights.as_array`.
+    """
     err = goal_force - normal_force
     e_f, e_wide = err / w[1], err / force_target
     r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
@@ -113,21 +98,3 @@ def reward_terms_at(normal_force, goal_force, force_target, tangential_error, ta
     r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
     u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])
     return r_force, r_position, -w[5] * u / (1.0 + u)
-
-
-@jit
-def _reward_terms(normal_force, goal_force, force_target, tangential_error, torque, force_phase, w):
-    n = normal_force.shape[0]
-    out = np.empty((n, 3))
-    for i in range(n):
-        out[i, 0], out[i, 1], out[i, 2] = reward_terms_at(
-            normal_force[i],
-            goal_force[i],
-            force_target[i],
-            tangential_error[i],
-            torque[i, 0],
-            torque[i, 1],
-            force_phase[i],
-            w,
-        )
-    return out

@@ -96,6 +96,7 @@ class ContactForceSB3VecEnv(VecEnv):
         pass
 
     def seed(self, seed: int | None = None):
+        """Env i gets seed s + i at the next ``reset()`` (a random s for None)."""
         if seed is None:
             seed = int(np.random.randint(0, 2**31 - 1))
         self._seeds = [seed + i for i in range(self.num_envs)]
@@ -172,11 +173,7 @@ class MixtureVecEnv(VecEnv):
         for p in self.parts:
             p.close()
 
-    def seed(self, seed: int | None = None):
-        if seed is None:
-            seed = int(np.random.randint(0, 2**31 - 1))
-        self._seeds = [seed + i for i in range(self.num_envs)]
-        return self._seeds
+    seed = ContactForceSB3VecEnv.seed  # env i of the mixture gets s + i; reset() hands each part its share
 
     def _split(self, indices: VecEnvIndices):
         for i in self._get_indices(indices):

@@ -1,8 +1,9 @@
-"""What the three faces share: the observation space, action validation, the public action maps.
+"""The spaces and input checks all three faces share: the observation space, action validation,
+the number of envs and threads, and a vector reset's seeds.
 
 The single env (:mod:`.env`), the vector env (:mod:`.vector`) and the SB3 adapter (:mod:`.sb3`)
 sit side by side on the core (:mod:`.core`); none imports another, and each takes from here what
-they have in common.
+they have in common (the two Gymnasium faces share their setup and rendering too, :mod:`.faces`).
 """
 
 from __future__ import annotations
@@ -13,7 +14,6 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from . import actions
 from .observation import observation_names
 from .sensor import SENSOR_RANGE
 
@@ -92,81 +92,6 @@ def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool =
             raise ValueError(f"action of envs {bad} is not finite: {a[bad]}; no env's state changed")
         raise ValueError(f"action must be finite, got {a}; the environment's state is unchanged")
     return a
-
-
-class PhysicalActions:
-    """The public action mappings of both faces: analytic policies act in N, N m and gains through them.
-
-    Needs ``self.core`` (a :class:`~rcforce_gym.core.ContactForceCore`) and ``self.config``.
-    """
-
-    @property
-    def observation_names(self) -> tuple[str, ...]:
-        """Name of every observation entry (see the Observation Space table)."""
-        return self.core.observation_names
-
-    @property
-    def position_gains(self):
-        """The servo's position gains (ka kg, kv N s/m, kp N/m)."""
-        return self.config.position_gains
-
-    @property
-    def stiffness_estimate(self) -> float:
-        """K̂e (N/m) of the gains-mode law, unless a reset option overrides it."""
-        return self.config.fixed["stiffness_estimate"]
-
-    @property
-    def control_period(self) -> float:
-        """T, s: one control step."""
-        return self.config.control_period
-
-    @property
-    def torque_action_max(self) -> float:
-        """τ (N m) of a torque action of 1: the correction's scale (``torque_base`` "servo" or "poles"),
-        or the raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
-        return self.core.torque_action_scale
-
-    def action_to_v(self, action) -> np.ndarray:
-        """Residual action → v (N): s a (``residual_base`` "position"; for "reaction_compensation"
-        and "poles" the correction in free space, which grows to s_c a along a loaded direction), or
-        v_s sinh(a asinh(v_max / v_s)) ("none")."""
-        if self.config.residual_base == "none":
-            return actions.action_to_v(action)
-        return np.asarray(action, dtype=float) * self.config.residual_scale
-
-    def v_to_action(self, v) -> np.ndarray:
-        """Inverse of :meth:`action_to_v`; out-of-range values map outside [−1, 1] (and are clipped)."""
-        if self.config.residual_base == "none":
-            return actions.v_to_action(v)
-        return np.asarray(v, dtype=float) / self.config.residual_scale
-
-    def action_to_torque(self, action) -> np.ndarray:
-        """Torque action → joint torques (N m): τ_max a, added to the servo's for ``torque_base`` "servo" and "poles"."""
-        return actions.action_to_torque(action, self.torque_action_max)
-
-    def torque_to_action(self, torque) -> np.ndarray:
-        """Inverse of :meth:`action_to_torque`."""
-        return actions.torque_to_action(torque, self.torque_action_max)
-
-    def action_to_gains(self, action) -> np.ndarray:
-        """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
-        log-uniform on ``GAIN_RANGES`` ("paper").  With ``gains_stiffness_margin`` the ωf range is
-        the current episode's (env 0's in a vector env)."""
-        if self.config.gains_parametrization == "poles":
-            g = self.position_gains
-            return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.action_to_gains(action)
-
-    def gains_to_action(self, gains) -> np.ndarray:
-        """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
-        if self.config.gains_parametrization == "poles":
-            g = self.position_gains
-            return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.gains_to_action(gains)
-
-    def _wf_top(self):
-        """The ``gains_stiffness_margin`` table of env 0's episode, or None without a margin."""
-        return None if self.config.gains_stiffness_margin is None else self.core.ep["wf_top"][0].copy()
 
 
 def check_num_envs(num_envs: Any) -> int:

@@ -30,22 +30,19 @@ import inspect
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import arguments
-from .arguments import RENDER_ARGUMENTS, check_names, resolve
-from .config import make_config
-from .core import ContactForceCore, StepResult, split_records
+from .core import StepResult, split_records
+from .faces import GymnasiumFace
 from .kernels import RECORD_KEYS
-from .rendering import RenderSettings, SceneRenderer
 from .reward import REWARD_TERMS
-from .spaces import PhysicalActions, check_nthread, check_num_envs, observation_space, seeds_for, validate_actions
+from .spaces import seeds_for, validate_actions
 
 
-class ContactForceVectorEnv(PhysicalActions, VectorEnv):
+class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
     """N ContactForce-v0 envs stepped together on MuJoCo's batch executor.
 
     Args:
@@ -79,31 +76,13 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
             ) from None
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED):
             raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}")
-        check_names(kwargs, "ContactForceVectorEnv")
-        render = {k: kwargs.pop(k) for k in RENDER_ARGUMENTS if k in kwargs}
-        self.num_envs = check_num_envs(num_envs)
-        self.config = make_config(**kwargs)
-        self._render_settings = RenderSettings.make(
-            resolve({"render_mode": render_mode, **render}, ("render",)), self.metadata["render_modes"]
-        )
-        self.render_mode = render_mode
-        self.core = ContactForceCore(self.config, self.num_envs, check_nthread(nthread), env_options)
-        self._render_settings.check_camera(self.core.physics.model)
-        self.single_observation_space = observation_space(self.config.observe_loop, self.config.observe_history)
-        self.single_action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
+        self.num_envs = self._setup("ContactForceVectorEnv", kwargs, render_mode, num_envs, nthread, env_options)
+        self.single_observation_space, self.single_action_space = self._single_spaces()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
-        self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt)), "autoreset_mode": autoreset_mode}
-        self.action_mode = self.config.action_mode
+        self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
         self._started = False
-        self._renderer = None
-
-    @property
-    def dt(self) -> float:
-        """Simulated time of one ``step``: control period × ``frame_skip``, s (with ``decide_at_contact``
-        an env's contact step is shorter: ``info["substep_count"]``)."""
-        return self.config.control_period * self.config.frame_skip
 
     def reset(self, *, seed=None, options: dict[str, Any] | None = None):
         super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
@@ -176,18 +155,11 @@ class ContactForceVectorEnv(PhysicalActions, VectorEnv):
         return infos
 
     def render(self):
-        if self.render_mode is None:
-            return None
-        if not self._started:
-            raise ResetNeeded("call reset() before render()")
-        if self._renderer is None:
-            self._renderer = SceneRenderer(self.core.physics, self._render_settings)
-        return tuple(self._renderer.render(self.render_mode, sim=i) for i in range(self.num_envs))
+        frames = self._render_frames(self._started, range(self.num_envs))
+        return None if frames is None else tuple(frames)
 
     def close_extras(self, **kwargs):
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._close_renderer()
 
 
 _P = inspect.Parameter

@@ -338,6 +338,22 @@ def test_every_argument_is_defined_once_and_every_face_states_it():
         assert default.strip().strip("`") == repr(ARGUMENTS[name].default).replace("'", '"'), name
 
 
+def test_the_configuration_holds_every_argument_of_the_definitions_as_an_attribute():
+    """EnvConfig lists no argument of its own: each is an attribute holding its validated value, but where a
+    derived field of the same name holds what the core reads (the task, the resolved physics step)."""
+    from rcforce_gym.arguments import ARGUMENTS, RENDER_ARGUMENTS
+    from rcforce_gym.config import CONFIG_ARGUMENTS, make_config
+    from rcforce_gym.tasks import TASKS
+
+    assert set(CONFIG_ARGUMENTS) == set(ARGUMENTS) - set(RENDER_ARGUMENTS)
+    config = make_config(task="tracking", frame_skip=4, control_frequency=500.0, force_bias=(0.5, 0), tare_force=True)
+    assert config.arguments["force_bias"] == (0.5, 0.0) and config.frame_skip == 4 and config.tare_force is True
+    derived = {"task": TASKS["tracking"], "physics_timestep": 0.001}
+    for name in CONFIG_ARGUMENTS:
+        assert getattr(config, name) == derived.get(name, config.arguments[name]), name
+    assert config.arguments["task"] == "tracking" and config.arguments["physics_timestep"] is None
+
+
 def test_a_misspelled_argument_is_a_type_error_that_names_the_close_match():
     with pytest.raises(TypeError, match=r"'wall_stifness'.*did you mean 'wall_stiffness'"):
         gym.make("ContactForce-v0", wall_stifness=100.0)

@@ -81,6 +81,32 @@ def test_preset_lookups_name_the_registered_ids():
         by_name("gain")
 
 
+def test_a_retired_id_makes_nothing_and_names_its_successor(monkeypatch):
+    """None is retired yet, so the test retires one: gymnasium.make and make_vec of it raise Gymnasium's
+    DeprecatedEnv naming the successor; a table that retires a preset, or names no preset, is refused."""
+    from gymnasium.envs.registration import registry
+    from gymnasium.error import DeprecatedEnv
+
+    from rcforce_gym import presets
+
+    old = "ContactForceRetired-v0"
+    monkeypatch.setattr(presets, "RETIRED", {old: "ContactForceGains-v0"})
+    try:
+        presets.register_ids()
+        message = r"v0 for `ContactForceRetired` is deprecated\. Please use `ContactForceGains-v0` instead"
+        with pytest.raises(DeprecatedEnv, match=message):
+            gym.make(old)
+        with pytest.raises(DeprecatedEnv, match=message):
+            gym.make_vec(old, num_envs=2, vectorization_mode="vector_entry_point")
+    finally:
+        registry.pop(old, None)
+    for table in ({"ContactForceGains-v0": "ContactForce-v0"}, {old: "ContactForceGains-v1"}):
+        monkeypatch.setattr(presets, "RETIRED", table)
+        with pytest.raises(ValueError, match="RETIRED"):
+            presets.register_ids()
+    assert gym.make("ContactForceGains-v0").unwrapped.config.action_mode == "gains"
+
+
 @pytest.mark.integration
 def test_rl_zoo_trains_the_gains_recipe_from_its_conf_file_alone(tmp_path):
     """rl_zoo3 applies a conf file's env_kwargs to its training env only; the preset's id carries the

@@ -25,7 +25,7 @@ from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
 from rcforce_gym.core import split_records
-from rcforce_gym.parameters import parse_randomize
+from rcforce_gym.episode import parse_randomize
 from rcforce_gym.vector import ContactForceVectorEnv
 
 from .metrics import episode_metrics, make_record, record_from_infos

@@ -14,7 +14,7 @@ from typing import Any
 from gymnasium.utils import seeding
 
 from rcforce_gym.config import make_config
-from rcforce_gym.parameters import draw
+from rcforce_gym.episode import draw
 from rcforce_gym.tasks import START_POSITION
 
 #: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m

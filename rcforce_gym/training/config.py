@@ -24,10 +24,10 @@ import yaml
 from rcforce_gym.agents.learned import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
 from rcforce_gym.arguments import INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config, rescaled_frame_skip
+from rcforce_gym.episode import DEFAULT_RANDOMIZATION
 from rcforce_gym.evaluation.folders import writable
 from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION as EVALUATION_HARDWARE
 from rcforce_gym.evaluation.scenarios import Scenario
-from rcforce_gym.parameters import DEFAULT_RANDOMIZATION
 from rcforce_gym.presets import Preset, preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
@@ -51,7 +51,7 @@ TRAIN_PY_BLOCK = "train_py"
 INTERFACE_KWARGS = INTERFACE_ARGUMENTS
 #: the realistic sensor loop, randomized around the evaluation's
 #: (:data:`rcforce_gym.evaluation.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
-#: ``randomize=True`` (:data:`rcforce_gym.parameters.DEFAULT_RANDOMIZATION`, training's own)
+#: ``randomize=True`` (:data:`rcforce_gym.episode.DEFAULT_RANDOMIZATION`, training's own)
 SENSOR_RANDOMIZATION = {
     **DEFAULT_RANDOMIZATION,
     "sensor_delay": (0, 2),

@@ -1,20 +1,22 @@
-"""The environment's physical parameters: units, valid ranges, randomization and per-episode overrides.
+"""The per-episode physical parameters: their valid ranges, their randomization and one episode's draw.
 
 One table (:data:`EPISODE_PARAMETERS`) says what each per-episode parameter means and which values
 are valid.  The same checks run on a constructor argument, on both ends of a ``randomize`` range
-and on a ``reset(options=...)`` override, and :func:`check_combination` checks what only holds for
-several parameters together (the arm must reach the wall's far side, the target must stay below
-the force limit, ...), naming the combination and what would fix it.
+(:func:`parse_randomize`) and on a ``reset(options=...)`` override; :func:`draw` picks one episode's
+values, and :func:`check_combination` checks what only holds for several parameters together (the
+arm must reach the wall's far side, the target must stay below the force limit, ...), naming the
+combination and what would fix it.
 """
 
 from __future__ import annotations
 
 import math
-import numbers
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
+from .validators import Choice, Spec
 
 #: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
 MIN_WALL_POSITION = 1.02
@@ -23,152 +25,6 @@ MAX_REACH_X = 1.75
 MAX_FORCE_TARGET = 1000.0
 #: Longest sensor delay (control steps) the environment accepts.
 MAX_SENSOR_DELAY = 100
-#: Longest observation history (control steps) the environment keeps.
-MAX_HISTORY = 100
-
-
-def real_number(name: str, value: Any) -> float:
-    """``value`` as a float if it is a real number (not a bool, a string or an array), else ValueError."""
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise ValueError(f"{name} must be a real number, got {value!r} ({type(value).__name__})")
-    return float(value)
-
-
-@dataclass(frozen=True)
-class Spec:
-    """Valid values of one numeric parameter.
-
-    Attributes:
-        unit: SI unit, for messages and docs.
-        low, high: bounds; ``low_open``/``high_open`` say whether they are excluded.
-        integer: the value must be an integer.
-        size: 0 for a number; n for a sequence of n numbers, each within the bounds.
-        optional: None is a valid value (meaning "off").
-    """
-
-    unit: str
-    low: float
-    high: float
-    low_open: bool = False
-    high_open: bool = False
-    integer: bool = False
-    size: int = 0
-    optional: bool = False
-
-    def describe(self) -> str:
-        lb, rb = "(" if self.low_open else "[", ")" if self.high_open else "]"
-        kind = "an integer" if self.integer else "a number"
-        if self.size == 2:
-            kind = "an (x, y) pair with components"
-        elif self.size:
-            kind = f"{self.size} numbers"
-        none = " or None" if self.optional else ""
-        return f"{kind} in {lb}{self.low:g}, {self.high:g}{rb} {self.unit}{none}".replace("  ", " ").rstrip()
-
-    def check(self, name: str, value: Any):
-        """The validated value (float, int, tuple of floats or None), or ValueError naming ``name``."""
-        if value is None and self.optional:
-            return None
-        if self.size:
-            if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != self.size:
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-            return tuple(self._check_scalar(f"{name}[{i}]", v) for i, v in enumerate(value))
-        return self._check_scalar(name, value)
-
-    def scalar(self) -> Spec:
-        """The same bounds for one component (a ``randomize`` range's ends)."""
-        return replace(self, size=0, optional=False)
-
-    def _check_scalar(self, name: str, value: Any):
-        if self.size:  # one component: say what a component must be
-            return self.scalar()._check_scalar(name, value)
-        if self.integer:
-            if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-            v = int(value)
-        else:
-            try:
-                v = real_number(name, value)
-            except ValueError:
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}") from None
-        ok = (v > self.low if self.low_open else v >= self.low) and (
-            v < self.high if self.high_open else v <= self.high
-        )
-        if not ok or (np.isnan(v)) or (np.isinf(v) and not (v == self.high and not self.high_open)):
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-        return v
-
-
-@dataclass(frozen=True)
-class Choice:
-    """Valid values of a named parameter: one of ``options`` (or None, if ``optional``)."""
-
-    options: tuple[str, ...]
-    unit: str = ""
-    optional: bool = False
-
-    def describe(self) -> str:
-        return "one of " + ", ".join(repr(o) for o in self.options) + (" or None" if self.optional else "")
-
-    def check(self, name: str, value: Any) -> str | None:
-        if value is None and self.optional:
-            return None
-        if not isinstance(value, str) or value not in self.options:
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-        return value
-
-
-@dataclass(frozen=True)
-class Flag:
-    """A switch: True or False (numpy's bools too)."""
-
-    unit: str = ""
-
-    def describe(self) -> str:
-        return "True or False"
-
-    def check(self, name: str, value: Any) -> bool:
-        if not isinstance(value, (bool, np.bool_)):
-            raise ValueError(f"{name} must be True or False, got {value!r}")
-        return bool(value)
-
-
-@dataclass(frozen=True)
-class Text:
-    """A string, or None (``optional``)."""
-
-    what: str
-    unit: str = ""
-    optional: bool = True
-
-    def describe(self) -> str:
-        return self.what + (" or None" if self.optional else "")
-
-    def check(self, name: str, value: Any) -> str | None:
-        if value is None and self.optional:
-            return None
-        if not isinstance(value, str):
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-        return value
-
-
-@dataclass(frozen=True)
-class Mapping:
-    """A dict, or None (``optional``)."""
-
-    what: str
-    unit: str = ""
-    optional: bool = True
-
-    def describe(self) -> str:
-        return self.what + (" or None" if self.optional else "")
-
-    def check(self, name: str, value: Any) -> dict | None:
-        if value is None and self.optional:
-            return None
-        if not isinstance(value, dict):
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
-        return dict(value)
 
 
 #: Per-episode parameters: constructor arguments, ``randomize`` keys, ``reset`` options.
