@@ -174,6 +174,8 @@ def register_ids() -> None:
 def preset(env_id: str) -> Preset:
     """The preset registered as ``env_id`` (a leading ``rcforce_gym:`` is allowed), or ValueError listing them."""
     key = env_id.split(":", 1)[1] if env_id.startswith("rcforce_gym:") else env_id
+    if key in RETIRED:
+        raise ValueError(retired_message(key))
     if key not in PRESETS:
         raise ValueError(f"{env_id!r} is not an rcforce_gym id; registered: {', '.join(PRESETS)}")
     return PRESETS[key]

@@ -1,4 +1,4 @@
-"""agents.bounds: what no policy can beat in the from-scratch residual's space, held to the env."""
+"""rcforce_gym.agents.bounds: what no policy can beat in the from-scratch residual's space, held to the env."""
 
 import numpy as np
 import pytest

@@ -24,6 +24,7 @@ ort = pytest.importorskip("onnxruntime")
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
+assert SHIPPED, "no shipped agent found: the package data is missing"  # else every case would skip
 TOLERANCE = 1e-5
 
 

@@ -35,7 +35,7 @@ def wheel(tmp_path_factory) -> Path:
     return path
 
 
-@pytest.mark.integration
+@pytest.mark.slow  # a wheel build in its own isolated environment: 6–10 s, and the slow installs below use it
 def test_the_wheel_installs_one_import_namespace_with_the_agents_and_their_data(wheel):
     names = zipfile.ZipFile(wheel).namelist()
     top = {n.split("/")[0] for n in names if not n.split("/")[0].endswith((".dist-info", ".data"))}

@@ -499,3 +499,10 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="frame_stack must be an integer >= 1"):
             resolve(TrainConfig(out=str(tmp_path), overrides={"frame_stack": bad}))
+
+
+def test_a_core_install_without_the_train_extra_gets_one_line_saying_how_to_add_it(monkeypatch, capsys):
+    monkeypatch.setattr(train_script, "MISSING", ImportError("No module named 'torch'", name="torch"))
+    assert train_script.main(["--seed", "0"]) == 2
+    err = capsys.readouterr().err
+    assert "torch is not installed" in err and 'pip install "rcforce_gym[train]"' in err

@@ -1,6 +1,6 @@
 # PPO on ContactForceAnchored-v0: the anchored recipe (ppo_anchored).
 # rl-baselines3-zoo layout, keyed by the registered id.  The agent corrects an analytic law, the
-# adaptive anchor (agents.adaptive.AdaptivePoles: the wall identified, the poles placed on it, the
+# adaptive anchor (rcforce_gym.agents.adaptive.AdaptivePoles: the wall identified, the poles placed on it, the
 # sensor tared), which train.py runs around the env (train_py: base_policy, base_scale) and the
 # loaded agent runs in itself; rl_zoo3, which knows no base law, would train a plain gains agent.
 # 32 envs on the batched core; the 600 s time budget of train.py stops a run long before n_timesteps.

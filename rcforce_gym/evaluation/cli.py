@@ -61,6 +61,13 @@ def portable(spec: dict) -> dict:
     return {**spec, "params": params}
 
 
+def command_head(argv0: str) -> list[str]:
+    """How this process was started, without the machine's paths: the console script's or the script's
+    name, or ``python -m rcforce_gym.evaluation``."""
+    name = Path(argv0).name
+    return ["-m", "rcforce_gym.evaluation"] if name == "__main__.py" else [name]
+
+
 def replaceable(out: Path) -> str | None:
     """Why ``out`` cannot be replaced by a new run's folder, or None: it must be missing, empty or an
     earlier run's folder (it holds metrics.json), and its parent writable."""
@@ -132,6 +139,10 @@ def main(argv=None) -> int:
     try:
         models = [learned_spec(p, trust_pickle=args.trust_pickle) for p in args.model]
         specs += [learned_spec(p) for p in shipped]
+    except ImportError as err:  # an SB3 zip on a core install
+        print(f"error: opening an SB3 zip needs the train extra ({err.name} is not installed): "
+              'pip install torch==2.13.0 && pip install "rcforce_gym[train]"', file=sys.stderr)  # fmt: skip
+        return 2
     except (FileNotFoundError, ValueError) as err:
         print(f"error: {err}", file=sys.stderr)
         return 2
@@ -147,7 +158,7 @@ def main(argv=None) -> int:
     rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
     rollouts = time.perf_counter() - began
     config = {
-        "command": [Path(sys.argv[0]).name, *sys.argv[1:]] if argv is None else ["evaluate.py", *argv],
+        "command": [*command_head(sys.argv[0]), *sys.argv[1:]] if argv is None else ["evaluate.py", *argv],
         "git_commit": git_commit(),
         "policies": [portable(asdict(s)) for s in specs],
         "scenarios": [asdict(s) for s in scenarios],

@@ -41,7 +41,7 @@ METRIC_NAMES = (
 
 #: the per-control-step arrays an episode record takes from the env (:func:`make_record`'s arguments, under
 #: the names the record keeps them by; the tangential error is derived from the positions).  Not the
-#: core's ``RECORD_KEYS``: those are the columns of its raw per-step record.
+#: kernels' ``RECORD_KEYS``: those are the columns of its raw per-step record.
 RECORD_STEP_ARRAYS = ("time", "force", "force_desired", "position", "position_desired", "torque", "contact", "clipped")
 
 

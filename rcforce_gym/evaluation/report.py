@@ -176,7 +176,8 @@ def _provenance(config: dict[str, Any]) -> list[str]:
     recorded no command)."""
     if not config.get("command"):
         return []
-    command = " ".join(["python", *config["command"]]) if config["command"][0].endswith(".py") else config["command"]
+    head = ["python"] if config["command"][0].endswith(".py") else []
+    command = " ".join([*head, *config["command"]])
     versions = ", ".join(f"{k} {v}" for k, v in config.get("versions", {}).items())
     provenance = (f"Written by `{command}` at commit {config.get('git_commit') or 'unknown'} ({versions}); "
                   "the command regenerates every table.  How the benchmark runs: [benchmark.md](benchmark.md).")  # fmt: skip

@@ -23,12 +23,19 @@ from __future__ import annotations
 
 import argparse
 import math
-
-import yaml
+import sys
 
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.training.config import CONDITIONS, RunSpec, TrainConfig, resolve
-from rcforce_gym.training.run import command_line, train
+
+try:  # the train extra's packages: a core install gets one line that says how to add them
+    import yaml
+
+    from rcforce_gym.training.config import CONDITIONS, RunSpec, TrainConfig, resolve
+    from rcforce_gym.training.run import command_line, train
+except ImportError as err:
+    MISSING: ImportError | None = err
+else:
+    MISSING = None
 
 
 def _pairs(ap: argparse.ArgumentParser, flag: str, items) -> dict:
@@ -66,6 +73,10 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> RunSpec:
 
 def main(argv=None):
     ap = argparse.ArgumentParser(description="Train an SB3 agent on a ContactForce-v0 preset.")
+    if MISSING is not None:
+        print(f"error: training needs the train extra ({MISSING.name} is not installed): "
+              'pip install torch==2.13.0 && pip install "rcforce_gym[train]"', file=sys.stderr)  # fmt: skip
+        return 2
     ap.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo", help="SB3 algorithm (default: ppo)")
     ap.add_argument(
         "--env",

@@ -320,6 +320,12 @@ def compare_with_baselines(run: str | Path, episodes: int = 10, seed: int = 0) -
 def command_line() -> str:
     """This process's command line, quoted so that a shell replays it."""
     # a console script's absolute path is recorded by its name alone (no machine's paths in a run folder)
-    argv0 = Path(sys.argv[0])
-    head = [argv0.name] if argv0.suffix != ".py" else ["python", sys.argv[0]]
+    name = Path(sys.argv[0]).name
+    head = (
+        ["python", "-m", "rcforce_gym.training"]
+        if name == "__main__.py"
+        else ["python", name]
+        if name.endswith(".py")
+        else [name]
+    )
     return " ".join(shlex.quote(a) for a in [*head, *sys.argv[1:]])
