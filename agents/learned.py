@@ -35,58 +35,18 @@ from safetensors.numpy import load_file
 from rcforce_gym.presets import preset
 
 from .agent_data import (
-    ACTIVATIONS,
     AGENT_FILE,
     ALGORITHMS,
-    BASE_POLICIES,
-    FINAL_SB3_FILE,
-    FINAL_STATS_FILE,
-    FINAL_WEIGHTS_FILE,
     FORMAT,
     INCOMPLETE_FILE,
-    OUTPUTS,
-    SB3_FILE,
-    STATS_FILE,
-    WEIGHTS_FILE,
     Architecture,
     LearnedPolicy,
     MlpActor,
     ObservationNormalizer,
-    base_law,
     check_base,
     check_frame_stack,
     check_interface,
-    save_agent,
 )
-
-__all__ = [
-    "ACTIVATIONS",
-    "AGENT_FILE",
-    "ALGORITHMS",
-    "BASE_POLICIES",
-    "FINAL_SB3_FILE",
-    "FINAL_STATS_FILE",
-    "FINAL_WEIGHTS_FILE",
-    "FORMAT",
-    "INCOMPLETE_FILE",
-    "OUTPUTS",
-    "POLICY_SCHEMA",
-    "SB3_FILE",
-    "SCHEMA",
-    "STATS_FILE",
-    "WEIGHTS_FILE",
-    "Architecture",
-    "LearnedPolicy",
-    "MlpActor",
-    "ObservationNormalizer",
-    "base_law",
-    "check_base",
-    "check_frame_stack",
-    "check_interface",
-    "load_agent",
-    "read_agent_json",
-    "save_agent",
-]
 
 # --- the folder ---------------------------------------------------------------------------------
 #: agent.json's required fields and their JSON types (provenance fields beside them are free)

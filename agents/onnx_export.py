@@ -1,6 +1,6 @@
 """An agent as an ONNX model: the numpy actor of :mod:`rcforce_gym.agents.learned` rebuilt with ``onnx.helper``.
 
-The graph holds what :class:`~rcforce_gym.agents.learned.LearnedPolicy` computes between the raw
+The graph holds what :class:`~rcforce_gym.agents.agent_data.LearnedPolicy` computes between the raw
 observation and the network's action, operation by operation:
 
 - the observation normalization of SB3's ``VecNormalize`` (frozen statistics):
@@ -47,8 +47,9 @@ from rcforce_gym.config import make_config
 from rcforce_gym.observation import observation_names
 from rcforce_gym.presets import preset
 
-from .learned import FORMAT as AGENT_FORMAT
-from .learned import LearnedPolicy, load_agent
+from .agent_data import FORMAT as AGENT_FORMAT
+from .agent_data import LearnedPolicy
+from .learned import load_agent
 
 #: the ONNX model's own format (its ``metadata_props["format"]``): bumped when a graph input, output
 #: or metadata key changes meaning
@@ -292,7 +293,8 @@ def main(argv=None) -> int:
         ap.error(f"argument AGENT: {err}")
     if args.all and not agents:
         ap.error("argument --all: no shipped agent is installed (agents/trained is empty)")
-    if args.all or out.is_dir():
+    # a folder: one that exists, or a path written with a trailing separator (made if missing)
+    if args.all or out.is_dir() or args.out.endswith(("/", os.sep)):
         if out.exists() and not out.is_dir():
             ap.error(f"argument --out: {out} is a file; --all writes NAME.onnx files into a folder")
         targets = {name: out / f"{agent.name}.onnx" for name, agent in agents.items()}

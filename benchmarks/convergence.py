@@ -21,9 +21,9 @@ import json
 from pathlib import Path
 
 import numpy as np
+
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
 from rcforce_gym.agents.analytic import ENV_KWARGS
-
 from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 from rcforce_gym.tasks import START_POSITION, TARGET_POSITION
 

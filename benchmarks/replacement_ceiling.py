@@ -42,6 +42,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
+from rcforce_gym import actions, control
 from rcforce_gym.agents.analytic import (
     BOUNDED_ENV_KWARGS,
     BOUNDED_TORQUE_ENV_KWARGS,
@@ -50,8 +52,6 @@ from rcforce_gym.agents.analytic import (
     BoundedTorqueReactionCompensation,
 )
 from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
-
-from rcforce_gym import actions, control
 from rcforce_gym.evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
 from rcforce_gym.evaluation.provenance import package_versions
 from rcforce_gym.evaluation.rollout import evaluate

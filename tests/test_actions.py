@@ -5,10 +5,10 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
-from rcforce_gym.agents import Parallel, ReactionCompensation
 
 import rcforce_gym  # noqa: F401
 from rcforce_gym import actions, control
+from rcforce_gym.agents import Parallel, ReactionCompensation
 from rcforce_gym.evaluation.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 

@@ -12,8 +12,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rcforce_gym.agents.learned import INCOMPLETE_FILE, load_agent
 
+from rcforce_gym.agents.agent_data import INCOMPLETE_FILE
+from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
 from rcforce_gym.evaluation.policies import shipped_agent_dirs
 
@@ -93,8 +94,8 @@ def test_every_shipped_agent_converted_without_losing_a_weight_and_acts_as_sb3_w
     """The data format's actor equals the SB3 zip's weights bit for bit (loaded weights only), and the numpy
     forward pass gives SB3's deterministic predict within 1e-6 on the observations of an evaluation episode."""
     import gymnasium as gym
-    from rcforce_gym.agents import sb3_models
 
+    from rcforce_gym.agents import sb3_models
     from rcforce_gym.evaluation.rollout import run_episode
 
     for name, folder in SHIPPED.items():

@@ -5,11 +5,11 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from rcforce_gym.agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
-from rcforce_gym.agents.analytic import ENV_KWARGS
 
 import rcforce_gym  # noqa: F401
 from rcforce_gym import control
+from rcforce_gym.agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
+from rcforce_gym.agents.analytic import ENV_KWARGS
 from rcforce_gym.evaluation.rollout import evaluate, run_episode
 from rcforce_gym.evaluation.tuning import PAPER_PAIR, objective, parallel_ci_bound
 
@@ -189,14 +189,13 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
     survive in both) the paper's gains, a slow and the fastest stable pole placement all stay above
     1.5× RC's error on the nominal wall (measured 2.0–4.4 N against 0.82 N): the replacing configurations' nominal
     target is out of reach of this law family there."""
+    from rcforce_gym import actions
     from rcforce_gym.agents.analytic import (
         BOUNDED_ENV_KWARGS,
         BOUNDED_TORQUE_ENV_KWARGS,
         BoundedReactionCompensation,
         BoundedTorqueReactionCompensation,
     )
-
-    from rcforce_gym import actions
 
     policy, kwargs, scale, full, agent = {
         "residual": (BoundedReactionCompensation, BOUNDED_ENV_KWARGS, "residual_scale", 3.0e4, (100.0, 5)),
@@ -227,6 +226,7 @@ def test_bounded_rc_is_rc_at_full_range_and_misses_the_nominal_target_in_the_fro
 def test_the_torque_instrument_uses_the_arms_own_inertia():
     """BoundedTorqueReactionCompensation's closed-form M(q) equals MuJoCo's at random joint angles."""
     import mujoco
+
     from rcforce_gym.agents.analytic import BOUNDED_TORQUE_ENV_KWARGS, BoundedTorqueReactionCompensation
 
     env = gym.make("ContactForce-v0", **BOUNDED_TORQUE_ENV_KWARGS)
@@ -251,7 +251,6 @@ def test_tuning_objective_and_the_papers_pair():
 
 def test_classic_baselines_regulate_the_nominal_wall():
     from rcforce_gym.agents import Admittance, Hybrid, Impedance
-
     from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 
     results = evaluate_batch(
@@ -301,7 +300,6 @@ def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
 @pytest.mark.integration
 def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
     from rcforce_gym.agents import Hybrid
-
     from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
 
     rms = {}

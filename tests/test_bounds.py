@@ -2,12 +2,12 @@
 
 import numpy as np
 import pytest
+
+from rcforce_gym import actions, control
 from rcforce_gym.agents import BoundedReactionCompensation, ReactionCompensation
 from rcforce_gym.agents.analytic import BOUNDED_ENV_KWARGS, ENV_KWARGS
 from rcforce_gym.agents.base import Policy
 from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
-
-from rcforce_gym import actions, control
 from rcforce_gym.evaluation.rollout import BatchMember, evaluate, evaluate_batch
 from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED
 

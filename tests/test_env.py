@@ -11,10 +11,10 @@ import numpy as np
 import pytest
 from gymnasium.error import ResetNeeded
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from rcforce_gym.agents import ReactionCompensation
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import rcforce_gym
+from rcforce_gym.agents import ReactionCompensation
 from rcforce_gym.env import ContactForceEnv
 
 MODES = ("residual", "torque", "gains")

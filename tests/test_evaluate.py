@@ -258,7 +258,6 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     import shutil
 
     import rcforce_gym.agents.learned
-
     import rcforce_gym.evaluation.policies
     from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
     from rcforce_gym.evaluation.runner import run_benchmark

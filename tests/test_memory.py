@@ -5,9 +5,9 @@ episode that never touches the wall and the gap-closed statistic."""
 import gymnasium as gym
 import numpy as np
 import pytest
-from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 
 import rcforce_gym  # noqa: F401
+from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 from rcforce_gym.evaluation.metrics import episode_metrics, make_record
 from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs
 from rcforce_gym.evaluation.runner import run_benchmark
@@ -242,7 +242,8 @@ def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default
 def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_saves_it(tmp_path):
     """A learned agent that corrects the adaptive anchor: with a zero actor it is the anchor exactly; its
     action is clip(law + scale · actor); agent.json names the law and the scale, and loading rebuilds both."""
-    from rcforce_gym.agents.learned import Architecture, LearnedPolicy, MlpActor, load_agent, save_agent
+    from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor, save_agent
+    from rcforce_gym.agents.learned import load_agent
 
     env_id = "ContactForceAnchored-v0"
     kwargs = PRESETS[env_id].interface()

@@ -10,10 +10,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
-from rcforce_gym.agents import onnx_export
-from rcforce_gym.agents.learned import Architecture, LearnedPolicy, MlpActor, load_agent
 
 import rcforce_gym  # noqa: F401  (registers the ids)
+from rcforce_gym.agents import onnx_export
+from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor
+from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.evaluation.policies import shipped_agent_dirs
 from rcforce_gym.evaluation.rollout import run_episode
 from rcforce_gym.observation import observation_names
@@ -199,6 +200,9 @@ def test_the_command_exports_by_name_and_every_shipped_agent(tmp_path, capsys):
     assert onnx_export.main(["--all", "--out", str(tmp_path / "all")]) == 0
     assert sorted(p.stem for p in (tmp_path / "all").glob("*.onnx")) == sorted(SHIPPED)
     assert not list(tmp_path.rglob("*.partial*"))
+    # a folder not made yet, named with a trailing separator, gets NAME.onnx in it (not a file of its name)
+    assert onnx_export.main(["ppo_torque_s0", "--out", str(tmp_path / "new") + "/"]) == 0
+    assert (tmp_path / "new" / "ppo_torque_s0.onnx").is_file()
 
 
 @pytest.mark.parametrize(

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tomllib
@@ -23,11 +24,23 @@ ROOT = Path(__file__).resolve().parents[1]
 TRAINING_MODULES = ("torch", "stable_baselines3", "tensorboard", "sb3_contrib")
 
 
+def _source_files() -> list[str]:
+    """The tracked files and the new ones git does not ignore, as they are in the working tree."""
+    listed = subprocess.run(["git", "ls-files", "-co", "--exclude-standard"], cwd=ROOT, check=True,
+                            capture_output=True, text=True).stdout.split()  # fmt: skip
+    return [rel for rel in listed if (ROOT / rel).is_file()]
+
+
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("wheel")
+    """The wheel of the working tree's own files, built in a copy: setuptools leaves build/ in the folder it
+    builds in, and copies a stale build/lib into later wheels."""
+    out, tree = tmp_path_factory.mktemp("wheel"), tmp_path_factory.mktemp("tree")
+    for rel in _source_files():
+        (tree / rel).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / rel, tree / rel)
     subprocess.run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(ROOT)],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "-q", "-w", str(out), str(tree)],
         check=True,
         capture_output=True,
     )
@@ -49,6 +62,10 @@ def test_the_wheel_installs_one_import_namespace_with_the_agents_and_their_data(
             assert f"rcforce_gym/agents/trained/{name}/{file}" in names, (name, file)
     assert any(n.startswith("rcforce_gym/agents/hyperparams/") and n.endswith(".yml") for n in names)
     assert "rcforce_gym/assets/two_link_wall.xml" in names
+    # every module of the package and none else (agents/ installs as rcforce_gym/agents/)
+    sources = {rel.replace("agents/", "rcforce_gym/agents/", 1) if rel.startswith("agents/") else rel
+               for rel in _source_files() if rel.endswith(".py") and rel.startswith(("rcforce_gym/", "agents/"))}  # fmt: skip
+    assert {n for n in names if n.endswith(".py")} == sources
 
 
 def test_the_core_dependencies_hold_no_training_stack():

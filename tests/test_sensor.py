@@ -3,10 +3,10 @@
 import gymnasium as gym
 import numpy as np
 import pytest
-from rcforce_gym.agents import ReactionCompensation
 
 import rcforce_gym
 from rcforce_gym import sensor
+from rcforce_gym.agents import ReactionCompensation
 
 
 def _episode(**kwargs):
@@ -111,7 +111,6 @@ def test_reading_saturates_at_the_range():
 def test_metrics_and_reward_use_the_true_force():
     """The episode record (hence the metrics) holds the true normal force, not the biased reading."""
     from rcforce_gym.agents import Parallel
-
     from rcforce_gym.evaluation.rollout import evaluate
 
     biased = evaluate(Parallel, {"task": "regulation", "force_bias": (0.2, 0.0), "residual_base": "none"}, [0])[0]

@@ -11,12 +11,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from rcforce_gym.agents import sb3_models
-from rcforce_gym.agents.learned import load_agent
 from safetensors.numpy import load_file
 
 import rcforce_gym
 import rcforce_gym.training.config
+from rcforce_gym.agents import sb3_models
+from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
 from rcforce_gym.training import cli as train_script
@@ -440,9 +440,9 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     records k, and the loaded policy rebuilds SB3's stacks from single observations (through
     predict's state, zeros at an episode's start) along a rollout that crosses an episode's end
     (a regulation episode is 400 decisions); a bad k is refused by name."""
-    from rcforce_gym.agents.learned import LearnedPolicy
     from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack
 
+    from rcforce_gym.agents.agent_data import LearnedPolicy
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
     cfg = TrainConfig(

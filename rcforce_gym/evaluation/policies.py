@@ -13,7 +13,8 @@ from typing import Any
 import rcforce_gym.agents
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
 from rcforce_gym.agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
-from rcforce_gym.agents.learned import LearnedPolicy, load_agent
+from rcforce_gym.agents.agent_data import LearnedPolicy
+from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.presets import DEFAULT_ID, preset
 
 CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}

@@ -15,16 +15,13 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import SCENARIO_ARGUMENTS
+from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS
 from rcforce_gym.config import rescaled_frame_skip
 from rcforce_gym.physics import default_threads
 
 from .policies import ORACLE, PolicySpec, policy_factory
 from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
 from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario, drawn_parameters
-
-#: the env arguments that make a scenario (the rest of a policy's env arguments are its interface)
-SCENARIO_KWARGS = SCENARIO_ARGUMENTS
 
 
 def _stiffness_estimate(scenario: Scenario) -> float:
@@ -41,10 +38,12 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     if not spec.learned:
         kwargs.update(spec.interface)
         return kwargs
-    interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_KWARGS or k not in kwargs}
-    trained_rate = float(interface.pop("control_frequency", 1000.0))
+    # the scenario's arguments win; the rest of the agent's env arguments are its interface
+    interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_ARGUMENTS or k not in kwargs}
+    default_rate = ARGUMENTS["control_frequency"].default
+    trained_rate = float(interface.pop("control_frequency", default_rate))
     if "frame_skip" in interface:
-        rate = float(kwargs.get("control_frequency", 1000.0))
+        rate = float(kwargs.get("control_frequency", default_rate))
         interface["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], trained_rate, rate)
     kwargs.update(interface)
     return kwargs

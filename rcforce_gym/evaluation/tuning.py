@@ -93,11 +93,6 @@ def score(gains: tuple[float, float]) -> dict:
     return tune("parallel", progress=False, grid={"cf": [gains[0]], "ci": [gains[1]]})[0]
 
 
-def tune_parallel(cf_grid=CF_GRID, ci_grid=CI_GRID, progress: bool = True) -> list[dict]:
-    """The parallel grid (see :func:`tune`)."""
-    return tune("parallel", progress, {"cf": cf_grid, "ci": ci_grid})
-
-
 def write_csv(rows: list[dict], path: str | Path) -> None:
     """Write grid rows; inf objectives and undefined metrics are written as empty cells."""
     with open(path, "w", newline="") as fh:

@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 import yaml
 
-from rcforce_gym.agents.learned import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
-from rcforce_gym.arguments import INTERFACE_ARGUMENTS
+from rcforce_gym.agents.agent_data import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
+from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import DEFAULT_RANDOMIZATION
 from rcforce_gym.evaluation.folders import writable
@@ -47,8 +47,6 @@ NON_ALGO_KEYS = (
 )
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
-#: env arguments that define how an agent acts (kept for evaluation): the interface group
-INTERFACE_KWARGS = INTERFACE_ARGUMENTS
 #: the realistic sensor loop, randomized around the evaluation's
 #: (:data:`rcforce_gym.evaluation.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
 #: ``randomize=True`` (:data:`rcforce_gym.episode.DEFAULT_RANDOMIZATION`, training's own)
@@ -261,12 +259,8 @@ class RunSpec:
         )
 
 
-def hyperparams_file(algo: str, env_id: str) -> Path:
-    """``agents/hyperparams/{algo}_{name}.yml`` for the preset ``env_id`` (rl-baselines3-zoo layout, keyed by the id)."""
-    return _hyperparams_path(algo, preset(env_id))
-
-
 def _hyperparams_path(algo: str, env: Preset) -> Path:
+    """``agents/hyperparams/{algo}_{name}.yml`` of the preset (rl-baselines3-zoo layout, keyed by the id)."""
     return Path(str(resources.files("rcforce_gym.agents") / "hyperparams" / f"{algo}_{env.name}.yml"))
 
 
@@ -300,8 +294,9 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
     decision period at the condition's control rate (unless the condition sets its own)."""
     kwargs = {**interface, **condition}
     if "frame_skip" in interface and "frame_skip" not in condition:
-        kwargs["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], interface.get("control_frequency", 1000.0),
-                                                   condition.get("control_frequency", 1000.0))  # fmt: skip
+        rate = ARGUMENTS["control_frequency"].default
+        kwargs["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], interface.get("control_frequency", rate),
+                                                   condition.get("control_frequency", rate))  # fmt: skip
     return kwargs
 
 
@@ -457,7 +452,7 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         eval_freq=cfg.eval_freq,
         validation_episodes=cfg.validation_episodes,
         final_eval_episodes=cfg.final_eval_episodes,
-        interface={k: v for k, v in env_kwargs.items() if k in INTERFACE_KWARGS},
+        interface={k: v for k, v in env_kwargs.items() if k in INTERFACE_ARGUMENTS},  # how the agent acts
         policy=hp.get("policy", "MlpPolicy"),
         algo_kwargs={k: v for k, v in hp.items() if k not in NON_ALGO_KEYS},
         action_noise_std=float(hp.get("noise_std", 0.1)) if hp.get("noise_type") else None,

@@ -42,7 +42,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMonitor, VecNormalize
 
-from rcforce_gym.agents.learned import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, base_law, save_agent
+from rcforce_gym.agents.agent_data import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, base_law, save_agent
 from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
 from rcforce_gym.evaluation.folders import publish
 from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs, learned_spec
@@ -76,7 +76,7 @@ def set_initial_action(model, action) -> None:
 class CorrectedLawVecEnv(VecEnvWrapper):
     """The agent's action as a correction of an analytic law (residual policy learning): the env receives
     clip(a_law + scale · a, −1, 1), a_law the law's action on the raw observation, each env's law reset
-    where its episode begins (:data:`rcforce_gym.agents.learned.BASE_POLICIES`; the loaded agent computes the same)."""
+    where its episode begins (:data:`rcforce_gym.agents.agent_data.BASE_POLICIES`; the loaded agent computes the same)."""
 
     def __init__(self, venv, law, scale: float):
         super().__init__(venv)
