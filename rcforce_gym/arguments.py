@@ -18,6 +18,7 @@ from dataclasses import dataclass, replace
 from typing import Any
 
 from . import actions
+from .actuator import ACTUATORS
 from .episode import EPISODE_PARAMETERS, MAX_FORCE_TARGET, Randomization
 from .observation import MAX_HISTORY
 from .physics import INTEGRATORS
@@ -117,7 +118,7 @@ ARGUMENTS: dict[str, Argument] = {
                  "to the observation (memory, kept in the core); 0: none"),
         Argument("tare_force", "interface", False, Flag(),
                  "the controller tares its force sensor: until contact it averages the readings that read no "
-                 "load (the offset; a reading 3 noise deviations above it is left out) and subtracts that mean "
+                 "load (the offset; a reading NOISE_BAND noise deviations above it is left out) and subtracts that mean "
                  "from every reading its law, its contact detection and the observation use"),
         # --- the scenario --------------------------------------------------------------------
         Argument("task", "scenario", "regulation", _episode("task"),
@@ -141,6 +142,27 @@ ARGUMENTS: dict[str, Argument] = {
         Argument("sensor_delay", "scenario", 0, _episode("sensor_delay"), "pure delay of the force reading"),
         Argument("force_filter_hz", "scenario", None, _episode("force_filter_hz"),
                  "cutoff of the sensor's first-order low-pass; None: no filter"),
+        Argument("force_drift", "scenario", (0.0, 0.0), _episode("force_drift"),
+                 "the sensor offset's drift: the offset is force_bias + force_drift t (a thermal ramp)"),
+        Argument("force_noise_rating", "scenario", None, Spec("N", 0.0, 10.0, optional=True),
+                 "the sensor's datasheet noise figure (std per axis): the contact level and the tare's band are "
+                 "NOISE_BAND times it above the threshold; None: the episode's force_noise_std (v0's rule)"),
+        Argument("actuator", "scenario", None, Choice(tuple(ACTUATORS), optional=True),
+                 "a rated joint drive (rcforce_gym.actuator: torque and torque-rate limits, friction, rated speed; "
+                 "the servo then keeps the nominal arm); None: ideal actuators, the paper's"),
+        Argument("tool_mass", "scenario", 0.0, Spec("kg", 0.0, 5.0),
+                 "a tool beyond the force sensor, known to the servo and the sensor pipeline (which compensates "
+                 "its weight and inertia from the measured motion); needs an actuator"),
+        Argument("payload", "scenario", 0.0, _episode("payload"),
+                 "an unknown mass at the wrist (before the sensor) that the servo's model lacks; needs an actuator"),
+        Argument("link_mass_scale", "scenario", 1.0, _episode("link_mass_scale"),
+                 "the links' true mass and inertia over the nominal the servo uses; needs an actuator"),
+        Argument("friction_scale", "scenario", 1.0, _episode("friction_scale"),
+                 "the joints' Coulomb friction over the actuator's rated figure; needs an actuator"),
+        Argument("viscous_friction", "scenario", 0.0, _episode("viscous_friction"),
+                 "viscous joint friction added to the actuator's; needs an actuator"),
+        Argument("torque_constant_scale", "scenario", 1.0, _episode("torque_constant_scale"),
+                 "the drives' true torque constant over the nominal the servo commands with; needs an actuator"),
         Argument("force_limit", "scenario", 200.0, Spec("N", 0.0, math.inf, low_open=True),
                  "a true normal force above it is unsafe and ends the episode"),
         # --- the control loop ----------------------------------------------------------------

@@ -14,8 +14,9 @@ from dataclasses import dataclass, field, fields
 from typing import Any
 
 from . import actions, control
+from .actuator import ACTUATORS
 from .arguments import ARGUMENTS, check_names, names_in, resolve
-from .episode import EPISODE_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
+from .episode import EPISODE_PARAMETERS, PLANT_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
 from .reward import RewardWeights
 from .tasks import TASKS, Task
 
@@ -166,6 +167,14 @@ def make_config(**kwargs: Any) -> EnvConfig:
         if "force_target" in ranges:
             low = dict(fixed, force_target=ranges["force_target"][0])
             check_combination(low, force_limit, contact_threshold, where="randomize (lowest force_target)")
+    if a["actuator"] is None:  # the plant's draws and a tool need the rated arm, whose servo keeps the nominal
+        off = [k for k, nominal in PLANT_PARAMETERS.items() if fixed[k] != nominal or k in ranges]
+        off = (["tool_mass"] if a["tool_mass"] > 0.0 else []) + off
+        if off:
+            raise ValueError(
+                f"{off} model the rated arm's plant: they need a rated actuator (actuator= one of "
+                f"{list(ACTUATORS)}); the ideal actuator's servo reads the plant itself"
+            )
     wall_low = ranges["wall_position"][0] if "wall_position" in ranges else fixed["wall_position"]
     check_start(wall_low, ranges.get("start_offset", 0.0), where="randomize" if ranges else "")
     period = 1.0 / a["control_frequency"]

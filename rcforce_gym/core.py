@@ -32,9 +32,18 @@ from gymnasium.utils import seeding
 
 from . import actions, control, sensor
 from ._jit import bind
+from .actuator import ACTUATORS
 from .config import EnvConfig
 from .control import margin_table
-from .episode import EPISODE_PARAMETERS, Randomization, check_combination, draw, parse_randomize
+from .episode import (
+    EPISODE_PARAMETERS,
+    PAIRED_PARAMETERS,
+    PLANT_PARAMETERS,
+    Randomization,
+    check_combination,
+    draw,
+    parse_randomize,
+)
 from .kernels import (
     EPISODE_DTYPE,
     NOW_DTYPE,
@@ -48,7 +57,15 @@ from .kernels import (
     observer,
 )
 from .observation import HISTORY_ENTRIES, observation_names
-from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics, inverse_kinematics
+from .physics import (
+    GRAVITY,
+    WALL_PIVOT_HEIGHT,
+    ArmWallPhysics,
+    LinkInertia,
+    arm_dynamics,
+    inverse_kinematics,
+    lumped_links,
+)
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 from .validators import Spec
 
@@ -92,7 +109,7 @@ _RANGES: dict[str, dict[str, Any]] = {}
 
 def _for_env(key: str, value: Any, i: int, n: int) -> Any:
     """Env i's value of a reset option: one value for all envs, or a sequence with one per env."""
-    per_env_ndim = 2 if key in ("force_bias", "start_position") else 1
+    per_env_ndim = 2 if key in (*PAIRED_PARAMETERS, "start_position") else 1
     if value is None or isinstance(value, (str, bytes)) or np.ndim(value) < per_env_ndim:
         return value
     if len(value) != n:
@@ -123,7 +140,8 @@ class StepResult:
         observation: (N, n_obs) float32, fresh.
         reward: (N,) float64: the mean over the step's control steps of the per-control-step
             reward, plus the termination penalty on a terminating step.
-        terminated, truncated, sim_unstable, unsafe_force: (N,) bool.
+        terminated, truncated, sim_unstable, unsafe_force, unsafe_speed: (N,) bool (``unsafe_speed``: a joint
+            ran past the rated actuator's speed).
         reward_terms: (N, 4): force, position, torque, termination (they sum to ``reward``).
         substeps: a copy of the flat ``records`` after every control step executed, when recording
             was asked for (``ContactForceCore.record_of`` turns one into a record).
@@ -136,6 +154,7 @@ class StepResult:
     truncated: np.ndarray
     sim_unstable: np.ndarray
     unsafe_force: np.ndarray
+    unsafe_speed: np.ndarray
     reward_terms: np.ndarray
     substeps: list[np.ndarray] | None
     substep_count: np.ndarray
@@ -162,6 +181,11 @@ class ContactForceCore:
         self.env_options = self._check_env_options(env_options)
         self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
         self.period = c.control_period
+        #: the rated actuator (rcforce_gym.actuator.ACTUATORS), or None: ideal
+        self.rating = ACTUATORS[c.actuator] if c.actuator is not None else None
+        #: the arm the servo knows (the MJCF's links and the configured tool), as the kernels take it
+        self.nominal_arm = lumped_links(1.0, c.tool_mass)
+        self._arm = np.array([*self.nominal_arm, GRAVITY])
         self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = self.torque_max if c.torque_base == "none" else c.torque_scale
@@ -171,7 +195,7 @@ class ContactForceCore:
         self.params: dict[str, np.ndarray] = {}  # the episode's physical parameters, (N,) or (N, 2)
         for key in EPISODE_KEYS:
             value = c.fixed[key]
-            if key == "force_bias":
+            if key in PAIRED_PARAMETERS:
                 self.params[key] = np.tile(np.asarray(value, dtype=float), (n, 1))
             elif key == "sensor_delay":
                 self.params[key] = np.full(n, int(value), dtype=np.int64)
@@ -197,7 +221,7 @@ class ContactForceCore:
     def _bind_kernel_arguments(self) -> None:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
-        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp)
+        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._arm)
         self._observe_args = (
             p.sensordata,
             p.sensor_addresses,
@@ -208,7 +232,8 @@ class ContactForceCore:
             s.head,
         )
         self._observe_constants = (self.period, c.force_limit, self._weights, c.decide_at_contact, c.tare_force,
-                                   self.history)  # fmt: skip
+                                   self.history, self.rating is not None, p.sparse_mass, p.mass_index, p.bias,
+                                   *p.link_lengths, GRAVITY)  # fmt: skip
         # the kernels' entry points for these arguments' types (no per-call type dispatch)
         n, example = self.num_envs, np.zeros(self.num_envs, dtype=STEP_DTYPE)
         self._all = np.ones(n, dtype=bool)
@@ -293,7 +318,13 @@ class ContactForceCore:
         e["normal"][ids], e["tangent"][ids] = normal, tangent
         e["target"][ids] = reference_target(p["wall_normal_angle"][ids])
         e["force_target"][ids] = p["force_target"][ids]
-        e["contact_level"][ids] = self.config.contact_threshold + sensor.NOISE_BAND * p["force_noise_std"][ids]
+        c = self.config
+        # the contact level and the tare's band: the configured noise figure (v0: the episode's own noise)
+        rating = p["force_noise_std"][ids] if c.force_noise_rating is None else c.force_noise_rating
+        e["tare_band"][ids] = sensor.NOISE_BAND * rating
+        e["contact_level"][ids] = c.contact_threshold + sensor.NOISE_BAND * rating
+        e["drift"][ids] = p["force_drift"][ids]
+        self._refresh_actuator(ids)
         e["stiffness_estimate"][ids] = p["stiffness_estimate"][ids]
         e["wall_stiffness"][ids] = p["wall_stiffness"][ids]
         e["noise_std"][ids] = p["force_noise_std"][ids]
@@ -317,6 +348,27 @@ class ContactForceCore:
                 )
         self.noisy = p["force_noise_std"] > 0
         self.any_noise = bool(self.noisy.any())
+
+    def _refresh_actuator(self, ids) -> None:
+        """The actuator's per-episode values of envs ``ids`` (ideal: no rate limit, no friction), and with a
+        rated one the plant's links: the episode's masses, payload and tool (the servo keeps the nominal)."""
+        p, e, a = self.params, self.ep, self.rating
+        if a is None:
+            e["joint_limit"][ids] = p["torque_limit"][ids][:, None]
+            e["rate_step"][ids], e["rated_speed"][ids], e["torque_constant"][ids] = np.inf, np.inf, 1.0
+            e["coulomb"][ids], e["coulomb_velocity"][ids], e["viscous"][ids], e["tool_mass"][ids] = 0.0, 1.0, 0.0, 0.0
+            return
+        e["joint_limit"][ids] = np.minimum(np.asarray(a.torque_limit), p["torque_limit"][ids][:, None])
+        e["rate_step"][ids] = a.torque_rate_limit * self.period
+        e["rated_speed"][ids] = a.rated_speed
+        e["torque_constant"][ids] = p["torque_constant_scale"][ids]
+        e["coulomb"][ids] = np.asarray(a.coulomb_friction) * p["friction_scale"][ids][:, None]
+        e["coulomb_velocity"][ids] = a.coulomb_velocity
+        e["viscous"][ids] = np.asarray(a.viscous_friction) + p["viscous_friction"][ids][:, None]
+        e["tool_mass"][ids] = self.config.tool_mass
+        ids = np.atleast_1d(ids)
+        links = [lumped_links(p["link_mass_scale"][i], self.config.tool_mass + p["payload"][i]) for i in ids]
+        self.physics.set_links(ids, LinkInertia(*(np.array(v) for v in zip(*links))))
 
     def _set_base_gains(self, ids) -> None:
         """The "poles" base (residual or torque): the law of the gains action ``poles_base_action`` on each env's
@@ -359,6 +411,11 @@ class ContactForceCore:
                 values[key] = checked
         where = "reset options" if merged else ""
         check_combination(values, c.force_limit, c.contact_threshold, where=where)
+        if c.actuator is None:
+            off = [k for k, nominal in PLANT_PARAMETERS.items() if values[k] != nominal]
+            if off:
+                raise ValueError(f"{where or 'reset'}: {off} model the rated arm's plant and need actuator= one of "
+                                 f"{list(ACTUATORS)}")  # fmt: skip
         normal = wall_axes(values["wall_normal_angle"])[0]
         if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
             raise ValueError(
@@ -409,6 +466,8 @@ class ContactForceCore:
         self.physics.set_walls(ids, point, p["wall_normal_angle"][ids], p["wall_stiffness"][ids])
         self.physics.set_state(ids, qpos, np.zeros((len(ids), 2)))
         e = self.ep
+        if self.rating is not None:  # the drives held the arm at rest: the nominal gravity torques
+            e["motor"][ids] = arm_dynamics(qpos, np.zeros_like(qpos), self.nominal_arm)[1]
         e["step_count"][ids] = 0
         e["tare"][ids] = 0.0
         e["tare_count"][ids] = 0
@@ -475,7 +534,7 @@ class ContactForceCore:
         for _ in range(c.frame_skip):
             active_count = self._control(step)
             active = step["active"]
-            ok = self.physics.step(step["torque"], c.substeps, None if active_count == n else np.flatnonzero(active))
+            ok = self.physics.step(step["applied"], c.substeps, None if active_count == n else np.flatnonzero(active))
             self._refill_noise(active)
             running = self._observe(False, step, ok)
             if substeps is not None:
@@ -486,4 +545,4 @@ class ContactForceCore:
                 break
         self._end(step, c.reward_weights.termination, self.needs_reset)
         return StepResult(self.observation(), step["reward"], step["terminated"], step["truncated"], step["unstable"],
-                          step["unsafe"], step["reward_terms"], substeps, step["count"])  # fmt: skip
+                          step["unsafe"], step["overspeed"], step["reward_terms"], substeps, step["count"])  # fmt: skip

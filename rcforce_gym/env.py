@@ -131,15 +131,33 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     At rest, tip at (1, 1) m, elbow-down branch (q = (0, π/2) rad).  ``randomize`` draws the keys
     it names (or a default set) at every reset; ``reset(options=...)`` overrides any per-episode
     parameter for one episode (``wall_position``, ``wall_stiffness``, ``stiffness_estimate``,
-    ``force_target``, ``force_noise_std``, ``force_bias``, ``sensor_delay``, ``force_filter_hz``,
-    ``start_position``), validated like the constructor's arguments.
+    ``force_target``, ``force_noise_std``, ``force_bias``, ``force_drift``, ``sensor_delay``,
+    ``force_filter_hz``, the rated arm's ``payload``, ``link_mass_scale``, ``friction_scale``,
+    ``viscous_friction`` and ``torque_constant_scale``, ``start_position``), validated like the
+    constructor's arguments.
+
+    ## The rated arm
+
+    ``actuator="franka_research_3"`` (``rcforce_gym.actuator``) puts rated joint drives between the servo
+    and MuJoCo: per-joint torque limits (87 N m), a torque rate limit (1000 N m/s), Coulomb and viscous
+    friction, the drives' torque constant, and a rated speed (2.62 rad/s) past which the episode ends
+    (``info["unsafe_speed"]``).  The servo's inverse dynamics then uses the nominal arm (the MJCF's links
+    and the configured ``tool_mass``), while the plant may carry a per-episode ``payload``, scaled links,
+    friction and torque constant (``randomize`` draws them).  ``tool_mass`` puts a tool beyond the force
+    sensor, which reads its weight and inertia; the sensor pipeline removes them as the controller can
+    know them (the nominal tool times the tip's acceleration from its velocity readings).  The sensor's
+    offset drifts (``force_drift``), and ``force_noise_rating`` sets the contact level and the tare's
+    band from a datasheet noise figure instead of the episode's noise.  ``ContactForceRated-v0`` is the
+    default interface on it; docs/benchmark.md, "The rated arm", gives each value's source.
 
     ## Info
 
     Every step: ``time`` (s), ``force`` (sensed) and ``force_true`` (N, 2-vectors), ``force_desired``
     (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
-    (s or None), ``clipped``, ``sim_unstable``, ``unsafe_force``, the episode's ``wall_position``,
-    ``wall_stiffness``, ``wall_normal`` and ``force_target``, ``gains`` (gains mode), and
+    (s or None), ``clipped``, ``joint_velocity`` (rad/s), ``sim_unstable``, ``unsafe_force``,
+    ``unsafe_speed``, the episode's ``wall_position``, ``wall_stiffness``, ``wall_normal``,
+    ``force_target`` and per-joint ``torque_limit`` (N m; absent for ideal actuators), ``gains``
+    (gains mode), and
     ``reward_<term>`` for each reward term (they sum to the reward).  With ``frame_skip > 1``,
     ``substeps`` lists the record of every control step of the ``step`` (time, forces, positions,
     torque, contact, clipped).
@@ -147,8 +165,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ## Episode End
 
     - Truncation at the task's length: 2 s (regulation) or 4 s (tracking) of control steps.
-    - Termination when the true normal force exceeds ``force_limit`` (``info["unsafe_force"]``)
-      or the simulation is unstable (``info["sim_unstable"]``: a non-finite state or torque,
+    - Termination when the true normal force exceeds ``force_limit`` (``info["unsafe_force"]``), a
+      joint of a rated actuator runs past its rated speed (``info["unsafe_speed"]``), or the simulation
+      is unstable (``info["sim_unstable"]``: a non-finite state or torque,
       a joint rate above 200 rad/s, or a MuJoCo instability warning).  The observation returned
       then is the last finite one; no NaN ever reaches an observation or a reward.
     - ``step`` after the end (or before the first ``reset``) raises ``gymnasium.error.ResetNeeded``.
@@ -178,7 +197,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
 
     * v0: initial version: the paper's two-link arm against a compliant wall on MuJoCo, the regulation
       and tracking tasks, the residual, gains and torque action modes, the observation and the dense
-      reward above, and the presets of the registered ids.
+      reward above, and the presets of the registered ids.  Later arguments whose defaults keep v0's
+      behaviour: the rated arm (``actuator``, ``tool_mass``, the plant's draws), the sensor's
+      ``force_drift`` and ``force_noise_rating``; a new id: ``ContactForceRated-v0``.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)
@@ -213,6 +234,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
         self._episode_info = {"wall_position": float(p["wall_position"][0]),
                               "wall_stiffness": float(p["wall_stiffness"][0]),
                               "force_target": float(p["force_target"][0])}  # fmt: skip
+        limit = self.core.ep["joint_limit"][0]
+        if np.isfinite(limit).all():  # per-joint torque limits (N m); ideal actuators have none
+            self._episode_info["torque_limit"] = tuple(limit.tolist())
         return self.core.observation()[0], self._info(None)
 
     def step(self, action):
@@ -236,6 +260,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
         info["contact_time"] = float(e["contact_time"]) if e["force_phase"] else None
         info["sim_unstable"] = bool(result is not None and result.sim_unstable[0])
         info["unsafe_force"] = bool(result is not None and result.unsafe_force[0])
+        info["unsafe_speed"] = bool(result is not None and result.unsafe_speed[0])
         info.update(self._episode_info)
         info["wall_normal"] = e["normal"].copy()
         if self.action_mode == "gains":
@@ -281,4 +306,5 @@ def _record_of(row: np.ndarray) -> dict[str, Any]:
         "torque": row[11:13],
         "contact": bool(row[13]),
         "clipped": bool(row[14]),
+        "joint_velocity": row[15:17],
     }

@@ -40,7 +40,20 @@ EPISODE_PARAMETERS: dict[str, Spec | Choice] = {
     "force_bias": Spec("N", -100.0, 100.0, size=2),
     "sensor_delay": Spec("control steps", 0, MAX_SENSOR_DELAY, integer=True),
     "force_filter_hz": Spec("Hz", 0.0, 1.0e6, low_open=True, optional=True),
+    # the sensor's offset drift and the plant's parameters (the last five need a rated actuator)
+    "force_drift": Spec("N/s", -10.0, 10.0, size=2),
+    "payload": Spec("kg", 0.0, 10.0),
+    "link_mass_scale": Spec("", 0.5, 2.0),
+    "friction_scale": Spec("", 0.0, 10.0),
+    "viscous_friction": Spec("N m s/rad", 0.0, 10.0),
+    "torque_constant_scale": Spec("", 0.5, 1.5),
 }
+#: The per-episode parameters of the plant that only a rated actuator has (and their nominal values):
+#: the servo, the laws and the observation keep the nominal; the plant takes the episode's.
+PLANT_PARAMETERS = {"payload": 0.0, "link_mass_scale": 1.0, "friction_scale": 1.0, "viscous_friction": 0.0,
+                    "torque_constant_scale": 1.0}  # fmt: skip
+#: Per-episode parameters that are an (x, y) pair.
+PAIRED_PARAMETERS = ("force_bias", "force_drift")
 #: Half-width (m) of the square around the start where ``randomize`` may put the tip.
 START_OFFSET = Spec("m", 0.0, 0.2)
 
@@ -57,6 +70,8 @@ RANDOMIZABLE = (
     "wall_normal_angle",
     "task",
     "torque_limit",
+    "force_drift",
+    *PLANT_PARAMETERS,
 )
 #: What ``randomize=True`` draws (docs/design.md §3: wall, stiffness, target, start, noise).
 DEFAULT_RANDOMIZATION: dict[str, Any] = dict(
@@ -75,7 +90,7 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
     both valid values of the parameter; an integer pair for ``sensor_delay``, drawn inclusive),
     for ``start_offset`` one half-width in m, and for ``task`` a sequence of task names to pick
     from uniformly.  ``force_bias`` draws each component from the range, ``force_filter_hz`` draws
-    the cutoff uniformly.
+    the cutoff uniformly; ``force_drift`` like ``force_bias``.
     """
     if randomize is False or randomize is None:
         return {}
@@ -134,7 +149,7 @@ def draw(
     for key, rng_range in ranges.items():  # RANDOMIZABLE order (parse_randomize keeps it)
         if key == "start_offset":
             start = start + rng.uniform(-rng_range, rng_range, size=2)
-        elif key == "force_bias":
+        elif key in PAIRED_PARAMETERS:
             values[key] = tuple(float(v) for v in rng.uniform(*rng_range, size=2))
         elif key == "sensor_delay":
             values[key] = int(rng.integers(rng_range[0], rng_range[1] + 1))

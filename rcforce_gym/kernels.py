@@ -18,7 +18,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from . import actions, control, physics, reward, sensor, tasks
+from . import actions, actuator, control, physics, reward, sensor, tasks
 from ._jit import jit, stage
 from .config import EnvConfig
 from .observation import (
@@ -37,7 +37,6 @@ from .observation import (
     OBS_X_DOT_DES,
     OBSERVATION_NAMES,
 )
-from .sensor import NOISE_BAND
 
 #: Joint rate (rad/s) above which the simulation counts as unstable and the episode ends.
 MAX_JOINT_RATE = 200.0
@@ -91,6 +90,20 @@ EPISODE_DTYPE = np.dtype(
         ("episode_steps", "i8"),
         ("torque_limit", "f8"),
         ("wf_top", "f8", len(actions.MARGIN_ZETAS)),
+        # the sensor: the offset's drift (N/s) and the band a reading may lie above the offset (N)
+        ("drift", "f8", 2),
+        ("tare_band", "f8"),
+        # the rated actuator (rcforce_gym.actuator): per-joint limit, the torque step a period allows,
+        # rated speed, the drive's torque constant (fraction of nominal), friction, the last motor torque
+        ("joint_limit", "f8", 2),
+        ("rate_step", "f8"),
+        ("rated_speed", "f8", 2),
+        ("torque_constant", "f8"),
+        ("coulomb", "f8", 2),
+        ("coulomb_velocity", "f8", 2),
+        ("viscous", "f8", 2),
+        ("motor", "f8", 2),
+        ("tool_mass", "f8"),
     ]
 )
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
@@ -100,6 +113,7 @@ STEP_DTYPE = np.dtype(
         ("ok", "?"),
         ("unstable", "?"),
         ("unsafe", "?"),
+        ("overspeed", "?"),  # a joint past the rated actuator's speed
         ("truncated", "?"),
         ("count", "i8"),
         ("terms", "f8", 3),
@@ -107,6 +121,7 @@ STEP_DTYPE = np.dtype(
         ("v_law", "f8", 2),
         ("torque_command", "f8", 2),
         ("torque", "f8", 2),
+        ("applied", "f8", 2),  # the torque the joints apply (N m): the motor's less friction, rated
         ("clipped_action", "?"),
         ("clipped", "?"),
         # the step's results (:func:`end`), handed out as views of this fresh array: no array to box per result
@@ -120,8 +135,8 @@ STEP_DTYPE = np.dtype(
 #: hands out the whole record; numpy copies a structured record ten times slower)
 RECORD_COLUMNS = {"time": slice(0, 1), "force": slice(1, 3), "force_true": slice(3, 5), "force_desired": slice(5, 7),
                   "position": slice(7, 9), "position_desired": slice(9, 11), "torque": slice(11, 13),
-                  "contact": slice(13, 14), "clipped": slice(14, 15)}  # fmt: skip
-RECORD_WIDTH = 15
+                  "contact": slice(13, 14), "clipped": slice(14, 15), "joint_velocity": slice(15, 17)}  # fmt: skip
+RECORD_WIDTH = 17
 RECORD_KEYS = tuple(RECORD_COLUMNS)
 
 
@@ -156,6 +171,8 @@ class Dispatch(NamedTuple):
     servo_runs: bool
     #: a "poles" base: the fixed law of ``poles_base_action`` is set per episode
     episode_base_law: bool
+    #: a rated actuator: the servo's nominal model, the actuator stage, the rated speed, the tool's load
+    rated: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -177,6 +194,7 @@ def dispatch(config: EnvConfig) -> Dispatch:
         margin=config.gains_stiffness_margin is not None,
         servo_runs=not (torque and option == "none"),
         episode_base_law=base_law,
+        rated=config.actuator is not None,
     )
 
 
@@ -237,12 +255,12 @@ def begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_sca
 
 @jit
 def end(step, termination_penalty, needs_reset):
-    """The step's results per env, into ``step``: terminated (unstable or unsafe), truncated (and not
+    """The step's results per env, into ``step``: terminated (unstable, unsafe or past the rated speed), truncated (and not
     terminated), the reward terms (the mean of each term over the control steps executed, and the
     termination penalty) and the reward, their sum."""
     for i in range(step.shape[0]):
         r = step[i]
-        r.terminated = r.unstable or r.unsafe
+        r.terminated = r.unstable or r.unsafe or r.overspeed
         r.truncated = r.truncated and not r.terminated
         count = max(r.count, 1)
         for j in range(3):
@@ -254,7 +272,7 @@ def end(step, termination_penalty, needs_reset):
 
 
 @jit
-def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp):
+def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, arm):
     """Before MuJoCo's step: each active env's force law, servo and torque limit (switched by ``d``).
 
     v is the residual's command; or, where the law runs, the reaction-compensation law of the
@@ -264,6 +282,12 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
     torque action adds to them, and the env's torque limit clips them.  Writes ``step.torque``
     (N m), ``step.clipped`` and ``step.ok`` (False for a non-finite torque, which is then zeroed:
     that env ends unstable).
+
+    With a rated actuator (``d.rated``) the servo's inverse dynamics is the nominal arm's (``arm``: m1,
+    c1, I1, m2, c2, I2 and g of :func:`rcforce_gym.physics.arm_dynamics_at`), not the plant's, and the
+    actuator stage (:mod:`rcforce_gym.actuator`) limits the torque and its rate per joint and writes the
+    torque the joints apply (``step.applied``: the drive's torque constant, friction); else the joints
+    apply ``step.torque``.
     """
     active = 0
     for i in range(now.shape[0]):
@@ -311,21 +335,39 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
             u0, u1 = control.commanded_acceleration_at(
                 x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
             )
-            m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
+            if d.rated:  # the servo knows the nominal arm only
+                m00, m01, m11, b0, b1 = physics.arm_dynamics_at(
+                    x.q[0], x.q[1], x.qdot[0], x.qdot[1], arm[0], arm[1], arm[2], arm[3], arm[4], arm[5], l1, arm[6]
+                )
+            else:  # the plant's own M and bias, which are the nominal arm's
+                m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
+                b0, b1 = bias[i, 0], bias[i, 1]
             j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
             t0, t1 = control.servo_at(
-                m00, m01, m11, bias[i, 0], bias[i, 1], j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
+                m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
             )
         if d.action_sets_torque:
             t0 += r.torque_command[0]
             t1 += r.torque_command[1]
-        limit = e.torque_limit
-        r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
         r.ok = abs(t0) < np.inf and abs(t1) < np.inf
-        if r.ok:
-            r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
+        if d.rated and r.ok:
+            m0 = actuator.motor_torque_at(t0, e.motor[0], e.joint_limit[0], e.rate_step)
+            m1 = actuator.motor_torque_at(t1, e.motor[1], e.joint_limit[1], e.rate_step)
+            r.clipped = r.clipped_action or m0 != t0 or m1 != t1
+            e.motor[0], e.motor[1] = m0, m1
+            r.torque[0], r.torque[1] = m0, m1
+            for k in range(2):
+                r.applied[k] = actuator.joint_torque_at(
+                    r.torque[k], x.qdot[k], e.torque_constant, e.coulomb[k], e.coulomb_velocity[k], e.viscous[k]
+                )
         else:
-            r.torque[0] = r.torque[1] = 0.0
+            limit = e.torque_limit
+            r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
+            if r.ok:
+                r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
+            else:
+                r.torque[0] = r.torque[1] = 0.0
+            r.applied[0], r.applied[1] = r.torque[0], r.torque[1]
     return active
 
 
@@ -340,16 +382,32 @@ def _fill_history(history, i, s0, s1, px, py, vx, vy):
 @stage
 def _tare(e, s0, s1):
     """The reading (s0, s1) less the tare, the sensor's offset, which it updates until contact: the
-    running mean of the readings that read no load.  A reading more than NOISE_BAND noise deviations
-    above the offset so far, along the normal, is the start of the load the contact threshold lets
-    through, and is left out."""
+    running mean of the readings that read no load.  A reading more than the episode's band (NOISE_BAND
+    times the configured noise figure) above the offset so far, along the normal, is the start of the
+    load the contact threshold lets through, and is left out."""
     excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
-    if not e.force_phase and (e.tare_count == 0 or excess <= NOISE_BAND * e.noise_std):
+    if not e.force_phase and (e.tare_count == 0 or excess <= e.tare_band):
         e.tare_count += 1
         w = 1.0 / e.tare_count
         e.tare[0] += w * (s0 - e.tare[0])
         e.tare[1] += w * (s1 - e.tare[1])
     return s0 - e.tare[0], s1 - e.tare[1]
+
+
+@stage
+def _tool_load(i, r, e, q1, q2, qd1, qd2, f0, f1, sparse_mass, mass_index, bias, l1, l2, gravity):
+    """The tool's load on the sensor (N, 2 values) at the sample: its weight and the force that
+    accelerates it, m (a − g), with a the tip's acceleration at this instant under the torque the
+    joints held over the period, from the plant's own dynamics (M q̈ = τ − bias − Jᵀ f_wall)."""
+    m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
+    j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(q1, q2, qd1, qd2, l1, l2)
+    # the wall pushes the tip back: −f, through Jᵀ
+    h0 = r.applied[0] - bias[i, 0] - (j00 * f0 + j10 * f1)
+    h1 = r.applied[1] - bias[i, 1] - (j01 * f0 + j11 * f1)
+    det = m00 * m11 - m01 * m01
+    qdd0, qdd1 = (m11 * h0 - m01 * h1) / det, (m00 * h1 - m01 * h0) / det
+    a0, a1 = j00 * qdd0 + j01 * qdd1 + jd0, j10 * qdd0 + j11 * qdd1 + jd1
+    return e.tool_mass * a0, e.tool_mass * (a1 + gravity)
 
 
 @stage
@@ -393,6 +451,7 @@ def _write_record(row, x, t):
         row[7 + k], row[9 + k], row[11 + k] = x.position[k], x.xd[k], x.torque[k]
     row[13] = 1.0 if x.contact else 0.0
     row[14] = 1.0 if x.clipped else 0.0
+    row[15], row[16] = x.qdot[0], x.qdot[1]
 
 
 @stage
@@ -432,6 +491,13 @@ def observer(
     decide_at_contact,
     tare,
     history,
+    rated,
+    sparse_mass,
+    mass_index,
+    bias,
+    l1,
+    l2,
+    gravity,
 ):
     """After MuJoCo's step: each active env's measurement, sensor, contact, references, observation,
     reward and episode end.  At a reset (``resetting``) the sensor settles and nothing advances.
@@ -443,8 +509,14 @@ def observer(
     :data:`rcforce_gym.sensor.NOISE_BAND` noise deviations of the offset) and subtracts that mean from
     every reading.
     ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
-    (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.  Returns whether any env
-    is still active.
+    (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.
+
+    The sensor's offset is ``ep.bias + ep.drift t``.  With a rated actuator (``rated``): a joint faster
+    than its rated speed ends the episode as unsafe, and a tool beyond the sensor loads it
+    (:func:`_tool_load`, from the plant: ``sparse_mass``, ``bias``, link lengths, ``gravity``); the
+    pipeline subtracts the tool's load as the controller can know it, its mass times (the tip's mean
+    acceleration over the period, from its velocity readings, − g), before the tare.  Returns whether
+    any env is still active.
     """
     any_active = False
     for i in range(now.shape[0]):
@@ -465,21 +537,35 @@ def observer(
             h = history[i, 0]
             h[0], h[1], h[2], h[3] = x.sensed[0], x.sensed[1], x.position[0], x.position[1]
             h[4], h[5] = x.velocity[0], x.velocity[1]
+        x_vx, x_vy = x.velocity[0], x.velocity[1]  # the previous reading, for the tool's mean acceleration
         x.q[0], x.q[1], x.qdot[0], x.qdot[1] = q1, q2, qd1, qd2
         x.position[0], x.position[1], x.velocity[0], x.velocity[1] = px, py, vx, vy
         x.wall_force[0], x.wall_force[1] = f0, f1
+        l0, l1_ = 0.0, 0.0  # the tool's true load on the sensor, and the part the pipeline removes
+        c0, c1 = 0.0, 0.0
+        if rated and e.tool_mass > 0.0:
+            if resetting:  # the arm is held at rest
+                l0, l1_ = 0.0, e.tool_mass * gravity
+            else:
+                l0, l1_ = _tool_load(i, r, e, q1, q2, qd1, qd2, f0, f1, sparse_mass, mass_index, bias, l1, l2,
+                                     gravity)  # fmt: skip
+                c0 = e.tool_mass * (vx - x_vx) / period
+                c1 = e.tool_mass * (vy - x_vy) / period
+            c1 += e.tool_mass * gravity
+        t_sample = 0.0 if resetting else (e.step_count + 1) * period
+        b0, b1 = e.bias[0] + e.drift[0] * t_sample, e.bias[1] + e.drift[1] * t_sample
         if resetting:
             s0, s1 = sensor.settle_at(
-                i, f0, f1, e.bias[0], e.bias[1], e.noise_std, noise_block, noise_pos, filtered, delay_line
+                i, f0 + l0, f1 + l1_, b0, b1, e.noise_std, noise_block, noise_pos, filtered, delay_line
             )
         else:
             head[i] = (head[i] + 1) % delay_line.shape[1]
             s0, s1 = sensor.sense_at(
                 i,
-                f0,
-                f1,
-                e.bias[0],
-                e.bias[1],
+                f0 + l0,
+                f1 + l1_,
+                b0,
+                b1,
                 e.noise_std,
                 e.alpha,
                 e.delay,
@@ -490,6 +576,7 @@ def observer(
                 head[i],
             )
             e.step_count += 1
+        s0, s1 = s0 - c0, s1 - c1
         if tare:
             s0, s1 = _tare(e, s0, s1)
         x.sensed[0], x.sensed[1] = s0, s1
@@ -518,7 +605,9 @@ def observer(
             _fill_history(history, i, s0, s1, px, py, vx, vy)
             continue
         _score(r, x, e, f0, f1, px, py, weights, force_limit)
+        if rated and (abs(qd1) > e.rated_speed[0] or abs(qd2) > e.rated_speed[1]):
+            r.overspeed = True  # past the drive's rated speed: the arm's safety stop ends the episode
         r.truncated = e.step_count >= e.episode_steps
-        r.active = not (r.unsafe or r.truncated or (decide_at_contact and first_contact))
+        r.active = not (r.unsafe or r.overspeed or r.truncated or (decide_at_contact and first_contact))
         any_active = any_active or r.active
     return any_active

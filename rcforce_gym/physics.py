@@ -23,6 +23,7 @@ Quantities that MuJoCo does not batch come from closed-form functions of the cur
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time
@@ -35,6 +36,7 @@ import numpy as np
 from mujoco.batch import Batch
 
 from ._jit import bind, jit
+from .arm_model import GRAVITY, LinkInertia, arm_dynamics, arm_dynamics_at  # noqa: F401  (re-exported for the servo)
 
 MODEL_FILE = "two_link_wall.xml"
 #: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
@@ -129,6 +131,36 @@ class Dynamics(NamedTuple):
     bias_torques: np.ndarray
     jacobian: np.ndarray
     jacobian_dot_qdot: np.ndarray
+
+
+@functools.lru_cache(maxsize=1)
+def _mjcf_links() -> tuple[LinkInertia, float]:
+    """The MJCF's link mass properties and the tip's offset along link 2 (m), read from the model once."""
+    model = mujoco.MjModel.from_xml_path(model_path())
+    bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in ("link1", "link2")]
+    props = [(model.body_mass[b], model.body_ipos[b, 0], model.body_inertia[b, 2]) for b in bodies]
+    tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    return LinkInertia(*map(float, props[0] + props[1])), float(model.site_pos[tip, 0])
+
+
+def lumped_links(mass_scale: float = 1.0, tip_mass: float = 0.0) -> LinkInertia:
+    """The MJCF's links with both scaled in mass and a point mass rigidly at link 2's tip.
+
+    Both links' masses and inertias are multiplied by ``mass_scale`` (a manufacturing or cable-dress
+    error); the point mass ``tip_mass`` (kg, a payload or tool) at the tip moves link 2's centre of mass
+    to c2 = (m2 c + mₜ l2) / (m2 + mₜ) and, by the parallel-axis theorem, its inertia about that point
+    to I2 + m2 (c − c2)² + mₜ (l2 − c2)².  ``lumped_links()`` is the nominal arm, the MJCF's values.
+    """
+    mass_scale, tip_mass = float(mass_scale), float(tip_mass)
+    if not (math.isfinite(mass_scale) and mass_scale > 0.0):
+        raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
+    if not (math.isfinite(tip_mass) and tip_mass >= 0.0):
+        raise ValueError(f"tip_mass must be finite and >= 0 kg, got {tip_mass}")
+    (m1, c1, i1, m2, c, i2), l2 = _mjcf_links()
+    m1, i1, m2, i2 = mass_scale * m1, mass_scale * i1, mass_scale * m2, mass_scale * i2
+    mass = m2 + tip_mass
+    c2 = (m2 * c + tip_mass * l2) / mass
+    return LinkInertia(m1, c1, i1, mass, c2, i2 + m2 * (c - c2) ** 2 + tip_mass * (l2 - c2) ** 2)
 
 
 @jit
@@ -287,7 +319,7 @@ class ArmWallPhysics:
         self._wall_site = ids(mujoco.mjtObj.mjOBJ_SITE, "wall_frame")
         self._wall_geom = ids(mujoco.mjtObj.mjOBJ_GEOM, "wall")
         self._wall_actuator = ids(mujoco.mjtObj.mjOBJ_ACTUATOR, "wall_spring")
-        self._link2 = ids(mujoco.mjtObj.mjOBJ_BODY, "link2")
+        self._link1, self._link2 = ids(mujoco.mjtObj.mjOBJ_BODY, "link1"), ids(mujoco.mjtObj.mjOBJ_BODY, "link2")
         #: (l1, l2), m: the arm's link lengths, read from the model
         self.link_lengths = (float(model.body_pos[self._link2, 0]), float(model.site_pos[self._tip, 0]))
         # the visual slab's offset from the wall frame (its face lies on the plane)
@@ -305,6 +337,8 @@ class ArmWallPhysics:
         self._site_pos, self._site_quat = b.expand("site_pos"), b.expand("site_quat")
         self._geom_pos, self._geom_quat = b.expand("geom_pos"), b.expand("geom_quat")
         self._biasprm = b.expand("actuator_biasprm")
+        # per-simulation body fields of set_links, expanded on its first call only
+        self._body_fields: dict[str, np.ndarray] | None = None
         # the dense inertia from MuJoCo's sparse lower triangle (CSR rows of M_rownnz, M_colind)
         dense_to_sparse = np.zeros((model.nv, model.nv), dtype=np.int64)
         for row in range(model.nv):
@@ -320,14 +354,17 @@ class ArmWallPhysics:
         keep = ("num_sims", "timestep", "integrator", "nthread", "wall_point", "wall_normal", "wall_stiffness")
         state = {k: getattr(self, k) for k in keep}
         state["rows"] = self.batch.state.copy()
+        state["links"] = None if self._body_fields is None else self.link_inertia()
         return state
 
     def __setstate__(self, state):
-        rows = state.pop("rows")
+        rows, links = state.pop("rows"), state.pop("links", None)
         self.__dict__.update(state)
         self._build()
         angles = np.arctan2(self.wall_normal[:, 1], self.wall_normal[:, 0])
         self.set_walls(None, self.wall_point, angles, self.wall_stiffness)
+        if links is not None:
+            self.set_links(None, links)
         self.batch.state[:] = rows
         self.batch.forward(stage=_STAGE_VEL)
 
@@ -359,6 +396,50 @@ class ArmWallPhysics:
         self.wall_point[sel] = point
         self.wall_normal[sel] = normal
         self.wall_stiffness[sel] = stiffness
+
+    def set_links(self, ids, links: LinkInertia) -> None:
+        """Give the links of simulations ``ids`` (None = all) the mass properties ``links`` (see :func:`lumped_links`).
+
+        Args:
+            ids: simulation indices, or None for all.
+            links: a :class:`LinkInertia` of (n,) arrays, one value per simulation of ``ids``, or of floats.
+
+        Writes MuJoCo's per-simulation ``body_mass``, ``body_ipos`` (x = c) and ``body_inertia`` (y and
+        z = I; x, about the link axis, keeps the MJCF's value), and ``body_subtreemass``; M and the
+        bias are then recomputed at the current state.  The fields are expanded on the first call: a
+        physics that never calls this steps on the shared model, as before.
+        """
+        if self._body_fields is None:
+            names = ("body_mass", "body_ipos", "body_inertia", "body_subtreemass")
+            self._body_fields = {name: self.batch.expand(name) for name in names}
+        sel = slice(None) if ids is None else np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        n = self.num_sims if ids is None else sel.size
+        values = LinkInertia(*(np.broadcast_to(np.asarray(v, dtype=float), (n,)) for v in links))
+        for name, v in values._asdict().items():
+            if not (np.all(np.isfinite(v)) and (name[0] == "c" or np.all(v > 0.0))):
+                raise ValueError(f"links.{name} must be finite{'' if name[0] == 'c' else ' and > 0'}, got {v}")
+        f = self._body_fields
+        for body, (m, c, inertia) in ((self._link1, values[:3]), (self._link2, values[3:])):
+            f["body_mass"][sel, body] = m
+            f["body_ipos"][sel, body, 0] = c
+            f["body_inertia"][sel, body, 1:] = inertia[:, None]
+        # MuJoCo's mj_setConst (batch.set_const) would derive the subtree masses, but it also re-derives
+        # the sameframe flags that _load_model clears, and a wall turned later would then be ignored
+        subtree = f["body_mass"][sel].copy()
+        for body in range(self.model.nbody - 1, 0, -1):
+            subtree[:, self.model.body_parentid[body]] += subtree[:, body]
+        f["body_subtreemass"][sel] = subtree
+        self.batch.forward(None if ids is None else sel, stage=_STAGE_VEL)
+
+    def link_inertia(self) -> LinkInertia:
+        """The links' mass properties in the plant now, (N,) arrays read back from MuJoCo's model fields."""
+        fields, n = self._body_fields or {}, self.num_sims
+        mass, ipos, inertia = (
+            fields.get(k, np.broadcast_to(getattr(self.model, k), (n, *getattr(self.model, k).shape)))
+            for k in ("body_mass", "body_ipos", "body_inertia")
+        )
+        per_link = [(mass[:, b], ipos[:, b, 0], inertia[:, b, 2]) for b in (self._link1, self._link2)]
+        return LinkInertia(*(a.copy() for a in per_link[0] + per_link[1]))
 
     def set_state(self, ids, qpos, qvel) -> None:
         """Reset simulations ``ids`` (None = all) to joint angles ``qpos`` and rates ``qvel`` (n, 2).

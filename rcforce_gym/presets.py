@@ -8,6 +8,7 @@ A preset is ``ContactForce-v0`` with some of its arguments set (Gymnasium's conv
 - ``ContactForce-v0``: the defaults.
 - ``ContactForcePaper-v0``: the paper's interface, where the analytic and classic baselines act.
 - ``ContactForceStableGains-v0``: the stable gains box, where ``stable_poles`` acts.
+- ``ContactForceRated-v0``: the defaults on the rated arm that every scenario but the paper's runs on.
 - One id per shipped recipe (``ContactForceGains-v0`` ...): the interface and training reward of
   a configuration in ``agents/trained``; its hyperparameters are ``agents/hyperparams/ppo_<name>.yml``.
 
@@ -26,6 +27,7 @@ from typing import Any
 from gymnasium.envs.registration import get_env_id, parse_env_id, register, registry
 from gymnasium.error import DeprecatedEnv
 
+from .actuator import RATED_ARM
 from .arguments import ARGUMENTS, check_names, names_in
 
 
@@ -113,6 +115,10 @@ PRESETS: dict[str, Preset] = {
                "the oracle's interface: a poles action in the box stable on the episode's loop for walls up to "
                "2 K̂e, the sensor tared; the oracle's laws act here with K̂e set to each episode's true wall",
                {"action_mode": "gains", "gains_stiffness_margin": 2.0, "tare_force": True}),
+        Preset("ContactForceRated-v0", "rated",
+               "the defaults on the rated arm: Franka Research 3 joint drives, a servo that knows the nominal arm, a "
+               "0.1 kg tool on a tared sensor rated 0.05 N (the rated benchmark's arm, rcforce_gym.actuator)",
+               RATED_ARM),
         Preset("ContactForceTorque-v0", "torque",
                "the from-scratch torque correction (ppo_torque): ±50 N·m on position control's torques, every 10 ms",
                {"action_mode": "torque", "frame_skip": 10}),

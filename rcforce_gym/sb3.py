@@ -88,6 +88,7 @@ class ContactForceSB3VecEnv(VecEnv):
                 infos[i]["TimeLimit.truncated"] = bool(result.truncated[i])
                 infos[i]["sim_unstable"] = bool(result.sim_unstable[i])
                 infos[i]["unsafe_force"] = bool(result.unsafe_force[i])
+                infos[i]["unsafe_speed"] = bool(result.unsafe_speed[i])
             self.core.reset(done_ids)  # each env's generator continues
             obs[done_ids] = self.core.observation()[done_ids]
         return obs, result.reward.astype(np.float32), dones, infos

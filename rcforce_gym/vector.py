@@ -134,6 +134,7 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
         zeros = np.zeros(n, dtype=bool)
         put("sim_unstable", zeros if result is None else result.sim_unstable.copy())
         put("unsafe_force", zeros if result is None else result.unsafe_force.copy())
+        put("unsafe_speed", zeros if result is None else result.unsafe_speed.copy())
         for key in ("wall_position", "wall_stiffness", "force_target"):
             put(key, core.params[key].copy())
         put("wall_normal", core.normal.copy())

@@ -266,5 +266,5 @@ def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
     plots.plot_sensitivity(rows + sens, tmp_path)
     labels = [t.get_text() for t in figures["path.png"].legends[0].get_texts()]  # the legend beside both panels
     assert any("terminated" in lab for lab in labels)
-    assert any("fd = 20 N" in t.get_text() for t in figures["regulation_force.png"].axes[0].get_legend().get_texts())
+    assert any("fd = 20 N" in t.get_text() for t in figures["regulation_force.png"].legends[0].get_texts())
     assert "reaction compensation" in figures["sensitivity.png"].axes[0].get_title()

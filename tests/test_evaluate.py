@@ -14,7 +14,7 @@ import pytest
 
 from rcforce_gym.evaluation.metrics import METRIC_NAMES
 from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.report import format_number
+from rcforce_gym.evaluation.report import HEADLINE, format_number
 from rcforce_gym.evaluation.rollout import BUDGET
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import default_scenarios
@@ -29,8 +29,12 @@ FIGURES = (
     "path.png",
     "regulation_force.png",
     "tracking_force.png",
+    "regulation_force_all.png",
+    "rated_regulation_force.png",
+    "rated_tracking_force.png",
+    "rated_regulation_force_all.png",
     "randomized.png",
-    "tilted.png",
+    "rated_tilted.png",
     "paired.png",
     "gap.png",
 )
@@ -72,12 +76,12 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     assert groups == {  # the quick run: one episode of every headline group
         "regulation",
         "tracking",
-        "randomized",
-        "randomized_ood",
-        "randomized_hardware",
-        "torque_limited",
-        "sensor",
-        "tilted",
+        "rated",
+        "rated_randomized",
+        "rated_randomized_ood",
+        "rated_hardware",
+        "rated_sensor",
+        "rated_tilted",
     }
     for e in doc["episodes"]:
         assert set(METRIC_NAMES) <= set(e)
@@ -92,7 +96,7 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     configs = {c["configuration"] for c in doc["configurations"]}
     assert {"parallel", "reaction_compensation", "impedance", "admittance", "hybrid"} <= configs
     randomized = next(
-        c for c in doc["configurations"] if c["scenario"] == "randomized" and c["configuration"] == "ppo_gains"
+        c for c in doc["configurations"] if c["scenario"] == "rated_randomized" and c["configuration"] == "ppo_gains"
     )
     rms = randomized["metrics"]["rms_force_error_N"]  # three seeds: an interval over seeds
     assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
@@ -207,8 +211,9 @@ def test_paired_comparisons_pair_by_episode_and_count_wins():
 
 
 def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
-    """Where every episode is defined on both sides, the paired estimate is the ratio of the two
-    configurations' means in the main table; summary.md has a paired table per baseline."""
+    """Where every episode is defined on both sides, the paired estimate (on the rated benchmark's headline)
+    is the ratio of the two configurations' means in the main table; summary.md has a paired table per
+    baseline."""
     out, text, _ = quick_run
     doc = json.loads(text)
     means = {(c["configuration"], c["scenario"]): c for c in doc["configurations"]}
@@ -218,7 +223,7 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
         assert p["configuration"] in learned and p["baseline"] in PAIRED_BASELINES
         mine, theirs = means[p["configuration"], p["scenario"]], means[p["baseline"], p["scenario"]]
         if p["n_episodes"] == theirs["n_episodes"] == mine["n_episodes"] // mine["n_seeds"]:
-            ratio = mine["metrics"]["rms_force_error_N"]["mean"] / theirs["metrics"]["rms_force_error_N"]["mean"]
+            ratio = mine["metrics"][HEADLINE]["mean"] / theirs["metrics"][HEADLINE]["mean"]
             assert p["relative_difference"] == pytest.approx(ratio - 1.0, rel=1e-9, abs=1e-12)
             checked += 1
     assert checked >= 40
@@ -233,7 +238,9 @@ def test_two_runs_give_identical_records_bit_for_bit():
     the second run on two worker processes, the first on this one."""
     specs = [*(s for s in baseline_specs() if s.name in ("reaction_compensation", "stable_poles")),
              learned_spec(shipped_agent_dirs()[0])]  # fmt: skip
-    scenarios = [s for s in default_scenarios(2, quick=True) if s.name in ("randomized", "sensor_regulation")]
+    scenarios = [
+        s for s in default_scenarios(2, quick=True) if s.name in ("rated_randomized", "rated_sensor_regulation")
+    ]
     scenarios.append(default_scenarios(1)[0])  # regulation, with its per-step record
     steps = BUDGET.control_steps
     first = run_benchmark(specs, scenarios, progress=False, workers=1)

@@ -11,10 +11,13 @@ from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 from rcforce_gym.evaluation.metrics import episode_metrics, make_record
 from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs
 from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION, Scenario, benchmark_scenarios, drawn_parameters
+from rcforce_gym.evaluation.scenarios import Scenario, benchmark_scenarios, drawn_parameters
 from rcforce_gym.evaluation.statistics import gap_closed, paired_gap_closed
 from rcforce_gym.observation import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
 from rcforce_gym.presets import ADAPTIVE_ID, PRESETS
+
+# the ideal arm's randomized hardware (the split before the rated arm), which the memory agents trained on
+from rcforce_gym.training.config import HARDWARE_RANDOMIZATION
 
 BIAS = (0.04, -0.03)
 
@@ -215,8 +218,8 @@ def test_the_gap_closed_is_the_fraction_of_the_way_from_the_fixed_law_to_the_ora
 
 def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_its_history():
     for content in ("full", "headline", "quick"):
-        assert any(s.group == "randomized_hardware" for s in benchmark_scenarios(content))
-    held_out = next(s for s in benchmark_scenarios("headline") if s.group == "randomized_hardware")
+        assert any(s.group == "rated_hardware" for s in benchmark_scenarios(content))
+    held_out = next(s for s in benchmark_scenarios("headline") if s.group == "rated_hardware")
     assert len(held_out.seeds) >= 50 and min(held_out.seeds) >= 1_000_000
     env = gym.make("ContactForceMemory-v0")
     assert PRESETS["ContactForceMemory-v0"].kwargs["observe_history"] == 10
@@ -233,7 +236,7 @@ def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default
     )
     assert sum(c["share"] for c in conf["conditions"]) == pytest.approx(1.0)
     hardware = conf["conditions"][-1]["env_kwargs"]["randomize"]
-    assert hardware == HARDWARE_RANDOMIZATION  # the held-out split's ranges, on training seeds
+    assert hardware == HARDWARE_RANDOMIZATION  # the ideal arm's held-out split's ranges, on training seeds
     # the command line still chooses: --conditions all leaves the hardware out
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path), conditions="all"))
     assert "randomized_hardware" not in [c["name"] for c in conf["conditions"]]

@@ -5,7 +5,9 @@ import pytest
 
 from rcforce_gym.evaluation.claims import CLAIMS, COMPARISONS, paper_claims
 from rcforce_gym.evaluation.metrics import (
+    IMPACT_WINDOW,
     METRIC_NAMES,
+    PHASES,
     RECORD_STEP_ARRAYS,
     episode_metrics,
     make_record,
@@ -212,3 +214,221 @@ def test_the_claims_table_holds_a_claim_at_its_threshold_and_names_why_one_is_un
     failed = paper_claims(_claim_rows(50.0, 26.5, rc_terminated=True))[0]
     assert failed["measured"] is None and not failed["holds"]
     assert failed["detail"] == "reaction compensation's episode ended terminated"
+
+
+# --- the metrics by phase (docs/benchmark.md) ------------------------------------------------------------------------------
+
+#: the paper's metrics.csv columns, in their order: the phase metrics come after them
+PAPER_METRICS = (
+    "contact_time_s", "peak_force_N", "overshoot_pct", "force_error_1s_N", "settling_time_s", "steady_state_error_N",
+    "steady_state_error_pct", "rms_force_error_N", "rms_tangential_error_m", "peak_torque_Nm", "rms_torque_Nm",
+    "effort_N2m2s", "contact_losses", "clipped_fraction", "episode_length_s", "terminated",
+)  # fmt: skip
+PHASE_METRICS = (
+    "rms_error_after_contact_N", "impact_rms_force_error_N", "hold_rms_force_error_N", "impact_share_pct",
+    "impact_peak_force_N", "peak_joint_speed_rad_s", "torque_at_limit_fraction",
+)  # fmt: skip
+
+
+def _rated_record(t, f, fd, contact, tau=None, joint_velocity=None, torque_limit=None, force_target=None):
+    """A record on the paper's wall (normal force f, fd along x) with the rated benchmark's optional arrays."""
+    n = t.size
+    return make_record(t, np.column_stack([f, np.zeros(n)]), np.column_stack([fd, np.zeros(n)]), np.ones((n, 2)),
+                       np.ones((n, 2)), np.zeros((n, 2)) if tau is None else tau, contact, np.zeros(n, bool), False,
+                       force_target=force_target, joint_velocity=joint_velocity, torque_limit=torque_limit)  # fmt: skip
+
+
+def test_the_phase_metrics_come_after_the_papers_columns_and_every_phase_names_metrics():
+    assert METRIC_NAMES == PAPER_METRICS + PHASE_METRICS
+    assert set(PHASES) == {"impact", "hold", "whole", "effort"}
+    named = [m for names in PHASES.values() for m in names]
+    assert len(named) == len(set(named)) and set(named) <= set(METRIC_NAMES)
+    assert set(PHASE_METRICS) <= set(named)
+
+
+def test_the_force_error_by_phase_in_closed_form():
+    """Contact at 0.2 s (e = 20 N there); the impact window (0.2, 0.3] s: e falls linearly 2 N·(1 − k/100),
+    k = 1..100; the hold (0.3, 2] s: e = 0.5 sin(2π 5 t), 17 whole periods of sin² over 1700 samples."""
+    t = np.arange(0, 2 + DT / 2, DT)
+    c, n = 200, t.size
+    k = np.arange(1, 101)
+    err = np.zeros(n)
+    err[c] = 20.0
+    err[c + 1 : c + 101] = 2.0 * (1 - k / 100)
+    err[c + 101 :] = 0.5 * np.sin(2 * np.pi * 5 * t[c + 101 :])
+    fd = np.where(t >= t[c], 20.0, 0.0)
+    f = fd - err
+    f[c + 50] = 31.0  # the impact's peak force (e there is −11 N, in the sums below)
+    err[c + 50] = 20.0 - 31.0
+    m = episode_metrics(_rated_record(t, f, fd, t >= t[c]))
+    impact_sq = (
+        4.0 * np.sum((1 - k / 100) ** 2) - 4.0 * (1 - 50 / 100) ** 2 + 11.0**2
+    )  # Σ e² over the 100 impact samples
+    hold_sq = 0.25 * 1700 / 2  # Σ 0.25 sin²: N/2 over whole periods
+    assert m["impact_rms_force_error_N"] == pytest.approx(np.sqrt(impact_sq / 100), abs=1e-12)
+    assert m["hold_rms_force_error_N"] == pytest.approx(0.5 / np.sqrt(2), abs=1e-12)
+    assert m["rms_error_after_contact_N"] == pytest.approx(np.sqrt((impact_sq + hold_sq) / 1800), abs=1e-12)
+    assert m["impact_share_pct"] == pytest.approx(100 * impact_sq / (impact_sq + hold_sq), abs=1e-12)
+    assert m["rms_force_error_N"] == pytest.approx(np.sqrt((400 + impact_sq + hold_sq) / 1801), abs=1e-12)
+    assert m["impact_peak_force_N"] == 31.0 == m["peak_force_N"]
+
+
+def test_the_impact_window_holds_a_step_responses_rise_and_the_hold_its_overshoot():
+    """ζ 0.3, ωn 20: the response still rises at tc + 0.1 s and peaks at π/ωd = 0.165 s after contact, in the
+    hold: the impact's peak force is the response at 0.1 s, the whole contact phase's the overshoot."""
+    zeta, wn, tc = 0.3, 20.0, 0.2
+    t, f, fd = second_order_step(zeta, wn, tc)
+    m = episode_metrics(_record(t, f, fd, contact=t >= tc))
+    wd = wn * np.sqrt(1 - zeta**2)
+    at_window = 20 * (
+        1 - np.exp(-zeta * wn * IMPACT_WINDOW) * np.sin(wd * IMPACT_WINDOW + np.arccos(zeta)) / np.sqrt(1 - zeta**2)
+    )
+    assert m["impact_peak_force_N"] == pytest.approx(at_window, abs=1e-12)
+    assert m["peak_force_N"] > m["impact_peak_force_N"] + 5.0  # 27.4 N against 21.7 N
+    # the same samples by hand: contact sample 200, impact 201..300 (t ≤ 0.3 s), hold 301..2000
+    e = fd - f
+    assert m["impact_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[201:301] ** 2)), abs=1e-12)
+    assert m["hold_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[301:] ** 2)), abs=1e-12)
+    # the paper's RMS is the headline's with the contact sample's e = 20 N added back
+    assert m["rms_force_error_N"] ** 2 * 1801 == pytest.approx(
+        400 + m["rms_error_after_contact_N"] ** 2 * 1800, rel=1e-12
+    )
+    share = 100 * np.sum(e[201:301] ** 2) / np.sum(e[201:] ** 2)
+    assert m["impact_share_pct"] == pytest.approx(share, abs=1e-12) and 50 < share < 100  # the impact holds most
+
+
+def test_the_headline_leaves_out_the_contact_sample():
+    t = np.arange(0, 1 + DT / 2, DT)
+    fd = np.full(t.size, 20.0)
+    f = fd - 0.1
+    f[0] = 0.0  # contact from the start: e = 20 N at the contact sample, 0.1 N after it
+    m = episode_metrics(_rated_record(t, f, fd, np.ones(t.size, bool)))
+    assert m["rms_error_after_contact_N"] == pytest.approx(0.1, abs=1e-12)  # 20 − 19.9 is 0.1 to 1.4e-15
+    assert m["rms_force_error_N"] == pytest.approx(np.sqrt((400 + 0.01 * (t.size - 1)) / t.size), abs=1e-12)
+    assert m["rms_force_error_N"] > 6 * m["rms_error_after_contact_N"]
+
+
+def test_torque_at_its_per_joint_limit_on_a_known_number_of_steps():
+    t = np.arange(0, 1 + DT / 2, DT)
+    n = t.size
+    tau = np.zeros((n, 2))
+    tau[0] = [50.0, 80.0]  # the reset's entry: not counted, as in clipped_fraction
+    tau[10:20, 0] = 50.0  # 10 steps at joint 0's limit
+    tau[30:35, 1] = -80.0  # 5 at joint 1's, negative
+    tau[40] = [-50.0, 80.0]  # 1 at both
+    tau[50:60, 0] = 50.0 * (1 - 1e-10)  # 10 at it but for rounding
+    tau[60:70, 0] = 49.9  # 10 just under
+    tau[70:90, 1] = 50.0  # 20 at joint 0's limit on joint 1, under its own
+    f = np.full(n, 20.0)
+    m = episode_metrics(_rated_record(t, f, f, np.ones(n, bool), tau=tau, torque_limit=[50.0, 80.0]))
+    assert m["torque_at_limit_fraction"] == pytest.approx(26 / (n - 1), abs=1e-15)
+    assert m["peak_torque_Nm"] == 80.0
+    one_limit = episode_metrics(_rated_record(t, f, f, np.ones(n, bool), tau=tau, torque_limit=50.0))
+    assert one_limit["torque_at_limit_fraction"] == pytest.approx(46 / (n - 1), abs=1e-15)  # 10 + 5 + 1 + 10 + 20
+    for ideal in (None, np.inf, [np.inf, np.inf]):
+        assert (
+            episode_metrics(_rated_record(t, f, f, np.ones(n, bool), tau=tau, torque_limit=ideal))[
+                "torque_at_limit_fraction"
+            ]
+            == 0.0
+        )
+    for bad in (0.0, -5.0, np.nan, [50.0, 80.0, 1.0]):
+        with pytest.raises(ValueError, match="torque_limit"):
+            _rated_record(t, f, f, np.ones(n, bool), tau=tau, torque_limit=bad)
+
+
+def test_the_peak_joint_speed_over_the_episode():
+    t = np.arange(0, 1 + DT / 2, DT)
+    n = t.size
+    qd = np.column_stack([3.0 * np.sin(2 * np.pi * t), np.zeros(n)])
+    qd[700, 1] = -7.5
+    f = np.full(n, 20.0)
+    assert episode_metrics(_rated_record(t, f, f, np.ones(n, bool), joint_velocity=qd))["peak_joint_speed_rad_s"] == 7.5
+    assert episode_metrics(_rated_record(t, f, f, np.ones(n, bool)))["peak_joint_speed_rad_s"] is None
+    qd[900, 0] = np.nan  # an unstable episode's speed is undefined, never NaN
+    assert (
+        episode_metrics(_rated_record(t, f, f, np.ones(n, bool), joint_velocity=qd))["peak_joint_speed_rad_s"] is None
+    )
+    with pytest.raises(ValueError, match=r"joint_velocity.*\(1001, 2\)"):
+        _rated_record(t, f, f, np.ones(n, bool), joint_velocity=qd[:-1])
+
+
+def test_the_phase_metrics_of_an_episode_that_never_touches():
+    t = np.arange(0, 1 + DT / 2, DT)
+    n = t.size
+    qd = np.tile([0.5, -1.5], (n, 1))
+    tau = np.tile([100.0, 0.0], (n, 1))
+    m = episode_metrics(_rated_record(t, np.zeros(n), np.zeros(n), np.zeros(n, bool), tau=tau, joint_velocity=qd,
+                                      torque_limit=100.0, force_target=20.0))  # fmt: skip
+    assert m["rms_error_after_contact_N"] == 20.0 == m["rms_force_error_N"]
+    for key in ("impact_rms_force_error_N", "hold_rms_force_error_N", "impact_share_pct", "impact_peak_force_N"):
+        assert m[key] is None, key
+    assert m["peak_joint_speed_rad_s"] == 1.5 and m["torque_at_limit_fraction"] == 1.0
+    untargeted = episode_metrics(_rated_record(t, np.zeros(n), np.zeros(n), np.zeros(n, bool)))
+    assert untargeted["rms_error_after_contact_N"] is None and untargeted["torque_at_limit_fraction"] == 0.0
+    assert set(m) == set(untargeted) == set(METRIC_NAMES)
+
+
+def test_an_episode_that_ends_within_the_impact_window_has_no_hold():
+    t = np.arange(0, 1 + DT / 2, DT)
+    c = 950  # contact at 0.95 s, 50 samples after it
+    fd = np.where(t >= t[c], 20.0, 0.0)
+    f = np.where(t >= t[c], 19.0, 0.0)
+    m = episode_metrics(_rated_record(t, f, fd, t >= t[c]))
+    assert m["hold_rms_force_error_N"] is None
+    assert m["impact_rms_force_error_N"] == pytest.approx(1.0, abs=1e-12) == m["rms_error_after_contact_N"]
+    assert m["impact_share_pct"] == pytest.approx(100.0, abs=1e-12) and m["impact_peak_force_N"] == 19.0
+    assert all(v is None or np.isfinite(v) for v in m.values())
+    # contact sensed only at the last sample: nothing after it
+    last = episode_metrics(_rated_record(t, np.where(t >= t[-1], 19.0, 0.0), np.where(t >= t[-1], 20.0, 0.0),
+                                         t >= t[-1]))  # fmt: skip
+    assert last["contact_time_s"] == t[-1] and last["rms_force_error_N"] == 1.0  # the contact sample alone
+    for key in PHASE_METRICS[:5]:
+        assert last[key] is None, key
+
+
+def test_the_new_record_arguments_leave_every_existing_metric_bit_for_bit():
+    """The record of test_second_order_step_overshoot_and_settling, with a torque, with and without the new
+    optional arrays: every one of the paper's metrics is identical (==, not approx)."""
+    t, f, fd = second_order_step()
+    n = t.size
+    tau = np.column_stack([30 * np.sin(7 * t), -45 * np.cos(3 * t)])
+    rec = _record(t, f, fd, tau=tau, contact=t >= 0.2)
+    rec["clipped"][5:40] = True
+    plain = episode_metrics(rec)
+    rated = dict(rec, joint_velocity=np.tile([1.0, -2.0], (n, 1)), torque_limit=np.array([30.0, 45.0]))
+    with_new = episode_metrics(rated)
+    for key in PAPER_METRICS:
+        assert with_new[key] == plain[key], key  # floats compare exactly; None == None
+    assert plain["rms_error_after_contact_N"] == with_new["rms_error_after_contact_N"] is not None
+    assert plain["torque_at_limit_fraction"] == 0.0 < with_new["torque_at_limit_fraction"]
+    assert rec["joint_velocity"] is None and rec["torque_limit"] is None  # make_record's defaults
+
+
+def test_record_from_infos_keeps_the_joint_velocity_and_the_torque_limit():
+    base = dict(force_true=np.zeros(2), force_desired=np.zeros(2), position=np.ones(2), position_desired=np.ones(2),
+                torque=np.zeros(2), contact=False, clipped=False)  # fmt: skip
+    infos = [dict(base, time=0.0, joint_velocity=[0.0, 0.0], torque_limit=100.0),
+             dict(base, time=0.002, substeps=[dict(base, time=0.001, joint_velocity=[1.0, -3.0]),
+                                              dict(base, time=0.002, joint_velocity=[2.0, 0.5])])]  # fmt: skip
+    rec = record_from_infos(infos)
+    np.testing.assert_array_equal(rec["joint_velocity"], [[0.0, 0.0], [1.0, -3.0], [2.0, 0.5]])
+    np.testing.assert_array_equal(rec["torque_limit"], [100.0, 100.0])
+    assert episode_metrics(rec)["peak_joint_speed_rad_s"] == 3.0
+    del infos[1]["substeps"][0]["joint_velocity"]  # a step without it: the record has none
+    rec = record_from_infos(infos)
+    assert rec["joint_velocity"] is None and episode_metrics(rec)["peak_joint_speed_rad_s"] is None
+
+
+@pytest.mark.parametrize("c", [200, 240])
+def test_the_sample_at_tc_plus_the_window_is_the_impacts_whatever_the_time_stamps_rounding(c):
+    """t[c + 100] − t[c] is 0.1 s less 3e-17 for c = 200 and more for c = 240 (float time stamps): both times
+    the impact window holds exactly the 100 samples after contact, e = 1 N, and the hold (e = 0) none of them."""
+    t = np.arange(0, 2 + DT / 2, DT)
+    assert (t[c + 100] - t[c] > IMPACT_WINDOW) == (c == 240)
+    fd = np.where(t >= t[c], 20.0, 0.0)
+    f = fd.copy()
+    f[c + 1 : c + 101] -= 1.0
+    m = episode_metrics(_rated_record(t, f, fd, t >= t[c]))
+    assert m["impact_rms_force_error_N"] == 1.0 and m["hold_rms_force_error_N"] == 0.0
+    assert m["impact_share_pct"] == 100.0

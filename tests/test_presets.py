@@ -31,7 +31,8 @@ def test_every_preset_makes_checks_and_runs(env_id):
         assert np.all(np.isfinite(obs)) and np.isfinite(reward) and not terminated
     # the id's arguments are the env's, and make() can still override one
     arguments = env.unwrapped.config.arguments
-    assert all(arguments[k] == make_config(**{k: v}).arguments[k] for k, v in PRESETS[env_id].kwargs.items())
+    own = make_config(**PRESETS[env_id].kwargs).arguments  # some arguments need others (a tool needs an actuator)
+    assert all(arguments[k] == own[k] for k in PRESETS[env_id].kwargs)
     assert gym.make(env_id, task="tracking").unwrapped.config.arguments["task"] == "tracking"
     envs = gym.make_vec(env_id, num_envs=2, vectorization_mode="vector_entry_point")
     assert envs.unwrapped.config.arguments == arguments

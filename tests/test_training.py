@@ -380,7 +380,7 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
     shutil.copytree(ppo_run, run)
     summary = compare_with_baselines(run, episodes=1)
     out = capsys.readouterr().out
-    for header in ("RMS force error (N)", "|ef| at tc+1 s (N)", "RMS tangential (m)", "peak torque (N m)"):
+    for header in ("RMS after contact (N)", "RMS from contact (N)", "RMS tangential (m)", "peak torque (N m)"):
         assert header in out, header  # not truncated
     assert "claims" not in out and summary["paper_claims"] == []
     assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}

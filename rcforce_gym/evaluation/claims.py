@@ -20,11 +20,12 @@ from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 
 from .statistics import aggregates
 
-#: the §3.2–3.3 claims are checked on the paper's scenarios and again with realistic actuators and sensors
+#: the §3.2–3.3 claims are checked on the paper's scenarios and again on the rated arm, with its sensor
+#: clean and realistic
 CLAIM_VARIANTS = (
     ("", "regulation", "tracking"),
-    ("100 N m torque limit", "torque_limited_regulation", "torque_limited_tracking"),
-    ("realistic sensor and 500 Hz loop", "sensor_regulation", "sensor_tracking"),
+    ("rated arm", "rated_regulation", "rated_tracking"),
+    ("rated arm, realistic sensor and 500 Hz loop", "rated_sensor_regulation", "rated_sensor_tracking"),
 )
 RC = "reaction_compensation"
 #: the comparisons a claim's threshold is met by
@@ -39,7 +40,7 @@ class Evidence:
         self.rows = rows
         self.aggregates = aggregates(rows)
         self.sensitivity = {r["scenario"]: r for r in rows if r["policy"] == RC and r["group"] == "sensitivity"}
-        self.tilted = [r for r in rows if r["policy"] == RC and r["group"] == "tilted"]
+        self.tilted = [r for r in rows if r["policy"] == RC and r["group"] == "rated_tilted"]
 
     def mean(self, policy: str, scenario: str, metric: str) -> float | None:
         """``metric``'s mean over the episodes of ``policy`` on ``scenario``; None where it did not run."""
@@ -157,22 +158,33 @@ def _overshoot_at_40(ev: Evidence) -> Measurement | None:
     return Measurement(worst, ", ".join(f"{s['scenario']}: {s['overshoot_pct']:.1f} %" for s in at40))
 
 
-def _tilted_force(ev: Evidence) -> Measurement | None:
-    """The largest steady-state force error (% of fd) on the tilted walls (inf for a terminated episode)."""
+def _tilted_force(ev: Evidence) -> Measurement | str | None:
+    """The largest steady-state force error (% of fd) on the tilted walls; unmeasured (a reason) where an
+    episode ended terminated or never reached a steady state."""
     if not ev.tilted:
         return None
-    worst = max(abs(r["steady_state_error_pct"] or math.inf) if not r["terminated"] else math.inf for r in ev.tilted)
+    ended = [r["scenario"] for r in ev.tilted if r["terminated"] or r["steady_state_error_pct"] is None]
+    if ended:
+        return f"RC ended terminated or never sensed contact on {', '.join(ended)}"
+    worst = max(abs(r["steady_state_error_pct"]) for r in ev.tilted)
     return Measurement(worst, f"largest steady-state error {worst:.3g} % of fd")
 
 
-def _tilted_tangential(ev: Evidence) -> Measurement | None:
+def _tilted_tangential(ev: Evidence) -> Measurement | str | None:
     """The largest ratio of a tilted wall's RMS tangential error to the untilted wall's on its task."""
     if not ev.tilted:
         return None
+    if (
+        any(r["terminated"] for r in ev.tilted)
+        or ev.terminated(RC, "rated_regulation")
+        or ev.terminated(RC, "rated_tracking")
+    ):
+        return "RC ended terminated on a tilted or the straight wall: no steady tangential error to compare"
     tangential = {r["scenario"]: r["rms_tangential_error_m"] for r in ev.tilted}
-    straight = {task: ev.mean(RC, task, "rms_tangential_error_m") for task in ("regulation", "tracking")}
+    # rated_tilted_<task>_<angle> against the rated arm's straight wall, rated_<task>
+    straight = {task: ev.mean(RC, f"rated_{task}", "rms_tangential_error_m") for task in ("regulation", "tracking")}
     worst = max(tangential.values())
-    ratio = max(v / (straight[k.split("_")[1]] or math.inf) for k, v in tangential.items())
+    ratio = max(v / (straight[k.split("_")[2]] or math.inf) for k, v in tangential.items())
     detail = (f"RMS tangential error up to {1000 * worst:.1f} mm, {ratio:.1f} x the untilted wall's: "
               "σ per world axis puts the force damping kfv K̂e on the tangent once the force has a y component")  # fmt: skip
     return Measurement(ratio, detail)
@@ -254,8 +266,9 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "tilted_force",
         "3",
-        "RC controls the force along the constrained direction without being told it "
-        "(walls tilted ±0.2, ±0.4 rad: normal force within 1 % in steady state)",
+        "RC controls the force along the constrained direction of a tilted wall "
+        "(the rated arm, walls tilted ±0.2, ±0.4 rad, the references on the wall's known pose: normal force within "
+        "1 % in steady state)",
         _tilted_force,
         "<",
         1.0,

@@ -19,6 +19,12 @@ SETTLING_BAND = 0.02
 STEADY_STATE_WINDOW = 0.2
 #: the force error is read one second after contact (paper §3.1: "after a period of one time unit")
 ERROR_DELAY = 1.0
+#: the impact phase (s): the samples after the contact sample up to tc + 0.1 s, where the force rises to the
+#: target and overshoots; the hold phase is every later sample (the rated benchmark splits the error
+#: there, so that a policy's impact transient and its holding are scored apart)
+IMPACT_WINDOW = 0.1
+#: a joint's torque counts as at its limit from this fraction of the limit up (float rounding of a clipped torque)
+AT_LIMIT_TOLERANCE = 1e-9
 
 METRIC_NAMES = (
     "contact_time_s",
@@ -37,7 +43,33 @@ METRIC_NAMES = (
     "clipped_fraction",
     "episode_length_s",
     "terminated",
+    # the metrics by phase (docs/benchmark.md), appended so that the paper's columns keep their order
+    "rms_error_after_contact_N",
+    "impact_rms_force_error_N",
+    "hold_rms_force_error_N",
+    "impact_share_pct",
+    "impact_peak_force_N",
+    "peak_joint_speed_rad_s",
+    "torque_at_limit_fraction",
 )
+
+#: the metrics of each phase of an episode, as the rated benchmark's report groups them: the impact (contact
+#: sample to IMPACT_WINDOW after it), the hold (after the impact window), the whole contact phase, and the
+#: actuator's effort.  The other metrics (contact time, the paper's 1 s error, the tangential error, counts)
+#: belong to no single phase.
+PHASES = {
+    "impact": (
+        "peak_force_N",
+        "overshoot_pct",
+        "settling_time_s",
+        "impact_rms_force_error_N",
+        "impact_share_pct",
+        "impact_peak_force_N",
+    ),
+    "hold": ("hold_rms_force_error_N", "steady_state_error_N", "steady_state_error_pct"),
+    "whole": ("rms_force_error_N", "rms_error_after_contact_N"),
+    "effort": ("peak_torque_Nm", "rms_torque_Nm", "effort_N2m2s", "torque_at_limit_fraction", "peak_joint_speed_rad_s"),
+}
 
 #: the per-control-step arrays an episode record takes from the env (:func:`make_record`'s arguments, under
 #: the names the record keeps them by; the tangential error is derived from the positions).  Not the
@@ -57,6 +89,9 @@ def make_record(
     terminated: bool,
     wall_normal=(1.0, 0.0),
     force_target: float | None = None,
+    *,
+    joint_velocity=None,
+    torque_limit=None,
 ) -> dict[str, np.ndarray]:
     """An episode record from per-control-step arrays in the world frame (n steps).
 
@@ -66,6 +101,9 @@ def make_record(
         terminated: the episode ended unsafe or unstable; wall_normal: the wall's unit normal;
         force_target: the episode's target normal force, N (the error of an episode that never
             touches the wall; None: such an episode's force metrics stay undefined).
+        joint_velocity: (n, 2) rad/s, the joint speeds q̇ (None: the speed metric stays undefined).
+        torque_limit: (2,) N m per joint, or one limit for both, each in (0, inf] (inf or None: an ideal
+            actuator, never at its limit).
 
     The record keeps the forces along the wall normal (``force``, ``force_desired``, N) and the
     reference error along the wall tangent (``tangential_error``, m): the wall's frame, which is
@@ -74,19 +112,35 @@ def make_record(
     normal = np.asarray(wall_normal, dtype=float)
     tangent = np.array([-normal[1], normal[0]])
     position, position_desired = np.asarray(position, dtype=float), np.asarray(position_desired, dtype=float)
+    time = np.asarray(time, dtype=float)
+    torque = np.asarray(torque, dtype=float)
+    if joint_velocity is not None:
+        joint_velocity = np.asarray(joint_velocity, dtype=float)
+        if joint_velocity.shape != (time.size, 2):
+            raise ValueError(f"joint_velocity must have shape (n, 2) = ({time.size}, 2), one row per control step; "
+                             f"got {joint_velocity.shape}")  # fmt: skip
+    if torque_limit is not None:
+        limit = np.asarray(torque_limit, dtype=float)
+        if limit.shape not in ((), (2,)):
+            raise ValueError(f"torque_limit must be one limit or one per joint, shape (2,); got shape {limit.shape}")
+        if not np.all(limit > 0):  # also catches NaN
+            raise ValueError(f"torque_limit must be in (0, inf] N m per joint; got {limit}")
+        torque_limit = np.broadcast_to(limit, (2,)).copy()
     return {
-        "time": np.asarray(time, dtype=float),
+        "time": time,
         "force": np.asarray(force_true, dtype=float) @ normal,
         "force_desired": np.asarray(force_desired, dtype=float) @ normal,
         "position": position,
         "position_desired": position_desired,
         "tangential_error": (position_desired - position) @ tangent,
-        "torque": np.asarray(torque, dtype=float),
+        "torque": torque,
         "contact": np.asarray(contact, dtype=bool),
         "clipped": np.asarray(clipped, dtype=bool),
         "terminated": bool(terminated),
         "wall_normal": normal,
         "force_target": None if force_target is None else float(force_target),
+        "joint_velocity": joint_velocity,
+        "torque_limit": torque_limit,
     }
 
 
@@ -96,6 +150,8 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
     The force is ``info["force_true"]`` (the physical force) where present, else ``info["force"]``.
     With ``frame_skip > 1`` each step's ``info["substeps"]`` (one entry per control step) is used
     instead of the step's own info, so every policy is measured at the control rate.
+    ``info["joint_velocity"]`` (rad/s) is kept where every control step has it, and the episode's
+    ``infos[0]["torque_limit"]`` (N m) where present.
     """
     steps = []
     for info in infos:
@@ -105,7 +161,10 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         return np.array([np.asarray(i[key], dtype=float) for i in steps])
 
     force_key = "force_true" if "force_true" in infos[0] else "force"
-    terminated = bool(infos[-1].get("sim_unstable", False) or infos[-1].get("unsafe_force", False))
+    last = infos[-1]
+    terminated = bool(
+        last.get("sim_unstable", False) or last.get("unsafe_force", False) or last.get("unsafe_speed", False)
+    )
     return make_record(
         stack("time"),
         stack(force_key),
@@ -118,6 +177,8 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         terminated,
         infos[0].get("wall_normal", (1.0, 0.0)),
         infos[0].get("force_target"),
+        joint_velocity=stack("joint_velocity") if all("joint_velocity" in i for i in steps) else None,
+        torque_limit=infos[0].get("torque_limit"),
     )
 
 
@@ -146,24 +207,85 @@ def settling_time(
     return float(t[last + 1] - t[0])
 
 
+def _rms(x: np.ndarray) -> float | None:
+    return float(np.sqrt(np.mean(np.square(x)))) if x.size else None
+
+
+def _phase_metrics(t: np.ndarray, f: np.ndarray, fd: np.ndarray, c: int, dt: float) -> dict[str, float | None]:
+    """The force error by phase from the contact sample ``c`` on (the rated benchmark's metrics).
+
+    The contact sample itself is left out: there fd steps from 0 to the target while f is at the contact
+    threshold, so |fd − f| is about the target for every policy.  The impact window is the later samples with
+    t ≤ tc + IMPACT_WINDOW, to half a control step so that float rounding of the time stamps does not decide
+    the phase of a sample at tc + 0.1 s; the hold is every sample after it.
+    """
+    err = fd - f
+    later = np.arange(t.size) > c
+    impact = later & (t <= t[c] + IMPACT_WINDOW + 0.5 * dt)
+    hold = later & ~impact
+    total = float(np.sum(np.square(err[later])))
+    return {
+        "rms_error_after_contact_N": _rms(err[later]),
+        "impact_rms_force_error_N": _rms(err[impact]),
+        "hold_rms_force_error_N": _rms(err[hold]),
+        "impact_share_pct": 100.0 * float(np.sum(np.square(err[impact]))) / total if total > 0 else None,
+        "impact_peak_force_N": float(np.max(f[impact])) if np.any(impact) else None,
+    }
+
+
+def _actuator_metrics(record: dict, tau: np.ndarray) -> dict[str, float | None]:
+    """The joint speed's peak and the share of control steps at the torque limit (see :func:`episode_metrics`)."""
+    qd = record.get("joint_velocity")
+    peak_speed = _none_if_nan(np.max(np.abs(qd))) if qd is not None and np.size(qd) else None
+    limit = record.get("torque_limit")
+    at_limit = 0.0  # an ideal actuator (no limit, or an infinite one) is never at its limit
+    if limit is not None and tau.shape[0] > 1:
+        # from the second entry on, as clipped_fraction: the first is the reset's, before any command
+        reached = np.abs(tau[1:]) >= np.asarray(limit, dtype=float) * (1.0 - AT_LIMIT_TOLERANCE)
+        at_limit = float(np.mean(np.any(reached, axis=-1)))
+    return {"peak_joint_speed_rad_s": peak_speed, "torque_at_limit_fraction": at_limit}
+
+
 def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
-    """All metrics of docs/design.md §4 for one episode record.
+    """All metrics of docs/design.md §4 for one episode record, and the metrics by phase of docs/benchmark.md.
+
+    tc is the time of the first sample that senses contact (the contact sample); the impact phase is the
+    samples after it up to tc + IMPACT_WINDOW (0.1 s), the hold phase every later sample (:data:`PHASES`).
 
     - contact_time_s: first time a contact force is sensed (s).
-    - peak_force_N: largest normal force after contact.
-    - overshoot_pct: 100 (peak − fd)/fd with fd the desired force at contact; for a time-varying
-      fd, 100 max(f − fd)/fd(tc).  0 if the force never exceeds fd.
-    - force_error_1s_N: |fd − f| at tc + 1 s (None if the episode is shorter).
-    - settling_time_s: time after contact into the ±2 % band for good (None if never).
-    - steady_state_error_N / _pct: mean of fd − f over the last 0.2 s, and 100 |.|/fd.
-    - rms_force_error_N: RMS of fd − f from contact on.
-    - rms_tangential_error_m: RMS of the reference error along the wall from contact on (whole
+    - impact — peak_force_N: largest normal force from contact on (N; the whole contact phase).
+    - impact — overshoot_pct: 100 (peak − fd)/fd with fd the desired force at contact; for a
+      time-varying fd, 100 max(f − fd)/fd(tc).  0 if the force never exceeds fd.
+    - force_error_1s_N: |fd − f| at tc + 1 s (N; None if the episode is shorter).
+    - impact — settling_time_s: time after contact into the ±2 % band for good (s; None if never).
+    - hold — steady_state_error_N / _pct: mean of fd − f over the last 0.2 s (N), and 100 |.|/fd (%).
+    - whole — rms_force_error_N: RMS of fd − f from the contact sample on (N; the paper's).
+    - rms_tangential_error_m: RMS of the reference error along the wall from contact on (m; whole
       episode without contact).
     - rms_force_error_N of an episode that never senses contact: its target force (the error of
       pressing with no force), where the record has it; the other force metrics stay None.
-    - peak_torque_Nm: largest |τ_i|; rms_torque_Nm: RMS of ‖τ‖; effort_N2m2s: Σ ‖τ‖² Δt.
+    - effort — peak_torque_Nm: largest |τ_i| (N m); rms_torque_Nm: RMS of ‖τ‖ (N m); effort_N2m2s:
+      Σ ‖τ‖² Δt (N² m² s).
     - contact_losses: contact → no-contact transitions after first contact.
-    - clipped_fraction: fraction of steps whose command was clipped.
+    - clipped_fraction: fraction of steps whose command was clipped (from the second entry on).
+    - episode_length_s: last time − first time (s); terminated: 1.0 if the episode ended unsafe or
+      unstable, else 0.0.
+    - whole — rms_error_after_contact_N: RMS of fd − f over the samples after the contact sample (N; the
+      rated benchmark's headline: at the contact sample fd steps to the target while f is at the contact
+      threshold, the same error for every policy).  Without contact: the target force, as
+      rms_force_error_N; None after a contact sensed only at the last sample.
+    - impact — impact_rms_force_error_N: RMS of fd − f over the impact window (N).
+    - hold — hold_rms_force_error_N: RMS of fd − f over t > tc + 0.1 s (N; None without such samples).
+    - impact — impact_share_pct: 100 Σ_impact e² / Σ_after-contact e² (%): the share of the headline's
+      squared error that the impact holds; None where that sum is 0 or there is no sample after contact.
+    - impact — impact_peak_force_N: largest normal force within the impact window (N).
+    - effort — peak_joint_speed_rad_s: max |q̇_i| over the episode (rad/s; None if the record has no
+      joint_velocity).
+    - effort — torque_at_limit_fraction: fraction of the entries from the second on (as clipped_fraction)
+      at which some joint's |τ_i| ≥ limit_i (1 − 1e-9), the record's torque_limit; 0.0 for an ideal
+      actuator (no torque_limit, or an infinite one).
+
+    Without contact the impact_* and hold_* metrics and impact_share_pct are None.
     """
     t = np.asarray(record["time"], dtype=float)
     f = np.asarray(record["force"], dtype=float)
@@ -186,6 +308,8 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
         out["contact_losses"] = 0.0
         if record.get("force_target") is not None:  # it never pressed: the whole target is its error
             out["rms_force_error_N"] = float(record["force_target"])
+            out["rms_error_after_contact_N"] = _none_if_nan(record["force_target"])
+        out.update(_actuator_metrics(record, tau))
         return out
     c = int(hits[0])
     tc = t[c]
@@ -208,4 +332,6 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["rms_force_error_N"] = float(np.sqrt(np.mean(err[after] ** 2)))
     out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t[after] ** 2)))
     out["contact_losses"] = float(np.sum(contact[c:-1] & ~contact[c + 1 :]))
+    out.update(_phase_metrics(t, f, fd, c, dt))
+    out.update(_actuator_metrics(record, tau))
     return {k: _none_if_nan(v) for k, v in out.items()}

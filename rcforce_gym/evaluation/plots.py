@@ -1,10 +1,19 @@
-"""Figures a reader of the paper recognises (Figs. 2–7), plus the randomized benchmark."""
+"""Figures a reader of the paper recognises (Figs. 2–7), plus the randomized benchmark.
+
+Each figure has a builder, ``*_figure(rows, ...)``, that returns the laid-out :class:`~matplotlib.figure.Figure`
+(or None when its scenarios were not run), and a ``plot_*(rows, out, ...)`` that saves it into ``out``; the
+tests check the builders' figures (every legend and label inside the image).  Every figure uses matplotlib's
+constrained layout, so what a draw lays out is what the file holds, and a legend of more than a handful of
+entries sits outside the axes.
+"""
 
 from __future__ import annotations
 
 import csv
 import json
 import multiprocessing
+import warnings
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,12 +22,16 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.legend_handler import HandlerTuple
+from matplotlib.lines import Line2D
+from matplotlib.patches import Patch
+from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
 from rcforce_gym.tasks import NOMINAL_WALL_POINT
 
 from .statistics import TERMINATED_RMS, configuration_of
 
-#: line style per baseline; learned agents get thin solid lines in other colours
+#: line style per baseline; learned agents get solid lines in other colours
 STYLES = {
     "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
     "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
@@ -32,25 +45,77 @@ STYLES = {
 }
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
 
+#: the baselines of the README's force figures (``readme_policies``), beside at most README_LEARNED learned
+#: configurations
+README_BASELINES = ("position_only", "parallel", "reaction_compensation", "stable_poles", "impedance")
+README_LEARNED = 3
+#: the scenarios that get force figures (``{scenario}_force.png`` and ``{scenario}_force_all.png``), with titles
+FORCE_TITLES = {
+    "regulation": "Contact force regulation (the paper's Fig. 3)",
+    "tracking": "Force tracking (the paper's Figs. 5 and 6)",
+    "rated_regulation": "Contact force regulation on the rated arm",
+    "rated_tracking": "Force tracking on the rated arm",
+}
+#: the zoomed panel of a force figure: from 10 ms before to 100 ms after each record's first contact (s)
+ZOOM_WINDOW_S = (-0.01, 0.1)
+#: the whole-episode panel's force axis ends at this multiple of the largest target (a diverging force
+#: would otherwise flatten every other curve)
+FORCE_AXIS_CAP = 3.0
+#: a legend with more entries than this goes outside the axes
+LEGEND_INSIDE_MAX = 6
+#: the dpi of the saved PNGs
+DPI = 120
+#: the metric the randomized figure ranks by (plot_all's default)
+HEADLINE_METRIC = "rms_error_after_contact_N"
+
+
+def _learned_configurations(policies) -> list[str]:
+    return sorted({configuration_of(p) for p in policies if p not in STYLES})
+
 
 def _style(policy: str, order: list[str]) -> dict[str, Any]:
     """A baseline's own style; learned agents one colour per configuration (its seeds share it), in
-    the sorted order of the configurations, as in :func:`plot_training_curves`."""
+    the sorted order of the configurations in ``order`` (every policy of the run, so that a
+    configuration keeps its colour in every figure)."""
     if policy in STYLES:
         return dict(STYLES[policy])
-    configs = sorted({configuration_of(p) for p in order if p not in STYLES})
-    color = LEARNED_COLORS[configs.index(configuration_of(policy)) % len(LEARNED_COLORS)]
-    return dict(color=color, ls="-", lw=1.1, label=policy)
+    configs = _learned_configurations(order)
+    config = configuration_of(policy)
+    index = configs.index(config) if config in configs else len(configs)
+    return dict(color=LEARNED_COLORS[index % len(LEARNED_COLORS)], ls="-", lw=1.6, label=policy)
 
 
-def _save(fig, out: Path, name: str, fixed: bool = False) -> Path:
-    """Write the figure (laid out tight unless it has a layout engine or a ``fixed`` grid)."""
-    if fig.get_layout_engine() is None and not fixed:
+def _order(rows) -> list[str]:
+    """Every policy of the rows, in their order (the runner's: baselines first)."""
+    return list(dict.fromkeys(r["policy"] for r in rows))
+
+
+def _save(fig, out: Path, name: str) -> Path:
+    """Write the figure (laid out by its own layout engine, else tight) and close it."""
+    if fig.get_layout_engine() is None:
         fig.tight_layout()
     path = out / name
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=DPI)
     plt.close(fig)
     return path
+
+
+def _outside_legend(fig, handles, labels, where: str = "right", **kwargs):
+    """A figure legend outside the axes (constrained layout reserves its room): ``right`` in one column (a
+    figure without a suptitle: a right legend starts at the top), ``below`` in up to four."""
+    if where == "right":
+        kwargs.setdefault("ncol", 1)
+        loc = "outside right upper"
+    else:
+        kwargs.setdefault("ncol", max(1, min(4, len(labels))))
+        loc = "outside lower center"
+    kwargs.setdefault("fontsize", 9)
+    return fig.legend(handles, labels, loc=loc, frameon=False, **kwargs)
+
+
+def _tidy(ax) -> None:
+    ax.grid(alpha=0.3)
+    ax.tick_params(labelsize=9)
 
 
 def _mark_end(ax, rec, x, y, color) -> None:
@@ -63,104 +128,276 @@ def _records(rows, scenario):
     return {r["policy"]: r["record"] for r in rows if r["scenario"] == scenario and "record" in r}
 
 
-def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
-    """Figs. 2 and 4: the tip's path in the plane, regulation and tracking."""
-    fig, axes = plt.subplots(1, 2, figsize=(13, 4.8), sharey=True, layout="constrained")
-    order = list(dict.fromkeys(r["policy"] for r in rows))
+def _labelled_once(policy: str, order: list[str], counts: dict[str, int], seen: set[str]) -> dict[str, Any]:
+    """``_style``, labelled on a configuration's first seed only ("ppo_gains (3 seeds)"), so that a
+    legend has one entry per configuration."""
+    st = _style(policy, order)
+    config = configuration_of(policy)
+    if policy not in STYLES:
+        st.update(lw=1.1, label=f"{config} ({counts[config]} seeds)" if counts[config] > 1 else policy)
+    if config in seen:
+        st["label"] = None
+    seen.add(config)
+    return st
+
+
+def _seed_counts(policies) -> dict[str, int]:
+    counts: dict[str, int] = {}
+    for p in policies:
+        counts[configuration_of(p)] = counts.get(configuration_of(p), 0) + 1
+    return counts
+
+
+def _terminated_note(n_terminated: int, n: int) -> str:
+    if not n_terminated:
+        return ""
+    return ", terminated ×" if n == 1 else f", {n_terminated} of {n} terminated ×"
+
+
+def paths_figure(rows, wall_position: float = 1.2):
+    """Figs. 2 and 4: the tip's path in the plane, regulation and tracking (a configuration's seeds share
+    a colour and one legend entry)."""
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True, layout="constrained")
+    order = _order(rows)
+    handles: dict[str, Any] = {}
     for ax, scenario, title in zip(axes, ("regulation", "tracking"), ("Regulation (Fig. 2)", "Tracking (Fig. 4)")):
         recs = _records(rows, scenario)
+        counts, seen = _seed_counts(recs), set()
+        ended = _seed_counts(p for p, rec in recs.items() if rec.get("terminated"))
         for policy, rec in recs.items():
-            st = _style(policy, order)
-            if rec.get("terminated"):
-                st["label"] += " (terminated ×)"
-            ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+            st = _labelled_once(policy, order, counts, seen)
+            config = configuration_of(policy)
+            if st["label"] is not None:
+                st["label"] += _terminated_note(ended.get(config, 0), counts[config])
+            (line,) = ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
             _mark_end(ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
+            if st["label"] is not None:
+                handles.setdefault(st["label"], line)
         if recs:
             ref = next(iter(recs.values()))["position_desired"]
-            ax.plot(ref[:, 0], ref[:, 1], "k+", ms=9, mew=1.5, label="reference", markevery=max(1, len(ref) // 40))
+            handles.setdefault("reference", ax.plot(ref[:, 0], ref[:, 1], "k+", ms=9, mew=1.5,
+                                                    markevery=max(1, len(ref) // 40))[0])  # fmt: skip
             start = next(iter(recs.values()))["position"][0]
-            ax.plot(*start, "ko", ms=5, label="start")
-        ax.axvline(wall_position, color="saddlebrown", lw=3, alpha=0.6, label=f"wall x0 = {wall_position} m")
+            handles.setdefault("start", ax.plot(*start, "ko", ms=5)[0])
+        wall = ax.axvline(wall_position, color="saddlebrown", lw=3, alpha=0.6)
+        handles.setdefault(f"wall x0 = {wall_position} m", wall)
         ax.set(title=title, xlabel="x (m)", xlim=(0.95, 1.6))
-        ax.grid(alpha=0.3)
+        _tidy(ax)
     axes[0].set_ylabel("y (m)")
-    fig.legend(*axes[1].get_legend_handles_labels(), fontsize=8, loc="outside right upper")
-    return _save(fig, out, "path.png")
+    _outside_legend(fig, list(handles.values()), list(handles), fontsize=8)
+    return fig
 
 
-def plot_regulation_force(rows, out: Path) -> Path:
-    """Fig. 3: contact force in regulation, parallel dashed, reaction compensation solid."""
-    recs = _records(rows, "regulation")
-    order = list(dict.fromkeys(r["policy"] for r in rows))
-    fig, ax = plt.subplots(figsize=(8, 4.6))
-    for policy, rec in recs.items():
-        if policy == "position_only":
-            continue  # 45 N: off the scale of the comparison
-        st = _style(policy, order)
-        if rec.get("terminated"):
-            st["label"] += " (terminated ×)"
-        ax.plot(rec["time"], rec["force"], **st)
-        _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
-    if recs:
-        rec = next(iter(recs.values()))
-        fd = float(np.max(rec["force_desired"]))
-        ax.plot(rec["time"], rec["force_desired"], color="k", lw=0.8, alpha=0.6, label=f"desired force fd = {fd:g} N")
-    ax.set(title="Contact force regulation (Fig. 3)", xlabel="time (s)", ylabel="normal force f (N)")
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=8)
-    return _save(fig, out, "regulation_force.png")
+def plot_paths(rows, out: Path, wall_position: float = 1.2) -> Path:
+    """Figs. 2 and 4 into ``out/path.png``."""
+    return _save(paths_figure(rows, wall_position), out, "path.png")
 
 
-def plot_tracking_force(rows, out: Path) -> Path:
-    """Figs. 5 and 6: force tracking, one panel per controller (a learned configuration's seeds share one)."""
-    recs = {p: r for p, r in _records(rows, "tracking").items() if p != "position_only"}
-    order = list(dict.fromkeys(r["policy"] for r in rows))
-    panels: dict[str, list[str]] = {}
-    for policy in recs:
-        panels.setdefault(policy if policy in STYLES else configuration_of(policy), []).append(policy)
-    n = max(1, len(panels))
-    cols = 1 if n < 4 else 3
-    nrows = -(-n // cols)
-    fig, axes = plt.subplots(nrows, cols, figsize=(5.2 * cols + 1, 2.3 * nrows + 0.8), sharex=True, sharey=True,
-                             squeeze=False)  # fmt: skip
-    # a fixed grid: a layout engine spends seconds on panels that share their axes
-    height = 2.3 * nrows + 0.8  # inches
-    fig.subplots_adjust(left=0.05, right=0.99, bottom=0.5 / height, top=1 - 0.75 / height, hspace=0.45, wspace=0.08)
-    for ax, (panel, policies) in zip(axes.flat, panels.items()):
-        first = recs[policies[0]]
-        ax.plot(first["time"], first["force_desired"], color="k", lw=0.9, alpha=0.7)
-        ended = []
-        for k, policy in enumerate(policies):
-            rec, st = recs[policy], _style(policy, order)
-            if len(policies) > 1:  # the seeds of one configuration: one colour, solid, dashed, dotted
-                st.update(ls=("-", "--", ":")[k % 3], label=None)
-            ax.plot(rec["time"], rec["force"], **st)
-            _mark_end(ax, rec, rec["time"], rec["force"], st["color"])
-            if rec.get("terminated"):
-                ended.append(policy)
-        title = STYLES[panel]["label"] if panel in STYLES else f"{panel} ({len(policies)} seeds)"
-        ax.set_title(title + (f" — {', '.join(ended)} terminated ×" if ended else ""), fontsize=10)
-        ax.grid(alpha=0.3)
-    for ax in axes.flat[n:]:
-        ax.set_visible(False)
-    for ax in axes[:, 0]:
-        ax.set_ylabel("f (N)")
-    for ax in axes[-1, :]:
-        ax.set_xlabel("time (s)")
-        ax.xaxis.set_tick_params(labelbottom=True)
-    fig.suptitle("Force tracking (Figs. 5 and 6); thin black: desired fd = 20 + 5 sin(2π(t − tc)) N",
-                 y=1 - 0.2 / height)  # fmt: skip
-    return _save(fig, out, "tracking_force.png", fixed=True)
+def _episode_rows(rows, scenario: str) -> list[dict[str, Any]]:
+    """The rows of ``scenario`` that carry a record, of one episode: the lowest env seed (the same episode
+    for every policy, when a scenario records several)."""
+    recorded = [r for r in rows if r["scenario"] == scenario and "record" in r]
+    if not recorded:
+        return []
+    first = min(int(r.get("seed") or 0) for r in recorded)
+    return [r for r in recorded if int(r.get("seed") or 0) == first]
 
 
-def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:
+def readme_policies(rows, scenario: str, learned: int = README_LEARNED, metric: str = HEADLINE_METRIC) -> list[str]:
+    """The configurations of the README's force figure of ``scenario``: the README_BASELINES that ran and
+    the ``learned`` learned configurations with the lowest mean ``metric`` over their seeds there (a
+    terminated episode counts as TERMINATED_RMS, as in the training curves)."""
+    episode = _episode_rows(rows, scenario)
+    ran = {configuration_of(r["policy"]) for r in episode}
+    scores: dict[str, list[float]] = {}
+    for r in episode:
+        if r["policy"] in STYLES:
+            continue
+        value = TERMINATED_RMS if r.get("terminated") else r.get(metric)
+        scores.setdefault(configuration_of(r["policy"]), []).append(np.inf if value is None else float(value))
+    best = sorted(scores, key=lambda c: (float(np.mean(scores[c])), c))[: max(0, int(learned))]
+    return [b for b in README_BASELINES if b in ran] + best
+
+
+def _on_grid(grid: np.ndarray, t: np.ndarray, f: np.ndarray) -> np.ndarray:
+    """``f(t)`` interpolated onto ``grid``, NaN outside the record's time span (a terminated record ends early)."""
+    inside = (grid >= t[0] - 1e-9) & (grid <= t[-1] + 1e-9)
+    return np.where(inside, np.interp(grid, t, f), np.nan)
+
+
+def _spread(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Median, min and max over seeds (axis 0), ignoring the NaN after a record's end (a column with no
+    value stays NaN: matplotlib leaves a gap; nothing here is saved as a number)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # all-NaN columns past every seed's end
+        return np.nanmedian(stack, axis=0), np.nanmin(stack, axis=0), np.nanmax(stack, axis=0)
+
+
+def _first_contact(rec) -> int | None:
+    """The record's first contact sample, or None where it never touched.  A record without a ``contact``
+    array is taken to touch where its target turns on (the env sets fd at contact)."""
+    touching = rec.get("contact")
+    if touching is None:
+        touching = np.asarray(rec["force_desired"]) != 0.0
+    touching = np.asarray(touching, dtype=bool)
+    return int(np.argmax(touching)) if touching.any() else None
+
+
+def _force_ylim(curves, target_max: float, cap: float | None) -> tuple[tuple[float, float], bool]:
+    """Limits (N) that hold every curve's finite values (and zero), the top cut at ``cap`` × the target;
+    and whether the cut hid anything."""
+    values = np.concatenate([c[np.isfinite(c)] for c in curves] + [np.array([0.0, target_max])])
+    low, high = float(values.min()), float(values.max())
+    capped = cap is not None and target_max > 0 and high > cap * target_max
+    if capped:
+        high = cap * target_max
+    pad = 0.06 * max(high - low, 1e-6)
+    return (low - pad, high + pad), capped
+
+
+def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, title: str | None = None):
+    """The normal force of ``scenario``: one line per configuration (a learned configuration's median over
+    its seeds, a band from their min to their max; a baseline its own line), over the whole episode
+    and, beside it, over the first 100 ms after contact (each record's time from its own first contact
+    sample, so every impact lines up at 0 ms), the target fd in black.
+
+    Args:
+        rows: the runner's rows; those of ``scenario`` with a ``record`` (time (s), force (N),
+            force_desired (N), contact) are drawn, of one episode (the lowest env seed).
+        scenario: a scenario name, e.g. "regulation", "rated_tracking".
+        policies: the configurations (or baselines) to draw, by name (a seed's name draws its whole
+            configuration); None draws every one.
+        title: the figure's title (default: FORCE_TITLES', else the scenario's name).
+
+    Returns:
+        The figure, or None when ``scenario`` has no records (or none of ``policies``).
+    """
+    order = _order(rows)
+    wanted = None if policies is None else set(policies)
+    configs: dict[str, list[dict[str, Any]]] = {}
+    for r in _episode_rows(rows, scenario):
+        config = configuration_of(r["policy"])
+        if wanted is None or config in wanted or r["policy"] in wanted:
+            configs.setdefault(config, []).append(r)
+    if not configs:
+        return None
+    # the panels keep 3.6 in of height above the legend's rows (three entries a row: the configurations, the target)
+    legend_rows = -(-(len(configs) + 1) // 3)
+    fig, (whole, zoom) = plt.subplots(1, 2, figsize=(12, 3.9 + 0.22 * legend_rows + 0.3), layout="constrained",
+                                      gridspec_kw=dict(width_ratios=(1.25, 1.0)))  # fmt: skip
+    first = next(iter(configs.values()))[0]["record"]
+    dt = float(np.median(np.diff(first["time"])))
+    span = max(float(r["record"]["time"][-1]) for members in configs.values() for r in members)
+    whole_grid = np.arange(0.0, span + 0.5 * dt, dt)
+    zoom_grid = np.arange(ZOOM_WINDOW_S[0], ZOOM_WINDOW_S[1] + 0.5 * dt, dt)
+    handles, labels, drawn_whole, drawn_zoom, banded = [], [], [], [], False
+    for config, members in configs.items():
+        st = _style(members[0]["policy"], order)
+        learned = members[0]["policy"] not in STYLES
+        color = st["color"]
+        line_kw = dict(color=color, ls=st["ls"], lw=st["lw"] if not learned else 1.7, gid=config)
+        ended = [r for r in members if r["record"].get("terminated")]
+        whole_stack = np.array([_on_grid(whole_grid, r["record"]["time"], r["record"]["force"]) for r in members])
+        zoom_stack, lost = [], 0
+        for r in members:
+            rec, k = r["record"], _first_contact(r["record"])
+            if k is None:
+                lost += 1
+                continue
+            zoom_stack.append(_on_grid(zoom_grid, rec["time"] - rec["time"][k], rec["force"]))
+        for ax, grid, stack, scale in ((whole, whole_grid, whole_stack, 1.0), (zoom, zoom_grid, zoom_stack, 1e3)):
+            if len(stack) == 0:
+                continue
+            middle, low, high = _spread(np.asarray(stack))
+            if len(stack) > 1:
+                ax.fill_between(scale * grid, low, high, color=color, alpha=0.18, lw=0)
+                banded = True
+            ax.plot(scale * grid, middle, **line_kw)
+            (drawn_whole if ax is whole else drawn_zoom).append(np.concatenate([low, high]))
+        for r in ended:  # the × where each terminated seed's episode ended
+            rec = r["record"]
+            whole.plot(rec["time"][-1], rec["force"][-1], "x", color=color, ms=9, mew=2.2)
+            k = _first_contact(rec)
+            if k is not None and rec["time"][-1] - rec["time"][k] <= ZOOM_WINDOW_S[1]:
+                zoom.plot(1e3 * (rec["time"][-1] - rec["time"][k]), rec["force"][-1], "x", color=color, ms=9, mew=2.2)
+        n = len(members)
+        label = st["label"] if not learned else (f"{config}: median of {n} seeds" if n > 1 else members[0]["policy"])
+        label += _terminated_note(len(ended), n) + (", no contact" if lost == n else "")
+        proxy = Line2D([], [], color=color, ls=line_kw["ls"], lw=line_kw["lw"])
+        handles.append((Patch(color=color, alpha=0.18, lw=0), proxy) if n > 1 else proxy)
+        labels.append(label)
+    # the target from contact on: one constant for every record of a regulation (a line across the episode);
+    # a tracking's sine starts at each record's own contact, so the whole-episode panel shows one record's
+    # (the first that touched) and the zoomed panel, in time from contact, is every record's
+    records = [r["record"] for members in configs.values() for r in members]
+    target_max = float(max(np.max(rec["force_desired"]) for rec in records))
+    touched = [(rec, k) for rec in records if (k := _first_contact(rec)) is not None]
+    target_kw = dict(color="k", lw=1.0, alpha=0.8, zorder=1.5)  # under the curves that reach it
+    constant = bool(touched) and all(np.allclose(rec["force_desired"][k:], target_max) for rec, k in touched)
+    if constant:
+        whole.axhline(target_max, **target_kw)
+        target = f"target fd = {target_max:g} N"
+    elif touched:
+        rec, k = touched[0]
+        whole.plot(rec["time"][k:], rec["force_desired"][k:], **target_kw)
+        target = f"target fd\n(left: for contact at {rec['time'][k]:.3f} s)"
+    else:
+        whole.plot(first["time"], first["force_desired"], **target_kw)
+        target = "target fd"
+    if touched:
+        rec, k = touched[0]
+        zoom.plot(1e3 * zoom_grid, _on_grid(zoom_grid, rec["time"] - rec["time"][k], rec["force_desired"]), **target_kw)
+    handles.append(Line2D([], [], color="k", lw=1.0, alpha=0.8))
+    labels.append(target)
+    limits, capped = _force_ylim(drawn_whole, target_max, FORCE_AXIS_CAP)
+    whole.set_ylim(*limits)
+    if capped:
+        whole.text(0.99, 0.98, f"axis cut at {FORCE_AXIS_CAP:g} × the target", transform=whole.transAxes,
+                   ha="right", va="top", fontsize=8, color="0.35")  # fmt: skip
+    if drawn_zoom:
+        zoom.set_ylim(*_force_ylim(drawn_zoom, target_max, None)[0])
+    zoom.axvline(0.0, color="saddlebrown", lw=1.0, alpha=0.6)
+    whole.set(xlim=(0.0, span), xlabel="time (s)", ylabel="normal force f (N)", title="Whole episode")
+    zoom.set(xlim=(1e3 * ZOOM_WINDOW_S[0], 1e3 * ZOOM_WINDOW_S[1]), xlabel="time after first contact (ms)",
+             ylabel="normal force f (N)", title=f"The first {1e3 * ZOOM_WINDOW_S[1]:.0f} ms after contact")  # fmt: skip
+    for ax in (whole, zoom):
+        _tidy(ax)
+        ax.title.set_fontsize(10.5)
+    seeds = {int(r.get("seed") or 0) for r in rows if r["scenario"] == scenario and "record" in r}
+    suffix = f" (episode seed {min(seeds)})" if len(seeds) > 1 else ""
+    fig.suptitle((title or FORCE_TITLES.get(scenario, scenario)) + suffix, fontsize=12)
+    # below the panels: they keep the figure's width, and the title above cannot meet the legend
+    _outside_legend(fig, handles, labels, "below", ncol=3, handler_map={tuple: HandlerTuple(ndivide=1)},
+                    title="band: min to max over seeds" if banded else None, title_fontsize=8.5)  # fmt: skip
+    return fig
+
+
+def plot_force(rows, out: Path, scenario: str, filename: str | None = None, policies: Sequence[str] | None = None,
+               title: str | None = None) -> Path | None:  # fmt: skip
+    """:func:`force_figure` of ``scenario`` into ``out/filename`` (default ``{scenario}_force.png``), or None
+    when the scenario has no records."""
+    fig = force_figure(rows, scenario, policies, title)
+    return None if fig is None else _save(fig, out, filename or f"{scenario}_force.png")
+
+
+def plot_regulation_force(rows, out: Path, policies: Sequence[str] | None = None) -> Path | None:
+    """Fig. 3: the contact force in regulation (every configuration, or ``policies``)."""
+    return plot_force(rows, out, "regulation", "regulation_force.png", policies)
+
+
+def plot_tracking_force(rows, out: Path, policies: Sequence[str] | None = None) -> Path | None:
+    """Figs. 5 and 6: force tracking (every configuration, or ``policies``)."""
+    return plot_force(rows, out, "tracking", "tracking_force.png", policies)
+
+
+def sensitivity_figure(rows, policy: str = "reaction_compensation"):
     """Fig. 7: the policy's normal force for erroneous K̂e, magnified on the transient after contact."""
     sens = sorted(
         (r for r in rows if r["group"] == "sensitivity" and r["policy"] == policy and "record" in r),
         key=lambda r: r["stiffness_estimate"],
     )
     nominal = _records(rows, "regulation").get(policy)
-    fig, ax = plt.subplots(figsize=(8, 4.8))
+    fig, ax = plt.subplots(figsize=(9.5, 4.6), layout="constrained")
     cmap = plt.get_cmap("coolwarm")
     tc = None
     for r in sens:
@@ -189,102 +426,190 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
         xlabel="time (s)",
         ylabel="normal force f (N)",
     )
-    ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
-    return _save(fig, out, "sensitivity.png")
+    _tidy(ax)
+    handles, labels = ax.get_legend_handles_labels()
+    if len(labels) > LEGEND_INSIDE_MAX:
+        _outside_legend(fig, handles, labels, fontsize=8.5)
+    elif labels:
+        ax.legend(fontsize=8.5)
+    return fig
 
 
-#: the randomized splits, in the order the randomized figure draws them
-RANDOMIZED_GROUPS = ("randomized", "randomized_ood", "randomized_hardware")
+def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> Path:
+    """Fig. 7 into ``out/sensitivity.png``."""
+    return _save(sensitivity_figure(rows, policy), out, "sensitivity.png")
 
 
-def plot_randomized(rows, out: Path) -> Path:
-    """Randomized benchmark: RMS force error and overshoot per policy, held-out, out-of-range and hardware."""
-    order = list(dict.fromkeys(r["policy"] for r in rows))
+#: the randomized splits, in the order the randomized figure draws them (those present in the rows): the
+#: paper's arm's and the rated arm's
+RANDOMIZED_GROUPS = (
+    "randomized",
+    "randomized_ood",
+    "randomized_hardware",
+    "rated_randomized",
+    "rated_randomized_ood",
+    "rated_hardware",
+)
+#: the randomized figure's panel titles (a group not named here is titled by its name)
+GROUP_TITLES = {
+    "randomized": "held-out walls",
+    "randomized_ood": "walls out of the training range",
+    "randomized_hardware": "walls, sensor and actuator drawn",
+    "rated_randomized": "rated arm: held-out walls",
+    "rated_randomized_ood": "rated arm: out of the training range",
+    "rated_hardware": "rated arm: hardware drawn",
+}
+#: axis labels of the metrics the randomized figure is drawn for; another metric gets its name with its unit
+METRIC_LABELS = {
+    "rms_force_error_N": "RMS force error (N)",
+    "rms_error_after_contact_N": "RMS force error after contact (N)",
+    "overshoot_pct": "overshoot (%)",
+    "peak_force_N": "peak force (N)",
+}
+UNIT_SUFFIXES = {"_N": "N", "_pct": "%", "_s": "s", "_m": "m", "_Nm": "N m", "_N2m2s": "N² m² s"}
+
+
+def metric_label(metric: str) -> str:
+    """An axis label for a metric: METRIC_LABELS', else its name with the unit its suffix names
+    ("settling_time_s" → "settling time (s)")."""
+    if metric in METRIC_LABELS:
+        return METRIC_LABELS[metric]
+    for suffix, unit in sorted(UNIT_SUFFIXES.items(), key=lambda kv: -len(kv[0])):
+        if metric.endswith(suffix):
+            return f"{metric[: -len(suffix)].replace('_', ' ')} ({unit})"
+    return metric.replace("_", " ")
+
+
+def randomized_figure(rows, metric: str = "rms_force_error_N"):
+    """The randomized benchmark as a dot plot, one panel per group of RANDOMIZED_GROUPS present: one row per
+    configuration, best (the fewest terminated episodes, then the lowest mean ``metric``) at the top; each
+    seed's mean over the episodes a small
+    ring, the configuration's mean over its seeds a large dot.  Episodes whose ``metric`` is None (no
+    contact sensed) are left out; a row names how many of its episodes terminated.  None when no group ran."""
     groups = [g for g in RANDOMIZED_GROUPS if any(r["group"] == g for r in rows)]
-    fig, axes = plt.subplots(1, 2, figsize=(11, 4.6))
-    width = 0.8 / max(1, len(groups))
-    for ax, metric, label in zip(
-        axes, ("rms_force_error_N", "overshoot_pct"), ("RMS force error (N)", "overshoot (%)")
-    ):
-        for gi, group in enumerate(groups):
-            for pi, policy in enumerate(order):
-                vals = [
-                    r[metric] for r in rows if r["group"] == group and r["policy"] == policy and r[metric] is not None
-                ]
-                if not vals:
-                    continue
-                x = pi + (gi - (len(groups) - 1) / 2) * width
-                ax.bar(
-                    x,
-                    np.mean(vals),
-                    width * 0.9,
-                    color=_style(policy, order)["color"],
-                    alpha=(1.0, 0.45, 0.75)[gi % 3],
-                    hatch=("", "", "//")[gi % 3],
-                    edgecolor="k",
-                    lw=0.5,
-                )
-                ax.plot(np.full(len(vals), x), vals, "k.", ms=3, alpha=0.6)
-        ax.set_xticks(range(len(order)), [p.replace("_", " ") for p in order], fontsize=8, rotation=40, ha="right")
-        ax.set_ylabel(label)
-        ax.set_yscale("symlog", linthresh=1.0)  # position only reaches hundreds; keep the rest readable
-        ax.grid(alpha=0.3, axis="y")
-    axes[0].set_title("held-out walls (solid) · out of range (pale) · hardware (hatched)")
-    axes[1].set_title("dots: single episodes, bars: means")
-    fig.suptitle("Randomized benchmark: every policy keeps K̂e = 150 N/m")
-    return _save(fig, out, "randomized.png")
+    if not groups:
+        return None
+    order = _order(rows)
+    panels = []
+    for group in groups:
+        seeds: dict[str, dict[str, list[float]]] = {}
+        ended: dict[str, int] = {}
+        total: dict[str, int] = {}
+        for r in rows:
+            if r["group"] != group:
+                continue
+            config = configuration_of(r["policy"])
+            ended[config] = ended.get(config, 0) + bool(r.get("terminated"))
+            total[config] = total.get(config, 0) + 1
+            if r.get(metric) is not None:
+                seeds.setdefault(config, {}).setdefault(r["policy"], []).append(float(r[metric]))
+        means = {c: [float(np.mean(v)) for v in by_seed.values()] for c, by_seed in seeds.items()}
+        # a terminated episode is a failure: fewer terminations rank first, then the lower mean
+        ranked = sorted(means, key=lambda c: (ended.get(c, 0) / total[c], float(np.mean(means[c])), c))
+        episodes = max((len(v) for by_seed in seeds.values() for v in by_seed.values()), default=0)
+        notes = {c: f"  ({ended[c]} of {total[c]} terminated)" if ended.get(c) else "" for c in ranked}
+        panels.append((group, ranked, means, notes, episodes))
+    rows_max = max(len(p[1]) for p in panels)
+    fig, axes = plt.subplots(1, len(groups), figsize=(5.3 * len(groups) + 0.4, 0.3 * rows_max + 1.9),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    for ax, (group, ranked, means, notes, episodes) in zip(axes[0], panels):
+        values = [v for c in ranked for v in means[c]]
+        for y, config in enumerate(ranked):
+            color = _style(config, order)["color"]
+            seed_means = means[config]
+            if len(seed_means) > 1:
+                ax.plot([min(seed_means), max(seed_means)], [y, y], color=color, lw=1.0, alpha=0.5)
+                ax.plot(seed_means, np.full(len(seed_means), y), "o", mfc="none", mec=color, ms=5, mew=1.2)
+            ax.plot(float(np.mean(seed_means)), y, "o", color=color, mec="k", mew=0.6, ms=8.5)
+        ax.set_yticks(range(len(ranked)), [c + notes[c] for c in ranked], fontsize=8.5)
+        ax.set_ylim(len(ranked) - 0.5, -0.5)  # the best at the top
+        positive = [v for v in values if v > 0]
+        if positive and len(positive) == len(values) and max(positive) > 20.0 * min(positive):
+            ax.set_xscale("log")  # position only's hundreds beside the others' tenths
+            # ticks at 1, 2, 5 per decade, written plainly: a range under a decade still gets a few, and
+            # matplotlib's own minor labels (2×10⁰, 3×10⁰, ...) run into each other
+            ax.xaxis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+            ax.xaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+            ax.xaxis.set_minor_formatter(NullFormatter())
+        ax.set_xlabel(metric_label(metric) + (", log scale" if ax.get_xscale() == "log" else ""), fontsize=9.5)
+        per_seed = f"{episodes} episode{'s' if episodes != 1 else ''} per seed"
+        ax.set_title(f"{GROUP_TITLES.get(group, group)}\n{group}, {per_seed}", fontsize=9.5)
+        _tidy(ax)
+        ax.grid(alpha=0.3, axis="x", which="both")
+        ax.grid(False, axis="y")
+    fig.suptitle(
+        "Randomized benchmark, every policy keeping K̂e = 150 N/m: large dot the configuration's mean "
+        "over seeds, rings each seed's mean",
+        fontsize=11,
+    )
+    return fig
 
 
-def plot_tilted(rows, out: Path, angle: float = 0.4) -> Path | None:
-    """Force and path on a wall tilted by ``angle`` (rad), every policy drawn."""
+def plot_randomized(rows, out: Path, metric: str = "rms_force_error_N") -> Path | None:
+    """:func:`randomized_figure` into ``out/randomized.png`` (None when no randomized group ran)."""
+    fig = randomized_figure(rows, metric)
+    return None if fig is None else _save(fig, out, "randomized.png")
 
-    order = list(dict.fromkeys(r["policy"] for r in rows))
-    fig, axes = plt.subplots(2, 2, figsize=(14, 8.4), layout="constrained")
-    drew = False
-    for col, task in enumerate(("regulation", "tracking")):
-        recs = _records(rows, f"tilted_{task}_{angle:+.1f}")
-        if not recs:
-            continue
-        drew = True
+
+#: the tilted groups, each the prefix of its scenarios' names ("rated_tilted_regulation_+0.4") and its figure's
+TILTED_GROUPS = ("tilted", "rated_tilted")
+
+
+def tilted_figure(rows, angle: float = 0.4, group: str = "tilted"):
+    """Force and path on a wall tilted by ``angle`` (rad), scenarios ``{group}_{task}_{angle:+.1f}``, every policy
+    drawn (a configuration's seeds share a colour and one legend entry); None when neither ran at that angle."""
+    order = _order(rows)
+    ran = {task: _records(rows, f"{group}_{task}_{angle:+.1f}") for task in ("regulation", "tracking")}
+    ran = {task: every for task, every in ran.items() if any(p != "position_only" for p in every)}
+    if not ran:
+        return None
+    # one task alone gets a wider column than half of two: the legend below needs two columns of labels
+    fig, axes = plt.subplots(2, len(ran), figsize=(13.0 if len(ran) > 1 else 8.0, 8.4), layout="constrained",
+                             squeeze=False)  # fmt: skip
+    handles: dict[str, Any] = {}
+    for col, (task, every) in enumerate(ran.items()):
+        recs = {p: rec for p, rec in every.items() if p != "position_only"}  # 45 N: off the force axis
         path_ax, force_ax = axes[0, col], axes[1, col]
         n = np.array([np.cos(angle), np.sin(angle)])
         t = np.array([-n[1], n[0]])
         line = np.asarray(NOMINAL_WALL_POINT) + np.outer(np.linspace(-0.5, 0.5, 2), t)
-        path_ax.plot(
-            line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6, label=f"wall, normal at {angle:+.1f} rad"
-        )
+        wall = path_ax.plot(line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6)[0]
+        handles.setdefault(f"wall, normal at {angle:+.1f} rad", wall)
+        counts, seen = _seed_counts(recs), set()
+        ended = _seed_counts(p for p, rec in recs.items() if rec.get("terminated"))
         for policy, rec in recs.items():
-            if policy == "position_only":
-                continue
-            st = _style(policy, order)
-            if rec.get("terminated"):
-                st["label"] += " (terminated ×)"
-            path_ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+            st = _labelled_once(policy, order, counts, seen)
+            config = configuration_of(policy)
+            if st["label"] is not None:
+                st["label"] += _terminated_note(ended.get(config, 0), counts[config])
+            (drawn,) = path_ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
             _mark_end(path_ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
-            force_ax.plot(rec["time"], rec["force"], **st)
+            force_ax.plot(rec["time"], rec["force"], **{**st, "label": None})
             _mark_end(force_ax, rec, rec["time"], rec["force"], st["color"])
-        ref = next(iter(recs.values()))
-        path_ax.plot(
-            ref["position_desired"][:, 0],
-            ref["position_desired"][:, 1],
-            "k+",
-            ms=8,
-            markevery=max(1, len(ref["time"]) // 30),
-            label="reference",
-        )
-        force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7, label="desired normal force")
+            if st["label"] is not None:
+                handles.setdefault(st["label"], drawn)
+        ref = next(iter(every.values()))
+        marks = path_ax.plot(ref["position_desired"][:, 0], ref["position_desired"][:, 1], "k+", ms=8,
+                             markevery=max(1, len(ref["time"]) // 30))[0]  # fmt: skip
+        handles.setdefault("reference", marks)
+        desired = force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7)[0]
+        handles.setdefault("desired normal force", desired)
         path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)")
         path_ax.set_aspect("equal", adjustable="datalim")  # true geometry, the panel filled
         force_ax.set(title=f"{task}: force along the true normal", xlabel="time (s)", ylabel="f·n (N)", ylim=(0, 40))
         for ax in (path_ax, force_ax):
-            ax.grid(alpha=0.3)
-    if not drew:
-        plt.close(fig)
-        return None
-    fig.legend(*axes[0, 0].get_legend_handles_labels(), fontsize=8, loc="outside right upper")
-    fig.suptitle(f"A wall tilted {angle} rad that the controllers are not told about")
-    return _save(fig, out, "tilted.png")
+            _tidy(ax)
+    # below, clear of the title
+    _outside_legend(fig, list(handles.values()), list(handles), "below", ncol=1 + len(ran), fontsize=8.5)
+    arm = ", the rated arm" if group.startswith("rated") else ""
+    fig.suptitle(f"A wall tilted {angle} rad that the controllers are not told about{arm}")
+    return fig
+
+
+def plot_tilted(rows, out: Path, angle: float = 0.4, group: str = "tilted") -> Path | None:
+    """:func:`tilted_figure` into ``out/{group}.png`` (None when the group's scenarios did not run)."""
+    fig = tilted_figure(rows, angle, group)
+    return None if fig is None else _save(fig, out, f"{group}.png")
 
 
 #: the upright scenarios of the paired figure, top to bottom
@@ -298,13 +623,20 @@ PAIRED_SCENARIOS = (
     "torque_limited_tracking",
     "sensor_regulation",
     "sensor_tracking",
+    "rated_regulation",
+    "rated_tracking",
+    "rated_randomized",
+    "rated_randomized_ood",
+    "rated_hardware",
+    "rated_sensor_regulation",
+    "rated_sensor_tracking",
 )
 
 
-def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
+def paired_figure(paired: list[dict[str, Any]]):
     """Each learned configuration against RC and against ``stable_poles`` on the same episodes: the
     relative difference of the mean RMS force error with its paired 95 % interval, per scenario
-    (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`)."""
+    (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`); None when nothing upright was paired."""
     baselines = list(dict.fromkeys(p["baseline"] for p in paired))
     scenarios = [s for s in PAIRED_SCENARIOS if any(p["scenario"] == s for p in paired)]
     if not baselines or not scenarios:
@@ -351,7 +683,7 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         ax.axvline(0.0, color="k", lw=0.8)
         ax.set_xscale("symlog", linthresh=10.0)  # a few per cent and the from-scratch agents' hundreds
         low, high = ax.get_xlim()
-        ticks = [v for v in (-50, -20, -10, -5, 0, 5, 10, 100, 1000) if low <= v <= high]
+        ticks = [v for v in (-50, -10, -5, 0, 5, 10, 100, 1000) if low <= v <= high]
         ax.set_xticks(ticks, [f"{v:+d} %" if v else "0" for v in ticks], fontsize=7)
         ax.set(title=f"against {baseline.replace('_', ' ')}", xlabel="RMS force error, learned against baseline")
         ax.grid(alpha=0.3, axis="x")
@@ -365,27 +697,38 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
         "(95 % interval over seeds and walls)",
         fontsize=10,
     )
-    return _save(fig, out, "paired.png")
+    return fig
 
 
-def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None, workers: int = 1) -> list[Path]:
+def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
+    """:func:`paired_figure` into ``out/paired.png`` (None when nothing was paired)."""
+    fig = paired_figure(paired)
+    return None if fig is None else _save(fig, out, "paired.png")
+
+
+def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None, workers: int = 1,
+             metric: str = HEADLINE_METRIC) -> list[Path]:  # fmt: skip
     """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
     given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures; drawn on
-    ``workers`` forked processes side by side (each figure whole in one)."""
+    ``workers`` forked processes side by side (each figure whole in one).
+
+    Each scenario of FORCE_TITLES with records gets two force figures: ``{scenario}_force.png``, the
+    README's handful (:func:`readme_policies`), and ``{scenario}_force_all.png``, every configuration.
+    The randomized figure plots ``metric``."""
     out.mkdir(parents=True, exist_ok=True)
     groups = {r["group"] for r in rows}
+    recorded = {r["scenario"] for r in rows if "record" in r}
     figures = []  # the most panels first, so that the workers finish together
-    if "tracking" in groups:
-        figures.append(lambda: plot_tracking_force(rows, out))
     if set(RANDOMIZED_GROUPS) & groups:
-        figures.append(lambda: plot_randomized(rows, out))
+        figures.append(lambda: plot_randomized(rows, out, metric))
     figures.append(lambda: plot_paired(paired or [], out))
-    if "tilted" in groups:
-        figures.append(lambda: plot_tilted(rows, out))
+    for group in (g for g in TILTED_GROUPS if g in groups):
+        figures.append(lambda g=group: plot_tilted(rows, out, group=g))
+    for scenario in (s for s in FORCE_TITLES if s in recorded):
+        figures.append(lambda s=scenario: plot_force(rows, out, s, f"{s}_force_all.png"))
+        figures.append(lambda s=scenario: plot_force(rows, out, s, f"{s}_force.png", readme_policies(rows, s)))
     if {"regulation", "tracking"} & groups:
         figures.append(lambda: plot_paths(rows, out))
-    if "regulation" in groups:
-        figures.append(lambda: plot_regulation_force(rows, out))
     if "sensitivity" in groups:
         figures.append(lambda: plot_sensitivity(rows, out))
     figures.append(lambda: plot_training_curves(run_dirs, out))
@@ -412,13 +755,29 @@ def _draw(index: int) -> Path | None:
 
 
 #: the scenarios of the gap figure, top to bottom
-GAP_SCENARIOS = ("randomized", "randomized_ood", "randomized_hardware", "sensor_regulation", "sensor_tracking",
-                 "torque_limited_regulation", "torque_limited_tracking", "regulation", "tracking")  # fmt: skip
+GAP_SCENARIOS = (
+    "randomized",
+    "randomized_ood",
+    "randomized_hardware",
+    "sensor_regulation",
+    "sensor_tracking",
+    "torque_limited_regulation",
+    "torque_limited_tracking",
+    "regulation",
+    "tracking",
+    "rated_randomized",
+    "rated_randomized_ood",
+    "rated_hardware",
+    "rated_sensor_regulation",
+    "rated_sensor_tracking",
+    "rated_regulation",
+    "rated_tracking",
+)
 
 
-def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
+def gap_figure(gaps: list[dict[str, Any]]):
     """The fraction of the gap from ``stable_poles`` to the oracle that each configuration closes, per scenario,
-    with its paired 95 % interval (:func:`rcforce_gym.evaluation.statistics.gap_closed`)."""
+    with its paired 95 % interval (:func:`rcforce_gym.evaluation.statistics.gap_closed`); None without one."""
     entries = [g for g in gaps if g["fraction"] is not None and g["scenario"] in GAP_SCENARIOS]
     if not entries:
         return None
@@ -452,15 +811,21 @@ def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
     unique = dict(zip(labels, handles))
     fig.legend(unique.values(), unique.keys(), fontsize=8, loc="outside lower center", ncol=min(4, len(unique)))
     ax.grid(alpha=0.3, axis="x")
-    return _save(fig, out, "gap.png")
+    return fig
 
 
-def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path | None:
+def plot_gap(gaps: list[dict[str, Any]], out: Path) -> Path | None:
+    """:func:`gap_figure` into ``out/gap.png`` (None when no fraction was defined)."""
+    fig = gap_figure(gaps)
+    return None if fig is None else _save(fig, out, "gap.png")
+
+
+def training_figure(run_dirs, references: bool = True):
     """Per configuration: validation RMS force error and return against env steps, each seed a thin
     line, the mean over seeds bold (on a common step grid).  From each run folder's curve.csv.
     With ``references`` the analytic baselines' scores on the same validation episodes are drawn
     as horizontal lines: agent.json's ``validation_baselines`` (train.py records them), else
-    nothing for a run without them."""
+    nothing for a run without them.  None when no run folder has a curve."""
     curves: dict[str, list[tuple[str, np.ndarray]]] = {}
     recorded: dict[str, dict[str, float] | None] = {}  # agent.json's validation_baselines, per configuration
     for run in map(Path, run_dirs):
@@ -479,7 +844,7 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
         return None
     # the baselines on each configuration's validation episodes, as train.py recorded them beside the curve
     scores = {config: recorded[config] for config in curves if references and recorded[config] is not None}
-    fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False)
+    fig, axes = plt.subplots(len(curves), 2, figsize=(11, 3.2 * len(curves) + 0.6), squeeze=False, layout="constrained")
     for row, (config, seeds) in zip(axes, sorted(curves.items())):
         color = LEARNED_COLORS[sorted(curves).index(config) % len(LEARNED_COLORS)]
         end = min(d[-1, 0] for _, d in seeds)
@@ -494,10 +859,16 @@ def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path |
         for (baseline, score), style in zip(sorted(scores.get(config, {}).items()), ("--", ":", "-.")):
             row[0].axhline(score, color="0.3", ls=style, lw=1.2, label=f"{baseline} (same episodes)")
         row[0].set_yscale("log")
-        row[0].legend(fontsize=8)
+        row[0].legend(fontsize=8, loc="best")  # three entries at most: inside, where the curves are not
         row[0].set_title(f"{config} (thin: each seed)")
     fig.suptitle(
         "Training curves: the benchmark's metrics on validation seeds of every condition\n"
         f"(a terminated episode counts as {TERMINATED_RMS:g} N)"
     )
-    return _save(fig, out, "training_curves.png")
+    return fig
+
+
+def plot_training_curves(run_dirs, out: Path, references: bool = True) -> Path | None:
+    """:func:`training_figure` into ``out/training_curves.png`` (None when no run folder has a curve)."""
+    fig = training_figure(run_dirs, references)
+    return None if fig is None else _save(fig, out, "training_curves.png")

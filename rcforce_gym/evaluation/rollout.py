@@ -210,7 +210,7 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         # with decide_at_contact the step that senses contact is shorter: one step more at most
         steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
         recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"],
-                             core.params["force_target"])  # fmt: skip
+                             core.params["force_target"], core.ep["joint_limit"])  # fmt: skip
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
@@ -278,7 +278,8 @@ class _Recorder:
     flat record, ``rcforce_gym.kernels.RECORD_COLUMNS``), filled from the core's record rows as each
     control step ends."""
 
-    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray):
+    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray,
+                 torque_limit: np.ndarray):  # fmt: skip
         self.data = np.zeros((n, length, rows.shape[1]))
         self.data[:, 0] = rows
         self.rows = np.arange(n)
@@ -286,6 +287,7 @@ class _Recorder:
         self.column = 0
         self.normal = np.asarray(normal).copy()
         self.force_target = np.asarray(force_target, dtype=float).copy()
+        self.torque_limit = np.asarray(torque_limit, dtype=float).copy()
 
     def begin_step(self) -> None:
         self.column = 0
@@ -306,7 +308,9 @@ class _Recorder:
             self.length += np.where(running, counts, 0)
 
     def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
+        limit = self.torque_limit[row]  # per-joint (N m); ideal actuators have none, as the single env's info says
         r = split_records(self.data[row, : int(self.length[row])])
         return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
                            r["torque"], r["contact"], r["clipped"], terminated, self.normal[row],
-                           self.force_target[row])  # fmt: skip
+                           self.force_target[row], joint_velocity=r["joint_velocity"],
+                           torque_limit=limit if np.isfinite(limit).all() else None)  # fmt: skip

@@ -21,22 +21,26 @@ from rcforce_gym.physics import default_threads
 
 from .policies import ORACLE, PolicySpec, policy_factory
 from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
-from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, Scenario, drawn_parameters
+from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, SENSOR_PIPELINE, Scenario, drawn_parameters
 
 
 def _stiffness_estimate(scenario: Scenario) -> float:
     return NOMINAL_STIFFNESS * (1.0 + (scenario.stiffness_error or 0.0))
 
 
-def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
+def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     """The scenario's arguments with the policy's interface: its id's interface arguments (action mode,
     frame skip and the like) and a learned agent's own.  The reward is the benchmark's, the default.
 
-    A learned agent keeps its decision period: at another control rate its frame skip scales.
+    A learned agent keeps its decision period: at another control rate its frame skip scales.  The
+    scenario's sensor pipeline (:data:`rcforce_gym.evaluation.scenarios.SENSOR_PIPELINE`: the tare) wins
+    over any interface's, so that every policy of a scenario reads its sensor the same way.
     """
     kwargs = dict(scenario.env_kwargs)
+    pipeline = {k: kwargs[k] for k in SENSOR_PIPELINE if k in kwargs}
     if not spec.learned:
         kwargs.update(spec.interface)
+        kwargs.update(pipeline)
         return kwargs
     # the scenario's arguments win; the rest of the agent's env arguments are its interface
     interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_ARGUMENTS or k not in kwargs}
@@ -46,6 +50,7 @@ def _env_kwargs(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
         rate = float(kwargs.get("control_frequency", default_rate))
         interface["frame_skip"] = rescaled_frame_skip(interface["frame_skip"], trained_rate, rate)
     kwargs.update(interface)
+    kwargs.update(pipeline)
     return kwargs
 
 
@@ -102,7 +107,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     groups: dict[str, list[int]] = {}
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
-        kwargs = _env_kwargs(spec, scenario)
+        kwargs = env_kwargs_for(spec, scenario)
         # the task and the torque limit vary per env within one batch (reset options)
         options = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
         if spec.estimate_in_env:

@@ -1,6 +1,7 @@
 """The benchmark's scenarios: the paper's section 3 and the splits that test what it leaves out.
 
-Each :class:`Scenario` is a set of environment arguments (task, wall, actuator, sensor) and the
+Every scenario but the paper's runs on the rated arm (:data:`rcforce_gym.actuator.RATED_ARM`, also importable
+from here).  Each :class:`Scenario` is a set of environment arguments (task, wall, actuator, sensor) and the
 seeds of its episodes; :func:`default_scenarios` is the benchmark ``evaluate.py`` runs.
 """
 
@@ -13,6 +14,7 @@ from typing import Any
 
 from gymnasium.utils import seeding
 
+from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.config import make_config
 from rcforce_gym.episode import draw
 from rcforce_gym.tasks import START_POSITION
@@ -24,9 +26,13 @@ QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
 HELD_OUT_SEED = 1_000_000
 #: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
 OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
-#: torque-limited scenario: a 100 N m actuator (the paper's RC peaks near 6300 N m at the impact)
-TORQUE_LIMIT = 100.0
-#: the realistic sensor and control rate of the ``sensor`` scenario, each a representative value:
+#: the paper's scenarios run on the ideal arm of the paper, tared for every policy (on their clean
+#: sensor a tare reads exactly 0 N: the paper's numbers are those of an untared sensor, bit for bit)
+PAPER_SENSOR = {"tare_force": True}
+#: the sensor pipeline a scenario fixes for every policy in it (the scenario's value wins over an
+#: interface's: no table compares a tared policy with an untared one)
+SENSOR_PIPELINE = ("tare_force",)
+#: the realistic sensor and control rate of the ``rated_sensor`` scenarios, each a representative value:
 REALISTIC_SENSOR = {
     # the external-control rate of common industrial arm interfaces (Universal Robots' RTDE runs
     # at 500 Hz on the e-Series; KUKA's RSI at 250 Hz, Franka's FCI at 1 kHz)
@@ -37,12 +43,15 @@ REALISTIC_SENSOR = {
     "force_filter_hz": 200.0,
     # white noise of about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
     "force_noise_std": 0.05,
-    # the offset left after taring by drift, about 0.1 % of a 20 N full scale
+    # the offset at the start, about 0.1 % of a 20 N full scale; the tare removes it
     "force_bias": (0.02, -0.01),
+    # and its drift, which the tare does not follow after contact: 0.01 N/s, about 1 % of the
+    # target over an episode (a choice of the order of the noise; docs/benchmark.md)
+    "force_drift": (0.01, -0.005),
 }
 
-#: the randomized_hardware split: the training walls (docs/design.md §3) on a sensor loop and an
-#: actuator drawn per episode, each range around a real one:
+#: the rated_hardware split: the training walls (docs/design.md §3) on a sensor loop, a sensor and an
+#: arm drawn per episode (the servo, the laws and the observation keep the nominal arm):
 HARDWARE_RANDOMIZATION = {
     # the walls, targets and starts of training and of the randomized split
     "wall_position": (1.1, 1.25),
@@ -53,22 +62,34 @@ HARDWARE_RANDOMIZATION = {
     "sensor_delay": (0, 2),
     # the selectable low-pass of F/T sensor electronics, of the order of 100 Hz–1 kHz
     "force_filter_hz": (100.0, 1000.0),
-    # the offset left by drift after taring, up to 0.25 % of a 20 N full scale per axis
+    # the offset at the start, up to 0.25 % of a 20 N full scale per axis (the tare removes it)
     "force_bias": (-0.05, 0.05),
     # white noise up to about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
     "force_noise_std": (0.0, 0.05),
-    # joint torque ratings of the order of collaborative arms' (Franka Panda's joints 87 N m, KUKA
-    # LBR iiwa 14's base joints 320 N m): 100 N m, the torque-limited scenario's, to 400 N m
-    "torque_limit": (100.0, 400.0),
+    # the offset's drift, up to 0.02 N/s per axis (a choice: up to 0.06 N over a tracking episode)
+    "force_drift": (-0.02, 0.02),
+    # the arm the servo does not know (choices, in the spirit of FORGE's and robosuite's dynamics
+    # randomization): up to 0.5 kg at the wrist (half a link), links ±10 %, the rated Coulomb friction
+    # halved to doubled, viscous friction up to 0.1 N m s/rad (0.26 N m at the rated speed), the drives'
+    # torque constant ±10 %
+    "payload": (0.0, 0.5),
+    "link_mass_scale": (0.9, 1.1),
+    "friction_scale": (0.5, 2.0),
+    "viscous_friction": (0.0, 0.1),
+    "torque_constant_scale": (0.9, 1.1),
 }
 
 #: scenarios whose per-step records are kept for the plots
-PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "tilted")
-#: wall tilts (rad) of the tilted scenario: the controllers are not told the normal
+PLOTTED_GROUPS = ("regulation", "tracking", "sensitivity", "rated", "rated_tilted")
+#: wall tilts (rad) of the tilted scenario.  The wall's pose is a fixture's, known: the references (fd
+#: along the normal, xd along the wall) and the contact and tare checks use its normal; the force laws
+#: act on the sensed force and the references alone
 TILT_ANGLES = (-0.4, -0.2, 0.2, 0.4)
-#: every scenario group of the default benchmark
-GROUPS = ("regulation", "tracking", "sensitivity", "randomized", "randomized_ood", "randomized_hardware",
-          "torque_limited", "sensor", "tilted")  # fmt: skip
+#: the groups of the paper's reproduction (the ideal arm, ContactForcePaper-v0's own numbers)
+PAPER_GROUPS = ("regulation", "tracking", "sensitivity")
+#: every scenario group of the default benchmark: the paper's, then the rated benchmark's
+GROUPS = (*PAPER_GROUPS, "rated", "rated_randomized", "rated_randomized_ood", "rated_hardware", "rated_sensor",
+          "rated_tilted")  # fmt: skip
 #: scenario arguments that may differ between the envs of one batched core (given as per-env
 #: reset options; the rest must be equal within a core): the nominal, randomized and out-of-range
 #: walls of one interface share a core
@@ -100,9 +121,9 @@ class Scenario:
 #: one episode of each of the headline's groups (regulation where a group has both tasks)
 CONTENTS = ("full", "headline", "quick")
 #: the scenarios of the quick run
-QUICK_SCENARIOS = ("regulation", "tracking", "randomized", "randomized_ood", "randomized_hardware",
-                   "torque_limited_regulation",
-                   "sensor_regulation", "tilted_regulation_+0.4")  # fmt: skip
+QUICK_SCENARIOS = ("regulation", "tracking", "rated_regulation", "rated_tracking", "rated_randomized",
+                   "rated_randomized_ood", "rated_hardware", "rated_sensor_regulation",
+                   "rated_tilted_regulation_+0.4")  # fmt: skip
 #: the tilts of the headline and quick runs: the largest angle, either way
 HEADLINE_TILTS = (-0.4, 0.4)
 
@@ -119,24 +140,30 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
     held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
     ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
     hardware = tuple(range(HELD_OUT_SEED + 100_000, HELD_OUT_SEED + 100_000 + episodes))
+    paper = PAPER_SENSOR
     scenarios = [
-        Scenario("regulation", "regulation", {"task": "regulation"}, (0,)),
-        Scenario("tracking", "tracking", {"task": "tracking"}, (0,)),
-        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation"}, (0,), e) for e in errors),
-        Scenario("randomized", "randomized", {"task": "regulation", "randomize": True}, held_out),
-        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, ood),
-        Scenario("randomized_hardware", "randomized_hardware",
-                 {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION)}, hardware),
+        Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,)),
+        Scenario("tracking", "tracking", {"task": "tracking", **paper}, (0,)),
+        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e)
+          for e in errors),
+        Scenario("rated_regulation", "rated", {"task": "regulation", **RATED_ARM}, (0,)),
+        Scenario("rated_tracking", "rated", {"task": "tracking", **RATED_ARM}, (0,)),
+        Scenario("rated_randomized", "rated_randomized", {"task": "regulation", "randomize": True, **RATED_ARM},
+                 held_out),
+        Scenario("rated_randomized_ood", "rated_randomized_ood",
+                 {"task": "regulation", "randomize": dict(OUT_OF_RANGE), **RATED_ARM}, ood),
+        Scenario("rated_hardware", "rated_hardware",
+                 {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION), **RATED_ARM}, hardware),
     ]  # fmt: skip
     for task in ("regulation", "tracking"):
         scenarios.append(
-            Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT}, (0,))
+            Scenario(f"rated_sensor_{task}", "rated_sensor", {"task": task, **RATED_ARM, **REALISTIC_SENSOR}, (0,))
         )
-        scenarios.append(Scenario(f"sensor_{task}", "sensor", {"task": task, **REALISTIC_SENSOR}, (0,)))
         for angle in tilts:
             scenarios.append(
-                Scenario(f"tilted_{task}_{angle:+.1f}", "tilted", {"task": task, "wall_normal_angle": angle}, (0,))
-            )
+                Scenario(f"rated_tilted_{task}_{angle:+.1f}", "rated_tilted",
+                         {"task": task, "wall_normal_angle": angle, **RATED_ARM}, (0,))
+            )  # fmt: skip
     if content == "quick":
         scenarios = [s for s in scenarios if s.name in QUICK_SCENARIOS]
     return scenarios

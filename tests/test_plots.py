@@ -1,0 +1,324 @@
+"""The figures: each drawn from synthetic rows, every legend and text inside the image, the outside legends
+clear of the axes, one force line per configuration (a learned configuration's median over its seeds), the
+zoomed panel timed from each record's own contact, the randomized dot plot sorted by its metric."""
+
+import csv
+import json
+
+import numpy as np
+import pytest
+from matplotlib.text import Text
+
+from rcforce_gym.evaluation import plots
+
+FD = 20.0  # N, the synthetic target
+DT = 0.002  # s, the synthetic records' sample period
+BASELINES = ("position_only", "parallel", "reaction_compensation", "stable_poles", "impedance")
+#: (contact time (s), time constant of the force's rise (s)) per synthetic policy
+RESPONSES = {
+    "position_only": (0.14, 0.2),
+    "parallel": (0.14, 0.05),
+    "reaction_compensation": (0.13, 0.005),
+    "stable_poles": (0.15, 0.004),
+    "impedance": (0.14, 0.003),
+    "ppo_x_s0": (0.10, 0.004),
+    "ppo_x_s1": (0.12, 0.008),
+    "ppo_x_s2": (0.11, 0.006),
+}
+
+
+def step_record(policy, task="regulation", end=0.6, terminated_at=None):
+    """A first-order rise to the target from the policy's contact time (fd = 20 N, or a tracking's sine
+    from contact), the tip moving right until contact; cut and terminated at ``terminated_at`` (s)."""
+    tc, tau = RESPONSES[policy]
+    t = np.arange(0.0, end + 0.5 * DT, DT)
+    if terminated_at is not None:
+        t = t[t <= terminated_at + 1e-9]
+    contact = t >= tc - 1e-9
+    since = np.where(contact, t - tc, 0.0)
+    fd = FD + (5.0 * np.sin(2 * np.pi * since) if task == "tracking" else 0.0)
+    desired = np.where(contact, fd, 0.0)
+    force = np.where(contact, desired * (1.0 - np.exp(-since / tau)), 0.0)
+    x = 1.0 + 0.2 * np.minimum(t, tc) / tc + 0.001 * since
+    position = np.column_stack([x, 1.0 - 0.1 * t])
+    return {
+        "time": t,
+        "force": force,
+        "force_desired": desired,
+        "contact": contact,
+        "position": position,
+        "position_desired": np.tile([1.5, 0.9], (t.size, 1)),
+        "terminated": terminated_at is not None,
+    }
+
+
+def rows_for(scenario, group, task, terminated=()):
+    return [
+        {
+            "policy": p,
+            "scenario": scenario,
+            "group": group,
+            "seed": 0,
+            "terminated": float(p in terminated),
+            "record": step_record(p, task, terminated_at=0.3 if p in terminated else None),
+        }
+        for p in RESPONSES
+    ]
+
+
+def randomized_rows(group, episodes=3):
+    """Per policy ``episodes`` rows with an RMS error that grows with the response's time constant (the
+    learned seeds apart), one None (no contact) and one terminated episode."""
+    rows = []
+    for p, (_, tau) in RESPONSES.items():
+        for e in range(episodes):
+            value = 100.0 * tau * (1.0 + 0.1 * e)
+            rows.append(
+                {
+                    "policy": p,
+                    "scenario": group,
+                    "group": group,
+                    "seed": 1000 + e,
+                    "rms_force_error_N": None if (p == "parallel" and e == 0) else value,
+                    "peak_force_N": FD + 10 * tau,
+                    "terminated": float(p == "impedance" and e == 1),
+                }
+            )
+    return rows
+
+
+@pytest.fixture(scope="module")
+def rows():
+    out = rows_for("regulation", "regulation", "regulation")
+    out += rows_for("tracking", "tracking", "tracking")
+    out += rows_for("rated_regulation", "rated", "regulation", terminated=("ppo_x_s2",))
+    out += rows_for("tilted_regulation_+0.4", "tilted", "regulation")
+    out += rows_for("tilted_tracking_+0.4", "tilted", "tracking")
+    for err in (-0.4, 0.4):
+        rec = step_record("reaction_compensation")
+        out.append(
+            {
+                "policy": "reaction_compensation",
+                "scenario": f"sensitivity_{round(100 * err):+d}",
+                "group": "sensitivity",
+                "seed": 0,
+                "record": rec,
+                "terminated": 0.0,
+                "stiffness_estimate": 150.0 * (1 + err),
+                "contact_time_s": 0.13,
+            }
+        )
+    out += randomized_rows("randomized") + randomized_rows("rated_hardware")
+    return out
+
+
+def paired_entries():
+    out = []
+    for config in ("ppo_x", "ppo_y"):
+        for baseline in ("reaction_compensation", "stable_poles"):
+            for k, scenario in enumerate(("regulation", "tracking", "randomized")):
+                d = -0.05 + 0.04 * k
+                out.append(
+                    {
+                        "configuration": config,
+                        "baseline": baseline,
+                        "scenario": scenario,
+                        "relative_difference": d,
+                        "ci_low": d - 0.02,
+                        "ci_high": d + 0.02,
+                    }
+                )
+    return out
+
+
+def gap_entries():
+    return [
+        {
+            "configuration": c,
+            "scenario": s,
+            "fraction": f,
+            "ci_low": f - 0.1,
+            "ci_high": f + 0.1,
+            "reference_mean": 0.8,
+            "ceiling_mean": 0.7,
+        }
+        for c, f in (("adaptive_poles", 0.3), ("ppo_x", -0.5))
+        for s in ("randomized", "regulation")
+    ]
+
+
+@pytest.fixture(scope="module")
+def run_dirs(tmp_path_factory):
+    dirs = []
+    for seed in range(2):
+        run = tmp_path_factory.mktemp(f"ppo_x_s{seed}")
+        with open(run / "curve.csv", "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(["timesteps", "score", "episode_return"])
+            for k in range(6):
+                w.writerow([k * 1000, 5.0 / (1 + k + seed), 100.0 + 10 * k])
+        meta = {"name": f"ppo_x_s{seed}", "validation_baselines": {"parallel": 2.5, "reaction_compensation": 0.8}}
+        (run / "agent.json").write_text(json.dumps(meta))
+        dirs.append(run)
+    return dirs
+
+
+def drawn_tick_labels_off_view(fig):
+    """The tick labels of ticks outside their axis' view (matplotlib keeps them, undrawn, at stale places)."""
+    off = set()
+    for ax in fig.axes:
+        for axis in (ax.xaxis, ax.yaxis):
+            low, high = sorted(axis.get_view_interval())
+            for tick in [*axis.get_major_ticks(), *axis.get_minor_ticks()]:
+                if not low - 1e-9 * (abs(low) + 1) <= tick.get_loc() <= high + 1e-9 * (abs(high) + 1):
+                    off.update({id(tick.label1), id(tick.label2)})
+    return off
+
+
+def assert_laid_out_inside(fig, name):
+    """After the layout the save uses: every legend, and every drawn text, within the image (a pixel's
+    tolerance); a figure legend outside every axes (covering no curve)."""
+    fig.canvas.draw()  # runs the constrained layout, as savefig does
+    renderer = fig.canvas.get_renderer()
+    box = fig.bbox
+
+    def inside(extent):
+        return (
+            extent.x0 >= box.x0 - 1 and extent.y0 >= box.y0 - 1 and extent.x1 <= box.x1 + 1 and extent.y1 <= box.y1 + 1
+        )
+
+    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
+    for legend in legends:
+        assert inside(legend.get_window_extent(renderer)), f"{name}: a legend leaves the image"
+    for legend in fig.legends:
+        extent = legend.get_window_extent(renderer)
+        for ax in fig.axes:
+            if ax.get_visible():
+                assert not extent.overlaps(ax.bbox), f"{name}: the figure legend covers {ax.get_title()!r}"
+    off = drawn_tick_labels_off_view(fig)
+    texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip() and id(t) not in off]
+    for text in texts:
+        assert inside(text.get_window_extent(renderer)), f"{name}: {text.get_text()!r} leaves the image"
+    for legend in fig.legends:  # nor over a title, label or tick label
+        extent, own = legend.get_window_extent(renderer), {id(t) for t in legend.findobj(Text)}
+        for text in texts:
+            if id(text) not in own:
+                assert not extent.overlaps(text.get_window_extent(renderer)), f"{name}: legend over {text.get_text()!r}"
+    tight = fig.get_tightbbox(renderer)  # inches: every drawn artist
+    assert tight.x0 >= -0.01 and tight.y0 >= -0.01, name
+    assert tight.x1 <= fig.bbox_inches.x1 + 0.01 and tight.y1 <= fig.bbox_inches.y1 + 0.01, name
+    return renderer
+
+
+def configuration_lines(ax):
+    return sorted(line.get_gid() for line in ax.lines if line.get_gid())
+
+
+@pytest.mark.parametrize("scenario", ["regulation", "tracking", "rated_regulation"])
+def test_force_figure_draws_one_line_per_configuration_inside_the_image(rows, scenario):
+    fig = plots.force_figure(rows, scenario)
+    assert_laid_out_inside(fig, scenario)
+    whole, zoom = fig.axes
+    expected = sorted([*BASELINES, "ppo_x"])
+    assert configuration_lines(whole) == expected and configuration_lines(zoom) == expected
+    labels = [t.get_text() for t in fig.legends[0].get_texts()]
+    assert len(labels) == len(expected) + 1  # the configurations and the target
+    assert sum("ppo_x" in lab for lab in labels) == 1 and "ppo_x: median of 3 seeds" in labels[len(BASELINES)]
+    if scenario == "rated_regulation":  # the terminated seed is named and marked where it ended
+        assert "1 of 3 terminated" in labels[len(BASELINES)]
+        ends = [line for line in whole.lines if line.get_marker() == "x"]
+        assert len(ends) == 1 and np.isclose(ends[0].get_xdata()[0], 0.3)
+    assert fig.get_suptitle() == plots.FORCE_TITLES[scenario]
+
+
+def test_a_learned_configuration_is_the_median_of_its_seeds_and_the_zoom_starts_at_each_contact(rows):
+    fig = plots.force_figure(rows, "regulation")
+    whole, zoom = fig.axes
+    (line,) = [line for line in whole.lines if line.get_gid() == "ppo_x"]
+    seeds = np.array([step_record(f"ppo_x_s{k}")["force"] for k in range(3)])
+    np.testing.assert_allclose(line.get_ydata(), np.median(seeds, axis=0), atol=1e-9)
+    # 20 ms after its own contact every baseline's force is fd (1 − e^(−0.02/τ)), whatever its contact time
+    for policy in ("reaction_compensation", "stable_poles", "parallel"):
+        (line,) = [line for line in zoom.lines if line.get_gid() == policy]
+        at = np.argmin(np.abs(line.get_xdata() - 20.0))
+        assert abs(line.get_xdata()[at] - 20.0) < 1e-6  # ms
+        assert line.get_ydata()[at] == pytest.approx(FD * (1 - np.exp(-0.02 / RESPONSES[policy][1])), rel=1e-6)
+    assert zoom.get_xlim() == pytest.approx((-10.0, 100.0))
+    assert "ms" in zoom.get_xlabel() and "(N)" in whole.get_ylabel() and "(s)" in whole.get_xlabel()
+
+
+def test_policies_select_configurations_and_the_readme_takes_a_handful(rows):
+    fig = plots.force_figure(rows, "regulation", policies=["reaction_compensation", "ppo_x"])
+    assert configuration_lines(fig.axes[0]) == ["ppo_x", "reaction_compensation"]
+    fig = plots.force_figure(rows, "regulation", policies=["ppo_x_s1"])  # a seed's name: its configuration
+    assert configuration_lines(fig.axes[0]) == ["ppo_x"]
+    assert plots.force_figure(rows, "regulation", policies=["nobody"]) is None
+    assert plots.force_figure(rows, "rated_tracking") is None
+    assert plots.readme_policies(rows, "regulation") == [*BASELINES, "ppo_x"]
+    assert plots.readme_policies(rows, "regulation", learned=0) == list(BASELINES)
+
+
+def test_randomized_figure_is_a_sorted_dot_plot_per_present_group(rows):
+    fig = plots.randomized_figure(rows)
+    renderer = assert_laid_out_inside(fig, "randomized")
+    assert len(fig.axes) == 2  # randomized and rated_hardware; the other groups did not run
+    assert "randomized," in fig.axes[0].get_title() and "rated_hardware," in fig.axes[1].get_title()
+    for ax in fig.axes:
+        labels = [t.get_text().split("  (")[0] for t in ax.get_yticklabels()]
+        # the best (smallest mean error) at the top: τ sorted, the learned configuration by its seeds' mean
+        taus = {p: t for p, (_, t) in RESPONSES.items() if p in BASELINES}
+        taus["ppo_x"] = np.mean([RESPONSES[f"ppo_x_s{k}"][1] for k in range(3)])
+        assert labels == sorted(taus, key=taus.get)
+        assert ax.get_ylim()[0] > ax.get_ylim()[1]  # inverted: the first label at the top
+        assert all(t.get_rotation() == 0 for t in ax.get_yticklabels())
+        assert "(1 of 3 terminated)" in next(t.get_text() for t in ax.get_yticklabels() if "impedance" in t.get_text())
+        # one large marker per configuration, three rings for the three seeds
+        big = [line for line in ax.lines if line.get_markersize() > 8]
+        rings = [line for line in ax.lines if line.get_marker() == "o" and line.get_markerfacecolor() == "none"]
+        assert len(big) == len(labels) and len(rings) == 1 and len(rings[0].get_xdata()) == 3
+    for i, ax in enumerate(fig.axes):  # no panel's labels over another panel's plot
+        for j, other in enumerate(fig.axes):
+            if i != j:
+                assert not ax.get_tightbbox(renderer).overlaps(other.bbox)
+    fig = plots.randomized_figure(rows, metric="peak_force_N")
+    assert fig.axes[0].get_xlabel().startswith("peak force (N)")
+    assert plots.randomized_figure([r for r in rows if r["group"] == "regulation"]) is None
+
+
+@pytest.mark.parametrize("name", ["paths", "tilted", "tilted_one_task", "sensitivity", "paired", "gap", "training"])
+def test_every_other_figure_is_laid_out_inside_the_image(rows, run_dirs, name):
+    fig = {
+        "paths": lambda: plots.paths_figure(rows),
+        "tilted": lambda: plots.tilted_figure(rows),
+        "tilted_one_task": lambda: plots.tilted_figure([r for r in rows if r["scenario"] != "tilted_tracking_+0.4"]),
+        "sensitivity": lambda: plots.sensitivity_figure(rows),
+        "paired": lambda: plots.paired_figure(paired_entries()),
+        "gap": lambda: plots.gap_figure(gap_entries()),
+        "training": lambda: plots.training_figure(run_dirs),
+    }[name]()
+    assert_laid_out_inside(fig, name)
+    if name.startswith("tilted"):  # a path and a force panel per task that ran
+        assert len(fig.axes) == (2 if name == "tilted_one_task" else 4)
+    for legend in [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]:
+        labels = [t.get_text() for t in legend.get_texts()]
+        assert legend in fig.legends or len(labels) <= plots.LEGEND_INSIDE_MAX, f"{name}: a long legend inside"
+        if name.startswith(("paths", "tilted")):  # one entry per configuration, not per seed
+            assert sum(lab.startswith("ppo_x") for lab in labels) == 1
+
+
+def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_path, monkeypatch):
+    monkeypatch.setattr(plots, "DPI", 40)  # the files' existence is the point here, not their resolution
+    made = plots.plot_all(rows, tmp_path, run_dirs, paired_entries(), gap_entries())
+    names = {p.name for p in made}
+    force = {f"{s}_force{v}.png" for s in ("regulation", "tracking", "rated_regulation") for v in ("", "_all")}
+    assert names == force | {
+        "randomized.png",
+        "paired.png",
+        "tilted.png",
+        "path.png",
+        "sensitivity.png",
+        "training_curves.png",
+        "gap.png",
+    }
+    for path in made:
+        assert path.parent == tmp_path and path.stat().st_size > 5_000, path.name
