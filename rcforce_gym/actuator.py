@@ -101,3 +101,19 @@ RATED_ARM = {
     # the sensor pipeline tares before contact
     "tare_force": True,
 }
+
+
+#: The largest friction step gain a configuration may have (:func:`friction_step_gain`): below 1 the friction
+#: held over a control period only slows a joint, never reverses it (2 is the bound of stability).
+MAX_FRICTION_STEP_GAIN = 1.0
+
+
+def friction_step_gain(rating: ActuatorRating, period: float, friction_scale: float, viscous: float,
+                       smallest_inertia: float) -> float:  # fmt: skip
+    """T × (the friction's largest slope) / (the arm's smallest joint-space inertia), dimensionless: how much
+    of a joint's speed the friction, held over one control period ``period`` (s), can take in that period.
+    The slope is fc/vc of the Coulomb term (``friction_scale`` times the rating's) plus the viscous
+    coefficient (the rating's plus ``viscous``, N m s/rad); ``smallest_inertia`` is in kg m²."""
+    slope = max(friction_scale * fc / vc + b + viscous for fc, vc, b in
+                zip(rating.coulomb_friction, rating.coulomb_velocity, rating.viscous_friction))  # fmt: skip
+    return period * slope / smallest_inertia

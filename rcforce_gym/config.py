@@ -13,8 +13,10 @@ import re
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 from . import actions, control
-from .actuator import ACTUATORS
+from .actuator import ACTUATORS, MAX_FRICTION_STEP_GAIN, friction_step_gain
 from .arguments import ARGUMENTS, check_names, names_in, resolve
 from .episode import EPISODE_PARAMETERS, PLANT_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
 from .reward import RewardWeights
@@ -136,6 +138,29 @@ def rescaled_frame_skip(frame_skip: int, trained_frequency: float, control_frequ
     return max(1, round(frame_skip * float(control_frequency) / float(trained_frequency)))
 
 
+def check_friction_step(actuator: str, control_frequency: float, tool_mass: float, friction_scale: float,
+                        viscous_friction: float, link_mass_scale: float, where: str = "") -> None:  # fmt: skip
+    """ValueError, naming the arguments, where the rated actuator's friction held over a control period could
+    reverse a joint (:func:`rcforce_gym.actuator.friction_step_gain` above its bound) on the lightest arm
+    ``link_mass_scale`` gives (the closed-form model over the elbow's range)."""
+    from .arm_model import arm_dynamics
+    from .physics import lumped_links
+
+    q = np.column_stack([np.zeros(73), np.linspace(-np.pi, np.pi, 73)])
+    mass, _ = arm_dynamics(q, np.zeros_like(q), lumped_links(link_mass_scale, tool_mass))
+    smallest = float(np.min(np.linalg.eigvalsh(mass)))
+    gain = friction_step_gain(ACTUATORS[actuator], 1.0 / control_frequency, friction_scale, viscous_friction, smallest)
+    if gain > MAX_FRICTION_STEP_GAIN:
+        pre = f"{where}: " if where else ""
+        raise ValueError(
+            f"{pre}the rated actuator's friction (friction_scale {friction_scale:g}, viscous_friction "
+            f"{viscous_friction:g} N m s/rad), held over a control period of {1000.0 / control_frequency:g} ms, would "
+            f"take {gain:.2f} of a joint's speed per period on links of link_mass_scale {link_mass_scale:g} (at most "
+            f"{MAX_FRICTION_STEP_GAIN:g}: it would reverse the joint): raise control_frequency, lower friction_scale "
+            "or viscous_friction, or raise link_mass_scale"
+        )
+
+
 def make_config(**kwargs: Any) -> EnvConfig:
     """Validate ContactForce-v0's arguments (:data:`rcforce_gym.arguments.ARGUMENTS`, without rendering).
 
@@ -175,6 +200,11 @@ def make_config(**kwargs: Any) -> EnvConfig:
                 f"{off} model the rated arm's plant: they need a rated actuator (actuator= one of "
                 f"{list(ACTUATORS)}); the ideal actuator's servo reads the plant itself"
             )
+    if a["actuator"] is not None:  # the worst corner of the friction and the links, fixed or drawn
+        top = {k: ranges[k][1] if k in ranges else fixed[k] for k in ("friction_scale", "viscous_friction")}
+        lightest = ranges["link_mass_scale"][0] if "link_mass_scale" in ranges else fixed["link_mass_scale"]
+        check_friction_step(a["actuator"], a["control_frequency"], a["tool_mass"], top["friction_scale"],
+                            top["viscous_friction"], lightest, where="randomize" if ranges else "")  # fmt: skip
     wall_low = ranges["wall_position"][0] if "wall_position" in ranges else fixed["wall_position"]
     check_start(wall_low, ranges.get("start_offset", 0.0), where="randomize" if ranges else "")
     period = 1.0 / a["control_frequency"]

@@ -33,7 +33,7 @@ from gymnasium.utils import seeding
 from . import actions, control, sensor
 from ._jit import bind
 from .actuator import ACTUATORS
-from .config import EnvConfig
+from .config import EnvConfig, check_friction_step
 from .control import margin_table
 from .episode import (
     EPISODE_PARAMETERS,
@@ -411,6 +411,9 @@ class ContactForceCore:
                 values[key] = checked
         where = "reset options" if merged else ""
         check_combination(values, c.force_limit, c.contact_threshold, where=where)
+        if c.actuator is not None and {"friction_scale", "viscous_friction", "link_mass_scale"} & set(merged):
+            check_friction_step(c.actuator, c.control_frequency, c.tool_mass, values["friction_scale"],
+                                values["viscous_friction"], values["link_mass_scale"], where=where)  # fmt: skip
         if c.actuator is None:
             off = [k for k, nominal in PLANT_PARAMETERS.items() if values[k] != nominal]
             if off:

@@ -75,24 +75,33 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
 
     A flat float32 ``Box`` of physical values, names in ``observation_names``:
 
-    | index | name | unit |
-    |---|---|---|
-    | 0–1 | q1, q2 (joint angles, wrapped to [−π, π]) | rad |
-    | 2–3 | q1_dot, q2_dot | rad/s |
-    | 4–5 | x, y (tip) | m |
-    | 6–7 | x_dot, y_dot | m/s |
-    | 8–9 | x_des, y_des | m |
-    | 10–11 | x_dot_des, y_dot_des | m/s |
-    | 12–13 | x_ddot_des, y_ddot_des | m/s² |
-    | 14–15 | f_x, f_y: the force sensor's reading of the force the tip exerts on the wall | N |
-    | 16–17 | f_des_x, f_des_y | N |
-    | 18–19 | f_dot_des_x, f_dot_des_y | N/s |
-    | 20–21 | ef_x, ef_y = fd − f (sensed) | N |
-    | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, one control period) | N s |
-    | 24 | contact: 1 while the sensed normal force exceeds the contact threshold | – |
-    | 25 | control_period (``observe_loop=True`` only) | s |
-    | 26 | sensor_delay (``observe_loop=True`` only) | control steps |
-    | 27 | filter_alpha = 1 − exp(−2π ``force_filter_hz`` T), 1 without a filter (``observe_loop=True`` only) | – |
+    | index | name | unit | source (what a real controller has) |
+    |---|---|---|---|
+    | 0–1 | q1, q2 (joint angles, wrapped to [−π, π]) | rad | the joint encoders |
+    | 2–3 | q1_dot, q2_dot | rad/s | the joint encoders |
+    | 4–5 | x, y (tip) | m | the encoders through the arm's kinematics (link lengths: configuration) |
+    | 6–7 | x_dot, y_dot | m/s | the same |
+    | 8–9 | x_des, y_des | m | the task's reference (configuration) |
+    | 10–11 | x_dot_des, y_dot_des | m/s | the same |
+    | 12–13 | x_ddot_des, y_ddot_des | m/s² | the same |
+    | 14–15 | f_x, f_y: the force sensor's reading of the force the tip exerts on the wall | N | the F/T sensor through its pipeline |
+    | 16–17 | f_des_x, f_des_y | N | the task's reference, switched on at the sensed contact |
+    | 18–19 | f_dot_des_x, f_dot_des_y | N/s | the same |
+    | 20–21 | ef_x, ef_y = fd − f (sensed) | N | computed from the two above |
+    | 22–23 | int_ef_x, int_ef_y = ∫ ef dt (rectangle rule, one control period) | N s | computed |
+    | 24 | contact: 1 while the sensed normal force exceeds the contact level | – | the reading against the configured level |
+    | 25 | control_period (``observe_loop=True`` only) | s | configuration |
+    | 26 | sensor_delay (``observe_loop=True`` only) | control steps | configuration (the bus) |
+    | 27 | filter_alpha = 1 − exp(−2π ``force_filter_hz`` T), 1 without a filter (``observe_loop=True`` only) | – | configuration (the filter setting) |
+
+    No entry reads a per-episode hidden draw (the wall, the offset, its drift, the noise, the payload,
+    the link masses, the friction, the torque constant) other than through the plant's response and the
+    sensor's reading; the contact level is the configured threshold plus ``NOISE_BAND`` times the
+    sensor's rated noise (``force_noise_rating``; without it, v0's rule: the episode's noise).
+    ``observe_history`` appends the past control steps' f, x and ẋ: the same sources.  The sensor
+    pipeline: the reading (the wall force, with a rated arm's tool the tool's weight and inertia, the
+    offset ``force_bias + force_drift t``, white noise, saturation), low-pass, delay; with a tool, less
+    the nominal tool's load from the measured motion; with ``tare_force``, less the tare.
 
     The force, ef and ∫ef come from the force sensor model (bias, noise, saturation at ±1e4 N,
     low-pass, delay: see ``rcforce_gym.sensor``); the reward and the metrics use the true force.
@@ -156,7 +165,8 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
     (s or None), ``clipped``, ``joint_velocity`` (rad/s), ``sim_unstable``, ``unsafe_force``,
     ``unsafe_speed``, the episode's ``wall_position``, ``wall_stiffness``, ``wall_normal``,
-    ``force_target`` and per-joint ``torque_limit`` (N m; absent for ideal actuators), ``gains``
+    ``force_target``, ``episode_duration`` (s) and per-joint ``torque_limit`` (N m; absent for ideal
+    actuators), ``gains``
     (gains mode), and
     ``reward_<term>`` for each reward term (they sum to the reward).  With ``frame_skip > 1``,
     ``substeps`` lists the record of every control step of the ``step`` (time, forces, positions,
@@ -233,7 +243,8 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
         p = self.core.params
         self._episode_info = {"wall_position": float(p["wall_position"][0]),
                               "wall_stiffness": float(p["wall_stiffness"][0]),
-                              "force_target": float(p["force_target"][0])}  # fmt: skip
+                              "force_target": float(p["force_target"][0]),
+                              "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period)}  # fmt: skip
         limit = self.core.ep["joint_limit"][0]
         if np.isfinite(limit).all():  # per-joint torque limits (N m); ideal actuators have none
             self._episode_info["torque_limit"] = tuple(limit.tolist())

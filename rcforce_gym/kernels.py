@@ -514,9 +514,10 @@ def observer(
     The sensor's offset is ``ep.bias + ep.drift t``.  With a rated actuator (``rated``): a joint faster
     than its rated speed ends the episode as unsafe, and a tool beyond the sensor loads it
     (:func:`_tool_load`, from the plant: ``sparse_mass``, ``bias``, link lengths, ``gravity``); the
-    pipeline subtracts the tool's load as the controller can know it, its mass times (the tip's mean
-    acceleration over the period, from its velocity readings, − g), before the tare.  Returns whether
-    any env is still active.
+    pipeline removes the tool's load as the controller can know it, its mass times (the tip's mean
+    acceleration over the period, from its velocity readings, − g), sample by sample, so that the
+    correction passes the sensor's filter and delay with the reading it corrects; then the tare.
+    Returns whether any env is still active.
     """
     any_active = False
     for i in range(now.shape[0]):
@@ -554,16 +555,18 @@ def observer(
             c1 += e.tool_mass * gravity
         t_sample = 0.0 if resetting else (e.step_count + 1) * period
         b0, b1 = e.bias[0] + e.drift[0] * t_sample, e.bias[1] + e.drift[1] * t_sample
+        # the pipeline's removal of the nominal tool's load at each sample goes through the sensor's filter and
+        # delay with the reading it corrects (both are linear: the same as filtering and delaying the correction)
         if resetting:
             s0, s1 = sensor.settle_at(
-                i, f0 + l0, f1 + l1_, b0, b1, e.noise_std, noise_block, noise_pos, filtered, delay_line
+                i, f0 + l0 - c0, f1 + l1_ - c1, b0, b1, e.noise_std, noise_block, noise_pos, filtered, delay_line
             )
         else:
             head[i] = (head[i] + 1) % delay_line.shape[1]
             s0, s1 = sensor.sense_at(
                 i,
-                f0 + l0,
-                f1 + l1_,
+                f0 + l0 - c0,
+                f1 + l1_ - c1,
                 b0,
                 b1,
                 e.noise_std,
@@ -576,7 +579,6 @@ def observer(
                 head[i],
             )
             e.step_count += 1
-        s0, s1 = s0 - c0, s1 - c1
         if tare:
             s0, s1 = _tare(e, s0, s1)
         x.sensed[0], x.sensed[1] = s0, s1

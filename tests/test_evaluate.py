@@ -24,7 +24,8 @@ ROOT = Path(__file__).resolve().parents[1]
 from rcforce_gym.evaluation import cli as evaluate
 
 #: the quick run's figures (sensitivity.png needs the full run's sweep; the training curves, the same in
-#: every run, are left to the default and full runs)
+#: every run, are left to the default and full runs; gap.png is drawn where stable_poles and the oracle
+#: differ, which on the rated arm, both ending at the rated speed, they do not)
 FIGURES = (
     "path.png",
     "regulation_force.png",
@@ -36,7 +37,6 @@ FIGURES = (
     "randomized.png",
     "rated_tilted.png",
     "paired.png",
-    "gap.png",
 )
 
 
@@ -91,7 +91,9 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     claims = {c["section"] for c in doc["paper_claims"]}
     assert claims == {"3", "3.2", "3.3"}  # §3.4 needs the full run's sensitivity sweep
     for c in doc["paper_claims"]:
-        assert isinstance(c["holds"], bool) and (c["measured"] is None or isinstance(c["measured"], float))
+        # a claim holds, fails, or (None) could not be measured, and then has no measured value
+        assert c["holds"] in (True, False, None) and (c["measured"] is None or isinstance(c["measured"], float))
+        assert c["holds"] is not None or c["measured"] is None
     # configurations: every policy, with a mean, an interval where there are several samples, a median
     configs = {c["configuration"] for c in doc["configurations"]}
     assert {"parallel", "reaction_compensation", "impedance", "admittance", "hybrid"} <= configs

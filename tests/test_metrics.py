@@ -210,9 +210,9 @@ def test_the_claims_table_holds_a_claim_at_its_threshold_and_names_why_one_is_un
     at = {c["claim"]: c for c in paper_claims(_claim_rows(50.0, 26.5))}
     assert list(at) == [overshoot, "force error one second after contact reduced by 6 %"]  # no tracking, no tilt
     assert at[overshoot]["measured"] == 0.47 and at[overshoot]["holds"] and at[overshoot]["paper"] == 0.47
-    assert not paper_claims(_claim_rows(50.0, 26.51))[0]["holds"]
+    assert paper_claims(_claim_rows(50.0, 26.51))[0]["holds"] is False
     failed = paper_claims(_claim_rows(50.0, 26.5, rc_terminated=True))[0]
-    assert failed["measured"] is None and not failed["holds"]
+    assert failed["measured"] is None and failed["holds"] is None  # unmeasured: neither holds nor fails
     assert failed["detail"] == "reaction compensation's episode ended terminated"
 
 
@@ -432,3 +432,31 @@ def test_the_sample_at_tc_plus_the_window_is_the_impacts_whatever_the_time_stamp
     m = episode_metrics(_rated_record(t, f, fd, t >= t[c]))
     assert m["impact_rms_force_error_N"] == 1.0 and m["hold_rms_force_error_N"] == 0.0
     assert m["impact_share_pct"] == 100.0
+
+
+def test_a_terminated_episode_is_scored_to_its_nominal_end_with_its_target_as_the_lost_error():
+    """An episode that ended after 0.5 s of a 2 s task: the headline counts each control step it did not run
+    as the target force (the arm stopped, the force was lost); a finished one, or one without a duration,
+    is scored on its record alone."""
+    dt, target = 0.001, 20.0
+    t = np.arange(501) * dt
+    fd = np.where(t >= 0.1, target, 0.0)
+    f = np.where(t >= 0.1, target - 1.0, 0.0)  # an error of 1 N after contact
+    contact = t >= 0.1
+    zeros = np.zeros((t.size, 2))
+
+    def record(terminated, duration):
+        return make_record(t, np.column_stack([f, 0 * f]), np.column_stack([fd, 0 * fd]), zeros, zeros, zeros,
+                           contact, np.zeros(t.size, bool), terminated, force_target=target, duration=duration)  # fmt: skip
+
+    later = int(np.sum(t > 0.1))  # samples after the contact sample
+    missing = round((2.0 - 0.5) / dt)
+    expected = np.sqrt((later * 1.0 + missing * target**2) / (later + missing))
+    assert episode_metrics(record(True, 2.0))["rms_error_after_contact_N"] == pytest.approx(expected, rel=1e-12)
+    assert episode_metrics(record(False, 2.0))["rms_error_after_contact_N"] == pytest.approx(1.0, rel=1e-12)
+    assert episode_metrics(record(True, None))["rms_error_after_contact_N"] == pytest.approx(1.0, rel=1e-12)
+    # the paper's metric keeps its own rule: the record up to its end
+    assert (
+        episode_metrics(record(True, 2.0))["rms_force_error_N"]
+        == episode_metrics(record(True, None))["rms_force_error_N"]
+    )

@@ -265,10 +265,11 @@ def test_randomized_figure_is_a_sorted_dot_plot_per_present_group(rows):
     assert "randomized," in fig.axes[0].get_title() and "rated_hardware," in fig.axes[1].get_title()
     for ax in fig.axes:
         labels = [t.get_text().split("  (")[0] for t in ax.get_yticklabels()]
-        # the best (smallest mean error) at the top: τ sorted, the learned configuration by its seeds' mean
+        # the best at the top: the fewest terminated episodes first (impedance ended 1 of 3), then τ sorted,
+        # the learned configuration by its seeds' mean
         taus = {p: t for p, (_, t) in RESPONSES.items() if p in BASELINES}
         taus["ppo_x"] = np.mean([RESPONSES[f"ppo_x_s{k}"][1] for k in range(3)])
-        assert labels == sorted(taus, key=taus.get)
+        assert labels == sorted(taus, key=lambda p: (p == "impedance", taus[p]))
         assert ax.get_ylim()[0] > ax.get_ylim()[1]  # inverted: the first label at the top
         assert all(t.get_rotation() == 0 for t in ax.get_yticklabels())
         assert "(1 of 3 terminated)" in next(t.get_text() for t in ax.get_yticklabels() if "impedance" in t.get_text())

@@ -248,3 +248,84 @@ def test_no_rated_episode_exceeds_the_torque_limit_or_runs_past_the_rated_speed_
         assert r["peak_torque_Nm"] <= max(RATING.torque_limit) + 1e-9, (r["policy"], r["scenario"])
         if r["peak_joint_speed_rad_s"] > min(RATING.rated_speed):
             assert r["terminated"], (r["policy"], r["scenario"])
+
+
+def _servo_torque(x, arm, gains, links):
+    """What the inverse-dynamics servo commands (N m) with v = 0 from the state ``x`` (a ``now`` record) and
+    the arm model ``arm`` (a LinkInertia): eq. 4's acceleration through M J⁻¹ plus the bias and Jᵀ f."""
+    from rcforce_gym import control
+
+    u0, u1 = control.commanded_acceleration_at(x["position"], x["velocity"], x["xd"], x["xd_dot"], x["xd_ddot"],
+                                               np.zeros(2), gains.ka, gains.kv, gains.kp)  # fmt: skip
+    mass, bias = physics.arm_dynamics(x["q"][None], x["qdot"][None], arm)
+    jac = physics.tip_jacobian_at(x["q"][0], x["q"][1], x["qdot"][0], x["qdot"][1], *links)
+    return np.array(control.servo_at(mass[0, 0, 0], mass[0, 0, 1], mass[0, 1, 1], *bias[0], *jac, u0, u1,
+                                     *x["sensed"]))  # fmt: skip
+
+
+def test_the_servo_commands_with_the_nominal_arm_whatever_the_plant_carries():
+    """On a plant with a 0.5 kg payload and links 10 % heavier, position control's torques (where no limit
+    binds) are the nominal arm's servo to 1e-9 N m, and the plant's own model would have commanded others."""
+    env = gym.make("ContactForcePaper-v0", **RATED_ARM, payload=0.5, link_mass_scale=1.1)
+    core = env.unwrapped.core
+    obs, _ = env.reset(seed=0)
+    policy = PositionOnly(env)
+    step = RATING.torque_rate_limit * env.unwrapped.control_period
+    gains, links = core.config.position_gains, core.physics.link_lengths
+    compared, apart = 0, 0.0
+    for _ in range(300):
+        x, before = core.now[0].copy(), core.ep["motor"][0].copy()
+        nominal = _servo_torque(x, core.nominal_arm, gains, links)
+        plant = _servo_torque(x, _plant_links(core), gains, links)
+        obs, _, terminated, _, info = env.step(policy.predict(obs)[0])
+        if np.all(np.abs(info["torque"] - before) < step - 1e-9) and not info["clipped"]:
+            assert info["torque"] == pytest.approx(nominal, abs=1e-9)
+            compared += 1
+            apart = max(apart, float(np.max(np.abs(plant - nominal))))
+        assert not terminated
+    assert compared > 100 and apart > 1.0  # the plant's model would differ by over 1 N m
+
+
+def _plant_links(core):
+    """The plant's links of env 0 as a LinkInertia of floats."""
+    return physics.LinkInertia(*(float(np.asarray(v).ravel()[0]) for v in core.physics.link_inertia()))
+
+
+@pytest.mark.parametrize("sensor", ["hardware", "realistic"])
+def test_no_contact_is_sensed_before_the_tip_touches_the_wall(sensor):
+    """The tool's load, compensated through the sensor's filter and delay with the reading it corrects, never
+    reads as contact in free motion: over drawn hardware episodes and the realistic 500 Hz sensor (with its
+    noise), position control senses contact only once the true wall force is there."""
+    from rcforce_gym.evaluation.scenarios import REALISTIC_SENSOR
+
+    if sensor == "hardware":
+        kwargs, seeds = {"randomize": HARDWARE_RANDOMIZATION}, range(1_100_000, 1_100_012)
+    else:
+        kwargs, seeds = dict(REALISTIC_SENSOR), range(3)
+    env = gym.make("ContactForcePaper-v0", **RATED_ARM, **kwargs)
+    policy = PositionOnly(env)
+    for seed in seeds:
+        obs, info = env.reset(seed=seed)
+        touched = False
+        for _ in range(400):
+            obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
+            touched = touched or np.any(info["force_true"] != 0.0)
+            if info["contact"]:
+                assert touched, (sensor, seed, info["time"])
+                break
+            assert not (terminated or truncated)
+
+
+def test_friction_that_a_control_period_could_reverse_is_refused_naming_the_arguments():
+    """Friction held over a control period must only slow a joint: a slow loop, or friction and light links
+    at the ends of their ranges, are refused at make and at reset."""
+    with pytest.raises(ValueError, match="control_frequency"):
+        gym.make("ContactForce-v0", **RATED_ARM, control_frequency=10.0)
+    with pytest.raises(ValueError, match="friction_scale"):
+        gym.make("ContactForce-v0", **RATED_ARM, control_frequency=250.0,
+                 randomize={"friction_scale": (1.0, 10.0), "link_mass_scale": (0.5, 1.0)})  # fmt: skip
+    env = gym.make("ContactForce-v0", **RATED_ARM, control_frequency=250.0)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="viscous_friction"):
+        env.reset(seed=0, options={"viscous_friction": 10.0, "friction_scale": 10.0})
+    gym.make("ContactForce-v0", **RATED_ARM, randomize=HARDWARE_RANDOMIZATION)  # the benchmark's ranges pass

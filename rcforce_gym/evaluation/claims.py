@@ -296,7 +296,8 @@ CLAIMS: tuple[Claim, ...] = (
 
 
 def paper_claims(rows: list[dict[str, Any]], claims: tuple[Claim, ...] = CLAIMS) -> list[dict[str, Any]]:
-    """Each claim of the paper's §3 whose scenarios ran: the paper's figure, the measured one, whether it holds."""
+    """Each claim of the paper's §3 whose scenarios ran: the paper's figure, the measured one, whether it holds
+    (None where it could not be measured: the reason is its detail)."""
     evidence = Evidence(rows)
     out = []
     for claim in claims:
@@ -305,7 +306,8 @@ def paper_claims(rows: list[dict[str, Any]], claims: tuple[Claim, ...] = CLAIMS)
             continue
         entry = {"section": claim.section, "claim": claim.statement, "paper": claim.paper}
         if isinstance(result, str):
-            out.append({**entry, "measured": None, "detail": result, "holds": False})
+            # unmeasured (the episode it needs ended, or never touched the wall): neither holds nor fails
+            out.append({**entry, "measured": None, "detail": result, "holds": None})
             continue
         quantity = result.value if result.quantity is None else result.quantity
         limit = claim.threshold if result.limit is None else result.limit

@@ -92,6 +92,7 @@ def make_record(
     *,
     joint_velocity=None,
     torque_limit=None,
+    duration: float | None = None,
 ) -> dict[str, np.ndarray]:
     """An episode record from per-control-step arrays in the world frame (n steps).
 
@@ -104,6 +105,8 @@ def make_record(
         joint_velocity: (n, 2) rad/s, the joint speeds q̇ (None: the speed metric stays undefined).
         torque_limit: (2,) N m per joint, or one limit for both, each in (0, inf] (inf or None: an ideal
             actuator, never at its limit).
+        duration: the episode's nominal length, s (the task's): a terminated episode's headline counts
+            the control steps it did not run to it (None: it is scored on its record alone).
 
     The record keeps the forces along the wall normal (``force``, ``force_desired``, N) and the
     reference error along the wall tangent (``tangential_error``, m): the wall's frame, which is
@@ -141,6 +144,7 @@ def make_record(
         "force_target": None if force_target is None else float(force_target),
         "joint_velocity": joint_velocity,
         "torque_limit": torque_limit,
+        "duration": None if duration is None else float(duration),
     }
 
 
@@ -151,7 +155,7 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
     With ``frame_skip > 1`` each step's ``info["substeps"]`` (one entry per control step) is used
     instead of the step's own info, so every policy is measured at the control rate.
     ``info["joint_velocity"]`` (rad/s) is kept where every control step has it, and the episode's
-    ``infos[0]["torque_limit"]`` (N m) where present.
+    ``infos[0]["torque_limit"]`` (N m) and ``infos[0]["episode_duration"]`` (s) where present.
     """
     steps = []
     for info in infos:
@@ -179,6 +183,7 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         infos[0].get("force_target"),
         joint_velocity=stack("joint_velocity") if all("joint_velocity" in i for i in steps) else None,
         torque_limit=infos[0].get("torque_limit"),
+        duration=infos[0].get("episode_duration"),
     )
 
 
@@ -272,7 +277,8 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
       unstable, else 0.0.
     - whole — rms_error_after_contact_N: RMS of fd − f over the samples after the contact sample (N; the
       rated benchmark's headline: at the contact sample fd steps to the target while f is at the contact
-      threshold, the same error for every policy).  Without contact: the target force, as
+      threshold, the same error for every policy).  A terminated episode with a known ``duration`` is
+      scored to its nominal end, each control step it did not run counting its target force.  Without contact: the target force, as
       rms_force_error_N; None after a contact sensed only at the last sample.
     - impact — impact_rms_force_error_N: RMS of fd − f over the impact window (N).
     - hold — hold_rms_force_error_N: RMS of fd − f over t > tc + 0.1 s (N; None without such samples).
@@ -333,5 +339,20 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t[after] ** 2)))
     out["contact_losses"] = float(np.sum(contact[c:-1] & ~contact[c + 1 :]))
     out.update(_phase_metrics(t, f, fd, c, dt))
+    out["rms_error_after_contact_N"] = _scored_to_the_end(record, err[c + 1 :], out["rms_error_after_contact_N"], dt)
     out.update(_actuator_metrics(record, tau))
     return {k: _none_if_nan(v) for k, v in out.items()}
+
+
+def _scored_to_the_end(record: dict, later_errors: np.ndarray, rms: float | None, dt: float) -> float | None:
+    """The headline of a terminated episode over the steps it would have run to its nominal ``duration``:
+    the arm stopped and the force was lost, so each control step it did not run counts its target force as
+    its error (as an episode that never touches the wall does).  Other episodes keep ``rms``."""
+    duration, target = record.get("duration"), record.get("force_target")
+    if not record.get("terminated") or duration is None or target is None or dt <= 0:
+        return rms
+    t = np.asarray(record["time"], dtype=float)
+    missing = max(0, round((duration - (t[-1] - t[0])) / dt))
+    if missing == 0 or later_errors.size + missing == 0:
+        return rms
+    return float(np.sqrt((np.sum(np.square(later_errors)) + missing * target**2) / (later_errors.size + missing)))

@@ -47,7 +47,7 @@ LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cya
 
 #: the baselines of the README's force figures (``readme_policies``), beside at most README_LEARNED learned
 #: configurations
-README_BASELINES = ("position_only", "parallel", "reaction_compensation", "stable_poles", "impedance")
+README_BASELINES = ("position_only", "parallel", "reaction_compensation", "stable_poles", "impedance", "hybrid")
 README_LEARNED = 3
 #: the scenarios that get force figures (``{scenario}_force.png`` and ``{scenario}_force_all.png``), with titles
 FORCE_TITLES = {
@@ -522,7 +522,7 @@ def randomized_figure(rows, metric: str = "rms_force_error_N"):
                 ax.plot(seed_means, np.full(len(seed_means), y), "o", mfc="none", mec=color, ms=5, mew=1.2)
             ax.plot(float(np.mean(seed_means)), y, "o", color=color, mec="k", mew=0.6, ms=8.5)
         ax.set_yticks(range(len(ranked)), [c + notes[c] for c in ranked], fontsize=8.5)
-        ax.set_ylim(len(ranked) - 0.5, -0.5)  # the best at the top
+        ax.set_ylim(max(len(ranked), 1) - 0.5, -0.5)  # the best at the top (a panel with no metric keeps one row)
         positive = [v for v in values if v > 0]
         if positive and len(positive) == len(values) and max(positive) > 20.0 * min(positive):
             ax.set_xscale("log")  # position only's hundreds beside the others' tenths

@@ -150,6 +150,7 @@ PHASE_COLUMNS = (
     ("peak τ (N m)", "peak_torque_Nm", 1.0),
     ("RMS τ (N m)", "rms_torque_Nm", 1.0),
     ("at limit (%)", "torque_at_limit_fraction", 100.0),
+    ("limited (%)", "clipped_fraction", 100.0),
     ("peak q̇ (rad/s)", "peak_joint_speed_rad_s", 1.0),
 )
 #: the rated scenarios whose phase split summary.md tabulates (the rest are in the grids)
@@ -394,6 +395,9 @@ def _claim_figures(c: dict[str, Any]) -> tuple[str, str]:
     return paper, measured
 
 
+_HOLDS = {True: "yes", False: "no", None: "n/a"}
+
+
 def _claims_table(claims: list[dict[str, Any]]) -> list[str]:
     """The paper's claims as a Markdown table after a blank line (none where the run checked none)."""
     if not claims:
@@ -402,9 +406,7 @@ def _claims_table(claims: list[dict[str, Any]]) -> list[str]:
     for c in claims:
         paper, measured = _claim_figures(c)
         detail = c["detail"].replace("|", "\\|")  # a literal | would end the Markdown cell
-        out.append(
-            f"| {c['section']} | {c['claim']} | {paper} | {measured} | {'yes' if c['holds'] else 'no'} | {detail} |"
-        )
+        out.append(f"| {c['section']} | {c['claim']} | {paper} | {measured} | {_HOLDS[c['holds']]} | {detail} |")
     return out
 
 
@@ -475,7 +477,12 @@ def print_report(doc: dict[str, Any]) -> None:
     for c in doc["paper_claims"]:
         paper, measured = _claim_figures(c)
         claims.add_row(
-            c["section"], c["claim"], paper, measured, "[green]yes[/]" if c["holds"] else "[red]no[/]", c["detail"]
+            c["section"],
+            c["claim"],
+            paper,
+            measured,
+            {True: "[green]yes[/]", False: "[red]no[/]"}.get(c["holds"], "n/a"),
+            c["detail"],
         )
     console.print(claims)
 

@@ -210,7 +210,8 @@ def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
         # with decide_at_contact the step that senses contact is shorter: one step more at most
         steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
         recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"],
-                             core.params["force_target"], core.ep["joint_limit"])  # fmt: skip
+                             core.params["force_target"], core.ep["joint_limit"],
+                             core.ep["episode_steps"] * core.period)  # fmt: skip
         done = np.zeros(n, dtype=bool)
         returns = np.zeros(n)
         terminated_any = np.zeros(n, dtype=bool)
@@ -279,7 +280,7 @@ class _Recorder:
     control step ends."""
 
     def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray,
-                 torque_limit: np.ndarray):  # fmt: skip
+                 torque_limit: np.ndarray, duration: np.ndarray):  # fmt: skip
         self.data = np.zeros((n, length, rows.shape[1]))
         self.data[:, 0] = rows
         self.rows = np.arange(n)
@@ -288,6 +289,7 @@ class _Recorder:
         self.normal = np.asarray(normal).copy()
         self.force_target = np.asarray(force_target, dtype=float).copy()
         self.torque_limit = np.asarray(torque_limit, dtype=float).copy()
+        self.duration = np.asarray(duration, dtype=float).copy()
 
     def begin_step(self) -> None:
         self.column = 0
@@ -313,4 +315,5 @@ class _Recorder:
         return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
                            r["torque"], r["contact"], r["clipped"], terminated, self.normal[row],
                            self.force_target[row], joint_velocity=r["joint_velocity"],
-                           torque_limit=limit if np.isfinite(limit).all() else None)  # fmt: skip
+                           torque_limit=limit if np.isfinite(limit).all() else None,
+                           duration=self.duration[row])  # fmt: skip

@@ -21,7 +21,7 @@ from rcforce_gym.physics import default_threads
 
 from .policies import ORACLE, PolicySpec, policy_factory
 from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
-from .scenarios import PER_ENV_OPTIONS, PLOTTED_GROUPS, SENSOR_PIPELINE, Scenario, drawn_parameters
+from .scenarios import PAPER_GROUPS, PER_ENV_OPTIONS, PLOTTED_GROUPS, SENSOR_PIPELINE, Scenario, drawn_parameters
 
 
 def _stiffness_estimate(scenario: Scenario) -> float:
@@ -61,13 +61,16 @@ def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[P
 
 def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The oracle's grid rows (``oracle[k]``) replaced by one row per episode: the grid's best law on it
-    (the lowest RMS force error; a terminated episode or one without the metric is never the best
+    (the lowest RMS force error: the headline on the rated scenarios, the paper's metric on the paper's; a
+    terminated episode or one without the metric is never the best
     while another law has it), named ``oracle``; the other rows as they are."""
     out: list[dict[str, Any]] = []
     best: dict[tuple, dict[str, Any]] = {}
 
     def badness(r):
-        return (bool(r["terminated"]), float("inf") if r["rms_force_error_N"] is None else r["rms_force_error_N"])
+        # the paper's scenarios by their own metric, the rated benchmark's by its headline
+        metric = "rms_force_error_N" if r["group"] in PAPER_GROUPS else "rms_error_after_contact_N"
+        return (bool(r["terminated"]), float("inf") if r[metric] is None else r[metric])
 
     for r in rows:
         if not r["policy"].startswith(ORACLE + "["):

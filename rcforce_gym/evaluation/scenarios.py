@@ -45,8 +45,8 @@ REALISTIC_SENSOR = {
     "force_noise_std": 0.05,
     # the offset at the start, about 0.1 % of a 20 N full scale; the tare removes it
     "force_bias": (0.02, -0.01),
-    # and its drift, which the tare does not follow after contact: 0.01 N/s, about 1 % of the
-    # target over an episode (a choice of the order of the noise; docs/benchmark.md)
+    # and its drift, which the tare does not follow after contact: 0.01 N/s, 0.02 N over a regulation
+    # episode (0.1 % of its 20 N target; a choice of the order of the noise, uncited: docs/benchmark.md)
     "force_drift": (0.01, -0.005),
 }
 
@@ -66,7 +66,8 @@ HARDWARE_RANDOMIZATION = {
     "force_bias": (-0.05, 0.05),
     # white noise up to about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
     "force_noise_std": (0.0, 0.05),
-    # the offset's drift, up to 0.02 N/s per axis (a choice: up to 0.06 N over a tracking episode)
+    # the offset's drift, up to 0.02 N/s per axis (a choice, uncited: up to 0.04 N over the split's 2 s
+    # regulation episodes)
     "force_drift": (-0.02, 0.02),
     # the arm the servo does not know (choices, in the spirit of FORGE's and robosuite's dynamics
     # randomization): up to 0.5 kg at the wrist (half a link), links ±10 %, the rated Coulomb friction
