@@ -56,12 +56,13 @@ from rcforce_gym.evaluation.policies import PolicySpec, learned_spec, shipped_ag
 from rcforce_gym.evaluation.provenance import package_versions
 from rcforce_gym.evaluation.rollout import evaluate
 from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, default_scenarios
+from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, Scenario
 from rcforce_gym.evaluation.statistics import configuration_of, configurations
 from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 
-#: the scenarios the replacing configurations' targets name
+#: the scenarios the replacing configurations' targets name: the ideal arm's (the benchmark they were set on,
+#: before the rated arm), with the paper's tared sensor
 TARGET_SCENARIOS = (
     "regulation",
     "tracking",
@@ -70,6 +71,29 @@ TARGET_SCENARIOS = (
     "torque_limited_regulation",
     "torque_limited_tracking",
 )
+#: the 100 N m actuator of the ideal arm's torque-limited scenarios
+TORQUE_LIMIT = 100.0
+
+
+def target_scenarios(episodes: int) -> list[Scenario]:
+    """The ideal arm's scenarios of :data:`TARGET_SCENARIOS`, ``episodes`` held-out episodes per randomized split
+    (the seeds of the evaluation's held-out splits)."""
+    held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
+    ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
+    tare = {"tare_force": True}
+    scenarios = [Scenario(task, task, {"task": task, **tare}, (0,)) for task in ("regulation", "tracking")]
+    scenarios += [
+        Scenario("randomized", "randomized", {"task": "regulation", "randomize": True, **tare}, held_out),
+        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE), **tare},
+                 ood),
+    ]  # fmt: skip
+    scenarios += [
+        Scenario(f"torque_limited_{task}", "torque_limited", {"task": task, "torque_limit": TORQUE_LIMIT, **tare}, (0,))
+        for task in ("regulation", "tracking")
+    ]
+    return scenarios
+
+
 #: gains actions of the poles parametrization (ωf from low to the top of the box; ζ 1.2, p 1.5 1/s)
 POLE_ACTIONS = {
     "poles_a0-0.5": (-0.5, 1.0, -0.3),
@@ -274,7 +298,7 @@ def main(argv=None) -> None:
         ap.error(f"--episodes must be >= 1, got {args.episodes}")
     laws = {k: v for k, v in law_gains().items() if args.laws is None or k in args.laws}
     spaces = [SPACES[name] for name in args.space]
-    scenarios = [s for s in default_scenarios(args.episodes) if s.name in TARGET_SCENARIOS]
+    scenarios = target_scenarios(args.episodes)
     start = time.perf_counter()
     all_specs = [PolicySpec("reaction_compensation", "reaction_compensation")]
     all_specs += [p for sp in spaces for p in specs(sp, laws)]

@@ -320,9 +320,9 @@ class ContactForceCore:
         e["force_target"][ids] = p["force_target"][ids]
         c = self.config
         # the contact level and the tare's band: the configured noise figure (v0: the episode's own noise)
-        rating = p["force_noise_std"][ids] if c.force_noise_rating is None else c.force_noise_rating
-        e["tare_band"][ids] = sensor.NOISE_BAND * rating
-        e["contact_level"][ids] = c.contact_threshold + sensor.NOISE_BAND * rating
+        noise_figure = p["force_noise_std"][ids] if c.force_noise_rating is None else c.force_noise_rating
+        e["tare_band"][ids] = sensor.NOISE_BAND * noise_figure
+        e["contact_level"][ids] = c.contact_threshold + sensor.NOISE_BAND * noise_figure
         e["drift"][ids] = p["force_drift"][ids]
         self._refresh_actuator(ids)
         e["stiffness_estimate"][ids] = p["stiffness_estimate"][ids]

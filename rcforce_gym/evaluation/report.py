@@ -156,7 +156,8 @@ PHASE_COLUMNS = (
 #: the rated scenarios whose phase split summary.md tabulates (the rest are in the grids)
 PHASE_SCENARIOS = ("rated_regulation", "rated_tracking", "rated_randomized", "rated_randomized_ood", "rated_hardware")
 TERMINATION_TEXT = ("✗k/n: k of n episodes terminated (an unsafe force, a joint past the rated speed, or an unstable "
-                    "simulation; each scored on the record up to its end)")  # fmt: skip
+                    "simulation); the headline scores each to its nominal end, every step it did not run counting "
+                    "its target force, the other metrics on the record up to its end")  # fmt: skip
 
 
 def markdown_report(doc: dict[str, Any]) -> str:
