@@ -118,7 +118,8 @@ ARGUMENTS: dict[str, Argument] = {
                  "to the observation (memory, kept in the core); 0: none"),
         Argument("tare_force", "interface", False, Flag(),
                  "the controller tares its force sensor: until contact it averages the readings that read no "
-                 "load (the offset; a reading NOISE_BAND noise deviations above it is left out) and subtracts that mean "
+                 "load (the offset; a reading more than NOISE_BAND times the noise figure above it is left out) and subtracts "
+                 "that mean "
                  "from every reading its law, its contact detection and the observation use"),
         # --- the scenario --------------------------------------------------------------------
         Argument("task", "scenario", "regulation", _episode("task"),

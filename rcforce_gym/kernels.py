@@ -505,9 +505,9 @@ def observer(
     ``physics_ok`` (N,) is False where MuJoCo went unstable; ``head`` (N,) each env's newest delay-line
     entry (per env: an env that stops within a step keeps its own).  With ``decide_at_contact`` an env
     that first senses contact stops stepping for this step.  With ``tare`` the readings are tared: until
-    contact each env averages its readings that read no load (``ep.tare``, within
-    :data:`rcforce_gym.sensor.NOISE_BAND` noise deviations of the offset) and subtracts that mean from
-    every reading.
+    contact each env averages its readings that read no load (``ep.tare``, at most the episode's band,
+    ``ep.tare_band`` = :data:`rcforce_gym.sensor.NOISE_BAND` times the configured noise figure, above the
+    offset) and subtracts that mean from every reading.
     ``history`` (N, k, 6) holds each env's last k sensed forces and tip states, newest first
     (``HISTORY_ENTRIES``); at a reset every lag holds the first measurement.
 

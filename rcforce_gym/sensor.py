@@ -27,8 +27,9 @@ from ._jit import jit
 
 #: Range (N) of the force sensor per axis; readings saturate there, as a real F/T sensor's do.
 SENSOR_RANGE = 1.0e4
-#: Noise deviations (of ``force_noise_std``) a reading may lie above the offset and still read no load:
-#: the contact threshold's margin over the threshold, and the band the tare averages.  On a sensor with
+#: Noise deviations a reading may lie above the offset and still read no load: the contact level's margin
+#: over the threshold, and the band the tare averages.  The deviation is the sensor's rated noise figure
+#: (``force_noise_rating``), or without one v0's rule, the episode's ``force_noise_std``; on a sensor with
 #: no noise the tare then averages only readings equal to the offset, and is nothing on a clean one.
 NOISE_BAND = 3.0
 

@@ -226,7 +226,7 @@ PAPER_METRICS = (
 )  # fmt: skip
 PHASE_METRICS = (
     "rms_error_after_contact_N", "impact_rms_force_error_N", "hold_rms_force_error_N", "impact_share_pct",
-    "impact_peak_force_N", "peak_joint_speed_rad_s", "torque_at_limit_fraction",
+    "impact_peak_force_N", "peak_joint_speed_rad_s", "torque_at_limit_fraction", "lost_share_pct",
 )  # fmt: skip
 
 
@@ -455,6 +455,13 @@ def test_a_terminated_episode_is_scored_to_its_nominal_end_with_its_target_as_th
     assert episode_metrics(record(True, 2.0))["rms_error_after_contact_N"] == pytest.approx(expected, rel=1e-12)
     assert episode_metrics(record(False, 2.0))["rms_error_after_contact_N"] == pytest.approx(1.0, rel=1e-12)
     assert episode_metrics(record(True, None))["rms_error_after_contact_N"] == pytest.approx(1.0, rel=1e-12)
+    # the split: the impact window's and the lost steps' shares of the headline's squared error
+    m = episode_metrics(record(True, 2.0))
+    impact_steps = int(np.sum((t > 0.1) & (t <= 0.2 + 0.5 * dt)))
+    total = later * 1.0 + missing * target**2
+    assert m["impact_share_pct"] == pytest.approx(100.0 * impact_steps / total, rel=1e-12)
+    assert m["lost_share_pct"] == pytest.approx(100.0 * missing * target**2 / total, rel=1e-12)
+    assert episode_metrics(record(False, 2.0))["lost_share_pct"] == 0.0
     # the paper's metric keeps its own rule: the record up to its end
     assert (
         episode_metrics(record(True, 2.0))["rms_force_error_N"]

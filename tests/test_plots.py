@@ -5,6 +5,7 @@ zoomed panel timed from each record's own contact, the randomized dot plot sorte
 import csv
 import json
 
+import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from matplotlib.text import Text
@@ -52,15 +53,17 @@ def step_record(policy, task="regulation", end=0.6, terminated_at=None):
     }
 
 
-def rows_for(scenario, group, task, terminated=()):
+def rows_for(scenario, group, task, terminated=(), end=0.6):
+    """One row per synthetic policy; ``terminated`` the policies cut at 0.3 s, or a mapping policy -> its end (s)."""
+    ends = terminated if isinstance(terminated, dict) else dict.fromkeys(terminated, 0.3)
     return [
         {
             "policy": p,
             "scenario": scenario,
             "group": group,
             "seed": 0,
-            "terminated": float(p in terminated),
-            "record": step_record(p, task, terminated_at=0.3 if p in terminated else None),
+            "terminated": float(p in ends),
+            "record": step_record(p, task, end=end, terminated_at=ends.get(p)),
         }
         for p in RESPONSES
     ]
@@ -87,13 +90,20 @@ def randomized_rows(group, episodes=3):
     return rows
 
 
+@pytest.fixture(autouse=True)
+def close_figures():
+    """Each test's figures closed after it (pyplot keeps them; past 20 open, a later test's figure warns)."""
+    yield
+    plt.close("all")
+
+
 @pytest.fixture(scope="module")
 def rows():
     out = rows_for("regulation", "regulation", "regulation")
     out += rows_for("tracking", "tracking", "tracking")
     out += rows_for("rated_regulation", "rated", "regulation", terminated=("ppo_x_s2",))
-    out += rows_for("tilted_regulation_+0.4", "tilted", "regulation")
-    out += rows_for("tilted_tracking_+0.4", "tilted", "tracking")
+    out += rows_for("rated_tilted_regulation_+0.4", "rated_tilted", "regulation", terminated=("ppo_x_s2",))
+    out += rows_for("rated_tilted_tracking_+0.4", "rated_tilted", "tracking")
     for err in (-0.4, 0.4):
         rec = step_record("reaction_compensation")
         out.append(
@@ -108,7 +118,7 @@ def rows():
                 "contact_time_s": 0.13,
             }
         )
-    out += randomized_rows("randomized") + randomized_rows("rated_hardware")
+    out += randomized_rows("rated_randomized") + randomized_rows("rated_hardware")
     return out
 
 
@@ -116,7 +126,7 @@ def paired_entries():
     out = []
     for config in ("ppo_x", "ppo_y"):
         for baseline in ("reaction_compensation", "stable_poles"):
-            for k, scenario in enumerate(("regulation", "tracking", "randomized")):
+            for k, scenario in enumerate(("regulation", "tracking", "rated_randomized")):
                 d = -0.05 + 0.04 * k
                 out.append(
                     {
@@ -143,7 +153,7 @@ def gap_entries():
             "ceiling_mean": 0.7,
         }
         for c, f in (("adaptive_poles", 0.3), ("ppo_x", -0.5))
-        for s in ("randomized", "regulation")
+        for s in ("rated_randomized", "regulation")
     ]
 
 
@@ -261,8 +271,8 @@ def test_policies_select_configurations_and_the_readme_takes_a_handful(rows):
 def test_randomized_figure_is_a_sorted_dot_plot_per_present_group(rows):
     fig = plots.randomized_figure(rows)
     renderer = assert_laid_out_inside(fig, "randomized")
-    assert len(fig.axes) == 2  # randomized and rated_hardware; the other groups did not run
-    assert "randomized," in fig.axes[0].get_title() and "rated_hardware," in fig.axes[1].get_title()
+    assert len(fig.axes) == 2  # rated_randomized and rated_hardware; rated_randomized_ood did not run
+    assert "rated_randomized," in fig.axes[0].get_title() and "rated_hardware," in fig.axes[1].get_title()
     for ax in fig.axes:
         labels = [t.get_text().split("  (")[0] for t in ax.get_yticklabels()]
         # the best at the top: the fewest terminated episodes first (impedance ended 1 of 3), then τ sorted,
@@ -291,7 +301,9 @@ def test_every_other_figure_is_laid_out_inside_the_image(rows, run_dirs, name):
     fig = {
         "paths": lambda: plots.paths_figure(rows),
         "tilted": lambda: plots.tilted_figure(rows),
-        "tilted_one_task": lambda: plots.tilted_figure([r for r in rows if r["scenario"] != "tilted_tracking_+0.4"]),
+        "tilted_one_task": lambda: plots.tilted_figure(
+            [r for r in rows if r["scenario"] != "rated_tilted_tracking_+0.4"]
+        ),
         "sensitivity": lambda: plots.sensitivity_figure(rows),
         "paired": lambda: plots.paired_figure(paired_entries()),
         "gap": lambda: plots.gap_figure(gap_entries()),
@@ -315,7 +327,7 @@ def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_pat
     assert names == force | {
         "randomized.png",
         "paired.png",
-        "tilted.png",
+        "rated_tilted.png",
         "path.png",
         "sensitivity.png",
         "training_curves.png",
@@ -323,3 +335,130 @@ def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_pat
     }
     for path in made:
         assert path.parent == tmp_path and path.stat().st_size > 5_000, path.name
+
+
+def legend_labels(fig):
+    return [t.get_text() for t in fig.legends[0].get_texts()]
+
+
+def lines_by_gid(ax, gid):
+    return [line for line in ax.lines if line.get_gid() == gid]
+
+
+def test_the_median_is_drawn_while_at_least_half_the_seeds_run():
+    assert [plots.median_quorum(n) for n in (1, 2, 3, 4, 5, 6)] == [1, 2, 2, 2, 3, 3]
+
+
+def test_a_median_stops_where_fewer_than_two_of_three_seeds_run_and_the_survivor_goes_on_thin():
+    # ppo_x_s0 and ppo_x_s1 end at 0.15 s and 0.18 s (50 and 60 ms after their contacts); ppo_x_s2 runs its 0.6 s
+    ends = {"ppo_x_s0": 0.15, "ppo_x_s1": 0.18}
+    rows = rows_for("rated_regulation", "rated", "regulation", terminated=ends)
+    fig = plots.force_figure(rows, "rated_regulation")
+    assert_laid_out_inside(fig, "rated_regulation, two seeds ended")
+    whole, zoom = fig.axes
+    (median,) = lines_by_gid(whole, "ppo_x")
+    t, f = np.asarray(median.get_xdata()), np.asarray(median.get_ydata())
+    drawn = np.isfinite(f)
+    # drawn up to the second seed's end (the last sample two seeds share), never after
+    assert t[drawn].max() == pytest.approx(0.18, abs=1e-9) and not drawn[t > 0.18 + 1e-9].any()
+    seeds = np.array([step_record(p)["force"] for p in ("ppo_x_s0", "ppo_x_s1", "ppo_x_s2")])
+    two_run = t <= 0.15 + 1e-9  # the median of three
+    np.testing.assert_allclose(f[two_run], np.median(seeds[:, two_run], axis=0), atol=1e-9)
+    between = (t > 0.15 + 1e-9) & (t <= 0.18 + 1e-9)  # of the two still running
+    np.testing.assert_allclose(f[between], np.mean(seeds[1:, between], axis=0), atol=1e-9)
+    # the survivor: its own thin line of the same colour, from the median's last sample to its end
+    (thin,) = lines_by_gid(whole, "ppo_x_s2")
+    ts, fs = np.asarray(thin.get_xdata()), np.asarray(thin.get_ydata())
+    on = np.isfinite(fs)
+    assert ts[on].min() == pytest.approx(0.18, abs=1e-9) and ts[on].max() == pytest.approx(0.6, abs=1e-9)
+    np.testing.assert_allclose(fs[on], seeds[2, on], atol=1e-9)
+    assert thin.get_color() == median.get_color() and thin.get_linewidth() < median.get_linewidth()
+    # the two seeds that ended get no line of their own
+    assert not lines_by_gid(whole, "ppo_x_s0") and not lines_by_gid(whole, "ppo_x_s1")
+    labels = legend_labels(fig)
+    assert "ppo_x: median of 3 seeds, 2 of 3 terminated ×" in labels
+    assert "ppo_x: 1 of 3 seeds ran on (thin)" in labels
+    assert sum("ppo_x" in lab for lab in labels) == 2
+    # in the zoomed panel (time from each contact) the median ends 60 ms after contact, where the second seed
+    # ends, and the survivor goes on thin to the panel's 100 ms
+    (zoomed,) = lines_by_gid(zoom, "ppo_x")
+    tz, fz = np.asarray(zoomed.get_xdata()), np.asarray(zoomed.get_ydata())
+    assert tz[np.isfinite(fz)].max() == pytest.approx(60.0, abs=1e-6)
+    (thin,) = lines_by_gid(zoom, "ppo_x_s2")
+    tz, fz = np.asarray(thin.get_xdata()), np.asarray(thin.get_ydata())
+    assert tz[np.isfinite(fz)].min() == pytest.approx(60.0, abs=1e-6)
+    assert tz[np.isfinite(fz)].max() == pytest.approx(100.0, abs=1e-6)
+
+
+def test_a_median_of_two_seeds_never_shows_one_seed():
+    rows = [
+        r for r in rows_for("rated_regulation", "rated", "regulation", {"ppo_x_s0": 0.2}) if r["policy"] != "ppo_x_s2"
+    ]
+    whole = plots.force_figure(rows, "rated_regulation").axes[0]
+    (median,) = lines_by_gid(whole, "ppo_x")
+    t, f = np.asarray(median.get_xdata()), np.asarray(median.get_ydata())
+    assert t[np.isfinite(f)].max() == pytest.approx(0.2, abs=1e-9)
+    assert len(lines_by_gid(whole, "ppo_x_s1")) == 1
+
+
+def tilted_rows(regulation_ends=(), tracking_ends=()):
+    return rows_for("rated_tilted_regulation_+0.4", "rated_tilted", "regulation", regulation_ends) + rows_for(
+        "rated_tilted_tracking_+0.4", "rated_tilted", "tracking", tracking_ends
+    )
+
+
+def test_tilted_figure_has_one_line_and_one_legend_entry_per_configuration():
+    # a terminated seed on one task and a terminated baseline on the other: each still one entry
+    rows = tilted_rows({"ppo_x_s2": 0.3}, {"parallel": 0.4})
+    fig = plots.tilted_figure(rows)
+    assert_laid_out_inside(fig, "rated_tilted")
+    configs = sorted(["parallel", "reaction_compensation", "stable_poles", "impedance", "ppo_x"])  # no position only
+    for ax in fig.axes:
+        assert configuration_lines(ax) == configs  # no line per seed
+    labels = legend_labels(fig)
+    for config, label in (("ppo_x", "ppo_x"), ("parallel", "parallel (dashed)")):
+        assert sum(lab.startswith(label) for lab in labels) == 1, labels
+    assert "ppo_x: median of 3 seeds, 1 of 6 terminated ×" in labels
+    assert "parallel (dashed), 1 of 2 terminated ×" in labels
+    assert "reaction compensation (solid)" in labels  # nothing terminated: no note
+    assert not any("ran on" in lab for lab in labels)
+    # the force panel's median is the seeds' median, their band drawn
+    force = fig.axes[2]  # regulation's force (row-major: paths, then forces)
+    assert "regulation" in force.get_title() and "force" in force.get_title()
+    (median,) = lines_by_gid(force, "ppo_x")
+    t, f = np.asarray(median.get_xdata()), np.asarray(median.get_ydata())
+    seeds = np.array([step_record(f"ppo_x_s{k}")["force"] for k in range(3)])
+    early = t <= 0.3 + 1e-9
+    np.testing.assert_allclose(f[early], np.median(seeds[:, early], axis=0), atol=1e-9)
+    np.testing.assert_allclose(f[~early], np.mean(seeds[:2, ~early], axis=0), atol=1e-9)
+    assert force.collections  # the min-max bands
+    # the wall's pose is known to the references: the title says so, and no longer that it is not told
+    title = fig.get_suptitle()
+    assert "not told" not in title and "known to the references" in title and "+0.4 rad" in title
+    assert "tared" not in plots.STYLES["adaptive_poles"]["label"]
+
+
+def test_tilted_figure_draws_a_survivor_thin_in_path_and_force():
+    rows = tilted_rows({"ppo_x_s0": 0.2, "ppo_x_s1": 0.25}, {"ppo_x_s0": 0.2, "ppo_x_s1": 0.25})
+    fig = plots.tilted_figure(rows)
+    assert_laid_out_inside(fig, "rated_tilted, two seeds ended")
+    for ax in fig.axes:
+        (median,) = lines_by_gid(ax, "ppo_x")
+        (thin,) = lines_by_gid(ax, "ppo_x_s2")
+        assert np.isfinite(median.get_ydata()).sum() == round(0.25 / DT) + 1  # samples 0 … 0.25 s
+        assert np.isfinite(thin.get_ydata()).sum() == round((0.6 - 0.25) / DT) + 1  # 0.25 s … 0.6 s
+    labels = legend_labels(fig)
+    assert "ppo_x: median of 3 seeds, 4 of 6 terminated ×" in labels
+    assert "ppo_x: 1 of 3 seeds ran on in each task (thin)" in labels
+
+
+def test_every_name_the_figures_know_is_one_the_evaluation_runs():
+    from rcforce_gym.evaluation.scenarios import benchmark_scenarios
+
+    scenarios = benchmark_scenarios("full", episodes=1)
+    names, groups = {s.name for s in scenarios}, {s.group for s in scenarios}
+    for known in (plots.PAIRED_SCENARIOS, plots.GAP_SCENARIOS, plots.FORCE_TITLES):
+        assert set(known) <= names, set(known) - names
+    assert set(plots.RANDOMIZED_GROUPS) <= groups and set(plots.GROUP_TITLES) <= set(plots.RANDOMIZED_GROUPS)
+    for group in plots.TILTED_GROUPS:
+        assert group in groups and any(n.startswith(f"{group}_regulation_") for n in names)

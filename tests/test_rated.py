@@ -9,6 +9,7 @@ import pytest
 from rcforce_gym import physics
 from rcforce_gym.actuator import FRANKA_RESEARCH_3, joint_torque_at
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
+from rcforce_gym.evaluation.metrics import record_from_infos
 from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION, RATED_ARM
 from rcforce_gym.presets import PRESETS
 
@@ -30,6 +31,8 @@ def _rc_episode(seed=0, policy_class=ReactionCompensation, **kwargs):
 
 def test_the_motor_torque_stays_within_the_rating_and_its_rate():
     infos, env = _rc_episode()
+    record = record_from_infos(infos)  # the single env's info carries what the headline needs
+    assert record["duration"] == 2.0 and tuple(record["torque_limit"]) == RATING.torque_limit
     tau = np.array([i["torque"] for i in infos[1:]])
     limit = np.array(RATING.torque_limit)
     step = RATING.torque_rate_limit * env.unwrapped.control_period
@@ -69,7 +72,7 @@ def test_a_joint_past_its_rated_speed_ends_the_episode_as_unsafe():
         _, _, terminated, truncated, info = env.step(np.array([1.0, -1.0]))
         if terminated or truncated:
             break
-    assert terminated and not info["unsafe_force"]
+    assert terminated and info["unsafe_speed"] and not info["unsafe_force"] and not info["sim_unstable"]
     assert np.max(np.abs(info["joint_velocity"])) > min(RATING.rated_speed)
     assert np.max(np.abs(info["joint_velocity"])) < 1.2 * max(RATING.rated_speed)  # ended at the crossing
 
@@ -78,7 +81,7 @@ def test_the_plant_is_drawn_per_episode_while_the_servo_keeps_the_nominal_arm():
     env = gym.make("ContactForcePaper-v0", **RATED_ARM, task="regulation", randomize=HARDWARE_RANDOMIZATION)
     core = env.unwrapped.core
     nominal = physics.lumped_links(1.0, RATED_ARM["tool_mass"])
-    masses = []
+    masses, drives = [], []
     for seed in range(5):
         env.reset(seed=1_100_000 + seed)
         plant = core.physics.link_inertia()
@@ -86,6 +89,12 @@ def test_the_plant_is_drawn_per_episode_while_the_servo_keeps_the_nominal_arm():
         expected = physics.lumped_links(p["link_mass_scale"][0], RATED_ARM["tool_mass"] + p["payload"][0])
         assert plant.m2[0] == pytest.approx(expected.m2, rel=1e-12)
         masses.append((float(plant.m1[0]), float(plant.m2[0])))
+        # the drives' friction and torque constant are the episode's too, and the servo never reads them
+        e = core.ep[0]
+        assert e["coulomb"] == pytest.approx(np.array(RATING.coulomb_friction) * p["friction_scale"][0], rel=1e-15)
+        assert e["viscous"] == pytest.approx(p["viscous_friction"][0], abs=1e-15)
+        assert e["torque_constant"] == p["torque_constant_scale"][0]
+        drives.append((float(p["friction_scale"][0]), float(p["torque_constant_scale"][0])))
         # the servo's model: the nominal arm, whatever the plant
         assert tuple(core.nominal_arm) == pytest.approx(tuple(nominal), rel=1e-15)
         assert core._arm[:6] == pytest.approx(np.array(nominal), rel=1e-15)
@@ -93,7 +102,7 @@ def test_the_plant_is_drawn_per_episode_while_the_servo_keeps_the_nominal_arm():
         link2 = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "link2")
         assert model.body_mass[link2] == pytest.approx(expected.m2, rel=1e-12)
         assert model.body_mass[link2] != pytest.approx(nominal.m2, rel=1e-6)
-    assert len(set(masses)) == 5  # every episode its own arm
+    assert len(set(masses)) == 5 and len(set(drives)) == 5  # every episode its own arm and drives
 
 
 def test_an_ideal_arm_refuses_plant_draws_naming_the_actuator():
@@ -329,3 +338,32 @@ def test_friction_that_a_control_period_could_reverse_is_refused_naming_the_argu
     with pytest.raises(ValueError, match="viscous_friction"):
         env.reset(seed=0, options={"viscous_friction": 10.0, "friction_scale": 10.0})
     gym.make("ContactForce-v0", **RATED_ARM, randomize=HARDWARE_RANDOMIZATION)  # the benchmark's ranges pass
+
+
+def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():
+    """Every analytic baseline on the paper's scenarios (regulation, tracking, the whole §3.4 sweep, the ideal
+    arm) gives exactly the values it gave before the rated arm existed: tests/golden/paper_baselines.csv is
+    their episode rows of the --full run at e0efcb3 (every metric of that time, the return)."""
+    import csv
+    from pathlib import Path
+
+    from rcforce_gym.evaluation.policies import baseline_specs
+    from rcforce_gym.evaluation.runner import run_benchmark
+    from rcforce_gym.evaluation.scenarios import PAPER_GROUPS, benchmark_scenarios
+
+    with open(Path(__file__).parent / "golden" / "paper_baselines.csv", newline="") as fh:
+        golden = list(csv.DictReader(fh))
+    scenarios = [s for s in benchmark_scenarios("full") if s.group in PAPER_GROUPS]
+    rows = {
+        (r["policy"], r["scenario"], r["seed"]): r for r in run_benchmark(baseline_specs(), scenarios, progress=False)
+    }
+    assert len(golden) == len(rows) == 34
+    for g in golden:
+        row = rows[g["policy"], g["scenario"], int(g["seed"])]
+        for key, text in g.items():
+            if key in ("policy", "scenario", "seed"):
+                continue
+            value = row[key]
+            assert (value is None) == (text == ""), (g["policy"], g["scenario"], key)
+            if value is not None:
+                assert float(value) == float(text), (g["policy"], g["scenario"], key, value, text)  # exact

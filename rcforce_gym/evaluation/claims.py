@@ -276,7 +276,7 @@ CLAIMS: tuple[Claim, ...] = (
     Claim(
         "tilted_tangential",
         "3",
-        "... and the position along the unconstrained direction (tangential error within twice the paper's wall's)",
+        "... and the position along the unconstrained direction (tangential error within twice the straight wall's)",
         _tilted_tangential,
         "<=",
         2.0,

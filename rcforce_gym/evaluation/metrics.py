@@ -51,6 +51,7 @@ METRIC_NAMES = (
     "impact_peak_force_N",
     "peak_joint_speed_rad_s",
     "torque_at_limit_fraction",
+    "lost_share_pct",
 )
 
 #: the metrics of each phase of an episode, as the rated benchmark's report groups them: the impact (contact
@@ -67,7 +68,7 @@ PHASES = {
         "impact_peak_force_N",
     ),
     "hold": ("hold_rms_force_error_N", "steady_state_error_N", "steady_state_error_pct"),
-    "whole": ("rms_force_error_N", "rms_error_after_contact_N"),
+    "whole": ("rms_force_error_N", "rms_error_after_contact_N", "lost_share_pct"),
     "effort": ("peak_torque_Nm", "rms_torque_Nm", "effort_N2m2s", "torque_at_limit_fraction", "peak_joint_speed_rad_s"),
 }
 
@@ -217,7 +218,8 @@ def _rms(x: np.ndarray) -> float | None:
 
 
 def _phase_metrics(t: np.ndarray, f: np.ndarray, fd: np.ndarray, c: int, dt: float) -> dict[str, float | None]:
-    """The force error by phase from the contact sample ``c`` on (the rated benchmark's metrics).
+    """The force error by phase from the contact sample ``c`` on, over the samples the episode ran (the rated
+    benchmark's metrics; the headline and the shares are :func:`_scored_to_the_end`'s).
 
     The contact sample itself is left out: there fd steps from 0 to the target while f is at the contact
     threshold, so |fd − f| is about the target for every policy.  The impact window is the later samples with
@@ -228,12 +230,9 @@ def _phase_metrics(t: np.ndarray, f: np.ndarray, fd: np.ndarray, c: int, dt: flo
     later = np.arange(t.size) > c
     impact = later & (t <= t[c] + IMPACT_WINDOW + 0.5 * dt)
     hold = later & ~impact
-    total = float(np.sum(np.square(err[later])))
     return {
-        "rms_error_after_contact_N": _rms(err[later]),
         "impact_rms_force_error_N": _rms(err[impact]),
         "hold_rms_force_error_N": _rms(err[hold]),
-        "impact_share_pct": 100.0 * float(np.sum(np.square(err[impact]))) / total if total > 0 else None,
         "impact_peak_force_N": float(np.max(f[impact])) if np.any(impact) else None,
     }
 
@@ -282,8 +281,10 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
       rms_force_error_N; None after a contact sensed only at the last sample.
     - impact — impact_rms_force_error_N: RMS of fd − f over the impact window (N).
     - hold — hold_rms_force_error_N: RMS of fd − f over t > tc + 0.1 s (N; None without such samples).
-    - impact — impact_share_pct: 100 Σ_impact e² / Σ_after-contact e² (%): the share of the headline's
-      squared error that the impact holds; None where that sum is 0 or there is no sample after contact.
+    - impact — impact_share_pct: 100 Σ_impact e² / (the headline's whole squared error) (%): the share of
+      the headline the impact holds; None where that sum is 0 or there is no sample after contact.
+    - whole — lost_share_pct: the share (%) of the headline's squared error in the steps a terminated
+      episode did not run (0 for an episode that ran to its end; None without contact).
     - impact — impact_peak_force_N: largest normal force within the impact window (N).
     - effort — peak_joint_speed_rad_s: max |q̇_i| over the episode (rad/s; None if the record has no
       joint_velocity).
@@ -339,20 +340,28 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t[after] ** 2)))
     out["contact_losses"] = float(np.sum(contact[c:-1] & ~contact[c + 1 :]))
     out.update(_phase_metrics(t, f, fd, c, dt))
-    out["rms_error_after_contact_N"] = _scored_to_the_end(record, err[c + 1 :], out["rms_error_after_contact_N"], dt)
+    out.update(_scored_to_the_end(record, t, err, c, dt))
     out.update(_actuator_metrics(record, tau))
     return {k: _none_if_nan(v) for k, v in out.items()}
 
 
-def _scored_to_the_end(record: dict, later_errors: np.ndarray, rms: float | None, dt: float) -> float | None:
-    """The headline of a terminated episode over the steps it would have run to its nominal ``duration``:
-    the arm stopped and the force was lost, so each control step it did not run counts its target force as
-    its error (as an episode that never touches the wall does).  Other episodes keep ``rms``."""
+def _scored_to_the_end(record: dict, t: np.ndarray, err: np.ndarray, c: int, dt: float) -> dict[str, float | None]:
+    """The headline and its split over the steps after the contact sample ``c``: for a terminated episode
+    with a known nominal ``duration``, the steps it did not run count too, each with its target force as its
+    error (the arm stopped, the force was lost; as an episode that never touches the wall).  Returns the
+    headline, the impact's share of its squared error and the share of the steps not run (0 for an episode
+    that ran to its end)."""
+    later = np.arange(t.size) > c
+    impact = later & (t <= t[c] + IMPACT_WINDOW + 0.5 * dt)
+    ran = float(np.sum(np.square(err[later])))
     duration, target = record.get("duration"), record.get("force_target")
-    if not record.get("terminated") or duration is None or target is None or dt <= 0:
-        return rms
-    t = np.asarray(record["time"], dtype=float)
-    missing = max(0, round((duration - (t[-1] - t[0])) / dt))
-    if missing == 0 or later_errors.size + missing == 0:
-        return rms
-    return float(np.sqrt((np.sum(np.square(later_errors)) + missing * target**2) / (later_errors.size + missing)))
+    missing = 0
+    if record.get("terminated") and duration is not None and target is not None and dt > 0:
+        missing = max(0, round((duration - (t[-1] - t[0])) / dt))
+    lost = missing * float(target) ** 2 if missing else 0.0
+    total, count = ran + lost, int(np.sum(later)) + missing
+    return {
+        "rms_error_after_contact_N": float(np.sqrt(total / count)) if count else None,
+        "impact_share_pct": 100.0 * float(np.sum(np.square(err[impact]))) / total if total > 0 else None,
+        "lost_share_pct": 100.0 * lost / total if total > 0 else None,
+    }

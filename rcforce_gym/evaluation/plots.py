@@ -40,7 +40,7 @@ STYLES = {
     "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
     "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
     "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
-    "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified, sensor tared)"),
+    "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified online)"),
     "oracle": dict(color="black", ls=":", lw=1.2, label="oracle (best fixed law told the wall)"),
 }
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
@@ -63,6 +63,9 @@ ZOOM_WINDOW_S = (-0.01, 0.1)
 FORCE_AXIS_CAP = 3.0
 #: a legend with more entries than this goes outside the axes
 LEGEND_INSIDE_MAX = 6
+#: the height (in) of a force figure, and of a tilted figure, above its legend's rows (and its title)
+FORCE_PANELS_HEIGHT = 4.2
+TILTED_PANELS_HEIGHT = 6.9
 #: the dpi of the saved PNGs
 DPI = 120
 #: the metric the randomized figure ranks by (plot_all's default)
@@ -113,6 +116,21 @@ def _outside_legend(fig, handles, labels, where: str = "right", **kwargs):
     return fig.legend(handles, labels, loc=loc, frameon=False, **kwargs)
 
 
+def _legend_below(fig, handles, labels, ncol: int, panels_height: float, row_height: float = 0.22, **kwargs):
+    """A legend below the panels in at most ``ncol`` columns, as many as fit the figure's width (a long label
+    widens its column: the legend would run off the image), the figure ``panels_height`` (in) tall plus
+    ``row_height`` (in) for each of the legend's rows and its title's lines."""
+    title_lines = len(kwargs["title"].splitlines()) if kwargs.get("title") else 0
+    renderer = fig.canvas.get_renderer()
+    for columns in range(max(1, ncol), 0, -1):
+        rows = -(-len(labels) // columns) + title_lines
+        fig.set_figheight(panels_height + row_height * rows)
+        legend = _outside_legend(fig, handles, labels, "below", ncol=columns, **kwargs)
+        if columns == 1 or legend.get_window_extent(renderer).width <= 0.98 * fig.bbox.width:
+            return legend
+        legend.remove()
+
+
 def _tidy(ax) -> None:
     ax.grid(alpha=0.3)
     ax.tick_params(labelsize=9)
@@ -160,15 +178,19 @@ def paths_figure(rows, wall_position: float = 1.2):
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True, layout="constrained")
     order = _order(rows)
     handles: dict[str, Any] = {}
-    for ax, scenario, title in zip(axes, ("regulation", "tracking"), ("Regulation (Fig. 2)", "Tracking (Fig. 4)")):
-        recs = _records(rows, scenario)
-        counts, seen = _seed_counts(recs), set()
-        ended = _seed_counts(p for p, rec in recs.items() if rec.get("terminated"))
+    scenarios = {s: _records(rows, s) for s in ("regulation", "tracking")}
+    # a configuration's entry counts its terminated episodes over both panels (one entry, whatever each ended)
+    counts = {c: max(k.get(c, 0) for k in map(_seed_counts, scenarios.values())) for c in map(configuration_of, order)}
+    episodes = _seed_counts(p for recs in scenarios.values() for p in recs)
+    ended = _seed_counts(p for recs in scenarios.values() for p, rec in recs.items() if rec.get("terminated"))
+    tasks = {c: sum(any(configuration_of(p) == c for p in recs) for recs in scenarios.values()) for c in counts}
+    seen: set[str] = set()
+    for ax, recs, title in zip(axes, scenarios.values(), ("Regulation (Fig. 2)", "Tracking (Fig. 4)")):
         for policy, rec in recs.items():
             st = _labelled_once(policy, order, counts, seen)
             config = configuration_of(policy)
             if st["label"] is not None:
-                st["label"] += _terminated_note(ended.get(config, 0), counts[config])
+                st["label"] += _terminated_over_tasks(ended.get(config, 0), episodes[config], tasks[config])
             (line,) = ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
             _mark_end(ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
             if st["label"] is not None:
@@ -233,6 +255,68 @@ def _spread(stack: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.nanmedian(stack, axis=0), np.nanmin(stack, axis=0), np.nanmax(stack, axis=0)
 
 
+def median_quorum(n: int) -> int:
+    """How many of a configuration's ``n`` seeds must still run for its median to be drawn: half of them,
+    rounded up, and never fewer than two (a median of one seed is that seed)."""
+    return 1 if n <= 1 else max(2, -(-n // 2))
+
+
+def _quorum_curves(stack: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray, dict[int, np.ndarray]]:
+    """A configuration's median, min and max over its seeds (the rows of ``stack``, NaN where a seed has no
+    value), each NaN wherever fewer than :func:`median_quorum` of its ``n`` seeds run; and, for each seed
+    that runs on after the median's last column, that seed's values from that column on (NaN before), so
+    that its thin line continues the median where the median stops."""
+    stack = np.atleast_2d(np.asarray(stack, dtype=float))
+    running = np.isfinite(stack).sum(axis=0)
+    quorum = running >= median_quorum(n)
+    middle, low, high = (np.where(quorum, v, np.nan) for v in _spread(stack))
+    # after the median's last column (a record that starts late, in time from contact, leaves a gap at the
+    # start instead: nothing drawn there runs on)
+    last = int(np.flatnonzero(quorum)[-1]) if quorum.any() else -1
+    columns = np.arange(stack.shape[1])
+    after = columns > last
+    thin = {
+        i: np.where(columns >= max(last, 0), row, np.nan)
+        for i, row in enumerate(stack)
+        if np.isfinite(row[after]).any()
+    }
+    return middle, low, high, thin
+
+
+#: a seed that runs on after its configuration's median stops: a thin line of the configuration's colour
+THIN_LINE = dict(ls="-", lw=0.9, alpha=0.85)
+#: the title of a legend whose figure draws a configuration's median and band
+BAND_NOTE = "band: min to max over seeds; a median only while at least half of them (and two) run"
+
+
+def _ran_on_label(config: str, ran_on: dict[str, int], n: int) -> str:
+    """The legend's entry for a configuration's seeds that ran on after its median stopped: ``ran_on`` is how
+    many did in each task's panel (of a figure of one task, or of several: "in each task" when equal)."""
+    counts = set(ran_on.values())
+    if len(ran_on) == 1 or len(counts) == 1:
+        where = " in each task" if len(ran_on) > 1 else ""
+        return f"{config}: {counts.pop()} of {n} seeds ran on{where} (thin)"
+    (task, k), *rest = [(task, k) for task, k in ran_on.items() if k]
+    return f"{config}: {k} of {n} seeds ran on in {task}" + "".join(f", {k} in {t}" for t, k in rest) + " (thin)"
+
+
+def _draw_configuration(
+    ax, x: np.ndarray, stack: np.ndarray, n: int, line_kw: dict[str, Any], names: Sequence[str] | None = None
+) -> dict[int, np.ndarray]:
+    """One configuration's curve on ``ax`` against ``x``: its seeds' median (``line_kw``) and a band from their
+    min to their max while at least :func:`median_quorum` of its ``n`` seeds run (:func:`_quorum_curves`),
+    then each seed that runs on as a thin line of its colour (gid: the seed's name in ``names``, where
+    given).  Returns those seeds' curves by their row."""
+    middle, low, high, thin = _quorum_curves(stack, n)
+    if n > 1 and np.isfinite(low).any():
+        ax.fill_between(x, low, high, color=line_kw["color"], alpha=0.18, lw=0)
+    ax.plot(x, middle, **line_kw)
+    for i, curve in thin.items():
+        gid = names[i] if names is not None else None
+        ax.plot(x, curve, color=line_kw["color"], gid=gid, **THIN_LINE)
+    return thin
+
+
 def _first_contact(rec) -> int | None:
     """The record's first contact sample, or None where it never touched.  A record without a ``contact``
     array is taken to touch where its target turns on (the env sets fd at contact)."""
@@ -257,7 +341,8 @@ def _force_ylim(curves, target_max: float, cap: float | None) -> tuple[tuple[flo
 
 def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, title: str | None = None):
     """The normal force of ``scenario``: one line per configuration (a learned configuration's median over
-    its seeds, a band from their min to their max; a baseline its own line), over the whole episode
+    its seeds, a band from their min to their max, drawn while at least :func:`median_quorum` of them run,
+    then each seed that runs on a thin line of its colour; a baseline its own line), over the whole episode
     and, beside it, over the first 100 ms after contact (each record's time from its own first contact
     sample, so every impact lines up at 0 ms), the target fd in black.
 
@@ -281,9 +366,8 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
             configs.setdefault(config, []).append(r)
     if not configs:
         return None
-    # the panels keep 3.6 in of height above the legend's rows (three entries a row: the configurations, the target)
-    legend_rows = -(-(len(configs) + 1) // 3)
-    fig, (whole, zoom) = plt.subplots(1, 2, figsize=(12, 3.9 + 0.22 * legend_rows + 0.3), layout="constrained",
+    # the panels keep their height above the legend's rows (:func:`_legend_below` sets the figure's)
+    fig, (whole, zoom) = plt.subplots(1, 2, figsize=(12, FORCE_PANELS_HEIGHT), layout="constrained",
                                       gridspec_kw=dict(width_ratios=(1.25, 1.0)))  # fmt: skip
     first = next(iter(configs.values()))[0]["record"]
     dt = float(np.median(np.diff(first["time"])))
@@ -298,22 +382,26 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
         line_kw = dict(color=color, ls=st["ls"], lw=st["lw"] if not learned else 1.7, gid=config)
         ended = [r for r in members if r["record"].get("terminated")]
         whole_stack = np.array([_on_grid(whole_grid, r["record"]["time"], r["record"]["force"]) for r in members])
-        zoom_stack, lost = [], 0
+        zoom_stack, touched, lost = [], [], 0
         for r in members:
             rec, k = r["record"], _first_contact(r["record"])
             if k is None:
                 lost += 1
                 continue
             zoom_stack.append(_on_grid(zoom_grid, rec["time"] - rec["time"][k], rec["force"]))
-        for ax, grid, stack, scale in ((whole, whole_grid, whole_stack, 1.0), (zoom, zoom_grid, zoom_stack, 1e3)):
+            touched.append(r["policy"])
+        ran_on: set[int] = set()
+        panels = ((whole, whole_grid, whole_stack, 1.0, [r["policy"] for r in members]),
+                  (zoom, zoom_grid, zoom_stack, 1e3, touched))  # fmt: skip
+        for ax, grid, stack, scale, names in panels:
             if len(stack) == 0:
                 continue
-            middle, low, high = _spread(np.asarray(stack))
-            if len(stack) > 1:
-                ax.fill_between(scale * grid, low, high, color=color, alpha=0.18, lw=0)
-                banded = True
-            ax.plot(scale * grid, middle, **line_kw)
-            (drawn_whole if ax is whole else drawn_zoom).append(np.concatenate([low, high]))
+            stack = np.asarray(stack)
+            thin = _draw_configuration(ax, scale * grid, stack, len(members), line_kw, names)
+            banded |= len(members) > 1
+            if ax is whole:
+                ran_on = set(thin)
+            (drawn_whole if ax is whole else drawn_zoom).append(stack.ravel())  # the thin lines too
         for r in ended:  # the × where each terminated seed's episode ended
             rec = r["record"]
             whole.plot(rec["time"][-1], rec["force"][-1], "x", color=color, ms=9, mew=2.2)
@@ -326,6 +414,9 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
         proxy = Line2D([], [], color=color, ls=line_kw["ls"], lw=line_kw["lw"])
         handles.append((Patch(color=color, alpha=0.18, lw=0), proxy) if n > 1 else proxy)
         labels.append(label)
+        if ran_on and n > 1:
+            handles.append(Line2D([], [], color=color, **THIN_LINE))
+            labels.append(_ran_on_label(config, {scenario: len(ran_on)}, n))
     # the target from contact on: one constant for every record of a regulation (a line across the episode);
     # a tracking's sine starts at each record's own contact, so the whole-episode panel shows one record's
     # (the first that touched) and the zoomed panel, in time from contact, is every record's
@@ -367,8 +458,8 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
     suffix = f" (episode seed {min(seeds)})" if len(seeds) > 1 else ""
     fig.suptitle((title or FORCE_TITLES.get(scenario, scenario)) + suffix, fontsize=12)
     # below the panels: they keep the figure's width, and the title above cannot meet the legend
-    _outside_legend(fig, handles, labels, "below", ncol=3, handler_map={tuple: HandlerTuple(ndivide=1)},
-                    title="band: min to max over seeds" if banded else None, title_fontsize=8.5)  # fmt: skip
+    _legend_below(fig, handles, labels, 3, FORCE_PANELS_HEIGHT, handler_map={tuple: HandlerTuple(ndivide=1)},
+                  title=BAND_NOTE if banded else None, title_fontsize=8.5)  # fmt: skip
     return fig
 
 
@@ -440,21 +531,17 @@ def plot_sensitivity(rows, out: Path, policy: str = "reaction_compensation") -> 
     return _save(sensitivity_figure(rows, policy), out, "sensitivity.png")
 
 
-#: the randomized splits, in the order the randomized figure draws them (those present in the rows): the
-#: paper's arm's and the rated arm's
-RANDOMIZED_GROUPS = (
-    "randomized",
-    "randomized_ood",
-    "randomized_hardware",
-    "rated_randomized",
-    "rated_randomized_ood",
-    "rated_hardware",
-)
+#: Which scenario and group names the figures below know: the evaluation's (:func:`rcforce_gym.evaluation.
+#: scenarios.benchmark_scenarios`: the paper's ``regulation``, ``tracking`` and ``sensitivity_*`` on the ideal
+#: arm, every other one ``rated_*``).  The ideal arm's old randomized, torque-limited, sensor and tilted
+#: names are dropped: the evaluation no longer runs them, and train.py's comparison reaches no figure
+#: (``compare_with_baselines`` runs one scenario named "training_scenario" into evaluation.json; the
+#: validation runs CONDITIONS' names, "regulation" ... "randomized_hardware", into curve.csv).
+
+#: the randomized splits, in the order the randomized figure draws them (those present in the rows)
+RANDOMIZED_GROUPS = ("rated_randomized", "rated_randomized_ood", "rated_hardware")
 #: the randomized figure's panel titles (a group not named here is titled by its name)
 GROUP_TITLES = {
-    "randomized": "held-out walls",
-    "randomized_ood": "walls out of the training range",
-    "randomized_hardware": "walls, sensor and actuator drawn",
     "rated_randomized": "rated arm: held-out walls",
     "rated_randomized_ood": "rated arm: out of the training range",
     "rated_hardware": "rated arm: hardware drawn",
@@ -552,77 +639,126 @@ def plot_randomized(rows, out: Path, metric: str = "rms_force_error_N") -> Path 
 
 
 #: the tilted groups, each the prefix of its scenarios' names ("rated_tilted_regulation_+0.4") and its figure's
-TILTED_GROUPS = ("tilted", "rated_tilted")
+#: file: the rated arm's (the ideal arm's "tilted" group is no longer evaluated)
+TILTED_GROUPS = ("rated_tilted",)
 
 
-def tilted_figure(rows, angle: float = 0.4, group: str = "tilted"):
-    """Force and path on a wall tilted by ``angle`` (rad), scenarios ``{group}_{task}_{angle:+.1f}``, every policy
-    drawn (a configuration's seeds share a colour and one legend entry); None when neither ran at that angle."""
+def _terminated_over_tasks(k: int, n: int, tasks: int) -> str:
+    """The legend's note on a configuration's ``k`` terminated episodes of ``n`` (its seeds on each of ``tasks``;
+    a baseline's one episode per task: "terminated ×" when every one ended)."""
+    if k and k == n == tasks:
+        return ", terminated ×"
+    return _terminated_note(k, n)
+
+
+def tilted_figure(rows, angle: float = 0.4, group: str = "rated_tilted"):
+    """Force and path on a wall tilted by ``angle`` (rad), scenarios ``{group}_{task}_{angle:+.1f}``: one line
+    per configuration, as in :func:`force_figure` (a learned configuration's median over its seeds with a
+    band from their min to their max in force, while at least half of them run, then each seed that runs on
+    thin; its path the median of its seeds' positions at each instant), one legend entry per configuration
+    with its terminated episodes over both tasks; None when neither task ran at that angle.  The wall's
+    pose is a known fixture: the references (fd along its normal, xd along it) use its normal."""
     order = _order(rows)
-    ran = {task: _records(rows, f"{group}_{task}_{angle:+.1f}") for task in ("regulation", "tracking")}
-    ran = {task: every for task, every in ran.items() if any(p != "position_only" for p in every)}
+    ran = {task: _episode_rows(rows, f"{group}_{task}_{angle:+.1f}") for task in ("regulation", "tracking")}
+    ran = {task: every for task, every in ran.items() if any(r["policy"] != "position_only" for r in every)}
     if not ran:
         return None
     # one task alone gets a wider column than half of two: the legend below needs two columns of labels
-    fig, axes = plt.subplots(2, len(ran), figsize=(13.0 if len(ran) > 1 else 8.0, 8.4), layout="constrained",
-                             squeeze=False)  # fmt: skip
-    handles: dict[str, Any] = {}
-    for col, (task, every) in enumerate(ran.items()):
-        recs = {p: rec for p, rec in every.items() if p != "position_only"}  # 45 N: off the force axis
+    fig, axes = plt.subplots(2, len(ran), figsize=(13.0 if len(ran) > 1 else 8.0, TILTED_PANELS_HEIGHT),
+                             layout="constrained", squeeze=False)  # fmt: skip
+    members: dict[str, dict[str, list[dict[str, Any]]]] = {}  # configuration -> task -> its rows
+    for task, every in ran.items():
+        for r in every:
+            if r["policy"] != "position_only":  # 45 N: off the force axis
+                members.setdefault(configuration_of(r["policy"]), {}).setdefault(task, []).append(r)
+    ran_on: dict[str, dict[str, int]] = {}  # configuration -> task -> its seeds drawn thin
+    head: dict[str, Any] = {}
+    along = np.array([-np.sin(angle), np.cos(angle)])  # the wall's tangent, its normal turned by +90°
+    line = np.asarray(NOMINAL_WALL_POINT) + np.outer(np.linspace(-0.5, 0.5, 2), along)
+    for col, task in enumerate(ran):
         path_ax, force_ax = axes[0, col], axes[1, col]
-        n = np.array([np.cos(angle), np.sin(angle)])
-        t = np.array([-n[1], n[0]])
-        line = np.asarray(NOMINAL_WALL_POINT) + np.outer(np.linspace(-0.5, 0.5, 2), t)
-        wall = path_ax.plot(line[:, 0], line[:, 1], color="saddlebrown", lw=3, alpha=0.6)[0]
-        handles.setdefault(f"wall, normal at {angle:+.1f} rad", wall)
-        counts, seen = _seed_counts(recs), set()
-        ended = _seed_counts(p for p, rec in recs.items() if rec.get("terminated"))
-        for policy, rec in recs.items():
-            st = _labelled_once(policy, order, counts, seen)
-            config = configuration_of(policy)
-            if st["label"] is not None:
-                st["label"] += _terminated_note(ended.get(config, 0), counts[config])
-            (drawn,) = path_ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
-            _mark_end(path_ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
-            force_ax.plot(rec["time"], rec["force"], **{**st, "label": None})
-            _mark_end(force_ax, rec, rec["time"], rec["force"], st["color"])
-            if st["label"] is not None:
-                handles.setdefault(st["label"], drawn)
-        ref = next(iter(every.values()))
+        head.setdefault(f"wall, normal at {angle:+.1f} rad", path_ax.plot(line[:, 0], line[:, 1], color="saddlebrown",
+                                                                        lw=3, alpha=0.6)[0])  # fmt: skip
+        records = [r["record"] for by_task in members.values() for r in by_task.get(task, [])]
+        if not records:
+            continue
+        dt = float(np.median(np.diff(records[0]["time"])))
+        grid = np.arange(0.0, max(float(rec["time"][-1]) for rec in records) + 0.5 * dt, dt)
+        for config, by_task in members.items():
+            seeds = by_task.get(task, [])
+            if not seeds:
+                continue
+            st = _style(seeds[0]["policy"], order)
+            line_kw = dict(color=st["color"], ls=st["ls"], lw=st["lw"] if seeds[0]["policy"] in STYLES else 1.7,
+                           gid=config)  # fmt: skip
+            k = len(seeds)
+            recs = [r["record"] for r in seeds]
+            names = [r["policy"] for r in seeds]
+            force = np.array([_on_grid(grid, rec["time"], rec["force"]) for rec in recs])
+            thin = _draw_configuration(force_ax, grid, force, k, line_kw, names)
+            ran_on.setdefault(config, {})[task] = len(thin)
+            # the path: the median of the seeds' x and of their y at each instant, on the force's rule
+            xs, ys = (np.array([_on_grid(grid, rec["time"], rec["position"][:, j]) for rec in recs]) for j in (0, 1))
+            (mx, *_, thin_x), (my, *_, thin_y) = _quorum_curves(xs, k), _quorum_curves(ys, k)
+            path_ax.plot(mx, my, **line_kw)
+            for i in thin_x:
+                path_ax.plot(thin_x[i], thin_y[i], color=st["color"], gid=names[i], **THIN_LINE)
+            for rec in recs:
+                _mark_end(path_ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
+                _mark_end(force_ax, rec, rec["time"], rec["force"], st["color"])
+        # the references of the task's longest record (position only's, where it ran: a terminated one's end early)
+        ref = max((r["record"] for r in ran[task]), key=lambda rec: float(rec["time"][-1]))
         marks = path_ax.plot(ref["position_desired"][:, 0], ref["position_desired"][:, 1], "k+", ms=8,
                              markevery=max(1, len(ref["time"]) // 30))[0]  # fmt: skip
-        handles.setdefault("reference", marks)
+        head.setdefault("reference", marks)
         desired = force_ax.plot(ref["time"], ref["force_desired"], color="k", lw=0.8, alpha=0.7)[0]
-        handles.setdefault("desired normal force", desired)
+        head.setdefault("desired normal force", desired)
         path_ax.set(title=f"{task}: tip path", xlabel="x (m)", ylabel="y (m)")
         path_ax.set_aspect("equal", adjustable="datalim")  # true geometry, the panel filled
-        force_ax.set(title=f"{task}: force along the true normal", xlabel="time (s)", ylabel="f·n (N)", ylim=(0, 40))
+        force_ax.set(title=f"{task}: force along the wall's normal", xlabel="time (s)", ylabel="f·n (N)",
+                     ylim=(0, 40))  # fmt: skip
         for ax in (path_ax, force_ax):
             _tidy(ax)
+    # one entry per configuration: its terminated episodes counted over the tasks it ran (the legend's title says)
+    handles, labels, banded = list(head.values()), list(head), False
+    for config, by_task in members.items():
+        policy = next(iter(by_task.values()))[0]["policy"]
+        st = _style(policy, order)
+        seeds = max(len(v) for v in by_task.values())
+        episodes = sum(len(v) for v in by_task.values())
+        ended = sum(bool(r["record"].get("terminated")) for v in by_task.values() for r in v)
+        learned = policy not in STYLES
+        label = st["label"] if not learned else (f"{config}: median of {seeds} seeds" if seeds > 1 else policy)
+        labels.append(label + _terminated_over_tasks(ended, episodes, len(by_task)))
+        proxy = Line2D([], [], color=st["color"], ls=st["ls"], lw=st["lw"] if not learned else 1.7)
+        handles.append((Patch(color=st["color"], alpha=0.18, lw=0), proxy) if seeds > 1 else proxy)
+        banded |= seeds > 1
+        if any(ran_on.get(config, {}).values()) and seeds > 1:
+            handles.append(Line2D([], [], color=st["color"], **THIN_LINE))
+            labels.append(_ran_on_label(config, ran_on[config], seeds))
+    notes = [BAND_NOTE] if banded else []
+    if len(ran) > 1:
+        notes.append("k of n terminated: of a configuration's episodes on both tasks")
     # below, clear of the title
-    _outside_legend(fig, list(handles.values()), list(handles), "below", ncol=1 + len(ran), fontsize=8.5)
+    _legend_below(fig, handles, labels, 1 + len(ran), TILTED_PANELS_HEIGHT, fontsize=8.5,
+                    handler_map={tuple: HandlerTuple(ndivide=1)}, title_fontsize=8.5,
+                    title="\n".join(notes) or None)  # fmt: skip
     arm = ", the rated arm" if group.startswith("rated") else ""
-    fig.suptitle(f"A wall tilted {angle} rad that the controllers are not told about{arm}")
+    fig.suptitle(f"A wall tilted {angle:+.1f} rad (its pose known to the references){arm}")
     return fig
 
 
-def plot_tilted(rows, out: Path, angle: float = 0.4, group: str = "tilted") -> Path | None:
+def plot_tilted(rows, out: Path, angle: float = 0.4, group: str = "rated_tilted") -> Path | None:
     """:func:`tilted_figure` into ``out/{group}.png`` (None when the group's scenarios did not run)."""
     fig = tilted_figure(rows, angle, group)
     return None if fig is None else _save(fig, out, f"{group}.png")
 
 
-#: the upright scenarios of the paired figure, top to bottom
+#: the upright scenarios of the paired figure, top to bottom (the names note above RANDOMIZED_GROUPS says
+#: which)
 PAIRED_SCENARIOS = (
     "regulation",
     "tracking",
-    "randomized",
-    "randomized_ood",
-    "randomized_hardware",
-    "torque_limited_regulation",
-    "torque_limited_tracking",
-    "sensor_regulation",
-    "sensor_tracking",
     "rated_regulation",
     "rated_tracking",
     "rated_randomized",
@@ -754,15 +890,8 @@ def _draw(index: int) -> Path | None:
     return _FIGURES[index]()
 
 
-#: the scenarios of the gap figure, top to bottom
+#: the scenarios of the gap figure, top to bottom (the names note above RANDOMIZED_GROUPS says which)
 GAP_SCENARIOS = (
-    "randomized",
-    "randomized_ood",
-    "randomized_hardware",
-    "sensor_regulation",
-    "sensor_tracking",
-    "torque_limited_regulation",
-    "torque_limited_tracking",
     "regulation",
     "tracking",
     "rated_randomized",

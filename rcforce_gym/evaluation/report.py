@@ -142,6 +142,7 @@ PHASE_COLUMNS = (
     ("headline (N)", HEADLINE, 1.0),
     ("impact RMS (N)", "impact_rms_force_error_N", 1.0),
     ("impact share (%)", "impact_share_pct", 1.0),
+    ("lost share (%)", "lost_share_pct", 1.0),
     ("impact peak (N)", "impact_peak_force_N", 1.0),
     ("overshoot (%)", "overshoot_pct", 1.0),
     ("settling (s)", "settling_time_s", 1.0),
@@ -155,6 +156,8 @@ PHASE_COLUMNS = (
 )
 #: the rated scenarios whose phase split summary.md tabulates (the rest are in the grids)
 PHASE_SCENARIOS = ("rated_regulation", "rated_tracking", "rated_randomized", "rated_randomized_ood", "rated_hardware")
+PAPER_TERMINATION_TEXT = ("✗k/n: k of n episodes terminated (an unsafe force or an unstable simulation), each "
+                          "scored on its record up to its end")  # fmt: skip
 TERMINATION_TEXT = ("✗k/n: k of n episodes terminated (an unsafe force, a joint past the rated speed, or an unstable "
                     "simulation); the headline scores each to its nominal end, every step it did not run counting "
                     "its target force, the other metrics on the record up to its end")  # fmt: skip
@@ -213,7 +216,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             "",
             (
                 "The paper's scenarios on its ideal arm (ContactForcePaper-v0's own numbers, bit for bit): RMS force "
-                f"error from the contact sample on (N), the same statistics; {TERMINATION_TEXT}; –: not run (the "
+                f"error from the contact sample on (N), the same statistics; {PAPER_TERMINATION_TEXT}; –: not run (the "
                 "sensitivity study needs a policy with a stiffness estimate)."
             ),
             "",
@@ -240,6 +243,9 @@ def _phase_section(confs: list[dict[str, Any]]) -> list[str]:
         out += [
             (
                 f"The phases of `{scenario}` (means; impact: after the contact sample to tc + 0.1 s; hold: after it; "
+                "the shares of the headline's squared error in the impact and in the steps a terminated episode did "
+                "not run; a terminated episode's overshoot, settling and steady state are those of the record it "
+                "ran, its last 0.2 s; peak τ: the motor torque the drive commands, before its torque constant; "
                 "✗: the fraction of episodes terminated), best first:"
             ),
             "",
