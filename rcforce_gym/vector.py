@@ -12,7 +12,8 @@ Semantics (Gymnasium 1.x):
   stays as it ended (its action ignored, reward 0, flags False) until ``reset(options={"reset_mask":
   mask})`` restarts it: what a batched evaluation of one episode per env wants.
 - **Infos** are a dict of arrays with a leading env axis, each key with a ``_key`` boolean mask,
-  as Gymnasium's own vector envs give them (``contact_time`` is masked off before contact).  With
+  as Gymnasium's own vector envs give them (``contact_time`` is masked off before contact,
+  ``torque_limit`` for ideal actuators, which have none).  With
   ``frame_skip > 1``, ``info["substeps"]`` holds every control step's record, (N, frame_skip, …)
   arrays, and ``info["substep_count"]`` how many of them each env executed.
 - **Seeding is per env**: ``reset(seed=s)`` seeds env i with s + i (or takes a list with one seed
@@ -138,6 +139,9 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
         for key in ("wall_position", "wall_stiffness", "force_target"):
             put(key, core.params[key].copy())
         put("wall_normal", core.normal.copy())
+        put("episode_duration", core.ep["episode_steps"] * core.period)
+        limited = np.isfinite(core.ep["joint_limit"]).all(axis=1)  # per-joint torque limits, N m (not for ideal drives)
+        put("torque_limit", np.where(limited[:, None], core.ep["joint_limit"], 0.0), limited)
         if self.action_mode == "gains":
             put("gains", core.gains.copy())
         terms = np.zeros((n, 4)) if result is None else result.reward_terms

@@ -367,3 +367,16 @@ def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():
             assert (value is None) == (text == ""), (g["policy"], g["scenario"], key)
             if value is not None:
                 assert float(value) == float(text), (g["policy"], g["scenario"], key, value, text)  # exact
+
+
+def test_the_vector_env_reports_the_same_episode_facts_as_the_single_env():
+    """episode_duration (s) and the per-joint torque_limit (N m; masked off for ideal drives) in the vector
+    env's infos, as the single env's info gives them."""
+    envs = gym.make_vec("ContactForceRated-v0", num_envs=2, vectorization_mode="vector_entry_point", task="tracking")
+    _, info = envs.reset(seed=0)
+    single = gym.make("ContactForceRated-v0", task="tracking").reset(seed=0)[1]
+    assert info["episode_duration"].tolist() == [single["episode_duration"]] * 2 == [4.0, 4.0]
+    assert info["_torque_limit"].all() and info["torque_limit"].tolist() == [list(single["torque_limit"])] * 2
+    ideal = gym.make_vec("ContactForce-v0", num_envs=2, vectorization_mode="vector_entry_point")
+    _, info = ideal.reset(seed=0)
+    assert not info["_torque_limit"].any() and "torque_limit" not in gym.make("ContactForce-v0").reset(seed=0)[1]
