@@ -69,10 +69,11 @@ HARDWARE_RANDOMIZATION = {
     # the offset's drift, up to 0.02 N/s per axis (a choice, uncited: up to 0.04 N over the split's 2 s
     # regulation episodes)
     "force_drift": (-0.02, 0.02),
-    # the arm the servo does not know (choices, in the spirit of FORGE's and robosuite's dynamics
-    # randomization): up to 0.5 kg at the wrist (half a link), links ±10 %, the rated Coulomb friction
-    # halved to doubled, viscous friction up to 0.1 N m s/rad (0.26 N m at the rated speed), the drives'
-    # torque constant ±10 %
+    # the arm the servo does not know (choices, wider than robosuite's DomainRandomizationWrapper defaults of
+    # ±2 % mass and inertia, ±0.05 N m friction loss, ±0.01 N m s/rad damping): up to 0.5 kg at the wrist
+    # (half a link), links ±10 %, the rated Coulomb friction halved to doubled (Gaz et al.'s Coulomb
+    # amplitudes spread ×2.3 over the Panda's joints 1–4), viscous friction up to 0.1 N m s/rad (0.26 N m
+    # at the rated speed), the drives' torque constant ±10 %
     "payload": (0.0, 0.5),
     "link_mass_scale": (0.9, 1.1),
     "friction_scale": (0.5, 2.0),
