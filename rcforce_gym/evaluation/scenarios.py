@@ -50,9 +50,10 @@ REALISTIC_SENSOR = {
     "force_drift": (0.01, -0.005),
 }
 
-#: the rated_hardware split: the training walls (docs/design.md §3) on a sensor loop, a sensor and an
-#: arm drawn per episode (the servo, the laws and the observation keep the nominal arm):
-HARDWARE_RANDOMIZATION = {
+#: the randomized hardware of the ideal arm's benchmark (the held-out split before the rated arm): the
+#: training walls (docs/design.md §3) on a sensor loop and an actuator drawn per episode, each range
+#: around a real one; what the shipped ``ppo_memory`` agents trained on
+IDEAL_ARM_HARDWARE_RANDOMIZATION = {
     # the walls, targets and starts of training and of the randomized split
     "wall_position": (1.1, 1.25),
     "wall_stiffness": (50.0, 600.0),
@@ -66,6 +67,15 @@ HARDWARE_RANDOMIZATION = {
     "force_bias": (-0.05, 0.05),
     # white noise up to about the resolution of a small 6-axis F/T sensor (hundredths of a newton)
     "force_noise_std": (0.0, 0.05),
+    # joint torque ratings of the order of collaborative arms' (Franka Panda's 87 N m, KUKA LBR iiwa 14's
+    # base joints 320 N m)
+    "torque_limit": (100.0, 400.0),
+}
+#: the rated_hardware split: the ideal arm's walls and sensor loop (its torque limits give way to the rated
+#: drives') with the offset's drift and the arm drawn per episode (the servo, the laws and the observation
+#: keep the nominal arm):
+HARDWARE_RANDOMIZATION = {
+    **{k: v for k, v in IDEAL_ARM_HARDWARE_RANDOMIZATION.items() if k != "torque_limit"},
     # the offset's drift, up to 0.02 N/s per axis (a choice, uncited: up to 0.04 N over the split's 2 s
     # regulation episodes)
     "force_drift": (-0.02, 0.02),

@@ -26,7 +26,7 @@ from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import DEFAULT_RANDOMIZATION
 from rcforce_gym.evaluation.folders import writable
-from rcforce_gym.evaluation.scenarios import Scenario
+from rcforce_gym.evaluation.scenarios import IDEAL_ARM_HARDWARE_RANDOMIZATION, Scenario
 from rcforce_gym.presets import Preset, preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
@@ -56,20 +56,10 @@ SENSOR_RANDOMIZATION = {
     "force_noise_std": (0.0, 0.1),
     "force_bias": (-0.02, 0.02),
 }
-#: the randomized hardware of the ideal arm's benchmark (the held-out split before the rated arm), on
-#: training seeds: what the shipped ``ppo_memory`` agents trained on (the rated arm's split,
-#: :data:`rcforce_gym.evaluation.scenarios.HARDWARE_RANDOMIZATION`, draws the plant too and needs the actuator)
-HARDWARE_RANDOMIZATION = {
-    "wall_position": (1.1, 1.25),
-    "wall_stiffness": (50.0, 600.0),
-    "force_target": (10.0, 20.0),
-    "start_offset": 0.05,
-    "sensor_delay": (0, 2),
-    "force_filter_hz": (100.0, 1000.0),
-    "force_bias": (-0.05, 0.05),
-    "force_noise_std": (0.0, 0.05),
-    "torque_limit": (100.0, 400.0),
-}
+#: the randomized hardware of the ideal arm's benchmark, on training seeds: what the shipped ``ppo_memory``
+#: agents trained on (the rated arm's split, :data:`rcforce_gym.evaluation.scenarios.HARDWARE_RANDOMIZATION`,
+#: draws the plant too and needs the actuator)
+HARDWARE_RANDOMIZATION = dict(IDEAL_ARM_HARDWARE_RANDOMIZATION)
 _HARDWARE_CONDITION = ("randomized_hardware", 0.2, {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION})
 #: training conditions: (name, share of the envs, env arguments); the walls, targets, starts and noise
 #: of ``randomize=True`` (the evaluation holds out its own seeds)
