@@ -22,8 +22,22 @@ from rcforce_gym.tasks import START_POSITION
 #: K̂e errors of the sensitivity scenario (paper §3.4), as fractions of the true 150 N/m
 SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
 QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
-#: held-out seeds of the randomized benchmark (training uses seeds below 100 000)
-HELD_OUT_SEED = 1_000_000
+#: The three seed ranges of the protocol.  Training draws its episodes from seeds below
+#: ``DEVELOPMENT_SEED`` (each training env starts at the run's seed + its index, its generator running on);
+#: the development split (seeds ``DEVELOPMENT_SEED`` to ``TEST_SEED``) is where every decision is made: the
+#: baselines' gains, the recipes' ranges, boxes and margins, the reward, the checkpoint, the anchor's
+#: constants (:func:`development_scenarios`; training's validation episodes are on it too); the test split
+#: (seeds from ``TEST_SEED``) gives the final numbers only (:func:`benchmark_scenarios`).
+DEVELOPMENT_SEED = 500_000
+TEST_SEED = 1_000_000
+#: the test split's first seed (the name it had before the development split was named)
+HELD_OUT_SEED = TEST_SEED
+#: the splits a scenario belongs to: the paper's reproduction (its own fixed episodes), the test split, the
+#: development split
+SPLITS = ("paper", "test", "development")
+#: each randomized distribution's seeds start at the split's first seed plus its offset
+SEED_OFFSETS = {"randomized": 0, "randomized_tracking": 25_000, "randomized_ood": 50_000, "hardware": 100_000,
+                "sensor_regulation": 150_000, "sensor_tracking": 175_000}  # fmt: skip
 #: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
 OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
 #: the paper's scenarios run on the ideal arm of the paper, tared for every policy (on their clean
@@ -118,6 +132,8 @@ class Scenario:
         env_kwargs: environment arguments (task, randomize, torque limit, sensor, ...).
         seeds: one episode per seed.
         stiffness_error: K̂e = 150 (1 + error) for the policies that have an estimate; None = nominal.
+        split: one of ``SPLITS``: "paper" (the paper's reproduction), "test" (the benchmark's final numbers)
+            or "development" (where decisions are made).
     """
 
     name: str
@@ -125,6 +141,7 @@ class Scenario:
     env_kwargs: dict[str, Any]
     seeds: tuple[int, ...]
     stiffness_error: float | None = None
+    split: str = "test"
 
 
 #: what each content level of the benchmark runs: ``full`` is every scenario there is (the paper's
@@ -149,14 +166,13 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
         episodes = 1
     errors = SENSITIVITY_ERRORS if content == "full" else ()
     tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
-    held_out = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + episodes))
-    ood = tuple(range(HELD_OUT_SEED + 50_000, HELD_OUT_SEED + 50_000 + episodes))
-    hardware = tuple(range(HELD_OUT_SEED + 100_000, HELD_OUT_SEED + 100_000 + episodes))
+    held_out, ood, hardware = (split_seeds("test", d, episodes) for d in ("randomized", "randomized_ood", "hardware"))
     paper = PAPER_SENSOR
     scenarios = [
-        Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,)),
-        Scenario("tracking", "tracking", {"task": "tracking", **paper}, (0,)),
-        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e)
+        Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,), split="paper"),
+        Scenario("tracking", "tracking", {"task": "tracking", **paper}, (0,), split="paper"),
+        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e,
+                   split="paper")
           for e in errors),
         Scenario("rated_regulation", "rated", {"task": "regulation", **RATED_ARM}, (0,)),
         Scenario("rated_tracking", "rated", {"task": "tracking", **RATED_ARM}, (0,)),
@@ -179,6 +195,50 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
     if content == "quick":
         scenarios = [s for s in scenarios if s.name in QUICK_SCENARIOS]
     return scenarios
+
+
+def split_seeds(split: str, distribution: str, episodes: int) -> tuple[int, ...]:
+    """The first ``episodes`` seeds of ``distribution`` (a key of :data:`SEED_OFFSETS`) in ``split`` ("test" or
+    "development")."""
+    first = {"test": TEST_SEED, "development": DEVELOPMENT_SEED}.get(split)
+    if first is None:
+        raise ValueError(f"split must be 'test' or 'development', got {split!r}")
+    if distribution not in SEED_OFFSETS:
+        raise ValueError(f"distribution must be one of {sorted(SEED_OFFSETS)}, got {distribution!r}")
+    if not 1 <= episodes <= 25_000:
+        raise ValueError(f"episodes must be in [1, 25000] (a distribution's seed range), got {episodes!r}")
+    start = first + SEED_OFFSETS[distribution]
+    return tuple(range(start, start + episodes))
+
+
+#: the development split's distributions: the rated arm's randomized walls (both tasks), the out-of-range
+#: walls, the randomized hardware, and the realistic sensor loop on randomized walls (both tasks)
+DEVELOPMENT_GROUPS = ("rated_randomized", "rated_randomized_ood", "rated_hardware", "rated_sensor")
+
+
+def development_scenarios(episodes: int = 8) -> list[Scenario]:
+    """The development split: ``episodes`` episodes of each distribution of the rated benchmark on development
+    seeds (disjoint from training's and the test split's).  Its scenarios are named ``dev_`` + the test
+    split's; tracking on randomized walls and the realistic sensor on randomized walls are here too, so
+    that a choice made here sees both tasks and the sensor loop (the tilted wall is the test split's alone)."""
+    rated = RATED_ARM
+    seeds = functools.partial(split_seeds, "development", episodes=episodes)
+    return [
+        Scenario("dev_rated_randomized", "rated_randomized", {"task": "regulation", "randomize": True, **rated},
+                 seeds("randomized"), split="development"),
+        Scenario("dev_rated_randomized_tracking", "rated_randomized",
+                 {"task": "tracking", "randomize": True, **rated}, seeds("randomized_tracking"), split="development"),
+        Scenario("dev_rated_randomized_ood", "rated_randomized_ood",
+                 {"task": "regulation", "randomize": dict(OUT_OF_RANGE), **rated}, seeds("randomized_ood"),
+                 split="development"),
+        Scenario("dev_rated_hardware", "rated_hardware",
+                 {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION), **rated}, seeds("hardware"),
+                 split="development"),
+        *(Scenario(f"dev_rated_sensor_{task}", "rated_sensor",
+                   {"task": task, "randomize": True, **rated, **REALISTIC_SENSOR}, seeds(f"sensor_{task}"),
+                   split="development")
+          for task in ("regulation", "tracking")),
+    ]  # fmt: skip
 
 
 def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:
