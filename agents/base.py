@@ -38,3 +38,22 @@ class Policy:
     def env_kwargs(self) -> dict[str, Any]:
         """The interface arguments of its ``env_id`` (what ``gymnasium.make(env_id)`` sets)."""
         return preset(self.env_id).interface()
+
+
+class ZeroAction(Policy):
+    """A zero action in any interface: in a correction's interface (a residual or torque action added to a law the
+    env runs), the base law alone; the row a learned correction is measured against.
+
+    Args:
+        env: the environment (any face); its action space sets the action's shape.
+    """
+
+    name = "zero_action"
+
+    def __init__(self, env):
+        space = getattr(env, "single_action_space", None) or env.action_space
+        self._zero = np.zeros(space.shape, dtype=space.dtype)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        o = np.asarray(observation)
+        return (np.tile(self._zero, (o.shape[0], 1)) if o.ndim == 2 else self._zero.copy()), state

@@ -18,7 +18,7 @@ from rcforce_gym.evaluation.report import HEADLINE, format_number
 from rcforce_gym.evaluation.rollout import BUDGET
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import default_scenarios
-from rcforce_gym.evaluation.statistics import PAIRED_BASELINES, paired_comparisons
+from rcforce_gym.evaluation.statistics import CLASSICAL, PAIRED_BASELINES, paired_comparisons
 
 ROOT = Path(__file__).resolve().parents[1]
 from rcforce_gym.evaluation import cli as evaluate
@@ -70,8 +70,8 @@ def test_metrics_json_schema_and_no_nan(quick_run):
                         "gap_closed"}  # fmt: skip
     assert "versions" in doc["config"] and doc["config"]["quick"] is True
     policies = {e["policy"] for e in doc["episodes"]}
-    assert {"position_only", "parallel", "reaction_compensation", "adaptive_poles", "oracle"} <= policies
-    assert not any(p.startswith("oracle[") for p in policies)  # the oracle's laws are scored as one
+    assert {"position_only", "parallel", "reaction_compensation", "adaptive_poles", "hindsight_best"} <= policies
+    assert not any(p.startswith("hindsight_best[") for p in policies)  # the grid's laws are scored as one
     groups = {e["group"] for e in doc["episodes"]}
     assert groups == {  # the quick run: one episode of every headline group
         "regulation",
@@ -214,24 +214,31 @@ def test_paired_comparisons_pair_by_episode_and_count_wins():
 
 def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
     """Where every episode is defined on both sides, the paired estimate (on the rated benchmark's headline)
-    is the ratio of the two configurations' means in the main table; summary.md has a paired table per
-    baseline."""
+    is the ratio of the two configurations' means in the main table; the best classical role names the classical
+    baseline with the lowest mean there, the base-law role the configuration's own base law; summary.md has a
+    paired table per role."""
     out, text, _ = quick_run
     doc = json.loads(text)
     means = {(c["configuration"], c["scenario"]): c for c in doc["configurations"]}
     learned = {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
     checked = 0
     for p in doc["paired_comparisons"]:
-        assert p["configuration"] in learned and p["baseline"] in PAIRED_BASELINES
+        assert p["configuration"] in learned and p["role"] in PAIRED_BASELINES
         mine, theirs = means[p["configuration"], p["scenario"]], means[p["baseline"], p["scenario"]]
+        if p["role"] == "base law":
+            assert p["baseline"] == p["configuration"] + "_base"
+        else:
+            classical = [means[c, p["scenario"]]["metrics"][HEADLINE]["mean"] for c in CLASSICAL
+                         if (c, p["scenario"]) in means]  # fmt: skip
+            assert theirs["metrics"][HEADLINE]["mean"] == min(classical)
         if p["n_episodes"] == theirs["n_episodes"] == mine["n_episodes"] // mine["n_seeds"]:
             ratio = mine["metrics"][HEADLINE]["mean"] / theirs["metrics"][HEADLINE]["mean"]
             assert p["relative_difference"] == pytest.approx(ratio - 1.0, rel=1e-9, abs=1e-12)
             checked += 1
     assert checked >= 40
     summary_md = (out / "summary.md").read_text()
-    for baseline in ("reaction_compensation", "stable_poles"):
-        assert f"against `{baseline}` on the same episodes" in summary_md
+    assert "against the best classical baseline of each scenario" in summary_md
+    assert "against its own base law" in summary_md
 
 
 def test_two_runs_give_identical_records_bit_for_bit():

@@ -9,7 +9,7 @@ import pytest
 import rcforce_gym  # noqa: F401
 from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
 from rcforce_gym.evaluation.metrics import episode_metrics, make_record
-from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs
+from rcforce_gym.evaluation.policies import ORACLE, PolicySpec, baseline_specs
 from rcforce_gym.evaluation.runner import run_benchmark
 from rcforce_gym.evaluation.scenarios import Scenario, benchmark_scenarios, drawn_parameters
 from rcforce_gym.evaluation.statistics import gap_closed, paired_gap_closed
@@ -177,13 +177,13 @@ def test_the_adaptive_anchor_fits_the_wall_it_touches(stiffness):
     assert fitted == pytest.approx(stiffness, rel=0.05)
 
 
-def test_the_oracle_is_each_episodes_best_grid_law_told_its_wall():
+def test_the_hindsight_best_law_is_each_episodes_best_grid_law_told_its_wall():
     seeds = (21, 22, 23)
     scenario = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION},
                         seeds)  # fmt: skip
-    oracle = next(s for s in baseline_specs() if s.kind == "oracle")
+    oracle = next(s for s in baseline_specs() if s.kind == ORACLE)
     rows = run_benchmark([oracle], [scenario], progress=False)
-    assert [r["policy"] for r in rows] == ["oracle"] * len(seeds)
+    assert [r["policy"] for r in rows] == ["hindsight_best"] * len(seeds)
     members = oracle.expand()
     assert len(members) == len(ORACLE_GRID) and any(m.told_the_wall for m in members)
     grid = run_benchmark(members, [scenario], progress=False)
@@ -199,7 +199,7 @@ def test_the_oracle_is_each_episodes_best_grid_law_told_its_wall():
     assert env.unwrapped.core.ep["stiffness_estimate"][0] == ke == env.unwrapped.core.params["wall_stiffness"][0]
 
 
-def test_the_gap_closed_is_the_fraction_of_the_way_from_the_fixed_law_to_the_oracle():
+def test_the_headroom_closed_is_the_fraction_of_the_way_from_the_best_classical_baseline_to_the_ceiling():
     ref, top = np.array([2.0, 4.0]), np.array([1.0, 2.0])  # means 3 and 1.5: a gap of 1.5
     halfway = np.array([[1.5, 3.0]])  # mean 2.25: half the gap
     assert paired_gap_closed(halfway, ref, top)[0] == pytest.approx(0.5)
@@ -208,12 +208,22 @@ def test_the_gap_closed_is_the_fraction_of_the_way_from_the_fixed_law_to_the_ora
     assert paired_gap_closed(halfway, top, ref) == (None, None, None)  # no gap to close
     episodes = [
         {"scenario": "s", "policy": p, "seed": k, "rms_force_error_N": v}
-        for p, values in (("stable_poles", ref), ("oracle", top), ("adaptive_poles", halfway[0]))
+        for p, values in (
+            ("stable_poles", ref),
+            ("hybrid", ref + 0.5),
+            ("ceiling", top),
+            ("adaptive_poles", halfway[0]),
+        )
         for k, v in enumerate(values)
     ]
     [entry] = gap_closed(episodes, learned=[])
+    # the reference is the best classical baseline on the ceiling's episodes: the anchor itself (2.25 N) here
+    assert entry["reference"] == "adaptive_poles" and entry["fraction"] == pytest.approx(0.0)
+    [entry] = gap_closed(episodes, learned=[], reference="stable_poles")
     assert entry["configuration"] == "adaptive_poles" and entry["fraction"] == pytest.approx(0.5)
     assert entry["reference_mean"] == 3.0 and entry["ceiling_mean"] == 1.5
+    # no ceiling row, no headroom
+    assert gap_closed([e for e in episodes if e["policy"] != "ceiling"], learned=[]) == []
 
 
 def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_its_history():

@@ -15,9 +15,11 @@ from safetensors.numpy import load_file
 
 import rcforce_gym
 import rcforce_gym.training.config
+from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents import sb3_models
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
+from rcforce_gym.evaluation.scenarios import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.presets import PRESETS
 from rcforce_gym.training import cli as train_script
 from rcforce_gym.training.config import (
@@ -137,19 +139,18 @@ def _force_error_weights(spec):
     }
 
 
-def test_the_gains_yaml_puts_the_quadratic_force_error_on_the_clean_loop_conditions_only(tmp_path):
+def test_the_gains_yaml_trains_on_the_rated_conditions_from_the_tuned_law(tmp_path):
     spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path)))
-    assert _force_error_weights(spec) == {
-        "regulation": 2.0,
-        "tracking": 2.0,
-        "torque_limited_regulation": 2.0,
-        "torque_limited_tracking": 2.0,
-        "sensor_regulation": 0.0,
-        "sensor_tracking": 0.0,
-    }
-    # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the constant law (0.7, 1.0, -0.3)
+    # the preset's quadratic force-error term on every rated condition, each on the rated arm
+    assert _force_error_weights(spec) == {c: 2.0 for c, _, _ in CONDITIONS["rated"]}
+    assert all(c.make_kwargs["actuator"] == RATED_ARM["actuator"] for c in spec.conditions)
+    # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the stable-poles law tuned on the
+    # development split
     assert spec.env_kwargs["gains_stiffness_margin"] == 8.0
-    assert spec.hyperparams["initial_action"] == [0.7, 1.0, -0.3]
+    assert spec.hyperparams["initial_action"] == [-1.0, 1.0, 0.0]
+    # its validation episodes are on the development split's seeds
+    assert all(s.split == "development" and DEVELOPMENT_SEED <= min(s.seeds) < TEST_SEED
+               for s in spec.validation_scenarios)  # fmt: skip
 
 
 def test_condition_overrides_reach_only_their_condition(monkeypatch, tmp_path):
@@ -385,9 +386,9 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
     assert "claims" not in out and summary["paper_claims"] == []
     assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}
     assert "cmp: " in out and "one action per" in out  # the agent's action summary
-    paired = {p["baseline"]: p for p in summary["paired_comparisons"]}
-    assert set(paired) == {"reaction_compensation", "stable_poles", "adaptive_poles", "oracle"}
-    assert paired["reaction_compensation"]["pairs"] == 1
+    paired = {p["role"]: p for p in summary["paired_comparisons"]}
+    assert set(paired) == {"best classical"}  # a gains agent corrects no law: no base-law row
+    assert paired["best classical"]["pairs"] == 1
     text = (run / "evaluation.json").read_text()
     assert str(tmp_path) not in text  # no absolute paths saved
 

@@ -20,12 +20,9 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForceGains-v0:
   <<: *defaults
-# PPO starts at the constant law (0.7, 1.0, -0.3) (ζ 1.2, ωf at 0.85 of the box's log range), the
-# best of five constant laws on the training's validation episodes (0.76 N against 0.92 N for the
-# box's centre); the quadratic force error of the preset's reward is off under the sensor loop,
-# where the fast laws it rewards never reach the wall.
+# PPO starts at the stable-poles law tuned on the rated benchmark's development split (the box's slowest
+# corner, (-1, 1, 0): agents/tuning_grids/rated/tuned.json) and trains on the rated benchmark's conditions
+# (on training seeds); the preset's quadratic force-error term stays on every condition.
 train_py:
-  initial_action: [0.7, 1.0, -0.3]
-  condition_env_kwargs:
-    sensor_regulation: {reward_force_error: 0.0}
-    sensor_tracking: {reward_force_error: 0.0}
+  initial_action: [-1.0, 1.0, 0.0]
+  conditions: rated

@@ -20,10 +20,12 @@ default: &defaults
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
 ContactForceMemory-v0:
   <<: *defaults
-# 128 × 128 for the 88 observations (the history's 60 among them) and a narrow start (σ = 0.14, 7 N·m):
-# of pilots of 200 s on seeds 0 and 1, the best validation score, 0.79–0.80 N with the box up to 6 K̂e,
-# against 0.82–0.87 N up to 8 K̂e, and 0.85–0.89 N with 64 × 64 or σ = 0.37 (docs/training.md).
-# The memory recipe trains on every evaluation condition and on the randomized hardware (on training
-# seeds): the loop, the wall and the actuator are what its history has to tell apart.
+  env_kwargs: {poles_base_action: [-1.0, 1.0, 0.0], gains_stiffness_margin: 8.0}
+# 128 × 128 for the 88 observations (the history's 60 among them) and a narrow start (σ = 0.14, 7 N·m).
+# The base law is the stable-poles law tuned on the rated benchmark's development split
+# (agents/tuning_grids/rated/tuned.json: the box's slowest corner, action (-1, 1, 0) at 8 K̂e, 1.88 N on the
+# development episodes, none terminated), so that what the agent learns is measured against the tuned law.
+# The memory recipe trains on the rated benchmark's conditions (on training seeds): the loop, the wall, the
+# drift and the arm are what its history has to tell apart.
 train_py:
-  conditions: hardware
+  conditions: rated

@@ -20,3 +20,7 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForceTorque-v0:
   <<: *defaults
+# From scratch: joint torques added to the servo's position control, no force law.  It trains on the rated
+# benchmark's conditions (on training seeds).
+train_py:
+  conditions: rated

@@ -27,7 +27,7 @@ from pathlib import Path
 import rcforce_gym.agents
 import rcforce_gym.evaluation
 from rcforce_gym.evaluation.folders import publish, writable
-from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
+from rcforce_gym.evaluation.policies import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.evaluation.provenance import git_commit, package_versions
 from rcforce_gym.evaluation.report import (
     RESULT_FILES,
@@ -83,7 +83,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
                     help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
-                    "(default: every baseline and every shipped agent)")  # fmt: skip
+                    "(default: every baseline, every shipped agent and each correction's base law, CONFIGURATION_base)")  # fmt: skip
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
@@ -129,7 +129,8 @@ def main(argv=None) -> int:
     shipped_dirs = shipped_agent_dirs()
     if args.policies:
         agents = {p.name for p in shipped_dirs}
-        known = {s.name for s in specs} | agents | {configuration_of(a) for a in agents}
+        configs = {configuration_of(a) for a in agents}
+        known = {s.name for s in specs} | agents | configs | {c + "_base" for c in configs}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
@@ -147,6 +148,11 @@ def main(argv=None) -> int:
         print(f"error: {err}", file=sys.stderr)
         return 2
     specs += models  # a --model always runs, beside the policies chosen
+    # each learned correction's base law (its interface, a zero action): beside its agents, or asked for by name
+    learned = [s for s in specs if s.learned]
+    named = [learned_spec(p) for p in shipped_dirs if p not in shipped and args.policies
+             and configuration_of(p.name) + "_base" in args.policies]  # fmt: skip
+    specs += base_law_specs([*learned, *named])
     level = "full" if args.full else "quick" if args.quick else "headline"
     scenarios = [s for s in benchmark_scenarios(level, args.episodes) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
     episodes = max(len(s.seeds) for s in scenarios) if scenarios else 0

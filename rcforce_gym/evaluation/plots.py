@@ -41,7 +41,7 @@ STYLES = {
     "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
     "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
     "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified online)"),
-    "oracle": dict(color="black", ls=":", lw=1.2, label="oracle (best fixed law told the wall)"),
+    "hindsight_best": dict(color="black", ls=":", lw=1.2, label="hindsight-best law (told the wall, picked after)"),
 }
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
 
@@ -770,9 +770,11 @@ PAIRED_SCENARIOS = (
 
 
 def paired_figure(paired: list[dict[str, Any]]):
-    """Each learned configuration against RC and against ``stable_poles`` on the same episodes: the
-    relative difference of the mean RMS force error with its paired 95 % interval, per scenario
-    (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`); None when nothing upright was paired."""
+    """Each learned configuration against each paired role (the best classical baseline of the scenario, its own
+    base law) on the same episodes: the relative difference of the mean headline error with its paired 95 %
+    interval, per scenario (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`); None when nothing
+    upright was paired."""
+    paired = [{**p, "baseline": p.get("role", p["baseline"])} for p in paired]
     baselines = list(dict.fromkeys(p["baseline"] for p in paired))
     scenarios = [s for s in PAIRED_SCENARIOS if any(p["scenario"] == s for p in paired)]
     if not baselines or not scenarios:
@@ -905,7 +907,7 @@ GAP_SCENARIOS = (
 
 
 def gap_figure(gaps: list[dict[str, Any]]):
-    """The fraction of the gap from ``stable_poles`` to the oracle that each configuration closes, per scenario,
+    """The fraction of the headroom from the best classical baseline to the ceiling that each configuration closes, per scenario,
     with its paired 95 % interval (:func:`rcforce_gym.evaluation.statistics.gap_closed`); None without one."""
     entries = [g for g in gaps if g["fraction"] is not None and g["scenario"] in GAP_SCENARIOS]
     if not entries:
@@ -934,8 +936,9 @@ def gap_figure(gaps: list[dict[str, Any]]):
     ax.set_xscale("symlog", linthresh=100.0)
     ax.set_yticks(range(len(scenarios)), [s.replace("_", " ") for s in scenarios], fontsize=8)
     ax.invert_yaxis()
-    ax.set(xlabel="gap closed (%): 0 = stable_poles, 100 = oracle", title="The gap from the fixed law to the oracle, "
-           "and who closes it\n(95 % interval over seeds and episodes; right: the two ends' errors)")  # fmt: skip
+    ax.set(xlabel="headroom closed (%): 0 = the best classical baseline, 100 = the ceiling",
+           title="The headroom from the best classical baseline to the ceiling, and who closes it\n"
+           "(95 % interval over seeds and episodes; right: the two ends' errors)")  # fmt: skip
     handles, labels = ax.get_legend_handles_labels()
     unique = dict(zip(labels, handles))
     fig.legend(unique.values(), unique.keys(), fontsize=8, loc="outside lower center", ncol=min(4, len(unique)))

@@ -1,12 +1,20 @@
 """The policies a benchmark runs, described so that any process can build them.
 
-A :class:`PolicySpec` names an analytic baseline (built on each env) or a learned agent (loaded
-once per process); :func:`baseline_specs` and :func:`shipped_agent_dirs` are the default set.
+A :class:`PolicySpec` names an analytic baseline (built on each env), a learned agent (loaded
+once per process) or a learned correction's base law (its interface with a zero action);
+:func:`default_policy_specs` is the default set: :func:`baseline_specs`, the shipped agents
+(:func:`shipped_agent_dirs`) and their base laws (:func:`base_law_specs`).
+
+The baselines run with their own (the paper's, or the ideal arm's tuned) gains on the paper's scenarios
+and with the gains tuned on the rated benchmark's development split on every other scenario
+(:meth:`PolicySpec.on`, :data:`TUNED_GAINS`: ``python -m rcforce_gym.evaluation.tuning --rated``).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import functools
+import json
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -14,6 +22,7 @@ import rcforce_gym.agents
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
 from rcforce_gym.agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy
+from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.presets import DEFAULT_ID, preset
 
@@ -28,8 +37,18 @@ ANALYTIC = {
     "oracle_law": OracleLaw,
     **CLASSIC,
 }
-#: the oracle: per episode, the best of the grid's laws told the episode's wall (:mod:`rcforce_gym.agents.adaptive`)
-ORACLE = "oracle"
+#: the hindsight-best linear law: per episode, the best of a grid of laws told the episode's wall
+#: (:mod:`rcforce_gym.agents.adaptive`), chosen after the fact on the episode it is scored on.  A privileged
+#: reference, not a ceiling: a causal law (or a learned one) may beat it; the ceiling is
+#: :mod:`rcforce_gym.evaluation.ceiling`'s
+ORACLE = "hindsight_best"
+#: the kind of a learned correction's base law: its agent's interface with a zero action
+BASE_LAW = "base_law"
+#: the suffix of a base law's row: ``{configuration}_base`` (what a correction adds nothing to)
+BASE_SUFFIX = "_base"
+#: the gains the benchmark's baselines run with on the rated scenarios (the best of each one's grid on the
+#: development split: ``python -m rcforce_gym.evaluation.tuning --rated``); the paper's keep their own
+TUNED_GAINS = Path(rcforce_gym.agents.__file__).parent / "tuning_grids" / "rated" / "tuned.json"
 
 
 @dataclass(frozen=True)
@@ -39,15 +58,20 @@ class PolicySpec:
     Attributes:
         name: label in tables, files and plots.
         kind: "position_only", "parallel", "reaction_compensation", "stable_poles", "adaptive_poles",
-            "impedance", "admittance", "hybrid", "oracle" (the best per episode of the ``oracle_law``
-            grid), "oracle_law" (one of its laws), "learned" or "object".
+            "impedance", "admittance", "hybrid", "hindsight_best" (the best per episode of the ``oracle_law``
+            grid), "oracle_law" (one of its laws), "learned", "object" or "base_law" (a learned correction's
+            interface with a zero action).
         params: constructor arguments (analytic), {"path": run folder or model file, "mode",
-            "name", "env_id", "env_kwargs"} (learned) or {"policy", "mode", "env_id", "env_kwargs"} (object).
+            "name", "env_id", "env_kwargs"} (learned), {"policy", "mode", "env_id", "env_kwargs"} (object) or
+            {"env_id", "env_kwargs", "mode", "of"} (base_law: ``of`` is the configuration it is the base of).
+        tuned: on a rated scenario, run with the gains of :data:`TUNED_GAINS` (the default baselines do;
+            a spec with explicit gains, such as a tuning grid's point, does not).
     """
 
     name: str
     kind: str
     params: dict[str, Any] = field(default_factory=dict)
+    tuned: bool = False
 
     @property
     def env_id(self) -> str:
@@ -62,6 +86,23 @@ class PolicySpec:
     def learned(self) -> bool:
         """A learned agent: from disk ("learned") or in memory ("object", params["policy"])."""
         return self.kind in ("learned", "object")
+
+    @property
+    def own_interface(self) -> bool:
+        """It acts through the env arguments it carries (a learned agent's, or a base law's: its agent's)."""
+        return self.learned or self.kind == BASE_LAW
+
+    def on(self, scenario) -> PolicySpec:
+        """The spec that runs on ``scenario``: with the development split's tuned gains on a rated scenario
+        (where :data:`TUNED_GAINS` has an entry for it and ``tuned`` is set), else itself."""
+        entry = tuned_gains().get(self.name) if self.tuned and scenario.split != "paper" else None
+        if entry is None:
+            return self
+        params = {**self.params, **entry.get("params", {})}
+        interface = {**self.params.get("interface", {}), **entry.get("interface", {})}
+        if interface:
+            params["interface"] = interface
+        return replace(self, params=params)
 
     @property
     def has_stiffness_estimate(self) -> bool:
@@ -96,24 +137,69 @@ class PolicySpec:
         return self.has_stiffness_estimate and self.kind != "reaction_compensation"
 
 
+@functools.lru_cache(maxsize=1)
+def _tuned_gains(path: str, mtime: int) -> dict[str, dict[str, Any]]:
+    with open(path) as fh:
+        doc = json.load(fh)
+    return {name: {"params": e.get("params", {}), "interface": e.get("interface", {})}
+            for name, e in doc.get("policies", {}).items()}  # fmt: skip
+
+
+def tuned_gains() -> dict[str, dict[str, Any]]:
+    """Each baseline's tuned entry, {"params", "interface"}, from :data:`TUNED_GAINS` ({} where there is none)."""
+    if not TUNED_GAINS.exists():
+        return {}
+    return _tuned_gains(str(TUNED_GAINS), TUNED_GAINS.stat().st_mtime_ns)
+
+
 def baseline_specs() -> list[PolicySpec]:
     """The analytic controllers with their default (paper or tuned) gains: the paper's three
     (position only, parallel, reaction compensation), RC's law by stable pole placement
     (:class:`rcforce_gym.agents.analytic.StablePoles`, the base of the shipped corrections) and the classic
     impedance, admittance and hybrid laws (:mod:`rcforce_gym.agents.classic`); the adaptive anchor
     (:class:`rcforce_gym.agents.adaptive.AdaptivePoles`: the wall identified, the poles placed on it, the sensor
-    tared) and the oracle (per episode, the best law of a grid told the wall and the loop)."""
+    tared) and the hindsight-best law (per episode, the best law of a grid told the wall and the loop, picked
+    after the fact).  On the rated scenarios each runs with its gains tuned on the development split."""
     return [
         PolicySpec("position_only", "position_only"),
-        PolicySpec("parallel", "parallel"),
-        PolicySpec("reaction_compensation", "reaction_compensation"),
-        PolicySpec("stable_poles", "stable_poles"),
-        PolicySpec("adaptive_poles", "adaptive_poles"),
+        PolicySpec("parallel", "parallel", tuned=True),
+        PolicySpec("reaction_compensation", "reaction_compensation", tuned=True),
+        PolicySpec("stable_poles", "stable_poles", tuned=True),
+        PolicySpec("adaptive_poles", "adaptive_poles", tuned=True),
         PolicySpec(ORACLE, ORACLE),
-        PolicySpec("impedance", "impedance"),
-        PolicySpec("admittance", "admittance"),
-        PolicySpec("hybrid", "hybrid"),
+        PolicySpec("impedance", "impedance", tuned=True),
+        PolicySpec("admittance", "admittance", tuned=True),
+        PolicySpec("hybrid", "hybrid", tuned=True),
     ]
+
+
+def corrects_a_law(env_kwargs: dict[str, Any]) -> bool:
+    """Whether an agent with these interface arguments corrects a law (a residual or torque action added to a
+    base the env runs), so that its zero action is a law of its own."""
+    mode = env_kwargs.get("action_mode")
+    return mode in ("residual", "torque")
+
+
+def base_law_specs(specs: list[PolicySpec]) -> list[PolicySpec]:
+    """One base-law row per learned configuration among ``specs`` that corrects a law: its interface (its first
+    seed's env arguments) with a zero action, named ``{configuration}_base``."""
+    from .statistics import configuration_of  # statistics imports nothing of this module's
+
+    out: dict[str, PolicySpec] = {}
+    for s in specs:
+        if s.kind != "learned" or not corrects_a_law(s.params["env_kwargs"]):
+            continue
+        config = configuration_of(s.name)
+        params = {"env_id": s.params["env_id"], "env_kwargs": dict(s.params["env_kwargs"]), "mode": s.params["mode"],
+                  "of": config}  # fmt: skip
+        out.setdefault(config, PolicySpec(config + BASE_SUFFIX, BASE_LAW, params))
+    return list(out.values())
+
+
+def default_policy_specs() -> list[PolicySpec]:
+    """The default evaluation's policies: every baseline, every shipped agent and each correction's base law."""
+    agents = [learned_spec(p) for p in shipped_agent_dirs()]
+    return [*baseline_specs(), *agents, *base_law_specs(agents)]
 
 
 #: agents loaded in this process, by path and the files' modification times (a predict keeps its
@@ -165,6 +251,8 @@ def policy_factory(spec: PolicySpec, stiffness_estimate: float):
         return lambda env: cls(env, **spec.params)
     if spec.kind == "object":
         return spec.params["policy"]
+    if spec.kind == BASE_LAW:
+        return ZeroAction
     if spec.kind == "learned":
         return loaded_agent(spec.params["path"], spec.params.get("name"), spec.params.get("trust_pickle", False))
     raise ValueError(f"unknown policy kind {spec.kind!r}")

@@ -18,6 +18,9 @@ from .claims import paper_claims
 from .metrics import METRIC_NAMES
 from .scenarios import PAPER_GROUPS
 from .statistics import (
+    BASE_LAW_ROW,
+    BEST_CLASSICAL,
+    GAP_CEILING,
     PAIRED_BASELINES,
     aggregates,
     configuration_of,
@@ -171,7 +174,8 @@ def markdown_report(doc: dict[str, Any]) -> str:
     seeds, with its 95 % interval and median where there are several seeds or episodes, and the terminated
     episodes."""
     confs = doc["configurations"]
-    rated = [c for c in confs if c["group"] not in PAPER_GROUPS]
+    # the ceiling covers some episodes of a split only: its own section compares it on those
+    rated = [c for c in confs if c["group"] not in PAPER_GROUPS and c["configuration"] != GAP_CEILING]
     paper = [c for c in confs if c["group"] in PAPER_GROUPS]
     lines = [*_provenance(doc.get("config", {}))]
     if rated:
@@ -329,7 +333,10 @@ def _gap_section(gaps: list[dict[str, Any]]) -> list[str]:
 
     def ends(scenario):
         first = next(g for g in entries if g["scenario"] == scenario and g["reference_mean"] is not None)
-        return [format_number(first["reference_mean"], 3), format_number(first["ceiling_mean"], 3)]
+        room = first["reference_mean"] - first["ceiling_mean"]
+        return [f"`{first['reference']}` {format_number(first['reference_mean'], 3)}",
+                format_number(first["ceiling_mean"], 3), str(first["n_episodes"]),
+                f"{format_number(room, 3)} ({100 * room / first['reference_mean']:.0f} %)"]  # fmt: skip
 
     def cell(g):
         if g["fraction"] is None:
@@ -339,15 +346,15 @@ def _gap_section(gaps: list[dict[str, Any]]) -> list[str]:
 
     return [
         (
-            "The gap from `stable_poles` (the fixed law) to the `oracle` (per episode, the best fixed law told the "
-            "wall and the loop), and the fraction of it each configuration closes on the same episodes: "
-            "(stable_poles − configuration) / (stable_poles − oracle) of the mean RMS force error [95 % "
-            "bootstrap interval over seeds and episodes], on the headline (the RMS force error after the contact "
-            "sample); 100 %: at the oracle, 0: no better than the fixed law, "
-            "below 0: worse; no gap: the oracle is within 1 % of the fixed law there."
+            "The headroom from the best classical baseline (the tuned laws and the adaptive anchor: the lowest mean "
+            "on the episodes the ceiling covers) to the `ceiling` (per episode, the best torque sequence found with "
+            "the episode known, warm-started from every policy's own: at or below every policy), on those episodes, "
+            "and the fraction of it each configuration closes: (baseline − configuration) / (baseline − ceiling) "
+            "of the mean headline error [95 % bootstrap interval over seeds and episodes]; 100 %: at the ceiling, "
+            "0: no better than the baseline, below 0: worse; no gap: the ceiling is within 1 % of the baseline."
         ),
         "",
-        *_scenario_grid(entries, ["stable_poles (N)", "oracle (N)"], ends, cell),
+        *_scenario_grid(entries, ["best classical (N)", "ceiling (N)", "episodes", "headroom (N)"], ends, cell),
         "",
     ]
 
@@ -373,16 +380,26 @@ def _paired_section(paired: list[dict[str, Any]]) -> list[str]:
             return "no common contact"
         interval = "" if p["ci_low"] is None else f" [{100 * p['ci_low']:+.1f}, {100 * p['ci_high']:+.1f}]"
         ended = f" ✗{p['terminated']}/{p['pairs']}" if p["terminated"] else ""
-        return f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}"
+        named = f" vs `{p['named']}`" if p.get("named") else ""
+        return f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}{named}"
+
+    what = {
+        BEST_CLASSICAL: "the best classical baseline of each scenario (the lowest mean of the tuned laws and the "
+        "adaptive anchor there, named in the cell)",
+        BASE_LAW_ROW: "its own base law (its interface with a zero action, `CONFIGURATION_base`: the paired "
+        "difference is what learning adds to the law)",
+    }
 
     out = []
-    for baseline in PAIRED_BASELINES:
-        entries = [p for p in paired if p["baseline"] == baseline]
+    for role in PAIRED_BASELINES:
+        entries = [p for p in paired if p.get("role", p["baseline"]) == role]
+        if role == BEST_CLASSICAL:
+            entries = [{**p, "named": p["baseline"]} for p in entries]
         if entries:
             out += [
                 (
                     f"The headline error (RMS after the contact sample) of each learned configuration against "
-                    f"`{baseline}` on the same episodes: "
+                    f"{what.get(role, f'`{role}`')} on the same episodes: "
                     "(learned − baseline) / baseline, negative where the learned error is lower [95 % bootstrap "
                     "interval over seeds and episodes] · in how many (seed, episode) pairs the learned error is "
                     "lower (a terminated learned episode is no win; ✗k/n: k terminated); no common contact: "

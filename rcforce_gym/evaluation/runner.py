@@ -38,7 +38,7 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     """
     kwargs = dict(scenario.env_kwargs)
     pipeline = {k: kwargs[k] for k in SENSOR_PIPELINE if k in kwargs}
-    if not spec.learned:
+    if not spec.own_interface:
         kwargs.update(spec.interface)
         kwargs.update(pipeline)
         return kwargs
@@ -55,15 +55,16 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
 
 
 def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
-    """Every (policy, scenario) pair; sensitivity only for the policies with a stiffness estimate."""
-    return [(p, s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
+    """Every (policy, scenario) pair, each policy as it runs there (:meth:`PolicySpec.on`: the rated scenarios'
+    tuned gains); sensitivity only for the policies with a stiffness estimate."""
+    return [(p.on(s), s) for p in specs for s in scenarios if s.group != "sensitivity" or p.has_stiffness_estimate]
 
 
 def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
-    """The oracle's grid rows (``oracle[k]``) replaced by one row per episode: the grid's best law on it
-    (the lowest RMS force error: the headline on the rated scenarios, the paper's metric on the paper's; a
-    terminated episode or one without the metric is never the best
-    while another law has it), named ``oracle``; the other rows as they are."""
+    """The hindsight-best law's grid rows (``hindsight_best[k]``) replaced by one row per episode: the grid's best
+    law on it (the lowest RMS force error: the headline on the rated scenarios, the paper's metric on the paper's;
+    a terminated episode or one without the metric is never the best while another law has it), named
+    ``hindsight_best``; the other rows as they are."""
     out: list[dict[str, Any]] = []
     best: dict[tuple, dict[str, Any]] = {}
 
@@ -93,8 +94,8 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
     one batched rollout, and within it the jobs of one policy share one policy object, which
     predicts once per step over all their episodes (the task, torque limit and tilt of each
-    episode, and K̂e of a policy whose env applies the law, go in its reset options).  The oracle
-    runs as its grid of laws, each told every episode's wall (its K̂e, drawn from the episode's
+    episode, and K̂e of a policy whose env applies the law, go in its reset options).  The hindsight-best
+    law runs as its grid of laws, each told every episode's wall (its K̂e, drawn from the episode's
     seed as the env draws it), and keeps each episode's best (:func:`_oracle_rows`).
 
     Args:
@@ -107,6 +108,10 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
+    variants: list[PolicySpec] = []  # each policy as it runs (its tuned variant on the rated scenarios apart)
+    for spec, _ in jobs:
+        if spec not in variants:
+            variants.append(spec)
     groups: dict[str, list[int]] = {}
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
@@ -124,14 +129,13 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         for j in group:
             spec, scenario = jobs[j]
             own_estimate = spec.has_stiffness_estimate and not spec.estimate_in_env
-            members.setdefault((specs.index(spec), _stiffness_estimate(scenario) if own_estimate else None), []).append(
-                j
-            )
+            khat = _stiffness_estimate(scenario) if own_estimate else None
+            members.setdefault((variants.index(spec), khat), []).append(j)
         batch = []
         for (s, khat), js in members.items():
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
-            batch.append(BatchMember(policy_factory(specs[s], khat), seeds, options))
+            batch.append(BatchMember(policy_factory(variants[s], khat), seeds, options))
         # the records the figures draw from; the rest are dropped where they are made
         keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
         batches.append((json.loads(key), batch, keep, list(members.values())))

@@ -151,15 +151,46 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-#: the analytic policies every learned configuration is paired with: the paper's law, the fixed
-#: fastest law of the stability-aware box (the law the `poles` corrections are added to, no
-#: learning), the adaptive anchor (identification without learning) and the oracle (the best fixed
-#: law told each episode's wall)
-PAIRED_BASELINES = ("reaction_compensation", "stable_poles", "adaptive_poles", "oracle")
-#: the gap table's ends: from the fixed law to the oracle, and who closes it besides the learned ones
-GAP_REFERENCE, GAP_CEILING, GAP_ANCHORS = "stable_poles", "oracle", ("adaptive_poles",)
+#: the classical baselines (no learning, no hindsight): the paper's laws, the stable-poles law, the classic laws
+#: and the adaptive anchor, each with its gains tuned on the development split on the rated scenarios
+CLASSICAL = ("position_only", "parallel", "reaction_compensation", "stable_poles", "adaptive_poles", "impedance",
+             "admittance", "hybrid")  # fmt: skip
+#: what every learned configuration is paired with, per scenario: the best classical baseline there (the lowest
+#: mean of :data:`CLASSICAL` on the scenario's episodes: the strongest comparator, never a choice in the learned
+#: side's favour) and its own base law (its interface with a zero action: what learning adds to the law)
+BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
+PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
+#: the headroom table's top: the trajectory-optimal ceiling (:mod:`rcforce_gym.evaluation.ceiling`), and who
+#: closes the headroom besides the learned configurations
+GAP_CEILING, GAP_ANCHORS = "ceiling", ("adaptive_poles",)
 #: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report
 MIN_GAP = 0.01
+
+
+def best_classical(by_policy: dict[str, dict[int, Any]], seeds=None) -> str | None:
+    """The classical baseline (:data:`CLASSICAL`) with the lowest mean metric over ``seeds`` (default: its own
+    episodes) among those that have it on every one of them; None if none has."""
+    best, best_mean = None, np.inf
+    for name in CLASSICAL:
+        values = by_policy.get(name)
+        if not values:
+            continue
+        keys = list(values) if seeds is None else list(seeds)
+        if not keys or any(values.get(k) is None for k in keys):
+            continue
+        mean = float(np.mean([values[k] for k in keys]))
+        if mean < best_mean:
+            best, best_mean = name, mean
+    return best
+
+
+def _reference_of(role: str, config: str, by_policy: dict[str, dict[int, Any]]) -> str | None:
+    """The policy a paired role names on one scenario: the best classical baseline, or ``config``'s base law."""
+    if role == BASE_LAW_ROW:
+        name = config + "_base"
+        return name if name in by_policy else None
+    metric_only = {p: {k: v[0] for k, v in runs.items()} for p, runs in by_policy.items()}
+    return best_classical(metric_only)
 
 
 def paired_comparisons(
@@ -167,7 +198,9 @@ def paired_comparisons(
 ) -> list[dict[str, Any]]:
     """Each learned configuration against each baseline on the same episodes (scenario and env seed).
 
-    Per (configuration, baseline, scenario): the relative difference of the mean metric,
+    ``baselines`` are policy names or the roles of :data:`PAIRED_BASELINES` (resolved per scenario: the best
+    classical baseline there, the configuration's own base law); an entry's ``baseline`` is the policy, its
+    ``role`` the role (or the name).  Per (configuration, baseline, scenario): the relative difference of the mean metric,
     mean(configuration) / mean(baseline) − 1 over the episodes that both have it defined
     (:func:`paired_relative_difference`, its interval resampling seeds and
     episodes), and in how many of the (seed, episode) pairs the configuration's value is lower (a
@@ -184,8 +217,9 @@ def paired_comparisons(
         for baseline in baselines:
             for scenario, by_policy in runs.items():
                 seeds = [p for p in by_policy if configuration_of(p) == config]
-                reference = by_policy.get(baseline)
-                if not seeds or not reference or baseline == config:
+                name = _reference_of(baseline, config, by_policy) if baseline in PAIRED_BASELINES else baseline
+                reference = by_policy.get(name)
+                if not seeds or not reference or name == config:
                     continue
                 common = [
                     seed
@@ -194,7 +228,8 @@ def paired_comparisons(
                 ]
                 entry = {
                     "configuration": config,
-                    "baseline": baseline,
+                    "baseline": name,
+                    "role": baseline,
                     "scenario": scenario,
                     "metric": metric,
                     "seeds": seeds,
@@ -255,17 +290,22 @@ def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resa
 
 
 def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str = "rms_force_error_N",
-               reference: str = GAP_REFERENCE, ceiling: str = GAP_CEILING, anchors=GAP_ANCHORS) -> list[dict[str, Any]]:  # fmt: skip
-    """Per scenario: the reference's and the ceiling's mean metric on their common episodes, and the
-    fraction of the gap between them that each learned configuration and each anchor closes
-    (:func:`paired_gap_closed`) on the episodes all three have the metric on."""
+               reference: str | None = None, ceiling: str = GAP_CEILING, anchors=GAP_ANCHORS) -> list[dict[str, Any]]:  # fmt: skip
+    """Per scenario, on the episodes the ceiling covers: the headroom from ``reference`` (default: the best
+    classical baseline on those episodes, :func:`best_classical`) to the ceiling, their means, and the fraction
+    of it that each learned configuration and each anchor closes (:func:`paired_gap_closed`) on the episodes
+    where all three have the metric."""
     runs: dict[str, dict[str, dict[int, Any]]] = {}
     for e in episodes:
         runs.setdefault(e["scenario"], {}).setdefault(e["policy"], {})[e["seed"]] = e[metric]
     out = []
     for scenario, by_policy in runs.items():
-        ref, top = by_policy.get(reference), by_policy.get(ceiling)
-        if not ref or not top:
+        top = by_policy.get(ceiling)
+        if not top:
+            continue
+        name = reference or best_classical(by_policy, seeds=[s for s, v in top.items() if v is not None])
+        ref = by_policy.get(name) if name else None
+        if not ref:
             continue
         for config in [*anchors, *learned]:
             seeds = [p for p in by_policy if configuration_of(p) == config]
@@ -273,7 +313,7 @@ def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str =
                 continue
             common = [s for s, v in ref.items() if v is not None and top.get(s) is not None
                       and all(by_policy[p].get(s) is not None for p in seeds)]  # fmt: skip
-            entry = {"configuration": config, "scenario": scenario, "reference": reference, "ceiling": ceiling,
+            entry = {"configuration": config, "scenario": scenario, "reference": name, "ceiling": ceiling,
                      "metric": metric, "n_episodes": len(common), "reference_mean": None, "ceiling_mean": None,
                      "fraction": None, "ci_low": None, "ci_high": None}  # fmt: skip
             if common:
@@ -286,16 +326,15 @@ def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str =
     return out
 
 
-#: RMS force error (N) a terminated validation episode counts as
+#: RMS force error (N) a validation episode that sensed no contact counts as
 TERMINATED_RMS = 100.0
 
 
 def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
-    """score: the mean RMS force error (N; a terminated episode, or one without contact, counts as
+    """score: the mean headline error (``rms_error_after_contact_N``, N: a terminated episode scored to its
+    nominal end, each step it did not run counting its target; one that sensed no contact counts as
     TERMINATED_RMS); the termination rate; the mean return."""
-    rms = [
-        TERMINATED_RMS if r["terminated"] or r["rms_force_error_N"] is None else r["rms_force_error_N"] for r in rows
-    ]
+    rms = [TERMINATED_RMS if r["rms_error_after_contact_N"] is None else r["rms_error_after_contact_N"] for r in rows]
     return {
         "score": float(np.mean(rms)),
         "terminated": float(np.mean([r["terminated"] for r in rows])),

@@ -21,12 +21,19 @@ from typing import Any
 import numpy as np
 import yaml
 
+from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents.agent_data import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
 from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import DEFAULT_RANDOMIZATION
 from rcforce_gym.evaluation.folders import writable
-from rcforce_gym.evaluation.scenarios import IDEAL_ARM_HARDWARE_RANDOMIZATION, Scenario
+from rcforce_gym.evaluation.scenarios import (
+    DEVELOPMENT_SEED,
+    IDEAL_ARM_HARDWARE_RANDOMIZATION,
+    REALISTIC_SENSOR,
+    Scenario,
+)
+from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION as RATED_HARDWARE_RANDOMIZATION
 from rcforce_gym.presets import Preset, preset
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
@@ -89,9 +96,22 @@ CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
 CONDITIONS["hardware"] = [
     (name, share - 0.1 if name in ("regulation", "tracking") else share, kw) for name, share, kw in CONDITIONS["all"]
 ] + [_HARDWARE_CONDITION]
-#: validation seeds (training seeds env i with seed + i, each generator running on across episodes; the
-#: benchmark holds out 1 000 000 on)
-VALIDATION_SEED = 500_000
+#: "rated": the rated benchmark's conditions on training seeds, every one on the rated arm
+#: (:data:`rcforce_gym.actuator.RATED_ARM`): both tasks on randomized walls, the realistic sensor loop
+#: randomized around the evaluation's (its offset drifting), and the randomized hardware (the loop, the drift
+#: and the arm drawn: the rated benchmark's own ranges)
+RATED_SENSOR_RANDOMIZATION = {**SENSOR_RANDOMIZATION, "force_drift": (-0.02, 0.02)}
+_RATED_SENSOR = {"control_frequency": REALISTIC_SENSOR["control_frequency"], **RATED_ARM}
+CONDITIONS["rated"] = [
+    ("rated_regulation", 0.25, {"task": "regulation", "randomize": DEFAULT_RANDOMIZATION, **RATED_ARM}),
+    ("rated_tracking", 0.25, {"task": "tracking", "randomize": DEFAULT_RANDOMIZATION, **RATED_ARM}),
+    ("rated_sensor_regulation", 0.1, {"task": "regulation", "randomize": RATED_SENSOR_RANDOMIZATION, **_RATED_SENSOR}),
+    ("rated_sensor_tracking", 0.1, {"task": "tracking", "randomize": RATED_SENSOR_RANDOMIZATION, **_RATED_SENSOR}),
+    ("rated_hardware", 0.3, {"task": "regulation", "randomize": RATED_HARDWARE_RANDOMIZATION, **RATED_ARM}),
+]
+#: validation seeds: the development split's (training seeds env i with seed + i, each generator running on
+#: across episodes, below it; the benchmark's test split is from 1 000 000 on)
+VALIDATION_SEED = DEVELOPMENT_SEED
 
 
 @dataclass
@@ -102,9 +122,9 @@ class TrainConfig:
         algo: "ppo" (default), "sac" or "td3".
         env_id: the registered preset to train in (:mod:`rcforce_gym.presets`): its arguments, and its
             hyperparameters ``agents/hyperparams/{algo}_{preset name}.yml``.
-        conditions: "all" (every evaluation condition, :data:`CONDITIONS`), "hardware" (those and
-            the randomized hardware) or "task" (only ``task`` with ``randomize``); None: the YAML's
-            ``train_py: conditions``, else "all".
+        conditions: "rated" (the rated benchmark's conditions, :data:`CONDITIONS`), "all" (the ideal arm's
+            evaluation conditions), "hardware" (those and the ideal arm's randomized hardware) or "task" (only
+            ``task`` with ``randomize``); None: the YAML's ``train_py: conditions``, else "all".
         task: "regulation" or "tracking" (with ``conditions="task"``).
         randomize: randomize the walls (with ``conditions="task"``).
         timesteps: env steps at most; None takes the YAML's n_timesteps.
@@ -550,5 +570,5 @@ def _validation_scenarios(conditions: tuple[Condition, ...], episodes: int) -> t
     out = []
     for k, c in enumerate(conditions):
         seeds = tuple(range(VALIDATION_SEED + 1000 * k, VALIDATION_SEED + 1000 * k + episodes))
-        out.append(Scenario(c.name, "validation", dict(c.env_kwargs), seeds))
+        out.append(Scenario(c.name, "validation", dict(c.env_kwargs), seeds, split="development"))
     return tuple(out)

@@ -31,6 +31,7 @@ import os
 import shlex
 import sys
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -42,6 +43,7 @@ from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.utils import set_random_seed
 from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMonitor, VecNormalize
 
+from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents.agent_data import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, base_law, save_agent
 from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
 from rcforce_gym.evaluation.folders import publish
@@ -49,7 +51,7 @@ from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs, learned_
 from rcforce_gym.evaluation.provenance import git_commit, package_versions
 from rcforce_gym.evaluation.report import print_report, summary
 from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import PER_ENV_OPTIONS, Scenario
+from rcforce_gym.evaluation.scenarios import PER_ENV_OPTIONS, Scenario, split_seeds
 from rcforce_gym.evaluation.statistics import TERMINATED_RMS, validation_score
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
@@ -174,6 +176,7 @@ class Validation(BaseCallback):
         super().__init__()
         self.spec, self.work, self.start = spec, work, start
         self.rows: list[dict[str, Any]] = []
+        self.first: dict[str, Any] = {}  # the first validation's row: the initial network's
         self.best: dict[str, Any] = {"score": math.inf, "policy": None}
         self.last = -math.inf
         self.seconds = 0.0  # the latest validation's duration
@@ -208,6 +211,7 @@ class Validation(BaseCallback):
         self.seconds = time.time() - began
         row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - self.start, 1), **score}
         self.rows.append(row)
+        self.first = self.rows[0]  # the initial network's (the first validation runs before any update)
         with open(self.work / "curve.csv", "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(row))
             writer.writeheader()
@@ -242,8 +246,13 @@ def _new_model(spec: RunSpec, venv, work: Path):
     return model
 
 
-def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float) -> dict[str, Any]:
-    """agent.json's fields beside the agent: the command, commit, samples, time, the validation and versions."""
+#: agent.json's ``failed`` of a run whose best validation is its initial network: never shipped as a trained agent
+FAILED_SEED = "its best validation score is its initial network's: a failed seed, not a trained agent"
+
+
+def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float, first: dict[str, Any]) -> dict[str, Any]:
+    """agent.json's fields beside the agent: the command, commit, samples, time, the validation (and the
+    initial network's, ``failed`` where it is the best) and versions."""
     return {
         "name": spec.name,
         "seed": spec.seed,
@@ -254,10 +263,13 @@ def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float) -> dict
         # env steps × frame_skip: with decide_at_contact an upper bound (each episode's contact step is shorter)
         "control_steps": int(model.num_timesteps) * int(spec.env_kwargs.get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
-        "shipped_model": f"policy: the lowest validation score (mean RMS force error, a terminated episode counted "
-        f"as {TERMINATED_RMS:g} N) on seeds {VALIDATION_SEED} on, at {best.get('timesteps')} samples; final_policy: "
-        "the last weights",
+        "shipped_model": f"policy: the lowest validation score (the mean headline error, RMS after the contact "
+        f"sample; an episode without contact counted as {TERMINATED_RMS:g} N) on the development split's seeds "
+        f"({VALIDATION_SEED} on), at {best.get('timesteps')} samples; final_policy: the last weights",
         "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
+        # the initial network's validation: a run whose best is it learned nothing (a failed seed)
+        "initial_validation": {k: first.get(k) for k in ("timesteps", "score", "terminated")},
+        **({"failed": FAILED_SEED} if best.get("timesteps") == first.get("timesteps") else {}),
         # the analytic laws on the same validation episodes, with the same code: the reference lines
         # of the training-curve figure (computed after the clock stopped)
         "validation_baselines": baseline_validation(spec.validation_scenarios),
@@ -284,7 +296,10 @@ def train(spec: RunSpec) -> Path:
     final = validation.validate()  # a last validation of the final weights
     wall = time.time() - validation.start
     model.save(work / FINAL_SB3_FILE)
-    save_agent(work, validation.best["policy"], _provenance(spec, model, validation.best, wall), final=final)
+    provenance = _provenance(spec, model, validation.best, wall, validation.first)
+    save_agent(work, validation.best["policy"], provenance, final=final)
+    if "failed" in provenance:
+        warnings.warn(f"{spec.name}: {FAILED_SEED}", stacklevel=2)
     venv.close()
     (work / INCOMPLETE_FILE).unlink()
     if spec.final_eval_episodes > 0:
@@ -297,7 +312,8 @@ def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> d
     """A trained agent beside the analytic baselines on one scenario (the end of ``train.py``), with
     its action's one-line summary and its paired comparisons with RC and ``stable_poles``."""
     specs = [*baseline_specs(), learned_spec(run)]
-    scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds))
+    scenario = Scenario("training_scenario", "training", dict(env_kwargs), tuple(int(s) for s in seeds),
+                        split="development")  # fmt: skip
     rows = run_benchmark(specs, [scenario])
     # the specs without the model's path (no machine's absolute path in the run's evaluation.json)
     policies = [
@@ -309,10 +325,12 @@ def compare_on_scenario(run: str | Path, env_kwargs: dict[str, Any], seeds) -> d
 
 
 def compare_with_baselines(run: str | Path, episodes: int = 10, seed: int = 0) -> dict[str, Any]:
-    """Evaluate the run's agent beside the analytic baselines on the randomized regulation scenario."""
+    """Evaluate the run's agent beside the analytic baselines on the rated arm's randomized regulation, on
+    development seeds."""
     run = Path(run)
-    seeds = list(range(seed + 100_000, seed + 100_000 + episodes))  # held out from training's seeds
-    summary = compare_on_scenario(run, {"task": "regulation", "randomize": True}, seeds)
+    # the development split's seeds (a run's own report informs choices; the test split is never used here)
+    seeds = [s + seed for s in split_seeds("development", "randomized", episodes)]
+    summary = compare_on_scenario(run, {"task": "regulation", "randomize": True, **RATED_ARM}, seeds)
     (run / "evaluation.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary
 
