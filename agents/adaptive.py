@@ -72,13 +72,17 @@ class AdaptivePoles(Policy):
     Args:
         env: made with ``gymnasium.make("ContactForceAdaptive-v0")`` (or its vector/SB3 face).
         action: the poles action placed on the estimate (default: the box's fastest corner).
+        prior_margin: the box's stiffness margin before the wall is identified (1–100, default ``PRIOR_MARGIN``).
+        identified_margin: the box's stiffness margin once it is: walls from K̃e to this multiple of it (1–100,
+            default ``IDENTIFIED_MARGIN``).
     """
 
     name = "adaptive_poles"
     action_mode = "gains"
     env_id = ADAPTIVE_ID
 
-    def __init__(self, env, action=FASTEST_STABLE_POLES):
+    def __init__(self, env, action=FASTEST_STABLE_POLES, prior_margin=PRIOR_MARGIN,
+                 identified_margin=IDENTIFIED_MARGIN):  # fmt: skip
         # an env (any face) or its validated arguments (a learned agent built on this law has no env)
         c = env if isinstance(env, EnvConfig) else getattr(env, "unwrapped", env).config
         if not (c.action_mode == "gains" and c.gains_parametrization == "paper" and c.observe_loop and c.tare_force):
@@ -89,6 +93,14 @@ class AdaptivePoles(Policy):
         self.action = np.asarray(action, dtype=np.float64)
         if self.action.shape != (3,) or not np.all(np.abs(self.action) <= 1.0):
             raise ValueError(f"action must be 3 numbers in [-1, 1] (a poles action), got {action!r}")
+        # the range gains_stiffness_margin takes (a margin below 1 would not cover the estimate itself)
+        margins = []
+        for label, m in (("prior_margin", prior_margin), ("identified_margin", identified_margin)):
+            value = float(m) if np.ndim(m) == 0 and isinstance(m, (int, float, np.number)) else math.nan
+            if not 1.0 <= value <= 100.0:  # NaN fails too
+                raise ValueError(f"AdaptivePoles: {label} must be a number in [1, 100], got {m!r}")
+            margins.append(value)
+        self.prior_margin, self.identified_margin = margins
         self.gains = c.position_gains
         self.env_stiffness = float(c.fixed["stiffness_estimate"] or NOMINAL_STIFFNESS)
         names = observation_names(c.observe_loop, c.observe_history)
@@ -190,9 +202,9 @@ class AdaptivePoles(Policy):
         for i in np.flatnonzero((key != self._key) | start):  # the gains change only where the estimate moves
             loop = o[i, self._loop]
             if key[i] == _PRIOR:
-                self._out[i] = self.gains_action(NOMINAL_STIFFNESS, PRIOR_MARGIN, loop)
+                self._out[i] = self.gains_action(NOMINAL_STIFFNESS, self.prior_margin, loop)
             else:
-                self._out[i] = self.gains_action(float(SCHEDULE_RATIO ** key[i]), IDENTIFIED_MARGIN, loop)
+                self._out[i] = self.gains_action(float(SCHEDULE_RATIO ** key[i]), self.identified_margin, loop)
         self._key = key
         out = self._out.copy()
         return (out[0] if single else out), state

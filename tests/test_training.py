@@ -144,10 +144,10 @@ def test_the_gains_yaml_trains_on_the_rated_conditions_from_the_tuned_law(tmp_pa
     # the preset's quadratic force-error term on every rated condition, each on the rated arm
     assert _force_error_weights(spec) == {c: 2.0 for c, _, _ in CONDITIONS["rated"]}
     assert all(c.make_kwargs["actuator"] == RATED_ARM["actuator"] for c in spec.conditions)
-    # the shipped recipe's box and start: stable up to 8 K̂e, PPO from the stable-poles law tuned on the
-    # development split
-    assert spec.env_kwargs["gains_stiffness_margin"] == 8.0
-    assert spec.hyperparams["initial_action"] == [-1.0, 1.0, 0.0]
+    # the shipped recipe's box and start: stable up to 32 K̂e, PPO from the stable-poles law tuned on the
+    # development split (agents/tuning_grids/rated/tuned.json)
+    assert spec.env_kwargs["gains_stiffness_margin"] == 32.0
+    assert spec.hyperparams["initial_action"] == [-0.9, 1.0, 0.0]
     # its validation episodes are on the development split's seeds
     assert all(s.split == "development" and DEVELOPMENT_SEED <= min(s.seeds) < TEST_SEED
                for s in spec.validation_scenarios)  # fmt: skip

@@ -20,9 +20,10 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForceGains-v0:
   <<: *defaults
-# PPO starts at the stable-poles law tuned on the rated benchmark's development split (the box's slowest
-# corner, (-1, 1, 0): agents/tuning_grids/rated/tuned.json) and trains on the rated benchmark's conditions
+  env_kwargs: {gains_stiffness_margin: 32.0}
+# PPO starts at the stable-poles law tuned on the rated benchmark's development split ((-0.9, 1, 0) in the box
+# stable up to 32 K̂e: agents/tuning_grids/rated/tuned.json) and trains on the rated benchmark's conditions
 # (on training seeds); the preset's quadratic force-error term stays on every condition.
 train_py:
-  initial_action: [-1.0, 1.0, 0.0]
+  initial_action: [-0.9, 1.0, 0.0]
   conditions: rated

@@ -20,11 +20,12 @@ default: &defaults
   policy_kwargs: {net_arch: [128, 128], log_std_init: -2.0}
 ContactForceMemory-v0:
   <<: *defaults
-  env_kwargs: {poles_base_action: [-1.0, 1.0, 0.0], gains_stiffness_margin: 8.0}
+  env_kwargs: {poles_base_action: [-0.9, 1.0, 0.0], gains_stiffness_margin: 32.0}
 # 128 × 128 for the 88 observations (the history's 60 among them) and a narrow start (σ = 0.14, 7 N·m).
 # The base law is the stable-poles law tuned on the rated benchmark's development split
-# (agents/tuning_grids/rated/tuned.json: the box's slowest corner, action (-1, 1, 0) at 8 K̂e, 1.88 N on the
-# development episodes, none terminated), so that what the agent learns is measured against the tuned law.
+# (agents/tuning_grids/rated/tuned.json: action (-0.9, 1, 0) in the box stable up to 32 K̂e, ωf 32 rad/s on the
+# nominal wall, 1.83 N on the development episodes, none terminated), so that what the agent learns is measured
+# against the tuned law.
 # The memory recipe trains on the rated benchmark's conditions (on training seeds): the loop, the wall, the
 # drift and the arm are what its history has to tell apart.
 train_py:

@@ -20,10 +20,11 @@ default: &defaults
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.0}
 ContactForceTorquePoles-v0:
   <<: *defaults
-  env_kwargs: {poles_base_action: [-1.0, 1.0, 0.0], gains_stiffness_margin: 8.0}
+  env_kwargs: {poles_base_action: [-0.9, 1.0, 0.0], gains_stiffness_margin: 32.0}
 # The base law is the stable-poles law tuned on the rated benchmark's development split
-# (agents/tuning_grids/rated/tuned.json: the box's slowest corner, action (-1, 1, 0) at 8 K̂e, 1.88 N on the
-# development episodes, none terminated), so that what the agent learns is measured against the tuned law.
+# (agents/tuning_grids/rated/tuned.json: action (-0.9, 1, 0) in the box stable up to 32 K̂e, ωf 32 rad/s on the
+# nominal wall, 1.83 N on the development episodes, none terminated), so that what the agent learns is measured
+# against the tuned law.
 # It trains on the rated benchmark's conditions (on training seeds): the rated arm, both tasks, the sensor
 # loop, the randomized hardware.
 train_py:

@@ -242,13 +242,15 @@ def shipped_agent_dirs() -> list[Path]:
 def policy_factory(spec: PolicySpec, stiffness_estimate: float):
     """What a batch member runs (:class:`rcforce_gym.evaluation.rollout.BatchMember`): a callable env -> policy
     (analytic; ``stiffness_estimate`` is RC's K̂e), or the loaded agent (learned, loaded once per process)."""
+    # the interface overrides go to the env (PolicySpec.interface), the rest to the constructor
+    kwargs = {k: v for k, v in spec.params.items() if k != "interface"}
     if spec.kind == "reaction_compensation":
-        return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **spec.params})
+        return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **kwargs})
     if spec.kind == "oracle_law":
         return lambda env: OracleLaw(env, spec.params["action"])
     if spec.kind in ANALYTIC:
         cls = ANALYTIC[spec.kind]
-        return lambda env: cls(env, **spec.params)
+        return lambda env: cls(env, **kwargs)
     if spec.kind == "object":
         return spec.params["policy"]
     if spec.kind == BASE_LAW:

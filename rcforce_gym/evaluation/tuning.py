@@ -21,23 +21,45 @@ The command evaluates the paper's pair as (CF, CI) beside the grid and says so.
 
 In a checkout each writes its grid to the repository's agents/tuning_grids/POLICY.csv; an installed
 package has no such folder, and there --out is required.
+
+The rated tuning (a second mode) tunes every analytic and classic baseline and the adaptive anchor on the
+development split of the rated benchmark (:func:`rcforce_gym.evaluation.scenarios.development_scenarios`:
+seeds 500 000 on, never the test split's), each over its grid :data:`RATED_GRIDS` with today's gains as one
+more point, by the mean headline ``rms_error_after_contact_N`` over every development episode (a terminated
+episode scored to its nominal end), ties broken by fewer terminations:
+
+    python -m rcforce_gym.evaluation.tuning --rated [--policy NAME]
+
+It writes agents/tuning_grids/rated/POLICY.csv (every point with its score) and the chosen point of each
+policy into agents/tuning_grids/rated/tuned.json (its constructor arguments ``params`` and env interface
+overrides ``interface``, its score, the budget, the scenarios, seeds and commit), one policy at a time.
+The paper's reproduction keeps its own gains: nothing here changes its scenarios.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import itertools
+import json
 import math
+import time
+from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from tqdm import tqdm
 
-from rcforce_gym.agents.analytic import ENV_KWARGS, Parallel
+from rcforce_gym import control
+from rcforce_gym.agents import adaptive, classic
+from rcforce_gym.agents.analytic import ENV_KWARGS, FASTEST_STABLE_POLES, PARALLEL_CF, PARALLEL_CI, Parallel
 
-from .policies import CLASSIC
-from .provenance import checkout_root
+from .policies import CLASSIC, PolicySpec
+from .provenance import checkout_root, git_commit
 from .rollout import BatchMember, evaluate_batch
+from .runner import run_benchmark
+from .scenarios import development_scenarios
 
 #: the paper's tuned pair, read as (CF, CI)
 PAPER_PAIR = (0.001, 0.7)
@@ -111,17 +133,369 @@ def default_grid_path(policy: str) -> Path | None:
     return None if root is None else root / "agents" / "tuning_grids" / f"{policy}.csv"
 
 
+# ---------------------------------------------------------------------------------------------------------------
+# The rated tuning: the development split of the rated benchmark
+
+#: development episodes per scenario of a point's score (6 scenarios: 36 episodes a point)
+RATED_EPISODES = 6
+#: the best points re-scored on this many episodes per scenario, to see whether more episodes change the choice
+RATED_CHECK_EPISODES, RATED_CHECK_TOP = 12, 3
+#: the order --rated tunes them in: stable_poles first (the learning agents' base law)
+RATED_ORDER = ("stable_poles", "reaction_compensation", "parallel", "impedance", "admittance", "hybrid",
+               "adaptive_poles")  # fmt: skip
+#: scored on the split as it is, beside them: position control has no force gains to tune
+UNTUNED = ("position_only",)
+#: the objective: the rated benchmark's headline, averaged over every development episode (N)
+HEADLINE = "rms_error_after_contact_N"
+
+
+def _log(low: float, high: float, n: int) -> tuple[float, ...]:
+    """n values log-spaced from 10**low to 10**high."""
+    return tuple(float(v) for v in np.logspace(low, high, n))
+
+
+#: The rated grids, as data: each a tuple of blocks, a block the product of its axes (every block of a policy
+#: has the same axes); a point's columns are its constructor arguments, but for the poles laws, whose a0, a1, a2
+#: are the ``action`` and whose ``gains_stiffness_margin`` is an interface argument (:func:`rated_entry`).
+RATED_GRIDS: dict[str, tuple[dict[str, tuple[float, ...]], ...]] = {
+    "stable_poles": (
+        # a0 = -1 is the box's floor, ωf = 30 rad/s whatever its top: the margin does not act there (kept at 8)
+        {"a0": (-1.0,), "a1": (0.0, 0.5, 1.0), "a2": (-0.6, -0.3, 0.0, 0.3), "gains_stiffness_margin": (8.0,)},
+        {"a0": (-0.9, -0.75, -0.6), "a1": (1.0,), "a2": (-0.3, 0.0), "gains_stiffness_margin": (4.0, 8.0, 16.0, 32.0)},
+    ),
+    "reaction_compensation": ({"kfp": _log(0.25, 1, 4), "kfv": _log(-0.75, 0, 4), "kfi": _log(1, 2, 4)},),
+    "parallel": ({"cf": _log(-2.5, -0.5, 6), "ci": _log(-2, 0.5, 6)},),
+    "impedance": ({"md": _log(-1.25, 0.25, 5), "bd": _log(0.5, 1.75, 4), "kd": (30.0, 100.0, 300.0)},),
+    "admittance": ({"ma": _log(-2.5, -0.5, 6), "ba": _log(0.5, 1.5, 6)},),
+    "hybrid": ({"kf": _log(0.625, 1.125, 3), "ki": (0.3, 3.0), "kd": (50.0, 70.0, 100.0, 140.0)},),
+    "adaptive_poles": (
+        {"a0": (-1.0, 0.0, 1.0), "a1": (1.0,), "a2": (-1.0, -0.3, 0.3), "prior_margin": (8.0, 16.0),
+         "identified_margin": (2.0, 4.0)},
+    ),
+}  # fmt: skip
+#: why each grid is where it is (tuned.json keeps it beside the grid).  A pilot of wider grids on 2 episodes per
+#: scenario placed them: at the rated speed (2.62 rad/s, reached within 0.1 s of an impact by a law that pushes
+#: too hard) every law of RC's family wants a force loop near 30 rad/s on the nominal wall, where the paper's and
+#: today's gains put it at hundreds.
+RATED_GRID_REASONS = {
+    "stable_poles": "the pilot's best was the box's slowest corner (a0 = -1: wf 30 rad/s; a1 = 1: zeta 1.2); "
+    "a0 = -0.5 ended most randomized-wall episodes at the rated speed. So: the floor with zeta 0.77-1.2 and p "
+    "0.75-6 1/s (a2 -0.6..0.3), and just above it (a0 -0.9..-0.6) at zeta 1.2, p 1.5-3 1/s, where the margin "
+    "(4-32) sets how fast a0 climbs (a larger margin lowers the box's top)",
+    "reaction_compensation": "log grid around the pilot's best (kfp 3.2, kfv 0.32, kfi 32; wider grid kfp 1-32, "
+    "kfv 0.1-3.2, kfi 3-100): wf^2 ~ Ke kfp puts kfp 2-10 at 20-40 rad/s on 150 N/m; the paper's "
+    "(1000, 5, 6000) is far outside and scored as today's point",
+    "parallel": "log grid over the pilot's region (best cf 0.06, ci 0.16 of cf 1e-3..0.3, ci 3e-3..3); "
+    "Kp cf is parallel's kfp, Kp ci its kfi; it has no damping term",
+    "impedance": "log grid around the pilot's best Md 0.25 kg, Bd 10 N s/m (sqrt(Ke/Md) = 24 rad/s on 150 N/m, "
+    "critically damped near Bd = 2 sqrt(Ke Md) = 12 N s/m); Kd (the stiffness across the force) 30-300 N/m",
+    "admittance": "log grid around the pilot's best Ma 0.02-0.05 kg, Ba 8.5 N s/m (Ma 1e-3..1, Ba 0.3..100)",
+    "hybrid": "a first grid (kf 1.3-7.5, ki 0.1-10 1/s, kd 25-70 N s/m, around the pilot's kf 3.2, kd 40) had its "
+    "best at its corner kf 7.5, kd 70 (within 0.003 N of each other over ki: the force PI's integral is slow "
+    "beside kf Ke): this one goes on past it, kf 4.2-13, kd 50-140 N s/m, ki 0.3 and 3 1/s",
+    "adaptive_poles": "the anchor's interface sets raw gains clipped to the gains mode's ranges (kfp >= 100, "
+    "kfv >= 0.5, kfi >= 600: GAIN_RANGES), far above what the rated arm tolerates (kfp ~ 3, kfi ~ 30): the pilot "
+    "ended every episode whatever the action; the grid spans the action's wf and p and both margins to show it",
+}
+#: today's gains of each policy, one more point of its grid (the CSV's ``default`` column marks it)
+DEFAULT_POINTS: dict[str, dict[str, float]] = {
+    "stable_poles": {"a0": FASTEST_STABLE_POLES[0], "a1": FASTEST_STABLE_POLES[1], "a2": FASTEST_STABLE_POLES[2],
+                     "gains_stiffness_margin": 8.0},
+    "reaction_compensation": {"kfp": control.PAPER_KFP, "kfv": control.PAPER_KFV, "kfi": control.PAPER_KFI},
+    "parallel": {"cf": PARALLEL_CF, "ci": PARALLEL_CI},
+    "impedance": {"md": classic.IMPEDANCE_MD, "bd": classic.IMPEDANCE_BD, "kd": classic.IMPEDANCE_KD},
+    "admittance": {"ma": classic.ADMITTANCE_MA, "ba": classic.ADMITTANCE_BA},
+    "hybrid": {"kf": classic.HYBRID_KF, "ki": classic.HYBRID_KI, "kd": classic.HYBRID_KD},
+    "adaptive_poles": {"a0": FASTEST_STABLE_POLES[0], "a1": FASTEST_STABLE_POLES[1], "a2": FASTEST_STABLE_POLES[2],
+                       "prior_margin": adaptive.PRIOR_MARGIN, "identified_margin": adaptive.IDENTIFIED_MARGIN},
+    "position_only": {},
+}  # fmt: skip
+_POLES_ACTION = ("a0", "a1", "a2")
+
+
+def rated_points(policy: str) -> list[dict[str, float]]:
+    """Every point of ``policy``'s rated grid, block by block, each axis's values in their order."""
+    points = []
+    for block in RATED_GRIDS[policy]:
+        for values in itertools.product(*block.values()):
+            points.append({k: float(v) for k, v in zip(block, values)})
+    return points
+
+
+def rated_entry(policy: str, point: dict[str, float]) -> dict[str, dict[str, Any]]:
+    """A grid point as ``{"params": constructor arguments, "interface": env interface overrides}``: what merges
+    into a :class:`PolicySpec` of kind ``policy`` (params, with ``params["interface"]`` the overrides)."""
+    params, interface = dict(point), {}
+    if "gains_stiffness_margin" in params:
+        interface["gains_stiffness_margin"] = params.pop("gains_stiffness_margin")
+    if policy in ("stable_poles", "adaptive_poles"):
+        params["action"] = [params.pop(k) for k in _POLES_ACTION]
+    return {"params": params, "interface": interface}
+
+
+@dataclass(frozen=True)
+class TunedSpec(PolicySpec):
+    """A :class:`PolicySpec` with its interface overrides beside its constructor arguments (``policy_factory``
+    hands ``params`` whole to the constructor): the env and the policy that ``PolicySpec(name, kind,
+    {**params, "interface": overrides})`` describes."""
+
+    overrides: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def interface(self) -> dict[str, Any]:
+        return {**super().interface, **self.overrides}
+
+
+def tuned_spec(policy: str, entry: dict[str, dict[str, Any]], name: str | None = None) -> TunedSpec:
+    """The spec of a :func:`rated_entry` (or a tuned.json entry) of ``policy``, labelled ``name``."""
+    return TunedSpec(name=name or policy, kind=policy, params=dict(entry["params"]), overrides=dict(entry["interface"]))
+
+
+def score_episodes(rows: list[dict], scenarios) -> dict[str, Any]:
+    """The score of one point from its benchmark rows: the mean headline over every episode (N; a missing
+    headline, a contact sensed at the very last sample only, scores inf), the terminations, the peak joint
+    speed (rad/s, over every episode), the mean share of control steps at the torque limit, the mean headline
+    per scenario, and each episode's headline per scenario in seed order."""
+    per: dict[str, list[float]] = {s.name: [] for s in scenarios}
+    for r in rows:
+        per[r["scenario"]].append(math.inf if r[HEADLINE] is None else float(r[HEADLINE]))
+    speeds = [r["peak_joint_speed_rad_s"] for r in rows if r["peak_joint_speed_rad_s"] is not None]
+    return {
+        HEADLINE: float(np.mean([v for s in scenarios for v in per[s.name]])),
+        "terminations": int(sum(bool(r["terminated"]) for r in rows)),
+        "episodes": len(rows),
+        "peak_joint_speed_rad_s": float(max(speeds)) if speeds else 0.0,
+        "torque_at_limit_fraction": float(np.mean([r["torque_at_limit_fraction"] for r in rows])),
+        "per_scenario": {name: float(np.mean(v)) for name, v in per.items()},
+        "episode_headlines": per,
+    }
+
+
+def rate_points(policy: str, points: list[dict[str, float]], episodes: int = RATED_EPISODES, workers: int = 1,
+                threads: int | None = 1, progress: bool = True, scenarios=None) -> list[dict[str, Any]]:  # fmt: skip
+    """Score each point of ``policy`` on the development split (``episodes`` per scenario, or ``scenarios``),
+    all in one batched benchmark run; one :func:`score_episodes` dict per point, in order."""
+    scenarios = development_scenarios(episodes) if scenarios is None else scenarios
+    specs = [tuned_spec(policy, rated_entry(policy, p), f"{policy}[{i}]") for i, p in enumerate(points)]
+    rows = run_benchmark(specs, scenarios, nthread=threads, progress=progress, workers=workers)
+    by_point: dict[str, list[dict]] = {s.name: [] for s in specs}
+    for r in rows:
+        by_point[r["policy"]].append(r)
+    return [score_episodes(by_point[s.name], scenarios) for s in specs]
+
+
+def rated_order(scores: list[dict[str, Any]]) -> list[int]:
+    """The points' indices, best first: the lowest mean headline, ties broken by fewer terminations, then by the
+    grid's order."""
+    return sorted(range(len(scores)), key=lambda i: (scores[i][HEADLINE], scores[i]["terminations"]))
+
+
+def rated_csv_rows(policy: str, points: list[dict[str, float]], scores: list[dict[str, Any]], default: int | None):
+    """The CSV rows of a rated grid, best first: the point's index and columns, whether it is today's gains, its
+    score and its mean headline per scenario (``SCENARIO_N``)."""
+    rows = []
+    for i in rated_order(scores):
+        s = scores[i]
+        rows.append({
+            "point": i, "default": int(i == default), **points[i], HEADLINE: s[HEADLINE],
+            "terminations": s["terminations"], "episodes": s["episodes"],
+            "peak_joint_speed_rad_s": s["peak_joint_speed_rad_s"],
+            "torque_at_limit_fraction": s["torque_at_limit_fraction"],
+            **{f"{name}_N": v for name, v in s["per_scenario"].items()},
+        })  # fmt: skip
+    return rows
+
+
+def default_rated_dir() -> Path | None:
+    """The repository's agents/tuning_grids/rated/ in a checkout, else None."""
+    root = checkout_root()
+    return None if root is None else root / "agents" / "tuning_grids" / "rated"
+
+
+def _summary(score: dict[str, Any]) -> dict[str, Any]:
+    return {k: v for k, v in score.items() if k != "episode_headlines"}
+
+
+def tune_rated(policy: str, episodes: int = RATED_EPISODES, check_episodes: int = RATED_CHECK_EPISODES,
+               workers: int = 1, threads: int | None = 1, progress: bool = True) -> tuple[list, dict]:  # fmt: skip
+    """Score ``policy``'s rated grid and today's gains on the development split; the CSV rows (best first) and
+    the chosen point's tuned.json entry (its params and interface, score, budget, scenarios and commit).  With
+    ``check_episodes`` the best ``RATED_CHECK_TOP`` points are scored again on that many episodes per scenario
+    (the entry's ``check``: whether the choice holds)."""
+    points = rated_points(policy)
+    if DEFAULT_POINTS[policy] not in points:
+        points.append(dict(DEFAULT_POINTS[policy]))
+    default = points.index(DEFAULT_POINTS[policy])
+    scenarios = development_scenarios(episodes)
+    began = time.perf_counter()
+    scores = rate_points(policy, points, workers=workers, threads=threads, progress=progress, scenarios=scenarios)
+    wall = time.perf_counter() - began
+    order = rated_order(scores)
+    best = order[0]
+    n = scores[best]["episodes"]
+    entry = {
+        **rated_entry(policy, points[best]),
+        "point": best,
+        "score": _summary(scores[best]),
+        "default_score": _summary(scores[default]),
+        "episode_headlines": scores[best]["episode_headlines"],
+        "budget": {"points": len(points), "episodes_per_point": n, "episodes": len(points) * n,
+                   "wall_s": round(wall, 1)},
+        "episodes_per_scenario": episodes,
+        "scenarios": {s.name: list(s.seeds) for s in scenarios},
+        "grid": {"blocks": [{k: list(v) for k, v in b.items()} for b in RATED_GRIDS[policy]],
+                 "default": DEFAULT_POINTS[policy], "why": RATED_GRID_REASONS.get(policy, "")},
+        "objective": OBJECTIVE_TEXT,
+        "commit": git_commit(),
+    }  # fmt: skip
+    if check_episodes and len(points) > 1:
+        top = order[:RATED_CHECK_TOP]
+        began = time.perf_counter()
+        again = rate_points(policy, [points[i] for i in top], episodes=check_episodes, workers=workers,
+                            threads=threads, progress=progress)  # fmt: skip
+        check_order = rated_order(again)
+        entry["check"] = {
+            "episodes_per_scenario": check_episodes,
+            "points": [{"point": i, HEADLINE: s[HEADLINE], "terminations": s["terminations"]}
+                       for i, s in zip(top, again)],
+            "same_choice": top[check_order[0]] == best,
+            "wall_s": round(time.perf_counter() - began, 1),
+        }  # fmt: skip
+        entry["budget"]["check_episodes"] = len(top) * again[0]["episodes"]
+    return rated_csv_rows(policy, points, scores, default), entry
+
+
+#: the objective as tuned.json states it
+OBJECTIVE_TEXT = (
+    f"mean {HEADLINE} over every development episode (a terminated episode scored to its nominal end, each "
+    "step it did not run counting its target); ties broken by fewer terminations, then by the grid's order"
+)
+
+
+def write_rated_csv(rows: list[dict], path: str | Path) -> None:
+    """Write a rated grid's rows (every value finite or inf, never NaN: a point's score is a mean of headlines)."""
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)
+
+
+def read_rated_csv(path: str | Path) -> list[dict[str, float]]:
+    """A rated grid's rows as numbers."""
+    with open(path, newline="") as fh:
+        return [{k: float(v) for k, v in r.items()} for r in csv.DictReader(fh)]
+
+
+def update_tuned(path: str | Path, policy: str, entry: dict, section: str = "policies") -> None:
+    """Write ``policy``'s entry into tuned.json (its other entries kept), atomically."""
+    path = Path(path)
+    data = json.loads(path.read_text()) if path.exists() else {}
+    data.setdefault("about", TUNED_ABOUT)
+    data.setdefault(section, {})[policy] = entry
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n")
+    tmp.replace(path)
+
+
+TUNED_ABOUT = (
+    "The baselines' gains tuned on the rated benchmark's development split (python -m rcforce_gym.evaluation."
+    "tuning --rated): per policy the chosen point as constructor arguments (params) and env interface overrides "
+    "(interface), to merge into a PolicySpec of that kind; its score and today's gains' score on the same "
+    "episodes; the budget; the scenarios and seeds; the commit. The grids with every point's score are the CSVs "
+    "beside this file. The paper's reproduction keeps its own gains."
+)
+
+
+def score_untuned(policy: str, episodes: int = RATED_EPISODES, threads: int | None = 1) -> dict:
+    """The tuned.json entry of a policy without gains to tune: its score on the same development episodes."""
+    scenarios = development_scenarios(episodes)
+    began = time.perf_counter()
+    score = rate_points(policy, [{}], threads=threads, progress=False, scenarios=scenarios)[0]
+    return {
+        **rated_entry(policy, {}),
+        "score": _summary(score),
+        "episode_headlines": score["episode_headlines"],
+        "budget": {"points": 1, "episodes_per_point": score["episodes"], "episodes": score["episodes"],
+                   "wall_s": round(time.perf_counter() - began, 1)},
+        "episodes_per_scenario": episodes,
+        "scenarios": {s.name: list(s.seeds) for s in scenarios},
+        "why": "no force gains: position control with v = 0",
+        "commit": git_commit(),
+    }  # fmt: skip
+
+
+def _main_rated(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
+    out = Path(args.out) if args.out else default_rated_dir()
+    if out is None:
+        ap.error("--out (a folder) is required outside a checkout of the repository")
+    if args.policy is not None and args.policy not in (*RATED_GRIDS, *UNTUNED):
+        ap.error(f"--rated tunes {sorted(RATED_GRIDS)} and scores {list(UNTUNED)}, not {args.policy!r}")
+    out.mkdir(parents=True, exist_ok=True)
+    policies = [args.policy] if args.policy else [*RATED_ORDER, *UNTUNED]
+    for policy in policies:
+        if policy in UNTUNED:
+            entry = score_untuned(policy, args.episodes, args.threads)
+            update_tuned(out / "tuned.json", policy, entry, section="untuned")
+            s = entry["score"]
+            print(f"{policy} (no gains): {s[HEADLINE]:.3f} N, {s['terminations']}/{s['episodes']} terminated")
+            continue
+        rows, entry = tune_rated(policy, args.episodes, args.check_episodes, args.workers, args.threads)
+        write_rated_csv(rows, out / f"{policy}.csv")
+        update_tuned(out / "tuned.json", policy, entry)
+        s, d, b = entry["score"], entry["default_score"], entry["budget"]
+        print(
+            f"{policy}: {entry['params']} {entry['interface']}: {s[HEADLINE]:.3f} N, {s['terminations']}/"
+            f"{s['episodes']} terminated, peak {s['peak_joint_speed_rad_s']:.2f} rad/s, at the torque limit "
+            f"{100 * s['torque_at_limit_fraction']:.2f} % (today's gains {d[HEADLINE]:.3f} N, {d['terminations']} "
+            f"terminated); {b['points']} points x {b['episodes_per_point']} episodes in {b['wall_s']:.0f} s"
+            + (f"; the choice holds on {entry['check']['episodes_per_scenario']} episodes per scenario: "
+               f"{entry['check']['same_choice']}" if "check" in entry else "")
+        )  # fmt: skip
+    print(f"written to {out}")
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument(
-        "--policy", choices=sorted(GRIDS), default="parallel", help="the controller to tune (default: parallel)"
+        "--policy",
+        choices=sorted({*GRIDS, *RATED_GRIDS, *UNTUNED}),
+        default=None,
+        help="the controller to tune (default: parallel; with --rated every policy of RATED_ORDER in turn)",
     )
+    ap.add_argument(
+        "--rated",
+        action="store_true",
+        help="tune on the rated benchmark's development split (agents/tuning_grids/rated/), not the paper's scenario",
+    )
+    ap.add_argument(
+        "--episodes",
+        type=int,
+        default=RATED_EPISODES,
+        help=f"--rated: development episodes per scenario (default {RATED_EPISODES})",
+    )
+    ap.add_argument(
+        "--check-episodes",
+        type=int,
+        default=RATED_CHECK_EPISODES,
+        help=f"--rated: re-score the best {RATED_CHECK_TOP} points on this many episodes per scenario to see "
+        f"whether more episodes change the choice (0: no check; default {RATED_CHECK_EPISODES})",
+    )
+    ap.add_argument("--workers", type=int, default=1, help="--rated: processes (default 1)")
+    ap.add_argument("--threads", type=int, default=1, help="--rated: MuJoCo threads per process (default 1)")
     ap.add_argument(
         "--out",
         default=None,
-        help="CSV of the grid (default in a checkout: the repository's agents/tuning_grids/POLICY.csv)",
+        help="CSV of the grid (default in a checkout: the repository's agents/tuning_grids/POLICY.csv); with --rated "
+        "the folder of the CSVs and tuned.json (default: agents/tuning_grids/rated/)",
     )
     args = ap.parse_args(argv)
+    if args.rated:
+        _main_rated(ap, args)
+        return
+    if args.policy is None:
+        args.policy = "parallel"
+    if args.policy not in GRIDS:
+        ap.error(f"--policy {args.policy} is tuned with --rated only (the paper-era grids: {sorted(GRIDS)})")
     out = args.out or default_grid_path(args.policy)
     if out is None:
         ap.error(
