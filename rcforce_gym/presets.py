@@ -77,28 +77,30 @@ PRESETS: dict[str, Preset] = {
                "one action per 1 ms; stable_poles acts here",
                {"action_mode": "gains", "gains_stiffness_margin": 8.0}),
         Preset("ContactForceGains-v0", "gains",
-               "the gains recipe (ppo_gains): tunes RC's law every 5 ms in the stable box, the loop observed, a "
-               "bumpless integral, a decision at the impact; trains with the quadratic force error (w 2, cap 20 N)",
+               "the gains interface (ppo_gains trains here, its YAML narrowing the box to 32 K̂e): tunes RC's law every "
+               "5 ms in the stable box, the loop observed, a bumpless integral, a decision at the impact; trains "
+               "with the quadratic force error (w 2, cap 20 N)",
                {"action_mode": "gains", **_LOOP_AWARE, "gains_integral": "bumpless", "reward_force_error": 2.0,
                 "reward_force_error_cap": 20.0}),
         Preset("ContactForceResidualPoles-v0", "residual_poles",
-               "the residual correction recipe (ppo_residual_poles): v = v_law + a · (10 N free, 500 N loaded) "
+               "the residual correction (no shipped agent): v = v_law + a · (10 N free, 500 N loaded) "
                "on the stable box's fastest constant law, every 5 ms",
                {"action_mode": "residual", "residual_base": "poles", "residual_scale": 10.0,
                 "residual_contact_scale": 500.0, "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE}),
         Preset("ContactForceTorquePoles-v0", "torque_poles",
-               "the torque correction recipe (ppo_torque_poles): ±50 N·m on the servo driven by the stable box's "
-               "fastest constant law, every 5 ms",
+               "the torque correction (ppo_torque_poles trains here, its YAML setting the base law to the tuned "
+               "stable-poles law): ±50 N·m on the servo driven by a constant law of the stable box (by default its "
+               "fastest), every 5 ms",
                {"action_mode": "torque", "torque_base": "poles", "torque_scale": 50.0,
                 "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE}),
         Preset("ContactForceResidual-v0", "residual",
-               "the from-scratch residual (ppo_residual): v = 100 N · a on position control, every 5 ms",
+               "the from-scratch residual (no shipped agent): v = 100 N · a on position control, every 5 ms",
                {"action_mode": "residual", "frame_skip": 5}),
         Preset("ContactForceMemory-v0", "memory",
-               "the memory recipe (ppo_memory): ±50 N·m on the servo driven by the fastest constant law of the box "
-               "stable on the episode's loop up to 6 K̂e (900 N/m, the stiffest wall evaluated), every 5 ms, the "
-               "sensor tared, the last 10 control steps' force and tip state observed; trains on every condition "
-               "and the randomized hardware",
+               "the memory interface (ppo_memory trains here, its YAML setting the base law to the tuned "
+               "stable-poles law): ±50 N·m on the servo driven by a constant law of the box stable on the "
+               "episode's loop (by default its fastest, up to 6 K̂e), every 5 ms, the sensor tared, the last 10 "
+               "control steps' force and tip state observed",
                {"action_mode": "torque", "torque_base": "poles", "torque_scale": 50.0,
                 "poles_base_action": _FASTEST_CORNER, **_LOOP_AWARE, "gains_stiffness_margin": 6.0,
                 "tare_force": True, "observe_history": 10}),
@@ -112,8 +114,9 @@ PRESETS: dict[str, Preset] = {
                "observed, the sensor tared; adaptive_poles acts here",
                _ADAPTIVE),
         Preset("ContactForceOracle-v0", "oracle",
-               "the oracle's interface: a poles action in the box stable on the episode's loop for walls up to "
-               "2 K̂e, the sensor tared; the oracle's laws act here with K̂e set to each episode's true wall",
+               "the told laws' interface: a poles action in the box stable on the episode's loop for walls up to "
+               "2 K̂e, the sensor tared; the hindsight-best law's grid acts here with K̂e set to each episode's "
+               "true wall",
                {"action_mode": "gains", "gains_stiffness_margin": 2.0, "tare_force": True}),
         Preset("ContactForceRated-v0", "rated",
                "the defaults on the rated arm: Franka Research 3 joint drives, a servo that knows the nominal arm, a "

@@ -20,7 +20,7 @@
   the stable pole box and start, 0.79 N deciding at the impact too: the current recipe); with the term
   on every condition, 2 of 6 gains runs kept a terminating validation episode at every
   checkpoint, and a residual agent learned to stay off the wall (with the term before contact
-  too, one reached it: 1.90 N nominal regulation; agents/trained/README.md).
+  too, one reached it: 1.90 N nominal regulation; measured on the ideal arm, git history's agents/trained/README.md).
 - r_position = 0.3 [1 / (1 + (e_t / 0.02 m)²) − min(|e_t| / 0.2 m, 1)], e_t the reference error
   along the wall tangent: a kernel for precision and a linear cost that keeps a gradient far from
   the reference (without it an agent in residual mode learned to leave the reference).

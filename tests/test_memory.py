@@ -236,20 +236,20 @@ def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_i
     assert env.observation_space.shape == (25 + 3 + 10 * 6,)
 
 
-def test_the_memory_recipe_trains_on_every_condition_and_the_hardware_by_default(tmp_path):
-    from rcforce_gym.training.config import TrainConfig, check_run
+def test_the_memory_recipe_trains_on_the_rated_conditions_and_the_hardware_by_default(tmp_path):
+    from rcforce_gym.training.config import RATED_HARDWARE_RANDOMIZATION, TrainConfig, check_run
 
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path)))
     names = [c["name"] for c in conf["conditions"]]
-    assert names[-1] == "randomized_hardware" and {"regulation", "sensor_tracking", "torque_limited_tracking"} <= set(
-        names
-    )
+    assert names[-1] == "rated_hardware" and {"rated_regulation", "rated_sensor_tracking"} <= set(names)
     assert sum(c["share"] for c in conf["conditions"]) == pytest.approx(1.0)
     hardware = conf["conditions"][-1]["env_kwargs"]["randomize"]
-    assert hardware == HARDWARE_RANDOMIZATION  # the ideal arm's held-out split's ranges, on training seeds
-    # the command line still chooses: --conditions all leaves the hardware out
-    conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path), conditions="all"))
-    assert "randomized_hardware" not in [c["name"] for c in conf["conditions"]]
+    assert hardware == RATED_HARDWARE_RANDOMIZATION  # the rated benchmark's hardware ranges, on training seeds
+    assert all(c["env_kwargs"]["actuator"] == "franka_research_3" for c in conf["conditions"])
+    # the command line still chooses: --conditions hardware is the ideal arm's set with its hardware split
+    conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path), conditions="hardware"))
+    assert [c["name"] for c in conf["conditions"]][-1] == "randomized_hardware"
+    assert conf["conditions"][-1]["env_kwargs"]["randomize"] == HARDWARE_RANDOMIZATION
 
 
 def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_saves_it(tmp_path):

@@ -359,7 +359,8 @@ def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():
     }
     assert len(golden) == len(rows) == 34
     for g in golden:
-        row = rows[g["policy"], g["scenario"], int(g["seed"])]
+        # the run of that time named the hindsight-best law "oracle"
+        row = rows[{"oracle": "hindsight_best"}.get(g["policy"], g["policy"]), g["scenario"], int(g["seed"])]
         for key, text in g.items():
             if key in ("policy", "scenario", "seed"):
                 continue

@@ -239,7 +239,7 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
         (["--env-kwargs", "foo=1"], "foo"),
         (["--hyperparams", "garbage=1"], "garbage"),
         (["--condition-env-kwargs", "nosuch:wall_stiffness=1"], "name no training condition"),
-        (["--condition-env-kwargs", "sensor_tracking:wall_stiffness=-1"], "wall_stiffness"),
+        (["--condition-env-kwargs", "rated_sensor_tracking:wall_stiffness=-1"], "wall_stiffness"),
         (["--condition-env-kwargs", "reward_force_error=0"], "expects CONDITION:KEY=VALUE"),
         (["--hyperparams", "learning_rate=notanumber"], "learning_rate must be a finite number"),
         (["--algo", "sac", "--timesteps", "2000", "--hyperparams", "learning_starts=2000"], "no gradient step"),
@@ -260,7 +260,7 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
         (["--env-kwargs", "task=tracking"], "every training condition sets its own task"),
         (["--env-kwargs", "torque_limit=50"], "every training condition sets its own torque_limit"),
         (["--env-kwargs", "action_mode=torque"], "the preset sets the action mode"),
-        (["--condition-env-kwargs", "regulation:frame_skip=0"], "frame_skip must be an integer in [1, 100]"),
+        (["--condition-env-kwargs", "rated_regulation:frame_skip=0"], "frame_skip must be an integer in [1, 100]"),
         (["--name", "../x"], "--name must be one plain folder name"),
         (["--name", "/abs"], "--name must be one plain folder name"),
     ],
@@ -290,12 +290,12 @@ def test_a_yaml_with_an_unknown_key_or_a_wrong_type_exits_2(tmp_path, capsys, mo
 
 
 def test_an_existing_run_or_an_unusable_out_is_refused_before_anything_is_written(tmp_path, capsys):
-    (tmp_path / "ppo_gains_all_s0").mkdir()
-    (tmp_path / "ppo_gains_all_s0" / "agent.json").write_text("{}")
+    (tmp_path / "ppo_gains_rated_s0").mkdir()
+    (tmp_path / "ppo_gains_rated_s0" / "agent.json").write_text("{}")
     with pytest.raises(SystemExit) as exit_:
         train_script.main(["--out", str(tmp_path), "--no-progress"])
     assert exit_.value.code == 2 and "is never overwritten" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.rglob("*")) == ["agent.json", "ppo_gains_all_s0"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["agent.json", "ppo_gains_rated_s0"]
     (tmp_path / "a_file").write_text("")
     for out, message in ((tmp_path / "a_file", "is not a folder"), (Path("/proc/x"), "is not writable")):
         with pytest.raises(SystemExit) as exit_:

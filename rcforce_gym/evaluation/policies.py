@@ -20,7 +20,7 @@ from typing import Any
 
 import rcforce_gym.agents
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
-from rcforce_gym.agents.adaptive import ORACLE_GRID, AdaptivePoles, OracleLaw
+from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, AdaptivePoles, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy
 from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
@@ -94,7 +94,10 @@ class PolicySpec:
 
     def on(self, scenario) -> PolicySpec:
         """The spec that runs on ``scenario``: with the development split's tuned gains on a rated scenario
-        (where :data:`TUNED_GAINS` has an entry for it and ``tuned`` is set), else itself."""
+        (where :data:`TUNED_GAINS` has an entry for it and ``tuned`` is set), a hindsight-best grid law as the rated
+        grid's there, else itself."""
+        if self.kind == "oracle_law" and "rated" in self.params:
+            return replace(self, params=self.params["rated"]) if scenario.split != "paper" else self
         entry = tuned_gains().get(self.name) if self.tuned and scenario.split != "paper" else None
         if entry is None:
             return self
@@ -122,14 +125,18 @@ class PolicySpec:
         return {**preset(self.env_id).interface(), **self.params.get("interface", {})}
 
     def expand(self) -> list[PolicySpec]:
-        """The specs that run: the oracle's grid of laws (each ``oracle[k]``), else itself."""
+        """The specs that run: the hindsight-best law's grid (each ``hindsight_best[k]``: the ideal arm's law k of
+        ``ORACLE_GRID``, on the rated scenarios ``RATED_ORACLE_GRID``'s, :meth:`on`), else itself."""
         if self.kind != ORACLE:
             return [self]
+
+        def law(told, margin, a):
+            return {"action": a, "told": told, "interface": {"gains_stiffness_margin": margin}}
+
         return [
-            PolicySpec(f"{ORACLE}[{k}]", "oracle_law",
-                       {"action": a, "told": told, "interface": {"gains_stiffness_margin": margin}})
-            for k, (told, margin, a) in enumerate(ORACLE_GRID)
-        ]  # fmt: skip
+            PolicySpec(f"{ORACLE}[{k}]", "oracle_law", {**law(*paper), "rated": law(*rated)})
+            for k, (paper, rated) in enumerate(zip(ORACLE_GRID, RATED_ORACLE_GRID, strict=True))
+        ]
 
     @property
     def estimate_in_env(self) -> bool:

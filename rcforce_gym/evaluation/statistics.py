@@ -326,14 +326,14 @@ def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str =
     return out
 
 
-#: RMS force error (N) a validation episode that sensed no contact counts as
+#: RMS force error (N) a validation episode without the headline counts as
 TERMINATED_RMS = 100.0
 
 
 def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
     """score: the mean headline error (``rms_error_after_contact_N``, N: a terminated episode scored to its
-    nominal end, each step it did not run counting its target; one that sensed no contact counts as
-    TERMINATED_RMS); the termination rate; the mean return."""
+    nominal end, each step it did not run counting its target, one that never sensed a force its target
+    throughout; an episode without the metric counts as TERMINATED_RMS); the termination rate; the mean return."""
     rms = [TERMINATED_RMS if r["rms_error_after_contact_N"] is None else r["rms_error_after_contact_N"] for r in rows]
     return {
         "score": float(np.mean(rms)),

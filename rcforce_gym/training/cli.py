@@ -1,13 +1,13 @@
 """Train an SB3 agent on a ContactForce-v0 preset that tunes, corrects or replaces the force law.
 
-    rcforce-train --env ContactForceGains-v0 --algo ppo --seed 0 --out runs     # every condition, 600 s
+    rcforce-train --env ContactForceGains-v0 --algo ppo --seed 0 --out runs     # the rated conditions, 600 s
 
 (``python -m rcforce_gym.training``, or ``python train.py`` in a checkout: the same ``main``; it needs
 the ``train`` extra.)
 
-The agent trains on every condition the evaluation uses (both tasks on randomized walls, a
-100 N m torque limit, a realistic 500 Hz sensor loop; ``--conditions task`` for one task only)
-on ``--n-envs`` batched envs, for at most ``--time-budget`` seconds.  Hyperparameters come from
+The shipped recipes train on the rated benchmark's conditions (``--conditions rated``: the rated arm, both tasks
+on randomized walls, the realistic 500 Hz sensor loop, the randomized hardware; ``--conditions task`` for one task
+only) on ``--n-envs`` batched envs, for at most ``--time-budget`` seconds.  Hyperparameters come from
 agents/hyperparams/{algo}_{preset name}.yml (rl-baselines3-zoo layout, keyed by the id) and can be overridden
 with --hyperparams key=value ..., --env-kwargs key=value ... and, for one training condition,
 --condition-env-kwargs condition:key=value ...; values are parsed as YAML.
@@ -89,8 +89,9 @@ def main(argv=None):
         "--conditions",
         choices=(*CONDITIONS, "task"),
         default=None,
-        help="all: every evaluation condition; hardware: those and the randomized hardware; task: --task only "
-        "(default: the hyperparameter file's train_py conditions, else all)",
+        help="rated: the rated benchmark's conditions (the shipped recipes'); all: the ideal arm's evaluation "
+        "conditions; hardware: those and the ideal arm's randomized hardware; task: --task only (default: the "
+        "hyperparameter file's train_py conditions, else all)",
     )
     ap.add_argument("--task", choices=("regulation", "tracking"), default="regulation", help="with --conditions task")
     ap.add_argument("--no-randomize", action="store_true", help="with --conditions task: the nominal wall only")

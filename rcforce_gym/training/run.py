@@ -264,7 +264,7 @@ def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float, first: 
         "control_steps": int(model.num_timesteps) * int(spec.env_kwargs.get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
         "shipped_model": f"policy: the lowest validation score (the mean headline error, RMS after the contact "
-        f"sample; an episode without contact counted as {TERMINATED_RMS:g} N) on the development split's seeds "
+        f"sample; an episode without it counted as {TERMINATED_RMS:g} N) on the development split's seeds "
         f"({VALIDATION_SEED} on), at {best.get('timesteps')} samples; final_policy: the last weights",
         "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
         # the initial network's validation: a run whose best is it learned nothing (a failed seed)
