@@ -513,7 +513,8 @@ class ContactForceCore:
         return split_records(self.records if records is None else records)
 
     def step(self, action: np.ndarray, record: bool = False, skip: np.ndarray | None = None,
-             on_control_step: Callable[[np.ndarray], None] | None = None) -> StepResult:  # fmt: skip
+             on_control_step: Callable[[np.ndarray], None] | None = None,
+             torques: np.ndarray | None = None) -> StepResult:  # fmt: skip
         """Advance every env by ``frame_skip`` control steps under ``action`` (N, n_act).
 
         ``action`` must be finite (the faces validate it); values outside [−1, 1] are clipped and
@@ -522,8 +523,17 @@ class ContactForceCore:
         their observation stays and their reward is 0 (a vector env's autoreset step).
         With ``record`` the result holds a copy of the flat ``records`` after every control step; a
         recorder that reads them in place passes ``on_control_step``, called with them after each.
+        ``torques`` (N, 2) N m, float64, raw torque mode only (``action_mode="torque"``, ``torque_base="none"``):
+        the joint torque commands themselves, in place of the action's (a replay drives them exactly, not
+        rounded through the action's scale); the actuator stage still limits them.
         """
         c, n = self.config, self.num_envs
+        if torques is not None:  # checked before anything moves
+            torques = np.asarray(torques, dtype=np.float64)
+            if not (self.dispatch.action_sets_torque and not self.dispatch.servo_runs):
+                raise ValueError("torques needs action_mode='torque' with torque_base='none' (raw joint torques)")
+            if torques.shape != (n, 2) or not np.isfinite(torques).all():
+                raise ValueError(f"torques must be finite, shape ({n}, 2) N m; got shape {torques.shape}")
         stepping = self._all if skip is None else ~np.asarray(skip, dtype=bool)
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains
@@ -533,6 +543,8 @@ class ContactForceCore:
             raise RuntimeError(
                 f"envs {np.flatnonzero(self.needs_reset & stepping).tolist()} must be reset before they step"
             )
+        if torques is not None:
+            step["torque_command"] = torques
         substeps = [] if record else None
         for _ in range(c.frame_skip):
             active_count = self._control(step)

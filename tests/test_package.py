@@ -61,6 +61,9 @@ def test_the_wheel_installs_one_import_namespace_with_the_agents_and_their_data(
         for file in ("agent.json", "policy.safetensors"):
             assert f"rcforce_gym/agents/trained/{name}/{file}" in names, (name, file)
     assert any(n.startswith("rcforce_gym/agents/hyperparams/") and n.endswith(".yml") for n in names)
+    # the data the evaluation reads: the rated scenarios' tuned gains and the ceiling's cache
+    for data in ("tuning_grids/rated/tuned.json", "ceiling/ceiling.csv", "ceiling/ceiling.json"):
+        assert f"rcforce_gym/agents/{data}" in names, data
     assert "rcforce_gym/assets/two_link_wall.xml" in names
     # every module of the package and none else (agents/ installs as rcforce_gym/agents/)
     sources = {rel.replace("agents/", "rcforce_gym/agents/", 1) if rel.startswith("agents/") else rel

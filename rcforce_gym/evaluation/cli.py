@@ -26,6 +26,7 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
+from rcforce_gym.evaluation.ceiling import CACHE, CEILING, HEADLINE, ceiling_rows
 from rcforce_gym.evaluation.folders import publish, writable
 from rcforce_gym.evaluation.policies import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.evaluation.provenance import git_commit, package_versions
@@ -79,11 +80,28 @@ def replaceable(out: Path) -> str | None:
     return writable(out.parent if out.exists() else out)
 
 
+def ceiling_provenance(rows: list[dict]) -> dict:
+    """What a run read of the ceiling's cache: its commit and date, the episodes it covers, and whether it is at or
+    below every policy of this run on each of them (a policy changed since the cache was written breaks that)."""
+    meta = json.loads((CACHE / "ceiling.json").read_text()) if (CACHE / "ceiling.json").exists() else {}
+    best: dict[tuple, float] = {}
+    for r in rows:
+        if r["policy"] != CEILING and r[HEADLINE] is not None:
+            key = (r["scenario"], r["seed"])
+            best[key] = min(best.get(key, float("inf")), r[HEADLINE])
+    ceiling = [r for r in rows if r["policy"] == CEILING]
+    # the replay of a policy's torques reproduces its headline exactly; 1e-9 N is the print's precision
+    violations = sum(1 for r in ceiling if r[HEADLINE] > best.get((r["scenario"], r["seed"]), float("inf")) + 1e-9)
+    return {"cache": "agents/ceiling", "git_commit": meta.get("git_commit"), "written": meta.get("date"),
+            "episodes": len(ceiling), "bounds_every_policy": violations == 0, "violations": violations}  # fmt: skip
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
                     help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
-                    "(default: every baseline, every shipped agent and each correction's base law, CONFIGURATION_base)")  # fmt: skip
+                    "(default: every baseline, every shipped agent, each correction's base law, CONFIGURATION_base, "
+                    "and the cached ceiling)")  # fmt: skip
     ap.add_argument("--scenarios", nargs="*", default=None, choices=GROUPS, help="scenario groups (default: all)")
     ap.add_argument("--episodes", type=int, default=50, help="held-out episodes of each randomized split (default: 50)")
     ap.add_argument("--model", action="append", default=[], metavar="PATH",
@@ -130,7 +148,7 @@ def main(argv=None) -> int:
     if args.policies:
         agents = {p.name for p in shipped_dirs}
         configs = {configuration_of(a) for a in agents}
-        known = {s.name for s in specs} | agents | configs | {c + "_base" for c in configs}
+        known = {s.name for s in specs} | agents | configs | {c + "_base" for c in configs} | {CEILING}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
@@ -163,6 +181,9 @@ def main(argv=None) -> int:
     workers = default_threads() if args.workers is None else args.workers
     rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
     rollouts = time.perf_counter() - began
+    # the ceiling from its cache (python -m rcforce_gym.evaluation.ceiling), one row per covered episode
+    ceiling = ceiling_rows(scenarios) if chosen(CEILING) else []
+    rows += ceiling
     config = {
         "command": [*command_head(sys.argv[0]), *sys.argv[1:]] if argv is None else ["evaluate.py", *argv],
         "git_commit": git_commit(),
@@ -173,7 +194,12 @@ def main(argv=None) -> int:
         "quick": args.quick,
         "workers": workers,
         "versions": package_versions(),
+        "ceiling": ceiling_provenance(rows) if ceiling else None,
     }
+    if ceiling and not config["ceiling"]["bounds_every_policy"]:
+        print(f"warning: the cached ceiling is above a policy of this run on {config['ceiling']['violations']} "
+              "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.evaluation.ceiling",
+              file=sys.stderr)  # fmt: skip
     began = time.perf_counter()
     doc = summary(rows, config)
     work = out.parent / f".{out.name}.partial-{os.getpid()}"
@@ -187,7 +213,9 @@ def main(argv=None) -> int:
         # matplotlib takes 0.6 s to import: only a run that draws needs it
         from rcforce_gym.evaluation.plots import plot_all
 
-        figures = plot_all(rows, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"], workers=workers)
+        # the ceiling has no record to draw and covers some episodes of a split only: its tables compare it
+        drawn = [r for r in rows if r["policy"] != CEILING]
+        figures = plot_all(drawn, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"], workers=workers)
     budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began, workers)
     (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
     publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole

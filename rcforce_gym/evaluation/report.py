@@ -14,6 +14,7 @@ from rich.table import Table
 
 from rcforce_gym.config import make_config
 
+from .ceiling import headroom
 from .claims import paper_claims
 from .metrics import METRIC_NAMES
 from .scenarios import PAPER_GROUPS
@@ -62,6 +63,7 @@ def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any
         "configurations": configurations(episodes),
         "paired_comparisons": paired_comparisons(rated, learned, metric=HEADLINE),
         "gap_closed": gap_closed(rated, learned, metric=HEADLINE),
+        "ceiling_headroom": headroom(rated),
         "paper_claims": paper_claims(rows),
     }
 
@@ -197,6 +199,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             *_metric_table(rated, HEADLINE, 1.0, "no contact"),
             "",
             *_phase_section(rated),
+            *_ceiling_section(doc.get("ceiling_headroom", [])),
             *_gap_section(doc.get("gap_closed", [])),
             "Effort beside the error: peak joint torque (N m), max |τ_i| over the episode, the same statistics.",
             "",
@@ -322,6 +325,41 @@ def _scenario_grid(entries: list[dict[str, Any]], lead: list[str], lead_cells, c
         row += ["–" if cells.get((name, scenario)) is None else cell(cells[name, scenario]) for name in columns]
         out.append(f"| {scenario} | " + " | ".join(row) + " |")
     return out
+
+
+def _ceiling_section(entries: list[dict[str, Any]]) -> list[str]:
+    """Per scenario group the ceiling covers: its mean beside the best policy's on the same episodes and the
+    headroom between them (none without a ceiling)."""
+    entries = [e for e in entries if e.get("best_policy")]
+    if not entries:
+        return []
+    out = [
+        (
+            "The `ceiling`: per episode, the best open-loop torque sequence found with the episode known (its wall, "
+            "arm, actuator and sensor realization), by trajectory optimization warm-started from every evaluated "
+            "policy's own realized torques (python -m rcforce_gym.evaluation.ceiling; read from its cache, "
+            "agents/ceiling/), so at or below every policy on every episode it covers.  Per group, on those "
+            "episodes: its mean headline, the best single policy's (the lowest mean) and the per-episode best "
+            "policy's, the headroom between them, in how many episodes it is below every policy, and the share of "
+            "the per-episode headroom's squared error in the impact window."
+        ),
+        "",
+        (
+            "| group | episodes | ceiling (N) | best policy (N) | headroom | per-episode best (N) | headroom | below "
+            "every policy | impact share of headroom (%) |"
+        ),
+        "|---" * 9 + "|",
+    ]
+    for e in entries:
+        share = e.get("impact_share_of_headroom_pct")
+        out.append(
+            f"| {e['group']} | {e['episodes']} | {format_number(e['ceiling_mean_N'], 3)} | `{e['best_policy']}` "
+            f"{format_number(e['best_policy_mean_N'], 3)} | {format_number(e['headroom_N'], 3)} N "
+            f"({format_number(e['headroom_pct'], 3)} %) | {format_number(e['per_episode_best_mean_N'], 3)} | "
+            f"{format_number(e['per_episode_headroom_N'], 3)} N ({format_number(e['per_episode_headroom_pct'], 3)} %)"
+            f" | {e['improved']}/{e['episodes']} | {'–' if share is None else format_number(share, 3)} |"
+        )
+    return [*out, ""]
 
 
 def _gap_section(gaps: list[dict[str, Any]]) -> list[str]:
