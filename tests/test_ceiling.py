@@ -193,3 +193,28 @@ def test_the_cores_raw_torques_need_the_raw_torque_interface():
         raw.step(np.zeros((2, 2)), torques=np.zeros((3, 2)))
     raw.step(np.zeros((2, 2)), torques=np.tile(raw.ep["motor"][0], (2, 1)))
     assert raw.ep["step_count"].tolist() == [1, 1]
+
+
+def test_the_cache_is_of_todays_policies_and_scenarios(cache):
+    """A cache written for other policies or other scenario arguments bounds nothing here: the evaluated set is the
+    default evaluation's, each covered scenario's arguments are today's (ceiling_rows drops any that are not)."""
+    from rcforce_gym.evaluation.policies import default_policy_specs
+
+    _, _, provenance = cache
+    assert provenance["policies"] == [s.name for s in C.evaluated_specs()]
+    assert [s.name for s in C.evaluated_specs()] == [s.name for s in default_policy_specs()]
+    today = {s.name: C._kwargs_text(s.env_kwargs) for s in C.covered_scenarios(1)}
+    assert provenance["scenario_kwargs"] == {name: today[name] for name in provenance["scenario_kwargs"]}
+    assert set(provenance["scenario_kwargs"]) == set(today)
+
+
+def test_the_cached_best_sequence_replays_to_its_headline(cache):
+    """The ceiling is reached by a real sequence: the cached torques of the short episode, replayed in it, give
+    the cached headline exactly, within the drives' torque rating."""
+    rows, _, _ = cache
+    row = next(r for r in rows if r["scenario"] == SHORT)
+    torques = np.load(C.CACHE / C.TORQUES_FILE)[f"{SHORT}/{row['seed']}"]
+    replay = C.EpisodeReplay(C.Episode(_scenario(SHORT), row["seed"]))
+    metrics = replay.metrics(replay.run(torques[None]), 0)
+    assert metrics[C.HEADLINE] == row[C.HEADLINE] and not metrics["terminated"]
+    assert np.abs(torques).max() <= 87.0 + 1e-9  # the rated drives' limit

@@ -53,13 +53,14 @@ import rcforce_gym.agents
 from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore, split_records
 from rcforce_gym.kernels import RECORD_COLUMNS
-from rcforce_gym.presets import DEFAULT_ID
 
 from . import runner
 from .metrics import METRIC_NAMES, episode_metrics, make_record
 from .provenance import git_commit, package_versions
 from .scenarios import GROUPS, Scenario, benchmark_scenarios
 
+#: the cache's file of each covered episode's best torque sequence (one array per "scenario/seed", N m)
+TORQUES_FILE = "torques.npz"
 #: the objective: the rated benchmark's headline (N, lower is better)
 HEADLINE = "rms_error_after_contact_N"
 #: the policy name of the ceiling's rows
@@ -480,13 +481,15 @@ def episode_ceiling(episode: Episode, warm_starts: Sequence[dict], starts: int =
     top = min(policies, key=lambda p: _score(p[HEADLINE]))
     row = {
         "policy": CEILING,
-        "env_id": DEFAULT_ID,
+        # no interface, no reward, no command of its own to clip: an open-loop sequence in the raw-torque replay
+        "env_id": None,
         "scenario": episode.scenario.name,
         "group": episode.scenario.group,
         "seed": episode.seed,
         "stiffness_estimate": None,
-        "episode_return": float(final.returns[0]),
+        "episode_return": None,
         **metrics,
+        "clipped_fraction": None,
         "warm_start": best[2],
         "warm_start_headline_N": float(replayed[best[3]]),
         "best_policy": top["policy"],
@@ -576,7 +579,17 @@ def ceiling_rows(scenarios: Iterable[Scenario], path: str | Path | None = None) 
     if not path.exists():
         return []
     cached = {(r["scenario"], r["seed"]): r for r in read_csv(path)}
-    return [cached[(s.name, int(seed))] for s in scenarios for seed in s.seeds if (s.name, int(seed)) in cached]
+    # a scenario whose arguments changed since the cache was written is not the episode it covers
+    meta = path.parent / "ceiling.json"
+    written = json.loads(meta.read_text()).get("scenario_kwargs", {}) if meta.exists() else {}
+    same = {s.name: written.get(s.name) == _kwargs_text(s.env_kwargs) for s in scenarios}
+    return [cached[(s.name, int(seed))] for s in scenarios for seed in s.seeds
+            if (s.name, int(seed)) in cached and same[s.name]]  # fmt: skip
+
+
+def _kwargs_text(env_kwargs: dict[str, Any]) -> str:
+    """A scenario's arguments as the cache records them (sorted JSON)."""
+    return json.dumps(env_kwargs, sort_keys=True, default=str)
 
 
 def headroom(rows: Iterable[dict[str, Any]], metric: str = HEADLINE) -> list[dict[str, Any]]:
@@ -615,7 +628,8 @@ def headroom(rows: Iterable[dict[str, Any]], metric: str = HEADLINE) -> list[dic
                      headroom_N=means[best] - mean, headroom_pct=_percent(means[best] - mean, means[best]),
                      per_episode_headroom_N=per_episode - mean,
                      per_episode_headroom_pct=_percent(per_episode - mean, per_episode),
-                     improved=sum(float(ceiling[k][metric]) < float(tops[k][metric]) for k in ceiling))  # fmt: skip
+                     improved=sum(float(ceiling[k][metric]) < float(tops[k][metric]) for k in ceiling),
+                     improved_1pct=sum(float(ceiling[k][metric]) < 0.99 * float(tops[k][metric]) for k in ceiling))  # fmt: skip
         pairs = [(ceiling[k], tops[k]) for k in ceiling]
         if metric == HEADLINE and all(r.get("impact_share_pct") is not None for pair in pairs for r in pair):
             squared = [(float(t[metric]) ** 2, float(c[metric]) ** 2) for c, t in pairs]
@@ -642,6 +656,8 @@ def write_cache(out: Path, results: Sequence[EpisodeCeiling], provenance: dict[s
     policy_keys = ("policy", "scenario", "group", "seed", HEADLINE, "replayed_" + HEADLINE, *POLICY_METRICS)
     _write_csv(out / "policies.csv", policy_keys, [p for r in results for p in r.policies])
     (out / "ceiling.json").write_text(json.dumps(provenance, indent=2, allow_nan=False) + "\n")
+    # each episode's best sequence (control steps × 2, N m): anyone can replay it and find its headline
+    np.savez_compressed(out / TORQUES_FILE, **{f"{r.row['scenario']}/{r.row['seed']}": r.torques for r in results})
 
 
 def _write_csv(path: Path, keys: Sequence[str], rows: Iterable[dict[str, Any]]) -> None:
@@ -765,6 +781,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         },
         "policies": [s.name for s in specs],
         "episodes": {s.name: [int(x) for x in s.seeds] for s in scenarios},
+        # what each covered scenario was: ceiling_rows ignores a scenario whose arguments have changed since
+        "scenario_kwargs": {s.name: _kwargs_text(s.env_kwargs) for s in scenarios},
         "randomized_episodes": args.episodes,
         "replay_max_deviation_N": deviation,
         "headroom": table,

@@ -199,7 +199,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             *_metric_table(rated, HEADLINE, 1.0, "no contact"),
             "",
             *_phase_section(rated),
-            *_ceiling_section(doc.get("ceiling_headroom", [])),
+            *_ceiling_section(doc.get("ceiling_headroom", []), doc.get("config", {}).get("ceiling")),
             *_gap_section(doc.get("gap_closed", [])),
             "Effort beside the error: peak joint torque (N m), max |τ_i| over the episode, the same statistics.",
             "",
@@ -327,21 +327,33 @@ def _scenario_grid(entries: list[dict[str, Any]], lead: list[str], lead_cells, c
     return out
 
 
-def _ceiling_section(entries: list[dict[str, Any]]) -> list[str]:
+def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] | None = None) -> list[str]:
     """Per scenario group the ceiling covers: its mean beside the best policy's on the same episodes and the
-    headroom between them (none without a ceiling)."""
+    headroom between them (none without a ceiling); a warning first where the cache is above a policy of the run."""
     entries = [e for e in entries if e.get("best_policy")]
     if not entries:
         return []
-    out = [
+    out = []
+    if provenance and not provenance.get("bounds_every_policy", True):
+        out += [
+            (
+                f"**The cached ceiling is above a policy of this run on {provenance['violations']} episodes**: it was "
+                "computed for other policies (or other code), so it bounds nothing here; rerun `python -m "
+                "rcforce_gym.evaluation.ceiling`.  The headroom below is not a headroom."
+            ),
+            "",
+        ]
+    out += [
         (
             "The `ceiling`: per episode, the best open-loop torque sequence found with the episode known (its wall, "
             "arm, actuator and sensor realization), by trajectory optimization warm-started from every evaluated "
             "policy's own realized torques (python -m rcforce_gym.evaluation.ceiling; read from its cache, "
             "agents/ceiling/), so at or below every policy on every episode it covers.  Per group, on those "
             "episodes: its mean headline, the best single policy's (the lowest mean) and the per-episode best "
-            "policy's, the headroom between them, in how many episodes it is below every policy, and the share of "
-            "the per-episode headroom's squared error in the impact window."
+            "policy's, the headroom between them, in how many episodes it is below every policy (and by at least 1 "
+            "%), and the share of the per-episode headroom's squared error in the impact window.  It knows what no "
+            "controller does (the wall, the arm's draw, the sensor's noise, so the sample contact is sensed at) and "
+            "is found by a local search: a bound on the best achievable, its headroom a lower bound."
         ),
         "",
         (
@@ -357,7 +369,8 @@ def _ceiling_section(entries: list[dict[str, Any]]) -> list[str]:
             f"{format_number(e['best_policy_mean_N'], 3)} | {format_number(e['headroom_N'], 3)} N "
             f"({format_number(e['headroom_pct'], 3)} %) | {format_number(e['per_episode_best_mean_N'], 3)} | "
             f"{format_number(e['per_episode_headroom_N'], 3)} N ({format_number(e['per_episode_headroom_pct'], 3)} %)"
-            f" | {e['improved']}/{e['episodes']} | {'–' if share is None else format_number(share, 3)} |"
+            f" | {e['improved']}/{e['episodes']} ({e.get('improved_1pct', 0)} by ≥ 1 %) | "
+            f"{'–' if share is None else format_number(share, 3)} |"
         )
     return [*out, ""]
 
@@ -384,8 +397,9 @@ def _gap_section(gaps: list[dict[str, Any]]) -> list[str]:
 
     return [
         (
-            "The headroom from the best classical baseline (the tuned laws and the adaptive anchor: the lowest mean "
-            "on the episodes the ceiling covers) to the `ceiling` (per episode, the best torque sequence found with "
+            "The headroom from the best classical baseline (position control, the tuned laws and the adaptive anchor: "
+            "the lowest mean on the episodes the ceiling covers, so it may differ from the paired tables') to the "
+            "`ceiling` (per episode, the best torque sequence found with "
             "the episode known, warm-started from every policy's own: at or below every policy), on those episodes, "
             "and the fraction of it each configuration closes: (baseline − configuration) / (baseline − ceiling) "
             "of the mean headline error [95 % bootstrap interval over seeds and episodes]; 100 %: at the ceiling, "
@@ -422,8 +436,9 @@ def _paired_section(paired: list[dict[str, Any]]) -> list[str]:
         return f"{100 * p['relative_difference']:+.1f} %{interval} · {p['wins']}/{p['pairs']}{ended}{named}"
 
     what = {
-        BEST_CLASSICAL: "the best classical baseline of each scenario (the lowest mean of the tuned laws and the "
-        "adaptive anchor there, named in the cell)",
+        BEST_CLASSICAL: "the best classical baseline of each scenario (the lowest mean there of position control, "
+        "the laws tuned on the development split and the adaptive anchor, named in the cell: the strongest "
+        "comparator on the test episodes, never a choice in the learned side's favour)",
         BASE_LAW_ROW: "its own base law (its interface with a zero action, `CONFIGURATION_base`: the paired "
         "difference is what learning adds to the law)",
     }

@@ -62,16 +62,18 @@ def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[P
 
 def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The hindsight-best law's grid rows (``hindsight_best[k]``) replaced by one row per episode: the grid's best
-    law on it (the lowest RMS force error: the headline on the rated scenarios, the paper's metric on the paper's;
-    a terminated episode or one without the metric is never the best while another law has it), named
-    ``hindsight_best``; the other rows as they are."""
+    law on it (the lowest RMS force error: the headline on the rated scenarios, the paper's metric on the paper's,
+    where a terminated episode is never the best while another law has it; one without the metric never is),
+    named ``hindsight_best``; the other rows as they are."""
     out: list[dict[str, Any]] = []
     best: dict[tuple, dict[str, Any]] = {}
 
     def badness(r):
-        # the paper's scenarios by their own metric, the rated benchmark's by its headline
-        metric = "rms_force_error_N" if r["group"] in PAPER_GROUPS else "rms_error_after_contact_N"
-        return (bool(r["terminated"]), float("inf") if r[metric] is None else r[metric])
+        # the paper's scenarios by their own metric, a terminated law never the best; the rated benchmark's by its
+        # headline alone (it scores a terminated episode to its nominal end), so the pick is never above a member
+        if r["group"] in PAPER_GROUPS:
+            return (bool(r["terminated"]), float("inf") if r["rms_force_error_N"] is None else r["rms_force_error_N"])
+        return (False, float("inf") if r["rms_error_after_contact_N"] is None else r["rms_error_after_contact_N"])
 
     for r in rows:
         if not r["policy"].startswith(ORACLE + "["):

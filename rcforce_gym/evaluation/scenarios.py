@@ -24,20 +24,22 @@ SENSITIVITY_ERRORS = (-0.4, -0.3, -0.2, -0.1, 0.1, 0.2, 0.3, 0.4)
 QUICK_SENSITIVITY_ERRORS = (-0.4, -0.1, 0.1, 0.4)
 #: The three seed ranges of the protocol.  Training draws its episodes from seeds below
 #: ``DEVELOPMENT_SEED`` (each training env starts at the run's seed + its index, its generator running on);
-#: the development split (seeds ``DEVELOPMENT_SEED`` to ``TEST_SEED``) is where every decision is made: the
+#: the development split (seeds from ``DEVELOPMENT_SEED``, below ``HELD_OUT_SEED``) is where every decision is made: the
 #: baselines' gains, the recipes' ranges, boxes and margins, the reward, the checkpoint, the anchor's
 #: constants (:func:`development_scenarios`; training's validation episodes are on it too); the test split
 #: (seeds from ``TEST_SEED``) gives the final numbers only (:func:`benchmark_scenarios`).
 DEVELOPMENT_SEED = 500_000
-TEST_SEED = 1_000_000
-#: the test split's first seed (the name it had before the development split was named)
-HELD_OUT_SEED = TEST_SEED
+TEST_SEED = 2_000_000
+#: the ideal arm's held-out seeds (1 000 000 on), before this protocol: its recipes were compared on them, so no
+#: split of the rated benchmark draws from them; the ideal arm's bound checks (tests/test_bounds.py,
+#: benchmarks/replacement_ceiling.py) still do
+HELD_OUT_SEED = 1_000_000
 #: the splits a scenario belongs to: the paper's reproduction (its own fixed episodes), the test split, the
 #: development split
 SPLITS = ("paper", "test", "development")
 #: each randomized distribution's seeds start at the split's first seed plus its offset
 SEED_OFFSETS = {"randomized": 0, "randomized_tracking": 25_000, "randomized_ood": 50_000, "hardware": 100_000,
-                "sensor_regulation": 150_000, "sensor_tracking": 175_000}  # fmt: skip
+                "sensor_regulation": 150_000, "sensor_tracking": 175_000, "fixed": 200_000}  # fmt: skip
 #: out-of-range split: walls stiffer and further than the training ranges (50–600 N/m, 1.1–1.25 m)
 OUT_OF_RANGE = {"wall_stiffness": (600.0, 900.0), "wall_position": (1.25, 1.3)}
 #: the paper's scenarios run on the ideal arm of the paper, tared for every policy (on their clean
@@ -167,6 +169,8 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
     errors = SENSITIVITY_ERRORS if content == "full" else ()
     tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
     held_out, ood, hardware = (split_seeds("test", d, episodes) for d in ("randomized", "randomized_ood", "hardware"))
+    # the rated scenarios without a draw: one test seed (it seeds the sensor's noise where there is some)
+    fixed = split_seeds("test", "fixed", 1)
     paper = PAPER_SENSOR
     scenarios = [
         Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,), split="paper"),
@@ -174,8 +178,8 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
         *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e,
                    split="paper")
           for e in errors),
-        Scenario("rated_regulation", "rated", {"task": "regulation", **RATED_ARM}, (0,)),
-        Scenario("rated_tracking", "rated", {"task": "tracking", **RATED_ARM}, (0,)),
+        Scenario("rated_regulation", "rated", {"task": "regulation", **RATED_ARM}, fixed),
+        Scenario("rated_tracking", "rated", {"task": "tracking", **RATED_ARM}, fixed),
         Scenario("rated_randomized", "rated_randomized", {"task": "regulation", "randomize": True, **RATED_ARM},
                  held_out),
         Scenario("rated_randomized_ood", "rated_randomized_ood",
@@ -185,12 +189,12 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
     ]  # fmt: skip
     for task in ("regulation", "tracking"):
         scenarios.append(
-            Scenario(f"rated_sensor_{task}", "rated_sensor", {"task": task, **RATED_ARM, **REALISTIC_SENSOR}, (0,))
+            Scenario(f"rated_sensor_{task}", "rated_sensor", {"task": task, **RATED_ARM, **REALISTIC_SENSOR}, fixed)
         )
         for angle in tilts:
             scenarios.append(
                 Scenario(f"rated_tilted_{task}_{angle:+.1f}", "rated_tilted",
-                         {"task": task, "wall_normal_angle": angle, **RATED_ARM}, (0,))
+                         {"task": task, "wall_normal_angle": angle, **RATED_ARM}, fixed)
             )  # fmt: skip
     if content == "quick":
         scenarios = [s for s in scenarios if s.name in QUICK_SCENARIOS]

@@ -436,6 +436,9 @@ def resolve(cfg: TrainConfig) -> RunSpec:
     yaml_steps, yaml_envs = hp.pop("n_timesteps", 10_000_000), hp.pop("n_envs", 1)
     timesteps = int(cfg.timesteps if cfg.timesteps is not None else yaml_steps)
     n_envs = int(cfg.n_envs if cfg.n_envs is not None else yaml_envs)
+    if cfg.seed + n_envs > DEVELOPMENT_SEED:  # env i starts at seed + i: every one below the development split
+        raise ValueError(f"seed must be in [0, {DEVELOPMENT_SEED - n_envs}] with {n_envs} envs (training's seeds "
+                         f"lie below the development split's, {DEVELOPMENT_SEED}), got {cfg.seed}")  # fmt: skip
     if timesteps <= 0 or n_envs <= 0:
         raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
     conditions = _conditions(cfg, scope, env_kwargs, per_condition)

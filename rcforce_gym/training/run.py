@@ -329,7 +329,7 @@ def compare_with_baselines(run: str | Path, episodes: int = 10, seed: int = 0) -
     development seeds."""
     run = Path(run)
     # the development split's seeds (a run's own report informs choices; the test split is never used here)
-    seeds = [s + seed for s in split_seeds("development", "randomized", episodes)]
+    seeds = list(split_seeds("development", "randomized", episodes))  # the same episodes for every run
     summary = compare_on_scenario(run, {"task": "regulation", "randomize": True, **RATED_ARM}, seeds)
     (run / "evaluation.json").write_text(json.dumps(summary, indent=2, allow_nan=False))
     return summary
