@@ -169,11 +169,9 @@ def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
     out, _, stdout = quick_run
     text = (out / "summary.md").read_text()
     lines = {line.split("`")[1]: line for line in text.splitlines() if line.startswith("- `")}
-    assert set(lines) == {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque",
-                          "ppo_memory"}  # fmt: skip
+    assert set(lines) == {"ppo_gains", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
     assert "tunes the force law" in lines["ppo_gains"] and "corrects" in lines["ppo_memory"]
-    assert "corrects" in lines["ppo_residual_poles"] and "corrects" in lines["ppo_torque_poles"]
-    assert "from scratch: v = 100 N · a" in lines["ppo_residual"] and "per 5 ms" in lines["ppo_residual"]
+    assert "corrects" in lines["ppo_torque_poles"]
     assert "from scratch: τ = τ_servo(v = 0) + 50 N·m · a" in lines["ppo_torque"] and "per 10 ms" in lines["ppo_torque"]
     assert "ppo_torque: torque mode" in stdout
 
@@ -220,7 +218,7 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
     out, text, _ = quick_run
     doc = json.loads(text)
     means = {(c["configuration"], c["scenario"]): c for c in doc["configurations"]}
-    learned = {"ppo_gains", "ppo_residual_poles", "ppo_residual", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
+    learned = {"ppo_gains", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
     checked = 0
     for p in doc["paired_comparisons"]:
         assert p["configuration"] in learned and p["role"] in PAIRED_BASELINES

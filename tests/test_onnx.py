@@ -106,7 +106,7 @@ def test_onnx_gives_the_numpy_actors_action_on_every_step_of_an_episode(name, tm
     onnx.checker.check_model(model, full_check=True)
     rec = _episode(agent)
     assert len(rec.raw) >= 200 and len(rec.actor.outputs) == len(rec.raw), name  # a whole episode, every step
-    # the actions vary (ppo_memory_s0's, a checkpoint of 32 samples, by 0.02): no constant to agree on
+    # the actions vary over the episode: no constant to agree on
     assert np.ptp(np.concatenate(rec.actor.outputs), axis=0).max() > 1e-2, name
     assert _max_difference(agent, rec, model) <= TOLERANCE, name
 

@@ -1,29 +1,24 @@
 """The trained agents that ship in agents/trained: three seeds per configuration, within budget,
-and none that ever destabilizes, on quick versions of the evaluation's hardest scenarios."""
+and none that terminates or passes the drives' limits on quick versions of the rated benchmark's hardest splits."""
 
 import json
 
 import numpy as np
 import pytest
 
+from rcforce_gym.actuator import FRANKA_RESEARCH_3
 from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
 from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, REALISTIC_SENSOR, Scenario
+from rcforce_gym.evaluation.scenarios import benchmark_scenarios
 from rcforce_gym.evaluation.statistics import configuration_of
-from rcforce_gym.training.config import HARDWARE_RANDOMIZATION
-
-#: the agents shipped today trained for the ideal arm (the benchmark before the rated one): these checks
-#: hold them to that arm's hardest scenarios, a 100 N m limit and the realistic sensor without its drift
-TORQUE_LIMIT = 100.0
-IDEAL_ARM_SENSOR = {k: v for k, v in REALISTIC_SENSOR.items() if k != "force_drift"}
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
 CONFIGURATIONS = {}
 for _name in SHIPPED:
     CONFIGURATIONS.setdefault(configuration_of(_name), []).append(_name)
-#: the tuning agent (gains), the corrections of a stable law (residual and torque on "poles") and the
-#: replacing agents (residual; torque, which regulates contact)
-REQUIRED = {"ppo_gains", "ppo_residual_poles", "ppo_torque_poles", "ppo_residual", "ppo_torque", "ppo_memory"}
+#: one configuration per approach: tuning the law's gains, correcting the tuned law with joint torques, the same
+#: correction with memory, and torques from scratch on the position servo
+REQUIRED = {"ppo_gains", "ppo_torque_poles", "ppo_memory", "ppo_torque"}
 
 
 def test_three_seeds_of_each_configuration_ship_each_trained_within_600_s():
@@ -59,25 +54,18 @@ def test_every_shipped_agent_loads_and_acts(name):
 
 
 @pytest.mark.integration
-def test_no_shipped_agent_terminates_where_the_analytic_laws_struggle():
-    """Quick versions of the ideal arm's hardest scenarios (the benchmark they trained for), every shipped agent,
-    no termination:
-    walls out of the training range, the torque limit and the realistic sensor on tracking, and
-    the steepest tilt on tracking, and the four held-out hardware episodes where an agent trained on an
-    untared sensor went over the force limit before its sensor was tared (evaluate.py runs the full set;
-    its table is in the README)."""
-    seeds = tuple(range(HELD_OUT_SEED, HELD_OUT_SEED + 4))
-    hardware = tuple(HELD_OUT_SEED + 100_000 + k for k in (9, 11, 14, 23))
-    hardware_kwargs = {"task": "regulation", "randomize": dict(HARDWARE_RANDOMIZATION)}
-    scenarios = [
-        Scenario("randomized_ood", "randomized_ood", {"task": "regulation", "randomize": dict(OUT_OF_RANGE)}, seeds),
-        Scenario("randomized_hardware", "randomized_hardware", hardware_kwargs, hardware),
-        Scenario("torque_limited_tracking", "torque_limited", {"task": "tracking", "torque_limit": TORQUE_LIMIT}, (0,)),
-        Scenario("sensor_tracking", "sensor", {"task": "tracking", **IDEAL_ARM_SENSOR}, (0,)),
-        Scenario("tilted_tracking_+0.4", "tilted", {"task": "tracking", "wall_normal_angle": 0.4}, (0,)),
-    ]
+def test_no_shipped_agent_terminates_or_passes_the_drives_limits_on_the_rated_benchmarks_hardest_splits():
+    """Quick versions of the rated benchmark's hardest splits (the first 3 test episodes of the out-of-range walls
+    and of the randomized hardware, the realistic sensor on tracking, the steepest tilt on tracking), every shipped
+    agent: none terminates (past the rated speed, an unsafe force or an unstable simulation), every motor torque
+    within the drives' rating, every episode reaches the wall (evaluate.py runs the full set)."""
+    keep = {"rated_randomized_ood", "rated_hardware", "rated_sensor_tracking", "rated_tilted_tracking_+0.4"}
+    scenarios = [s for s in benchmark_scenarios("headline", episodes=3) if s.name in keep]
     rows = run_benchmark([learned_spec(p) for p in SHIPPED.values()], scenarios, progress=False)
-    assert len(rows) == len(SHIPPED) * (len(seeds) + len(hardware) + 3)
-    ended = [(r["policy"], r["scenario"]) for r in rows if r["terminated"]]
+    assert len(rows) == len(SHIPPED) * 8
+    ended = [(r["policy"], r["scenario"], r["seed"]) for r in rows if r["terminated"]]
     assert not ended, ended
-    assert all(np.isfinite(r["rms_force_error_N"]) for r in rows)  # every episode reached the wall
+    rating = min(FRANKA_RESEARCH_3.torque_limit)
+    assert all(r["peak_torque_Nm"] <= rating + 1e-9 for r in rows)
+    assert all(r["peak_joint_speed_rad_s"] <= max(FRANKA_RESEARCH_3.rated_speed) for r in rows)
+    assert all(np.isfinite(r["rms_error_after_contact_N"]) for r in rows)  # every episode reached the wall

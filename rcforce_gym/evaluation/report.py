@@ -214,7 +214,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             "episode where contact never came): the same statistics."
         ),
         "",
-        *_metric_table(confs, "rms_tangential_error_m", 1000.0, "–"),
+        *_metric_table([c for c in confs if c["configuration"] != GAP_CEILING], "rms_tangential_error_m", 1000.0, "–"),
         "",
     ]
     if paper:

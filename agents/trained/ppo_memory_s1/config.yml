@@ -10,18 +10,18 @@ env_kwargs:
   torque_base: poles
   torque_scale: 50.0
   poles_base_action:
+  - -0.9
   - 1.0
-  - 1.0
-  - -0.3
+  - 0.0
   frame_skip: 5
   observe_loop: true
   decide_at_contact: true
-  gains_stiffness_margin: 6.0
+  gains_stiffness_margin: 32.0
   tare_force: true
   observe_history: 10
 conditions:
-- name: regulation
-  share: 0.19999999999999998
+- name: rated_regulation
+  share: 0.25
   env_kwargs:
     task: regulation
     randomize:
@@ -38,8 +38,12 @@ conditions:
       - 0.0
       - 0.05
       start_offset: 0.05
-- name: tracking
-  share: 0.19999999999999998
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_tracking
+  share: 0.25
   env_kwargs:
     task: tracking
     randomize:
@@ -56,45 +60,11 @@ conditions:
       - 0.0
       - 0.05
       start_offset: 0.05
-- name: torque_limited_regulation
-  share: 0.1
-  env_kwargs:
-    task: regulation
-    randomize:
-      wall_position:
-      - 1.1
-      - 1.25
-      wall_stiffness:
-      - 50.0
-      - 600.0
-      force_target:
-      - 10.0
-      - 20.0
-      force_noise_std:
-      - 0.0
-      - 0.05
-      start_offset: 0.05
-    torque_limit: 100.0
-- name: torque_limited_tracking
-  share: 0.1
-  env_kwargs:
-    task: tracking
-    randomize:
-      wall_position:
-      - 1.1
-      - 1.25
-      wall_stiffness:
-      - 50.0
-      - 600.0
-      force_target:
-      - 10.0
-      - 20.0
-      force_noise_std:
-      - 0.0
-      - 0.05
-      start_offset: 0.05
-    torque_limit: 100.0
-- name: sensor_regulation
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_sensor_regulation
   share: 0.1
   env_kwargs:
     task: regulation
@@ -121,8 +91,15 @@ conditions:
       force_bias:
       - -0.02
       - 0.02
+      force_drift:
+      - -0.02
+      - 0.02
     control_frequency: 500.0
-- name: sensor_tracking
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_sensor_tracking
   share: 0.1
   env_kwargs:
     task: tracking
@@ -149,9 +126,16 @@ conditions:
       force_bias:
       - -0.02
       - 0.02
+      force_drift:
+      - -0.02
+      - 0.02
     control_frequency: 500.0
-- name: randomized_hardware
-  share: 0.2
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_hardware
+  share: 0.3
   env_kwargs:
     task: regulation
     randomize:
@@ -177,9 +161,28 @@ conditions:
       force_noise_std:
       - 0.0
       - 0.05
-      torque_limit:
-      - 100.0
-      - 400.0
+      force_drift:
+      - -0.02
+      - 0.02
+      payload:
+      - 0.0
+      - 0.5
+      link_mass_scale:
+      - 0.9
+      - 1.1
+      friction_scale:
+      - 0.5
+      - 2.0
+      viscous_friction:
+      - 0.0
+      - 0.1
+      torque_constant_scale:
+      - 0.9
+      - 1.1
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
 hyperparams:
   policy: MlpPolicy
   n_steps: 128
@@ -197,5 +200,5 @@ hyperparams:
     - 128
     log_std_init: -2.0
 eval_freq: 100000
-validation_episodes: 8
+validation_episodes: 4
 final_eval_episodes: 0

@@ -1,25 +1,26 @@
-name: t50_torque_s0
+name: ppo_torque_poles_s0
 algo: ppo
 seed: 0
 timesteps: 10000000
 time_budget_s: 600.0
 n_envs: 32
-env_id: ContactForce-v0
+env_id: ContactForceTorquePoles-v0
 env_kwargs:
   action_mode: torque
-  frame_skip: 5
   torque_base: poles
-  torque_scale: 50
-  gains_stiffness_margin: 8
+  torque_scale: 50.0
+  poles_base_action:
+  - -0.9
+  - 1.0
+  - 0.0
+  frame_skip: 5
   observe_loop: true
   decide_at_contact: true
-  poles_base_action:
-  - 1.0
-  - 1.0
-  - -0.3
+  gains_stiffness_margin: 32.0
+  tare_force: true
 conditions:
-- name: regulation
-  share: 0.3
+- name: rated_regulation
+  share: 0.25
   env_kwargs:
     task: regulation
     randomize:
@@ -36,8 +37,12 @@ conditions:
       - 0.0
       - 0.05
       start_offset: 0.05
-- name: tracking
-  share: 0.3
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_tracking
+  share: 0.25
   env_kwargs:
     task: tracking
     randomize:
@@ -54,45 +59,11 @@ conditions:
       - 0.0
       - 0.05
       start_offset: 0.05
-- name: torque_limited_regulation
-  share: 0.1
-  env_kwargs:
-    task: regulation
-    randomize:
-      wall_position:
-      - 1.1
-      - 1.25
-      wall_stiffness:
-      - 50.0
-      - 600.0
-      force_target:
-      - 10.0
-      - 20.0
-      force_noise_std:
-      - 0.0
-      - 0.05
-      start_offset: 0.05
-    torque_limit: 100.0
-- name: torque_limited_tracking
-  share: 0.1
-  env_kwargs:
-    task: tracking
-    randomize:
-      wall_position:
-      - 1.1
-      - 1.25
-      wall_stiffness:
-      - 50.0
-      - 600.0
-      force_target:
-      - 10.0
-      - 20.0
-      force_noise_std:
-      - 0.0
-      - 0.05
-      start_offset: 0.05
-    torque_limit: 100.0
-- name: sensor_regulation
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_sensor_regulation
   share: 0.1
   env_kwargs:
     task: regulation
@@ -119,8 +90,15 @@ conditions:
       force_bias:
       - -0.02
       - 0.02
+      force_drift:
+      - -0.02
+      - 0.02
     control_frequency: 500.0
-- name: sensor_tracking
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_sensor_tracking
   share: 0.1
   env_kwargs:
     task: tracking
@@ -147,7 +125,63 @@ conditions:
       force_bias:
       - -0.02
       - 0.02
+      force_drift:
+      - -0.02
+      - 0.02
     control_frequency: 500.0
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_hardware
+  share: 0.3
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      start_offset: 0.05
+      sensor_delay:
+      - 0
+      - 2
+      force_filter_hz:
+      - 100.0
+      - 1000.0
+      force_bias:
+      - -0.05
+      - 0.05
+      force_noise_std:
+      - 0.0
+      - 0.05
+      force_drift:
+      - -0.02
+      - 0.02
+      payload:
+      - 0.0
+      - 0.5
+      link_mass_scale:
+      - 0.9
+      - 1.1
+      friction_scale:
+      - 0.5
+      - 2.0
+      viscous_friction:
+      - 0.0
+      - 0.1
+      torque_constant_scale:
+      - 0.9
+      - 1.1
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
 hyperparams:
   policy: MlpPolicy
   n_steps: 128
@@ -164,6 +198,6 @@ hyperparams:
     - 64
     - 64
     log_std_init: -1.0
-eval_freq: 200000
+eval_freq: 100000
 validation_episodes: 4
 final_eval_episodes: 0
