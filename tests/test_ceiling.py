@@ -108,7 +108,7 @@ def test_the_headroom_per_group_from_evaluation_rows(cache):
 
 
 def test_the_replay_of_a_policys_torques_reproduces_its_episode(short_runs):
-    episode = C.Episode(_scenario(SHORT), 0)
+    episode = C.Episode(_scenario(SHORT), _scenario(SHORT).seeds[0])
     replay = C.EpisodeReplay(episode)
     assert replay.steps == 1000  # one control step per step at the scenario's 500 Hz
     rollouts = replay.run(np.array([C._full_length(r["torques"], replay.steps) for r in short_runs]))

@@ -143,7 +143,8 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
     doc = json.loads(text)
     lines = (out / "summary.md").read_text().splitlines()
     header = next(line for line in lines if line.startswith("| scenario |"))
-    assert header.count("|") == len({c["configuration"] for c in doc["configurations"]}) + 2
+    # every configuration but the ceiling (its own table compares it on the episodes it covers)
+    assert header.count("|") == len({c["configuration"] for c in doc["configurations"]} - {"ceiling"}) + 2
     scenarios = {c["scenario"] for c in doc["configurations"]}
     assert {line.split("|")[1].strip() for line in lines if line.startswith("| ") and line != header} >= scenarios
     # the tangential table: the same layout, each cell the configuration's RMS tangential error in mm

@@ -71,7 +71,12 @@ def test_every_shipped_agent_names_the_id_of_its_interface():
         meta = json.loads((run / "agent.json").read_text())
         p = preset(meta["env_id"])
         assert meta["name"].startswith(f"{meta['algo']}_{p.name}_s"), run.name
-        assert make_config(**p.interface()).arguments == make_config(**meta["env_kwargs"]).arguments, run.name
+        # its interface is the preset's with its recipe's own env arguments over it (the YAML's env_kwargs)
+        from rcforce_gym.training.config import load_hyperparams
+
+        recipe = load_hyperparams(meta["algo"], meta["env_id"]).get("env_kwargs", {})
+        expected = make_config(**{**p.interface(), **recipe}).arguments
+        assert expected == make_config(**meta["env_kwargs"]).arguments, run.name
 
 
 def test_preset_lookups_name_the_registered_ids():

@@ -212,8 +212,8 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
     """resolve() derives every part of the run (the YAML's train_py options among them); config.yml's
     record is the spec's; train() takes nothing else."""
     spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3))
-    assert spec.run == tmp_path / "ppo_gains_all_s3" and spec.frame_stack == 1 and spec.base is None
-    assert spec.initial_action == (0.7, 1.0, -0.3) and spec.normalize and spec.policy == "MlpPolicy"
+    assert spec.run == tmp_path / "ppo_gains_rated_s3" and spec.frame_stack == 1 and spec.base is None
+    assert spec.initial_action == (-0.9, 1.0, 0.0) and spec.normalize and spec.policy == "MlpPolicy"
     assert "initial_action" not in spec.algo_kwargs and spec.algo_kwargs["n_steps"] == 128
     assert spec.interface["frame_skip"] == 5 and "reward_force_error" not in spec.interface
     # the sensor conditions run at 500 Hz: the agent's 5 ms decision period is round(2.5) = 2 control steps
