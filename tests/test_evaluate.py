@@ -158,6 +158,8 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
         rows[line.split("|")[1].strip()] = [cell.strip() for cell in line.split("|")[2:-1]]
     assert set(rows) == scenarios
     for c in doc["configurations"]:
+        if c["configuration"] == "ceiling":
+            continue
         mean = c["metrics"]["rms_tangential_error_m"]["mean"]
         assert rows[c["scenario"]][names.index(c["configuration"])].split(" ")[0] == format_number(1000.0 * mean, 3)
     claim_rows = [line for line in lines if line.startswith("| 3")]

@@ -218,7 +218,7 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
     assert spec.interface["frame_skip"] == 5 and "reward_force_error" not in spec.interface
     # the sensor conditions run at 500 Hz: the agent's 5 ms decision period is round(2.5) = 2 control steps
     skips = {c.name: c.make_kwargs["frame_skip"] for c in spec.conditions}
-    assert skips["regulation"] == 5 and skips["sensor_tracking"] == 2
+    assert skips["rated_regulation"] == 5 and skips["rated_sensor_tracking"] == 2
     assert [s.name for s in spec.validation_scenarios] == [c.name for c in spec.conditions]
     assert spec.validation_scenarios[1].seeds == tuple(range(501_000, 501_004))  # condition k: 500 000 + 1000 k on
     assert check_run(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3)) == spec.record()

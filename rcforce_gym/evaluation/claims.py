@@ -109,8 +109,12 @@ def _reduction(regulation: str, metric: str, unit: str) -> Measure:
         if ev.mean("parallel", regulation, "terminated") is None:
             return None
         a, b = ev.mean("parallel", regulation, metric), ev.mean(RC, regulation, metric)
-        if ev.terminated(RC, regulation) or b is None or a in (None, 0):
+        if ev.terminated(RC, regulation) or b is None:
             return ev.failure(RC, regulation)
+        if a in (None, 0):  # the reference A has nothing to reduce: name it, not RC
+            if a is None or ev.terminated("parallel", regulation):
+                return ev.failure("parallel", regulation)
+            return f"parallel's {metric} is 0: no reduction to measure"
         return Measurement((a - b) / a, f"A = {a:.4g} {unit}, B = {b:.4g} {unit}")
 
     return measure
