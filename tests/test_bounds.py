@@ -53,7 +53,7 @@ def test_the_env_approaches_the_wall_as_the_bounds_model_says():
     assert abs((env_fd - env_contact) - (model_fd - model_contact)) < 0.01 * (model_fd - model_contact)
 
 
-@pytest.mark.integration
+@pytest.mark.slow  # 8 s on the ideal arm's 50 held-out episodes: the slow tier keeps the default suite under 3 min
 def test_no_policy_beats_the_bound_episode_by_episode():
     """RC's law clipped to 100 N (three gain sets, every 1 and 5 ms) and RC at its full range: each
     episode's RMS force error on the nominal wall and on 8 held-out randomized walls is at or above its bound."""

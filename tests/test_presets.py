@@ -113,7 +113,7 @@ def test_a_retired_id_makes_nothing_and_names_its_successor(monkeypatch):
     assert gym.make("ContactForceGains-v0").unwrapped.config.action_mode == "gains"
 
 
-@pytest.mark.integration
+@pytest.mark.slow  # 9 s of rl_zoo3 training: the slow tier, beside the other rl_zoo3 checks
 def test_rl_zoo_trains_the_gains_recipe_from_its_conf_file_alone(tmp_path):
     """rl_zoo3 applies a conf file's env_kwargs to its training env only; the preset's id carries the
     arguments, so its periodic evaluation runs in the gains mode too (the loop observed: 28 entries;

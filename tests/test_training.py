@@ -393,6 +393,7 @@ def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp
     assert str(tmp_path) not in text  # no absolute paths saved
 
 
+@pytest.mark.slow  # 8.5 s of wall-clock budget: the slow tier keeps the default suite under 3 min
 def test_the_time_budget_holds_the_final_validation_too(tmp_path):
     """train_seconds, which counts every validation, the final one included, stays within the budget."""
     budget = 8.0
