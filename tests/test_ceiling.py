@@ -175,7 +175,7 @@ def test_the_command_writes_a_cache_that_bounds_its_policies(tmp_path):
     assert len(rows) == 1
     assert all(rows[0][C.HEADLINE] <= p[C.HEADLINE] + BOUND_TOLERANCE for p in policies if p[C.HEADLINE] is not None)
     provenance = json.loads((tmp_path / "ceiling.json").read_text())
-    assert provenance["episodes"] == {SHORT: [0]}
+    assert provenance["episodes"] == {SHORT: list(_scenario(SHORT).seeds)}
 
 
 def test_the_cores_raw_torques_need_the_raw_torque_interface():
