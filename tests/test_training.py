@@ -303,6 +303,7 @@ def test_an_existing_run_or_an_unusable_out_is_refused_before_anything_is_writte
         assert exit_.value.code == 2 and message in capsys.readouterr().err
 
 
+@pytest.mark.slow  # a training process interrupted mid-run: 7 s, the slow tier keeps the default suite under 3 min
 def test_an_interrupted_run_leaves_a_folder_that_is_never_loaded_as_a_complete_one(tmp_path):
     """SIGINT in the middle of training: no folder takes the run's name, and the hidden partial one is
     refused by the loader with a message; a rerun with --force replaces a finished run."""
