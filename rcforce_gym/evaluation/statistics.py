@@ -160,7 +160,8 @@ CLASSICAL = ("position_only", "parallel", "reaction_compensation", "stable_poles
 #: side's favour) and its own base law (its interface with a zero action: what learning adds to the law)
 BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
 PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
-#: the headroom table's top: the trajectory-optimal ceiling (:mod:`rcforce_gym.evaluation.ceiling`), and who
+#: the headroom table's top: the ceiling, the best sequence a local search found per episode
+#: (:mod:`rcforce_gym.evaluation.ceiling`), and who
 #: closes the headroom besides the learned configurations
 GAP_CEILING, GAP_ANCHORS = "ceiling", ("adaptive_poles",)
 #: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report
