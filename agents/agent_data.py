@@ -312,3 +312,9 @@ def save_agent(folder: Path, policy: LearnedPolicy, meta: dict[str, Any], final:
         doc["final_policy"] = entry(final, FINAL_WEIGHTS_FILE, FINAL_STATS_FILE)
     doc.update({k: v for k, v in meta.items() if k not in doc})
     (folder / AGENT_FILE).write_text(json.dumps(doc, indent=2, allow_nan=False) + "\n")
+
+
+def shipped_agent_dirs() -> list[Path]:
+    """Run folders of the agents that ship with the repository (``agents/trained/*``)."""
+    root = Path(__file__).parent / "trained"
+    return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []

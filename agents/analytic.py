@@ -23,7 +23,7 @@ from rcforce_gym.presets import DEFAULT_ID, PAPER_ID, PRESETS, STABLE_GAINS_ID
 
 from .base import Policy
 
-#: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m rcforce_gym.evaluation.tuning`` on the regulation
+#: Parallel gains (CF m/N, CI m/(N s)): the best of ``python -m rcforce_gym.tuning`` on the regulation
 #: scenario (17 x 17 log grid, CF 1e-5..0.1, CI 1e-4..1; objective overshoot/100 + |ef(tc+1 s)|/fd
 #: = 0.617: overshoot 58.7 %, |ef| 0.59 N one second after contact).  Grid: agents/tuning_grids/parallel.csv.
 PARALLEL_CF, PARALLEL_CI = 10**-1.25, 10**-1.0

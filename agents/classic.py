@@ -5,7 +5,7 @@ full-range v, :data:`rcforce_gym.agents.analytic.ENV_KWARGS`) and reads only the
 world frame.  With the servo's full force compensation, v sets the position error dynamics
 Ka ëp + Kv ėp + Kp ep = −v (ep = xd − x, docs/design.md §2), so each law below is the v that turns
 them into the controller's own closed loop.  The gains come from
-``python -m rcforce_gym.evaluation.tuning`` (the parallel controller's objective and grid style; the
+``python -m rcforce_gym.tuning`` (the parallel controller's objective and grid style; the
 grids are in agents/tuning_grids/).
 
 - :class:`Impedance` (Hogan 1985), with force tracking as Seraji & Colbaugh (1997): once a desired
@@ -27,7 +27,7 @@ import numpy as np
 
 from .analytic import AnalyticPolicy
 
-#: Tuned gains: the best of ``python -m rcforce_gym.evaluation.tuning --policy NAME`` on the regulation
+#: Tuned gains: the best of ``python -m rcforce_gym.tuning --policy NAME`` on the regulation
 #: scenario (objective overshoot/100 + |ef(tc + 1 s)|/fd, as for the parallel controller; grids in
 #: agents/tuning_grids/).  The objective rewards speed without counting effort, so it picks very
 #: light targets: Md = 0.22 g, Ma = 0.1 g, both inside their grids (1e-4 … 10 kg, 1e-6 … 10 kg).

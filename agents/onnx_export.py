@@ -48,7 +48,7 @@ from rcforce_gym.observation import observation_names
 from rcforce_gym.presets import preset
 
 from .agent_data import FORMAT as AGENT_FORMAT
-from .agent_data import LearnedPolicy
+from .agent_data import LearnedPolicy, shipped_agent_dirs
 from .learned import load_agent
 
 #: the ONNX model's own format (its ``metadata_props["format"]``): bumped when a graph input, output
@@ -242,8 +242,6 @@ def export_onnx(agent_or_path: LearnedPolicy | str | Path, out_path: str | Path,
 
 # --- the command --------------------------------------------------------------------------------
 def _shipped() -> dict[str, Path]:
-    from rcforce_gym.evaluation.policies import shipped_agent_dirs
-
     return {p.name: p for p in shipped_agent_dirs()}
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
 from rcforce_gym.agents.analytic import ENV_KWARGS
-from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
+from rcforce_gym.running.rollout import BatchMember, evaluate_batch
 from rcforce_gym.tasks import START_POSITION, TARGET_POSITION
 
 STEPS_MS = (1.0, 0.5, 0.25, 0.125)

@@ -24,9 +24,10 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-# the ideal arm's hardware split, which the memory agents trained on
-from rcforce_gym.evaluation.scenarios import IDEAL_ARM_HARDWARE_RANDOMIZATION as HARDWARE_RANDOMIZATION
 from rcforce_gym.presets import PRESETS
+
+# the ideal arm's hardware split, which the memory agents trained on
+from rcforce_gym.protocol.scenarios import IDEAL_ARM_HARDWARE_RANDOMIZATION as HARDWARE_RANDOMIZATION
 from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
 RECIPE = "ContactForceMemory-v0"

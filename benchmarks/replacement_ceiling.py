@@ -52,12 +52,12 @@ from rcforce_gym.agents.analytic import (
     BoundedTorqueReactionCompensation,
 )
 from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from rcforce_gym.evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.provenance import package_versions
-from rcforce_gym.evaluation.rollout import evaluate
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, Scenario
-from rcforce_gym.evaluation.statistics import configuration_of, configurations
+from rcforce_gym.measurement.statistics import configuration_of, configurations
+from rcforce_gym.policies.specs import PolicySpec, learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, Scenario
+from rcforce_gym.provenance import package_versions
+from rcforce_gym.running.rollout import evaluate
+from rcforce_gym.running.runner import run_benchmark
 from rcforce_gym.tasks import TASKS
 from rcforce_gym.vector import ContactForceVectorEnv
 
@@ -203,7 +203,7 @@ def specs(space: Space, laws) -> list[PolicySpec]:
 
 def table_rows(rows) -> list[dict]:
     """One row per (policy, scale, frame skip, scenario): the mean RMS force error over the
-    configuration's seeds and the episodes terminated (:func:`rcforce_gym.evaluation.statistics.configurations`)."""
+    configuration's seeds and the episodes terminated (:func:`rcforce_gym.measurement.statistics.configurations`)."""
     out = []
     for c in configurations([{k: v for k, v in r.items() if k != "record"} for r in rows]):
         name = c["configuration"]

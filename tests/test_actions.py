@@ -9,7 +9,7 @@ import pytest
 import rcforce_gym  # noqa: F401
 from rcforce_gym import actions, control
 from rcforce_gym.agents import Parallel, ReactionCompensation
-from rcforce_gym.evaluation.rollout import evaluate
+from rcforce_gym.running.rollout import evaluate
 from rcforce_gym.vector import ContactForceVectorEnv
 
 

@@ -13,10 +13,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcforce_gym.agents.agent_data import INCOMPLETE_FILE
+from rcforce_gym.agents.agent_data import INCOMPLETE_FILE, shipped_agent_dirs
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
-from rcforce_gym.evaluation.policies import shipped_agent_dirs
 
 ROOT = Path(__file__).resolve().parents[1]
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
@@ -84,7 +83,7 @@ def test_a_planted_sb3_zip_runs_nothing_without_the_opt_in(tmp_path, key):
     obs = np.random.default_rng(0).normal(0.0, 1.0, (8, 28)).astype(np.float32)
     assert np.array_equal(agent.actor(obs), shipped.actor(obs))  # the zip's weights are the folder's
     with pytest.raises(ValueError, match="trust_pickle"):  # evaluate.py refuses it too, before it runs anything
-        from rcforce_gym.evaluation.policies import learned_spec
+        from rcforce_gym.policies.specs import learned_spec
 
         learned_spec(zip_path)
     assert not marker.exists()
@@ -96,7 +95,7 @@ def test_every_shipped_agent_converted_without_losing_a_weight_and_acts_as_sb3_w
     import gymnasium as gym
 
     from rcforce_gym.agents import sb3_models
-    from rcforce_gym.evaluation.rollout import run_episode
+    from rcforce_gym.running.rollout import run_episode
 
     for name, folder in SHIPPED.items():
         agent = load_agent(folder)
@@ -126,9 +125,9 @@ def test_every_shipped_agent_converted_without_losing_a_weight_and_acts_as_sb3_w
 def test_evaluate_imports_neither_torch_nor_sb3():
     code = (
         "import sys; import rcforce_gym.evaluation.cli\n"
-        "from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs\n"
-        "from rcforce_gym.evaluation.runner import run_benchmark\n"
-        "from rcforce_gym.evaluation.scenarios import Scenario\n"
+        "from rcforce_gym.policies.specs import learned_spec, shipped_agent_dirs\n"
+        "from rcforce_gym.running.runner import run_benchmark\n"
+        "from rcforce_gym.protocol.scenarios import Scenario\n"
         "specs = [learned_spec(p) for p in shipped_agent_dirs()]\n"
         "run_benchmark(specs[:2], [Scenario('regulation', 'regulation', {'task': 'regulation'}, (0,))], progress=False)\n"
         "bad = [m for m in ('torch', 'stable_baselines3') if m in sys.modules]\n"

@@ -10,8 +10,8 @@ import rcforce_gym  # noqa: F401
 from rcforce_gym import control
 from rcforce_gym.agents import Parallel, PositionOnly, ReactionCompensation, StabilityWarning
 from rcforce_gym.agents.analytic import ENV_KWARGS
-from rcforce_gym.evaluation.rollout import evaluate, run_episode
-from rcforce_gym.evaluation.tuning import PAPER_PAIR, objective, parallel_ci_bound
+from rcforce_gym.running.rollout import evaluate, run_episode
+from rcforce_gym.tuning.tune import PAPER_PAIR, objective, parallel_ci_bound
 
 
 @pytest.fixture(scope="module")
@@ -251,7 +251,7 @@ def test_tuning_objective_and_the_papers_pair():
 
 def test_classic_baselines_regulate_the_nominal_wall():
     from rcforce_gym.agents import Admittance, Hybrid, Impedance
-    from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
+    from rcforce_gym.running.rollout import BatchMember, evaluate_batch
 
     results = evaluate_batch(
         {"task": "regulation", **ENV_KWARGS}, [BatchMember(c, [0]) for c in (Impedance, Admittance, Hybrid)]
@@ -300,7 +300,7 @@ def test_tilted_wall_rc_regulates_the_true_normal_force_from_the_geometry():
 @pytest.mark.integration
 def test_hybrid_told_the_wrong_normal_degrades_on_a_tilted_wall():
     from rcforce_gym.agents import Hybrid
-    from rcforce_gym.evaluation.rollout import BatchMember, evaluate_batch
+    from rcforce_gym.running.rollout import BatchMember, evaluate_batch
 
     rms = {}
     for angle in (0.0, 0.4):
@@ -344,7 +344,7 @@ def test_the_fast_clean_loop_law_fails_the_sensor_loop():
     """Why the gains agents observe the loop (README, observe_loop): the fixed law of poles
     (500 rad/s, ζ 1.0, p 1.5 1/s) beats RC on the clean 1 kHz loop, and on the 500 Hz sensor loop
     (delay, filter, bias) never touches the wall: no fixed law serves both."""
-    from rcforce_gym.evaluation.scenarios import REALISTIC_SENSOR
+    from rcforce_gym.protocol.scenarios import REALISTIC_SENSOR
 
     fast = _ConstantGains((1.0, 0.59, -0.3))
     for task in ("regulation", "tracking"):

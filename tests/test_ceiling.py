@@ -1,4 +1,4 @@
-"""The benchmark's ceiling (rcforce_gym.evaluation.ceiling): the cached bound holds on every covered episode, the
+"""The benchmark's ceiling (rcforce_gym.ceiling.search): the cached bound holds on every covered episode, the
 open-loop replay reproduces a policy's episode exactly, the optimizer improves a poor warm start, and the rows
 the evaluation reads have its keys and no NaN."""
 
@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from rcforce_gym.evaluation import ceiling as C
-from rcforce_gym.evaluation.metrics import METRIC_NAMES
-from rcforce_gym.evaluation.policies import PolicySpec, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.scenarios import benchmark_scenarios
+from rcforce_gym.ceiling import search as C
+from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.policies.specs import PolicySpec, learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import benchmark_scenarios
 
 #: the bound's tolerance (N): a warm start's replay reproduces its policy's headline bit for bit (the cache's
 #: provenance records the measured deviation, 0 N), so the ceiling, the lowest of those replays and of the
@@ -181,7 +181,7 @@ def test_the_command_writes_a_cache_that_bounds_its_policies(tmp_path):
 def test_the_cores_raw_torques_need_the_raw_torque_interface():
     from rcforce_gym.config import make_config
     from rcforce_gym.core import ContactForceCore
-    from rcforce_gym.evaluation.scenarios import RATED_ARM
+    from rcforce_gym.protocol.scenarios import RATED_ARM
 
     core = ContactForceCore(make_config(**RATED_ARM), 2)
     core.reset(seeds=[0, 1])
@@ -198,7 +198,7 @@ def test_the_cores_raw_torques_need_the_raw_torque_interface():
 def test_the_cache_is_of_todays_policies_and_scenarios(cache):
     """A cache written for other policies or other scenario arguments bounds nothing here: the evaluated set is the
     default evaluation's, each covered scenario's arguments are today's (ceiling_rows drops any that are not)."""
-    from rcforce_gym.evaluation.policies import default_policy_specs
+    from rcforce_gym.policies.specs import default_policy_specs
 
     _, _, provenance = cache
     assert provenance["policies"] == [s.name for s in C.evaluated_specs()]

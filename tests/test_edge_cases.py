@@ -213,7 +213,7 @@ def test_evaluate_refuses_an_unwritable_out():
 
 # the tuning command writes its grid into the repository, never into the working directory
 def test_tuning_writes_to_the_checkouts_grids_and_needs_out_elsewhere(monkeypatch, capsys):
-    from rcforce_gym.evaluation import tuning
+    from rcforce_gym.tuning import tune as tuning
 
     assert tuning.default_grid_path("hybrid") == ROOT / "agents" / "tuning_grids" / "hybrid.csv"
     monkeypatch.setattr(tuning, "checkout_root", lambda: None)  # as from an installed wheel
@@ -234,7 +234,7 @@ def test_portable_policy_specs():
 
 # figures mark terminated episodes, name the sensitivity figure's policy and label fd
 def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
-    from rcforce_gym.evaluation import plots
+    from rcforce_gym.outputs import plots
 
     figures = {}
     monkeypatch.setattr(plots, "_save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)

@@ -12,13 +12,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcforce_gym.evaluation.metrics import METRIC_NAMES
-from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.report import HEADLINE, format_number
-from rcforce_gym.evaluation.rollout import BUDGET
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import default_scenarios
-from rcforce_gym.evaluation.statistics import CLASSICAL, PAIRED_BASELINES, paired_comparisons
+from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.measurement.statistics import CLASSICAL, PAIRED_BASELINES, paired_comparisons
+from rcforce_gym.outputs.report import HEADLINE, format_number
+from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import default_scenarios
+from rcforce_gym.running.rollout import BUDGET
+from rcforce_gym.running.runner import run_benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
 from rcforce_gym.evaluation import cli as evaluate
@@ -275,16 +275,16 @@ def test_an_agent_loads_once_per_process_and_again_when_its_files_change(tmp_pat
     import shutil
 
     import rcforce_gym.agents.learned
-    import rcforce_gym.evaluation.policies
-    from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
-    from rcforce_gym.evaluation.runner import run_benchmark
-    from rcforce_gym.evaluation.scenarios import Scenario
+    import rcforce_gym.policies.specs
+    from rcforce_gym.policies.specs import learned_spec, shipped_agent_dirs
+    from rcforce_gym.protocol.scenarios import Scenario
+    from rcforce_gym.running.runner import run_benchmark
 
     folder = tmp_path / "agent"
     shutil.copytree(shipped_agent_dirs()[0], folder)
     loads = []
     real = rcforce_gym.agents.learned.load_agent
-    monkeypatch.setattr(rcforce_gym.evaluation.policies, "load_agent", lambda *a, **k: loads.append(a) or real(*a, **k))
+    monkeypatch.setattr(rcforce_gym.policies.specs, "load_agent", lambda *a, **k: loads.append(a) or real(*a, **k))
     spec = learned_spec(folder)  # as evaluate.py makes it
     rows = run_benchmark([spec], [Scenario("regulation", "regulation", {"task": "regulation"}, (0,))], progress=False)
     assert len(rows) == 1 and len(loads) == 1  # the spec's check and the rollout share one load
@@ -311,7 +311,7 @@ def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path, capsys)
 
 
 def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_path):
-    from rcforce_gym.evaluation.plots import plot_paired
+    from rcforce_gym.outputs.plots import plot_paired
 
     def entry(config, baseline, scenario, estimate):
         low, high = (None, None) if estimate is None else (estimate - 0.01, estimate + 0.01)

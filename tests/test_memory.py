@@ -8,13 +8,13 @@ import pytest
 
 import rcforce_gym  # noqa: F401
 from rcforce_gym.agents.adaptive import MIN_SAMPLES, ORACLE_GRID, AdaptivePoles
-from rcforce_gym.evaluation.metrics import episode_metrics, make_record
-from rcforce_gym.evaluation.policies import ORACLE, PolicySpec, baseline_specs
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import Scenario, benchmark_scenarios, drawn_parameters
-from rcforce_gym.evaluation.statistics import gap_closed, paired_gap_closed
+from rcforce_gym.measurement.metrics import episode_metrics, make_record
+from rcforce_gym.measurement.statistics import gap_closed, paired_gap_closed
 from rcforce_gym.observation import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
+from rcforce_gym.policies.specs import ORACLE, PolicySpec, baseline_specs
 from rcforce_gym.presets import ADAPTIVE_ID, PRESETS
+from rcforce_gym.protocol.scenarios import Scenario, benchmark_scenarios, drawn_parameters
+from rcforce_gym.running.runner import run_benchmark
 
 # the ideal arm's randomized hardware (the split before the rated arm), which the memory agents trained on
 from rcforce_gym.training.config import HARDWARE_RANDOMIZATION
@@ -294,7 +294,7 @@ def test_a_gap_of_next_to_nothing_reports_no_fraction():
 
 @pytest.mark.integration
 def test_the_memory_agents_never_terminate_on_the_hardware_they_trained_for():
-    from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
+    from rcforce_gym.policies.specs import learned_spec, shipped_agent_dirs
 
     agents = [learned_spec(p) for p in shipped_agent_dirs() if p.name.startswith("ppo_memory_s")]
     assert len(agents) == 3

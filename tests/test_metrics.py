@@ -3,8 +3,8 @@
 import numpy as np
 import pytest
 
-from rcforce_gym.evaluation.claims import CLAIMS, COMPARISONS, paper_claims
-from rcforce_gym.evaluation.metrics import (
+from rcforce_gym.measurement.claims import CLAIMS, COMPARISONS, paper_claims
+from rcforce_gym.measurement.metrics import (
     IMPACT_WINDOW,
     METRIC_NAMES,
     PHASES,
@@ -14,7 +14,7 @@ from rcforce_gym.evaluation.metrics import (
     record_from_infos,
     settling_time,
 )
-from rcforce_gym.evaluation.statistics import aggregate, bootstrap_interval, paired_relative_difference
+from rcforce_gym.measurement.statistics import aggregate, bootstrap_interval, paired_relative_difference
 
 DT = 1e-3
 

@@ -13,12 +13,11 @@ import pytest
 
 import rcforce_gym  # noqa: F401  (registers the ids)
 from rcforce_gym.agents import onnx_export
-from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor
+from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor, shipped_agent_dirs
 from rcforce_gym.agents.learned import load_agent
-from rcforce_gym.evaluation.policies import shipped_agent_dirs
-from rcforce_gym.evaluation.rollout import run_episode
 from rcforce_gym.observation import observation_names
 from rcforce_gym.presets import ADAPTIVE_ID, preset
+from rcforce_gym.running.rollout import run_episode
 
 onnx = pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")

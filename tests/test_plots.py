@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from matplotlib.text import Text
 
-from rcforce_gym.evaluation import plots
+from rcforce_gym.outputs import plots
 
 FD = 20.0  # N, the synthetic target
 DT = 0.002  # s, the synthetic records' sample period
@@ -453,7 +453,7 @@ def test_tilted_figure_draws_a_survivor_thin_in_path_and_force():
 
 
 def test_every_name_the_figures_know_is_one_the_evaluation_runs():
-    from rcforce_gym.evaluation.scenarios import benchmark_scenarios
+    from rcforce_gym.protocol.scenarios import benchmark_scenarios
 
     scenarios = benchmark_scenarios("full", episodes=1)
     names, groups = {s.name for s in scenarios}, {s.group for s in scenarios}

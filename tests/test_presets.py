@@ -14,8 +14,8 @@ from gymnasium.utils.env_checker import check_env
 
 import rcforce_gym
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
+from rcforce_gym.agents.agent_data import shipped_agent_dirs
 from rcforce_gym.config import make_config
-from rcforce_gym.evaluation.policies import shipped_agent_dirs
 from rcforce_gym.presets import PAPER_ID, PRESETS, STABLE_GAINS_ID, by_name, preset
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -7,8 +7,8 @@ import re
 
 import pytest
 
-from rcforce_gym.evaluation.policies import TUNED_GAINS, shipped_agent_dirs
-from rcforce_gym.evaluation.scenarios import (
+from rcforce_gym.policies.specs import TUNED_GAINS, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import (
     DEVELOPMENT_SEED,
     HELD_OUT_SEED,
     TEST_SEED,

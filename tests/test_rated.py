@@ -9,9 +9,9 @@ import pytest
 from rcforce_gym import physics
 from rcforce_gym.actuator import FRANKA_RESEARCH_3, joint_torque_at
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
-from rcforce_gym.evaluation.metrics import record_from_infos
-from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION, RATED_ARM
+from rcforce_gym.measurement.metrics import record_from_infos
 from rcforce_gym.presets import PRESETS
+from rcforce_gym.protocol.scenarios import HARDWARE_RANDOMIZATION, RATED_ARM
 
 RATING = FRANKA_RESEARCH_3
 
@@ -218,9 +218,9 @@ def test_no_hidden_draw_reaches_the_observation_before_the_plant_responds(env_id
 def test_every_policy_of_a_scenario_reads_its_sensor_through_the_same_pipeline():
     """Over the scenario definitions: each policy's env arguments in a scenario (its interface on the
     scenario's arguments) agree on everything the sensor and its pipeline are, whatever the policy."""
-    from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
-    from rcforce_gym.evaluation.runner import env_kwargs_for, jobs_for
-    from rcforce_gym.evaluation.scenarios import SENSOR_PIPELINE, benchmark_scenarios
+    from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
+    from rcforce_gym.protocol.scenarios import SENSOR_PIPELINE, benchmark_scenarios
+    from rcforce_gym.running.runner import env_kwargs_for, jobs_for
 
     sensor_keys = (*SENSOR_PIPELINE, "force_noise_std", "force_bias", "force_drift", "sensor_delay", "force_filter_hz",
                    "force_noise_rating", "tool_mass", "contact_threshold", "control_frequency")  # fmt: skip
@@ -245,9 +245,9 @@ def json_key(d):
 def test_no_rated_episode_exceeds_the_torque_limit_or_runs_past_the_rated_speed_unended():
     """On every rated scenario of the quick benchmark, every policy: the peak joint torque within the drive's
     limit, and an episode whose joint ran past the rated speed ended unsafe there."""
-    from rcforce_gym.evaluation.policies import baseline_specs, learned_spec, shipped_agent_dirs
-    from rcforce_gym.evaluation.runner import run_benchmark
-    from rcforce_gym.evaluation.scenarios import PAPER_GROUPS, benchmark_scenarios
+    from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
+    from rcforce_gym.protocol.scenarios import PAPER_GROUPS, benchmark_scenarios
+    from rcforce_gym.running.runner import run_benchmark
 
     scenarios = [s for s in benchmark_scenarios("quick") if s.group not in PAPER_GROUPS]
     specs = [*baseline_specs(), *(learned_spec(p) for p in shipped_agent_dirs()[::3])]
@@ -305,7 +305,7 @@ def test_no_contact_is_sensed_before_the_tip_touches_the_wall(sensor):
     """The tool's load, compensated through the sensor's filter and delay with the reading it corrects, never
     reads as contact in free motion: over drawn hardware episodes and the realistic 500 Hz sensor (with its
     noise), position control senses contact only once the true wall force is there."""
-    from rcforce_gym.evaluation.scenarios import REALISTIC_SENSOR
+    from rcforce_gym.protocol.scenarios import REALISTIC_SENSOR
 
     if sensor == "hardware":
         kwargs, seeds = {"randomize": HARDWARE_RANDOMIZATION}, range(1_100_000, 1_100_012)
@@ -347,9 +347,9 @@ def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():
     import csv
     from pathlib import Path
 
-    from rcforce_gym.evaluation.policies import baseline_specs
-    from rcforce_gym.evaluation.runner import run_benchmark
-    from rcforce_gym.evaluation.scenarios import PAPER_GROUPS, benchmark_scenarios
+    from rcforce_gym.policies.specs import baseline_specs
+    from rcforce_gym.protocol.scenarios import PAPER_GROUPS, benchmark_scenarios
+    from rcforce_gym.running.runner import run_benchmark
 
     with open(Path(__file__).parent / "golden" / "paper_baselines.csv", newline="") as fh:
         golden = list(csv.DictReader(fh))

@@ -111,7 +111,7 @@ def test_reading_saturates_at_the_range():
 def test_metrics_and_reward_use_the_true_force():
     """The episode record (hence the metrics) holds the true normal force, not the biased reading."""
     from rcforce_gym.agents import Parallel
-    from rcforce_gym.evaluation.rollout import evaluate
+    from rcforce_gym.running.rollout import evaluate
 
     biased = evaluate(Parallel, {"task": "regulation", "force_bias": (0.2, 0.0), "residual_base": "none"}, [0])[0]
     sensed, true, _, _ = _episode(force_bias=(0.2, 0.0))
@@ -123,7 +123,7 @@ def test_metrics_and_reward_use_the_true_force():
 
 def test_reaction_compensation_winds_up_on_a_biased_sensor():
     """Before contact fd = 0, so ef = −bias, and the paper's kfi = 6000 1/s integrates it in free space."""
-    from rcforce_gym.evaluation.rollout import evaluate
+    from rcforce_gym.running.rollout import evaluate
 
     biased = evaluate(
         ReactionCompensation, {"task": "regulation", "force_bias": (0.05, 0.0), "residual_base": "none"}, [0]

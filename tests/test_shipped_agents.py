@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from rcforce_gym.actuator import FRANKA_RESEARCH_3
-from rcforce_gym.evaluation.policies import learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import benchmark_scenarios
-from rcforce_gym.evaluation.statistics import configuration_of
+from rcforce_gym.measurement.statistics import configuration_of
+from rcforce_gym.policies.specs import learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import benchmark_scenarios
+from rcforce_gym.running.runner import run_benchmark
 
 SHIPPED = {p.name: p for p in shipped_agent_dirs()}
 CONFIGURATIONS = {}

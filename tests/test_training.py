@@ -19,8 +19,8 @@ from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents import sb3_models
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
-from rcforce_gym.evaluation.scenarios import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.presets import PRESETS
+from rcforce_gym.protocol.scenarios import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.training import cli as train_script
 from rcforce_gym.training.config import (
     CONDITIONS,
@@ -467,7 +467,7 @@ def test_a_frame_stacked_agent_sees_at_evaluation_what_it_saw_in_training(tmp_pa
     agent = load_agent(run)
     assert agent.frame_stack == 3 and agent.actor.architecture.obs_dim == 3 * 28  # the loop observed
     assert agent.predict(np.zeros(28, dtype=np.float32))[0].shape == (3,)
-    from rcforce_gym.evaluation.policies import loaded_agent as _load
+    from rcforce_gym.policies.specs import loaded_agent as _load
 
     assert _load(run, "relabelled").frame_stack == 3  # evaluate.py's other label keeps the stack
     stats = agent.normalizer

@@ -14,10 +14,10 @@ import pytest
 
 from rcforce_gym.agents.adaptive import AdaptivePoles
 from rcforce_gym.agents.analytic import PARALLEL_CF, PARALLEL_CI
-from rcforce_gym.evaluation import tuning
-from rcforce_gym.evaluation.policies import ANALYTIC, PolicySpec, policy_factory
-from rcforce_gym.evaluation.runner import env_kwargs_for, run_benchmark
-from rcforce_gym.evaluation.scenarios import DEVELOPMENT_SEED, TEST_SEED, Scenario, development_scenarios
+from rcforce_gym.policies.specs import ANALYTIC, PolicySpec, policy_factory
+from rcforce_gym.protocol.scenarios import DEVELOPMENT_SEED, TEST_SEED, Scenario, development_scenarios
+from rcforce_gym.running.runner import env_kwargs_for, run_benchmark
+from rcforce_gym.tuning import tune as tuning
 
 ROOT = Path(__file__).resolve().parents[1]
 RATED = ROOT / "agents" / "tuning_grids" / "rated"
@@ -60,6 +60,16 @@ def test_the_entry_builds_a_valid_policy_of_its_kind(policy):
         env.close()
 
 
+def within_ulps(a: float, b: float, ulps: int = 4) -> bool:
+    """Equal to within ``ulps`` units in the last place: the same value reached by another code path."""
+    return abs(a - b) <= ulps * math.ulp(max(abs(a), abs(b)))
+
+
+def test_within_ulps_tells_one_ulp_from_a_real_difference():
+    x = 0.056234132519034905
+    assert within_ulps(x, math.nextafter(x, 1.0)) and not within_ulps(x, x * (1 + 1e-12))
+
+
 @pytest.mark.parametrize("policy", POLICIES)
 def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     """Best = lowest mean headline, ties broken by fewer terminations (then the grid's order); the CSV holds
@@ -79,7 +89,12 @@ def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     default = tuning.DEFAULT_POINTS[policy]
     listed = {int(r["point"]): {k: r[k] for k in columns} for r in values}
     expected = points + ([] if default in points else [default])
-    assert listed == dict(enumerate(expected))
+    # the code's grid is rebuilt with np.logspace, whose last bit differs between NumPy's SIMD paths (AVX-512
+    # rounds otherwise): the CSV's point, written on another CPU, is the grid's to within a few ulps
+    assert sorted(listed) == list(range(len(expected)))
+    for k, point in enumerate(expected):
+        assert listed[k].keys() == point.keys()
+        assert all(within_ulps(listed[k][c], point[c]) for c in point), (k, listed[k], point)
     assert [int(r["point"]) for r in values if r["default"]] == [expected.index(default)]
     # the scores are over the stated episodes, on the development split only
     assert entry["budget"]["points"] == len(expected) and all(r["episodes"] == entry["budget"]["episodes_per_point"]

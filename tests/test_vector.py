@@ -235,7 +235,7 @@ class _SwitchAtContact:
 def test_the_batched_rollout_records_every_control_step_when_steps_end_at_the_impact():
     """evaluate_batch (one vector env) and evaluate (single envs) give the same records and metrics
     when contact steps are shorter (decide_at_contact) and the policy switches laws at contact."""
-    from rcforce_gym.evaluation.rollout import BatchMember, evaluate, evaluate_batch
+    from rcforce_gym.running.rollout import BatchMember, evaluate, evaluate_batch
 
     kw = dict(
         action_mode="gains",

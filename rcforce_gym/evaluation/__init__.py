@@ -1,7 +1,7 @@
-"""The benchmark: scenarios, the batched runner, metrics, statistics, the paper's claims, reports, plots.
-
-:mod:`rcforce_gym.evaluation.cli` (``rcforce-evaluate``, ``python evaluate.py``) is a thin command line
-over this package; training scores its validation episodes with the same runner and metrics.
+"""The evaluation's command: ``rcforce-evaluate`` (:mod:`rcforce_gym.evaluation.cli`), a thin command line over
+the benchmark's definition (:mod:`rcforce_gym.protocol`), its running (:mod:`rcforce_gym.running`), its measurement
+(:mod:`rcforce_gym.measurement`) and its outputs (:mod:`rcforce_gym.outputs`); training scores its validation
+episodes with the same runner and metrics.
 """
 
 import time

@@ -26,11 +26,10 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
-from rcforce_gym.evaluation.ceiling import CACHE, CEILING, HEADLINE, ceiling_rows
-from rcforce_gym.evaluation.folders import publish, writable
-from rcforce_gym.evaluation.policies import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.evaluation.provenance import git_commit, package_versions
-from rcforce_gym.evaluation.report import (
+from rcforce_gym.ceiling.search import CACHE, CEILING, HEADLINE, ceiling_rows
+from rcforce_gym.folders import publish, writable
+from rcforce_gym.measurement.statistics import configuration_of
+from rcforce_gym.outputs.report import (
     RESULT_FILES,
     budget_report,
     print_budget,
@@ -38,11 +37,12 @@ from rcforce_gym.evaluation.report import (
     summary,
     write_outputs,
 )
-from rcforce_gym.evaluation.rollout import BUDGET
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import GROUPS, benchmark_scenarios
-from rcforce_gym.evaluation.statistics import configuration_of
 from rcforce_gym.physics import default_threads
+from rcforce_gym.policies.specs import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import GROUPS, benchmark_scenarios
+from rcforce_gym.provenance import git_commit, package_versions
+from rcforce_gym.running.rollout import BUDGET
+from rcforce_gym.running.runner import run_benchmark
 
 #: where model paths are recorded from: the repository root in a checkout, site-packages/rcforce_gym
 #: in a wheel (a shipped agent is agents/trained/NAME in both)
@@ -181,7 +181,7 @@ def main(argv=None) -> int:
     workers = default_threads() if args.workers is None else args.workers
     rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
     rollouts = time.perf_counter() - began
-    # the ceiling from its cache (python -m rcforce_gym.evaluation.ceiling), one row per covered episode
+    # the ceiling from its cache (python -m rcforce_gym.ceiling), one row per covered episode
     ceiling = ceiling_rows(scenarios) if chosen(CEILING) else []
     rows += ceiling
     config = {
@@ -198,7 +198,7 @@ def main(argv=None) -> int:
     }
     if ceiling and not config["ceiling"]["bounds_every_policy"]:
         print(f"warning: the cached ceiling is above a policy of this run on {config['ceiling']['violations']} "
-              "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.evaluation.ceiling",
+              "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.ceiling",
               file=sys.stderr)  # fmt: skip
     began = time.perf_counter()
     doc = summary(rows, config)
@@ -211,7 +211,7 @@ def main(argv=None) -> int:
     figures = []
     if not args.no_plots:
         # matplotlib takes 0.6 s to import: only a run that draws needs it
-        from rcforce_gym.evaluation.plots import plot_all
+        from rcforce_gym.outputs.plots import plot_all
 
         # the ceiling has no record to draw and covers some episodes of a split only: its tables compare it
         drawn = [r for r in rows if r["policy"] != CEILING]

@@ -26,15 +26,15 @@ from rcforce_gym.agents.agent_data import ALGORITHMS, BASE_POLICIES, check_base,
 from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import DEFAULT_RANDOMIZATION
-from rcforce_gym.evaluation.folders import writable
-from rcforce_gym.evaluation.scenarios import (
+from rcforce_gym.folders import writable
+from rcforce_gym.presets import Preset, preset
+from rcforce_gym.protocol.scenarios import (
     DEVELOPMENT_SEED,
     IDEAL_ARM_HARDWARE_RANDOMIZATION,
     REALISTIC_SENSOR,
     Scenario,
 )
-from rcforce_gym.evaluation.scenarios import HARDWARE_RANDOMIZATION as RATED_HARDWARE_RANDOMIZATION
-from rcforce_gym.presets import Preset, preset
+from rcforce_gym.protocol.scenarios import HARDWARE_RANDOMIZATION as RATED_HARDWARE_RANDOMIZATION
 
 #: keys of a hyperparameter block that are not arguments of the SB3 algorithm
 NON_ALGO_KEYS = (
@@ -54,7 +54,7 @@ NON_ALGO_KEYS = (
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
 #: the realistic sensor loop, randomized around the evaluation's
-#: (:data:`rcforce_gym.evaluation.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
+#: (:data:`rcforce_gym.protocol.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
 #: ``randomize=True`` (:data:`rcforce_gym.episode.DEFAULT_RANDOMIZATION`, training's own)
 SENSOR_RANDOMIZATION = {
     **DEFAULT_RANDOMIZATION,
@@ -64,7 +64,7 @@ SENSOR_RANDOMIZATION = {
     "force_bias": (-0.02, 0.02),
 }
 #: the randomized hardware of the ideal arm's benchmark, on training seeds: what the shipped ``ppo_memory``
-#: agents trained on (the rated arm's split, :data:`rcforce_gym.evaluation.scenarios.HARDWARE_RANDOMIZATION`,
+#: agents trained on (the rated arm's split, :data:`rcforce_gym.protocol.scenarios.HARDWARE_RANDOMIZATION`,
 #: draws the plant too and needs the actuator)
 HARDWARE_RANDOMIZATION = dict(IDEAL_ARM_HARDWARE_RANDOMIZATION)
 _HARDWARE_CONDITION = ("randomized_hardware", 0.2, {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION})

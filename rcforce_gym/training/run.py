@@ -7,7 +7,7 @@ training env is a :class:`~rcforce_gym.sb3.MixtureVecEnv` of batched cores, one 
 :data:`rcforce_gym.training.config.CONDITIONS` (both tasks on randomized walls, a 100 N m torque limit,
 a realistic 500 Hz sensor loop), each with its share of the ``n_envs`` envs.  Every ``eval_freq`` env
 steps the agent is scored with the benchmark's own metrics on validation seeds of the same conditions
-(:func:`rcforce_gym.evaluation.runner.run_benchmark`, :class:`Validation`); the curve goes to
+(:func:`rcforce_gym.running.runner.run_benchmark`, :class:`Validation`); the curve goes to
 ``curve.csv`` and the best checkpoint (lowest mean RMS force error, a terminated episode counted as
 ``TERMINATED_RMS``) is the one a run folder ships.
 
@@ -46,13 +46,13 @@ from stable_baselines3.common.vec_env import VecEnvWrapper, VecFrameStack, VecMo
 from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents.agent_data import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_FILE, LearnedPolicy, base_law, save_agent
 from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
-from rcforce_gym.evaluation.folders import publish
-from rcforce_gym.evaluation.policies import PolicySpec, baseline_specs, learned_spec
-from rcforce_gym.evaluation.provenance import git_commit, package_versions
-from rcforce_gym.evaluation.report import print_report, summary
-from rcforce_gym.evaluation.runner import run_benchmark
-from rcforce_gym.evaluation.scenarios import PER_ENV_OPTIONS, Scenario, split_seeds
-from rcforce_gym.evaluation.statistics import TERMINATED_RMS, validation_score
+from rcforce_gym.folders import publish
+from rcforce_gym.measurement.statistics import TERMINATED_RMS, validation_score
+from rcforce_gym.outputs.report import print_report, summary
+from rcforce_gym.policies.specs import PolicySpec, baseline_specs, learned_spec
+from rcforce_gym.protocol.scenarios import PER_ENV_OPTIONS, Scenario, split_seeds
+from rcforce_gym.provenance import git_commit, package_versions
+from rcforce_gym.running.runner import run_benchmark
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
 from .config import VALIDATION_SEED, RunSpec, check_free, check_initial_action
@@ -106,7 +106,7 @@ def make_training_env(spec: RunSpec, training: bool = True):
     """The run's conditions as one SB3 VecEnv (env i seeded with the run's seed + i), with ``VecMonitor``,
     optionally ``VecNormalize`` and, with a frame stack k > 1, ``VecFrameStack`` over the normalized
     observations (rl_zoo3's order).  Conditions that differ only in per-env arguments (task, torque
-    limit: :data:`rcforce_gym.evaluation.scenarios.PER_ENV_OPTIONS`) share one batched core; the others
+    limit: :data:`rcforce_gym.protocol.scenarios.PER_ENV_OPTIONS`) share one batched core; the others
     (another control rate or randomization) get their own."""
     shares = np.array([c.share for c in spec.conditions], dtype=float)
     counts = np.maximum(1, np.floor(shares / shares.sum() * spec.n_envs)).astype(int)

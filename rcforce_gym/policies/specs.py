@@ -7,7 +7,7 @@ once per process) or a learned correction's base law (its interface with a zero 
 
 The baselines run with their own (the paper's, or the ideal arm's tuned) gains on the paper's scenarios
 and with the gains tuned on the rated benchmark's development split on every other scenario
-(:meth:`PolicySpec.on`, :data:`TUNED_GAINS`: ``python -m rcforce_gym.evaluation.tuning --rated``).
+(:meth:`PolicySpec.on`, :data:`TUNED_GAINS`: ``python -m rcforce_gym.tuning --rated``).
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from typing import Any
 import rcforce_gym.agents
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
 from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, AdaptivePoles, OracleLaw
-from rcforce_gym.agents.agent_data import LearnedPolicy
+from rcforce_gym.agents.agent_data import LearnedPolicy, shipped_agent_dirs
 from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.presets import DEFAULT_ID, preset
@@ -40,14 +40,14 @@ ANALYTIC = {
 #: the hindsight-best linear law: per episode, the best of a grid of laws told the episode's wall
 #: (:mod:`rcforce_gym.agents.adaptive`), chosen after the fact on the episode it is scored on.  A privileged
 #: reference, not a ceiling: a causal law (or a learned one) may beat it; the ceiling is
-#: :mod:`rcforce_gym.evaluation.ceiling`'s
+#: :mod:`rcforce_gym.ceiling.search`'s
 ORACLE = "hindsight_best"
 #: the kind of a learned correction's base law: its agent's interface with a zero action
 BASE_LAW = "base_law"
 #: the suffix of a base law's row: ``{configuration}_base`` (what a correction adds nothing to)
 BASE_SUFFIX = "_base"
 #: the gains the benchmark's baselines run with on the rated scenarios (the best of each one's grid on the
-#: development split: ``python -m rcforce_gym.evaluation.tuning --rated``); the paper's keep their own
+#: development split: ``python -m rcforce_gym.tuning --rated``); the paper's keep their own
 TUNED_GAINS = Path(rcforce_gym.agents.__file__).parent / "tuning_grids" / "rated" / "tuned.json"
 
 
@@ -190,7 +190,7 @@ def corrects_a_law(env_kwargs: dict[str, Any]) -> bool:
 def base_law_specs(specs: list[PolicySpec]) -> list[PolicySpec]:
     """One base-law row per learned configuration among ``specs`` that corrects a law: its interface (its first
     seed's env arguments) with a zero action, named ``{configuration}_base``."""
-    from .statistics import configuration_of  # statistics imports nothing of this module's
+    from rcforce_gym.measurement.statistics import configuration_of  # statistics imports nothing of this module's
 
     out: dict[str, PolicySpec] = {}
     for s in specs:
@@ -240,14 +240,8 @@ def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool =
     return PolicySpec(agent.name, "learned", params)
 
 
-def shipped_agent_dirs() -> list[Path]:
-    """Run folders of the agents that ship with the repository (``agents/trained/*``)."""
-    root = Path(rcforce_gym.agents.__file__).parent / "trained"
-    return sorted(p for p in root.iterdir() if p.is_dir() and (p / "agent.json").exists()) if root.exists() else []
-
-
 def policy_factory(spec: PolicySpec, stiffness_estimate: float):
-    """What a batch member runs (:class:`rcforce_gym.evaluation.rollout.BatchMember`): a callable env -> policy
+    """What a batch member runs (:class:`rcforce_gym.running.rollout.BatchMember`): a callable env -> policy
     (analytic; ``stiffness_estimate`` is RC's K̂e), or the loaded agent (learned, loaded once per process)."""
     # the interface overrides go to the env (PolicySpec.interface), the rest to the constructor
     kwargs = {k: v for k, v in spec.params.items() if k != "interface"}

@@ -6,7 +6,7 @@ A policy's episode is, physically, its realized motor torque sequence: one joint
 seed (the wall, the arm's draw, the actuator, the sensor's noise, delay, filter and drift).  This module
 replays such sequences open loop in the same episode (:class:`EpisodeReplay`: the env's own core in raw torque
 mode, one control step per step, the torques handed to the core in float64) and scores them with the
-benchmark's own metrics (:func:`rcforce_gym.evaluation.metrics.episode_metrics`); the reference still switches
+benchmark's own metrics (:func:`rcforce_gym.measurement.metrics.episode_metrics`); the reference still switches
 at the contact the sensor detects, as the env's does.  Replaying a policy's torques reproduces its headline
 (``rms_error_after_contact_N``) exactly: tests hold it to that.
 
@@ -20,8 +20,8 @@ headline on that episode by construction, and it is achieved by a real, physical
 scored so).  It is an upper bound on the best achievable headline, not the optimum itself: the headroom it
 shows is a lower bound.
 
-``python -m rcforce_gym.evaluation.ceiling`` runs the evaluated policies (the default evaluation's
-:func:`rcforce_gym.evaluation.policies.default_policy_specs`) on the covered test-split episodes, optimizes each
+``python -m rcforce_gym.ceiling`` runs the evaluated policies (the default evaluation's
+:func:`rcforce_gym.policies.specs.default_policy_specs`) on the covered test-split episodes, optimizes each
 episode and writes ``agents/ceiling/``: ``ceiling.csv`` (one row per episode, the evaluation's row keys,
 policy ``ceiling``), ``policies.csv`` (every evaluated policy's headline on every covered episode) and
 ``ceiling.json`` (provenance).  :func:`ceiling_rows` and :func:`headroom` are what the evaluation reads.
@@ -53,11 +53,10 @@ import rcforce_gym.agents
 from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore, split_records
 from rcforce_gym.kernels import RECORD_COLUMNS
-
-from . import runner
-from .metrics import METRIC_NAMES, episode_metrics, make_record
-from .provenance import git_commit, package_versions
-from .scenarios import GROUPS, Scenario, benchmark_scenarios
+from rcforce_gym.measurement.metrics import METRIC_NAMES, episode_metrics, make_record
+from rcforce_gym.protocol.scenarios import GROUPS, Scenario, benchmark_scenarios
+from rcforce_gym.provenance import git_commit, package_versions
+from rcforce_gym.running import runner
 
 #: the cache's file of each covered episode's best torque sequence (one array per "scenario/seed", N m)
 TORQUES_FILE = "torques.npz"
@@ -415,14 +414,14 @@ def _full_length(torques: np.ndarray, steps: int) -> np.ndarray:
 
 # --- the evaluated policies' episodes ----------------------------------------------------------------
 def evaluated_specs() -> list:
-    """The default evaluation's policies (:func:`rcforce_gym.evaluation.policies.default_policy_specs`)."""
-    from .policies import default_policy_specs
+    """The default evaluation's policies (:func:`rcforce_gym.policies.specs.default_policy_specs`)."""
+    from rcforce_gym.policies.specs import default_policy_specs
 
     return default_policy_specs()
 
 
 def policy_runs(specs, scenarios: Sequence[Scenario], workers: int = 1, progress: bool = True) -> list[dict]:
-    """Every policy's rows on ``scenarios`` (:func:`rcforce_gym.evaluation.runner.run_benchmark`'s), each with its
+    """Every policy's rows on ``scenarios`` (:func:`rcforce_gym.running.runner.run_benchmark`'s), each with its
     realized motor torque sequence under ``"torques"`` ((T, 2) N m, one pair per control step: the record's
     torque column after the reset's entry) in place of its record."""
     # the runner keeps the records of the plotted groups only; every group's is wanted here
@@ -699,7 +698,7 @@ def summary_table(table: Sequence[dict[str, Any]]) -> str:
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = argparse.ArgumentParser(
-        prog="python -m rcforce_gym.evaluation.ceiling",
+        prog="python -m rcforce_gym.ceiling",
         description="The benchmark's ceiling on the test split's rated episodes: every evaluated policy's torques "
         "replayed, the best optimized with full knowledge of the episode; writes agents/ceiling/.",
     )
@@ -749,7 +748,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     wall = time.perf_counter() - began
     provenance = {
         "what": "the benchmark's ceiling: per covered test-split episode, the lowest headline among every evaluated "
-        "policy's replayed torque sequence and the optimizer's candidates (rcforce_gym.evaluation.ceiling)",
+        "policy's replayed torque sequence and the optimizer's candidates (rcforce_gym.ceiling.search)",
         "metric": HEADLINE,
         "git_commit": git_commit(),
         "packages": package_versions(),
@@ -760,9 +759,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "processor": platform.processor(),
             "python": platform.python_version(),
         },
-        "command": " ".join(
-            ["python -m rcforce_gym.evaluation.ceiling", *(argv if argv is not None else sys.argv[1:])]
-        ),
+        "command": " ".join(["python -m rcforce_gym.ceiling", *(argv if argv is not None else sys.argv[1:])]),
         "optimizer": {
             "method": "Levenberg-Marquardt on a piecewise-linear correction of the warm start's torques, central "
             "finite-difference Jacobians of the contact-aligned force-error residuals, batched copies of the episode",

@@ -26,10 +26,9 @@ from gymnasium.vector import AutoresetMode
 import rcforce_gym  # noqa: F401  (registers the ids)
 from rcforce_gym.core import split_records
 from rcforce_gym.episode import parse_randomize
+from rcforce_gym.measurement.metrics import episode_metrics, make_record, record_from_infos
+from rcforce_gym.protocol.scenarios import drawn_parameters
 from rcforce_gym.vector import ContactForceVectorEnv
-
-from .metrics import episode_metrics, make_record, record_from_infos
-from .scenarios import drawn_parameters
 
 #: Most envs stepped in one batch (records of 4 s episodes cost about 0.5 MB per env).
 MAX_BATCH = 256

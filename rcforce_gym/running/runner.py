@@ -1,8 +1,8 @@
 """Run every (policy, scenario) job of a benchmark, batched, through one rollout and one metrics module.
 
 Jobs whose environments share every argument (the scenario's and the policy's interface) run in
-one batched rollout (:func:`rcforce_gym.evaluation.rollout.evaluate_batch`); each episode's record goes
-through :func:`rcforce_gym.evaluation.metrics.episode_metrics`, whatever the policy.
+one batched rollout (:func:`rcforce_gym.running.rollout.evaluate_batch`); each episode's record goes
+through :func:`rcforce_gym.measurement.metrics.episode_metrics`, whatever the policy.
 """
 
 from __future__ import annotations
@@ -18,10 +18,16 @@ from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS
 from rcforce_gym.config import rescaled_frame_skip
 from rcforce_gym.physics import default_threads
-
-from .policies import ORACLE, PolicySpec, policy_factory
-from .rollout import BUDGET, BatchMember, Budget, evaluate_batch
-from .scenarios import PAPER_GROUPS, PER_ENV_OPTIONS, PLOTTED_GROUPS, SENSOR_PIPELINE, Scenario, drawn_parameters
+from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
+from rcforce_gym.protocol.scenarios import (
+    PAPER_GROUPS,
+    PER_ENV_OPTIONS,
+    PLOTTED_GROUPS,
+    SENSOR_PIPELINE,
+    Scenario,
+    drawn_parameters,
+)
+from rcforce_gym.running.rollout import BUDGET, BatchMember, Budget, evaluate_batch
 
 
 def _stiffness_estimate(scenario: Scenario) -> float:
@@ -33,7 +39,7 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     frame skip and the like) and a learned agent's own.  The reward is the benchmark's, the default.
 
     A learned agent keeps its decision period: at another control rate its frame skip scales.  The
-    scenario's sensor pipeline (:data:`rcforce_gym.evaluation.scenarios.SENSOR_PIPELINE`: the tare) wins
+    scenario's sensor pipeline (:data:`rcforce_gym.protocol.scenarios.SENSOR_PIPELINE`: the tare) wins
     over any interface's, so that every policy of a scenario reads its sensor the same way.
     """
     kwargs = dict(scenario.env_kwargs)

@@ -12,13 +12,11 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
+from rcforce_gym.ceiling.search import headroom
 from rcforce_gym.config import make_config
-
-from .ceiling import headroom
-from .claims import paper_claims
-from .metrics import METRIC_NAMES
-from .scenarios import PAPER_GROUPS
-from .statistics import (
+from rcforce_gym.measurement.claims import paper_claims
+from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.measurement.statistics import (
     BASE_LAW_ROW,
     BEST_CLASSICAL,
     GAP_CEILING,
@@ -29,8 +27,9 @@ from .statistics import (
     gap_closed,
     paired_comparisons,
 )
+from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
-#: the files every run writes (the figures beside them are drawn by :mod:`rcforce_gym.evaluation.plots`)
+#: the files every run writes (the figures beside them are drawn by :mod:`rcforce_gym.outputs.plots`)
 RESULT_FILES = ("metrics.json", "metrics.csv", "summary.md")
 
 
@@ -339,7 +338,7 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
             (
                 f"**The cached ceiling is above a policy of this run on {provenance['violations']} episodes**: it was "
                 "computed for other policies (or other code), so it bounds nothing here; rerun `python -m "
-                "rcforce_gym.evaluation.ceiling`.  The headroom below is not a headroom."
+                "rcforce_gym.ceiling.search`.  The headroom below is not a headroom."
             ),
             "",
         ]
@@ -347,7 +346,7 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
         (
             "The `ceiling`: per episode, the best open-loop torque sequence found with the episode known (its wall, "
             "arm, actuator and sensor realization), by trajectory optimization warm-started from every evaluated "
-            "policy's own realized torques (python -m rcforce_gym.evaluation.ceiling; read from its cache, "
+            "policy's own realized torques (python -m rcforce_gym.ceiling; read from its cache, "
             "agents/ceiling/), so at or below every policy on every episode it covers.  Per group, on those "
             "episodes: its mean headline, the best single policy's (the lowest mean) and the per-episode best "
             "policy's, the headroom between them, in how many episodes it is below every policy (and by at least 1 "

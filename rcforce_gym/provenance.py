@@ -22,7 +22,7 @@ def package_versions() -> dict[str, str]:
 
 def checkout_root() -> Path | None:
     """The repository's root where the package runs from a checkout (an editable install), or None."""
-    root = Path(__file__).resolve().parents[2]
+    root = Path(__file__).resolve().parents[1]
     return root if (root / ".git").exists() else None  # an installed wheel: its site-packages is no checkout
 
 

@@ -17,8 +17,7 @@ from typing import Any
 import numpy as np
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-
-from .statistics import aggregates
+from rcforce_gym.measurement.statistics import aggregates
 
 #: the §3.2–3.3 claims are checked on the paper's scenarios and again on the rated arm, with its sensor
 #: clean and realistic

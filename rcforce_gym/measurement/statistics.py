@@ -1,6 +1,6 @@
 """Statistics over episodes, seeds and pairs: what the tables report, computed once for every policy.
 
-Per-episode metrics (:mod:`rcforce_gym.evaluation.metrics`) aggregate per (policy, scenario); a configuration
+Per-episode metrics (:mod:`rcforce_gym.measurement.metrics`) aggregate per (policy, scenario); a configuration
 (a training recipe's seeds) gets its mean over seeds with a percentile-bootstrap interval; each
 learned configuration is paired with the analytic baselines on the same episodes.
 """
@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from .metrics import METRIC_NAMES
+from rcforce_gym.measurement.metrics import METRIC_NAMES
 
 
 def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
@@ -161,7 +161,7 @@ CLASSICAL = ("position_only", "parallel", "reaction_compensation", "stable_poles
 BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
 PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
 #: the headroom table's top: the ceiling, the best sequence a local search found per episode
-#: (:mod:`rcforce_gym.evaluation.ceiling`), and who
+#: (:mod:`rcforce_gym.ceiling.search`), and who
 #: closes the headroom besides the learned configurations
 GAP_CEILING, GAP_ANCHORS = "ceiling", ("adaptive_poles",)
 #: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report

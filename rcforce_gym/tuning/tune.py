@@ -16,19 +16,19 @@ ka s³ + kv s² + kp (1 + ke CF) s + kp ke CI need CI < kv (1 + ke CF)/(ka ke) =
 read as position gains it contradicts "the gains of the position controller remain unaltered".
 The command evaluates the paper's pair as (CF, CI) beside the grid and says so.
 
-    python -m rcforce_gym.evaluation.tuning --policy parallel   # and impedance, admittance, hybrid
+    python -m rcforce_gym.tuning --policy parallel   # and impedance, admittance, hybrid
                                                                 # (rcforce_gym.agents.classic)
 
 In a checkout each writes its grid to the repository's agents/tuning_grids/POLICY.csv; an installed
 package has no such folder, and there --out is required.
 
 The rated tuning (a second mode) tunes every analytic and classic baseline and the adaptive anchor on the
-development split of the rated benchmark (:func:`rcforce_gym.evaluation.scenarios.development_scenarios`:
+development split of the rated benchmark (:func:`rcforce_gym.protocol.scenarios.development_scenarios`:
 seeds 500 000 on, never the test split's), each over its grid :data:`RATED_GRIDS` with today's gains as one
 more point, by the mean headline ``rms_error_after_contact_N`` over every development episode (a terminated
 episode scored to its nominal end), ties broken by fewer terminations:
 
-    python -m rcforce_gym.evaluation.tuning --rated [--policy NAME]
+    python -m rcforce_gym.tuning --rated [--policy NAME]
 
 It writes agents/tuning_grids/rated/POLICY.csv (every point with its score) and the chosen point of each
 policy into agents/tuning_grids/rated/tuned.json (its constructor arguments ``params`` and env interface
@@ -54,12 +54,11 @@ from tqdm import tqdm
 from rcforce_gym import control
 from rcforce_gym.agents import adaptive, classic
 from rcforce_gym.agents.analytic import ENV_KWARGS, FASTEST_STABLE_POLES, PARALLEL_CF, PARALLEL_CI, Parallel
-
-from .policies import CLASSIC, PolicySpec
-from .provenance import checkout_root, git_commit
-from .rollout import BatchMember, evaluate_batch
-from .runner import run_benchmark
-from .scenarios import development_scenarios
+from rcforce_gym.policies.specs import CLASSIC, PolicySpec
+from rcforce_gym.protocol.scenarios import development_scenarios
+from rcforce_gym.provenance import checkout_root, git_commit
+from rcforce_gym.running.rollout import BatchMember, evaluate_batch
+from rcforce_gym.running.runner import run_benchmark
 
 #: the paper's tuned pair, read as (CF, CI)
 PAPER_PAIR = (0.001, 0.7)
@@ -80,7 +79,7 @@ def objective(metrics: dict, force_target: float = 20.0) -> float:
     return metrics["overshoot_pct"] / 100.0 + metrics["force_error_1s_N"] / force_target
 
 
-#: the grids of the classic baselines (python -m rcforce_gym.evaluation.tuning --policy NAME), two gains each,
+#: the grids of the classic baselines (python -m rcforce_gym.tuning --policy NAME), two gains each,
 #: log-spaced
 GRIDS = {
     "parallel": {"cf": CF_GRID, "ci": CI_GRID},

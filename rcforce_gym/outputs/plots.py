@@ -27,9 +27,8 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from rcforce_gym.measurement.statistics import TERMINATED_RMS, configuration_of
 from rcforce_gym.tasks import NOMINAL_WALL_POINT
-
-from .statistics import TERMINATED_RMS, configuration_of
 
 #: line style per baseline; learned agents get solid lines in other colours
 STYLES = {
@@ -772,7 +771,7 @@ PAIRED_SCENARIOS = (
 def paired_figure(paired: list[dict[str, Any]]):
     """Each learned configuration against each paired role (the best classical baseline of the scenario, its own
     base law) on the same episodes: the relative difference of the mean headline error with its paired 95 %
-    interval, per scenario (:func:`rcforce_gym.evaluation.statistics.paired_comparisons`); None when nothing
+    interval, per scenario (:func:`rcforce_gym.measurement.statistics.paired_comparisons`); None when nothing
     upright was paired."""
     paired = [{**p, "baseline": p.get("role", p["baseline"])} for p in paired]
     baselines = list(dict.fromkeys(p["baseline"] for p in paired))
@@ -908,7 +907,7 @@ GAP_SCENARIOS = (
 
 def gap_figure(gaps: list[dict[str, Any]]):
     """The fraction of the headroom from the best classical baseline to the ceiling that each configuration closes, per scenario,
-    with its paired 95 % interval (:func:`rcforce_gym.evaluation.statistics.gap_closed`); None without one."""
+    with its paired 95 % interval (:func:`rcforce_gym.measurement.statistics.gap_closed`); None without one."""
     entries = [g for g in gaps if g["fraction"] is not None and g["scenario"] in GAP_SCENARIOS]
     if not entries:
         return None

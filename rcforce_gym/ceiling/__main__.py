@@ -1,0 +1,7 @@
+"""``python -m rcforce_gym.ceiling``: the ceiling's cache."""
+
+import sys
+
+from rcforce_gym.ceiling.search import main
+
+sys.exit(main())
