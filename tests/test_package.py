@@ -81,7 +81,13 @@ def test_the_core_dependencies_hold_no_training_stack():
     assert any(r.startswith("torch") for r in extras["train"])
     assert any("[train" in r for r in extras["test"]) and any("zoo" in r for r in extras["test"])
     scripts = project["scripts"]
-    assert set(scripts) == {"rcforce-evaluate", "rcforce-train", "rcforce-export-onnx", "rcforce-tune", "rcforce-ceiling"}
+    assert set(scripts) == {
+        "rcforce-evaluate",
+        "rcforce-train",
+        "rcforce-export-onnx",
+        "rcforce-tune",
+        "rcforce-ceiling",
+    }
 
 
 def _venv(where: Path) -> Path:

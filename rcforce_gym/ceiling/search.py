@@ -53,15 +53,13 @@ import rcforce_gym.agents
 from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore, split_records
 from rcforce_gym.kernels import RECORD_COLUMNS
-from rcforce_gym.measurement.metrics import METRIC_NAMES, episode_metrics, make_record
+from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES, episode_metrics, make_record
 from rcforce_gym.protocol.scenarios import GROUPS, Scenario, benchmark_scenarios
 from rcforce_gym.provenance import git_commit, package_versions
 from rcforce_gym.running import runner
 
 #: the cache's file of each covered episode's best torque sequence (one array per "scenario/seed", N m)
 TORQUES_FILE = "torques.npz"
-#: the objective: the rated benchmark's headline (N, lower is better)
-HEADLINE = "rms_error_after_contact_N"
 #: the policy name of the ceiling's rows
 CEILING = "ceiling"
 #: where the cache lives: agents/ceiling (data files beside the shipped agents)

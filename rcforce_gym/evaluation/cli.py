@@ -26,8 +26,9 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
-from rcforce_gym.ceiling.search import CACHE, CEILING, HEADLINE, ceiling_rows
+from rcforce_gym.ceiling.search import CACHE, CEILING, ceiling_rows
 from rcforce_gym.folders import publish, writable
+from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import configuration_of
 from rcforce_gym.outputs.report import (
     RESULT_FILES,

@@ -26,6 +26,11 @@ IMPACT_WINDOW = 0.1
 #: a joint's torque counts as at its limit from this fraction of the limit up (float rounding of a clipped torque)
 AT_LIMIT_TOLERANCE = 1e-9
 
+#: the rated benchmark's headline: the RMS force error over the samples after the contact sample, a terminated
+#: episode scored to its nominal end (docs/benchmark.md); lower is better.  Its one definition: the report, the
+#: plots, the tuning and the ceiling read it from here
+HEADLINE = "rms_error_after_contact_N"
+
 METRIC_NAMES = (
     "contact_time_s",
     "peak_force_N",

@@ -27,6 +27,7 @@ from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
+from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import TERMINATED_RMS, configuration_of
 from rcforce_gym.tasks import NOMINAL_WALL_POINT
 
@@ -67,8 +68,6 @@ FORCE_PANELS_HEIGHT = 4.2
 TILTED_PANELS_HEIGHT = 6.9
 #: the dpi of the saved PNGs
 DPI = 120
-#: the metric the randomized figure ranks by (plot_all's default)
-HEADLINE_METRIC = "rms_error_after_contact_N"
 
 
 def _learned_configurations(policies) -> list[str]:
@@ -224,7 +223,7 @@ def _episode_rows(rows, scenario: str) -> list[dict[str, Any]]:
     return [r for r in recorded if int(r.get("seed") or 0) == first]
 
 
-def readme_policies(rows, scenario: str, learned: int = README_LEARNED, metric: str = HEADLINE_METRIC) -> list[str]:
+def readme_policies(rows, scenario: str, learned: int = README_LEARNED, metric: str = HEADLINE) -> list[str]:
     """The configurations of the README's force figure of ``scenario``: the README_BASELINES that ran and
     the ``learned`` learned configurations with the lowest mean ``metric`` over their seeds there (a
     terminated episode counts as TERMINATED_RMS, as in the training curves)."""
@@ -844,7 +843,7 @@ def plot_paired(paired: list[dict[str, Any]], out: Path) -> Path | None:
 
 
 def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None, workers: int = 1,
-             metric: str = HEADLINE_METRIC) -> list[Path]:  # fmt: skip
+             metric: str = HEADLINE) -> list[Path]:  # fmt: skip
     """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
     given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures; drawn on
     ``workers`` forked processes side by side (each figure whole in one).

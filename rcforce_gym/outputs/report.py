@@ -15,7 +15,7 @@ from rich.table import Table
 from rcforce_gym.ceiling.search import headroom
 from rcforce_gym.config import make_config
 from rcforce_gym.measurement.claims import paper_claims
-from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES
 from rcforce_gym.measurement.statistics import (
     BASE_LAW_ROW,
     BEST_CLASSICAL,
@@ -139,8 +139,6 @@ def learned_interfaces(doc: dict[str, Any]) -> dict[str, str]:
     return out
 
 
-#: the rated benchmark's headline: the RMS force error after the contact sample (docs/benchmark.md)
-HEADLINE = "rms_error_after_contact_N"
 #: the phase table's columns: (header, metric, scale)
 PHASE_COLUMNS = (
     ("headline (N)", HEADLINE, 1.0),

@@ -54,6 +54,7 @@ from tqdm import tqdm
 from rcforce_gym import control
 from rcforce_gym.agents import adaptive, classic
 from rcforce_gym.agents.analytic import ENV_KWARGS, FASTEST_STABLE_POLES, PARALLEL_CF, PARALLEL_CI, Parallel
+from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.policies.specs import CLASSIC, PolicySpec
 from rcforce_gym.protocol.scenarios import development_scenarios
 from rcforce_gym.provenance import checkout_root, git_commit
@@ -144,8 +145,6 @@ RATED_ORDER = ("stable_poles", "reaction_compensation", "parallel", "impedance",
                "adaptive_poles")  # fmt: skip
 #: scored on the split as it is, beside them: position control has no force gains to tune
 UNTUNED = ("position_only",)
-#: the objective: the rated benchmark's headline, averaged over every development episode (N)
-HEADLINE = "rms_error_after_contact_N"
 
 
 def _log(low: float, high: float, n: int) -> tuple[float, ...]:
