@@ -17,7 +17,7 @@ import warnings
 import mujoco
 import numpy as np
 
-from rcforce_gym import control, physics, sensor
+from rcforce_gym import control, kinematics, sensor
 from rcforce_gym.actions import GAIN_RANGES
 from rcforce_gym.presets import DEFAULT_ID, PAPER_ID, PRESETS, STABLE_GAINS_ID
 
@@ -357,7 +357,7 @@ class BoundedTorqueReactionCompensation(ReactionCompensation):
         o, lead = self._batch(observation)
         q = self._obs(o, "q1", "q2")
         accel = self.v(o) / self._env.position_gains.ka  # the commanded tip acceleration v adds, m/s²
-        qddot = np.linalg.solve(physics.jacobian(q, self._links), accel[..., None])[..., 0]
+        qddot = np.linalg.solve(kinematics.jacobian(q, self._links), accel[..., None])[..., 0]
         return np.einsum("nij,nj->ni", self.mass_matrix(q), qddot).reshape(lead + (2,))
 
     def predict(self, observation, state=None, episode_start=None, deterministic=True):

@@ -1,20 +1,25 @@
 """Closed-form rigid-body dynamics of the planar two-link arm, for a servo's own model of the arm.
 
 The rated benchmark's plant carries per-episode link parameters (:meth:`.physics.ArmWallPhysics.set_links`)
-while the servo keeps the nominal ones (:func:`.physics.lumped_links` with its defaults).  MuJoCo's M and
+while the servo keeps the nominal ones (:func:`lumped_links` with its defaults).  MuJoCo's M and
 bias are those of the plant; :func:`arm_dynamics_at` gives them for any :class:`.physics.LinkInertia`,
 and equals MuJoCo's for the plant's own links (tests/test_plant.py holds them to 1e-10).
 """
 
 from __future__ import annotations
 
+import functools
 import math
+from importlib import resources
 from typing import NamedTuple
 
+import mujoco
 import numpy as np
 
 from ._jit import jit
 
+#: the packaged MJCF of the arm and the wall (rcforce_gym/assets)
+MODEL_FILE = "two_link_wall.xml"
 #: Gravity (m/s²) along −y: the MJCF's option gravity (tests/test_plant.py holds them equal).
 GRAVITY = 9.81
 
@@ -34,6 +39,41 @@ class LinkInertia(NamedTuple):
     m2: float
     c2: float
     I2: float
+
+
+def model_path() -> str:
+    """Path of the packaged MJCF file."""
+    return str(resources.files("rcforce_gym") / "assets" / MODEL_FILE)
+
+
+@functools.lru_cache(maxsize=1)
+def _mjcf_links() -> tuple[LinkInertia, float]:
+    """The MJCF's link mass properties and the tip's offset along link 2 (m), read from the model once."""
+    model = mujoco.MjModel.from_xml_path(model_path())
+    bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in ("link1", "link2")]
+    props = [(model.body_mass[b], model.body_ipos[b, 0], model.body_inertia[b, 2]) for b in bodies]
+    tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
+    return LinkInertia(*map(float, props[0] + props[1])), float(model.site_pos[tip, 0])
+
+
+def lumped_links(mass_scale: float = 1.0, tip_mass: float = 0.0) -> LinkInertia:
+    """The MJCF's links with both scaled in mass and a point mass rigidly at link 2's tip.
+
+    Both links' masses and inertias are multiplied by ``mass_scale`` (a manufacturing or cable-dress
+    error); the point mass ``tip_mass`` (kg, a payload or tool) at the tip moves link 2's centre of mass
+    to c2 = (m2 c + mₜ l2) / (m2 + mₜ) and, by the parallel-axis theorem, its inertia about that point
+    to I2 + m2 (c − c2)² + mₜ (l2 − c2)².  ``lumped_links()`` is the nominal arm, the MJCF's values.
+    """
+    mass_scale, tip_mass = float(mass_scale), float(tip_mass)
+    if not (math.isfinite(mass_scale) and mass_scale > 0.0):
+        raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
+    if not (math.isfinite(tip_mass) and tip_mass >= 0.0):
+        raise ValueError(f"tip_mass must be finite and >= 0 kg, got {tip_mass}")
+    (m1, c1, i1, m2, c, i2), l2 = _mjcf_links()
+    m1, i1, m2, i2 = mass_scale * m1, mass_scale * i1, mass_scale * m2, mass_scale * i2
+    mass = m2 + tip_mass
+    c2 = (m2 * c + tip_mass * l2) / mass
+    return LinkInertia(m1, c1, i1, mass, c2, i2 + m2 * (c - c2) ** 2 + tip_mass * (l2 - c2) ** 2)
 
 
 @jit

@@ -17,18 +17,15 @@ of the penetration, a position-stage quantity), and it would use controls that a
 Measured: about 2 µs of the 13 µs of an RK4 step with it.
 
 Quantities that MuJoCo does not batch come from closed-form functions of the current q and q̇
-(:func:`jacobian`, :func:`jacobian_dot_qdot`); tests hold them to MuJoCo's own ``mj_jacSite`` and
+(:mod:`rcforce_gym.kinematics`: :func:`~rcforce_gym.kinematics.jacobian`, :func:`~rcforce_gym.kinematics.jacobian_dot_qdot`); tests hold them to MuJoCo's own ``mj_jacSite`` and
 ``mj_jacDot`` within 1e-9 after every step.
 """
 
 from __future__ import annotations
 
-import functools
-import math
 import os
 import time
 import warnings
-from importlib import resources
 from typing import NamedTuple
 
 import mujoco
@@ -36,14 +33,27 @@ import numpy as np
 from mujoco.batch import Batch
 
 from ._jit import bind, jit
-from .arm_model import GRAVITY, LinkInertia, arm_dynamics, arm_dynamics_at  # noqa: F401  (re-exported for the servo)
+from .arm_model import (  # noqa: F401  (re-exported: the plant's links and model beside its queries)
+    GRAVITY,
+    LinkInertia,
+    arm_dynamics,
+    arm_dynamics_at,
+    lumped_links,
+    model_path,
+)
 
-MODEL_FILE = "two_link_wall.xml"
+# the kernels read the tip's Jacobian here, beside the plant's other per-arm queries; the class its batched form
+from .kinematics import (  # noqa: F401  (the start pose's inverse kinematics for the core)
+    arm_jacobians,
+    inverse_kinematics,
+    jacobian,
+    jacobian_dot_qdot,
+    tip_jacobian_at,
+)
+
 #: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
 #: from (1, 1) to (1.5, 0.886) m crosses the nominal wall x0 = 1.2 m.  A tilted wall turns about it.
 WALL_PIVOT_HEIGHT = 0.9544
-#: Link lengths (m), docs/design.md §1; for the inverse kinematics of the start pose.
-LINK_LENGTHS = (1.0, 1.0)
 #: Integrators the environment offers (MuJoCo's names).
 INTEGRATORS = {
     "RK4": mujoco.mjtIntegrator.mjINT_RK4,
@@ -53,13 +63,7 @@ INTEGRATORS = {
 
 # MuJoCo warnings that mean the simulation went unstable (it resets its data silently on them)
 _INSTABILITY_WARNINGS = sorted(
-    int(w)
-    for w in (
-        mujoco.mjtWarning.mjWARN_BADQACC,
-        mujoco.mjtWarning.mjWARN_BADQPOS,
-        mujoco.mjtWarning.mjWARN_BADQVEL,
-        mujoco.mjtWarning.mjWARN_BADCTRL,
-    )
+    int(getattr(mujoco.mjtWarning, f"mjWARN_BAD{w}")) for w in ("QACC", "QPOS", "QVEL", "CTRL")
 )
 # they are contiguous in mjtWarning: a range of indices selects them
 assert _INSTABILITY_WARNINGS == list(range(_INSTABILITY_WARNINGS[0], _INSTABILITY_WARNINGS[-1] + 1))
@@ -84,11 +88,6 @@ def _route_mujoco_warnings() -> None:
 
 
 _route_mujoco_warnings()
-
-
-def model_path() -> str:
-    """Path of the packaged MJCF file."""
-    return str(resources.files("rcforce_gym") / "assets" / MODEL_FILE)
 
 
 def default_threads() -> int:
@@ -133,50 +132,6 @@ class Dynamics(NamedTuple):
     jacobian_dot_qdot: np.ndarray
 
 
-@functools.lru_cache(maxsize=1)
-def _mjcf_links() -> tuple[LinkInertia, float]:
-    """The MJCF's link mass properties and the tip's offset along link 2 (m), read from the model once."""
-    model = mujoco.MjModel.from_xml_path(model_path())
-    bodies = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) for name in ("link1", "link2")]
-    props = [(model.body_mass[b], model.body_ipos[b, 0], model.body_inertia[b, 2]) for b in bodies]
-    tip = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_SITE, "tip")
-    return LinkInertia(*map(float, props[0] + props[1])), float(model.site_pos[tip, 0])
-
-
-def lumped_links(mass_scale: float = 1.0, tip_mass: float = 0.0) -> LinkInertia:
-    """The MJCF's links with both scaled in mass and a point mass rigidly at link 2's tip.
-
-    Both links' masses and inertias are multiplied by ``mass_scale`` (a manufacturing or cable-dress
-    error); the point mass ``tip_mass`` (kg, a payload or tool) at the tip moves link 2's centre of mass
-    to c2 = (m2 c + mₜ l2) / (m2 + mₜ) and, by the parallel-axis theorem, its inertia about that point
-    to I2 + m2 (c − c2)² + mₜ (l2 − c2)².  ``lumped_links()`` is the nominal arm, the MJCF's values.
-    """
-    mass_scale, tip_mass = float(mass_scale), float(tip_mass)
-    if not (math.isfinite(mass_scale) and mass_scale > 0.0):
-        raise ValueError(f"mass_scale must be finite and > 0, got {mass_scale}")
-    if not (math.isfinite(tip_mass) and tip_mass >= 0.0):
-        raise ValueError(f"tip_mass must be finite and >= 0 kg, got {tip_mass}")
-    (m1, c1, i1, m2, c, i2), l2 = _mjcf_links()
-    m1, i1, m2, i2 = mass_scale * m1, mass_scale * i1, mass_scale * m2, mass_scale * i2
-    mass = m2 + tip_mass
-    c2 = (m2 * c + tip_mass * l2) / mass
-    return LinkInertia(m1, c1, i1, mass, c2, i2 + m2 * (c - c2) ** 2 + tip_mass * (l2 - c2) ** 2)
-
-
-@jit
-def tip_jacobian_at(q1, q2, qdot1, qdot2, l1, l2):
-    """One arm's J (as j00, j01, j10, j11, m/rad) and J̇ q̇ (as jd0, jd1, m/s²) at (q, q̇).
-
-    With θ = (q1, q1 + q2) the link angles and r_i = l_i (cos θ_i, sin θ_i) the link vectors,
-    column j of J is ẑ × (r_j + … + r_2), and J̇ q̇ = −Σ_i ω_i² r_i with ω = (q̇1, q̇1 + q̇2).
-    """
-    t2 = q1 + q2
-    x1, y1 = l1 * math.cos(q1), l1 * math.sin(q1)
-    x2, y2 = l2 * math.cos(t2), l2 * math.sin(t2)
-    w1, w2 = qdot1 * qdot1, (qdot1 + qdot2) * (qdot1 + qdot2)
-    return -(y1 + y2), -y2, x1 + x2, x2, -(x1 * w1 + x2 * w2), -(y1 * w1 + y2 * w2)
-
-
 @jit
 def mass_at(sparse_row, index):
     """One arm's M (as m00, m01, m11, kg m²) from MuJoCo's sparse inertia row and its dense index map."""
@@ -207,19 +162,6 @@ def sensors_at(sensordata_row, adr, stiffness, normal):
 
 
 @jit
-def arm_jacobians(q, qdot, l1, l2):
-    """J(q) (N, 2, 2), m/rad, and J̇ q̇ (N, 2), m/s², of N arms: q, q̇ (N, 2); link lengths l1, l2, m."""
-    n = q.shape[0]
-    jac = np.empty((n, 2, 2))
-    jdq = np.empty((n, 2))
-    for i in range(n):
-        jac[i, 0, 0], jac[i, 0, 1], jac[i, 1, 0], jac[i, 1, 1], jdq[i, 0], jdq[i, 1] = tip_jacobian_at(
-            q[i, 0], q[i, 1], qdot[i, 0], qdot[i, 1], l1, l2
-        )
-    return jac, jdq
-
-
-@jit
 def _stable(warning, qvel, baseline):
     """(N,) bool: no new instability warning since ``baseline`` (updated in place) and a finite q̇.
 
@@ -245,35 +187,6 @@ def _measure(sensordata, adr, stiffness, normal):
         for j in range(5):
             out[j, i, 0], out[j, i, 1] = r[2 * j], r[2 * j + 1]
     return out
-
-
-def _batched(a) -> np.ndarray:
-    return np.ascontiguousarray(np.asarray(a, dtype=float).reshape(-1, 2))
-
-
-def jacobian(q, link_lengths=(1.0, 1.0)) -> np.ndarray:
-    """Tip Jacobian J(q) (…, 2, 2) of the planar two-link arm, m/rad: ẋ = J q̇."""
-    q = np.asarray(q, dtype=float)
-    return arm_jacobians(_batched(q), np.zeros((q.size // 2, 2)), *link_lengths)[0].reshape(q.shape + (2,))
-
-
-def jacobian_dot_qdot(q, qdot, link_lengths=(1.0, 1.0)) -> np.ndarray:
-    """J̇ q̇ (…, 2), m/s²: the tip's acceleration at zero joint acceleration (centripetal terms)."""
-    q = np.asarray(q, dtype=float)
-    return arm_jacobians(_batched(q), _batched(qdot), *link_lengths)[1].reshape(q.shape)
-
-
-def inverse_kinematics(tip) -> np.ndarray:
-    """Joint angles (…, 2), rad, that put the tip at ``tip`` (…, 2), m; elbow-down branch (q2 > 0)."""
-    l1, l2 = LINK_LENGTHS
-    tip = np.asarray(tip, dtype=float)
-    x, y = tip[..., 0], tip[..., 1]
-    c2 = (x * x + y * y - l1 * l1 - l2 * l2) / (2 * l1 * l2)
-    if np.any(np.abs(c2) >= 1.0):
-        raise ValueError(f"tip position {tip.tolist()} m is outside the arm's reach ({abs(l1 - l2)}, {l1 + l2}) m")
-    q2 = np.arccos(c2)
-    q1 = np.arctan2(y, x) - np.arctan2(l2 * np.sin(q2), l1 + l2 * np.cos(q2))
-    return np.stack([q1, q2], axis=-1)
 
 
 def _load_model(timestep: float, integrator: str) -> mujoco.MjModel:

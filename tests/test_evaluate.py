@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from rcforce_gym.measurement.metrics import METRIC_NAMES
-from rcforce_gym.measurement.statistics import CLASSICAL, PAIRED_BASELINES, paired_comparisons
+from rcforce_gym.measurement.statistics import PAIRED_BASELINES, paired_comparisons
 from rcforce_gym.outputs.report import HEADLINE, format_number
+from rcforce_gym.policies import registry
 from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.protocol.scenarios import default_scenarios
 from rcforce_gym.running.rollout import BUDGET
@@ -229,7 +230,7 @@ def test_paired_comparisons_agree_with_the_configuration_means(quick_run):
         if p["role"] == "base law":
             assert p["baseline"] == p["configuration"] + "_base"
         else:
-            classical = [means[c, p["scenario"]]["metrics"][HEADLINE]["mean"] for c in CLASSICAL
+            classical = [means[c, p["scenario"]]["metrics"][HEADLINE]["mean"] for c in registry.names("classical")
                          if (c, p["scenario"]) in means]  # fmt: skip
             assert theirs["metrics"][HEADLINE]["mean"] == min(classical)
         if p["n_episodes"] == theirs["n_episodes"] == mine["n_episodes"] // mine["n_seeds"]:

@@ -4,7 +4,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from rcforce_gym.physics import ArmWallPhysics, jacobian, jacobian_dot_qdot
+from rcforce_gym.kinematics import jacobian, jacobian_dot_qdot
+from rcforce_gym.physics import ArmWallPhysics
 
 L1 = L2 = 1.0
 M1 = M2 = 1.0

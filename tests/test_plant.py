@@ -11,8 +11,8 @@ import mujoco
 import numpy as np
 import pytest
 
-from rcforce_gym.arm_model import GRAVITY, arm_dynamics, arm_dynamics_at
-from rcforce_gym.physics import ArmWallPhysics, LinkInertia, lumped_links, model_path
+from rcforce_gym.arm_model import GRAVITY, LinkInertia, arm_dynamics, arm_dynamics_at, lumped_links, model_path
+from rcforce_gym.physics import ArmWallPhysics
 
 pytestmark = pytest.mark.fast
 

@@ -7,13 +7,14 @@ learned configuration is paired with the analytic baselines on the same episodes
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 
 from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.policies import registry
+from rcforce_gym.policies.registry import configuration_of
 
 
 def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
@@ -102,11 +103,6 @@ def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def configuration_of(policy: str) -> str:
-    """A learned agent's configuration: its name without the seed suffix ("ppo_gains_all_s2" → "ppo_gains_all")."""
-    return re.sub(r"_s\d+$", "", policy)
-
-
 def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Per (configuration, scenario): the mean over seeds of each seed's mean, its 95 % bootstrap
     interval over seeds (rliable's estimate; over episodes for a single-seed policy such as the
@@ -151,12 +147,8 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-#: the classical baselines (no learning, no hindsight): the paper's laws, the stable-poles law, the classic laws
-#: and the adaptive anchor, each with its gains tuned on the development split on the rated scenarios
-CLASSICAL = ("position_only", "parallel", "reaction_compensation", "stable_poles", "adaptive_poles", "impedance",
-             "admittance", "hybrid")  # fmt: skip
 #: what every learned configuration is paired with, per scenario: the best classical baseline there (the lowest
-#: mean of :data:`CLASSICAL` on the scenario's episodes: the strongest comparator, never a choice in the learned
+#: mean of the classical baselines (:func:`rcforce_gym.policies.registry.names`) on the scenario's episodes: the strongest comparator, never a choice in the learned
 #: side's favour) and its own base law (its interface with a zero action: what learning adds to the law)
 BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
 PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
@@ -169,10 +161,10 @@ MIN_GAP = 0.01
 
 
 def best_classical(by_policy: dict[str, dict[int, Any]], seeds=None) -> str | None:
-    """The classical baseline (:data:`CLASSICAL`) with the lowest mean metric over ``seeds`` (default: its own
+    """The classical baseline (a declared policy of kind ``classical``) with the lowest mean metric over ``seeds`` (default: its own
     episodes) among those that have it on every one of them; None if none has."""
     best, best_mean = None, np.inf
-    for name in CLASSICAL:
+    for name in registry.names("classical"):
         values = by_policy.get(name)
         if not values:
             continue

@@ -14,38 +14,44 @@ from __future__ import annotations
 
 import functools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
 import rcforce_gym.agents
-from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
-from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, AdaptivePoles, OracleLaw
+from rcforce_gym.agents import ReactionCompensation
+from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy, shipped_agent_dirs
 from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
+from rcforce_gym.policies import registry
+from rcforce_gym.policies.baselines import ORACLE
+from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
 from rcforce_gym.presets import DEFAULT_ID, preset
 
-CLASSIC = {"impedance": Impedance, "admittance": Admittance, "hybrid": Hybrid}
+
+class _AnalyticClasses(Mapping):
+    """The class of each analytic spec kind, read from the registry (a baseline declared later is in it too),
+    with the hindsight-best grid's member law (``oracle_law``: a spec kind, no row name of its own)."""
+
+    def _table(self) -> dict[str, type]:
+        return {**{d.name: d.build for d in registry.declarations() if d.build is not None}, "oracle_law": OracleLaw}
+
+    def __getitem__(self, kind: str) -> type:
+        return self._table()[kind]
+
+    def __iter__(self):
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+
 #: the class of each analytic kind
-ANALYTIC = {
-    "position_only": PositionOnly,
-    "parallel": Parallel,
-    "reaction_compensation": ReactionCompensation,
-    "stable_poles": StablePoles,
-    "adaptive_poles": AdaptivePoles,
-    "oracle_law": OracleLaw,
-    **CLASSIC,
-}
-#: the hindsight-best linear law: per episode, the best of a grid of laws told the episode's wall
-#: (:mod:`rcforce_gym.agents.adaptive`), chosen after the fact on the episode it is scored on.  A privileged
-#: reference, not a ceiling: a causal law (or a learned one) may beat it; the ceiling is
-#: :mod:`rcforce_gym.ceiling.search`'s
-ORACLE = "hindsight_best"
+ANALYTIC = _AnalyticClasses()
 #: the kind of a learned correction's base law: its agent's interface with a zero action
 BASE_LAW = "base_law"
-#: the suffix of a base law's row: ``{configuration}_base`` (what a correction adds nothing to)
-BASE_SUFFIX = "_base"
 #: the gains the benchmark's baselines run with on the rated scenarios (the best of each one's grid on the
 #: development split: ``python -m rcforce_gym.tuning --rated``); the paper's keep their own
 TUNED_GAINS = Path(rcforce_gym.agents.__file__).parent / "tuning_grids" / "rated" / "tuned.json"
@@ -167,17 +173,8 @@ def baseline_specs() -> list[PolicySpec]:
     (:class:`rcforce_gym.agents.adaptive.AdaptivePoles`: the wall identified, the poles placed on it, the sensor
     tared) and the hindsight-best law (per episode, the best law of a grid told the wall and the loop, picked
     after the fact).  On the rated scenarios each runs with its gains tuned on the development split."""
-    return [
-        PolicySpec("position_only", "position_only"),
-        PolicySpec("parallel", "parallel", tuned=True),
-        PolicySpec("reaction_compensation", "reaction_compensation", tuned=True),
-        PolicySpec("stable_poles", "stable_poles", tuned=True),
-        PolicySpec("adaptive_poles", "adaptive_poles", tuned=True),
-        PolicySpec(ORACLE, ORACLE),
-        PolicySpec("impedance", "impedance", tuned=True),
-        PolicySpec("admittance", "admittance", tuned=True),
-        PolicySpec("hybrid", "hybrid", tuned=True),
-    ]
+    return [PolicySpec(d.name, d.spec.get("kind", d.name), d.spec.get("params", {}), tuned=d.tuned)
+            for d in registry.declarations() if d.baseline]  # fmt: skip
 
 
 def corrects_a_law(env_kwargs: dict[str, Any]) -> bool:
@@ -190,8 +187,6 @@ def corrects_a_law(env_kwargs: dict[str, Any]) -> bool:
 def base_law_specs(specs: list[PolicySpec]) -> list[PolicySpec]:
     """One base-law row per learned configuration among ``specs`` that corrects a law: its interface (its first
     seed's env arguments) with a zero action, named ``{configuration}_base``."""
-    from rcforce_gym.measurement.statistics import configuration_of  # statistics imports nothing of this module's
-
     out: dict[str, PolicySpec] = {}
     for s in specs:
         if s.kind != "learned" or not corrects_a_law(s.params["env_kwargs"]):
@@ -229,6 +224,7 @@ def loaded_agent(path: str | Path, name: str | None = None, trust_pickle: bool =
 def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
     """A spec for a saved agent (an agent folder, or an SB3 zip with ``trust_pickle``)."""
     agent = loaded_agent(path, name, trust_pickle)  # fails early, naming the file, if it cannot be loaded
+    registry.declare_learned(configuration_of(agent.name))
     params = {
         "trust_pickle": trust_pickle,
         "path": str(path),

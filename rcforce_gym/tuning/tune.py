@@ -53,9 +53,9 @@ from tqdm import tqdm
 
 from rcforce_gym import control
 from rcforce_gym.agents import adaptive, classic
-from rcforce_gym.agents.analytic import ENV_KWARGS, FASTEST_STABLE_POLES, PARALLEL_CF, PARALLEL_CI, Parallel
+from rcforce_gym.agents.analytic import ENV_KWARGS, FASTEST_STABLE_POLES, PARALLEL_CF, PARALLEL_CI
 from rcforce_gym.measurement.metrics import HEADLINE
-from rcforce_gym.policies.specs import CLASSIC, PolicySpec
+from rcforce_gym.policies.specs import ANALYTIC, PolicySpec
 from rcforce_gym.protocol.scenarios import development_scenarios
 from rcforce_gym.provenance import checkout_root, git_commit
 from rcforce_gym.running.rollout import BatchMember, evaluate_batch
@@ -91,7 +91,7 @@ GRIDS = {
 
 
 def _policy_class(name: str):
-    return {"parallel": Parallel, **CLASSIC}[name]
+    return ANALYTIC[name]
 
 
 def tune(policy: str = "parallel", progress: bool = True, grid: dict | None = None) -> list[dict]:
