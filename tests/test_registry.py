@@ -40,7 +40,7 @@ def toy():
     declaration = registry.register(
         Declaration(
             TOY, "classical", ConstantPush, style=dict(color="tab:cyan", ls="-", lw=1.2, label=TOY_LABEL), baseline=True
-        )  # fmt: skip
+        )
     )
     yield declaration
     registry.unregister(TOY)
