@@ -30,14 +30,8 @@ from rcforce_gym.ceiling.search import CACHE, CEILING, ceiling_rows
 from rcforce_gym.folders import publish, writable
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import configuration_of
-from rcforce_gym.outputs.report import (
-    RESULT_FILES,
-    budget_report,
-    print_budget,
-    print_report,
-    summary,
-    write_outputs,
-)
+from rcforce_gym.outputs.console import print_summary
+from rcforce_gym.outputs.report import RESULT_FILES, budget_report, summary, write_outputs
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.protocol.scenarios import GROUPS, benchmark_scenarios
@@ -97,7 +91,7 @@ def ceiling_provenance(rows: list[dict]) -> dict:
             "episodes": len(ceiling), "bounds_every_policy": violations == 0, "violations": violations}  # fmt: skip
 
 
-def main(argv=None) -> int:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description="Benchmark analytic and learned force controllers on ContactForce-v0.")
     ap.add_argument("--policies", nargs="*", default=None,
                     help="policy names to run; a configuration's name (ppo_gains) runs every seed of it "
@@ -124,26 +118,40 @@ def main(argv=None) -> int:
         help="threads of MuJoCo's batch executor in each worker (default: the cores over the workers)",
     )
     ap.add_argument("--no-plots", action="store_true", help="skip the figures")
+    return ap
+
+
+def _parse(ap: argparse.ArgumentParser, argv) -> argparse.Namespace:
+    """The arguments, each checked (argparse's error, exit 2, at the first bad one)."""
     args = ap.parse_args(argv)
-    if args.episodes < 1:
-        ap.error(f"--episodes must be >= 1, got {args.episodes}")
-    if args.nthread is not None and args.nthread < 1:
-        ap.error(f"--nthread must be >= 1, got {args.nthread}")
-    if args.workers is not None and args.workers < 1:
-        ap.error(f"--workers must be >= 1, got {args.workers}")
-    out = Path(args.out)
-    problem = replaceable(out)
+    for name, value in (("episodes", args.episodes), ("nthread", args.nthread), ("workers", args.workers)):
+        if value is not None and value < 1:
+            ap.error(f"--{name} must be >= 1, got {value}")
+    problem = replaceable(Path(args.out))
     if problem:
         ap.error(f"--out {args.out}: {problem}")
-    for model in args.model:
-        if not Path(model).exists():
-            print(f"error: --model {model} does not exist", file=sys.stderr)
-            return 2
+    return args
 
+
+class _Refused(Exception):
+    """A --model that cannot run: its message goes to stderr and the command exits 2."""
+
+
+def _chooser(args: argparse.Namespace):
     def chosen(name: str) -> bool:
         """Whether --policies asks for this policy, by its name or its configuration's (all its seeds)."""
         return args.policies is None or name in args.policies or configuration_of(name) in args.policies
 
+    return chosen
+
+
+def _specs(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list, list[Path]]:
+    """The policies that run (the baselines and shipped agents chosen, every --model, each learned correction's
+    base law) and the shipped agents' folders among them; raises :class:`_Refused` for a --model that cannot."""
+    for model in args.model:
+        if not Path(model).exists():
+            raise _Refused(f"error: --model {model} does not exist")
+    chosen = _chooser(args)
     specs = baseline_specs()
     shipped_dirs = shipped_agent_dirs()
     if args.policies:
@@ -160,53 +168,42 @@ def main(argv=None) -> int:
         models = [learned_spec(p, trust_pickle=args.trust_pickle) for p in args.model]
         specs += [learned_spec(p) for p in shipped]
     except ImportError as err:  # an SB3 zip on a core install
-        print(f"error: opening an SB3 zip needs the train extra ({err.name} is not installed): "
-              'pip install torch==2.13.0 && pip install "rcforce_gym[train]"', file=sys.stderr)  # fmt: skip
-        return 2
+        raise _Refused(f"error: opening an SB3 zip needs the train extra ({err.name} is not installed): "
+                       'pip install torch==2.13.0 && pip install "rcforce_gym[train]"') from err  # fmt: skip
     except (FileNotFoundError, ValueError) as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        raise _Refused(f"error: {err}") from err
     specs += models  # a --model always runs, beside the policies chosen
     # each learned correction's base law (its interface, a zero action): beside its agents, or asked for by name
     learned = [s for s in specs if s.learned]
     named = [learned_spec(p) for p in shipped_dirs if p not in shipped and args.policies
              and configuration_of(p.name) + "_base" in args.policies]  # fmt: skip
-    specs += base_law_specs([*learned, *named])
-    level = "full" if args.full else "quick" if args.quick else "headline"
-    scenarios = [s for s in benchmark_scenarios(level, args.episodes) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
-    episodes = max(len(s.seeds) for s in scenarios) if scenarios else 0
+    return specs + base_law_specs([*learned, *named]), shipped
 
-    fixed = time.perf_counter() - rcforce_gym.evaluation.STARTED
-    BUDGET.__init__()
-    began = time.perf_counter()
-    workers = default_threads() if args.workers is None else args.workers
-    rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
-    rollouts = time.perf_counter() - began
-    # the ceiling from its cache (python -m rcforce_gym.ceiling), one row per covered episode
-    ceiling = ceiling_rows(scenarios) if chosen(CEILING) else []
-    rows += ceiling
-    config = {
+
+def _config(args, argv, specs, scenarios, workers: int, rows: list[dict]) -> dict:
+    """The run's configuration for metrics.json: its command, commit, policies, scenarios, versions, ceiling."""
+    ceiling = any(r["policy"] == CEILING for r in rows)
+    return {
         "command": [*command_head(sys.argv[0]), *sys.argv[1:]] if argv is None else ["evaluate.py", *argv],
         "git_commit": git_commit(),
         "policies": [portable(asdict(s)) for s in specs],
         "scenarios": [asdict(s) for s in scenarios],
-        "episodes": episodes,
-        "content": level,
+        "episodes": max(len(s.seeds) for s in scenarios) if scenarios else 0,
+        "content": "full" if args.full else "quick" if args.quick else "headline",
         "quick": args.quick,
         "workers": workers,
         "versions": package_versions(),
         "ceiling": ceiling_provenance(rows) if ceiling else None,
     }
-    if ceiling and not config["ceiling"]["bounds_every_policy"]:
-        print(f"warning: the cached ceiling is above a policy of this run on {config['ceiling']['violations']} "
-              "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.ceiling",
-              file=sys.stderr)  # fmt: skip
+
+
+def _write(args, rows: list[dict], config: dict, shipped: list[Path], work: Path) -> tuple[dict, list[Path], float]:
+    """metrics.json, metrics.csv, summary.md and the figures into ``work``: the document, the figures' paths and
+    the seconds the reports took."""
     began = time.perf_counter()
     doc = summary(rows, config)
-    work = out.parent / f".{out.name}.partial-{os.getpid()}"
     write_outputs(doc, work)
     reports = time.perf_counter() - began
-    began = time.perf_counter()
     # the training curves come from the agents' own files, the same in every run: a smoke run skips them
     run_dirs = [] if args.quick else [*shipped, *(p for p in map(Path, args.model) if p.is_dir())]
     figures = []
@@ -216,12 +213,42 @@ def main(argv=None) -> int:
 
         # the ceiling has no record to draw and covers some episodes of a split only: its tables compare it
         drawn = [r for r in rows if r["policy"] != CEILING]
-        figures = plot_all(drawn, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"], workers=workers)
-    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began, workers)
+        figures = plot_all(drawn, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"],
+                           workers=config["workers"])  # fmt: skip
+    return doc, figures, reports
+
+
+def main(argv=None) -> int:
+    ap = _parser()
+    args = _parse(ap, argv)
+    try:
+        specs, shipped = _specs(ap, args)
+    except _Refused as err:
+        print(err, file=sys.stderr)
+        return 2
+    level = "full" if args.full else "quick" if args.quick else "headline"
+    scenarios = [s for s in benchmark_scenarios(level, args.episodes) if args.scenarios is None or s.group in args.scenarios]  # fmt: skip
+
+    fixed = time.perf_counter() - rcforce_gym.evaluation.STARTED
+    BUDGET.__init__()
+    began = time.perf_counter()
+    workers = default_threads() if args.workers is None else args.workers
+    rows = run_benchmark(specs, scenarios, nthread=args.nthread, workers=workers)
+    rollouts = time.perf_counter() - began
+    # the ceiling from its cache (python -m rcforce_gym.ceiling), one row per covered episode
+    rows += ceiling_rows(scenarios) if _chooser(args)(CEILING) else []
+    config = _config(args, argv, specs, scenarios, workers, rows)
+    if config["ceiling"] and not config["ceiling"]["bounds_every_policy"]:
+        print(f"warning: the cached ceiling is above a policy of this run on {config['ceiling']['violations']} "
+              "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.ceiling",
+              file=sys.stderr)  # fmt: skip
+    out = Path(args.out)
+    work = out.parent / f".{out.name}.partial-{os.getpid()}"
+    began = time.perf_counter()
+    doc, figures, reports = _write(args, rows, config, shipped, work)
+    budget = budget_report(fixed, rollouts, BUDGET, reports, time.perf_counter() - began - reports, workers)
     (work / "budget.json").write_text(json.dumps(budget, indent=2) + "\n")
     publish(work, out)  # an earlier run's folder (replaceable checked it) is replaced whole
-    print_report(doc)
-    print_budget(budget)
     written = [out / name for name in (*RESULT_FILES, "budget.json")] + [out / f.name for f in figures]
-    print("wrote " + ", ".join(str(p) for p in written))
+    print_summary(doc, budget, out, written)
     return 0

@@ -7,7 +7,6 @@ through :func:`rcforce_gym.measurement.metrics.episode_metrics`, whatever the po
 
 from __future__ import annotations
 
-import json
 import multiprocessing
 from typing import Any
 
@@ -58,6 +57,16 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     kwargs.update(interface)
     kwargs.update(pipeline)
     return kwargs
+
+
+def _canonical(value: Any) -> Any:
+    """A hashable key of an env argument, equal where two arguments configure the env alike: a dict by its sorted
+    items, a tuple and a list alike (the env takes either), a scalar with its type (1, 1.0 and True apart)."""
+    if isinstance(value, dict):
+        return ("dict", tuple(sorted((k, _canonical(v)) for k, v in value.items())))
+    if isinstance(value, (list, tuple)):
+        return ("sequence", tuple(_canonical(v) for v in value))
+    return (type(value).__name__, value)
 
 
 def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
@@ -116,11 +125,28 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
+    batches = _batches(jobs)
+    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
+    results: list[list | None] = [None] * len(jobs)
+    for index, member_results in _run_batches(batches, nthread, workers, bar):
+        for js, episodes in zip(batches[index][3], member_results):
+            start = 0
+            for j in js:
+                n = len(jobs[j][1].seeds)
+                results[j], start = episodes[start : start + n], start + n
+    bar.close()
+    return _oracle_rows(_rows(jobs, results))
+
+
+def _batches(jobs: list[tuple[PolicySpec, Scenario]]) -> list[tuple]:
+    """The jobs grouped into batches: (the env arguments they share, as the first job's were given; the members,
+    one per policy object; per member, which episodes keep their records; per member, its jobs' indices)."""
     variants: list[PolicySpec] = []  # each policy as it runs (its tuned variant on the rated scenarios apart)
     for spec, _ in jobs:
         if spec not in variants:
             variants.append(spec)
-    groups: dict[str, list[int]] = {}
+    groups: dict[Any, list[int]] = {}
+    shared: dict[Any, dict[str, Any]] = {}  # each group's env arguments, as its first job's were given
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
         kwargs = env_kwargs_for(spec, scenario)
@@ -129,7 +155,9 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
-        groups.setdefault(json.dumps(kwargs, sort_keys=True), []).append(j)
+        key = _canonical(kwargs)
+        shared.setdefault(key, kwargs)
+        groups.setdefault(key, []).append(j)
     batches = []
     for key, group in groups.items():
         # one member per policy object: a spec, and K̂e where the policy itself takes it (RC)
@@ -146,16 +174,13 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             batch.append(BatchMember(policy_factory(variants[s], khat), seeds, options))
         # the records the figures draw from; the rest are dropped where they are made
         keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
-        batches.append((json.loads(key), batch, keep, list(members.values())))
-    bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
-    results: list[list | None] = [None] * len(jobs)
-    for index, member_results in _run_batches(batches, nthread, workers, bar):
-        for js, episodes in zip(batches[index][3], member_results):
-            start = 0
-            for j in js:
-                n = len(jobs[j][1].seeds)
-                results[j], start = episodes[start : start + n], start + n
-    bar.close()
+        batches.append((dict(shared[key]), batch, keep, list(members.values())))
+    return batches
+
+
+def _rows(jobs: list[tuple[PolicySpec, Scenario]], results: list) -> list[dict[str, Any]]:
+    """One row per episode, in the jobs' order: its policy, scenario, seed, K̂e, return and metrics (and its
+    record where a figure draws it)."""
     rows = []
     for (spec, scenario), episode_results in zip(jobs, results):
         khat = _stiffness_estimate(scenario)
@@ -173,7 +198,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             if scenario.group in PLOTTED_GROUPS:
                 row["record"] = res.record
             rows.append(row)
-    return _oracle_rows(rows)
+    return rows
 
 
 #: the batches a forked worker runs (set before the fork: the children inherit them, nothing is pickled in)

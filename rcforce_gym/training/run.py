@@ -48,7 +48,8 @@ from rcforce_gym.agents.agent_data import FINAL_SB3_FILE, INCOMPLETE_FILE, SB3_F
 from rcforce_gym.agents.sb3_models import algorithm_class, policy_of
 from rcforce_gym.folders import publish
 from rcforce_gym.measurement.statistics import TERMINATED_RMS, validation_score
-from rcforce_gym.outputs.report import print_report, summary
+from rcforce_gym.outputs.console import print_report
+from rcforce_gym.outputs.report import summary
 from rcforce_gym.policies.specs import PolicySpec, baseline_specs, learned_spec
 from rcforce_gym.protocol.scenarios import PER_ENV_OPTIONS, Scenario, split_seeds
 from rcforce_gym.provenance import git_commit, package_versions
