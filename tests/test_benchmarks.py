@@ -39,3 +39,14 @@ def test_replacement_ceiling_reproduces_rc_at_full_range_and_writes_its_record(t
     nominal = [b for b in doc["any_policy_bound"] if b["scenario"] == "regulation" and b["scale"] == 100.0]
     assert nominal[0]["rms_bound_N"] > 1.5 * rc["regulation"]
     assert "no policy below this RMS force error" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # 15 s: one --quick evaluation and two rate measurements
+def test_evaluation_speed_times_the_quick_run_beside_reacher_and_mujoco(monkeypatch, capsys):
+    """The benchmark times a --quick run in a process of its own and prints it with the ratios and its target."""
+    _run("evaluation_speed.py", ["--runs", "quick", "--seconds", "0.2"], monkeypatch)
+    printed = capsys.readouterr().out
+    assert "Reacher-v5" in printed and "MuJoCo batch stepping" in printed
+    line = next(line for line in printed.splitlines() if line.startswith("quick"))
+    assert "target ≤ 8 s" in line and "x Reacher-v5" in line and "x MuJoCo's batch rate" in line
+    assert "every target met" in printed or "missed: quick" in printed

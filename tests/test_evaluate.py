@@ -2,6 +2,7 @@
 the other command-line cases run evaluate.main in this process)."""
 
 import csv
+import io
 import json
 import re
 import shutil
@@ -12,11 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES
 from rcforce_gym.measurement.statistics import CLASSICAL, PAIRED_BASELINES, paired_comparisons
-from rcforce_gym.outputs.report import HEADLINE, format_number
-from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.protocol.scenarios import default_scenarios
+from rcforce_gym.outputs.console import print_summary
+from rcforce_gym.outputs.text import format_number
+from rcforce_gym.policies.specs import baseline_specs, default_policy_specs, learned_spec, shipped_agent_dirs
+from rcforce_gym.protocol.scenarios import PAPER_GROUPS, benchmark_scenarios, default_scenarios
 from rcforce_gym.running.rollout import BUDGET
 from rcforce_gym.running.runner import run_benchmark
 
@@ -103,6 +105,52 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     rms = randomized["metrics"]["rms_force_error_N"]  # three seeds: an interval over seeds
     assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
     assert str(ROOT) not in text  # no absolute machine paths
+
+
+def test_the_printed_summary_fits_100_columns_and_says_what_matters(quick_run):
+    """The run's summary at rich's width 100: no line wider, and the headline table (every configuration), the
+    claims' count, the files and the time are there."""
+    from rich.console import Console
+
+    out, text, stdout = quick_run
+    doc = json.loads(text)
+    budget = json.loads((out / "budget.json").read_text())
+    console = Console(width=100, file=io.StringIO(), record=True)
+    print_summary(doc, budget, out, [out / "metrics.csv", out / "summary.md", out / "paired.png"], console)
+    printed = console.export_text()
+    assert max(len(line) for line in printed.splitlines()) <= 100
+    for c in doc["configurations"]:
+        if c["configuration"] != "ceiling":
+            assert c["configuration"] in printed
+    held = sum(c["holds"] is True for c in doc["paper_claims"])
+    assert f"claims (§3): {held} hold" in printed and str(out) in printed and "summary.md" in printed
+    assert "Where the time went" in printed and f"{budget['total_s']:.1f} s in all" in printed
+    assert len(stdout.splitlines()) < 120  # the command's own print: a summary, the full tables in summary.md
+
+
+def _base_law_rows(names, scenarios):
+    rows = run_benchmark([s for s in default_policy_specs() if s.name in names], scenarios, progress=False)
+    return {(r["policy"], r["scenario"], r["seed"]): r for r in rows}
+
+
+def test_which_base_laws_run_as_another_row_exactly():
+    """Sharing a run needs rows equal in every metric of every episode.  On the rated scenarios the two poles
+    corrections' base laws are (the same torque law; ppo_memory's observation history changes no zero action), but
+    ppo_torque's base law differs from position_only in its return (another interface's reward), and the tuned
+    stable_poles from the poles base laws in its force (its gains are the development split's, theirs
+    [-0.9, 1, 0]): none is runtime-identical, so the runner shares none of them."""
+    scenarios = [s for s in benchmark_scenarios("quick", 1) if s.name in ("rated_regulation", "rated_hardware")]
+    names = ("position_only", "stable_poles", "ppo_torque_base", "ppo_torque_poles_base", "ppo_memory_base")
+    rows = _base_law_rows(names, scenarios)
+    assert scenarios and all(s.group not in PAPER_GROUPS for s in scenarios)
+
+    def differing(a, b):
+        return {k for (p, s, seed), r in rows.items() if p == a for k in r
+                if k not in ("policy", "env_id", "record") and repr(r[k]) != repr(rows[b, s, seed][k])}  # fmt: skip
+
+    assert differing("ppo_torque_poles_base", "ppo_memory_base") == set()
+    assert differing("position_only", "ppo_torque_base") == {"episode_return"}
+    assert {"rms_error_after_contact_N", "stiffness_estimate"} <= differing("stable_poles", "ppo_torque_poles_base")
 
 
 def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env():
