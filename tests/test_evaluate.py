@@ -217,14 +217,13 @@ def test_summary_md_has_every_configuration_on_every_scenario(quick_run):
 
 def test_summary_md_says_what_each_learned_configuration_acts_on(quick_run):
     """A reader of the table can tell the agents that tune or correct a law from those that replace it."""
-    out, _, stdout = quick_run
-    text = (out / "summary.md").read_text()
+    out, _, _ = quick_run
+    text = (out / "summary.md").read_text()  # the console's summary leaves the legend to it
     lines = {line.split("`")[1]: line for line in text.splitlines() if line.startswith("- `")}
     assert set(lines) == {"ppo_gains", "ppo_torque_poles", "ppo_torque", "ppo_memory"}
     assert "tunes the force law" in lines["ppo_gains"] and "corrects" in lines["ppo_memory"]
     assert "corrects" in lines["ppo_torque_poles"]
     assert "from scratch: τ = τ_servo(v = 0) + 50 N·m · a" in lines["ppo_torque"] and "per 10 ms" in lines["ppo_torque"]
-    assert "ppo_torque: torque mode" in stdout
 
 
 def test_paired_comparisons_pair_by_episode_and_count_wins():
