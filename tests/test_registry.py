@@ -9,7 +9,8 @@ import pytest
 from rcforce_gym.agents.analytic import AnalyticPolicy
 from rcforce_gym.measurement.statistics import best_classical, configurations
 from rcforce_gym.outputs import plots
-from rcforce_gym.outputs.report import markdown_report, summary
+from rcforce_gym.outputs.markdown import markdown_report
+from rcforce_gym.outputs.report import summary
 from rcforce_gym.policies import registry
 from rcforce_gym.policies.registry import Declaration, UndeclaredPolicy
 from rcforce_gym.policies.specs import PolicySpec, baseline_specs
