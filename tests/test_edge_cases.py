@@ -237,7 +237,7 @@ def test_figures_mark_terminations_and_label_lines(tmp_path, monkeypatch):
     from rcforce_gym.outputs import plots
 
     figures = {}
-    monkeypatch.setattr(plots, "_save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)
+    monkeypatch.setattr(plots.common, "save", lambda fig, out, name: figures.setdefault(name, fig) and out / name)
     t = np.linspace(0, 2, 201)
     rec = {
         "time": t,

@@ -320,7 +320,7 @@ def test_every_other_figure_is_laid_out_inside_the_image(rows, run_dirs, name):
 
 
 def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_path, monkeypatch):
-    monkeypatch.setattr(plots, "DPI", 40)  # the files' existence is the point here, not their resolution
+    monkeypatch.setattr(plots.common, "DPI", 40)  # the files' existence is the point here, not their resolution
     made = plots.plot_all(rows, tmp_path, run_dirs, paired_entries(), gap_entries())
     names = {p.name for p in made}
     force = {f"{s}_force{v}.png" for s in ("regulation", "tracking", "rated_regulation") for v in ("", "_all")}
@@ -335,6 +335,18 @@ def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_pat
     }
     for path in made:
         assert path.parent == tmp_path and path.stat().st_size > 5_000, path.name
+    assert plt.imread(tmp_path / "gap.png").shape[1] == round(8.5 * 40)  # 8.5 in wide: the DPI patch reached the save
+
+
+def test_a_name_missing_from_the_styles_is_drawn_as_a_learned_configuration():
+    order = ["reaction_compensation", "unstyled_law", "ppo_x_s0", "ppo_x_s1"]
+    assert plots.is_baseline("reaction_compensation") and not plots.is_baseline("unstyled_law")
+    assert plots.style_of("reaction_compensation", order) == plots.STYLES["reaction_compensation"]
+    # the learned configurations' colours in their sorted order: ppo_x, then unstyled_law
+    assert plots.style_of("ppo_x_s1", order)["color"] == plots.LEARNED_COLORS[0]
+    assert plots.style_of("unstyled_law", order) == dict(
+        color=plots.LEARNED_COLORS[1], ls="-", lw=1.6, label="unstyled_law"
+    )
 
 
 def legend_labels(fig):
