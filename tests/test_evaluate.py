@@ -372,6 +372,8 @@ def test_the_paired_figure_draws_what_was_paired_and_nothing_without_pairs(tmp_p
             "ci_high": high,
         }
 
+    for config in ("a", "b"):  # two learned configurations, as loading their agents declares them
+        registry.declare_learned(config)
     paired = [
         entry("a", "reaction_compensation", "regulation", -0.05),
         entry("a", "stable_poles", "regulation", 0.02),

@@ -11,6 +11,12 @@ import pytest
 from matplotlib.text import Text
 
 from rcforce_gym.outputs import plots
+from rcforce_gym.policies import registry
+from rcforce_gym.policies.registry import UndeclaredPolicy
+
+# the learned configurations of these tests' rows, declared as loading their agents would
+for _config in ("ppo_x", "ppo_y"):
+    registry.declare_learned(_config)
 
 FD = 20.0  # N, the synthetic target
 DT = 0.002  # s, the synthetic records' sample period
@@ -338,15 +344,18 @@ def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_pat
     assert plt.imread(tmp_path / "gap.png").shape[1] == round(8.5 * 40)  # 8.5 in wide: the DPI patch reached the save
 
 
-def test_a_name_missing_from_the_styles_is_drawn_as_a_learned_configuration():
-    order = ["reaction_compensation", "unstyled_law", "ppo_x_s0", "ppo_x_s1"]
-    assert plots.is_baseline("reaction_compensation") and not plots.is_baseline("unstyled_law")
-    assert plots.style_of("reaction_compensation", order) == plots.STYLES["reaction_compensation"]
-    # the learned configurations' colours in their sorted order: ppo_x, then unstyled_law
+def test_a_baseline_is_drawn_in_its_declared_style_and_an_undeclared_name_raises():
+    order = ["reaction_compensation", "ppo_y_s0", "ppo_x_s0", "ppo_x_s1", "ppo_x_base"]
+    assert plots.is_baseline("reaction_compensation") and not plots.is_baseline("ppo_x_s0")
+    assert plots.style_of("reaction_compensation", order) == registry.declared("reaction_compensation").style
+    # the learned configurations' colours in their sorted order: ppo_x, ppo_x_base (its base law), ppo_y
     assert plots.style_of("ppo_x_s1", order)["color"] == plots.LEARNED_COLORS[0]
-    assert plots.style_of("unstyled_law", order) == dict(
-        color=plots.LEARNED_COLORS[1], ls="-", lw=1.6, label="unstyled_law"
+    assert plots.style_of("ppo_x_base", order) == dict(
+        color=plots.LEARNED_COLORS[1], ls="-", lw=1.6, label="ppo_x_base"
     )
+    assert plots.style_of("ppo_y_s0", order)["color"] == plots.LEARNED_COLORS[2]
+    with pytest.raises(UndeclaredPolicy, match="unstyled_law"):
+        plots.style_of("unstyled_law", [*order, "unstyled_law"])
 
 
 def legend_labels(fig):
@@ -447,7 +456,7 @@ def test_tilted_figure_has_one_line_and_one_legend_entry_per_configuration():
     # the wall's pose is known to the references: the title says so, and no longer that it is not told
     title = fig.get_suptitle()
     assert "not told" not in title and "known to the references" in title and "+0.4 rad" in title
-    assert "tared" not in plots.STYLES["adaptive_poles"]["label"]
+    assert "tared" not in registry.declared("adaptive_poles").style["label"]
 
 
 def test_tilted_figure_draws_a_survivor_thin_in_path_and_force():

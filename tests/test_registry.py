@@ -81,12 +81,15 @@ def test_a_registered_baseline_is_drawn_with_its_own_style(toy_rows):
     assert any(TOY_LABEL in label for label in labels), labels
 
 
-def test_an_undeclared_name_is_an_error():
+def test_an_undeclared_name_is_an_error(toy_rows):
     with pytest.raises(UndeclaredPolicy, match="mystery_law"):
         registry.declared("mystery_law")
-    rows = [{"policy": "mystery_law", "scenario": "regulation", "group": "regulation"}]
-    with pytest.raises(UndeclaredPolicy):
+    # a row of a policy nobody declared is neither drawn nor compared as something else
+    rows = [dict(r, policy="mystery_law") if r["policy"] == TOY else r for r in toy_rows]
+    with pytest.raises(UndeclaredPolicy, match="mystery_law"):
         plots.force_figure(rows, "regulation")
+    with pytest.raises(UndeclaredPolicy, match="mystery_law"):
+        configurations(rows)
 
 
 def test_learned_seeds_and_base_laws_resolve_to_their_configuration():

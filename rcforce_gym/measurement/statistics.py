@@ -117,6 +117,7 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         seeds = list(dict.fromkeys(r["policy"] for r in group))
         entry = {
             "configuration": config,
+            "kind": registry.kind_of(config),  # an undeclared name stops here, before any table compares it
             "env_id": group[0].get("env_id"),
             "scenario": scenario,
             "group": group[0]["group"],

@@ -79,6 +79,11 @@ class PolicySpec:
     params: dict[str, Any] = field(default_factory=dict)
     tuned: bool = False
 
+    def __post_init__(self):
+        # a learned policy's name is declared where its spec is made: every process that runs it knows its kind
+        if self.learned:
+            registry.declare_learned(configuration_of(self.name))
+
     @property
     def env_id(self) -> str:
         """The registered id of the interface it acts through (an analytic class's, a learned agent's own)."""
@@ -224,7 +229,6 @@ def loaded_agent(path: str | Path, name: str | None = None, trust_pickle: bool =
 def learned_spec(path: str | Path, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
     """A spec for a saved agent (an agent folder, or an SB3 zip with ``trust_pickle``)."""
     agent = loaded_agent(path, name, trust_pickle)  # fails early, naming the file, if it cannot be loaded
-    registry.declare_learned(configuration_of(agent.name))
     params = {
         "trust_pickle": trust_pickle,
         "path": str(path),

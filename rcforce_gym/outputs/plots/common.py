@@ -1,8 +1,8 @@
 """What every figure shares: the policies' line styles, the legends outside the axes, the saving, and a
 configuration's curve over its seeds (the median and its band while a quorum of seeds runs, then thin lines).
 
-Every use of :data:`STYLES` goes through :func:`is_baseline` and :func:`style_of`, so that where the styles
-come from is decided here alone.
+A policy's style is its declaration's (:mod:`rcforce_gym.policies.registry`), read through :func:`is_baseline` and
+:func:`style_of` alone; a name nobody declared raises :class:`~rcforce_gym.policies.registry.UndeclaredPolicy`.
 """
 
 from __future__ import annotations
@@ -20,20 +20,11 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from rcforce_gym.measurement.statistics import configuration_of
+from rcforce_gym.policies import registry
+from rcforce_gym.policies.registry import configuration_of
 
-#: line style per baseline; learned agents get solid lines in other colours
-STYLES = {
-    "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
-    "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
-    "reaction_compensation": dict(color="tab:red", ls="-", lw=1.8, label="reaction compensation (solid)"),
-    "stable_poles": dict(color="darkred", ls=":", lw=1.6, label="stable poles (RC's law, fixed poles)"),
-    "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
-    "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
-    "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
-    "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified online)"),
-    "hindsight_best": dict(color="black", ls=":", lw=1.2, label="hindsight-best law (told the wall, picked after)"),
-}
+#: the colours of the learned configurations, by their sorted order among a run's (a baseline's style is its
+#: declaration's: rcforce_gym.policies.baselines)
 LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
 #: a legend with more entries than this goes outside the axes
 LEGEND_INSIDE_MAX = 6
@@ -48,10 +39,11 @@ LEARNED_MEDIAN_LW = 1.7
 
 
 def is_baseline(policy: str) -> bool:
-    """Whether ``policy`` is drawn as a baseline (its own style of STYLES).  A name missing from STYLES is
-    silently drawn as a learned agent: a LEARNED_COLORS colour, its name as its label, its seeds' median, and
-    a candidate for the README's learned configurations (:func:`~rcforce_gym.outputs.plots.force.readme_policies`)."""
-    return policy in STYLES
+    """Whether ``policy`` is drawn as a baseline: its declaration has a style of its own.  A learned configuration
+    (and a learned correction's base law, a reference row of it) is drawn in a LEARNED_COLORS colour, its seeds'
+    median, and may be one of the README's learned configurations
+    (:func:`~rcforce_gym.outputs.plots.force.readme_policies`); an undeclared name raises."""
+    return bool(registry.declared(policy).style)
 
 
 def learned_configurations(policies) -> list[str]:
@@ -64,7 +56,7 @@ def style_of(policy: str, order: Sequence[str]) -> dict[str, Any]:
     the sorted order of the configurations in ``order`` (every policy of the run, so that a
     configuration keeps its colour in every figure)."""
     if is_baseline(policy):
-        return dict(STYLES[policy])
+        return dict(registry.declared(policy).style)
     configs = learned_configurations(order)
     config = configuration_of(policy)
     index = configs.index(config) if config in configs else len(configs)
