@@ -27,7 +27,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from rcforce_gym.presets import PRESETS
 
 # the ideal arm's hardware split, which the memory agents trained on
-from rcforce_gym.protocol.scenarios import IDEAL_ARM_HARDWARE_RANDOMIZATION as HARDWARE_RANDOMIZATION
+from rcforce_gym.protocol.distributions import IDEAL_ARM_HARDWARE_RANDOMIZATION
 from rcforce_gym.sb3 import ContactForceSB3VecEnv
 
 RECIPE = "ContactForceMemory-v0"
@@ -51,7 +51,7 @@ class _Clock(BaseCallback):
 
 def _venv(history: int):
     kwargs = {**PRESETS[RECIPE].kwargs, "observe_history": history, "task": "regulation",
-              "randomize": HARDWARE_RANDOMIZATION}  # fmt: skip
+              "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}  # fmt: skip
     venv = ContactForceSB3VecEnv(N_ENVS, **kwargs)
     venv.seed(0)
     return VecNormalize(VecMonitor(venv), gamma=PPO_KWARGS["gamma"])

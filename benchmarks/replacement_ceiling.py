@@ -54,7 +54,9 @@ from rcforce_gym.agents.analytic import (
 from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
 from rcforce_gym.measurement.statistics import configuration_of, configurations
 from rcforce_gym.policies.specs import PolicySpec, learned_spec, shipped_agent_dirs
-from rcforce_gym.protocol.scenarios import HELD_OUT_SEED, OUT_OF_RANGE, Scenario
+from rcforce_gym.protocol.distributions import OUT_OF_RANGE
+from rcforce_gym.protocol.scenarios import Scenario
+from rcforce_gym.protocol.splits import HELD_OUT_SEED
 from rcforce_gym.provenance import package_versions
 from rcforce_gym.running.rollout import evaluate
 from rcforce_gym.running.runner import run_benchmark

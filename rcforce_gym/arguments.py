@@ -209,6 +209,17 @@ def names_in(*groups: str) -> tuple[str, ...]:
 #: what an agent acts through (kept with it); the rest is the scenario it meets
 INTERFACE_ARGUMENTS = names_in("interface")
 SCENARIO_ARGUMENTS = names_in(*SCENARIO_GROUPS)
+#: arguments that may differ between the envs of one batched core (given as per-env reset options; the rest
+#: must be equal within a core): the nominal, randomized and out-of-range walls of one interface share a core
+PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle", "randomize")
+
+
+def per_env_split(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    """``kwargs`` as (the arguments of their batched core, their env's reset options: :data:`PER_ENV_OPTIONS`)."""
+    shared = dict(kwargs)
+    return shared, {k: shared.pop(k) for k in PER_ENV_OPTIONS if k in shared}
+
+
 RENDER_ARGUMENTS = names_in("render")
 
 

@@ -41,7 +41,7 @@ from .episode import (
     PLANT_PARAMETERS,
     Randomization,
     check_combination,
-    draw,
+    episode_draw,
     parse_randomize,
 )
 from .kernels import (
@@ -402,7 +402,7 @@ class ContactForceCore:
         ranges = (
             c.ranges if randomize is None else _ranges(_check_option("options['randomize']", "randomize", randomize))
         )
-        values, start = draw(self.rngs[i], ranges, c.fixed, START_POSITION)
+        values, start = episode_draw(self.rngs[i], ranges, c.fixed)
         for key, v in merged.items():
             checked = _check_option(f"options[{key!r}]", key, v)
             if key == "start_position":

@@ -15,7 +15,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from gymnasium.utils import seeding
 
+from .tasks import START_POSITION
 from .validators import Choice, Spec
 
 #: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
@@ -158,6 +160,21 @@ def draw(
         else:
             values[key] = float(rng.uniform(*rng_range))
     return values, start
+
+
+def episode_draw(
+    rng: np.random.Generator, ranges: dict[str, Any], fixed: dict[str, Any]
+) -> tuple[dict[str, Any], np.ndarray]:
+    """The draw of an env's reset: one episode's parameters (``fixed``, the keys of ``ranges`` drawn from
+    ``rng``) and its start (m), from the tip's start position (:data:`rcforce_gym.tasks.START_POSITION`)."""
+    return draw(rng, ranges, fixed, START_POSITION)
+
+
+def seeded_draw(config, seed: int) -> dict[str, Any]:
+    """The parameters that ``reset(seed=seed)`` without options draws in an env of ``config`` (an
+    :class:`rcforce_gym.config.EnvConfig`): :func:`episode_draw` on the generator the seed starts, as the env's."""
+    values, _ = episode_draw(seeding.np_random(int(seed))[0], config.ranges, config.fixed)
+    return values
 
 
 def check_combination(values: dict[str, Any], force_limit: float, contact_threshold: float, where: str = "") -> None:

@@ -344,7 +344,7 @@ def test_the_fast_clean_loop_law_fails_the_sensor_loop():
     """Why the gains agents observe the loop (README, observe_loop): the fixed law of poles
     (500 rad/s, ζ 1.0, p 1.5 1/s) beats RC on the clean 1 kHz loop, and on the 500 Hz sensor loop
     (delay, filter, bias) never touches the wall: no fixed law serves both."""
-    from rcforce_gym.protocol.scenarios import REALISTIC_SENSOR
+    from rcforce_gym.protocol.distributions import REALISTIC_SENSOR
 
     fast = _ConstantGains((1.0, 0.59, -0.3))
     for task in ("regulation", "tracking"):

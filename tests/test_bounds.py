@@ -8,7 +8,7 @@ from rcforce_gym.agents import BoundedReactionCompensation, ReactionCompensation
 from rcforce_gym.agents.analytic import BOUNDED_ENV_KWARGS, ENV_KWARGS
 from rcforce_gym.agents.base import Policy
 from rcforce_gym.agents.bounds import PushBrake, any_policy_bound, regulation_walls
-from rcforce_gym.protocol.scenarios import HELD_OUT_SEED
+from rcforce_gym.protocol.splits import HELD_OUT_SEED
 from rcforce_gym.running.rollout import BatchMember, evaluate, evaluate_batch
 
 NOMINAL = {"start_x": 1.0, "wall_position": 1.2, "stiffness": 150.0, "force_target": 20.0, "contact_level": 0.1}

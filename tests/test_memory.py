@@ -17,7 +17,7 @@ from rcforce_gym.protocol.scenarios import Scenario, benchmark_scenarios, drawn_
 from rcforce_gym.running.runner import run_benchmark
 
 # the ideal arm's randomized hardware (the split before the rated arm), which the memory agents trained on
-from rcforce_gym.training.config import HARDWARE_RANDOMIZATION
+from rcforce_gym.protocol.distributions import IDEAL_ARM_HARDWARE_RANDOMIZATION
 
 BIAS = (0.04, -0.03)
 
@@ -124,7 +124,7 @@ def test_a_drawn_torque_limit_bounds_every_torque_and_survives_a_batch_with_a_fi
     """The hardware split draws its torque limit per episode; batched beside the torque-limited scenario
     (a fixed 100 N m option), its episodes keep their own draws."""
     seeds = (11, 12, 13)
-    hardware = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION}, seeds)
+    hardware = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}, seeds)
     limited = Scenario("tl", "torque_limited", {"task": "regulation", "torque_limit": 100.0}, (0,))
     rows = run_benchmark([PolicySpec("stable_poles", "stable_poles")], [hardware, limited], progress=False)
     for r in rows:
@@ -137,7 +137,7 @@ def test_a_drawn_torque_limit_bounds_every_torque_and_survives_a_batch_with_a_fi
 
 
 def test_drawn_parameters_are_the_envs_own_draw():
-    kw = {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION}
+    kw = {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}
     env = gym.make("ContactForce-v0", **kw)
     for seed in (0, 7, 1_100_001):
         _, info = env.reset(seed=seed)
@@ -179,7 +179,7 @@ def test_the_adaptive_anchor_fits_the_wall_it_touches(stiffness):
 
 def test_the_hindsight_best_law_is_each_episodes_best_grid_law_told_its_wall():
     seeds = (21, 22, 23)
-    scenario = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION},
+    scenario = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION},
                         seeds)  # fmt: skip
     oracle = next(s for s in baseline_specs() if s.kind == ORACLE)
     rows = run_benchmark([oracle], [scenario], progress=False)
@@ -237,7 +237,8 @@ def test_the_hardware_split_is_in_every_content_and_the_memory_preset_observes_i
 
 
 def test_the_memory_recipe_trains_on_the_rated_conditions_and_the_hardware_by_default(tmp_path):
-    from rcforce_gym.training.config import RATED_HARDWARE_RANDOMIZATION, TrainConfig, check_run
+    from rcforce_gym.protocol.distributions import RATED_HARDWARE_RANDOMIZATION
+    from rcforce_gym.training.config import TrainConfig, check_run
 
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path)))
     names = [c["name"] for c in conf["conditions"]]
@@ -249,7 +250,7 @@ def test_the_memory_recipe_trains_on_the_rated_conditions_and_the_hardware_by_de
     # the command line still chooses: --conditions hardware is the ideal arm's set with its hardware split
     conf = check_run(TrainConfig(env_id="ContactForceMemory-v0", out=str(tmp_path), conditions="hardware"))
     assert [c["name"] for c in conf["conditions"]][-1] == "randomized_hardware"
-    assert conf["conditions"][-1]["env_kwargs"]["randomize"] == HARDWARE_RANDOMIZATION
+    assert conf["conditions"][-1]["env_kwargs"]["randomize"] == IDEAL_ARM_HARDWARE_RANDOMIZATION
 
 
 def test_an_agent_on_a_base_law_acts_as_the_law_plus_its_scaled_correction_and_saves_it(tmp_path):
@@ -301,7 +302,7 @@ def test_the_memory_agents_never_terminate_on_the_hardware_they_trained_for():
     # the held-out episodes where the agents trained before the split (and stable_poles) terminate
     seeds = (1_100_009, 1_100_011, 1_100_014, 1_100_023)
     hardware = Scenario("randomized_hardware", "randomized_hardware",
-                        {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION}, seeds)  # fmt: skip
+                        {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}, seeds)  # fmt: skip
     rows = run_benchmark(agents, [hardware], progress=False)
     assert len(rows) == 3 * len(seeds)
     assert not [r["seed"] for r in rows if r["terminated"]]

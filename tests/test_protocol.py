@@ -8,14 +8,8 @@ import re
 import pytest
 
 from rcforce_gym.policies.specs import TUNED_GAINS, shipped_agent_dirs
-from rcforce_gym.protocol.scenarios import (
-    DEVELOPMENT_SEED,
-    HELD_OUT_SEED,
-    TEST_SEED,
-    benchmark_scenarios,
-    development_scenarios,
-    split_seeds,
-)
+from rcforce_gym.protocol.scenarios import benchmark_scenarios, development_scenarios
+from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, HELD_OUT_SEED, TEST_SEED, split_seeds
 from rcforce_gym.training.config import VALIDATION_SEED, TrainConfig, resolve
 
 SHIPPED = shipped_agent_dirs()

@@ -11,7 +11,8 @@ from rcforce_gym.actuator import FRANKA_RESEARCH_3, joint_torque_at
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
 from rcforce_gym.measurement.metrics import record_from_infos
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.protocol.scenarios import HARDWARE_RANDOMIZATION, RATED_ARM
+from rcforce_gym.actuator import RATED_ARM
+from rcforce_gym.protocol.distributions import RATED_HARDWARE_RANDOMIZATION
 
 RATING = FRANKA_RESEARCH_3
 
@@ -78,7 +79,7 @@ def test_a_joint_past_its_rated_speed_ends_the_episode_as_unsafe():
 
 
 def test_the_plant_is_drawn_per_episode_while_the_servo_keeps_the_nominal_arm():
-    env = gym.make("ContactForcePaper-v0", **RATED_ARM, task="regulation", randomize=HARDWARE_RANDOMIZATION)
+    env = gym.make("ContactForcePaper-v0", **RATED_ARM, task="regulation", randomize=RATED_HARDWARE_RANDOMIZATION)
     core = env.unwrapped.core
     nominal = physics.lumped_links(1.0, RATED_ARM["tool_mass"])
     masses, drives = [], []
@@ -305,10 +306,10 @@ def test_no_contact_is_sensed_before_the_tip_touches_the_wall(sensor):
     """The tool's load, compensated through the sensor's filter and delay with the reading it corrects, never
     reads as contact in free motion: over drawn hardware episodes and the realistic 500 Hz sensor (with its
     noise), position control senses contact only once the true wall force is there."""
-    from rcforce_gym.protocol.scenarios import REALISTIC_SENSOR
+    from rcforce_gym.protocol.distributions import REALISTIC_SENSOR
 
     if sensor == "hardware":
-        kwargs, seeds = {"randomize": HARDWARE_RANDOMIZATION}, range(1_100_000, 1_100_012)
+        kwargs, seeds = {"randomize": RATED_HARDWARE_RANDOMIZATION}, range(1_100_000, 1_100_012)
     else:
         kwargs, seeds = dict(REALISTIC_SENSOR), range(3)
     env = gym.make("ContactForcePaper-v0", **RATED_ARM, **kwargs)
@@ -337,7 +338,7 @@ def test_friction_that_a_control_period_could_reverse_is_refused_naming_the_argu
     env.reset(seed=0)
     with pytest.raises(ValueError, match="viscous_friction"):
         env.reset(seed=0, options={"viscous_friction": 10.0, "friction_scale": 10.0})
-    gym.make("ContactForce-v0", **RATED_ARM, randomize=HARDWARE_RANDOMIZATION)  # the benchmark's ranges pass
+    gym.make("ContactForce-v0", **RATED_ARM, randomize=RATED_HARDWARE_RANDOMIZATION)  # the benchmark's ranges pass
 
 
 def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():

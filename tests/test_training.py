@@ -20,7 +20,7 @@ from rcforce_gym.agents import sb3_models
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.protocol.scenarios import DEVELOPMENT_SEED, TEST_SEED
+from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.training import cli as train_script
 from rcforce_gym.training.config import (
     CONDITIONS,

@@ -15,7 +15,8 @@ import pytest
 from rcforce_gym.agents.adaptive import AdaptivePoles
 from rcforce_gym.agents.analytic import PARALLEL_CF, PARALLEL_CI
 from rcforce_gym.policies.specs import ANALYTIC, PolicySpec, policy_factory
-from rcforce_gym.protocol.scenarios import DEVELOPMENT_SEED, TEST_SEED, Scenario, development_scenarios
+from rcforce_gym.protocol.scenarios import Scenario, development_scenarios
+from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.running.runner import env_kwargs_for, run_benchmark
 from rcforce_gym.tuning import tune as tuning
 

@@ -15,13 +15,12 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS
+from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS, per_env_split
 from rcforce_gym.config import rescaled_frame_skip
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import (
     PAPER_GROUPS,
-    PER_ENV_OPTIONS,
     PLOTTED_GROUPS,
     SENSOR_PIPELINE,
     Scenario,
@@ -123,9 +122,8 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
     groups: dict[str, list[int]] = {}
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
-        kwargs = env_kwargs_for(spec, scenario)
         # the task and the torque limit vary per env within one batch (reset options)
-        options = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
+        kwargs, options = per_env_split(env_kwargs_for(spec, scenario))
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)

@@ -12,62 +12,33 @@ the budget and the run folder.  :func:`rcforce_gym.training.run.train` only exec
 from __future__ import annotations
 
 import copy
+import json
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 
 from rcforce_gym.actuator import RATED_ARM
-from rcforce_gym.agents.agent_data import ALGORITHMS, BASE_POLICIES, check_base, check_frame_stack
-from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS
+from rcforce_gym.agents.agent_data import ALGORITHMS, check_base, check_frame_stack
+from rcforce_gym.arguments import ARGUMENTS, INTERFACE_ARGUMENTS, per_env_split
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import DEFAULT_RANDOMIZATION
 from rcforce_gym.folders import writable
 from rcforce_gym.presets import Preset, preset
-from rcforce_gym.protocol.scenarios import (
-    DEVELOPMENT_SEED,
+from rcforce_gym.protocol.distributions import (
     IDEAL_ARM_HARDWARE_RANDOMIZATION,
+    RATED_SENSOR_RANDOMIZATION,
     REALISTIC_SENSOR,
-    Scenario,
+    SENSOR_RANDOMIZATION,
+    rated_env_kwargs,
 )
-from rcforce_gym.protocol.scenarios import HARDWARE_RANDOMIZATION as RATED_HARDWARE_RANDOMIZATION
+from rcforce_gym.protocol.scenarios import Scenario
+from rcforce_gym.protocol.splits import DEVELOPMENT_SEED
 
-#: keys of a hyperparameter block that are not arguments of the SB3 algorithm
-NON_ALGO_KEYS = (
-    "n_timesteps",
-    "policy",
-    "normalize",
-    "n_envs",
-    "env_kwargs",
-    "noise_type",
-    "noise_std",
-    "initial_action",
-    "frame_stack",
-    "conditions",
-    "base_policy",
-    "base_scale",
-)
-#: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
-TRAIN_PY_BLOCK = "train_py"
-#: the realistic sensor loop, randomized around the evaluation's
-#: (:data:`rcforce_gym.protocol.scenarios.REALISTIC_SENSOR`) on the walls, targets, starts and noise of
-#: ``randomize=True`` (:data:`rcforce_gym.episode.DEFAULT_RANDOMIZATION`, training's own)
-SENSOR_RANDOMIZATION = {
-    **DEFAULT_RANDOMIZATION,
-    "sensor_delay": (0, 2),
-    "force_filter_hz": (100.0, 1000.0),
-    "force_noise_std": (0.0, 0.1),
-    "force_bias": (-0.02, 0.02),
-}
-#: the randomized hardware of the ideal arm's benchmark, on training seeds: what the shipped ``ppo_memory``
-#: agents trained on (the rated arm's split, :data:`rcforce_gym.protocol.scenarios.HARDWARE_RANDOMIZATION`,
-#: draws the plant too and needs the actuator)
-HARDWARE_RANDOMIZATION = dict(IDEAL_ARM_HARDWARE_RANDOMIZATION)
-_HARDWARE_CONDITION = ("randomized_hardware", 0.2, {"task": "regulation", "randomize": HARDWARE_RANDOMIZATION})
+from .hyperparams import NON_ALGO_KEYS, check_hyperparams, initial_action, load_hyperparams
+
 #: training conditions: (name, share of the envs, env arguments); the walls, targets, starts and noise
 #: of ``randomize=True`` (the evaluation holds out its own seeds)
 CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
@@ -92,22 +63,25 @@ CONDITIONS: dict[str, list[tuple[str, float, dict[str, Any]]]] = {
         ("sensor_tracking", 0.1, {"task": "tracking", "randomize": SENSOR_RANDOMIZATION, "control_frequency": 500.0}),
     ],
 }
-#: "hardware": every condition of "all" and the randomized hardware, the clean walls' share given to it
+#: "hardware": every condition of "all" and the ideal arm's randomized hardware (what the shipped ``ppo_memory``
+#: agents trained on), the clean walls' share given to it
 CONDITIONS["hardware"] = [
     (name, share - 0.1 if name in ("regulation", "tracking") else share, kw) for name, share, kw in CONDITIONS["all"]
-] + [_HARDWARE_CONDITION]
-#: "rated": the rated benchmark's conditions on training seeds, every one on the rated arm
-#: (:data:`rcforce_gym.actuator.RATED_ARM`): both tasks on randomized walls, the realistic sensor loop
-#: randomized around the evaluation's (its offset drifting), and the randomized hardware (the loop, the drift
-#: and the arm drawn: the rated benchmark's own ranges)
-RATED_SENSOR_RANDOMIZATION = {**SENSOR_RANDOMIZATION, "force_drift": (-0.02, 0.02)}
+] + [("randomized_hardware", 0.2, {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION})]
+
+
+#: the realistic sensor loop's control rate on the rated arm (training's sensor conditions draw the loop around it)
 _RATED_SENSOR = {"control_frequency": REALISTIC_SENSOR["control_frequency"], **RATED_ARM}
+#: "rated": the rated benchmark's distributions (:data:`rcforce_gym.protocol.distributions.RATED_DISTRIBUTIONS`)
+#: on training seeds, every one on the rated arm: both tasks on randomized walls (``randomize=True``'s ranges
+#: spelt out), the realistic sensor loop randomized around the evaluation's (its offset drifting), and the
+#: randomized hardware (the loop, the drift and the arm drawn: the rated benchmark's own ranges)
 CONDITIONS["rated"] = [
-    ("rated_regulation", 0.25, {"task": "regulation", "randomize": DEFAULT_RANDOMIZATION, **RATED_ARM}),
-    ("rated_tracking", 0.25, {"task": "tracking", "randomize": DEFAULT_RANDOMIZATION, **RATED_ARM}),
+    ("rated_regulation", 0.25, {**rated_env_kwargs("randomized"), "randomize": DEFAULT_RANDOMIZATION}),
+    ("rated_tracking", 0.25, {**rated_env_kwargs("randomized_tracking"), "randomize": DEFAULT_RANDOMIZATION}),
     ("rated_sensor_regulation", 0.1, {"task": "regulation", "randomize": RATED_SENSOR_RANDOMIZATION, **_RATED_SENSOR}),
     ("rated_sensor_tracking", 0.1, {"task": "tracking", "randomize": RATED_SENSOR_RANDOMIZATION, **_RATED_SENSOR}),
-    ("rated_hardware", 0.3, {"task": "regulation", "randomize": RATED_HARDWARE_RANDOMIZATION, **RATED_ARM}),
+    ("rated_hardware", 0.3, rated_env_kwargs("hardware")),
 ]
 #: validation seeds: the development split's (training seeds env i with seed + i, each generator running on
 #: across episodes, below it; the benchmark's test split is from 1 000 000 on)
@@ -218,6 +192,8 @@ class RunSpec:
         base: None, or (name, scale) of the analytic law the agent corrects.
         initial_action: PPO's initial deterministic action (in [−1, 1]ⁿ), or None.
         validation_scenarios: the conditions as benchmark scenarios on validation seeds.
+        cores: the training env's batched cores: (their env arguments, one dict of reset options per env),
+            the ``n_envs`` envs shared out by the conditions' shares (:func:`training_cores`).
         out: the parent folder of the run folder.
         run: the run folder.
         force: replace a finished run of the same name.
@@ -248,6 +224,7 @@ class RunSpec:
     base: tuple[str, float] | None
     initial_action: tuple[float, ...] | None
     validation_scenarios: tuple[Scenario, ...]
+    cores: tuple[tuple[dict[str, Any], tuple[dict[str, Any], ...]], ...]
     out: Path
     run: Path
     force: bool
@@ -280,36 +257,6 @@ class RunSpec:
         )
 
 
-def _hyperparams_path(algo: str, env: Preset) -> Path:
-    """``agents/hyperparams/{algo}_{name}.yml`` of the preset (rl-baselines3-zoo layout, keyed by the id)."""
-    return Path(str(resources.files("rcforce_gym.agents") / "hyperparams" / f"{algo}_{env.name}.yml"))
-
-
-def load_hyperparams(algo: str, env_id: str) -> dict[str, Any]:
-    """The YAML's ``default`` block updated by its ``env_id`` block, then by its ``train_py`` block
-    (train.py's own options: ``initial_action``, ``condition_env_kwargs``)."""
-    env = preset(env_id)
-    path = _hyperparams_path(algo, env)
-    if not path.exists():
-        raise FileNotFoundError(f"no hyperparameter file {path} for algo={algo!r}, env_id={env_id!r}")
-    data = yaml.safe_load(path.read_text())
-    merged = copy.deepcopy(data.get("default", {}))
-    merged.update(copy.deepcopy(data.get(env.id, {})))
-    merged.update(copy.deepcopy(data.get(TRAIN_PY_BLOCK, {})))
-    return merged
-
-
-def check_initial_action(action, n_actions: int) -> np.ndarray:
-    """``action`` as an (n_actions,) array of finite values in [−1, 1], or ValueError saying what was given."""
-    try:
-        a = np.asarray(action, dtype=float) if isinstance(action, (list, tuple, np.ndarray)) else np.array(np.nan)
-    except (TypeError, ValueError):
-        a = np.array(np.nan)
-    if a.shape != (n_actions,) or not np.all(np.isfinite(a)) or np.any(np.abs(a) > 1):
-        raise ValueError(f"initial_action must be {n_actions} numbers in [-1, 1], got {action!r}")
-    return a
-
-
 def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[str, Any]:
     """A condition's env arguments with the agent's interface; the frame skip keeps the agent's
     decision period at the condition's control rate (unless the condition sets its own)."""
@@ -325,93 +272,6 @@ def part_kwargs(interface: dict[str, Any], condition: dict[str, Any]) -> dict[st
 CONDITION_ARGUMENTS = ("task", "randomize", "torque_limit", "control_frequency")
 
 
-def _int(low: int):
-    return (lambda v: isinstance(v, int) and not isinstance(v, bool) and v >= low), f"an integer >= {low}"
-
-
-def _real(low: float, high: float = math.inf, low_open: bool = True):
-    def ok(v) -> bool:
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-            return False
-        return (v > low if low_open else v >= low) and v <= high
-
-    return ok, f"a finite number in {'(' if low_open else '['}{low:g}, {high:g}]"
-
-
-def _net_arch(v) -> bool:
-    widths = lambda x: isinstance(x, list) and all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in x)
-    return widths(v) or (isinstance(v, dict) and set(v) <= {"pi", "vf", "qf"} and all(widths(x) for x in v.values()))
-
-
-def _policy_kwargs(v) -> bool:
-    if not isinstance(v, dict) or not set(v) <= {"net_arch", "log_std_init", "ortho_init"}:
-        return False
-    return (_net_arch(v.get("net_arch", [64, 64])) and _real(-math.inf)[0](v.get("log_std_init", 0.0))
-            and isinstance(v.get("ortho_init", True), bool))  # fmt: skip
-
-
-#: what each hyperparameter a YAML or --hyperparams may set must be (rl-baselines3-zoo's keys)
-HYPERPARAMETERS: dict[str, tuple] = {
-    "policy": (lambda v: v == "MlpPolicy", "'MlpPolicy'"),
-    "normalize": (lambda v: isinstance(v, bool), "true or false"),
-    "n_timesteps": _int(1),
-    "n_envs": _int(1),
-    "frame_stack": _int(1),
-    "n_steps": _int(2),
-    "batch_size": _int(2),
-    "n_epochs": _int(1),
-    "buffer_size": _int(1),
-    "learning_starts": _int(0),
-    "train_freq": _int(1),
-    "gradient_steps": _int(1),
-    "policy_delay": _int(1),
-    "learning_rate": _real(0.0),
-    "gamma": _real(0.0, 1.0),
-    "gae_lambda": _real(0.0, 1.0),
-    "tau": _real(0.0, 1.0),
-    "clip_range": _real(0.0),
-    "max_grad_norm": _real(0.0),
-    "vf_coef": _real(0.0, low_open=False),
-    "target_policy_noise": _real(0.0, low_open=False),
-    "target_noise_clip": _real(0.0, low_open=False),
-    "ent_coef": (
-        lambda v: _real(0.0, low_open=False)[0](v) or (isinstance(v, str) and v.startswith("auto")),
-        "a number >= 0 or 'auto'",
-    ),
-    "noise_type": (lambda v: v == "normal", "'normal'"),
-    "noise_std": _real(0.0, low_open=False),
-    "policy_kwargs": (_policy_kwargs, "a dict of net_arch (widths, or pi/vf/qf widths), log_std_init, ortho_init"),
-    "initial_action": (lambda v: True, "checked against the action space"),
-    "base_policy": (lambda v: v in BASE_POLICIES, f"one of {sorted(BASE_POLICIES)}"),
-    "base_scale": _real(0.0, 1.0),
-}
-#: the algorithms' own arguments among them (the rest are train.py's or rl_zoo3's)
-ALGORITHM_ARGUMENTS = {
-    "ppo": {"learning_rate", "n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef",
-            "vf_coef", "max_grad_norm", "policy_kwargs"},
-    "sac": {"learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "train_freq",
-            "gradient_steps", "ent_coef", "policy_kwargs"},
-    "td3": {"learning_rate", "buffer_size", "learning_starts", "batch_size", "tau", "gamma", "train_freq",
-            "gradient_steps", "policy_delay", "target_policy_noise", "target_noise_clip", "policy_kwargs"},
-}  # fmt: skip
-
-
-def check_hyperparams(algo: str, hp: dict[str, Any]) -> None:
-    """ValueError naming the first hyperparameter that is not one of ``algo``'s or train.py's, or not valid."""
-    own = set(NON_ALGO_KEYS) | {"condition_env_kwargs"}
-    for key, value in hp.items():
-        if key not in ALGORITHM_ARGUMENTS[algo] and key not in own:
-            valid = sorted(ALGORITHM_ARGUMENTS[algo] | set(NON_ALGO_KEYS))
-            raise ValueError(
-                f"hyperparameter {key!r} is not one of {algo}'s nor train.py's (valid: {', '.join(valid)})"
-            )
-        if key == "condition_env_kwargs":
-            continue
-        ok, what = HYPERPARAMETERS[key]
-        if not ok(value):
-            raise ValueError(f"hyperparameter {key} must be {what}, got {value!r}")
-
-
 def resolve(cfg: TrainConfig) -> RunSpec:
     """The run ``cfg`` asks for as a complete spec, every check a run needs done before its first write.
 
@@ -423,7 +283,7 @@ def resolve(cfg: TrainConfig) -> RunSpec:
     if cfg.algo not in ALGORITHMS:
         raise ValueError(f"algorithm must be one of {ALGORITHMS}, got {cfg.algo!r}")
     env = preset(cfg.env_id)
-    hp = load_hyperparams(cfg.algo, env.id)
+    hp = load_hyperparams(cfg.algo, env)
     hp.update(cfg.overrides)
     yaml_conditions = hp.pop("conditions", "all")
     scope = cfg.conditions if cfg.conditions is not None else yaml_conditions
@@ -443,25 +303,17 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         raise ValueError(f"timesteps and n_envs must be positive, got {timesteps} and {n_envs}")
     conditions = _conditions(cfg, scope, env_kwargs, per_condition)
     check_hyperparams(cfg.algo, hp)
-    for c in conditions:
+    for c in conditions:  # each condition's arguments, as its envs are made
         try:
             make_config(**c.make_kwargs)
         except (TypeError, ValueError) as err:
             raise ValueError(f"env arguments of condition {c.name!r}: {err}") from None
-    initial_action = _initial_action(cfg.algo, hp, make_config(**env_kwargs).n_actions)
+    initial = initial_action(cfg.algo, hp, make_config(**env_kwargs).n_actions)  # the agent's own interface's
     starts = hp.get("learning_starts")
     if starts is not None and timesteps <= starts:
         raise ValueError(f"timesteps {timesteps} <= learning_starts {starts}: {cfg.algo} would take no gradient "
                          "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
-    problem = writable(Path(cfg.out))
-    if problem:
-        raise ValueError(f"--out {cfg.out}: {problem}")
-    label = scope if scope != "task" else cfg.task + ("_rand" if cfg.randomize else "")
-    name = cfg.name or f"{cfg.algo}_{env.name}_{label}_s{cfg.seed}"
-    if not name or Path(name).name != name or name in (".", "..") or name.startswith("."):
-        raise ValueError(f"--name must be one plain folder name (no '/', not hidden), got {name!r}")
-    run = Path(cfg.out) / name
-    check_free(run, cfg.force)
+    name, run = _run_folder(cfg, env, scope)
     return RunSpec(
         name=name,
         algo=cfg.algo,
@@ -484,14 +336,45 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         gamma=float(hp.get("gamma", 0.99)),
         frame_stack=frame_stack,
         base=check_base((hp["base_policy"], hp.get("base_scale", 1.0))) if hp.get("base_policy") else None,
-        initial_action=initial_action,
+        initial_action=initial,
         validation_scenarios=_validation_scenarios(conditions, cfg.validation_episodes),
+        cores=training_cores(conditions, n_envs),
         out=Path(cfg.out),
         run=run,
         force=cfg.force,
         progress_bar=cfg.progress_bar,
         command=cfg.command,
     )
+
+
+def _run_folder(cfg: TrainConfig, env: Preset, scope: str) -> tuple[str, Path]:
+    """The run folder's name and path, checked: a usable --out, one plain folder name, not taken (unless forced)."""
+    problem = writable(Path(cfg.out))
+    if problem:
+        raise ValueError(f"--out {cfg.out}: {problem}")
+    label = scope if scope != "task" else cfg.task + ("_rand" if cfg.randomize else "")
+    name = cfg.name or f"{cfg.algo}_{env.name}_{label}_s{cfg.seed}"
+    if not name or Path(name).name != name or name in (".", "..") or name.startswith("."):
+        raise ValueError(f"--name must be one plain folder name (no '/', not hidden), got {name!r}")
+    run = Path(cfg.out) / name
+    check_free(run, cfg.force)
+    return name, run
+
+
+def training_cores(conditions: tuple[Condition, ...], n_envs: int) -> tuple:
+    """The batched cores of the training env: ``n_envs`` envs shared out by the conditions' shares (at least one
+    each, the rest to the largest share), conditions that differ only in per-env arguments
+    (:data:`rcforce_gym.arguments.PER_ENV_OPTIONS`: task, torque limit, randomization) on one core; each core as
+    (its env arguments, one dict of reset options per env), in the conditions' order."""
+    shares = np.array([c.share for c in conditions], dtype=float)
+    counts = np.maximum(1, np.floor(shares / shares.sum() * n_envs)).astype(int)
+    counts[np.argmax(shares)] += max(0, n_envs - counts.sum())
+    cores: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]] = {}
+    for count, c in zip(counts, conditions):
+        kwargs, per_env = per_env_split(c.make_kwargs)
+        key = json.dumps(kwargs, sort_keys=True, default=str)
+        cores.setdefault(key, (kwargs, []))[1].extend([per_env] * int(count))
+    return tuple((kwargs, tuple(options)) for kwargs, options in cores.values())
 
 
 def check_run(cfg: TrainConfig) -> dict[str, Any]:
@@ -556,16 +439,6 @@ def _conditions(cfg: TrainConfig, scope: str, env_kwargs: dict[str, Any],
         own = {**kw, **per_condition.get(name, {})}
         out.append(Condition(name, share, own, part_kwargs(env_kwargs, own)))
     return tuple(out)
-
-
-def _initial_action(algo: str, hp: dict[str, Any], n_actions: int) -> tuple[float, ...] | None:
-    """The YAML's ``initial_action`` (PPO's only), checked against the action space."""
-    initial = hp.get("initial_action")
-    if initial is None:
-        return None
-    if algo != "ppo":
-        raise ValueError(f"initial_action (the YAML's train_py block) needs PPO's Gaussian actor, not {algo}")
-    return tuple(float(a) for a in check_initial_action(initial, n_actions))
 
 
 def _validation_scenarios(conditions: tuple[Condition, ...], episodes: int) -> tuple[Scenario, ...]:

@@ -50,12 +50,14 @@ from rcforce_gym.folders import publish
 from rcforce_gym.measurement.statistics import TERMINATED_RMS, validation_score
 from rcforce_gym.outputs.report import print_report, summary
 from rcforce_gym.policies.specs import PolicySpec, baseline_specs, learned_spec
-from rcforce_gym.protocol.scenarios import PER_ENV_OPTIONS, Scenario, split_seeds
+from rcforce_gym.protocol.scenarios import Scenario
+from rcforce_gym.protocol.splits import split_seeds
 from rcforce_gym.provenance import git_commit, package_versions
 from rcforce_gym.running.runner import run_benchmark
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
-from .config import VALIDATION_SEED, RunSpec, check_free, check_initial_action
+from .config import VALIDATION_SEED, RunSpec, check_free
+from .hyperparams import check_initial_action
 
 
 def set_initial_action(model, action) -> None:
@@ -105,19 +107,8 @@ class CorrectedLawVecEnv(VecEnvWrapper):
 def make_training_env(spec: RunSpec, training: bool = True):
     """The run's conditions as one SB3 VecEnv (env i seeded with the run's seed + i), with ``VecMonitor``,
     optionally ``VecNormalize`` and, with a frame stack k > 1, ``VecFrameStack`` over the normalized
-    observations (rl_zoo3's order).  Conditions that differ only in per-env arguments (task, torque
-    limit: :data:`rcforce_gym.protocol.scenarios.PER_ENV_OPTIONS`) share one batched core; the others
-    (another control rate or randomization) get their own."""
-    shares = np.array([c.share for c in spec.conditions], dtype=float)
-    counts = np.maximum(1, np.floor(shares / shares.sum() * spec.n_envs)).astype(int)
-    counts[np.argmax(shares)] += max(0, spec.n_envs - counts.sum())
-    cores: dict[str, tuple[dict[str, Any], list[dict[str, Any]]]] = {}
-    for count, c in zip(counts, spec.conditions):
-        kwargs = dict(c.make_kwargs)
-        per_env = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
-        key = json.dumps(kwargs, sort_keys=True, default=str)
-        cores.setdefault(key, (kwargs, []))[1].extend([per_env] * int(count))
-    parts = [ContactForceSB3VecEnv(len(options), env_options=options, **kwargs) for kwargs, options in cores.values()]
+    observations (rl_zoo3's order): one batched core per core of the spec (:attr:`RunSpec.cores`)."""
+    parts = [ContactForceSB3VecEnv(len(options), env_options=list(options), **kwargs) for kwargs, options in spec.cores]
     venv = parts[0] if len(parts) == 1 else MixtureVecEnv(parts)
     venv.seed(spec.seed)
     if spec.base is not None:  # the law reads the raw observation: inside the monitor and the normalization
