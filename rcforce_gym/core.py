@@ -44,18 +44,8 @@ from .episode import (
     episode_draw,
     parse_randomize,
 )
-from .kernels import (
-    EPISODE_DTYPE,
-    NOW_DTYPE,
-    RECORD_COLUMNS,
-    RECORD_WIDTH,
-    STEP_DTYPE,
-    begin,
-    controller,
-    dispatch,
-    end,
-    observer,
-)
+from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
+from .kernels import begin, controller, end, observer
 from .observation import HISTORY_ENTRIES, observation_names
 from .physics import (
     GRAVITY,

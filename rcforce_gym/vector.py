@@ -38,7 +38,7 @@ from gymnasium.vector.utils import batch_space
 from . import arguments
 from .core import StepResult, split_records
 from .faces import GymnasiumFace
-from .kernels import RECORD_KEYS
+from .kernel_records import RECORD_KEYS
 from .reward import REWARD_TERMS
 from .spaces import seeds_for, validate_actions
 

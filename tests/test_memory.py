@@ -124,7 +124,9 @@ def test_a_drawn_torque_limit_bounds_every_torque_and_survives_a_batch_with_a_fi
     """The hardware split draws its torque limit per episode; batched beside the torque-limited scenario
     (a fixed 100 N m option), its episodes keep their own draws."""
     seeds = (11, 12, 13)
-    hardware = Scenario("hw", "randomized_hardware", {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}, seeds)
+    hardware = Scenario(
+        "hw", "randomized_hardware", {"task": "regulation", "randomize": IDEAL_ARM_HARDWARE_RANDOMIZATION}, seeds
+    )
     limited = Scenario("tl", "torque_limited", {"task": "regulation", "torque_limit": 100.0}, (0,))
     rows = run_benchmark([PolicySpec("stable_poles", "stable_poles")], [hardware, limited], progress=False)
     for r in rows:

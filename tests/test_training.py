@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import math
 import shutil
 import signal
 import subprocess
@@ -509,3 +510,26 @@ def test_a_core_install_without_the_train_extra_gets_one_line_saying_how_to_add_
     assert train_script.main(["--seed", "0"]) == 2
     err = capsys.readouterr().err
     assert "torch is not installed" in err and 'pip install "rcforce_gym[train]"' in err
+
+
+def test_the_stability_box_is_computed_once_per_loop_not_per_reset(monkeypatch):
+    """The ``gains_stiffness_margin`` table (an eigenvalue search) is cached by what it depends on (K̂e, the margin,
+    the period, the delay, the rounded α, the gains): the cached table is the uncached search's, bit for bit, and
+    a reset on a loop already met computes nothing."""
+    from rcforce_gym import control
+    from rcforce_gym.core import ContactForceCore
+
+    config = make_config(**PRESETS["ContactForceGains-v0"].kwargs, sensor_delay=1, force_filter_hz=200.0)
+    core = ContactForceCore(config, 2)
+    core.reset(seeds=[0, 1])
+    alpha = float(core.ep["alpha"][0])
+    step = control.MARGIN_ALPHA_STEP
+    rounded = round(max(step, math.floor(alpha / step) * step), 6)  # the cache's key: α rounded down
+    uncached = control.fastest_stable_wf(config.fixed["stiffness_estimate"], 8.0, core.period, 1, rounded,
+                                         config.position_gains)  # fmt: skip
+    assert np.array_equal(core.ep["wf_top"][0], uncached) and np.array_equal(core.ep["wf_top"][1], uncached)
+    calls = []
+    real = control.fastest_stable_wf
+    monkeypatch.setattr(control, "fastest_stable_wf", lambda *a, **k: calls.append(a) or real(*a, **k))
+    core.reset(seeds=[2, 3])
+    assert calls == [] and np.array_equal(core.ep["wf_top"][0], uncached)

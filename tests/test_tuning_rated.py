@@ -18,6 +18,7 @@ from rcforce_gym.policies.specs import ANALYTIC, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import Scenario, development_scenarios
 from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.running.runner import env_kwargs_for, run_benchmark
+from rcforce_gym.tuning import rated_grids
 from rcforce_gym.tuning import tune as tuning
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -32,11 +33,11 @@ def _rows(policy):
 
 
 def test_every_tuned_baseline_has_an_entry_and_a_grid():
-    assert set(POLICIES) == set(tuning.RATED_ORDER) == set(tuning.RATED_GRIDS)
+    assert set(POLICIES) == set(tuning.RATED_ORDER) == set(rated_grids.RATED_GRIDS)
     assert set(TUNED["untuned"]) == set(tuning.UNTUNED)
     for policy in POLICIES:
         assert (RATED / f"{policy}.csv").exists(), policy
-        assert len(tuning.rated_points(policy)) <= 64, policy  # the brief's bound on a grid
+        assert len(rated_grids.rated_points(policy)) <= 64, policy  # the brief's bound on a grid
 
 
 @pytest.mark.parametrize("policy", POLICIES)
@@ -81,13 +82,15 @@ def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     entry = TUNED["policies"][policy]
     best = min(values, key=lambda r: (r[tuning.HEADLINE], r["terminations"], r["point"]))
     assert best is values[0] and int(best["point"]) == entry["point"]
-    columns = list(tuning.RATED_GRIDS[policy][0])
-    assert tuning.rated_entry(policy, {k: best[k] for k in columns}) == {k: entry[k] for k in ("params", "interface")}
+    columns = list(rated_grids.RATED_GRIDS[policy][0])
+    assert rated_grids.rated_entry(policy, {k: best[k] for k in columns}) == {
+        k: entry[k] for k in ("params", "interface")
+    }
     assert best[tuning.HEADLINE] == entry["score"][tuning.HEADLINE]
     assert int(best["terminations"]) == entry["score"]["terminations"]
     # the CSV's points are the grid's (kept as data in the code) and today's gains, marked
-    points = tuning.rated_points(policy)
-    default = tuning.DEFAULT_POINTS[policy]
+    points = rated_grids.rated_points(policy)
+    default = rated_grids.DEFAULT_POINTS[policy]
     listed = {int(r["point"]): {k: r[k] for k in columns} for r in values}
     expected = points + ([] if default in points else [default])
     # the code's grid is rebuilt with np.logspace, whose last bit differs between NumPy's SIMD paths (AVX-512
@@ -133,7 +136,7 @@ def test_a_rated_spec_runs_its_interface_override():
     """The margin of a stable_poles point reaches the env (the box's top moves with it), nothing else does."""
     scenario = development_scenarios(1)[0]
     point = {"a0": -0.9, "a1": 1.0, "a2": -0.3, "gains_stiffness_margin": 32.0}
-    spec = tuning.tuned_spec("stable_poles", tuning.rated_entry("stable_poles", point))
+    spec = tuning.tuned_spec("stable_poles", rated_grids.rated_entry("stable_poles", point))
     assert spec.params == {"action": [-0.9, 1.0, -0.3]}
     kwargs = env_kwargs_for(spec, scenario)
     assert kwargs["gains_stiffness_margin"] == 32.0

@@ -52,7 +52,7 @@ from tqdm import tqdm
 import rcforce_gym.agents
 from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore, split_records
-from rcforce_gym.kernels import RECORD_COLUMNS
+from rcforce_gym.kernel_records import RECORD_COLUMNS
 from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES, episode_metrics, make_record
 from rcforce_gym.protocol.scenarios import GROUPS, Scenario, benchmark_scenarios
 from rcforce_gym.provenance import git_commit, package_versions

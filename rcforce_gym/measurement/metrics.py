@@ -324,10 +324,22 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
         out.update(_actuator_metrics(record, tau))
         return out
     c = int(hits[0])
+    err = fd - f
+    out.update(_contact_metrics(t, f, fd, contact, e_t, c, dt))
+    out.update(_phase_metrics(t, f, fd, c, dt))
+    out.update(_scored_to_the_end(record, t, err, c, dt))
+    out.update(_actuator_metrics(record, tau))
+    return {k: _none_if_nan(v) for k, v in out.items()}
+
+
+def _contact_metrics(t, f, fd, contact, e_t, c: int, dt: float) -> dict[str, float | None]:
+    """The force metrics from the contact sample ``c`` on (see :func:`episode_metrics`): contact time, peak,
+    overshoot, the error 1 s on, settling, steady state, the RMS errors and the contact losses."""
+    out: dict[str, float | None] = {"steady_state_error_N": None, "steady_state_error_pct": None}
+    err = fd - f
     tc = t[c]
     after = slice(c, None)
     target = fd[c] if fd[c] > 0 else float(np.max(fd))
-    err = fd - f
     peak = float(np.max(f[after]))
     out["contact_time_s"] = float(tc)
     out["peak_force_N"] = peak
@@ -344,10 +356,7 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["rms_force_error_N"] = float(np.sqrt(np.mean(err[after] ** 2)))
     out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t[after] ** 2)))
     out["contact_losses"] = float(np.sum(contact[c:-1] & ~contact[c + 1 :]))
-    out.update(_phase_metrics(t, f, fd, c, dt))
-    out.update(_scored_to_the_end(record, t, err, c, dt))
-    out.update(_actuator_metrics(record, tau))
-    return {k: _none_if_nan(v) for k, v in out.items()}
+    return out
 
 
 def _scored_to_the_end(record: dict, t: np.ndarray, err: np.ndarray, c: int, dt: float) -> dict[str, float | None]:

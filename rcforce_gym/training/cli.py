@@ -71,12 +71,9 @@ def _check(ap: argparse.ArgumentParser, cfg: TrainConfig) -> RunSpec:
         ap.error(str(err))
 
 
-def main(argv=None):
+def _parser() -> argparse.ArgumentParser:
+    """train.py's command line."""
     ap = argparse.ArgumentParser(description="Train an SB3 agent on a ContactForce-v0 preset.")
-    if MISSING is not None:
-        print(f"error: training needs the train extra ({MISSING.name} is not installed): "
-              'pip install torch==2.13.0 && pip install "rcforce_gym[train]"', file=sys.stderr)  # fmt: skip
-        return 2
     ap.add_argument("--algo", choices=("ppo", "sac", "td3"), default="ppo", help="SB3 algorithm (default: ppo)")
     ap.add_argument(
         "--env",
@@ -123,6 +120,15 @@ def main(argv=None):
     )
     ap.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     ap.add_argument("--force", action="store_true", help="replace a finished run of the same --name")
+    return ap
+
+
+def main(argv=None):
+    if MISSING is not None:
+        print(f"error: training needs the train extra ({MISSING.name} is not installed): "
+              'pip install torch==2.13.0 && pip install "rcforce_gym[train]"', file=sys.stderr)  # fmt: skip
+        return 2
+    ap = _parser()
     args = ap.parse_args(argv)
     for flag, value, low in (
         ("--timesteps", args.timesteps, 1),
