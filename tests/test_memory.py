@@ -13,11 +13,11 @@ from rcforce_gym.measurement.statistics import gap_closed, paired_gap_closed
 from rcforce_gym.observation import HISTORY_ENTRIES, OBS_F, OBS_X, OBS_X_DOT, history_names
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, baseline_specs
 from rcforce_gym.presets import ADAPTIVE_ID, PRESETS
-from rcforce_gym.protocol.scenarios import Scenario, benchmark_scenarios, drawn_parameters
-from rcforce_gym.running.runner import run_benchmark
 
 # the ideal arm's randomized hardware (the split before the rated arm), which the memory agents trained on
 from rcforce_gym.protocol.distributions import IDEAL_ARM_HARDWARE_RANDOMIZATION
+from rcforce_gym.protocol.scenarios import Scenario, benchmark_scenarios, drawn_parameters
+from rcforce_gym.running.runner import run_benchmark
 
 BIAS = (0.04, -0.03)
 

@@ -7,11 +7,10 @@ import numpy as np
 import pytest
 
 from rcforce_gym import physics
-from rcforce_gym.actuator import FRANKA_RESEARCH_3, joint_torque_at
+from rcforce_gym.actuator import FRANKA_RESEARCH_3, RATED_ARM, joint_torque_at
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
 from rcforce_gym.measurement.metrics import record_from_infos
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.protocol.distributions import RATED_HARDWARE_RANDOMIZATION
 
 RATING = FRANKA_RESEARCH_3
