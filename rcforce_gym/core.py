@@ -41,21 +41,11 @@ from .episode import (
     PLANT_PARAMETERS,
     Randomization,
     check_combination,
-    draw,
+    episode_draw,
     parse_randomize,
 )
-from .kernels import (
-    EPISODE_DTYPE,
-    NOW_DTYPE,
-    RECORD_COLUMNS,
-    RECORD_WIDTH,
-    STEP_DTYPE,
-    begin,
-    controller,
-    dispatch,
-    end,
-    observer,
-)
+from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
+from .kernels import begin, controller, end, observer
 from .observation import HISTORY_ENTRIES, observation_names
 from .physics import (
     GRAVITY,
@@ -402,7 +392,7 @@ class ContactForceCore:
         ranges = (
             c.ranges if randomize is None else _ranges(_check_option("options['randomize']", "randomize", randomize))
         )
-        values, start = draw(self.rngs[i], ranges, c.fixed, START_POSITION)
+        values, start = episode_draw(self.rngs[i], ranges, c.fixed)
         for key, v in merged.items():
             checked = _check_option(f"options[{key!r}]", key, v)
             if key == "start_position":

@@ -2,6 +2,7 @@
 
 import dataclasses
 import json
+import math
 import shutil
 import signal
 import subprocess
@@ -20,7 +21,7 @@ from rcforce_gym.agents import sb3_models
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PRESETS
-from rcforce_gym.protocol.scenarios import DEVELOPMENT_SEED, TEST_SEED
+from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, TEST_SEED
 from rcforce_gym.training import cli as train_script
 from rcforce_gym.training.config import (
     CONDITIONS,
@@ -375,18 +376,22 @@ def test_loader_errors_name_the_file(tmp_path, ppo_run):
         load_agent(run)
 
 
-def test_the_final_comparison_prints_whole_headers_and_no_empty_claims_table(tmp_path, capsys, ppo_run):
+def test_the_final_comparison_prints_a_summary_that_fits_and_no_empty_claims_table(tmp_path, capsys, ppo_run):
     from rcforce_gym.training.run import compare_with_baselines
 
     run = tmp_path / "cmp"
     shutil.copytree(ppo_run, run)
     summary = compare_with_baselines(run, episodes=1)
     out = capsys.readouterr().out
-    for header in ("RMS after contact (N)", "RMS from contact (N)", "RMS tangential (m)", "peak torque (N m)"):
-        assert header in out, header  # not truncated
+    assert "Headline (N)" in out and "training_scenario" in out
+    rows = [line for line in out.splitlines() if line.startswith("│")]
+    assert any(line.split("│")[1].strip() == "reaction_compensation" for line in rows)
+    assert any(line.split("│")[1].strip() == "cmp" for line in rows)
+    assert max(map(len, out.splitlines())) <= 100  # pytest's captured console is rich's 80 columns
     assert "claims" not in out and summary["paper_claims"] == []
     assert {c["configuration"] for c in summary["configurations"]} >= {"reaction_compensation", "cmp"}
-    assert "cmp: " in out and "one action per" in out  # the agent's action summary
+    words = " ".join(out.split())  # rich wraps at its width
+    assert "cmp: " in words and "one action per" in words  # the agent's action summary
     paired = {p["role"]: p for p in summary["paired_comparisons"]}
     assert set(paired) == {"best classical"}  # a gains agent corrects no law: no base-law row
     assert paired["best classical"]["pairs"] == 1
@@ -509,3 +514,26 @@ def test_a_core_install_without_the_train_extra_gets_one_line_saying_how_to_add_
     assert train_script.main(["--seed", "0"]) == 2
     err = capsys.readouterr().err
     assert "torch is not installed" in err and 'pip install "rcforce_gym[train]"' in err
+
+
+def test_the_stability_box_is_computed_once_per_loop_not_per_reset(monkeypatch):
+    """The ``gains_stiffness_margin`` table (an eigenvalue search) is cached by what it depends on (K̂e, the margin,
+    the period, the delay, the rounded α, the gains): the cached table is the uncached search's, bit for bit, and
+    a reset on a loop already met computes nothing."""
+    from rcforce_gym import control
+    from rcforce_gym.core import ContactForceCore
+
+    config = make_config(**PRESETS["ContactForceGains-v0"].kwargs, sensor_delay=1, force_filter_hz=200.0)
+    core = ContactForceCore(config, 2)
+    core.reset(seeds=[0, 1])
+    alpha = float(core.ep["alpha"][0])
+    step = control.MARGIN_ALPHA_STEP
+    rounded = round(max(step, math.floor(alpha / step) * step), 6)  # the cache's key: α rounded down
+    uncached = control.fastest_stable_wf(config.fixed["stiffness_estimate"], 8.0, core.period, 1, rounded,
+                                         config.position_gains)  # fmt: skip
+    assert np.array_equal(core.ep["wf_top"][0], uncached) and np.array_equal(core.ep["wf_top"][1], uncached)
+    calls = []
+    real = control.fastest_stable_wf
+    monkeypatch.setattr(control, "fastest_stable_wf", lambda *a, **k: calls.append(a) or real(*a, **k))
+    core.reset(seeds=[2, 3])
+    assert calls == [] and np.array_equal(core.ep["wf_top"][0], uncached)

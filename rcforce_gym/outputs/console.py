@@ -12,7 +12,7 @@ from rich.table import Table
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import GAP_CEILING
 from rcforce_gym.outputs.markdown import PHASE_SCENARIOS
-from rcforce_gym.outputs.text import claim_figures, format_number
+from rcforce_gym.outputs.text import claim_figures, format_number, learned_interfaces
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
 #: most scenario columns of the headline table where none of :data:`PHASE_SCENARIOS` ran (train.py's comparison)
@@ -72,12 +72,16 @@ def claims_table(claims: list[dict[str, Any]]) -> Table | None:
     return table
 
 
-def print_report(doc: dict[str, Any], console: Console | None = None) -> None:
-    """The headline table and the paper's claims (the full tables: summary.md)."""
+def print_report(doc: dict[str, Any], console: Console | None = None, interfaces: bool = False) -> None:
+    """The headline table and the paper's claims (the full tables: summary.md); with ``interfaces``, what each
+    learned configuration's action does (train.py's comparison, whose run writes no summary.md)."""
     console = console or Console()
     for table in (headline_table(doc), claims_table(doc["paper_claims"])):
         if table is not None:
             console.print(table)
+    if interfaces:
+        for name, action in learned_interfaces(doc).items():
+            console.print(f"[bold]{name}[/]: {action}", highlight=False)
 
 
 def time_line(b: dict[str, Any]) -> str:

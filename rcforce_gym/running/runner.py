@@ -14,13 +14,12 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS
+from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS, per_env_split
 from rcforce_gym.config import rescaled_frame_skip
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import (
     PAPER_GROUPS,
-    PER_ENV_OPTIONS,
     PLOTTED_GROUPS,
     SENSOR_PIPELINE,
     Scenario,
@@ -149,9 +148,8 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]]) -> list[tuple]:
     shared: dict[Any, dict[str, Any]] = {}  # each group's env arguments, as its first job's were given
     per_job: list[dict[str, Any]] = []
     for j, (spec, scenario) in enumerate(jobs):
-        kwargs = env_kwargs_for(spec, scenario)
         # the task and the torque limit vary per env within one batch (reset options)
-        options = {k: kwargs.pop(k) for k in PER_ENV_OPTIONS if k in kwargs}
+        kwargs, options = per_env_split(env_kwargs_for(spec, scenario))
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
