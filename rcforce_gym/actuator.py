@@ -20,6 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ._jit import jit
 
 
@@ -71,6 +73,12 @@ FRANKA_RESEARCH_3 = ActuatorRating(
 )
 #: The actuator classes ``actuator`` accepts.
 ACTUATORS = {FRANKA_RESEARCH_3.name: FRANKA_RESEARCH_3}
+
+
+def has_torque_limit(joint_limit) -> bool | np.ndarray:
+    """Whether a drive set has torque limits: ``joint_limit`` (..., 2) per-joint N m, inf for an ideal drive
+    (which has none: no ``torque_limit`` in the info, none in the episode record); one bool per env."""
+    return np.isfinite(joint_limit).all(axis=-1)
 
 
 @jit

@@ -12,9 +12,10 @@ from gymnasium.error import ResetNeeded
 
 from . import arguments
 from .actions import mappings_table
+from .actuator import has_torque_limit
 from .arguments import arguments_table
 from .core import StepResult
-from .faces import GymnasiumFace
+from .faces import GymnasiumFace, single_spaces
 from .reward import REWARD_TERMS
 from .spaces import validate_actions
 
@@ -223,7 +224,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
         self.force_limit = c.force_limit
         self.contact_threshold = c.contact_threshold
         self.reward_weights = c.reward_weights
-        self.observation_space, self.action_space = self._single_spaces()
+        self.observation_space, self.action_space = single_spaces(c)
         self._ended = None  # None before the first reset, else whether the episode has ended
         self._action_shape, self._record_substeps = self.action_space.shape, self.frame_skip > 1
         self._episode_info: dict[str, Any] = {}  # the info entries fixed for an episode, set at its reset
@@ -246,7 +247,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
                               "force_target": float(p["force_target"][0]),
                               "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period)}  # fmt: skip
         limit = self.core.ep["joint_limit"][0]
-        if np.isfinite(limit).all():  # per-joint torque limits (N m); ideal actuators have none
+        if has_torque_limit(limit):  # per-joint torque limits (N m); ideal actuators have none
             self._episode_info["torque_limit"] = tuple(limit.tolist())
         return self.core.observation()[0], self._info(None)
 

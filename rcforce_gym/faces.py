@@ -4,8 +4,9 @@ action maps.
 The single env (:class:`rcforce_gym.env.ContactForceEnv`) and the vector env
 (:class:`rcforce_gym.vector.ContactForceVectorEnv`) are both a :class:`GymnasiumFace` on the core
 (:mod:`.core`): each validates its arguments, builds its core and renders through the methods here, and
-keeps only its own API (Gymnasium's ``Env`` or ``VectorEnv``).  The SB3 adapter (:mod:`.sb3`) renders
-nothing and builds its core itself.
+keeps only its own API (Gymnasium's ``Env`` or ``VectorEnv``).  Every user of the core builds it, and the
+faces' spaces and ``dt``, through :func:`build_core`, :func:`single_spaces` and :func:`step_seconds`: the
+SB3 adapter (:mod:`.sb3`, which renders nothing) and the ceiling's replay too.
 """
 
 from __future__ import annotations
@@ -22,6 +23,25 @@ from .config import make_config
 from .core import ContactForceCore
 from .rendering import RenderSettings, SceneRenderer
 from .spaces import check_nthread, check_num_envs, observation_space
+
+
+def build_core(config, num_envs: int = 1, nthread: int | None = None,
+               env_options: list[dict] | None = None) -> ContactForceCore:  # fmt: skip
+    """The batched core of ``num_envs`` envs on ``config`` (:func:`rcforce_gym.config.make_config`'s), ``num_envs``
+    and ``nthread`` validated (ValueError naming them); ``env_options``: one dict of reset options per env."""
+    return ContactForceCore(config, check_num_envs(num_envs), check_nthread(nthread), env_options)
+
+
+def single_spaces(config) -> tuple[spaces.Box, spaces.Box]:
+    """One env's observation space and action space (``Box(-1, 1)`` of the mode's width)."""
+    action_space = spaces.Box(-1.0, 1.0, shape=(config.n_actions,), dtype=np.float32)
+    return observation_space(config.observe_loop, config.observe_history), action_space
+
+
+def step_seconds(config) -> float:
+    """Simulated time of one ``step``, s: control period × ``frame_skip`` (with ``decide_at_contact`` the step
+    in which an env first senses contact is shorter)."""
+    return config.control_period * config.frame_skip
 
 
 class PhysicalActions:
@@ -124,25 +144,19 @@ class GymnasiumFace(PhysicalActions):
             resolve({"render_mode": render_mode, **render}, ("render",)), self.metadata["render_modes"]
         )
         self.render_mode = render_mode
-        self.core = ContactForceCore(self.config, n, check_nthread(nthread), env_options)
+        self.core = build_core(self.config, n, nthread, env_options)
         self._render_settings.check_camera(self.core.physics.model)
         self.action_mode = self.config.action_mode
         self.metadata = {**self.metadata, "render_fps": int(np.round(1.0 / self.dt))}
         self._renderer = None
         return n
 
-    def _single_spaces(self) -> tuple[spaces.Box, spaces.Box]:
-        """One env's observation space and action space (``Box(-1, 1)`` of the mode's width)."""
-        c = self.config
-        action_space = spaces.Box(-1.0, 1.0, shape=(c.n_actions,), dtype=np.float32)
-        return observation_space(c.observe_loop, c.observe_history), action_space
-
     @property
     def dt(self) -> float:
         """Simulated time of one ``step``: control period × ``frame_skip``, s (with ``decide_at_contact``
         the step in which an env first senses contact is shorter: the single env's ``info["substeps"]``
         lists its control steps, the vector env's ``info["substep_count"]`` counts them)."""
-        return self.config.control_period * self.config.frame_skip
+        return step_seconds(self.config)
 
     def _render_frames(self, started: bool, sims) -> list | None:
         """The frames of simulations ``sims`` in ``render_mode`` (None without one); ResetNeeded before

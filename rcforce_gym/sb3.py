@@ -19,13 +19,12 @@ import inspect
 from typing import Any
 
 import numpy as np
-from gymnasium import spaces
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
 from . import arguments
 from .config import CONFIG_GROUPS, make_config
-from .core import ContactForceCore
-from .spaces import check_nthread, check_num_envs, observation_space, validate_actions
+from .faces import build_core, single_spaces, step_seconds
+from .spaces import check_num_envs, validate_actions
 
 
 class ContactForceSB3VecEnv(VecEnv):
@@ -42,18 +41,15 @@ class ContactForceSB3VecEnv(VecEnv):
     def __init__(
         self, num_envs: int = 1, nthread: int | None = None, env_options: list[dict] | None = None, **env_kwargs
     ):
-        num_envs = check_num_envs(num_envs)
+        num_envs = check_num_envs(num_envs)  # refused before the configuration, as the Gymnasium faces do
         self.config = make_config(**env_kwargs)
         self.env_kwargs = dict(env_kwargs)
-        self.core = ContactForceCore(self.config, num_envs, check_nthread(nthread), env_options)
+        self.core = build_core(self.config, num_envs, nthread, env_options)
         self.render_mode = None
         self.action_mode = self.config.action_mode
         self.observation_names = self.core.observation_names
-        self.dt = self.config.control_period * self.config.frame_skip
-        action_space = spaces.Box(-1.0, 1.0, shape=(self.config.n_actions,), dtype=np.float32)
-        super().__init__(
-            num_envs, observation_space(self.config.observe_loop, self.config.observe_history), action_space
-        )
+        self.dt = step_seconds(self.config)
+        super().__init__(num_envs, *single_spaces(self.config))
         self._actions: np.ndarray | None = None
 
     # --- VecEnv API ---------------------------------------------------------------------------------

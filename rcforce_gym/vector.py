@@ -36,8 +36,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from . import arguments
+from .actuator import has_torque_limit
 from .core import StepResult, split_records
-from .faces import GymnasiumFace
+from .faces import GymnasiumFace, single_spaces
 from .kernels import RECORD_KEYS
 from .reward import REWARD_TERMS
 from .spaces import seeds_for, validate_actions
@@ -78,7 +79,7 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
         if autoreset_mode not in (AutoresetMode.NEXT_STEP, AutoresetMode.DISABLED):
             raise ValueError(f"autoreset_mode must be AutoresetMode.NEXT_STEP or DISABLED, got {autoreset_mode!r}")
         self.num_envs = self._setup("ContactForceVectorEnv", kwargs, render_mode, num_envs, nthread, env_options)
-        self.single_observation_space, self.single_action_space = self._single_spaces()
+        self.single_observation_space, self.single_action_space = single_spaces(self.config)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
@@ -140,7 +141,7 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
             put(key, core.params[key].copy())
         put("wall_normal", core.normal.copy())
         put("episode_duration", core.ep["episode_steps"] * core.period)
-        limited = np.isfinite(core.ep["joint_limit"]).all(axis=1)  # per-joint torque limits, N m (not for ideal drives)
+        limited = has_torque_limit(core.ep["joint_limit"])  # per-joint torque limits, N m (not for ideal drives)
         put("torque_limit", np.where(limited[:, None], core.ep["joint_limit"], 0.0), limited)
         if self.action_mode == "gains":
             put("gains", core.gains.copy())

@@ -24,10 +24,11 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
-from rcforce_gym.core import split_records
 from rcforce_gym.episode import parse_randomize
-from rcforce_gym.measurement.metrics import episode_metrics, make_record, record_from_infos
+from rcforce_gym.measurement.metrics import episode_metrics, record_from_infos
 from rcforce_gym.protocol.scenarios import drawn_parameters
+from rcforce_gym.running.recording import EpisodeFacts, Recorder
+from rcforce_gym.running.stepping import Budget, Decide, step_to_end
 from rcforce_gym.vector import ContactForceVectorEnv
 
 #: Most envs stepped in one batch (records of 4 s episodes cost about 0.5 MB per env).
@@ -149,117 +150,78 @@ def evaluate_batch(
     return out  # type: ignore[return-value]
 
 
-@dataclass
-class Budget:
-    """Where a benchmark's time goes (s): MuJoCo's stepping, the policies' predicts, the rest of the core's
-    control step (force laws, servo, sensor, reward kernels), recording, metrics; filled by the rollouts."""
-
-    mujoco: float = 0.0
-    policies: float = 0.0
-    core: float = 0.0
-    recording: float = 0.0
-    metrics: float = 0.0
-    setup: float = 0.0
-    control_steps: int = 0
-
-    FIELDS = ("mujoco", "policies", "core", "recording", "metrics", "setup", "control_steps")
-
-    @property
-    def rollouts(self) -> float:
-        return self.mujoco + self.policies + self.core + self.recording + self.metrics + self.setup
-
-    def add(self, other: Budget) -> None:
-        for name in self.FIELDS:
-            setattr(self, name, getattr(self, name) + getattr(other, name))
-
-
 #: the budget of every rollout of this process (evaluate.py prints it)
 BUDGET = Budget()
 
 
 def _run_chunk(env_kwargs, members, chunk, nthread) -> list[EpisodeResult]:
-    """One batch of episodes, stepped on the vector env's core (the face's per-step validation and info
-    dicts skipped: the same core calls, so the same episodes bit for bit), recorded into preallocated
-    arrays at every control step."""
+    """One batch of episodes, stepped on the vector env's core (:func:`rcforce_gym.running.stepping.step_to_end`:
+    the face's per-step validation and info dicts skipped, the same core calls, so the same episodes bit for
+    bit), recorded into preallocated arrays at every control step."""
     budget = Budget()
     began = time.perf_counter()
-    n = len(chunk)
-    venv = ContactForceVectorEnv(n, nthread=nthread, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
-    core, physics = venv.core, venv.core.physics
+    venv = ContactForceVectorEnv(len(chunk), nthread=nthread, autoreset_mode=AutoresetMode.DISABLED, **env_kwargs)
+    core = venv.core
     try:
         # per-env reset options: the members' values, and where a member has none the value its env would
         # take: its own draw where its randomization draws the key (a drawn torque limit), else the default
         keys = sorted({key for m, k, _ in chunk for key in members[m].options_of(k)})
         options = {key: [_option(env_kwargs, members[m].options_of(k), key, seed, venv.config.fixed.get(key))
                          for m, k, seed in chunk] for key in keys}  # fmt: skip
-        obs, info = venv.reset(seed=[int(seed) for _, _, seed in chunk], options=options)
-        groups: dict[int, list[int] | slice] = {}
-        for row, (m, _, _) in enumerate(chunk):
-            groups.setdefault(m, []).append(row)
-        # a member's rows are contiguous: a slice reads and writes them without a copy
-        groups = {m: slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
-                  for m, rows in groups.items()}  # fmt: skip
-        policies = {}
-        for m in groups:
-            policy = members[m].policy
-            policies[m] = policy(venv) if _builds(policy) else policy
-            if hasattr(policies[m], "reset"):
-                policies[m].reset()
+        venv.reset(seed=[int(seed) for _, _, seed in chunk], options=options)
+        decide = _decisions(venv, members, chunk)
         frame_skip = venv.config.frame_skip
         # with decide_at_contact the step that senses contact is shorter: one step more at most
         steps = -(-int(core.ep["episode_steps"].max()) // frame_skip) + int(venv.config.decide_at_contact)
-        recorder = _Recorder(n, 1 + (steps + 1) * frame_skip, core.records, info["wall_normal"],
-                             core.params["force_target"], core.ep["joint_limit"],
-                             core.ep["episode_steps"] * core.period)  # fmt: skip
-        done = np.zeros(n, dtype=bool)
-        returns = np.zeros(n)
-        terminated_any = np.zeros(n, dtype=bool)
-        states = {m: None for m in groups}
-        starts = {m: np.ones(len(range(n)[rows]), dtype=bool) for m, rows in groups.items()}
-        actions = np.zeros((n, venv.single_action_space.shape[0]))  # float64: what a single env would get
-        on_control_step = recorder.control_step if frame_skip > 1 else None
+        recorder = Recorder(core.records, 1 + (steps + 1) * frame_skip, frame_skip)
+        facts = EpisodeFacts.of(core)
         budget.setup = time.perf_counter() - began
-        physics_before = physics.stepping_seconds
-        for _ in range(steps):
-            t0 = time.perf_counter()
-            for m, rows in groups.items():
-                actions[rows], states[m] = policies[m].predict(
-                    obs[rows], state=states[m], episode_start=starts[m], deterministic=True
-                )
-                starts[m] = np.zeros(len(starts[m]), dtype=bool)
-            if not np.isfinite(actions).all():
-                raise ValueError(
-                    f"a policy returned non-finite actions for envs {np.flatnonzero(~np.isfinite(actions).all(axis=1)).tolist()}"
-                )
-            t1 = time.perf_counter()
-            skip = core.needs_reset.copy()  # ended envs stay as they ended (the vector env's DISABLED autoreset)
-            recorder.begin_step()
-            result = core.step(actions, skip=skip if skip.any() else None, on_control_step=on_control_step)
-            t2 = time.perf_counter()
-            recorder.end_step(core.records, result.substep_count, running=~done, frame_skip=frame_skip)
-            obs = result.observation
-            returns += np.where(done, 0.0, result.reward)
-            terminated_any |= result.terminated & ~done
-            done |= result.terminated | result.truncated
-            t3 = time.perf_counter()
-            budget.policies += t1 - t0
-            budget.core += t2 - t1
-            budget.recording += t3 - t2
-            budget.control_steps += int(result.substep_count.sum())
-            if done.all():
-                break
-        mujoco = physics.stepping_seconds - physics_before
-        budget.mujoco, budget.core = mujoco, budget.core - mujoco
+        ends = step_to_end(core, steps, decide, recorder, budget)
         t0 = time.perf_counter()
         results = []
         for row, (_, _, seed) in enumerate(chunk):
-            record = recorder.record(row, bool(terminated_any[row]))
-            results.append(EpisodeResult(int(seed), {}, record, episode_metrics(record), float(returns[row])))
+            record = facts.record(row, recorder.rows(row), bool(ends.terminated[row]))
+            results.append(EpisodeResult(int(seed), {}, record, episode_metrics(record), float(ends.returns[row])))
         budget.metrics = time.perf_counter() - t0
         BUDGET.add(budget)
         return results
     finally:
         venv.close()
+
+
+def _decisions(venv: ContactForceVectorEnv, members, chunk) -> Decide:
+    """The batch's decisions: each member's policy (built on ``venv`` where it is built from its env) predicts
+    on its rows of the observations; a non-finite action raises ValueError naming its envs."""
+    groups: dict[int, list[int] | slice] = {}
+    for row, (m, _, _) in enumerate(chunk):
+        groups.setdefault(m, []).append(row)
+    # a member's rows are contiguous: a slice reads and writes them without a copy
+    groups = {m: slice(rows[0], rows[-1] + 1) if rows == list(range(rows[0], rows[-1] + 1)) else rows
+              for m, rows in groups.items()}  # fmt: skip
+    policies = {}
+    for m in groups:
+        policy = members[m].policy
+        policies[m] = policy(venv) if _builds(policy) else policy
+        if hasattr(policies[m], "reset"):
+            policies[m].reset()
+    n = len(chunk)
+    states = {m: None for m in groups}
+    starts = {m: np.ones(len(range(n)[rows]), dtype=bool) for m, rows in groups.items()}
+    actions = np.zeros((n, venv.single_action_space.shape[0]))  # float64: what a single env would get
+
+    def decide(t: int, obs: np.ndarray) -> tuple[np.ndarray, None]:
+        for m, rows in groups.items():
+            actions[rows], states[m] = policies[m].predict(
+                obs[rows], state=states[m], episode_start=starts[m], deterministic=True
+            )
+            starts[m] = np.zeros(len(starts[m]), dtype=bool)
+        if not np.isfinite(actions).all():
+            raise ValueError(
+                f"a policy returned non-finite actions for envs {np.flatnonzero(~np.isfinite(actions).all(axis=1)).tolist()}"
+            )
+        return actions, None
+
+    return decide
 
 
 def _option(env_kwargs: dict[str, Any], options: dict[str, Any], key: str, seed: int, default: Any) -> Any:
@@ -271,48 +233,3 @@ def _option(env_kwargs: dict[str, Any], options: dict[str, Any], key: str, seed:
     if randomize and key in parse_randomize(randomize):
         return drawn_parameters({**env_kwargs, "randomize": randomize}, seed)[key]
     return default
-
-
-class _Recorder:
-    """Per-control-step records of a batch, in one preallocated array (envs × control steps × the core's
-    flat record, ``rcforce_gym.kernels.RECORD_COLUMNS``), filled from the core's record rows as each
-    control step ends."""
-
-    def __init__(self, n: int, length: int, rows: np.ndarray, normal: np.ndarray, force_target: np.ndarray,
-                 torque_limit: np.ndarray, duration: np.ndarray):  # fmt: skip
-        self.data = np.zeros((n, length, rows.shape[1]))
-        self.data[:, 0] = rows
-        self.rows = np.arange(n)
-        self.length = np.ones(n, dtype=np.int64)
-        self.column = 0
-        self.normal = np.asarray(normal).copy()
-        self.force_target = np.asarray(force_target, dtype=float).copy()
-        self.torque_limit = np.asarray(torque_limit, dtype=float).copy()
-        self.duration = np.asarray(duration, dtype=float).copy()
-
-    def begin_step(self) -> None:
-        self.column = 0
-
-    def control_step(self, rows: np.ndarray) -> None:
-        """After each control step of a frame skip: every env's record at the column where its record goes on
-        (an env that stopped earlier in the step writes past its end: overwritten by its next step, or never read)."""
-        self.data[self.rows, self.length + self.column] = rows
-        self.column += 1
-
-    def end_step(self, rows: np.ndarray, counts: np.ndarray, running: np.ndarray, frame_skip: int) -> None:
-        """After a step: with one control step per step, its record (an env that ended within it keeps its last
-        finite one); with a frame skip, each env's record advances by the control steps it executed."""
-        if frame_skip == 1:
-            self.data[self.rows, self.length] = rows
-            self.length += running
-        else:
-            self.length += np.where(running, counts, 0)
-
-    def record(self, row: int, terminated: bool) -> dict[str, np.ndarray]:
-        limit = self.torque_limit[row]  # per-joint (N m); ideal actuators have none, as the single env's info says
-        r = split_records(self.data[row, : int(self.length[row])])
-        return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
-                           r["torque"], r["contact"], r["clipped"], terminated, self.normal[row],
-                           self.force_target[row], joint_velocity=r["joint_velocity"],
-                           torque_limit=limit if np.isfinite(limit).all() else None,
-                           duration=self.duration[row])  # fmt: skip
