@@ -253,3 +253,23 @@ def test_the_batched_rollout_records_every_control_step_when_steps_end_at_the_im
         for key, value in a.record.items():
             assert np.array_equal(value, b.record[key]), (a.seed, key)
         assert a.metrics == b.metrics and a.episode_return == b.episode_return
+
+
+def test_the_batched_rollout_records_a_rated_arms_torque_limit_and_none_for_ideal_drives():
+    """The batched rollout's record maker (rcforce_gym.running.recording) gives the single env's records on the
+    rated arm (per-joint torque limits in the record) and none on the paper's ideal drives."""
+    from rcforce_gym.actuator import has_torque_limit
+    from rcforce_gym.protocol.scenarios import RATED_ARM
+    from rcforce_gym.running.rollout import BatchMember, evaluate, evaluate_batch
+
+    assert has_torque_limit(np.array([87.0, 87.0])) and not has_torque_limit(np.array([np.inf, np.inf]))
+    assert has_torque_limit(np.array([[87.0, 87.0], [np.inf, np.inf]])).tolist() == [True, False]
+    for arm, limit in (({**RATED_ARM}, [87.0, 87.0]), ({}, None)):
+        kw = dict(action_mode="gains", frame_skip=5, task="regulation", **arm)
+        single = evaluate(_SwitchAtContact(), kw, [0, 1])
+        batch = evaluate_batch(kw, [BatchMember(_SwitchAtContact(), [0, 1])])[0]
+        for a, b in zip(single, batch, strict=True):
+            assert (None if b.record["torque_limit"] is None else b.record["torque_limit"].tolist()) == limit
+            for key, value in a.record.items():
+                assert np.array_equal(value, b.record[key]), (arm, a.seed, key)
+            assert a.metrics == b.metrics and a.episode_return == b.episode_return

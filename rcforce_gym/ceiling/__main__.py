@@ -2,6 +2,6 @@
 
 import sys
 
-from rcforce_gym.ceiling.search import main
+from rcforce_gym.ceiling.command import main
 
 sys.exit(main())

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
-from rcforce_gym.ceiling.search import CACHE, CEILING, ceiling_rows
+from rcforce_gym.ceiling.cache import CACHE, CEILING, ceiling_rows
 from rcforce_gym.folders import publish, writable
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import configuration_of

@@ -370,3 +370,8 @@ def _scored_to_the_end(record: dict, t: np.ndarray, err: np.ndarray, c: int, dt:
         "impact_share_pct": 100.0 * float(np.sum(np.square(err[impact]))) / total if total > 0 else None,
         "lost_share_pct": 100.0 * lost / total if total > 0 else None,
     }
+
+
+#: the evaluation's row schema (metrics.csv, the ceiling's rows): the keys that name an episode and its run, then
+#: the metrics (:data:`METRIC_NAMES`)
+ROW_KEYS = ("policy", "env_id", "scenario", "group", "seed", "stiffness_estimate", "episode_return", *METRIC_NAMES)

@@ -12,7 +12,7 @@ import numpy as np
 from rich.console import Console
 from rich.table import Table
 
-from rcforce_gym.ceiling.search import headroom
+from rcforce_gym.ceiling.cache import headroom
 from rcforce_gym.config import make_config
 from rcforce_gym.measurement.claims import paper_claims
 from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import multiprocessing
+from collections.abc import Sequence
 from typing import Any
 
 from threadpoolctl import threadpool_limits
@@ -96,7 +97,7 @@ def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True,
-                  workers: int = 1) -> list[dict[str, Any]]:  # fmt: skip
+                  workers: int = 1, records: Sequence[str] = PLOTTED_GROUPS) -> list[dict[str, Any]]:  # fmt: skip
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
@@ -113,6 +114,8 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         workers: processes that run the batches side by side (forked: each batch runs whole in one of
             them, so the rows are the same bit for bit at any count).  On 2 cores 2 workers take about
             half the per-step Python's wall time; 1 runs everything in this process.
+        records: the scenario groups whose rows keep their episode's per-step record (``"record"``; default
+            the groups the figures draw).
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
@@ -145,7 +148,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
             batch.append(BatchMember(policy_factory(variants[s], khat), seeds, options))
         # the records the figures draw from; the rest are dropped where they are made
-        keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
+        keep = [[jobs[j][1].group in records for j in js for _ in jobs[j][1].seeds] for js in members.values()]
         batches.append((json.loads(key), batch, keep, list(members.values())))
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
@@ -170,7 +173,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
                 "episode_return": res.episode_return,
                 **res.metrics,
             }
-            if scenario.group in PLOTTED_GROUPS:
+            if scenario.group in records:
                 row["record"] = res.record
             rows.append(row)
     return _oracle_rows(rows)
