@@ -161,7 +161,7 @@ CLASSICAL = ("position_only", "parallel", "reaction_compensation", "stable_poles
 BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
 PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
 #: the headroom table's top: the ceiling, the best sequence a local search found per episode
-#: (:mod:`rcforce_gym.ceiling.search`), and who
+#: (:mod:`rcforce_gym.ceiling`), and who
 #: closes the headroom besides the learned configurations
 GAP_CEILING, GAP_ANCHORS = "ceiling", ("adaptive_poles",)
 #: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report

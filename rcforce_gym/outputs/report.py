@@ -336,7 +336,7 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
             (
                 f"**The cached ceiling is above a policy of this run on {provenance['violations']} episodes**: it was "
                 "computed for other policies (or other code), so it bounds nothing here; rerun `python -m "
-                "rcforce_gym.ceiling.search`.  The headroom below is not a headroom."
+                "rcforce_gym.ceiling`.  The headroom below is not a headroom."
             ),
             "",
         ]

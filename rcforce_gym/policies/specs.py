@@ -40,7 +40,7 @@ ANALYTIC = {
 #: the hindsight-best linear law: per episode, the best of a grid of laws told the episode's wall
 #: (:mod:`rcforce_gym.agents.adaptive`), chosen after the fact on the episode it is scored on.  A privileged
 #: reference, not a ceiling: a causal law (or a learned one) may beat it; the ceiling is
-#: :mod:`rcforce_gym.ceiling.search`'s
+#: :mod:`rcforce_gym.ceiling`'s
 ORACLE = "hindsight_best"
 #: the kind of a learned correction's base law: its agent's interface with a zero action
 BASE_LAW = "base_law"

@@ -114,8 +114,7 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         workers: processes that run the batches side by side (forked: each batch runs whole in one of
             them, so the rows are the same bit for bit at any count).  On 2 cores 2 workers take about
             half the per-step Python's wall time; 1 runs everything in this process.
-        records: the scenario groups whose rows keep their episode's per-step record (``"record"``; default
-            the groups the figures draw).
+        records: the scenario groups whose rows keep their per-step record (default: the figures' groups).
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
