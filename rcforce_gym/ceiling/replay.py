@@ -56,11 +56,11 @@ class EpisodeReplay:
         #: control steps of the episode, the control period (s)
         self.steps = int(core.ep["episode_steps"][0])
         self.period = float(core.period)
-        self.normal = core.ep["normal"][0].copy()
-        self.force_target = float(core.params["force_target"][0])
-        self.joint_limit = core.ep["joint_limit"][0].copy()
         #: what the episode record takes from the env beside its rows (every copy's is the same)
         self.facts = EpisodeFacts.of(core)
+        #: the wall's unit normal and the target force (N), as the scores read them
+        self.normal = self.facts.normal[0]
+        self.force_target = float(self.facts.force_target[0])
         #: the motor torques the drives hold the arm with at the reset (N m)
         self.rest_torque = core.ep["motor"][0].copy()
 
