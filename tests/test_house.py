@@ -51,8 +51,13 @@ def _imports(name: str, path: Path) -> set[str]:
     """The package's modules that a module imports, at any depth of its code (a function's import too)."""
     tree = ast.parse(path.read_text())
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    # an import only for the type checker is no dependency at run time
+    typing_only = {id(n) for block in ast.walk(tree) if isinstance(block, ast.If) and "TYPE_CHECKING" in ast.unparse(
+        block.test) for stmt in block.body for n in ast.walk(stmt)}  # fmt: skip
     found = set()
     for node in ast.walk(tree):
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             targets = [a.name for a in node.names]
         elif isinstance(node, ast.ImportFrom):

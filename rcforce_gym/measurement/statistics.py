@@ -14,6 +14,7 @@ import numpy as np
 
 from rcforce_gym.measurement.metrics import METRIC_NAMES
 from rcforce_gym.policies import registry
+from rcforce_gym.policies.baselines import CEILING
 from rcforce_gym.policies.registry import configuration_of
 
 
@@ -154,9 +155,9 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 BEST_CLASSICAL, BASE_LAW_ROW = "best classical", "base law"
 PAIRED_BASELINES = (BEST_CLASSICAL, BASE_LAW_ROW)
 #: the headroom table's top: the ceiling, the best sequence a local search found per episode
-#: (:mod:`rcforce_gym.ceiling.search`), and who
+#: (:mod:`rcforce_gym.ceiling`), and who
 #: closes the headroom besides the learned configurations
-GAP_CEILING, GAP_ANCHORS = "ceiling", ("adaptive_poles",)
+GAP_ANCHORS = ("adaptive_poles",)
 #: the smallest gap (a fraction of the reference's mean) whose closed fraction the tables report
 MIN_GAP = 0.01
 
@@ -284,7 +285,7 @@ def paired_gap_closed(values, reference, ceiling, confidence: float = 0.95, resa
 
 
 def gap_closed(episodes: list[dict[str, Any]], learned: list[str], metric: str = "rms_force_error_N",
-               reference: str | None = None, ceiling: str = GAP_CEILING, anchors=GAP_ANCHORS) -> list[dict[str, Any]]:  # fmt: skip
+               reference: str | None = None, ceiling: str = CEILING, anchors=GAP_ANCHORS) -> list[dict[str, Any]]:  # fmt: skip
     """Per scenario, on the episodes the ceiling covers: the headroom from ``reference`` (default: the best
     classical baseline on those episodes, :func:`best_classical`) to the ceiling, their means, and the fraction
     of it that each learned configuration and each anchor closes (:func:`paired_gap_closed`) on the episodes

@@ -10,9 +10,9 @@ from rich.console import Console
 from rich.table import Table
 
 from rcforce_gym.measurement.metrics import HEADLINE
-from rcforce_gym.measurement.statistics import GAP_CEILING
 from rcforce_gym.outputs.markdown import PHASE_SCENARIOS
 from rcforce_gym.outputs.text import claim_figures, format_number, learned_interfaces
+from rcforce_gym.policies.baselines import CEILING
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
 #: most scenario columns of the headline table where none of :data:`PHASE_SCENARIOS` ran (train.py's comparison)
@@ -41,7 +41,7 @@ def _headline_cell(c: dict[str, Any] | None) -> str:
 def headline_table(doc: dict[str, Any]) -> Table | None:
     """One row per configuration, one column per rated scenario (:func:`_columns`): its mean headline over seeds
     (None where no rated scenario ran)."""
-    confs = [c for c in doc["configurations"] if c["configuration"] != GAP_CEILING]
+    confs = [c for c in doc["configurations"] if c["configuration"] != CEILING]
     columns = _columns(confs)
     if not columns:
         return None

@@ -6,8 +6,9 @@ import math
 from typing import Any
 
 from rcforce_gym.measurement.metrics import HEADLINE
-from rcforce_gym.measurement.statistics import BASE_LAW_ROW, BEST_CLASSICAL, GAP_CEILING, PAIRED_BASELINES
+from rcforce_gym.measurement.statistics import BASE_LAW_ROW, BEST_CLASSICAL, PAIRED_BASELINES
 from rcforce_gym.outputs.text import claim_figures, format_number, learned_interfaces
+from rcforce_gym.policies.baselines import CEILING
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
 #: the phase table's columns: (header, metric, scale)
@@ -45,7 +46,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
     episodes."""
     confs = doc["configurations"]
     # the ceiling covers some episodes of a split only: its own section compares it on those
-    rated = [c for c in confs if c["group"] not in PAPER_GROUPS and c["configuration"] != GAP_CEILING]
+    rated = [c for c in confs if c["group"] not in PAPER_GROUPS and c["configuration"] != CEILING]
     paper = [c for c in confs if c["group"] in PAPER_GROUPS]
     lines = [*_provenance(doc.get("config", {}))]
     if rated:
@@ -82,7 +83,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             "episode where contact never came): the same statistics."
         ),
         "",
-        *_metric_table([c for c in confs if c["configuration"] != GAP_CEILING], "rms_tangential_error_m", 1000.0, "–"),
+        *_metric_table([c for c in confs if c["configuration"] != CEILING], "rms_tangential_error_m", 1000.0, "–"),
         "",
     ]
     if paper:
@@ -207,7 +208,7 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
             (
                 f"**The cached ceiling is above a policy of this run on {provenance['violations']} episodes**: it was "
                 "computed for other policies (or other code), so it bounds nothing here; rerun `python -m "
-                "rcforce_gym.ceiling.search`.  The headroom below is not a headroom."
+                "rcforce_gym.ceiling`.  The headroom below is not a headroom."
             ),
             "",
         ]

@@ -11,9 +11,9 @@ from typing import Any
 
 import numpy as np
 
-from rcforce_gym.ceiling.search import headroom
+from rcforce_gym.ceiling.cache import headroom
 from rcforce_gym.measurement.claims import paper_claims
-from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES
+from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES, ROW_KEYS
 from rcforce_gym.measurement.statistics import (
     aggregates,
     configuration_of,
@@ -69,18 +69,9 @@ def write_outputs(doc: dict[str, Any], out: Path) -> None:
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps(doc, indent=2, allow_nan=False))
     (out / "summary.md").write_text(markdown_report(doc))
-    cols = [
-        "configuration",
-        "policy",
-        "env_id",
-        "scenario",
-        "group",
-        "seed",
-        "episodes",
-        "stiffness_estimate",
-        "episode_return",
-        *METRIC_NAMES,
-    ]
+    # metrics.csv's columns: the row schema with each row's configuration first and its episode count after its seed
+    after_seed = ROW_KEYS.index("seed") + 1
+    cols = ["configuration", *ROW_KEYS[:after_seed], "episodes", *ROW_KEYS[after_seed:]]
     with open(out / "metrics.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=["row", *cols], extrasaction="ignore")
         w.writeheader()

@@ -8,6 +8,7 @@ through :func:`rcforce_gym.measurement.metrics.episode_metrics`, whatever the po
 from __future__ import annotations
 
 import multiprocessing
+from collections.abc import Sequence
 from typing import Any
 
 from threadpoolctl import threadpool_limits
@@ -16,6 +17,7 @@ from tqdm import tqdm
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS, per_env_split
 from rcforce_gym.config import rescaled_frame_skip
+from rcforce_gym.measurement.metrics import ROW_KEYS
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import (
@@ -104,7 +106,7 @@ def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 
 def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True,
-                  workers: int = 1) -> list[dict[str, Any]]:  # fmt: skip
+                  workers: int = 1, records: Sequence[str] = PLOTTED_GROUPS) -> list[dict[str, Any]]:  # fmt: skip
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
@@ -121,10 +123,11 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
         workers: processes that run the batches side by side (forked: each batch runs whole in one of
             them, so the rows are the same bit for bit at any count).  On 2 cores 2 workers take about
             half the per-step Python's wall time; 1 runs everything in this process.
+        records: the scenario groups whose rows keep their per-step record (default: the figures' groups).
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
-    batches = _batches(jobs)
+    batches = _batches(jobs, records)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
     for index, member_results in _run_batches(batches, nthread, workers, bar):
@@ -134,10 +137,10 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
                 n = len(jobs[j][1].seeds)
                 results[j], start = episodes[start : start + n], start + n
     bar.close()
-    return _oracle_rows(_rows(jobs, results))
+    return _oracle_rows(_rows(jobs, results, records))
 
 
-def _batches(jobs: list[tuple[PolicySpec, Scenario]]) -> list[tuple]:
+def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str]) -> list[tuple]:
     """The jobs grouped into batches: (the env arguments they share, as the first job's were given; the members,
     one per policy object; per member, which episodes keep their records; per member, its jobs' indices)."""
     variants: list[PolicySpec] = []  # each policy as it runs (its tuned variant on the rated scenarios apart)
@@ -170,30 +173,23 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]]) -> list[tuple]:
             seeds = [seed for j in js for seed in jobs[j][1].seeds]
             options = [_episode_options(jobs[j], per_job[j], seed) for j in js for seed in jobs[j][1].seeds]
             batch.append(BatchMember(policy_factory(variants[s], khat), seeds, options))
-        # the records the figures draw from; the rest are dropped where they are made
-        keep = [[jobs[j][1].group in PLOTTED_GROUPS for j in js for _ in jobs[j][1].seeds] for js in members.values()]
+        # the records asked for (the figures'); the rest are dropped where they are made
+        keep = [[jobs[j][1].group in records for j in js for _ in jobs[j][1].seeds] for js in members.values()]
         batches.append((dict(shared[key]), batch, keep, list(members.values())))
     return batches
 
 
-def _rows(jobs: list[tuple[PolicySpec, Scenario]], results: list) -> list[dict[str, Any]]:
-    """One row per episode, in the jobs' order: its policy, scenario, seed, K̂e, return and metrics (and its
-    record where a figure draws it)."""
+def _rows(jobs: list[tuple[PolicySpec, Scenario]], results: list, records: Sequence[str]) -> list[dict[str, Any]]:
+    """One row per episode, in the jobs' order, in the row schema (:data:`~rcforce_gym.measurement.metrics.ROW_KEYS`:
+    its policy, scenario, seed, K̂e, return, then its metrics), with its record where ``records`` asks for it."""
     rows = []
     for (spec, scenario), episode_results in zip(jobs, results):
         khat = _stiffness_estimate(scenario)
         for res in episode_results:
-            row = {
-                "policy": spec.name,
-                "env_id": spec.env_id,
-                "scenario": scenario.name,
-                "group": scenario.group,
-                "seed": res.seed,
-                "stiffness_estimate": khat if spec.has_stiffness_estimate else None,
-                "episode_return": res.episode_return,
-                **res.metrics,
-            }
-            if scenario.group in PLOTTED_GROUPS:
+            estimate = khat if spec.has_stiffness_estimate else None
+            head = (spec.name, spec.env_id, scenario.name, scenario.group, res.seed, estimate, res.episode_return)
+            row = {**dict(zip(ROW_KEYS[: len(head)], head, strict=True)), **res.metrics}
+            if scenario.group in records:
                 row["record"] = res.record
             rows.append(row)
     return rows
