@@ -12,13 +12,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import shipped_agents
 
-from rcforce_gym.agents.agent_data import INCOMPLETE_FILE, shipped_agent_dirs
+from rcforce_gym.agents.agent_data import INCOMPLETE_FILE
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.config import make_config
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = {p.name: p for p in shipped_agent_dirs()}
+SHIPPED = shipped_agents()  # every agent the repository ships, checked: an empty loop would test nothing
 pytestmark = pytest.mark.integration
 
 
@@ -102,7 +103,10 @@ def test_every_shipped_agent_converted_without_losing_a_weight_and_acts_as_sb3_w
         model = sb3_models.build_model("ppo", agent.actor.architecture, agent.env_id, agent.env_kwargs(), 1)
         model.set_parameters(str(folder / "model.zip"), exact_match=True, device="cpu")
         actor, _ = sb3_models.actor_of(model)
-        assert all(np.array_equal(a, b) for a, b in zip(actor.weights().values(), agent.actor.weights().values())), name
+        ours, sb3s = agent.actor.weights(), actor.weights()
+        assert list(ours) == list(sb3s), name  # the same layers, in order
+        # exact: the same stored weights, loaded twice (no arithmetic between)
+        assert all(np.array_equal(a, b) for a, b in zip(sb3s.values(), ours.values(), strict=True)), name
         env = gym.make(agent.env_id, **{k: v for k, v in agent.env_kwargs().items()})
         seen = []
 

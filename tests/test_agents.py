@@ -324,6 +324,7 @@ def test_at_angle_zero_the_walls_frame_is_x_and_y():
         forces.append(info["force_true"][0])
         tangential.append(info["position_desired"][1] - info["position"][1])
         done = te or tr
+    # exact: evaluate's rollout and this loop are the same episode, replayed
     assert np.array_equal(res.record["force"], forces) and np.array_equal(res.record["tangential_error"], tangential)
 
 

@@ -68,7 +68,7 @@ def test_reaction_compensation_law():
     sigma = 1.0 - np.exp(-((f[0] / control.SWITCH_FORCE) ** 2))
     expected = 1000.0 * ef[0] + 5.0 * sigma * (fdot[0] - 150.0 * xdot[0]) + 6000.0 * int_ef[0]
     np.testing.assert_allclose(v, expected, rtol=1e-12)
-    assert sigma[1] == 0.0  # the free direction gets no damping
+    assert sigma[1] == 0.0  # the free direction gets no damping (exact: 1 − exp(−0) on any CPU)
 
 
 def test_stability_bound_and_poles_agree():
@@ -82,6 +82,7 @@ def test_stability_bound_and_poles_agree():
 
 def test_contact_switch_is_off_in_free_motion_and_on_in_contact():
     s = control.contact_switch(np.array([0.0, 0.05, 1.5, 20.0]))
+    # exact at the ends: exp(−0) = 1, and exp(−1600) underflows to 0
     assert s[0] == 0.0 and s[1] < 0.011 and s[2] > 0.999 and s[3] == 1.0
 
 

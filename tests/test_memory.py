@@ -43,6 +43,7 @@ def test_the_tare_removes_a_constant_offset_before_contact_and_keeps_it_after():
     tared_env = gym.make("ContactForce-v0", tare_force=True, **kw)
     tared = _run(tared_env, 300)
     free = [i for i, (_, info) in enumerate(raw) if not info["contact"]][:50]
+    assert len(free) == 50  # the loop below checks 50 steps in free space
     for i in free:
         assert np.array_equal(tared[i][0][OBS_F : OBS_F + 2], np.zeros(2, dtype=np.float32))
         np.testing.assert_allclose(raw[i][0][OBS_F : OBS_F + 2], BIAS, atol=1e-6)
@@ -67,7 +68,9 @@ def test_the_tare_averages_the_readings_that_read_no_load_and_is_nothing_on_a_cl
     tared_env = gym.make("ContactForce-v0", tare_force=True, **kw)
     tared = _run(tared_env, 1000)
     contact = next(k for k, (_, info) in enumerate(tared) if info["contact"])
-    assert contact > 300 and all(np.array_equal(a[1]["force_true"], b[1]["force_true"]) for a, b in zip(raw, tared))
+    assert contact > 300 and all(
+        np.array_equal(a[1]["force_true"], b[1]["force_true"]) for a, b in zip(raw, tared, strict=True)
+    )
     readings = np.array([obs[OBS_F : OBS_F + 2] for obs, _ in raw], dtype=np.float64)
     mean, count, left_out = np.zeros(2), 0, 0
     for k, reading in enumerate(readings[: contact + 1]):
@@ -85,7 +88,7 @@ def test_the_tare_averages_the_readings_that_read_no_load_and_is_nothing_on_a_cl
     clean = dict(residual_base="none", task="tracking")
     plain, with_tare = (_run(gym.make("ContactForce-v0", tare_force=t, **clean), 4000) for t in (False, True))
     assert len(plain) == len(with_tare) and any(info["contact"] for _, info in plain)
-    for (o1, i1), (o2, i2) in zip(plain, with_tare):
+    for (o1, i1), (o2, i2) in zip(plain, with_tare, strict=True):
         assert np.array_equal(o1, o2) and np.array_equal(i1["force"], i2["force"])
 
 
@@ -155,6 +158,7 @@ def test_an_episode_that_never_touches_the_wall_counts_its_target_as_its_error()
     record = make_record(t, zeros2, zeros2, zeros2, zeros2, tau, np.zeros(n, bool), np.zeros(n, bool), False,
                          force_target=17.5)  # fmt: skip
     m = episode_metrics(record)
+    # exact on any CPU: 17.5² = 306.25 and every partial sum of it are exact doubles, as is the square root
     assert m["rms_force_error_N"] == 17.5 and m["contact_time_s"] is None and m["overshoot_pct"] is None
     assert m["rms_torque_Nm"] == pytest.approx(5.0) and m["peak_torque_Nm"] == 4.0  # ‖(3, 4)‖ = 5
 
@@ -189,7 +193,7 @@ def test_the_hindsight_best_law_is_each_episodes_best_grid_law_told_its_wall():
     grid = run_benchmark(members, [scenario], progress=False)
     for r in rows:
         mine = [g["rms_force_error_N"] for g in grid if g["seed"] == r["seed"]]
-        assert r["rms_force_error_N"] == min(mine)
+        assert r["rms_force_error_N"] == min(mine)  # exact: the oracle's row is its grid member's episode, replayed
     # a told law's env runs with K̂e = the episode's true wall
     told = next(m for m in members if m.told_the_wall)
     env_kwargs = {**scenario.env_kwargs, **told.interface}

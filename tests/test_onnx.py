@@ -10,10 +10,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import shipped_agents
 
 import rcforce_gym  # noqa: F401  (registers the ids)
 from rcforce_gym.agents import onnx_export
-from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor, shipped_agent_dirs
+from rcforce_gym.agents.agent_data import Architecture, LearnedPolicy, MlpActor
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.observation import observation_names
 from rcforce_gym.presets import ADAPTIVE_ID, preset
@@ -23,8 +24,7 @@ onnx = pytest.importorskip("onnx")
 ort = pytest.importorskip("onnxruntime")
 
 ROOT = Path(__file__).resolve().parents[1]
-SHIPPED = {p.name: p for p in shipped_agent_dirs()}
-assert SHIPPED, "no shipped agent found: the package data is missing"  # else every case would skip
+SHIPPED = shipped_agents()  # every agent the repository ships, checked: else every case would skip
 TOLERANCE = 1e-5
 
 

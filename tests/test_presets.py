@@ -10,11 +10,11 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import shipped_agents
 from gymnasium.utils.env_checker import check_env
 
 import rcforce_gym
 from rcforce_gym.agents import Admittance, Hybrid, Impedance, Parallel, PositionOnly, ReactionCompensation, StablePoles
-from rcforce_gym.agents.agent_data import shipped_agent_dirs
 from rcforce_gym.config import make_config
 from rcforce_gym.presets import PAPER_ID, PRESETS, STABLE_GAINS_ID, by_name, preset
 
@@ -65,9 +65,7 @@ def test_stable_poles_runs_on_its_id_and_a_wrong_env_names_the_id():
 
 
 def test_every_shipped_agent_names_the_id_of_its_interface():
-    dirs = shipped_agent_dirs()
-    assert dirs
-    for run in dirs:
+    for run in shipped_agents().values():  # every agent the repository ships, checked
         meta = json.loads((run / "agent.json").read_text())
         p = preset(meta["env_id"])
         assert meta["name"].startswith(f"{meta['algo']}_{p.name}_s"), run.name

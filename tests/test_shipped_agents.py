@@ -5,14 +5,15 @@ import json
 
 import numpy as np
 import pytest
+from conftest import shipped_agents
 
 from rcforce_gym.actuator import FRANKA_RESEARCH_3
 from rcforce_gym.measurement.statistics import configuration_of
-from rcforce_gym.policies.specs import learned_spec, shipped_agent_dirs
+from rcforce_gym.policies.specs import learned_spec
 from rcforce_gym.protocol.scenarios import benchmark_scenarios
 from rcforce_gym.running.runner import run_benchmark
 
-SHIPPED = {p.name: p for p in shipped_agent_dirs()}
+SHIPPED = shipped_agents()  # every agent the repository ships, checked: else the cases below would skip
 CONFIGURATIONS = {}
 for _name in SHIPPED:
     CONFIGURATIONS.setdefault(configuration_of(_name), []).append(_name)
