@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import shipped_agents, within_ulps
 
 from rcforce_gym.ceiling.bound import evaluated_specs, policy_runs
 from rcforce_gym.ceiling.cache import (
@@ -24,7 +25,7 @@ from rcforce_gym.ceiling.episodes import RANDOMIZED_EPISODES, REPLAY_INTERFACE, 
 from rcforce_gym.ceiling.replay import EpisodeReplay, contact_time_of, full_length
 from rcforce_gym.ceiling.search import IMPACT_OFFSETS, knot_basis, optimize
 from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES, ROW_KEYS
-from rcforce_gym.policies.specs import PolicySpec, learned_spec, shipped_agent_dirs
+from rcforce_gym.policies.specs import PolicySpec, learned_spec
 from rcforce_gym.protocol.scenarios import benchmark_scenarios
 
 #: the bound's tolerance (N): a warm start's replay reproduces its policy's headline bit for bit (the cache's
@@ -53,9 +54,7 @@ def short_runs():
     """hybrid (the paper's interface, every control step) and one shipped agent (its own interface and frame skip)
     on the short episode, with their realized torques."""
     specs = [PolicySpec("hybrid", "hybrid", tuned=True)]
-    agents = shipped_agent_dirs()
-    if agents:
-        specs.append(learned_spec(agents[0]))
+    specs.append(learned_spec(shipped_agents()["ppo_gains_s0"]))  # checked: every shipped agent is there
     return policy_runs(specs, [_scenario(SHORT)], workers=1, progress=False)
 
 
@@ -246,5 +245,6 @@ def test_the_cached_best_sequence_replays_to_its_headline(cache):
     torques = np.load(CACHE / TORQUES_FILE)[f"{SHORT}/{row['seed']}"]
     replay = EpisodeReplay(Episode(_scenario(SHORT), row["seed"]))
     metrics = replay.metrics(replay.run(torques[None]), 0)
-    assert metrics[HEADLINE] == row[HEADLINE] and not metrics["terminated"]
+    # the cache's headline was written by the ceiling's run, maybe on another CPU: to a few ulps
+    assert within_ulps(metrics[HEADLINE], row[HEADLINE]) and not metrics["terminated"]
     assert np.abs(torques).max() <= 87.0 + 1e-9  # the rated drives' limit

@@ -6,13 +6,14 @@ import json
 import re
 
 import pytest
+from conftest import shipped_agents
 
-from rcforce_gym.policies.specs import TUNED_GAINS, shipped_agent_dirs
+from rcforce_gym.policies.specs import TUNED_GAINS
 from rcforce_gym.protocol.scenarios import benchmark_scenarios, development_scenarios
 from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, HELD_OUT_SEED, TEST_SEED, split_seeds
 from rcforce_gym.training.config import VALIDATION_SEED, TrainConfig, resolve
 
-SHIPPED = shipped_agent_dirs()
+SHIPPED = list(shipped_agents().values())  # every agent the repository ships, checked: else the loops test nothing
 
 
 def test_the_splits_are_named_and_their_seeds_disjoint():

@@ -5,6 +5,7 @@ import gymnasium as gym
 import mujoco
 import numpy as np
 import pytest
+from conftest import shipped_agents, within_ulps
 
 from rcforce_gym import physics
 from rcforce_gym.actuator import FRANKA_RESEARCH_3, RATED_ARM, joint_torque_at
@@ -218,13 +219,15 @@ def test_no_hidden_draw_reaches_the_observation_before_the_plant_responds(env_id
 def test_every_policy_of_a_scenario_reads_its_sensor_through_the_same_pipeline():
     """Over the scenario definitions: each policy's env arguments in a scenario (its interface on the
     scenario's arguments) agree on everything the sensor and its pipeline are, whatever the policy."""
-    from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
+    from rcforce_gym.policies.specs import baseline_specs, learned_spec
     from rcforce_gym.protocol.scenarios import SENSOR_PIPELINE, benchmark_scenarios
     from rcforce_gym.running.runner import env_kwargs_for, jobs_for
 
     sensor_keys = (*SENSOR_PIPELINE, "force_noise_std", "force_bias", "force_drift", "sensor_delay", "force_filter_hz",
                    "force_noise_rating", "tool_mass", "contact_threshold", "control_frequency")  # fmt: skip
-    specs = [s for spec in baseline_specs() for s in spec.expand()] + [learned_spec(p) for p in shipped_agent_dirs()]
+    specs = [s for spec in baseline_specs() for s in spec.expand()] + [
+        learned_spec(p) for p in shipped_agents().values()
+    ]
     scenarios = benchmark_scenarios("full", episodes=1)
     for scenario in scenarios:
         pipelines = {
@@ -245,12 +248,12 @@ def json_key(d):
 def test_no_rated_episode_exceeds_the_torque_limit_or_runs_past_the_rated_speed_unended():
     """On every rated scenario of the quick benchmark, every policy: the peak joint torque within the drive's
     limit, and an episode whose joint ran past the rated speed ended unsafe there."""
-    from rcforce_gym.policies.specs import baseline_specs, learned_spec, shipped_agent_dirs
+    from rcforce_gym.policies.specs import baseline_specs, learned_spec
     from rcforce_gym.protocol.scenarios import PAPER_GROUPS, benchmark_scenarios
     from rcforce_gym.running.runner import run_benchmark
 
     scenarios = [s for s in benchmark_scenarios("quick") if s.group not in PAPER_GROUPS]
-    specs = [*baseline_specs(), *(learned_spec(p) for p in shipped_agent_dirs()[::3])]
+    specs = [*baseline_specs(), *(learned_spec(p) for p in list(shipped_agents().values())[::3])]
     rows = run_benchmark(specs, scenarios, progress=False)
     assert len(rows) >= len(scenarios) * 10
     for r in rows:
@@ -313,6 +316,7 @@ def test_no_contact_is_sensed_before_the_tip_touches_the_wall(sensor):
         kwargs, seeds = dict(REALISTIC_SENSOR), range(3)
     env = gym.make("ContactForcePaper-v0", **RATED_ARM, **kwargs)
     policy = PositionOnly(env)
+    sensed = 0
     for seed in seeds:
         obs, info = env.reset(seed=seed)
         touched = False
@@ -321,8 +325,10 @@ def test_no_contact_is_sensed_before_the_tip_touches_the_wall(sensor):
             touched = touched or np.any(info["force_true"] != 0.0)
             if info["contact"]:
                 assert touched, (sensor, seed, info["time"])
+                sensed += 1
                 break
             assert not (terminated or truncated)
+    assert sensed == len(seeds), (sensor, sensed)  # every episode reached the wall: the check above ran in each
 
 
 def test_friction_that_a_control_period_could_reverse_is_refused_naming_the_arguments():
@@ -367,7 +373,9 @@ def test_the_papers_reproduction_is_the_one_before_the_rated_arm_bit_for_bit():
             value = row[key]
             assert (value is None) == (text == ""), (g["policy"], g["scenario"], key)
             if value is not None:
-                assert float(value) == float(text), (g["policy"], g["scenario"], key, value, text)  # exact
+                # written by another commit's run, maybe on another CPU: to a few ulps (a changed trajectory is
+                # many ulps off in an error metric; a last bit of a reduction or a libm call is not)
+                assert within_ulps(float(value), float(text)), (g["policy"], g["scenario"], key, value, text)
 
 
 def test_the_vector_env_reports_the_same_episode_facts_as_the_single_env():
