@@ -22,7 +22,6 @@ Everything handed out (observations, records) is a copy.
 
 from __future__ import annotations
 
-import json
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
@@ -33,16 +32,11 @@ from gymnasium.utils import seeding
 from . import actions, control, sensor
 from ._jit import bind
 from .actuator import ACTUATORS
-from .config import EnvConfig, check_friction_step
+from .config import EnvConfig
 from .control import margin_table
 from .episode import (
     EPISODE_PARAMETERS,
     PAIRED_PARAMETERS,
-    PLANT_PARAMETERS,
-    Randomization,
-    check_combination,
-    episode_draw,
-    parse_randomize,
 )
 from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
 from .kernels import begin, controller, end, observer
@@ -56,55 +50,14 @@ from .physics import (
     inverse_kinematics,
     lumped_links,
 )
+from .reset_options import EPISODE_KEYS, check_env_options, episode_values, refuse_unknown
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
-from .validators import Spec
 
 #: Control steps of sensor noise drawn at once per env.
 NOISE_BLOCK = 256
-#: A start position given in ``reset(options=...)``: within the arm's reach, in front of the wall.
-START_SPEC = Spec("m", -2.0, 2.0, size=2)
-
 #: parameters whose None ("off") is kept as inf in the arrays
 _OFF_IS_INF = ("force_filter_hz", "torque_limit")
-#: Per-episode parameters, as (N,) or (N, 2) arrays (see rcforce_gym.episode).
-EPISODE_KEYS = tuple(EPISODE_PARAMETERS)
-#: reset options beside the per-episode parameters: where the tip starts, and what is drawn
-RESET_ONLY_OPTIONS = {"start_position": START_SPEC, "randomize": Randomization()}
-RESET_OPTIONS = (*EPISODE_KEYS, *RESET_ONLY_OPTIONS)
 _PAPER_GAINS = (control.PAPER_KFP, control.PAPER_KFV, control.PAPER_KFI)
-
-
-def _refuse_unknown(options: dict[str, Any], where: str) -> None:
-    """ValueError naming the keys of ``options`` that are not reset options."""
-    unknown = sorted(set(options) - set(RESET_OPTIONS))
-    if unknown:
-        raise ValueError(f"{where} has unknown keys {unknown}; valid keys: {list(RESET_OPTIONS)}")
-
-
-def _check_option(where: str, key: str, value: Any) -> Any:
-    """A reset option's value, checked like the constructor's argument (``where`` names it)."""
-    return (RESET_ONLY_OPTIONS.get(key) or EPISODE_PARAMETERS[key]).check(where, value)
-
-
-def _ranges(randomize: Any) -> dict[str, Any]:
-    """The parsed ranges of a ``randomize`` option (cached by value: a batch's envs share a few)."""
-    key = json.dumps(randomize, sort_keys=True, default=str)
-    if key not in _RANGES:
-        _RANGES[key] = parse_randomize(randomize)
-    return _RANGES[key]
-
-
-_RANGES: dict[str, dict[str, Any]] = {}
-
-
-def _for_env(key: str, value: Any, i: int, n: int) -> Any:
-    """Env i's value of a reset option: one value for all envs, or a sequence with one per env."""
-    per_env_ndim = 2 if key in (*PAIRED_PARAMETERS, "start_position") else 1
-    if value is None or isinstance(value, (str, bytes)) or np.ndim(value) < per_env_ndim:
-        return value
-    if len(value) != n:
-        raise ValueError(f"options[{key!r}] must be one value or one per env ({n}), got {len(value)}")
-    return value[i]
 
 
 def split_records(rows: np.ndarray) -> dict[str, np.ndarray]:
@@ -168,7 +121,7 @@ class ContactForceCore:
     ):
         self.config = c = config
         self.num_envs = n = int(num_envs)
-        self.env_options = self._check_env_options(env_options)
+        self.env_options = check_env_options(env_options, self.num_envs)
         self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
         self.period = c.control_period
         #: the rated actuator (rcforce_gym.actuator.ACTUATORS), or None: ideal
@@ -370,52 +323,6 @@ class ContactForceCore:
                 c.poles_base_action, e["stiffness_estimate"][i], g.ka, g.kv, g.kp, top
             )
 
-    def _check_env_options(self, env_options) -> list[dict[str, Any]]:
-        """Per-env options (one dict per env, applied at every reset of that env), checked now."""
-        if env_options is None:
-            return [{} for _ in range(self.num_envs)]
-        env_options = [dict(o or {}) for o in env_options]
-        if len(env_options) != self.num_envs:
-            raise ValueError(f"env_options must hold one dict per env ({self.num_envs}), got {len(env_options)}")
-        for i, opts in enumerate(env_options):
-            _refuse_unknown(opts, f"env_options[{i}]")
-            for key, value in opts.items():
-                _check_option(f"env_options[{i}][{key!r}]", key, value)
-        return env_options
-
-    def _episode_values(self, i: int, options: dict[str, Any]) -> tuple[dict[str, Any], np.ndarray]:
-        """Env i's parameters for a new episode: fixed, drawn (the config's ``randomize``, or this env's
-        own ``randomize`` option), overridden (its ``env_options``, then this reset's ``options``)."""
-        c = self.config
-        merged = {**self.env_options[i], **{k: _for_env(k, v, i, self.num_envs) for k, v in options.items()}}
-        randomize = merged.pop("randomize", None)
-        ranges = (
-            c.ranges if randomize is None else _ranges(_check_option("options['randomize']", "randomize", randomize))
-        )
-        values, start = episode_draw(self.rngs[i], ranges, c.fixed)
-        for key, v in merged.items():
-            checked = _check_option(f"options[{key!r}]", key, v)
-            if key == "start_position":
-                start = np.asarray(checked, dtype=float)
-            else:
-                values[key] = checked
-        where = "reset options" if merged else ""
-        check_combination(values, c.force_limit, c.contact_threshold, where=where)
-        if c.actuator is not None and {"friction_scale", "viscous_friction", "link_mass_scale"} & set(merged):
-            check_friction_step(c.actuator, c.control_frequency, c.tool_mass, values["friction_scale"],
-                                values["viscous_friction"], values["link_mass_scale"], where=where)  # fmt: skip
-        if c.actuator is None:
-            off = [k for k, nominal in PLANT_PARAMETERS.items() if values[k] != nominal]
-            if off:
-                raise ValueError(f"{where or 'reset'}: {off} model the rated arm's plant and need actuator= one of "
-                                 f"{list(ACTUATORS)}")  # fmt: skip
-        normal = wall_axes(values["wall_normal_angle"])[0]
-        if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
-            raise ValueError(
-                f"{where or 'reset'}: the start {tuple(np.round(start, 4))} m must lie in front of the wall"
-            )
-        return values, start
-
     # --- reset ------------------------------------------------------------------------------------
     def reset(self, ids=None, seeds=None, options: dict[str, Any] | None = None) -> None:
         """Start new episodes in envs ``ids`` (None = all); the results are in ``now``.
@@ -433,7 +340,7 @@ class ContactForceCore:
         n = self.num_envs
         ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
         options = dict(options or {})
-        _refuse_unknown(options, "reset options")
+        refuse_unknown(options, "reset options")
         # draw on new or saved generators, so that an invalid option leaves every env as it was
         rngs = list(self.rngs)
         for j, i in enumerate(ids):
@@ -443,7 +350,12 @@ class ContactForceCore:
         states = {int(i): rngs[i].bit_generator.state for i in ids}
         old_rngs, self.rngs = self.rngs, rngs
         try:
-            values, starts = zip(*(self._episode_values(int(i), options) for i in ids))
+            values, starts = zip(
+                *(
+                    episode_values(self.config, self.rngs[i], self.env_options[i], options, int(i), self.num_envs)
+                    for i in ids
+                )
+            )
             qpos = inverse_kinematics(np.array(starts))
         except ValueError:
             for i, state in states.items():
