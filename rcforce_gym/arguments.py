@@ -212,6 +212,9 @@ SCENARIO_ARGUMENTS = names_in(*SCENARIO_GROUPS)
 #: arguments that may differ between the envs of one batched core (given as per-env reset options; the rest
 #: must be equal within a core): the nominal, randomized and out-of-range walls of one interface share a core
 PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle", "randomize")
+#: arguments that shape only what the observation holds (entries added to it): a policy that does not read its
+#: observation runs the same episodes whatever they are (tests/test_evaluate.py holds the shipped pairs to it)
+OBSERVATION_ONLY = ("observe_history", "observe_loop")
 
 
 def per_env_split(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

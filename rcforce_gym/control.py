@@ -278,14 +278,37 @@ def sampled_force_loop_poles(
     sensor_delay: int = 0,
     filter_alpha: float = 1.0,
 ) -> np.ndarray:
-    """Poles (z-plane) of reaction compensation along the wall normal as the environment runs it.
+    """Poles (z-plane) of reaction compensation along the wall normal as the environment runs it: the eigenvalues
+    of :func:`sampled_force_loop_matrix` (same arguments).  The loop is stable iff every pole lies inside the unit
+    circle."""
+    return np.linalg.eigvals(
+        sampled_force_loop_matrix(
+            kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness, gains, inverse_mass, sensor_delay, filter_alpha
+        )
+    )
+
+
+def sampled_force_loop_matrix(
+    kfp,
+    kfv,
+    kfi,
+    stiffness_estimate,
+    period,
+    wall_stiffness=None,
+    gains: PositionGains = PositionGains(),
+    inverse_mass: float = NOMINAL_INVERSE_MASS,
+    sensor_delay: int = 0,
+    filter_alpha: float = 1.0,
+) -> np.ndarray:
+    """The one-period state transition of reaction compensation along the wall normal as the environment runs it,
+    (4 + d, 4 + d) for a sensor delay of d control steps.
 
     The model: the controller samples x, ẋ and the sensed force once per control period T and
     holds the servo's torque; between samples the tip obeys ẍ = u_k − μ ke x (μ = ``inverse_mass``,
     the apparent inverse mass along the normal, ke x the wall force growing while the compensation
     μ f_k is held), integrated exactly.  The sensor low-pass y_k = y_{k−1} + α (ke x_k − y_{k−1})
     and a delay of ``sensor_delay`` control steps feed the law; ∫ef is the rectangle rule of the
-    environment.  The loop is stable iff every pole lies inside the unit circle.
+    environment.
 
     Args:
         kfp, kfv, kfi: the law's gains; stiffness_estimate: its K̂e, N/m.
@@ -323,7 +346,7 @@ def sampled_force_loop_poles(
     # ∫ef gains T (fd − s_{k+1}): s_{k+1} is row 3 + d of the new state
     a[2, :] = -t * a[sensed, :]
     a[2, 2] += 1.0
-    return np.linalg.eigvals(a)
+    return a
 
 
 def sampled_loop_stable(*args, **kwargs) -> bool:
@@ -388,29 +411,39 @@ def fastest_stable_wf(
     walls = stiffness_estimate * np.array([1.0, math.sqrt(stiffness_margin), stiffness_margin])
     low, high = (math.log(b) for b in actions.POLE_RANGES[0])
 
-    def stable(wf, zeta):
-        for p in actions.MARGIN_PS:
-            kfp, kfv, kfi = actions.poles_to_gains(wf, zeta, p, stiffness_estimate, ka, kv, kp)
-            for ke in walls:
-                if not sampled_loop_stable(
-                    kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha
-                ):
-                    return False
-        return True
+    def stable(log_wfs, zetas) -> np.ndarray:
+        """Per (log ωf, ζ): the law stable for every p on every wall.  Every loop's poles in one batched eigenvalue
+        call (the same LAPACK routine on the same matrices as one by one: the same poles, bit for bit)."""
+        loops = [
+            sampled_force_loop_matrix(*actions.poles_to_gains(math.exp(w), zeta, p, stiffness_estimate, ka, kv, kp),
+                                      stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha)
+            for w, zeta in zip(log_wfs, zetas, strict=True) for p in actions.MARGIN_PS for ke in walls
+        ]  # fmt: skip
+        if not loops:
+            return np.zeros(0, dtype=bool)
+        inside = np.max(np.abs(np.linalg.eigvals(np.stack(loops))), axis=-1) < 1.0
+        return inside.reshape(len(log_wfs), -1).all(axis=1)
 
-    top = np.empty(len(actions.MARGIN_ZETAS))
-    for j, zeta in enumerate(actions.MARGIN_ZETAS):
-        if stable(math.exp(high), zeta):
-            top[j] = math.exp(high)
-            continue
-        lo, hi = low, high
-        if not stable(math.exp(lo), zeta):
-            top[j] = math.exp(low)
-            continue
-        for _ in range(12):  # to 0.1 % of the box's log range
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if stable(math.exp(mid), zeta) else (lo, mid)
-        top[j] = math.exp(lo)
+    # each ζ's bisection in log ωf, every ζ a step at a time together: the box's top where it is stable, its
+    # floor where not even that is, else 12 halvings to 0.1 % of the box's log range
+    zetas = np.asarray(actions.MARGIN_ZETAS, dtype=float)
+    n = len(zetas)
+    top = np.full(n, math.exp(high))
+    searching = ~stable([high] * n, zetas)
+    floor = np.zeros(n, dtype=bool)
+    floor[searching] = ~stable([low] * int(searching.sum()), zetas[searching])
+    top[floor] = math.exp(low)
+    searching &= ~floor
+    lo, hi = np.full(n, low), np.full(n, high)
+    for _ in range(12):
+        idx = np.flatnonzero(searching)
+        if not len(idx):
+            break
+        mid = 0.5 * (lo[idx] + hi[idx])
+        ok = stable(mid.tolist(), zetas[idx])
+        lo[idx] = np.where(ok, mid, lo[idx])
+        hi[idx] = np.where(ok, hi[idx], mid)
+    top[searching] = [math.exp(v) for v in lo[searching]]  # libm's exp, as every ωf above (not NumPy's SIMD)
     return top
 
 
@@ -418,7 +451,9 @@ def fastest_stable_wf(
 MARGIN_ALPHA_STEP = 0.02
 
 
-@functools.lru_cache(maxsize=512)
+# per loop and K̂e: every told law's episode has a K̂e of its own, so the cache holds a whole run's (a few thousand
+# small tuples) rather than evicting the nominal loops' tables between them
+@functools.lru_cache(maxsize=16384)
 def _margin_table(stiffness_estimate, margin, period, delay, alpha, gains) -> tuple:
     return tuple(fastest_stable_wf(stiffness_estimate, margin, period, delay, alpha, gains))
 

@@ -18,10 +18,16 @@ from rcforce_gym.measurement.statistics import PAIRED_BASELINES, paired_comparis
 from rcforce_gym.outputs.console import print_summary
 from rcforce_gym.outputs.text import format_number
 from rcforce_gym.policies import registry
-from rcforce_gym.policies.specs import baseline_specs, default_policy_specs, learned_spec, shipped_agent_dirs
-from rcforce_gym.protocol.scenarios import PAPER_GROUPS, benchmark_scenarios, default_scenarios
+from rcforce_gym.policies.specs import (
+    PolicySpec,
+    baseline_specs,
+    default_policy_specs,
+    learned_spec,
+    shipped_agent_dirs,
+)
+from rcforce_gym.protocol.scenarios import benchmark_scenarios, default_scenarios
 from rcforce_gym.running.rollout import BUDGET
-from rcforce_gym.running.runner import run_benchmark
+from rcforce_gym.running.runner import _batches, jobs_for, run_benchmark
 
 ROOT = Path(__file__).resolve().parents[1]
 from rcforce_gym.evaluation import cli as evaluate
@@ -129,29 +135,57 @@ def test_the_printed_summary_fits_100_columns_and_says_what_matters(quick_run):
     assert len(stdout.splitlines()) < 120  # the command's own print: a summary, the full tables in summary.md
 
 
-def _base_law_rows(names, scenarios):
-    rows = run_benchmark([s for s in default_policy_specs() if s.name in names], scenarios, progress=False)
-    return {(r["policy"], r["scenario"], r["seed"]): r for r in rows}
+def _rows_by_episode(specs, scenarios, share):
+    rows = run_benchmark(specs, scenarios, progress=False, share=share)
+    return {(r["policy"], r["scenario"], r["seed"]): r for r in rows}, rows
 
 
-def test_which_base_laws_run_as_another_row_exactly():
-    """Sharing a run needs rows equal in every metric of every episode.  On the rated scenarios the two poles
-    corrections' base laws are (the same torque law; ppo_memory's observation history changes no zero action), but
-    ppo_torque's base law differs from position_only in its return (another interface's reward), and the tuned
-    stable_poles from the poles base laws in its force (its gains are the development split's, theirs
-    [-0.9, 1, 0]): none is runtime-identical, so the runner shares none of them."""
-    scenarios = [s for s in benchmark_scenarios("quick", 1) if s.name in ("rated_regulation", "rated_hardware")]
-    names = ("position_only", "stable_poles", "ppo_torque_base", "ppo_torque_poles_base", "ppo_memory_base")
-    rows = _base_law_rows(names, scenarios)
-    assert scenarios and all(s.group not in PAPER_GROUPS for s in scenarios)
+#: what a row says of its run (the rest names the policy that ran: its name, interface id and K̂e)
+RUN_COLUMNS = ("episode_return", *METRIC_NAMES)
 
-    def differing(a, b):
-        return {k for (p, s, seed), r in rows.items() if p == a for k in r
-                if k not in ("policy", "env_id", "record") and repr(r[k]) != repr(rows[b, s, seed][k])}  # fmt: skip
 
+def _sharing_fixture():
+    """The pairs the runner shares, as the default evaluation's specs, on a paper scenario and three rated ones."""
+    by_name = {s.name: s for s in default_policy_specs()}
+    member = PolicySpec("hindsight_best", "hindsight_best").expand()[3]  # the grid's untold law: the tuned poles
+    specs = [by_name[n] for n in ("stable_poles", "ppo_torque_poles_base", "ppo_memory_base", "position_only",
+                                  "ppo_torque_base")] + [PolicySpec("grid_law", member.kind, member.params)]  # fmt: skip
+    names = ("regulation", "rated_regulation", "rated_randomized", "rated_hardware")
+    return specs, [s for s in benchmark_scenarios("quick", 1) if s.name in names]
+
+
+def test_the_runs_shared_are_equal_run_apart_and_the_rest_are_not_shared():
+    """Run apart (share=False), the pairs the runner shares give the same run on every episode, bit for bit: the
+    two poles corrections' base laws (one torque law; ppo_memory's observation history changes no zero action) and
+    the hindsight-best grid's untold law beside the stable-poles law (one poles action, in one env); ppo_torque's base
+    law is not position_only (another interface's reward: its return differs), and neither is shared."""
+    specs, scenarios = _sharing_fixture()
+    rows, _ = _rows_by_episode(specs, scenarios, share=False)
+
+    def differing(a, b, where=None):
+        return {k for (p, s, seed), r in rows.items() if p == a and (where is None or s in where) for k in RUN_COLUMNS
+                if repr(r[k]) != repr(rows[b, s, seed][k])}  # fmt: skip
+
+    rated = [s.name for s in scenarios if s.split != "paper"]
     assert differing("ppo_torque_poles_base", "ppo_memory_base") == set()
-    assert differing("position_only", "ppo_torque_base") == {"episode_return"}
-    assert {"rms_error_after_contact_N", "stiffness_estimate"} <= differing("stable_poles", "ppo_torque_poles_base")
+    assert differing("stable_poles", "grid_law") == set()  # the paper's untold law is stable_poles' own too
+    assert differing("position_only", "ppo_torque_base", rated) == {"episode_return"}
+    assert {"rms_error_after_contact_N"} <= differing("stable_poles", "ppo_torque_poles_base", rated)
+    jobs = jobs_for([s for spec in specs for s in spec.expand()], scenarios)
+    _, same_as = _batches(jobs, (), share=True)
+    shared = {(jobs[j][0].name, jobs[s][0].name) for j, s in same_as.items()}
+    assert shared == {("ppo_memory_base", "ppo_torque_poles_base"), ("grid_law", "stable_poles")}
+
+
+def test_a_shared_run_gives_every_row_as_separate_runs_do():
+    specs, scenarios = _sharing_fixture()
+    apart, apart_rows = _rows_by_episode(specs, scenarios, share=False)
+    shared, shared_rows = _rows_by_episode(specs, scenarios, share=True)
+    order = [[(r["policy"], r["scenario"], r["seed"]) for r in rows] for rows in (apart_rows, shared_rows)]
+    assert order[0] == order[1]  # the same rows in the same order
+    for key, row in apart.items():
+        assert {k: v for k, v in row.items() if k != "record"}.keys() == {k for k in shared[key] if k != "record"}
+        assert all(repr(shared[key][k]) == repr(v) for k, v in row.items() if k != "record"), key
 
 
 def test_stable_poles_runs_the_sensitivity_study_with_its_estimate_in_the_env():

@@ -162,8 +162,11 @@ def _specs(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list,
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
         specs = [s for s in specs if chosen(s.name)]
-    # the --model files first (a bad one fails before anything else loads), then the shipped agents that run
+    # the --model files first (a bad one fails before anything else loads), then the shipped agents that run (a
+    # smoke run: each configuration's first seed, unless --policies names more)
     shipped = [p for p in shipped_dirs if chosen(p.name)]
+    if args.quick and not args.policies:
+        shipped = list({configuration_of(p.name): p for p in reversed(shipped)}.values())[::-1]
     try:
         models = [learned_spec(p, trust_pickle=args.trust_pickle) for p in args.model]
         specs += [learned_spec(p) for p in shipped]

@@ -93,12 +93,18 @@ def paired_relative_difference(
     return estimate, float(low), float(high)
 
 
+def _grouped(rows: list[dict[str, Any]], key) -> dict[Any, list[dict[str, Any]]]:
+    """The rows by ``key(row)``, the keys in their first row's order and each group's rows in theirs (one pass)."""
+    groups: dict[Any, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(key(r), []).append(r)
+    return groups
+
+
 def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Mean, std, min, max of each metric per (policy, scenario)."""
     out = []
-    keys = list(dict.fromkeys((r["policy"], r["scenario"]) for r in rows))
-    for policy, scenario in keys:
-        group = [r for r in rows if r["policy"] == policy and r["scenario"] == scenario]
+    for (policy, scenario), group in _grouped(rows, lambda r: (r["policy"], r["scenario"])).items():
         out.append({"policy": policy, "env_id": group[0].get("env_id"), "scenario": scenario, "episodes": len(group),
                     "metrics": aggregate(group)})  # fmt: skip
     return out
@@ -112,9 +118,7 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     A configuration groups the seeds of one training recipe; an analytic policy is its own.
     """
     out = []
-    keys = list(dict.fromkeys((configuration_of(r["policy"]), r["scenario"]) for r in rows))
-    for config, scenario in keys:
-        group = [r for r in rows if configuration_of(r["policy"]) == config and r["scenario"] == scenario]
+    for (config, scenario), group in _grouped(rows, lambda r: (configuration_of(r["policy"]), r["scenario"])).items():
         seeds = list(dict.fromkeys(r["policy"] for r in group))
         entry = {
             "configuration": config,

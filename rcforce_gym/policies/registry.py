@@ -14,6 +14,7 @@ Adding a baseline is one module (the policy's class, in ``agents/``) and one :fu
 
 from __future__ import annotations
 
+import functools
 import re
 from dataclasses import dataclass, field
 from typing import Any
@@ -97,6 +98,7 @@ def declare_learned(configuration: str) -> Declaration:
     return register(Declaration(configuration, "learned"))
 
 
+@functools.lru_cache(maxsize=4096)
 def configuration_of(policy: str) -> str:
     """A learned agent's configuration: its name without the seed suffix ("ppo_gains_all_s2" → "ppo_gains_all")."""
     return re.sub(r"_s\d+$", "", policy)

@@ -19,10 +19,13 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 import rcforce_gym.agents
 from rcforce_gym.agents import ReactionCompensation
 from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy, shipped_agent_dirs
+from rcforce_gym.agents.analytic import FASTEST_STABLE_POLES
 from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.policies import registry
@@ -148,6 +151,18 @@ class PolicySpec:
             PolicySpec(f"{ORACLE}[{k}]", "oracle_law", {**law(*paper), "rated": law(*rated)})
             for k, (paper, rated) in enumerate(zip(ORACLE_GRID, RATED_ORACLE_GRID, strict=True))
         ]
+
+    @property
+    def constant_action(self) -> tuple | None:
+        """The action of a policy that reads no observation (the stable-poles law and a hindsight-best grid law: one
+        poles action, sent as float32; a base law: zero), or None: its episodes are the same as those of any other
+        with the same action, env arguments and episode options (the runner runs them once)."""
+        if self.kind == BASE_LAW:
+            return ("zero",)
+        if self.kind in ("stable_poles", "oracle_law"):
+            action = self.params.get("action", FASTEST_STABLE_POLES)
+            return ("poles", tuple(np.asarray(action, dtype=np.float32).tolist()))
+        return None
 
     @property
     def estimate_in_env(self) -> bool:

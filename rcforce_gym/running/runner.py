@@ -15,8 +15,9 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import ARGUMENTS, SCENARIO_ARGUMENTS, per_env_split
-from rcforce_gym.config import rescaled_frame_skip
+from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, per_env_split
+from rcforce_gym.config import make_config, rescaled_frame_skip
+from rcforce_gym.episode import parse_randomize
 from rcforce_gym.measurement.metrics import ROW_KEYS
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
@@ -105,8 +106,8 @@ def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return out
 
 
-def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True,
-                  workers: int = 1, records: Sequence[str] = PLOTTED_GROUPS) -> list[dict[str, Any]]:  # fmt: skip
+def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool = True, workers: int = 1,
+                  records: Sequence[str] = PLOTTED_GROUPS, share: bool = True) -> list[dict[str, Any]]:  # fmt: skip
     """Run every job in batches and return its rows (metrics per episode) in a fixed order.
 
     Jobs whose environments share every argument (the scenario's and the policy's interface) run in
@@ -124,10 +125,12 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             them, so the rows are the same bit for bit at any count).  On 2 cores 2 workers take about
             half the per-step Python's wall time; 1 runs everything in this process.
         records: the scenario groups whose rows keep their per-step record (default: the figures' groups).
+        share: run once the jobs whose episodes are the same (:func:`_same_runs`: policies that read no observation
+            and send one action), each job's rows under its own name; False runs every job.
     """
     specs = [s for spec in specs for s in spec.expand()]
     jobs = jobs_for(specs, scenarios)
-    batches = _batches(jobs, records)
+    batches, same_as = _batches(jobs, records, share)
     bar = tqdm(total=sum(len(s.seeds) for _, s in jobs), desc="episodes", unit="ep", disable=not progress)
     results: list[list | None] = [None] * len(jobs)
     for index, member_results in _run_batches(batches, nthread, workers, bar):
@@ -136,13 +139,17 @@ def run_benchmark(specs, scenarios, nthread: int | None = None, progress: bool =
             for j in js:
                 n = len(jobs[j][1].seeds)
                 results[j], start = episodes[start : start + n], start + n
+    for j, source in same_as.items():  # a run another job made: its episodes, under this job's name
+        results[j] = results[source]
+        bar.update(len(jobs[j][1].seeds))
     bar.close()
     return _oracle_rows(_rows(jobs, results, records))
 
 
-def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str]) -> list[tuple]:
+def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str], share: bool) -> tuple[list[tuple], dict]:
     """The jobs grouped into batches: (the env arguments they share, as the first job's were given; the members,
-    one per policy object; per member, which episodes keep their records; per member, its jobs' indices)."""
+    one per policy object; per member, which episodes keep their records; per member, its jobs' indices), and the
+    jobs that run in none, each with the job whose episodes it takes (:func:`_same_runs`)."""
     variants: list[PolicySpec] = []  # each policy as it runs (its tuned variant on the rated scenarios apart)
     for spec, _ in jobs:
         if spec not in variants:
@@ -150,15 +157,20 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str]) ->
     groups: dict[Any, list[int]] = {}
     shared: dict[Any, dict[str, Any]] = {}  # each group's env arguments, as its first job's were given
     per_job: list[dict[str, Any]] = []
-    for j, (spec, scenario) in enumerate(jobs):
+    kwargs_of: list[dict[str, Any]] = []
+    for spec, scenario in jobs:
         # the task and the torque limit vary per env within one batch (reset options)
         kwargs, options = per_env_split(env_kwargs_for(spec, scenario))
         if spec.estimate_in_env:
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
-        key = _canonical(kwargs)
-        shared.setdefault(key, kwargs)
-        groups.setdefault(key, []).append(j)
+        kwargs_of.append(kwargs)
+    same_as = _same_runs(jobs, kwargs_of, per_job) if share else {}
+    for j, kwargs in enumerate(kwargs_of):
+        if j not in same_as:
+            key = _canonical(kwargs)
+            shared.setdefault(key, kwargs)
+            groups.setdefault(key, []).append(j)
     batches = []
     for key, group in groups.items():
         # one member per policy object: a spec, and K̂e where the policy itself takes it (RC)
@@ -176,7 +188,43 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str]) ->
         # the records asked for (the figures'); the rest are dropped where they are made
         keep = [[jobs[j][1].group in records for j in js for _ in jobs[j][1].seeds] for js in members.values()]
         batches.append((dict(shared[key]), batch, keep, list(members.values())))
-    return batches
+    return batches, same_as
+
+
+def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], options_of: list[dict]) -> dict:
+    """Each job whose episodes an earlier job already makes, with that job: both send one action whatever they
+    observe (:attr:`PolicySpec.constant_action`: the same one), on the same seeds, in envs whose arguments differ at
+    most in what the observation holds (:data:`~rcforce_gym.arguments.OBSERVATION_ONLY`), with the same episode
+    options once an option set to its env's own value is left out (tests/test_evaluate.py holds such pairs equal
+    run apart, and a shared run equal to separate ones, bit for bit)."""
+    first: dict[tuple, int] = {}
+    same_as: dict[int, int] = {}
+    for j, ((spec, scenario), kwargs) in enumerate(zip(jobs, kwargs_of, strict=True)):
+        if spec.constant_action is None:
+            continue
+        fixed = _fixed_values(_canonical(kwargs), kwargs)
+        episodes = tuple(_canonical(_unset_defaults(_episode_options((spec, scenario), options_of[j], s), fixed))
+                         for s in scenario.seeds)  # fmt: skip
+        outside = {k: v for k, v in kwargs.items() if k not in OBSERVATION_ONLY}
+        key = (spec.constant_action, _canonical(outside), tuple(scenario.seeds), episodes)
+        same_as[j] = first.setdefault(key, j)
+    return {j: source for j, source in same_as.items() if source != j}
+
+
+_FIXED: dict[Any, dict[str, Any]] = {}
+
+
+def _fixed_values(key: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
+    """The per-episode values an env made with ``kwargs`` takes where nothing draws or sets them (by its key)."""
+    if key not in _FIXED:
+        _FIXED[key] = make_config(**kwargs).fixed
+    return _FIXED[key]
+
+
+def _unset_defaults(options: dict[str, Any], fixed: dict[str, Any]) -> dict[str, Any]:
+    """An episode's options without those set to the env's own value (and drawn by no randomization of it)."""
+    drawn = parse_randomize(options["randomize"]) if options.get("randomize") else {}
+    return {k: v for k, v in options.items() if k in drawn or k not in fixed or v != fixed[k]}
 
 
 def _rows(jobs: list[tuple[PolicySpec, Scenario]], results: list, records: Sequence[str]) -> list[dict[str, Any]]:
