@@ -349,6 +349,33 @@ def sampled_force_loop_matrix(
     return a
 
 
+def _loop_matrices(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha):
+    """:func:`sampled_force_loop_matrix` of N loops at once ((N,) gains and walls; (N, 4 + d, 4 + d)): the same
+    operations in the same order on each, so the same matrices bit for bit (the trigonometry per wall with libm,
+    as there)."""
+    ka, kv, kp = gains.ka, gains.kv, gains.kp
+    mu, t, d = inverse_mass, period, int(sensor_delay)
+    n, size, sensed = len(ke), 4 + d, 3 + d
+    trig = {float(k): (w0, math.cos(w0 * t), math.sin(w0 * t)) for k in set(ke.tolist()) for w0 in [math.sqrt(mu * k)]}
+    w0, c, s = (np.array([trig[float(k)][i] for k in ke]) for i in range(3))
+    gam = np.stack([(1.0 - c) / w0**2, s / w0], axis=1)
+    u = np.zeros((n, size))
+    u[:, 0] = -kp / ka
+    u[:, 1] = -kv / ka - kfv * stiffness_estimate / ka
+    u[:, 2] = kfi / ka
+    u[:, sensed] += -kfp / ka + mu
+    a = np.zeros((n, size, size))
+    a[:, 0, 0], a[:, 0, 1], a[:, 1, 0], a[:, 1, 1] = c, s / w0, -w0 * s, c
+    a[:, 0:2, :] += gam[:, :, None] * u[:, None, :]
+    a[:, 3, :] = (filter_alpha * ke)[:, None] * a[:, 0, :]
+    a[:, 3, 3] += 1.0 - filter_alpha
+    for j in range(1, d + 1):
+        a[:, 3 + j, 3 + j - 1] = 1.0
+    a[:, 2, :] = -t * a[:, sensed, :]
+    a[:, 2, 2] += 1.0
+    return a
+
+
 def sampled_loop_stable(*args, **kwargs) -> bool:
     """True if every pole of :func:`sampled_force_loop_poles` (same arguments) lies inside |z| < 1."""
     return bool(np.max(np.abs(sampled_force_loop_poles(*args, **kwargs))) < 1.0)
@@ -413,15 +440,21 @@ def fastest_stable_wf(
 
     def stable(log_wfs, zetas) -> np.ndarray:
         """Per (log ωf, ζ): the law stable for every p on every wall.  Every loop's poles in one batched eigenvalue
-        call (the same LAPACK routine on the same matrices as one by one: the same poles, bit for bit)."""
-        loops = [
-            sampled_force_loop_matrix(*actions.poles_to_gains(math.exp(w), zeta, p, stiffness_estimate, ka, kv, kp),
-                                      stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha)
-            for w, zeta in zip(log_wfs, zetas, strict=True) for p in actions.MARGIN_PS for ke in walls
-        ]  # fmt: skip
-        if not loops:
+        call on :func:`_loop_matrices` (the same LAPACK routine on the same matrices as one by one: the same poles,
+        bit for bit)."""
+        if not len(log_wfs):
             return np.zeros(0, dtype=bool)
-        inside = np.max(np.abs(np.linalg.eigvals(np.stack(loops))), axis=-1) < 1.0
+        wf = np.repeat([math.exp(w) for w in log_wfs], len(actions.MARGIN_PS) * len(walls))  # libm's exp
+        zeta = np.repeat(np.asarray(zetas, dtype=float), len(actions.MARGIN_PS) * len(walls))
+        p = np.tile(np.repeat(actions.MARGIN_PS, len(walls)), len(log_wfs))
+        ke = np.tile(walls, len(log_wfs) * len(actions.MARGIN_PS))
+        # actions.poles_to_gains, elementwise (the same operations in the same order)
+        kfv = (ka * (2.0 * zeta * wf + p) - kv) / stiffness_estimate
+        kfp = (ka * (wf * wf + 2.0 * zeta * wf * p) - kp) / stiffness_estimate
+        kfi = ka * wf * wf * p / stiffness_estimate
+        loops = _loop_matrices(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay,
+                               filter_alpha)  # fmt: skip
+        inside = np.max(np.abs(np.linalg.eigvals(loops)), axis=-1) < 1.0
         return inside.reshape(len(log_wfs), -1).all(axis=1)
 
     # each ζ's bisection in log ωf, every ζ a step at a time together: the box's top where it is stable, its

@@ -123,3 +123,50 @@ def test_nominal_inverse_mass_is_the_arms_at_the_contact_pose(mu):
     dyn = p.dynamics()
     lam_inv = dyn.jacobian[0] @ np.linalg.solve(dyn.mass_matrix[0], dyn.jacobian[0].T)
     assert lam_inv[0, 0] == pytest.approx(mu, rel=1e-4)
+
+
+def _one_by_one_top(stiffness_estimate, margin, period, delay, alpha):
+    """The stability box's ωf tops as the bisection reads them one loop at a time (control.sampled_loop_stable),
+    each ζ on its own: the reference the batched search must replay."""
+    import math
+
+    from rcforce_gym import actions
+
+    gains = control.PositionGains()
+    walls = stiffness_estimate * np.array([1.0, math.sqrt(margin), margin])
+    low, high = (math.log(b) for b in actions.POLE_RANGES[0])
+
+    def stable(wf, zeta):
+        return all(
+            control.sampled_loop_stable(*actions.poles_to_gains(wf, zeta, p, stiffness_estimate, gains.ka, gains.kv,
+                                                                gains.kp),
+                                        stiffness_estimate, period, ke, gains, control.NOMINAL_INVERSE_MASS, delay, alpha)
+            for p in actions.MARGIN_PS for ke in walls
+        )  # fmt: skip
+
+    top = []
+    for zeta in actions.MARGIN_ZETAS:
+        if stable(math.exp(high), zeta):
+            top.append(math.exp(high))
+            continue
+        lo, hi = low, high
+        if not stable(math.exp(lo), zeta):
+            top.append(math.exp(low))
+            continue
+        for _ in range(12):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if stable(math.exp(mid), zeta) else (lo, mid)
+        top.append(math.exp(lo))
+    return np.array(top)
+
+
+#: loops whose tops lie inside the box, at its top (500 rad/s) and at its floor (30 rad/s, on a slow loop)
+BOX_LOOPS = [(150.0, 8.0, 0.001, 0, 1.0), (150.0, 32.0, 0.001, 0, 1.0), (300.0, 4.0, 0.001, 1, 0.46),
+             (55.0, 2.0, 0.002, 1, 0.24), (80.0, 8.0, 0.002, 2, 0.5)]  # fmt: skip
+
+
+@pytest.mark.parametrize("loop", BOX_LOOPS)
+def test_the_batched_stability_box_replays_the_loop_by_loop_bisection(loop):
+    """Every ζ's bisection stepped together, each step's loops in one batched eigenvalue call: the same tops, bit
+    for bit (the same matrices by the same operations, the same LAPACK routine on each)."""
+    np.testing.assert_array_equal(control.fastest_stable_wf(*loop), _one_by_one_top(*loop))

@@ -33,16 +33,15 @@ ROOT = Path(__file__).resolve().parents[1]
 from rcforce_gym.evaluation import cli as evaluate
 
 #: the quick run's figures (sensitivity.png needs the full run's sweep; the training curves, the same in
-#: every run, are left to the default and full runs; gap.png is drawn where stable_poles and the oracle
-#: differ, which on the rated arm, both ending at the rated speed, they do not)
+#: every run, and the force figures' every-configuration twins are left to the default and full runs; gap.png is
+#: drawn where stable_poles and the oracle differ, which on the rated arm, both ending at the rated speed, they do
+#: not)
 FIGURES = (
     "path.png",
     "regulation_force.png",
     "tracking_force.png",
-    "regulation_force_all.png",
     "rated_regulation_force.png",
     "rated_tracking_force.png",
-    "rated_regulation_force_all.png",
     "randomized.png",
     "rated_tilted.png",
     "paired.png",

@@ -216,8 +216,9 @@ def _write(args, rows: list[dict], config: dict, shipped: list[Path], work: Path
 
         # the ceiling has no record to draw and covers some episodes of a split only: its tables compare it
         drawn = [r for r in rows if r["policy"] != CEILING]
+        # a smoke run draws each figure once: the README's force figures, not their every-configuration twins
         figures = plot_all(drawn, work, run_dirs, doc["paired_comparisons"], doc["gap_closed"],
-                           workers=config["workers"])  # fmt: skip
+                           workers=config["workers"], every_configuration=not args.quick)  # fmt: skip
     return doc, figures, reports
 
 

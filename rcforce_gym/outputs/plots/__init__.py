@@ -102,7 +102,7 @@ __all__ = [
 ]
 
 
-def _figures(rows, out: Path, run_dirs, paired, gaps, metric: str) -> list:
+def _figures(rows, out: Path, run_dirs, paired, gaps, metric: str, every_configuration: bool = True) -> list:
     """plot_all's figures, each a call that draws and saves one (or returns None), the most panels first, so
     that the workers finish together."""
     groups = {r["group"] for r in rows}
@@ -114,7 +114,8 @@ def _figures(rows, out: Path, run_dirs, paired, gaps, metric: str) -> list:
     for group in (g for g in TILTED_GROUPS if g in groups):
         figures.append(lambda g=group: plot_tilted(rows, out, group=g))
     for scenario in (s for s in FORCE_TITLES if s in recorded):
-        figures.append(lambda s=scenario: plot_force(rows, out, s, f"{s}_force_all.png"))
+        if every_configuration:
+            figures.append(lambda s=scenario: plot_force(rows, out, s, f"{s}_force_all.png"))
         figures.append(lambda s=scenario: plot_force(rows, out, s, f"{s}_force.png", readme_policies(rows, s)))
     if {"regulation", "tracking"} & groups:
         figures.append(lambda: plot_paths(rows, out))
@@ -126,16 +127,16 @@ def _figures(rows, out: Path, run_dirs, paired, gaps, metric: str) -> list:
 
 
 def plot_all(rows, out: Path, run_dirs=(), paired=None, gaps=None, workers: int = 1,
-             metric: str = HEADLINE) -> list[Path]:  # fmt: skip
+             metric: str = HEADLINE, every_configuration: bool = True) -> list[Path]:  # fmt: skip
     """Every figure whose scenarios were run, the training curves of the agents' ``run_dirs`` and,
     given a run's ``paired_comparisons`` and ``gap_closed``, the paired and the gap figures; drawn on
     ``workers`` forked processes side by side (each figure whole in one).
 
     Each scenario of FORCE_TITLES with records gets two force figures: ``{scenario}_force.png``, the
-    README's handful (:func:`readme_policies`), and ``{scenario}_force_all.png``, every configuration.
-    The randomized figure plots ``metric``."""
+    README's handful (:func:`readme_policies`), and (``every_configuration``) ``{scenario}_force_all.png``, every
+    configuration.  The randomized figure plots ``metric``."""
     out.mkdir(parents=True, exist_ok=True)
-    figures = _figures(rows, out, run_dirs, paired, gaps, metric)
+    figures = _figures(rows, out, run_dirs, paired, gaps, metric, every_configuration)
     global _FIGURES
     workers = max(1, min(int(workers), len(figures)))
     if workers == 1:
