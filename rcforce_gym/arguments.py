@@ -226,6 +226,23 @@ def per_env_split(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any
 RENDER_ARGUMENTS = names_in("render")
 
 
+def canonical_key(value: Any) -> Any:
+    """A hashable key of an env argument, equal where two arguments configure the env alike: a dict by its sorted
+    items, a tuple, a list and an array alike (the env takes either), a scalar with its type (1, 1.0 and True apart),
+    anything else unhashable by its repr."""
+    if isinstance(value, dict):
+        return ("dict", tuple(sorted((str(k), canonical_key(v)) for k, v in value.items())))
+    if isinstance(value, (list, tuple)) or hasattr(value, "tolist") and hasattr(value, "shape"):
+        items = value.tolist() if hasattr(value, "tolist") else value
+        return ("sequence", tuple(canonical_key(v) for v in items)) if isinstance(items, list | tuple) else (
+            type(items).__name__, items)  # fmt: skip
+    try:
+        hash(value)
+    except TypeError:
+        return (type(value).__name__, repr(value))
+    return (type(value).__name__, value)
+
+
 def check_names(kwargs: Iterable[str], where: str, groups: Iterable[str] = tuple(GROUPS)) -> None:
     """TypeError naming any keyword of ``kwargs`` that is not an argument of ``groups`` (with close matches)."""
     valid = names_in(*groups)

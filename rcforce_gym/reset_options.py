@@ -5,12 +5,12 @@ arm's plant parameters only with an actuator)."""
 
 from __future__ import annotations
 
-import json
 from typing import Any
 
 import numpy as np
 
 from .actuator import ACTUATORS
+from .arguments import canonical_key
 from .config import EnvConfig, check_friction_step
 from .episode import (
     EPISODE_PARAMETERS,
@@ -49,7 +49,7 @@ def check_option(where: str, key: str, value: Any) -> Any:
 
 def _ranges(randomize: Any) -> dict[str, Any]:
     """The parsed ranges of a ``randomize`` option (cached by value: a batch's envs share a few)."""
-    key = json.dumps(randomize, sort_keys=True, default=str)
+    key = canonical_key(randomize)
     if key not in _RANGES:
         _RANGES[key] = parse_randomize(randomize)
     return _RANGES[key]

@@ -108,8 +108,11 @@ def test_metrics_json_schema_and_no_nan(quick_run):
     randomized = next(
         c for c in doc["configurations"] if c["scenario"] == "rated_randomized" and c["configuration"] == "ppo_gains"
     )
-    rms = randomized["metrics"]["rms_force_error_N"]  # three seeds: an interval over seeds
-    assert rms["ci_low"] <= rms["mean"] <= rms["ci_high"] and rms["median"] is not None
+    # the smoke run runs each learned configuration's first seed, one episode: no interval (the default run's three
+    # seeds give one over seeds: tests/test_metrics.py's bootstrap tests)
+    assert randomized["seeds"] == ["ppo_gains_s0"] and randomized["interval_over"] == "episodes"
+    rms = randomized["metrics"]["rms_force_error_N"]
+    assert rms["ci_low"] is None and rms["ci_high"] is None and rms["mean"] == rms["median"] is not None
     assert str(ROOT) not in text  # no absolute machine paths
 
 

@@ -15,7 +15,7 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, per_env_split
+from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, canonical_key, per_env_split
 from rcforce_gym.config import make_config, rescaled_frame_skip
 from rcforce_gym.episode import parse_randomize
 from rcforce_gym.measurement.metrics import ROW_KEYS
@@ -59,16 +59,6 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
     kwargs.update(interface)
     kwargs.update(pipeline)
     return kwargs
-
-
-def _canonical(value: Any) -> Any:
-    """A hashable key of an env argument, equal where two arguments configure the env alike: a dict by its sorted
-    items, a tuple and a list alike (the env takes either), a scalar with its type (1, 1.0 and True apart)."""
-    if isinstance(value, dict):
-        return ("dict", tuple(sorted((k, _canonical(v)) for k, v in value.items())))
-    if isinstance(value, (list, tuple)):
-        return ("sequence", tuple(_canonical(v) for v in value))
-    return (type(value).__name__, value)
 
 
 def jobs_for(specs: list[PolicySpec], scenarios: list[Scenario]) -> list[tuple[PolicySpec, Scenario]]:
@@ -168,7 +158,7 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str], sh
     same_as = _same_runs(jobs, kwargs_of, per_job) if share else {}
     for j, kwargs in enumerate(kwargs_of):
         if j not in same_as:
-            key = _canonical(kwargs)
+            key = canonical_key(kwargs)
             shared.setdefault(key, kwargs)
             groups.setdefault(key, []).append(j)
     batches = []
@@ -202,11 +192,11 @@ def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], o
     for j, ((spec, scenario), kwargs) in enumerate(zip(jobs, kwargs_of, strict=True)):
         if spec.constant_action is None:
             continue
-        fixed = _fixed_values(_canonical(kwargs), kwargs)
-        episodes = tuple(_canonical(_unset_defaults(_episode_options((spec, scenario), options_of[j], s), fixed))
+        fixed = _fixed_values(canonical_key(kwargs), kwargs)
+        episodes = tuple(canonical_key(_unset_defaults(_episode_options((spec, scenario), options_of[j], s), fixed))
                          for s in scenario.seeds)  # fmt: skip
         outside = {k: v for k, v in kwargs.items() if k not in OBSERVATION_ONLY}
-        key = (spec.constant_action, _canonical(outside), tuple(scenario.seeds), episodes)
+        key = (spec.constant_action, canonical_key(outside), tuple(scenario.seeds), episodes)
         same_as[j] = first.setdefault(key, j)
     return {j: source for j, source in same_as.items() if source != j}
 
