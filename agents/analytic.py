@@ -394,6 +394,7 @@ class StablePoles(Policy):
     name = "stable_poles"
     action_mode = "gains"
     env_id = STABLE_GAINS_ID
+    sends_one_action = True  # its constant poles action: the env applies the law
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
         base = getattr(env, "unwrapped", env)

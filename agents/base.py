@@ -22,6 +22,9 @@ class Policy:
     action_mode: str = "residual"
     #: the registered id of the interface it acts through (``gymnasium.make(env_id)`` needs nothing else)
     env_id: str = "ContactForce-v0"
+    #: every action one and the same whatever it observes, with no state: two such policies sending the same action
+    #: in the same episode run it alike (the evaluation then runs it once)
+    sends_one_action: bool = False
 
     def predict(
         self,
@@ -49,6 +52,7 @@ class ZeroAction(Policy):
     """
 
     name = "zero_action"
+    sends_one_action = True
 
     def __init__(self, env):
         space = getattr(env, "single_action_space", None) or env.action_space

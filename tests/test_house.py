@@ -176,3 +176,13 @@ def test_no_test_tool_in_the_package():
             for a in n.names)
         for n in ast.walk(ast.parse(p.read_text())))]  # fmt: skip
     assert not users, users
+
+
+def test_the_wheel_lists_every_package_of_the_trees():
+    """pyproject's explicit package list holds every folder with an __init__.py (a missing one is left out of the
+    wheel: the slow tier's install test would find it, this one at once)."""
+    import tomllib
+
+    listed = set(tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
+    packages = {m for m, p in MODULES.items() if p.name == "__init__.py"}
+    assert packages == listed, (sorted(packages - listed), sorted(listed - packages))

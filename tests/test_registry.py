@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from rcforce_gym.agents.analytic import AnalyticPolicy
-from rcforce_gym.measurement.statistics import best_classical, configurations
+from rcforce_gym.measurement.statistics import aggregates, best_classical, configurations
 from rcforce_gym.outputs import plots
 from rcforce_gym.outputs.markdown import markdown_report
 from rcforce_gym.outputs.report import summary
@@ -90,6 +90,12 @@ def test_an_undeclared_name_is_an_error(toy_rows):
         plots.force_figure(rows, "regulation")
     with pytest.raises(UndeclaredPolicy, match="mystery_law"):
         configurations(rows)
+    # a classical baseline's name with a seed suffix is no seed of it: not merged into its configuration
+    suffixed = [dict(r, policy="position_only_s1") if r["policy"] == TOY else r for r in toy_rows]
+    with pytest.raises(UndeclaredPolicy, match="position_only_s1"):
+        configurations(suffixed)
+    with pytest.raises(UndeclaredPolicy, match="position_only_s1"):
+        aggregates(suffixed)
 
 
 def test_learned_seeds_and_base_laws_resolve_to_their_configuration():
@@ -108,5 +114,7 @@ def test_a_declaration_is_checked():
         Declaration("x", "heuristic")
     with pytest.raises(ValueError, match="style"):
         Declaration("x", "classical", style={"color": "k"})
+    with pytest.raises(ValueError, match="style"):
+        Declaration("x", "privileged")  # a baseline is never drawn as if it were a learned configuration
     with pytest.raises(ValueError, match="declared already"):
         registry.register(Declaration("hybrid", "learned"))

@@ -101,10 +101,20 @@ def _grouped(rows: list[dict[str, Any]], key) -> dict[Any, list[dict[str, Any]]]
     return groups
 
 
+def _kind(config: str, policies: list[str]) -> str:
+    """The registry's kind of a configuration, every row name of it declared: an undeclared name (a classical
+    baseline's name with a seed suffix too) stops here, before any table compares it."""
+    kinds = {registry.declared(p).kind for p in policies}
+    if len(kinds) != 1:
+        raise registry.UndeclaredPolicy(f"configuration {config!r} mixes kinds {sorted(kinds)} over {policies}")
+    return kinds.pop()
+
+
 def aggregates(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """Mean, std, min, max of each metric per (policy, scenario)."""
     out = []
     for (policy, scenario), group in _grouped(rows, lambda r: (r["policy"], r["scenario"])).items():
+        registry.declared(policy)  # an undeclared name is an error, not a row of its own
         out.append({"policy": policy, "env_id": group[0].get("env_id"), "scenario": scenario, "episodes": len(group),
                     "metrics": aggregate(group)})  # fmt: skip
     return out
@@ -122,7 +132,7 @@ def configurations(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         seeds = list(dict.fromkeys(r["policy"] for r in group))
         entry = {
             "configuration": config,
-            "kind": registry.kind_of(config),  # an undeclared name stops here, before any table compares it
+            "kind": _kind(config, seeds),
             "env_id": group[0].get("env_id"),
             "scenario": scenario,
             "group": group[0]["group"],

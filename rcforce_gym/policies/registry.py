@@ -23,6 +23,8 @@ from typing import Any
 #: law (told what a causal policy cannot know, or picked after the fact) or a reference row (the ceiling, a learned
 #: correction's base law: what a table compares against, never a competitor)
 KINDS = ("classical", "learned", "privileged", "reference")
+#: the kinds drawn in a style of their own (a learned configuration takes a colour by its place among the run's)
+DRAWN_OWN_STYLE = ("classical", "privileged")
 #: the suffix of a learned correction's base law row: ``{configuration}_base`` (its interface, a zero action)
 BASE_SUFFIX = "_base"
 
@@ -67,6 +69,8 @@ class Declaration:
             raise ValueError(f"kind of {self.name!r} must be one of {KINDS}, got {self.kind!r}")
         if self.style and not {"color", "ls", "lw", "label"} <= set(self.style):
             raise ValueError(f"style of {self.name!r} needs color, ls, lw and label, got {sorted(self.style)}")
+        if self.kind in DRAWN_OWN_STYLE and not self.style:
+            raise ValueError(f"a {self.kind} policy ({self.name!r}) is drawn in a style of its own: give style=")
 
     @property
     def env_id(self) -> str | None:

@@ -13,6 +13,7 @@ and with the gains tuned on the rated benchmark's development split on every oth
 from __future__ import annotations
 
 import functools
+import inspect
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
@@ -25,7 +26,6 @@ import rcforce_gym.agents
 from rcforce_gym.agents import ReactionCompensation
 from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy, shipped_agent_dirs
-from rcforce_gym.agents.analytic import FASTEST_STABLE_POLES
 from rcforce_gym.agents.base import ZeroAction
 from rcforce_gym.agents.learned import load_agent
 from rcforce_gym.policies import registry
@@ -154,15 +154,17 @@ class PolicySpec:
 
     @property
     def constant_action(self) -> tuple | None:
-        """The action of a policy that reads no observation (the stable-poles law and a hindsight-best grid law: one
-        poles action, sent as float32; a base law: zero), or None: its episodes are the same as those of any other
-        with the same action, env arguments and episode options (the runner runs them once)."""
-        if self.kind == BASE_LAW:
+        """The action of a policy that reads no observation and keeps no state (its class's ``sends_one_action``:
+        the stable-poles law and the hindsight-best grid's laws, one poles action sent as float32; a base law, zero),
+        or None: its episodes are those of any other sending the same action with the same env arguments and
+        episode options (the runner runs them once)."""
+        cls = ZeroAction if self.kind == BASE_LAW else ANALYTIC.get(self.kind)
+        if cls is None or not cls.sends_one_action:
+            return None
+        if cls is ZeroAction:
             return ("zero",)
-        if self.kind in ("stable_poles", "oracle_law"):
-            action = self.params.get("action", FASTEST_STABLE_POLES)
-            return ("poles", tuple(np.asarray(action, dtype=np.float32).tolist()))
-        return None
+        action = self.params.get("action", inspect.signature(cls).parameters["action"].default)
+        return (cls.action_mode, tuple(np.asarray(action, dtype=np.float32).tolist()))
 
     @property
     def estimate_in_env(self) -> bool:

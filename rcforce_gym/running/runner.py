@@ -155,7 +155,7 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str], sh
             options["stiffness_estimate"] = _stiffness_estimate(scenario)
         per_job.append(options)
         kwargs_of.append(kwargs)
-    same_as = _same_runs(jobs, kwargs_of, per_job) if share else {}
+    same_as = _same_runs(jobs, kwargs_of, per_job, records) if share else {}
     for j, kwargs in enumerate(kwargs_of):
         if j not in same_as:
             key = canonical_key(kwargs)
@@ -181,12 +181,15 @@ def _batches(jobs: list[tuple[PolicySpec, Scenario]], records: Sequence[str], sh
     return batches, same_as
 
 
-def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], options_of: list[dict]) -> dict:
+def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], options_of: list[dict],
+               records: Sequence[str]) -> dict:  # fmt: skip
     """Each job whose episodes an earlier job already makes, with that job: both send one action whatever they
     observe (:attr:`PolicySpec.constant_action`: the same one), on the same seeds, in envs whose arguments differ at
     most in what the observation holds (:data:`~rcforce_gym.arguments.OBSERVATION_ONLY`), with the same episode
-    options once an option set to its env's own value is left out (tests/test_evaluate.py holds such pairs equal
-    run apart, and a shared run equal to separate ones, bit for bit)."""
+    options once an option set to its env's own value is left out, their records kept alike (tests/test_evaluate.py
+    holds such pairs equal run apart, and a shared run equal to separate ones, bit for bit).  A job is not taken out
+    of a batch where a learned policy's member would come after it: that member's episodes would fall into other
+    chunks, and a network's batched products may round otherwise on another row count."""
     first: dict[tuple, int] = {}
     same_as: dict[int, int] = {}
     for j, ((spec, scenario), kwargs) in enumerate(zip(jobs, kwargs_of, strict=True)):
@@ -196,9 +199,22 @@ def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], o
         episodes = tuple(canonical_key(_unset_defaults(_episode_options((spec, scenario), options_of[j], s), fixed))
                          for s in scenario.seeds)  # fmt: skip
         outside = {k: v for k, v in kwargs.items() if k not in OBSERVATION_ONLY}
-        key = (spec.constant_action, canonical_key(outside), tuple(scenario.seeds), episodes)
+        key = (spec.constant_action, canonical_key(outside), tuple(scenario.seeds), episodes, scenario.group in records)
         same_as[j] = first.setdefault(key, j)
-    return {j: source for j, source in same_as.items() if source != j}
+    keys = [canonical_key(kwargs) for kwargs in kwargs_of]
+    return {j: source for j, source in same_as.items() if source != j and not _learned_after(j, jobs, keys)}
+
+
+def _learned_after(j: int, jobs: list[tuple[PolicySpec, Scenario]], keys: list) -> bool:
+    """Whether job ``j``'s batch holds a learned policy's member after ``j``'s own (members in the order of their first
+    job, as :func:`_batches` orders them)."""
+    batch = [i for i, key in enumerate(keys) if key == keys[j]]  # the jobs of j's batch (its env arguments' key)
+
+    def first(spec: PolicySpec) -> int:
+        return next(i for i in batch if jobs[i][0] == spec)
+
+    own = first(jobs[j][0])
+    return any(jobs[i][0].learned and first(jobs[i][0]) > own for i in batch)
 
 
 _FIXED: dict[Any, dict[str, Any]] = {}

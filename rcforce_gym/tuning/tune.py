@@ -353,7 +353,8 @@ def _main_rated(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
     if args.policy is not None and args.policy not in (*tunable, *UNTUNED):
         ap.error(f"--rated tunes {sorted(tunable)} and scores {list(UNTUNED)}, not {args.policy!r}")
     out.mkdir(parents=True, exist_ok=True)
-    policies = [args.policy] if args.policy else [*RATED_ORDER, *UNTUNED]
+    # RATED_ORDER first (the learning agents' base law leads), then any other declared grid
+    policies = [args.policy] if args.policy else [*RATED_ORDER, *(p for p in tunable if p not in RATED_ORDER), *UNTUNED]
     for policy in policies:
         if policy in UNTUNED:
             entry = score_untuned(policy, args.episodes, args.threads)

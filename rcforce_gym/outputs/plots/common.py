@@ -39,11 +39,11 @@ LEARNED_MEDIAN_LW = 1.7
 
 
 def is_baseline(policy: str) -> bool:
-    """Whether ``policy`` is drawn as a baseline: its declaration has a style of its own.  A learned configuration
-    (and a learned correction's base law, a reference row of it) is drawn in a LEARNED_COLORS colour, its seeds'
-    median, and may be one of the README's learned configurations
+    """Whether ``policy`` is drawn as a baseline: a classical or privileged policy, in its declared style.  A learned
+    configuration (and a learned correction's base law, a reference row of it) is drawn in a LEARNED_COLORS colour,
+    its seeds' median, and may be one of the README's learned configurations
     (:func:`~rcforce_gym.outputs.plots.force.readme_policies`); an undeclared name raises."""
-    return bool(registry.declared(policy).style)
+    return registry.declared(policy).kind in registry.DRAWN_OWN_STYLE
 
 
 def learned_configurations(policies) -> list[str]:
