@@ -2,7 +2,7 @@
 
 The rated benchmark's plant carries per-episode link parameters (:meth:`.physics.ArmWallPhysics.set_links`)
 while the servo keeps the nominal ones (:func:`lumped_links` with its defaults).  MuJoCo's M and
-bias are those of the plant; :func:`arm_dynamics_at` gives them for any :class:`.physics.LinkInertia`,
+bias are those of the plant; :func:`arm_dynamics_at` gives them for any :class:`LinkInertia`,
 and equals MuJoCo's for the plant's own links (tests/test_plant.py holds them to 1e-10).
 """
 

@@ -17,7 +17,7 @@ import numpy as np
 
 from . import actions, control
 from .actuator import ACTUATORS, MAX_FRICTION_STEP_GAIN, friction_step_gain
-from .arguments import ARGUMENTS, check_names, names_in, resolve
+from .arguments import ARGUMENTS, canonical_key, check_names, names_in, resolve
 from .episode import EPISODE_PARAMETERS, PLANT_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
 from .reward import RewardWeights
 from .tasks import TASKS, Task
@@ -143,8 +143,7 @@ def check_friction_step(actuator: str, control_frequency: float, tool_mass: floa
     """ValueError, naming the arguments, where the rated actuator's friction held over a control period could
     reverse a joint (:func:`rcforce_gym.actuator.friction_step_gain` above its bound) on the lightest arm
     ``link_mass_scale`` gives (the closed-form model over the elbow's range)."""
-    from .arm_model import arm_dynamics
-    from .physics import lumped_links
+    from .arm_model import arm_dynamics, lumped_links
 
     q = np.column_stack([np.zeros(73), np.linspace(-np.pi, np.pi, 73)])
     mass, _ = arm_dynamics(q, np.zeros_like(q), lumped_links(link_mass_scale, tool_mass))
@@ -221,3 +220,16 @@ def make_config(**kwargs: Any) -> EnvConfig:
         ranges=ranges,
         reward_weights=weights,
     )
+
+
+_CONFIGS: dict[Any, EnvConfig] = {}
+
+
+def config_of(env_kwargs: dict[str, Any]) -> EnvConfig:
+    """:func:`make_config` of ``env_kwargs``, made once per distinct arguments (by their
+    :func:`~rcforce_gym.arguments.canonical_key`; made from the arguments as they are): what the evaluation
+    reads of an env it does not build (the episode draw an oracle is told, an option's default)."""
+    key = canonical_key(env_kwargs)
+    if key not in _CONFIGS:
+        _CONFIGS[key] = make_config(**env_kwargs)
+    return _CONFIGS[key]

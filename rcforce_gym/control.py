@@ -107,7 +107,7 @@ def servo_at(m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, f0, f1
     """One arm's servo torques (N m, 2 values): τ = M J⁻¹ (u − J̇ q̇) + C q̇ + G + Jᵀ f.
 
     M = [[m00, m01], [m01, m11]] (kg m²), b = C q̇ + G (N m), J and J̇ q̇ as
-    :func:`rcforce_gym.physics.tip_jacobian_at` gives them, u = a + Ka⁻¹ v (m/s², from
+    :func:`rcforce_gym.kinematics.tip_jacobian_at` gives them, u = a + Ka⁻¹ v (m/s², from
     :func:`commanded_acceleration_at`), f the sensed force (N).  This is eqs. 2 and 5 with the
     partial compensation h = f + Λ Ka⁻¹ v (see the module docstring).  Within ``SINGULAR_DET`` of
     the arm's singularity J⁻¹ gives way to the damped least-squares inverse (the paper's

@@ -32,6 +32,7 @@ from gymnasium.utils import seeding
 from . import actions, control, sensor
 from ._jit import bind
 from .actuator import ACTUATORS
+from .arm_model import GRAVITY, LinkInertia, arm_dynamics, lumped_links
 from .config import EnvConfig
 from .control import margin_table
 from .episode import (
@@ -40,16 +41,9 @@ from .episode import (
 )
 from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
 from .kernels import begin, controller, end, observer
+from .kinematics import inverse_kinematics
 from .observation import HISTORY_ENTRIES, observation_names
-from .physics import (
-    GRAVITY,
-    WALL_PIVOT_HEIGHT,
-    ArmWallPhysics,
-    LinkInertia,
-    arm_dynamics,
-    inverse_kinematics,
-    lumped_links,
-)
+from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
 from .reset_options import EPISODE_KEYS, check_env_options, episode_values, refuse_unknown
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 

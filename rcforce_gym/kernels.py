@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import actions, actuator, control, physics, reward, sensor, tasks
+from . import actions, actuator, arm_model, control, kinematics, physics, reward, sensor, tasks
 from ._jit import jit, stage
 from .observation import (
     OBS_CONTACT,
@@ -123,7 +123,7 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
     that env ends unstable).
 
     With a rated actuator (``d.rated``) the servo's inverse dynamics is the nominal arm's (``arm``: m1,
-    c1, I1, m2, c2, I2 and g of :func:`rcforce_gym.physics.arm_dynamics_at`), not the plant's, and the
+    c1, I1, m2, c2, I2 and g of :func:`rcforce_gym.arm_model.arm_dynamics_at`), not the plant's, and the
     actuator stage (:mod:`rcforce_gym.actuator`) limits the torque and its rate per joint and writes the
     torque the joints apply (``step.applied``: the drive's torque constant, friction); else the joints
     apply ``step.torque``.
@@ -175,13 +175,13 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
                 x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
             )
             if d.rated:  # the servo knows the nominal arm only
-                m00, m01, m11, b0, b1 = physics.arm_dynamics_at(
+                m00, m01, m11, b0, b1 = arm_model.arm_dynamics_at(
                     x.q[0], x.q[1], x.qdot[0], x.qdot[1], arm[0], arm[1], arm[2], arm[3], arm[4], arm[5], l1, arm[6]
                 )
             else:  # the plant's own M and bias, which are the nominal arm's
                 m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
                 b0, b1 = bias[i, 0], bias[i, 1]
-            j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
+            j00, j01, j10, j11, jd0, jd1 = kinematics.tip_jacobian_at(x.q[0], x.q[1], x.qdot[0], x.qdot[1], l1, l2)
             t0, t1 = control.servo_at(
                 m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
             )
@@ -239,7 +239,7 @@ def _tool_load(i, r, e, q1, q2, qd1, qd2, f0, f1, sparse_mass, mass_index, bias,
     accelerates it, m (a − g), with a the tip's acceleration at this instant under the torque the
     joints held over the period, from the plant's own dynamics (M q̈ = τ − bias − Jᵀ f_wall)."""
     m00, m01, m11 = physics.mass_at(sparse_mass[i], mass_index)
-    j00, j01, j10, j11, jd0, jd1 = physics.tip_jacobian_at(q1, q2, qd1, qd2, l1, l2)
+    j00, j01, j10, j11, jd0, jd1 = kinematics.tip_jacobian_at(q1, q2, qd1, qd2, l1, l2)
     # the wall pushes the tip back: −f, through Jᵀ
     h0 = r.applied[0] - bias[i, 0] - (j00 * f0 + j10 * f1)
     h1 = r.applied[1] - bias[i, 1] - (j01 * f0 + j11 * f1)

@@ -33,23 +33,8 @@ import numpy as np
 from mujoco.batch import Batch
 
 from ._jit import bind, jit
-from .arm_model import (  # noqa: F401  (re-exported: the plant's links and model beside its queries)
-    GRAVITY,
-    LinkInertia,
-    arm_dynamics,
-    arm_dynamics_at,
-    lumped_links,
-    model_path,
-)
-
-# the kernels read the tip's Jacobian here, beside the plant's other per-arm queries; the class its batched form
-from .kinematics import (  # noqa: F401  (the start pose's inverse kinematics for the core)
-    arm_jacobians,
-    inverse_kinematics,
-    jacobian,
-    jacobian_dot_qdot,
-    tip_jacobian_at,
-)
+from .arm_model import LinkInertia, model_path
+from .kinematics import arm_jacobians, jacobian, jacobian_dot_qdot
 
 #: Height (m) of the wall frame's origin: where the regulation scenario's straight free-motion path
 #: from (1, 1) to (1.5, 0.886) m crosses the nominal wall x0 = 1.2 m.  A tilted wall turns about it.
@@ -311,7 +296,7 @@ class ArmWallPhysics:
         self.wall_stiffness[sel] = stiffness
 
     def set_links(self, ids, links: LinkInertia) -> None:
-        """Give the links of simulations ``ids`` (None = all) the mass properties ``links`` (see :func:`lumped_links`).
+        """Give the links of simulations ``ids`` (None = all) the mass properties ``links`` (see :func:`rcforce_gym.arm_model.lumped_links`).
 
         Args:
             ids: simulation indices, or None for all.

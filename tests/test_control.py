@@ -116,7 +116,8 @@ def test_paper_gains_lose_stability_between_500_and_250_hz_and_delay_costs_rate(
 
 @pytest.mark.parametrize("mu", [control.NOMINAL_INVERSE_MASS])
 def test_nominal_inverse_mass_is_the_arms_at_the_contact_pose(mu):
-    from rcforce_gym.physics import ArmWallPhysics, inverse_kinematics
+    from rcforce_gym.kinematics import inverse_kinematics
+    from rcforce_gym.physics import ArmWallPhysics
 
     p = ArmWallPhysics(1)
     p.set_state(None, inverse_kinematics([[1.2, 0.9544]]), np.zeros((1, 2)))
@@ -170,3 +171,21 @@ def test_the_batched_stability_box_replays_the_loop_by_loop_bisection(loop):
     """Every ζ's bisection stepped together, each step's loops in one batched eigenvalue call: the same tops, bit
     for bit (the same matrices by the same operations, the same LAPACK routine on each)."""
     np.testing.assert_array_equal(control.fastest_stable_wf(*loop), _one_by_one_top(*loop))
+
+
+def test_the_batched_loop_matrices_are_the_loop_by_loop_ones_bit_for_bit():
+    """Every entry, signed zeros too (compared as their bits), on loops with and without delay and filter."""
+    rng = np.random.default_rng(7)
+    gains = control.PositionGains()
+    for delay, alpha in ((0, 1.0), (1, 0.46), (2, 0.24), (3, 0.7)):
+        n = 30
+        kfp, kfv, kfi = rng.uniform(0.5, 50.0, n), rng.uniform(0.01, 1.0, n), rng.uniform(1.0, 300.0, n)
+        ke = rng.choice([150.0, 300.0, 1200.0], n)
+        batched = control._loop_matrices(kfp, kfv, kfi, 150.0, 0.002, ke, gains, control.NOMINAL_INVERSE_MASS, delay,
+                                         alpha)  # fmt: skip
+        one_by_one = np.stack([
+            control.sampled_force_loop_matrix(kfp[i], kfv[i], kfi[i], 150.0, 0.002, ke[i], gains,
+                                              control.NOMINAL_INVERSE_MASS, delay, alpha)
+            for i in range(n)
+        ])  # fmt: skip
+        np.testing.assert_array_equal(batched.view(np.int64), one_by_one.view(np.int64))

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from conftest import shipped_agents, within_ulps
 
-from rcforce_gym import physics
+from rcforce_gym import arm_model, kinematics
 from rcforce_gym.actuator import FRANKA_RESEARCH_3, RATED_ARM, joint_torque_at
 from rcforce_gym.agents import PositionOnly, ReactionCompensation
 from rcforce_gym.measurement.metrics import record_from_infos
@@ -42,7 +42,7 @@ def test_the_motor_torque_stays_within_the_rating_and_its_rate():
     assert np.any(np.abs(np.diff(tau, axis=0)) > 0.99 * step)  # the rate limit binds at the impact
     # the first command moves from the nominal gravity torques the drives held at rest
     q0 = env.unwrapped.core.start[0]
-    gravity = physics.arm_dynamics(physics.inverse_kinematics(q0)[None], np.zeros((1, 2)),
+    gravity = arm_model.arm_dynamics(kinematics.inverse_kinematics(q0)[None], np.zeros((1, 2)),
                                    env.unwrapped.core.nominal_arm)[1][0]  # fmt: skip
     assert np.all(np.abs(tau[0] - gravity) <= step + 1e-9)
     assert any(i["contact"] for i in infos)
@@ -81,13 +81,13 @@ def test_a_joint_past_its_rated_speed_ends_the_episode_as_unsafe():
 def test_the_plant_is_drawn_per_episode_while_the_servo_keeps_the_nominal_arm():
     env = gym.make("ContactForcePaper-v0", **RATED_ARM, task="regulation", randomize=RATED_HARDWARE_RANDOMIZATION)
     core = env.unwrapped.core
-    nominal = physics.lumped_links(1.0, RATED_ARM["tool_mass"])
+    nominal = arm_model.lumped_links(1.0, RATED_ARM["tool_mass"])
     masses, drives = [], []
     for seed in range(5):
         env.reset(seed=1_100_000 + seed)
         plant = core.physics.link_inertia()
         p = core.params
-        expected = physics.lumped_links(p["link_mass_scale"][0], RATED_ARM["tool_mass"] + p["payload"][0])
+        expected = arm_model.lumped_links(p["link_mass_scale"][0], RATED_ARM["tool_mass"] + p["payload"][0])
         assert plant.m2[0] == pytest.approx(expected.m2, rel=1e-12)
         masses.append((float(plant.m1[0]), float(plant.m2[0])))
         # the drives' friction and torque constant are the episode's too, and the servo never reads them
@@ -162,7 +162,7 @@ def test_in_free_motion_the_sensor_reads_the_tool_load():
         v_before = core.now["velocity"][0].copy()
         obs, _, _, _, info = env.step(policy.predict(obs)[0])
         assert not info["contact"]
-        raw = info["force"] + 0.5 * ((core.now["velocity"][0] - v_before) / period + np.array([0.0, physics.GRAVITY]))
+        raw = info["force"] + 0.5 * ((core.now["velocity"][0] - v_before) / period + np.array([0.0, arm_model.GRAVITY]))
         # MuJoCo's own acceleration at this state under the held controls
         core.physics.mj_data(0, data, model)
         data.ctrl[:2] = core.physics.batch.bind("ctrl")[0, :2]
@@ -172,7 +172,7 @@ def test_in_free_motion_the_sensor_reads_the_tool_load():
         jdot = np.zeros((3, model.nv))
         mujoco.mj_jacDot(model, data, jdot, None, data.site_xpos[site], model.site_bodyid[site])
         accel = jac[:2] @ data.qacc + jdot[:2] @ data.qvel
-        assert raw == pytest.approx(0.5 * (accel + np.array([0.0, physics.GRAVITY])), abs=1e-6)
+        assert raw == pytest.approx(0.5 * (accel + np.array([0.0, arm_model.GRAVITY])), abs=1e-6)
         checked += 1
     assert checked == 60 and np.max(np.abs(accel)) > 0.1
 
@@ -269,8 +269,8 @@ def _servo_torque(x, arm, gains, links):
 
     u0, u1 = control.commanded_acceleration_at(x["position"], x["velocity"], x["xd"], x["xd_dot"], x["xd_ddot"],
                                                np.zeros(2), gains.ka, gains.kv, gains.kp)  # fmt: skip
-    mass, bias = physics.arm_dynamics(x["q"][None], x["qdot"][None], arm)
-    jac = physics.tip_jacobian_at(x["q"][0], x["q"][1], x["qdot"][0], x["qdot"][1], *links)
+    mass, bias = arm_model.arm_dynamics(x["q"][None], x["qdot"][None], arm)
+    jac = kinematics.tip_jacobian_at(x["q"][0], x["q"][1], x["qdot"][0], x["qdot"][1], *links)
     return np.array(control.servo_at(mass[0, 0, 0], mass[0, 0, 1], mass[0, 1, 1], *bias[0], *jac, u0, u1,
                                      *x["sensed"]))  # fmt: skip
 
@@ -300,7 +300,7 @@ def test_the_servo_commands_with_the_nominal_arm_whatever_the_plant_carries():
 
 def _plant_links(core):
     """The plant's links of env 0 as a LinkInertia of floats."""
-    return physics.LinkInertia(*(float(np.asarray(v).ravel()[0]) for v in core.physics.link_inertia()))
+    return arm_model.LinkInertia(*(float(np.asarray(v).ravel()[0]) for v in core.physics.link_inertia()))
 
 
 @pytest.mark.parametrize("sensor", ["hardware", "realistic"])

@@ -15,6 +15,7 @@ from conftest import within_ulps
 
 from rcforce_gym.agents.adaptive import AdaptivePoles
 from rcforce_gym.agents.analytic import PARALLEL_CF, PARALLEL_CI
+from rcforce_gym.policies import baselines, registry
 from rcforce_gym.policies.specs import ANALYTIC, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import Scenario, development_scenarios
 from rcforce_gym.protocol.splits import DEVELOPMENT_SEED, TEST_SEED
@@ -34,7 +35,7 @@ def _rows(policy):
 
 
 def test_every_tuned_baseline_has_an_entry_and_a_grid():
-    assert set(POLICIES) == set(tuning.RATED_ORDER) == set(rated_grids.RATED_GRIDS)
+    assert set(POLICIES) == set(tuning.RATED_ORDER) == set(baselines.RATED_GRIDS) == set(tuning.tunable_policies())
     assert set(TUNED["untuned"]) == set(tuning.UNTUNED)
     for policy in POLICIES:
         assert (RATED / f"{policy}.csv").exists(), policy
@@ -63,11 +64,6 @@ def test_the_entry_builds_a_valid_policy_of_its_kind(policy):
         env.close()
 
 
-def test_within_ulps_tells_one_ulp_from_a_real_difference():
-    x = 0.056234132519034905
-    assert within_ulps(x, math.nextafter(x, 1.0)) and not within_ulps(x, x * (1 + 1e-12))
-
-
 @pytest.mark.parametrize("policy", POLICIES)
 def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     """Best = lowest mean headline, ties broken by fewer terminations (then the grid's order); the CSV holds
@@ -78,7 +74,7 @@ def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     entry = TUNED["policies"][policy]
     best = min(values, key=lambda r: (r[tuning.HEADLINE], r["terminations"], r["point"]))
     assert best is values[0] and int(best["point"]) == entry["point"]
-    columns = list(rated_grids.RATED_GRIDS[policy][0])
+    columns = list(registry.declared(policy).grid[0])
     assert rated_grids.rated_entry(policy, {k: best[k] for k in columns}) == {
         k: entry[k] for k in ("params", "interface")
     }
@@ -86,7 +82,7 @@ def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     assert int(best["terminations"]) == entry["score"]["terminations"]
     # the CSV's points are the grid's (kept as data in the code) and today's gains, marked
     points = rated_grids.rated_points(policy)
-    default = rated_grids.DEFAULT_POINTS[policy]
+    default = registry.declared(policy).default_point
     listed = {int(r["point"]): {k: r[k] for k in columns} for r in values}
     expected = points + ([] if default in points else [default])
     # the code's grid is rebuilt with np.logspace, whose last bit differs between NumPy's SIMD paths (AVX-512

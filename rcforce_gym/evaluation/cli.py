@@ -29,10 +29,10 @@ import rcforce_gym.evaluation
 from rcforce_gym.ceiling.cache import CACHE, CEILING, ceiling_rows
 from rcforce_gym.folders import publish, writable
 from rcforce_gym.measurement.metrics import HEADLINE
-from rcforce_gym.measurement.statistics import configuration_of
 from rcforce_gym.outputs.console import print_summary
 from rcforce_gym.outputs.report import RESULT_FILES, budget_report, summary, write_outputs
 from rcforce_gym.physics import default_threads
+from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
 from rcforce_gym.policies.specs import base_law_specs, baseline_specs, learned_spec, shipped_agent_dirs
 from rcforce_gym.protocol.scenarios import GROUPS, benchmark_scenarios
 from rcforce_gym.provenance import git_commit, package_versions
@@ -157,7 +157,7 @@ def _specs(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list,
     if args.policies:
         agents = {p.name for p in shipped_dirs}
         configs = {configuration_of(a) for a in agents}
-        known = {s.name for s in specs} | agents | configs | {c + "_base" for c in configs} | {CEILING}
+        known = {s.name for s in specs} | agents | configs | {c + BASE_SUFFIX for c in configs} | {CEILING}
         unknown = set(args.policies) - known
         if unknown:
             ap.error(f"unknown --policies {sorted(unknown)}; available: {sorted(known)}")
@@ -179,7 +179,7 @@ def _specs(ap: argparse.ArgumentParser, args: argparse.Namespace) -> tuple[list,
     # each learned correction's base law (its interface, a zero action): beside its agents, or asked for by name
     learned = [s for s in specs if s.learned]
     named = [learned_spec(p) for p in shipped_dirs if p not in shipped and args.policies
-             and configuration_of(p.name) + "_base" in args.policies]  # fmt: skip
+             and configuration_of(p.name) + BASE_SUFFIX in args.policies]  # fmt: skip
     return specs + base_law_specs([*learned, *named]), shipped
 
 

@@ -12,10 +12,10 @@ from typing import Any
 
 import numpy as np
 
-from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.measurement.metrics import HEADLINE, METRIC_NAMES
 from rcforce_gym.policies import registry
 from rcforce_gym.policies.baselines import CEILING
-from rcforce_gym.policies.registry import configuration_of
+from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
 
 
 def aggregate(per_episode: Sequence[dict[str, float | None]]) -> dict[str, dict[str, float | None]]:
@@ -196,7 +196,7 @@ def best_classical(by_policy: dict[str, dict[int, Any]], seeds=None) -> str | No
 def _reference_of(role: str, config: str, by_policy: dict[str, dict[int, Any]]) -> str | None:
     """The policy a paired role names on one scenario: the best classical baseline, or ``config``'s base law."""
     if role == BASE_LAW_ROW:
-        name = config + "_base"
+        name = config + BASE_SUFFIX
         return name if name in by_policy else None
     metric_only = {p: {k: v[0] for k, v in runs.items()} for p, runs in by_policy.items()}
     return best_classical(metric_only)
@@ -343,7 +343,7 @@ def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
     """score: the mean headline error (``rms_error_after_contact_N``, N: a terminated episode scored to its
     nominal end, each step it did not run counting its target, one that never sensed a force its target
     throughout; an episode without the metric counts as TERMINATED_RMS); the termination rate; the mean return."""
-    rms = [TERMINATED_RMS if r["rms_error_after_contact_N"] is None else r["rms_error_after_contact_N"] for r in rows]
+    rms = [TERMINATED_RMS if r[HEADLINE] is None else r[HEADLINE] for r in rows]
     return {
         "score": float(np.mean(rms)),
         "terminated": float(np.mean([r["terminated"] for r in rows])),

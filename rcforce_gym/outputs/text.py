@@ -6,7 +6,7 @@ from __future__ import annotations
 from typing import Any
 
 from rcforce_gym.config import make_config
-from rcforce_gym.measurement.statistics import configuration_of
+from rcforce_gym.policies.registry import configuration_of
 
 
 def learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:

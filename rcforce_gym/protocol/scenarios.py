@@ -11,8 +11,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from rcforce_gym.actuator import RATED_ARM
-from rcforce_gym.arguments import canonical_key
-from rcforce_gym.config import make_config
+from rcforce_gym.config import config_of
 from rcforce_gym.episode import seeded_draw
 from rcforce_gym.protocol.distributions import REALISTIC_SENSOR, rated_env_kwargs
 from rcforce_gym.protocol.splits import split_seeds
@@ -146,19 +145,8 @@ def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]
     return scenarios
 
 
-_CONFIGS: dict[Any, Any] = {}
-
-
-def _config_of(env_kwargs: dict[str, Any]):
-    """The config of ``env_kwargs``, made once per distinct arguments (made from them as they are)."""
-    key = canonical_key(env_kwargs)
-    if key not in _CONFIGS:
-        _CONFIGS[key] = make_config(**env_kwargs)
-    return _CONFIGS[key]
-
-
 def drawn_parameters(env_kwargs: dict[str, Any], seed: int) -> dict[str, Any]:
     """The physical parameters of the episode that ``reset(seed=seed)`` starts in an env made with
     ``env_kwargs`` (its scenario's arguments): the env's own draw (:func:`rcforce_gym.episode.episode_draw`), on
     the generator the seed starts (what an oracle is told; tests hold it to the env's)."""
-    return seeded_draw(_config_of(env_kwargs), seed)
+    return seeded_draw(config_of(env_kwargs), seed)

@@ -16,9 +16,9 @@ from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, canonical_key, per_env_split
-from rcforce_gym.config import make_config, rescaled_frame_skip
+from rcforce_gym.config import config_of, rescaled_frame_skip
 from rcforce_gym.episode import parse_randomize
-from rcforce_gym.measurement.metrics import ROW_KEYS
+from rcforce_gym.measurement.metrics import HEADLINE, ROW_KEYS
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
 from rcforce_gym.protocol.scenarios import (
@@ -80,7 +80,7 @@ def _oracle_rows(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
         # headline alone (it scores a terminated episode to its nominal end), so the pick is never above a member
         if r["group"] in PAPER_GROUPS:
             return (bool(r["terminated"]), float("inf") if r["rms_force_error_N"] is None else r["rms_force_error_N"])
-        return (False, float("inf") if r["rms_error_after_contact_N"] is None else r["rms_error_after_contact_N"])
+        return (False, float("inf") if r[HEADLINE] is None else r[HEADLINE])
 
     for r in rows:
         if not r["policy"].startswith(ORACLE + "["):
@@ -195,7 +195,7 @@ def _same_runs(jobs: list[tuple[PolicySpec, Scenario]], kwargs_of: list[dict], o
     for j, ((spec, scenario), kwargs) in enumerate(zip(jobs, kwargs_of, strict=True)):
         if spec.constant_action is None:
             continue
-        fixed = _fixed_values(canonical_key(kwargs), kwargs)
+        fixed = config_of(kwargs).fixed
         episodes = tuple(canonical_key(_unset_defaults(_episode_options((spec, scenario), options_of[j], s), fixed))
                          for s in scenario.seeds)  # fmt: skip
         outside = {k: v for k, v in kwargs.items() if k not in OBSERVATION_ONLY}
@@ -215,16 +215,6 @@ def _learned_after(j: int, jobs: list[tuple[PolicySpec, Scenario]], keys: list) 
 
     own = first(jobs[j][0])
     return any(jobs[i][0].learned and first(jobs[i][0]) > own for i in batch)
-
-
-_FIXED: dict[Any, dict[str, Any]] = {}
-
-
-def _fixed_values(key: Any, kwargs: dict[str, Any]) -> dict[str, Any]:
-    """The per-episode values an env made with ``kwargs`` takes where nothing draws or sets them (by its key)."""
-    if key not in _FIXED:
-        _FIXED[key] = make_config(**kwargs).fixed
-    return _FIXED[key]
 
 
 def _unset_defaults(options: dict[str, Any], fixed: dict[str, Any]) -> dict[str, Any]:

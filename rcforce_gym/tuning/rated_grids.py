@@ -8,7 +8,6 @@ import itertools
 from typing import Any
 
 from rcforce_gym.policies import registry
-from rcforce_gym.policies.baselines import DEFAULT_POINTS, RATED_GRID_REASONS, RATED_GRIDS  # noqa: F401  (the tuning's)
 
 _POLES_ACTION = ("a0", "a1", "a2")
 

@@ -24,7 +24,7 @@ package has no such folder, and there --out is required.
 
 The rated tuning (a second mode) tunes every analytic and classic baseline and the adaptive anchor on the
 development split of the rated benchmark (:func:`rcforce_gym.protocol.scenarios.development_scenarios`:
-seeds 500 000 on, never the test split's), each over its grid :data:`RATED_GRIDS` with today's gains as one
+seeds 500 000 on, never the test split's), each over its grid (its declaration's: :data:`rcforce_gym.policies.baselines.RATED_GRIDS`) with today's gains as one
 more point, by the mean headline ``rms_error_after_contact_N`` over every development episode (a terminated
 episode scored to its nominal end), ties broken by fewer terminations:
 
@@ -59,7 +59,7 @@ from rcforce_gym.provenance import checkout_root, git_commit
 from rcforce_gym.running.rollout import BatchMember, evaluate_batch
 from rcforce_gym.running.runner import run_benchmark
 
-from .rated_grids import DEFAULT_POINTS, RATED_GRID_REASONS, RATED_GRIDS, rated_entry, rated_points  # noqa: F401
+from .rated_grids import rated_entry, rated_points
 
 #: the paper's tuned pair, read as (CF, CI)
 PAPER_PAIR = (0.001, 0.7)

@@ -13,7 +13,7 @@ from matplotlib.legend_handler import HandlerTuple
 from matplotlib.lines import Line2D
 
 from rcforce_gym.measurement.metrics import HEADLINE
-from rcforce_gym.measurement.statistics import TERMINATED_RMS, configuration_of
+from rcforce_gym.measurement.statistics import TERMINATED_RMS
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import (
     BAND_NOTE,
@@ -29,6 +29,7 @@ from rcforce_gym.outputs.plots.common import (
     terminated_note,
     tidy,
 )
+from rcforce_gym.policies.registry import configuration_of
 
 #: the baselines of the README's force figures (``readme_policies``), beside at most README_LEARNED learned
 #: configurations

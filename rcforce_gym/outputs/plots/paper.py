@@ -11,7 +11,6 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rcforce_gym.measurement.statistics import configuration_of
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import (
     LEGEND_INSIDE_MAX,
@@ -26,6 +25,7 @@ from rcforce_gym.outputs.plots.common import (
     tidy,
 )
 from rcforce_gym.outputs.plots.force import plot_force
+from rcforce_gym.policies.registry import configuration_of
 
 
 def paths_figure(rows, wall_position: float = 1.2):

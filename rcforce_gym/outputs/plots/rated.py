@@ -20,7 +20,6 @@ import numpy as np
 from matplotlib.legend_handler import HandlerTuple
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from rcforce_gym.measurement.statistics import configuration_of
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import (
     BAND_NOTE,
@@ -39,6 +38,7 @@ from rcforce_gym.outputs.plots.common import (
     terminated_over_tasks,
     tidy,
 )
+from rcforce_gym.policies.registry import configuration_of
 from rcforce_gym.tasks import NOMINAL_WALL_POINT
 
 #: the randomized splits, in the order the randomized figure draws them (those present in the rows)

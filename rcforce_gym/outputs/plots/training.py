@@ -9,9 +9,10 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
-from rcforce_gym.measurement.statistics import TERMINATED_RMS, configuration_of
+from rcforce_gym.measurement.statistics import TERMINATED_RMS
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import LEARNED_COLORS
+from rcforce_gym.policies.registry import configuration_of
 
 
 def _read_curves(run_dirs) -> tuple[dict[str, list[tuple[str, np.ndarray]]], dict[str, dict[str, float] | None]]:
