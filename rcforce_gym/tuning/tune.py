@@ -378,7 +378,7 @@ def _main_rated(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
 
 
 def main(argv=None) -> None:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m rcforce_gym.tuning", description=__doc__.split("\n\n")[0])
     ap.add_argument(
         "--policy",
         choices=sorted({*GRIDS, *tunable_policies(), *UNTUNED}),
