@@ -47,7 +47,7 @@ def check_option(where: str, key: str, value: Any) -> Any:
     return (RESET_ONLY_OPTIONS.get(key) or EPISODE_PARAMETERS[key]).check(where, value)
 
 
-def _ranges(randomize: Any) -> dict[str, Any]:
+def ranges_of(randomize: Any) -> dict[str, Any]:
     """The parsed ranges of a ``randomize`` option (cached by value: a batch's envs share a few)."""
     key = canonical_key(randomize)
     if key not in _RANGES:
@@ -91,7 +91,7 @@ def episode_values(config: EnvConfig, rng: np.random.Generator, env_options: dic
     c = config
     merged = {**env_options, **{k: for_env(k, v, i, n) for k, v in options.items()}}
     randomize = merged.pop("randomize", None)
-    ranges = c.ranges if randomize is None else _ranges(check_option("options['randomize']", "randomize", randomize))
+    ranges = c.ranges if randomize is None else ranges_of(check_option("options['randomize']", "randomize", randomize))
     values, start = episode_draw(rng, ranges, c.fixed)
     for key, v in merged.items():
         checked = check_option(f"options[{key!r}]", key, v)

@@ -24,9 +24,9 @@ import numpy as np
 from gymnasium.vector import AutoresetMode
 
 import rcforce_gym  # noqa: F401  (registers the ids)
-from rcforce_gym.episode import parse_randomize
 from rcforce_gym.measurement.metrics import episode_metrics, record_from_infos
 from rcforce_gym.protocol.scenarios import drawn_parameters
+from rcforce_gym.reset_options import ranges_of
 from rcforce_gym.running.recording import EpisodeFacts, Recorder
 from rcforce_gym.running.stepping import Budget, Decide, step_to_end
 from rcforce_gym.vector import ContactForceVectorEnv
@@ -230,6 +230,6 @@ def _option(env_kwargs: dict[str, Any], options: dict[str, Any], key: str, seed:
     if key in options:
         return options[key]
     randomize = options.get("randomize", env_kwargs.get("randomize", False))
-    if randomize and key in parse_randomize(randomize):
+    if randomize and key in ranges_of(randomize):
         return drawn_parameters({**env_kwargs, "randomize": randomize}, seed)[key]
     return default

@@ -17,7 +17,6 @@ from tqdm import tqdm
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
 from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, canonical_key, per_env_split
 from rcforce_gym.config import config_of, rescaled_frame_skip
-from rcforce_gym.episode import parse_randomize
 from rcforce_gym.measurement.metrics import HEADLINE, ROW_KEYS
 from rcforce_gym.physics import default_threads
 from rcforce_gym.policies.specs import ORACLE, PolicySpec, policy_factory
@@ -28,6 +27,7 @@ from rcforce_gym.protocol.scenarios import (
     Scenario,
     drawn_parameters,
 )
+from rcforce_gym.reset_options import ranges_of
 from rcforce_gym.running.rollout import BUDGET, BatchMember, Budget, evaluate_batch
 
 
@@ -219,7 +219,7 @@ def _learned_after(j: int, jobs: list[tuple[PolicySpec, Scenario]], keys: list) 
 
 def _unset_defaults(options: dict[str, Any], fixed: dict[str, Any]) -> dict[str, Any]:
     """An episode's options without those set to the env's own value (and drawn by no randomization of it)."""
-    drawn = parse_randomize(options["randomize"]) if options.get("randomize") else {}
+    drawn = ranges_of(options["randomize"]) if options.get("randomize") else {}
     return {k: v for k, v in options.items() if k in drawn or k not in fixed or v != fixed[k]}
 
 
