@@ -237,6 +237,7 @@ class OracleLaw(StablePoles):
     name = "oracle_law"
     action_mode = "gains"
     env_id = ORACLE_ID
+    stiffness_estimate_in = None  # a told law's K̂e is the episode's wall, set by the evaluation (told_the_wall)
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
         if not getattr(env, "unwrapped", env).config.tare_force:

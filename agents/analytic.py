@@ -159,6 +159,7 @@ class ReactionCompensation(AnalyticPolicy):
     """
 
     name = "reaction_compensation"
+    stiffness_estimate_in = "policy"
     #: the modes it acts in: the env's if it is one of them, else the first (and the env is refused)
     action_modes = ("residual", "gains")
 
@@ -395,6 +396,7 @@ class StablePoles(Policy):
     action_mode = "gains"
     env_id = STABLE_GAINS_ID
     sends_one_action = True  # its constant poles action: the env applies the law
+    stiffness_estimate_in = "env"
 
     def __init__(self, env, action=FASTEST_STABLE_POLES):
         base = getattr(env, "unwrapped", env)

@@ -25,6 +25,9 @@ class Policy:
     #: every action one and the same whatever it observes, with no state: two such policies sending the same action
     #: in the same episode run it alike (the evaluation then runs it once)
     sends_one_action: bool = False
+    #: where its law takes the wall's estimate K̂e: "policy" (a constructor argument, ``stiffness_estimate``), "env"
+    #: (the env applies the law: K̂e goes in the episode's reset options), or None (no estimate)
+    stiffness_estimate_in: str | None = None
 
     def predict(
         self,

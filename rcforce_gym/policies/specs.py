@@ -23,7 +23,6 @@ from typing import Any
 import numpy as np
 
 import rcforce_gym.agents
-from rcforce_gym.agents import ReactionCompensation
 from rcforce_gym.agents.adaptive import ORACLE_GRID, RATED_ORACLE_GRID, OracleLaw
 from rcforce_gym.agents.agent_data import LearnedPolicy, shipped_agent_dirs
 from rcforce_gym.agents.base import ZeroAction
@@ -123,9 +122,11 @@ class PolicySpec:
 
     @property
     def has_stiffness_estimate(self) -> bool:
-        """True for policies whose force law uses K̂e (RC, the stable-poles law, gains-mode learned agents)."""
-        if self.kind in ("reaction_compensation", "stable_poles"):
-            return True
+        """True for policies whose force law uses K̂e (their class's ``stiffness_estimate_in``: RC, the stable-poles
+        law; gains-mode learned agents)."""
+        cls = ANALYTIC.get(self.kind)
+        if cls is not None:
+            return cls.stiffness_estimate_in is not None
         return self.learned and self.params.get("mode") == "gains"
 
     @property
@@ -168,8 +169,9 @@ class PolicySpec:
 
     @property
     def estimate_in_env(self) -> bool:
-        """K̂e goes in the env's reset options (the env applies the law), not to the policy (RC)."""
-        return self.has_stiffness_estimate and self.kind != "reaction_compensation"
+        """K̂e goes in the env's reset options (the env applies the law), not to the policy's constructor (RC)."""
+        cls = ANALYTIC.get(self.kind)
+        return self.has_stiffness_estimate and (cls is None or cls.stiffness_estimate_in == "env")
 
 
 @functools.lru_cache(maxsize=1)
@@ -262,12 +264,12 @@ def policy_factory(spec: PolicySpec, stiffness_estimate: float):
     (analytic; ``stiffness_estimate`` is RC's K̂e), or the loaded agent (learned, loaded once per process)."""
     # the interface overrides go to the env (PolicySpec.interface), the rest to the constructor
     kwargs = {k: v for k, v in spec.params.items() if k != "interface"}
-    if spec.kind == "reaction_compensation":
-        return lambda env: ReactionCompensation(env, **{"stiffness_estimate": stiffness_estimate, **kwargs})
     if spec.kind == "oracle_law":
         return lambda env: OracleLaw(env, spec.params["action"])
     if spec.kind in ANALYTIC:
         cls = ANALYTIC[spec.kind]
+        if cls.stiffness_estimate_in == "policy":  # its constructor takes K̂e (RC)
+            return lambda env: cls(env, **{"stiffness_estimate": stiffness_estimate, **kwargs})
         return lambda env: cls(env, **kwargs)
     if spec.kind == "object":
         return spec.params["policy"]
