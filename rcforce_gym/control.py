@@ -320,45 +320,23 @@ def sampled_force_loop_matrix(
         filter_alpha: α of the sensor's low-pass (1 = none).
     """
     ke = stiffness_estimate if wall_stiffness is None else wall_stiffness
-    ka, kv, kp = gains.ka, gains.kv, gains.kp
-    mu, t, d = inverse_mass, period, int(sensor_delay)
-    w0 = math.sqrt(mu * ke)
-    c, s = math.cos(w0 * t), math.sin(w0 * t)
-    phi = np.array([[c, s / w0], [-w0 * s, c]])
-    gam = np.array([(1.0 - c) / w0**2, s / w0])
-    # state z = [x, ẋ, I, y_k, y_{k-1}, …, y_{k-d}]; the law reads the sensed s = y_{k-d}
-    size = 4 + d
-    sensed = 3 + d
-    # u_k = a_k + v_k / ka + μ s_k, all linear in z_k (references and fd only shift the equilibrium)
-    u = np.zeros(size)
-    u[0] = -kp / ka
-    u[1] = -kv / ka - kfv * stiffness_estimate / ka
-    u[2] = kfi / ka
-    u[sensed] += -kfp / ka + mu
-    a = np.zeros((size, size))
-    a[0:2, 0:2] = phi
-    a[0:2, :] += np.outer(gam, u)
-    # new filter output from the new position, then the delay line shifts
-    a[3, :] = filter_alpha * ke * a[0, :]
-    a[3, 3] += 1.0 - filter_alpha
-    for j in range(1, d + 1):
-        a[3 + j, 3 + j - 1] = 1.0
-    # ∫ef gains T (fd − s_{k+1}): s_{k+1} is row 3 + d of the new state
-    a[2, :] = -t * a[sensed, :]
-    a[2, 2] += 1.0
-    return a
+    one = [np.array([v], dtype=float) for v in (kfp, kfv, kfi, ke)]
+    return _loop_matrices(
+        *one[:3], stiffness_estimate, period, one[3], gains, inverse_mass, sensor_delay, filter_alpha
+    )[0]
 
 
 def _loop_matrices(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay, filter_alpha):
-    """:func:`sampled_force_loop_matrix` of N loops at once ((N,) gains and walls; (N, 4 + d, 4 + d)): the same
-    operations in the same order on each, so the same matrices bit for bit (the trigonometry per wall with libm,
-    as there)."""
+    """:func:`sampled_force_loop_matrix` of N loops at once ((N,) gains kfp, kfv, kfi and walls ke; (N, 4 + d, 4 + d)):
+    elementwise, so each loop's matrix is the same whatever the others are (the trigonometry per wall with libm)."""
     ka, kv, kp = gains.ka, gains.kv, gains.kp
     mu, t, d = inverse_mass, period, int(sensor_delay)
     n, size, sensed = len(ke), 4 + d, 3 + d
     trig = {float(k): (w0, math.cos(w0 * t), math.sin(w0 * t)) for k in set(ke.tolist()) for w0 in [math.sqrt(mu * k)]}
     w0, c, s = (np.array([trig[float(k)][i] for k in ke]) for i in range(3))
     gam = np.stack([(1.0 - c) / w0**2, s / w0], axis=1)
+    # state z = [x, ẋ, I, y_k, y_{k-1}, …, y_{k-d}]; the law reads the sensed s = y_{k-d}
+    # u_k = a_k + v_k / ka + μ s_k, all linear in z_k (references and fd only shift the equilibrium)
     u = np.zeros((n, size))
     u[:, 0] = -kp / ka
     u[:, 1] = -kv / ka - kfv * stiffness_estimate / ka
@@ -367,10 +345,12 @@ def _loop_matrices(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse
     a = np.zeros((n, size, size))
     a[:, 0, 0], a[:, 0, 1], a[:, 1, 0], a[:, 1, 1] = c, s / w0, -w0 * s, c
     a[:, 0:2, :] += gam[:, :, None] * u[:, None, :]
+    # new filter output from the new position, then the delay line shifts
     a[:, 3, :] = (filter_alpha * ke)[:, None] * a[:, 0, :]
     a[:, 3, 3] += 1.0 - filter_alpha
     for j in range(1, d + 1):
         a[:, 3 + j, 3 + j - 1] = 1.0
+    # ∫ef gains T (fd − s_{k+1}): s_{k+1} is row 3 + d of the new state
     a[:, 2, :] = -t * a[:, sensed, :]
     a[:, 2, 2] += 1.0
     return a
@@ -448,10 +428,8 @@ def fastest_stable_wf(
         zeta = np.repeat(np.asarray(zetas, dtype=float), len(actions.MARGIN_PS) * len(walls))
         p = np.tile(np.repeat(actions.MARGIN_PS, len(walls)), len(log_wfs))
         ke = np.tile(walls, len(log_wfs) * len(actions.MARGIN_PS))
-        # actions.poles_to_gains, elementwise (the same operations in the same order)
-        kfv = (ka * (2.0 * zeta * wf + p) - kv) / stiffness_estimate
-        kfp = (ka * (wf * wf + 2.0 * zeta * wf * p) - kp) / stiffness_estimate
-        kfi = ka * wf * wf * p / stiffness_estimate
+        # the placement's own arithmetic, elementwise on the arrays (its Python form: numba's takes scalars)
+        kfp, kfv, kfi = actions.poles_to_gains.py_func(wf, zeta, p, stiffness_estimate, ka, kv, kp)
         loops = _loop_matrices(kfp, kfv, kfi, stiffness_estimate, period, ke, gains, inverse_mass, sensor_delay,
                                filter_alpha)  # fmt: skip
         inside = np.max(np.abs(np.linalg.eigvals(loops)), axis=-1) < 1.0

@@ -126,6 +126,42 @@ def test_nominal_inverse_mass_is_the_arms_at_the_contact_pose(mu):
     assert lam_inv[0, 0] == pytest.approx(mu, rel=1e-4)
 
 
+def _scalar_loop_matrix(kfp, kfv, kfi, stiffness_estimate, period, wall_stiffness, gains, inverse_mass, sensor_delay,
+                        filter_alpha):  # fmt: skip
+    """The loop's one-period transition written out for one loop, with Python's scalars and libm: the arithmetic the
+    benchmark's stability box was computed with before it was batched (the reference it must equal, bit for bit)."""
+    import math
+
+    ke = stiffness_estimate if wall_stiffness is None else wall_stiffness
+    ka, kv, kp = gains.ka, gains.kv, gains.kp
+    mu, t, d = inverse_mass, period, int(sensor_delay)
+    w0 = math.sqrt(mu * ke)
+    c, s = math.cos(w0 * t), math.sin(w0 * t)
+    phi = np.array([[c, s / w0], [-w0 * s, c]])
+    gam = np.array([(1.0 - c) / w0**2, s / w0])
+    # state z = [x, ẋ, I, y_k, y_{k-1}, …, y_{k-d}]; the law reads the sensed s = y_{k-d}
+    size = 4 + d
+    sensed = 3 + d
+    # u_k = a_k + v_k / ka + μ s_k, all linear in z_k (references and fd only shift the equilibrium)
+    u = np.zeros(size)
+    u[0] = -kp / ka
+    u[1] = -kv / ka - kfv * stiffness_estimate / ka
+    u[2] = kfi / ka
+    u[sensed] += -kfp / ka + mu
+    a = np.zeros((size, size))
+    a[0:2, 0:2] = phi
+    a[0:2, :] += np.outer(gam, u)
+    # new filter output from the new position, then the delay line shifts
+    a[3, :] = filter_alpha * ke * a[0, :]
+    a[3, 3] += 1.0 - filter_alpha
+    for j in range(1, d + 1):
+        a[3 + j, 3 + j - 1] = 1.0
+    # ∫ef gains T (fd − s_{k+1}): s_{k+1} is row 3 + d of the new state
+    a[2, :] = -t * a[sensed, :]
+    a[2, 2] += 1.0
+    return a
+
+
 def _one_by_one_top(stiffness_estimate, margin, period, delay, alpha):
     """The stability box's ωf tops as the bisection reads them one loop at a time (control.sampled_loop_stable),
     each ζ on its own: the reference the batched search must replay."""
@@ -139,9 +175,9 @@ def _one_by_one_top(stiffness_estimate, margin, period, delay, alpha):
 
     def stable(wf, zeta):
         return all(
-            control.sampled_loop_stable(*actions.poles_to_gains(wf, zeta, p, stiffness_estimate, gains.ka, gains.kv,
-                                                                gains.kp),
-                                        stiffness_estimate, period, ke, gains, control.NOMINAL_INVERSE_MASS, delay, alpha)
+            np.max(np.abs(np.linalg.eigvals(_scalar_loop_matrix(
+                *actions.poles_to_gains(wf, zeta, p, stiffness_estimate, gains.ka, gains.kv, gains.kp),
+                stiffness_estimate, period, ke, gains, control.NOMINAL_INVERSE_MASS, delay, alpha)))) < 1.0
             for p in actions.MARGIN_PS for ke in walls
         )  # fmt: skip
 
@@ -174,7 +210,8 @@ def test_the_batched_stability_box_replays_the_loop_by_loop_bisection(loop):
 
 
 def test_the_batched_loop_matrices_are_the_loop_by_loop_ones_bit_for_bit():
-    """Every entry, signed zeros too (compared as their bits), on loops with and without delay and filter."""
+    """Every entry, signed zeros too (compared as their bits), on loops with and without delay and filter; and the
+    one-loop form the other functions use is the batch's."""
     rng = np.random.default_rng(7)
     gains = control.PositionGains()
     for delay, alpha in ((0, 1.0), (1, 0.46), (2, 0.24), (3, 0.7)):
@@ -184,8 +221,11 @@ def test_the_batched_loop_matrices_are_the_loop_by_loop_ones_bit_for_bit():
         batched = control._loop_matrices(kfp, kfv, kfi, 150.0, 0.002, ke, gains, control.NOMINAL_INVERSE_MASS, delay,
                                          alpha)  # fmt: skip
         one_by_one = np.stack([
-            control.sampled_force_loop_matrix(kfp[i], kfv[i], kfi[i], 150.0, 0.002, ke[i], gains,
-                                              control.NOMINAL_INVERSE_MASS, delay, alpha)
+            _scalar_loop_matrix(kfp[i], kfv[i], kfi[i], 150.0, 0.002, ke[i], gains, control.NOMINAL_INVERSE_MASS,
+                                delay, alpha)
             for i in range(n)
         ])  # fmt: skip
         np.testing.assert_array_equal(batched.view(np.int64), one_by_one.view(np.int64))
+        single = control.sampled_force_loop_matrix(kfp[0], kfv[0], kfi[0], 150.0, 0.002, ke[0], gains,
+                                                   control.NOMINAL_INVERSE_MASS, delay, alpha)  # fmt: skip
+        np.testing.assert_array_equal(single.view(np.int64), one_by_one[0].view(np.int64))
