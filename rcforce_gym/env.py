@@ -166,7 +166,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
     (s or None), ``clipped``, ``joint_velocity`` (rad/s), ``sim_unstable``, ``unsafe_force``,
     ``unsafe_speed``, the episode's ``wall_position``, ``wall_stiffness``, ``wall_normal``,
-    ``force_target``, ``episode_duration`` (s) and per-joint ``torque_limit`` (N m; absent for ideal
+    ``force_target``, ``episode_duration`` (s), ``force_profile`` (the task's force sinusoid: ratio, Hz) and per-joint ``torque_limit`` (N m; absent for ideal
     actuators), ``gains``
     (gains mode), and
     ``reward_<term>`` for each reward term (they sum to the reward).  With ``frame_skip > 1``,
@@ -245,7 +245,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
         self._episode_info = {"wall_position": float(p["wall_position"][0]),
                               "wall_stiffness": float(p["wall_stiffness"][0]),
                               "force_target": float(p["force_target"][0]),
-                              "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period)}  # fmt: skip
+                              "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period),
+                              # the force profile (ratio, frequency Hz) the headline scores from the touch on
+                              "force_profile": tuple(float(x) for x in self.core.ep["task"][0, 2:4])}  # fmt: skip
         limit = self.core.ep["joint_limit"][0]
         if has_torque_limit(limit):  # per-joint torque limits (N m); ideal actuators have none
             self._episode_info["torque_limit"] = tuple(limit.tolist())

@@ -3,8 +3,13 @@
 import numpy as np
 import pytest
 
+from rcforce_gym.actuator import RATED_ARM
+from rcforce_gym.ceiling.bound import policy_runs
+from rcforce_gym.ceiling.episodes import Episode
+from rcforce_gym.ceiling.replay import EpisodeReplay, full_length
 from rcforce_gym.measurement.claims import CLAIMS, COMPARISONS, paper_claims
 from rcforce_gym.measurement.metrics import (
+    HEADLINE,
     IMPACT_WINDOW,
     METRIC_NAMES,
     PHASES,
@@ -15,6 +20,8 @@ from rcforce_gym.measurement.metrics import (
     settling_time,
 )
 from rcforce_gym.measurement.statistics import aggregate, bootstrap_interval, paired_relative_difference
+from rcforce_gym.policies.specs import PolicySpec
+from rcforce_gym.protocol.scenarios import Scenario
 
 DT = 1e-3
 
@@ -247,13 +254,13 @@ def test_the_phase_metrics_come_after_the_papers_columns_and_every_phase_names_m
 
 
 def test_the_force_error_by_phase_in_closed_form():
-    """Contact at 0.2 s (e = 20 N there); the impact window (0.2, 0.3] s: e falls linearly 2 N·(1 − k/100),
+    """Touch and contact at 0.2 s (f = 0.1 N there, the contact threshold: e = 19.9 N); the impact window (0.2, 0.3] s: e falls linearly 2 N·(1 − k/100),
     k = 1..100; the hold (0.3, 2] s: e = 0.5 sin(2π 5 t), 17 whole periods of sin² over 1700 samples."""
     t = np.arange(0, 2 + DT / 2, DT)
     c, n = 200, t.size
     k = np.arange(1, 101)
     err = np.zeros(n)
-    err[c] = 20.0
+    err[c] = 19.9
     err[c + 1 : c + 101] = 2.0 * (1 - k / 100)
     err[c + 101 :] = 0.5 * np.sin(2 * np.pi * 5 * t[c + 101 :])
     fd = np.where(t >= t[c], 20.0, 0.0)
@@ -269,31 +276,32 @@ def test_the_force_error_by_phase_in_closed_form():
     assert m["hold_rms_force_error_N"] == pytest.approx(0.5 / np.sqrt(2), abs=1e-12)
     assert m["rms_error_after_contact_N"] == pytest.approx(np.sqrt((impact_sq + hold_sq) / 1800), abs=1e-12)
     assert m["impact_share_pct"] == pytest.approx(100 * impact_sq / (impact_sq + hold_sq), abs=1e-12)
-    assert m["rms_force_error_N"] == pytest.approx(np.sqrt((400 + impact_sq + hold_sq) / 1801), abs=1e-12)
+    assert m["rms_force_error_N"] == pytest.approx(np.sqrt((19.9**2 + impact_sq + hold_sq) / 1801), abs=1e-12)
     assert m["impact_peak_force_N"] == 31.0 == m["peak_force_N"]
 
 
 def test_the_impact_window_holds_a_step_responses_rise_and_the_hold_its_overshoot():
-    """ζ 0.3, ωn 20: the response still rises at tc + 0.1 s and peaks at π/ωd = 0.165 s after contact, in the
-    hold: the impact's peak force is the response at 0.1 s, the whole contact phase's the overshoot."""
+    """ζ 0.3, ωn 20: the response still rises at the impact window's end and peaks at π/ωd = 0.165 s after
+    contact, in the hold: the impact's peak force is the response at the window's end, the whole contact
+    phase's the overshoot.  The response is 0 at tc (the record senses contact there): the touch is the next
+    sample, where the rated metrics start."""
     zeta, wn, tc = 0.3, 20.0, 0.2
     t, f, fd = second_order_step(zeta, wn, tc)
     m = episode_metrics(_record(t, f, fd, contact=t >= tc))
     wd = wn * np.sqrt(1 - zeta**2)
-    at_window = 20 * (
-        1 - np.exp(-zeta * wn * IMPACT_WINDOW) * np.sin(wd * IMPACT_WINDOW + np.arccos(zeta)) / np.sqrt(1 - zeta**2)
-    )
+    s_end = IMPACT_WINDOW + DT  # the window runs to the touch sample's time + 0.1 s
+    at_window = 20 * (1 - np.exp(-zeta * wn * s_end) * np.sin(wd * s_end + np.arccos(zeta)) / np.sqrt(1 - zeta**2))
     assert m["impact_peak_force_N"] == pytest.approx(at_window, abs=1e-12)
     assert m["peak_force_N"] > m["impact_peak_force_N"] + 5.0  # 27.4 N against 21.7 N
-    # the same samples by hand: contact sample 200, impact 201..300 (t ≤ 0.3 s), hold 301..2000
+    # the same samples by hand: contact sample 200, touch 201, impact 202..301, hold 302..2000
     e = fd - f
-    assert m["impact_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[201:301] ** 2)), abs=1e-12)
-    assert m["hold_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[301:] ** 2)), abs=1e-12)
-    # the paper's RMS is the headline's with the contact sample's e = 20 N added back
+    assert m["impact_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[202:302] ** 2)), abs=1e-12)
+    assert m["hold_rms_force_error_N"] == pytest.approx(np.sqrt(np.mean(e[302:] ** 2)), abs=1e-12)
+    # the paper's RMS (from the contact sample) is the headline's with the contact and touch samples added back
     assert m["rms_force_error_N"] ** 2 * 1801 == pytest.approx(
-        400 + m["rms_error_after_contact_N"] ** 2 * 1800, rel=1e-12
+        400 + e[201] ** 2 + m["rms_error_after_contact_N"] ** 2 * 1799, rel=1e-12
     )
-    share = 100 * np.sum(e[201:301] ** 2) / np.sum(e[201:] ** 2)
+    share = 100 * np.sum(e[202:302] ** 2) / np.sum(e[202:] ** 2)
     assert m["impact_share_pct"] == pytest.approx(share, abs=1e-12) and 50 < share < 100  # the impact holds most
 
 
@@ -467,3 +475,27 @@ def test_a_terminated_episode_is_scored_to_its_nominal_end_with_its_target_as_th
         episode_metrics(record(True, 2.0))["rms_force_error_N"]
         == episode_metrics(record(True, None))["rms_force_error_N"]
     )
+
+
+def test_a_slower_sensor_never_scores_better_on_the_same_torques():
+    """hybrid's realized torques on the rated regulation and tracking, replayed open loop with 0–3 control steps
+    of sensor delay and with and without the 200 Hz filter: the same force on the wall, so the same headline
+    (its window starts at the touch, its reference is the task's from there), while the paper's RMS, which starts
+    at the sensed contact, falls with each step of delay (the flaw the touch removes)."""
+    for task in ("regulation", "tracking"):
+        base = Scenario("nominal", "rated", {"task": task, **RATED_ARM}, (0,))
+        run = policy_runs([PolicySpec("hybrid", "hybrid", tuned=True)], [base], progress=False)[0]
+        headlines, paper = [], []
+        for delay in (0, 1, 2, 3):
+            for sensor in ({}, {"force_filter_hz": 200.0}):
+                kwargs = {"task": task, **RATED_ARM, "sensor_delay": delay, **sensor}
+                replay = EpisodeReplay(Episode(Scenario("slower", "rated", kwargs, (0,)), 0))
+                rollouts = replay.run(full_length(run["torques"], replay.steps)[None])
+                m = replay.metrics(rollouts, 0)
+                headlines.append(m[HEADLINE])
+                paper.append(m["rms_force_error_N"])
+                assert replay.scores(rollouts)[0][0] == pytest.approx(m[HEADLINE], rel=1e-12)
+        assert headlines[0] == pytest.approx(run[HEADLINE], rel=1e-12)
+        # the same float computation on the same forces and touch: equal to the last bit
+        assert all(h == headlines[0] for h in headlines), (task, headlines)
+        assert all(later < earlier for earlier, later in zip(paper[::2], paper[2::2])), (task, paper)

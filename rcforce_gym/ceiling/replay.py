@@ -112,20 +112,25 @@ class EpisodeReplay:
 
     def scores(self, rollouts: Rollouts, aligned: bool = False) -> tuple[np.ndarray, np.ndarray]:
         """Every replay's headline (K,) N, as :func:`episode_metrics` scores it (to rounding), and its residual
-        vector (K, T): the force error fd − f of each control step after the contact sample, the target force
-        for each step a terminated replay did not run, 0 before contact, so that the headline is
-        sqrt(Σ r² / (the steps counted)).  An episode that never senses contact scores its target."""
+        vector (K, T): the force error fd − f of each control step after the touch sample (the first with a
+        physical contact force; fd the task's force profile from the touch on, as
+        :func:`rcforce_gym.measurement.metrics.scored_reference`), the target force for each step a terminated
+        replay did not run, 0 before the touch, so that the headline is sqrt(Σ r² / (the steps counted)).  An
+        episode that never touches the wall scores its target."""
         d, length = rollouts.data, rollouts.length
         k, rows = d.shape[0], d.shape[1]
         index = np.arange(rows)
         ran = index[None, :] < length[:, None]
         f = d[..., _F["force_true"]] @ self.normal
-        fd = d[..., _F["force_desired"]] @ self.normal
-        contact = (d[..., _F["contact"].start] > 0.5) & ran
-        touched = contact.any(axis=1)
-        c = np.where(touched, contact.argmax(axis=1), rows)
+        touch = (f > 0.0) & ran
+        touched = touch.any(axis=1)
+        c = np.where(touched, touch.argmax(axis=1), rows)
         later = (index[None, :] > c[:, None]) & ran
-        residual = np.where(later, fd - f, 0.0)
+        # the task's force profile from each replay's touch on (metrics.scored_reference)
+        ratio, frequency = (float(x) for x in self.facts.force_profile[0])
+        t_touch = np.take_along_axis(d[..., 0], np.minimum(c, rows - 1)[:, None], axis=1)
+        scored = self.force_target * (1.0 + ratio * np.sin(2.0 * np.pi * frequency * (d[..., 0] - t_touch)))
+        residual = np.where(later, scored - f, 0.0)
         t_last = d[np.arange(k), length - 1, 0]
         missing = np.where(rollouts.terminated & touched,
                            np.maximum(0, np.round((self.steps * self.period - t_last) / self.period)), 0)  # fmt: skip
@@ -136,7 +141,7 @@ class EpisodeReplay:
         untouched = ~touched | (count == 0)
         headline = np.where(untouched, self.force_target, headline)
         residual[untouched] = self.force_target
-        if aligned:  # entry j: the (j + 1)-th step after the contact sample (zeros past the end)
+        if aligned:  # entry j: the (j + 1)-th step after the touch sample (zeros past the end)
             shifted = np.zeros_like(residual)
             for i in np.flatnonzero(~untouched):
                 shifted[i, : rows - 1 - c[i]] = residual[i, c[i] + 1 :]

@@ -19,15 +19,15 @@ SETTLING_BAND = 0.02
 STEADY_STATE_WINDOW = 0.2
 #: the force error is read one second after contact (paper §3.1: "after a period of one time unit")
 ERROR_DELAY = 1.0
-#: the impact phase (s): the samples after the contact sample up to tc + 0.1 s, where the force rises to the
-#: target and overshoots; the hold phase is every later sample (the rated benchmark splits the error
+#: the impact phase (s): the samples after the touch sample (the first with a physical contact force) up to
+#: its time + 0.1 s, where the force rises to the target and overshoots; the hold phase is every later sample (the rated benchmark splits the error
 #: there, so that a policy's impact transient and its holding are scored apart)
 IMPACT_WINDOW = 0.1
 #: a joint's torque counts as at its limit from this fraction of the limit up (float rounding of a clipped torque)
 AT_LIMIT_TOLERANCE = 1e-9
 
-#: the rated benchmark's headline: the RMS force error over the samples after the contact sample, a terminated
-#: episode scored to its nominal end (docs/benchmark.md); lower is better.  Its one definition: the report, the
+#: the rated benchmark's headline: the RMS force error over the samples after the touch sample (the physical
+#: contact: the same step for every sensor pipeline), a terminated episode scored to its nominal end (docs/benchmark.md); lower is better.  Its one definition: the report, the
 #: plots, the tuning and the ceiling read it from here
 HEADLINE = "rms_error_after_contact_N"
 
@@ -59,7 +59,7 @@ METRIC_NAMES = (
     "lost_share_pct",
 )
 
-#: the metrics of each phase of an episode, as the rated benchmark's report groups them: the impact (contact
+#: the metrics of each phase of an episode, as the rated benchmark's report groups them: the impact (touch
 #: sample to IMPACT_WINDOW after it), the hold (after the impact window), the whole contact phase, and the
 #: actuator's effort.  The other metrics (contact time, the paper's 1 s error, the tangential error, counts)
 #: belong to no single phase.
@@ -99,6 +99,7 @@ def make_record(
     joint_velocity=None,
     torque_limit=None,
     duration: float | None = None,
+    force_profile=None,
 ) -> dict[str, np.ndarray]:
     """An episode record from per-control-step arrays in the world frame (n steps).
 
@@ -113,6 +114,9 @@ def make_record(
             actuator, never at its limit).
         duration: the episode's nominal length, s (the task's): a terminated episode's headline counts
             the control steps it did not run to it (None: it is scored on its record alone).
+        force_profile: the task's force profile (ratio, frequency Hz): fd = target (1 + ratio sin(2π freq τ))
+            τ seconds into the force phase (:attr:`rcforce_gym.tasks.Task.parameters`); the headline scores it
+            from the touch on (None: the record's fd, see :func:`scored_reference`).
 
     The record keeps the forces along the wall normal (``force``, ``force_desired``, N) and the
     reference error along the wall tangent (``tangential_error``, m): the wall's frame, which is
@@ -151,6 +155,7 @@ def make_record(
         "joint_velocity": joint_velocity,
         "torque_limit": torque_limit,
         "duration": None if duration is None else float(duration),
+        "force_profile": None if force_profile is None else np.asarray(force_profile, dtype=float).reshape(2),
     }
 
 
@@ -190,6 +195,7 @@ def record_from_infos(infos: Sequence[dict]) -> dict[str, np.ndarray]:
         joint_velocity=stack("joint_velocity") if all("joint_velocity" in i for i in steps) else None,
         torque_limit=infos[0].get("torque_limit"),
         duration=infos[0].get("episode_duration"),
+        force_profile=infos[0].get("force_profile"),
     )
 
 
@@ -223,11 +229,12 @@ def _rms(x: np.ndarray) -> float | None:
 
 
 def _phase_metrics(t: np.ndarray, f: np.ndarray, fd: np.ndarray, c: int, dt: float) -> dict[str, float | None]:
-    """The force error by phase from the contact sample ``c`` on, over the samples the episode ran (the rated
-    benchmark's metrics; the headline and the shares are :func:`_scored_to_the_end`'s).
+    """The force error by phase from the touch sample ``c`` on, over the samples the episode ran (the rated
+    benchmark's metrics; the headline and the shares are :func:`_scored_to_the_end`'s); ``fd`` the
+    :func:`scored_reference`.
 
-    The contact sample itself is left out: there fd steps from 0 to the target while f is at the contact
-    threshold, so |fd − f| is about the target for every policy.  The impact window is the later samples with
+    The touch sample itself is left out: there f is about 0 against the target, so |fd − f| is about the
+    target for every policy.  The impact window is the later samples with
     t ≤ tc + IMPACT_WINDOW, to half a control step so that float rounding of the time stamps does not decide
     the phase of a sample at tc + 0.1 s; the hold is every sample after it.
     """
@@ -258,8 +265,11 @@ def _actuator_metrics(record: dict, tau: np.ndarray) -> dict[str, float | None]:
 def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     """All metrics of docs/design.md §4 for one episode record, and the metrics by phase of docs/benchmark.md.
 
-    tc is the time of the first sample that senses contact (the contact sample); the impact phase is the
-    samples after it up to tc + IMPACT_WINDOW (0.1 s), the hold phase every later sample (:data:`PHASES`).
+    tc is the time of the first sample that senses contact (the contact sample): the paper's metrics start
+    there.  The rated benchmark's (the headline and the metrics by phase) start at the touch sample instead,
+    the first with a physical contact force (:func:`touch_index`), the same step whatever the sensor's delay,
+    filter or noise: the impact phase is the samples after it up to its time + IMPACT_WINDOW (0.1 s), the
+    hold phase every later sample (:data:`PHASES`), each scored against :func:`scored_reference`.
 
     - contact_time_s: first time a contact force is sensed (s).
     - impact — peak_force_N: largest normal force from contact on (N; the whole contact phase).
@@ -279,15 +289,16 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     - clipped_fraction: fraction of steps whose command was clipped (from the second entry on).
     - episode_length_s: last time − first time (s); terminated: 1.0 if the episode ended unsafe or
       unstable, else 0.0.
-    - whole — rms_error_after_contact_N: RMS of fd − f over the samples after the contact sample (N; the
-      rated benchmark's headline: at the contact sample fd steps to the target while f is at the contact
-      threshold, the same error for every policy).  A terminated episode with a known ``duration`` is
-      scored to its nominal end, each control step it did not run counting its target force.  Without contact: the target force, as
-      rms_force_error_N; None after a contact sensed only at the last sample.
+    - whole — rms_error_after_contact_N: RMS of fd − f over the samples after the touch sample (N; the
+      rated benchmark's headline: at the touch sample the force is about 0 against the target, the same
+      error for every policy), fd the :func:`scored_reference` (the target until the contact is sensed): so
+      a slower sensor never scores better on the same force.  A terminated episode with a known
+      ``duration`` is scored to its nominal end, each control step it did not run counting its target
+      force.  Never touching the wall: the target force; None after a touch at the last sample only.
     - impact — impact_rms_force_error_N: RMS of fd − f over the impact window (N).
-    - hold — hold_rms_force_error_N: RMS of fd − f over t > tc + 0.1 s (N; None without such samples).
+    - hold — hold_rms_force_error_N: RMS of fd − f after the impact window (N; None without such samples).
     - impact — impact_share_pct: 100 Σ_impact e² / (the headline's whole squared error) (%): the share of
-      the headline the impact holds; None where that sum is 0 or there is no sample after contact.
+      the headline the impact holds; None where that sum is 0 or there is no sample after the touch.
     - whole — lost_share_pct: the share (%) of the headline's squared error in the steps a terminated
       episode did not run (0 for an episode that ran to its end; None without contact).
     - impact — impact_peak_force_N: largest normal force within the impact window (N).
@@ -297,7 +308,8 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
       at which some joint's |τ_i| ≥ limit_i (1 − 1e-9), the record's torque_limit; 0.0 for an ideal
       actuator (no torque_limit, or an infinite one).
 
-    Without contact the impact_* and hold_* metrics and impact_share_pct are None.
+    Without a touch the impact_* and hold_* metrics and impact_share_pct are None; without a sensed contact
+    the paper's force metrics are.
     """
     t = np.asarray(record["time"], dtype=float)
     f = np.asarray(record["force"], dtype=float)
@@ -314,22 +326,56 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
     out["terminated"] = float(bool(record.get("terminated", False)))
     e_t = np.asarray(record["tangential_error"], dtype=float)
 
+    touch = touch_index(f)
     hits = np.nonzero(contact)[0]
     if hits.size == 0:
         out["rms_tangential_error_m"] = float(np.sqrt(np.mean(e_t**2)))
         out["contact_losses"] = 0.0
         if record.get("force_target") is not None:  # it never pressed: the whole target is its error
             out["rms_force_error_N"] = float(record["force_target"])
-            out["rms_error_after_contact_N"] = _none_if_nan(record["force_target"])
-        out.update(_actuator_metrics(record, tau))
-        return out
-    c = int(hits[0])
-    err = fd - f
-    out.update(_contact_metrics(t, f, fd, contact, e_t, c, dt))
-    out.update(_phase_metrics(t, f, fd, c, dt))
-    out.update(_scored_to_the_end(record, t, err, c, dt))
+    else:
+        out.update(_contact_metrics(t, f, fd, contact, e_t, int(hits[0]), dt))
+    out.update(_from_the_touch(record, t, f, fd, touch, int(hits[0]) if hits.size else None, dt))
     out.update(_actuator_metrics(record, tau))
     return {k: _none_if_nan(v) for k, v in out.items()}
+
+
+def touch_index(force: np.ndarray) -> int | None:
+    """The touch sample: the first control step with a physical contact force along the normal (f > 0: the
+    wall's force is ke d⁺, exactly 0 before the tip reaches it), or None if the tip never touches the wall.
+    The same step for every sensor pipeline, where the contact sample (the first sensed) is not."""
+    touched = np.nonzero(np.asarray(force) > 0.0)[0]
+    return int(touched[0]) if touched.size else None
+
+
+def scored_reference(t, fd, touch: int, sensed: int | None, target: float, profile=None) -> np.ndarray:
+    """The desired normal force (N) the headline scores from the ``touch`` sample on: the task's force profile
+    started at the touch, target (1 + ratio sin(2π freq (t − t_touch))) for ``profile`` = (ratio, freq Hz),
+    the same for every sensor pipeline (the env's own reference starts at the sensed contact, later by the
+    sensor's delay and filter).  Without a profile: the record's fd, with the ``target`` where the env has not
+    sensed the contact yet (from the touch to the ``sensed`` sample, or to the end if it never senses it)."""
+    scored = np.array(fd, dtype=float)
+    if profile is not None:
+        ratio, frequency = (float(x) for x in profile)
+        tau = np.asarray(t, dtype=float)[touch:] - t[touch]
+        scored[touch:] = target * (1.0 + ratio * np.sin(2.0 * np.pi * frequency * tau))
+        return scored
+    end = scored.size if sensed is None else sensed
+    scored[touch:end] = target
+    return scored
+
+
+def _from_the_touch(record: dict, t, f, fd, touch: int | None, sensed: int | None, dt: float) -> dict:
+    """The headline and the metrics by phase, from the touch sample on (see :func:`episode_metrics`)."""
+    target = record.get("force_target")
+    if target is None and sensed is not None:
+        target = float(fd[sensed])
+    if touch is None:  # it never touched the wall: the whole target is its error
+        return {"rms_error_after_contact_N": None if target is None else float(target)}
+    if target is None:  # no target to score against (a record without one, never sensed)
+        return {}
+    scored = scored_reference(t, fd, touch, sensed, float(target), record.get("force_profile"))
+    return {**_phase_metrics(t, f, scored, touch, dt), **_scored_to_the_end(record, t, scored - f, touch, dt)}
 
 
 def _contact_metrics(t, f, fd, contact, e_t, c: int, dt: float) -> dict[str, float | None]:
@@ -360,7 +406,7 @@ def _contact_metrics(t, f, fd, contact, e_t, c: int, dt: float) -> dict[str, flo
 
 
 def _scored_to_the_end(record: dict, t: np.ndarray, err: np.ndarray, c: int, dt: float) -> dict[str, float | None]:
-    """The headline and its split over the steps after the contact sample ``c``: for a terminated episode
+    """The headline and its split over the steps after the touch sample ``c``: for a terminated episode
     with a known nominal ``duration``, the steps it did not run count too, each with its target force as its
     error (the arm stopped, the force was lost; as an episode that never touches the wall).  Returns the
     headline, the impact's share of its squared error and the share of the steps not run (0 for an episode

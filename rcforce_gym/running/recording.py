@@ -22,36 +22,39 @@ from rcforce_gym.measurement.metrics import make_record
 class EpisodeFacts:
     """What an episode record takes from its env beside the per-step rows, per env of a batch: the wall's unit
     normal (N, 2), the target force (N,) N, the per-joint torque limits (N, 2) N m (inf: an ideal drive) and the
-    episode's nominal length (N,) s."""
+    episode's nominal length (N,) s, and the task's force profile (N, 2): (ratio, frequency Hz)."""
 
     normal: np.ndarray
     force_target: np.ndarray
     joint_limit: np.ndarray
     duration: np.ndarray
+    force_profile: np.ndarray
 
     @classmethod
     def of(cls, core: ContactForceCore) -> EpisodeFacts:
         """The facts of ``core``'s current episodes (copies: read after the reset)."""
         return cls(core.normal.copy(), np.asarray(core.params["force_target"], dtype=float).copy(),
-                   core.ep["joint_limit"].copy(), core.ep["episode_steps"] * core.period)  # fmt: skip
+                   core.ep["joint_limit"].copy(), core.ep["episode_steps"] * core.period,
+                   core.ep["task"][:, 2:4].copy())  # fmt: skip
 
     def record(self, i: int, rows: np.ndarray, terminated: bool) -> dict[str, np.ndarray]:
         """Env ``i``'s episode record from its flat record ``rows`` (the reset's first)."""
         return episode_record(rows, terminated, self.normal[i], self.force_target[i], self.joint_limit[i],
-                              self.duration[i])  # fmt: skip
+                              self.duration[i], self.force_profile[i])  # fmt: skip
 
 
 def episode_record(rows: np.ndarray, terminated: bool, normal: np.ndarray, force_target: float,
-                   joint_limit: np.ndarray, duration: float) -> dict[str, np.ndarray]:  # fmt: skip
+                   joint_limit: np.ndarray, duration: float, force_profile=None) -> dict[str, np.ndarray]:  # fmt: skip
     """An episode record (:func:`make_record`) from one env's flat record rows (T, RECORD_WIDTH), the reset's
     first: ``normal`` the wall's unit normal, ``force_target`` N, ``joint_limit`` (2,) N m (an ideal drive's,
-    inf, gives the record no torque limit), ``duration`` the nominal length, s."""
+    inf, gives the record no torque limit), ``duration`` the nominal length, s, ``force_profile`` the task's
+    (ratio, frequency Hz)."""
     r = split_records(rows)
     return make_record(r["time"], r["force_true"], r["force_desired"], r["position"], r["position_desired"],
                        r["torque"], r["contact"], r["clipped"], terminated, normal, force_target,
                        joint_velocity=r["joint_velocity"],
                        torque_limit=joint_limit if has_torque_limit(joint_limit) else None,
-                       duration=duration)  # fmt: skip
+                       duration=duration, force_profile=force_profile)  # fmt: skip
 
 
 class Recorder:
