@@ -29,12 +29,32 @@ def test_the_splits_are_named_and_their_seeds_disjoint():
     assert min(test_seeds) >= TEST_SEED
     assert DEVELOPMENT_SEED <= min(dev_seeds) and max(dev_seeds) < HELD_OUT_SEED < TEST_SEED
     assert not test_seeds & dev_seeds
-    # within a split, each distribution has its own seeds
-    assert len(dev_seeds) == sum(len(s.seeds) for s in dev)
+    # within a split, each randomized distribution has its own seeds (the fixed scenarios share the split's one)
+    drawn = [s for s in dev if len(s.seeds) > 1]
+    assert len({seed for s in drawn for seed in s.seeds}) == sum(len(s.seeds) for s in drawn) == 6 * 50
     with pytest.raises(ValueError, match="split"):
         split_seeds("training", "randomized", 1)
     with pytest.raises(ValueError, match="episodes"):
         split_seeds("test", "randomized", 25_001)
+
+
+def test_every_test_scenario_has_a_development_twin_on_disjoint_seeds():
+    """The twin of test scenario NAME is dev_NAME: the same group and env arguments (its distribution), on
+    development seeds; the fixed ones differ in their seed only (their noise and drift), the randomized ones
+    have as many episodes as asked."""
+    for content in ("full", "headline"):
+        test = [s for s in benchmark_scenarios(content, episodes=7) if s.split == "test"]
+        dev = {s.name: s for s in development_scenarios(episodes=7)}
+        assert len(test) == (15 if content == "full" else 11)
+        for s in test:
+            twin = dev[f"dev_{s.name}"]
+            assert (twin.group, twin.env_kwargs, twin.stiffness_error) == (s.group, s.env_kwargs, s.stiffness_error)
+            assert len(twin.seeds) == len(s.seeds) and not set(twin.seeds) & set(s.seeds), s.name
+            assert all(DEVELOPMENT_SEED <= seed < HELD_OUT_SEED for seed in twin.seeds)
+    # beyond the twins: tracking and the realistic sensor on randomized walls
+    extra = set(dev) - {f"dev_{s.name}" for s in benchmark_scenarios("full") if s.split == "test"}
+    assert extra == {"dev_rated_randomized_tracking", "dev_rated_randomized_sensor_regulation",
+                     "dev_rated_randomized_sensor_tracking"}  # fmt: skip
 
 
 def test_training_draws_below_the_development_split_and_validates_on_it(tmp_path):

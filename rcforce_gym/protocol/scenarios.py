@@ -73,30 +73,23 @@ QUICK_SCENARIOS = ("regulation", "tracking", "rated_regulation", "rated_tracking
 HEADLINE_TILTS = (-0.4, 0.4)
 
 
-def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[Scenario]:
-    """The scenarios of ``content`` (:data:`CONTENTS`), with ``episodes`` held-out episodes per randomized split
-    (one in ``quick``)."""
-    if content not in CONTENTS:
-        raise ValueError(f"content must be one of {CONTENTS}, got {content!r}")
-    if content == "quick":
-        episodes = 1
-    errors = SENSITIVITY_ERRORS if content == "full" else ()
-    tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
-    held_out, ood, hardware = (split_seeds("test", d, episodes) for d in ("randomized", "randomized_ood", "hardware"))
-    # the rated scenarios without a draw: one test seed (it seeds the sensor's noise where there is some)
-    fixed = split_seeds("test", "fixed", 1)
-    paper = PAPER_SENSOR
+#: the randomized scenarios of the rated benchmark and their distributions
+#: (:data:`rcforce_gym.protocol.distributions.RATED_DISTRIBUTIONS`)
+RANDOMIZED_SCENARIOS = {"rated_randomized": "randomized", "rated_randomized_ood": "randomized_ood",
+                        "rated_hardware": "hardware"}  # fmt: skip
+
+
+def rated_scenarios(split: str, episodes: int, tilts=TILT_ANGLES, prefix: str = "") -> list[Scenario]:
+    """The rated benchmark's scenarios on ``split``'s seeds ("test" or "development"), named ``prefix`` + their
+    name: each randomized split with ``episodes`` episodes, each fixed scenario (the nominal wall, the realistic
+    sensor, each wall tilt of ``tilts``) with one seed of the split's (it seeds the sensor's noise and drift
+    where there are some)."""
+    fixed = split_seeds(split, "fixed", 1)
     scenarios = [
-        Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,), split="paper"),
-        Scenario("tracking", "tracking", {"task": "tracking", **paper}, (0,), split="paper"),
-        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e,
-                   split="paper")
-          for e in errors),
         Scenario("rated_regulation", "rated", {"task": "regulation", **RATED_ARM}, fixed),
         Scenario("rated_tracking", "rated", {"task": "tracking", **RATED_ARM}, fixed),
-        Scenario("rated_randomized", "rated_randomized", rated_env_kwargs("randomized"), held_out),
-        Scenario("rated_randomized_ood", "rated_randomized_ood", rated_env_kwargs("randomized_ood"), ood),
-        Scenario("rated_hardware", "rated_hardware", rated_env_kwargs("hardware"), hardware),
+        *(Scenario(name, name, rated_env_kwargs(d), split_seeds(split, d, episodes))
+          for name, d in RANDOMIZED_SCENARIOS.items()),
     ]  # fmt: skip
     for task in ("regulation", "tracking"):
         scenarios.append(
@@ -107,32 +100,53 @@ def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[S
                 Scenario(f"rated_tilted_{task}_{angle:+.1f}", "rated_tilted",
                          {"task": task, "wall_normal_angle": angle, **RATED_ARM}, fixed)
             )  # fmt: skip
+    return [Scenario(prefix + s.name, s.group, s.env_kwargs, s.seeds, split=split) for s in scenarios]
+
+
+def benchmark_scenarios(content: str = "headline", episodes: int = 50) -> list[Scenario]:
+    """The scenarios of ``content`` (:data:`CONTENTS`), with ``episodes`` held-out episodes per randomized split
+    (one in ``quick``)."""
+    if content not in CONTENTS:
+        raise ValueError(f"content must be one of {CONTENTS}, got {content!r}")
+    if content == "quick":
+        episodes = 1
+    errors = SENSITIVITY_ERRORS if content == "full" else ()
+    tilts = TILT_ANGLES if content == "full" else HEADLINE_TILTS
+    paper = PAPER_SENSOR
+    scenarios = [
+        Scenario("regulation", "regulation", {"task": "regulation", **paper}, (0,), split="paper"),
+        Scenario("tracking", "tracking", {"task": "tracking", **paper}, (0,), split="paper"),
+        *(Scenario(f"sensitivity_{round(100 * e):+d}", "sensitivity", {"task": "regulation", **paper}, (0,), e,
+                   split="paper")
+          for e in errors),
+        *rated_scenarios("test", episodes, tilts),
+    ]  # fmt: skip
     if content == "quick":
         scenarios = [s for s in scenarios if s.name in QUICK_SCENARIOS]
     return scenarios
 
 
-#: the development split's distributions: the rated arm's randomized walls (both tasks), the out-of-range
-#: walls, the randomized hardware, and the realistic sensor loop on randomized walls (both tasks)
-DEVELOPMENT_GROUPS = ("rated_randomized", "rated_randomized_ood", "rated_hardware", "rated_sensor")
+#: the development split's prefix: the twin of test scenario NAME is ``dev_NAME``
+DEVELOPMENT_PREFIX = "dev_"
+#: the development split's distributions beyond the test split's twins: tracking on randomized walls, and the
+#: realistic sensor loop on randomized walls (both tasks), so that a choice made here also sees both tasks and
+#: the sensor loop on drawn walls
+DEVELOPMENT_EXTRAS = {"randomized_tracking": ("dev_rated_randomized_tracking", "rated_randomized"),
+                      "sensor_regulation": ("dev_rated_randomized_sensor_regulation", "rated_sensor"),
+                      "sensor_tracking": ("dev_rated_randomized_sensor_tracking", "rated_sensor")}  # fmt: skip
 
 
 def development_scenarios(episodes: int = 8) -> list[Scenario]:
-    """The development split: ``episodes`` episodes of each distribution of the rated benchmark on development
-    seeds (disjoint from training's and the test split's).  Its scenarios are named ``dev_`` + the test
-    split's; tracking on randomized walls and the realistic sensor on randomized walls are here too, so
-    that a choice made here sees both tasks and the sensor loop (the tilted wall is the test split's alone)."""
-    # (scenario name, group) of each distribution of protocol.distributions.RATED_DISTRIBUTIONS, in this order
-    named = {"randomized": ("dev_rated_randomized", "rated_randomized"),
-             "randomized_tracking": ("dev_rated_randomized_tracking", "rated_randomized"),
-             "randomized_ood": ("dev_rated_randomized_ood", "rated_randomized_ood"),
-             "hardware": ("dev_rated_hardware", "rated_hardware"),
-             "sensor_regulation": ("dev_rated_sensor_regulation", "rated_sensor"),
-             "sensor_tracking": ("dev_rated_sensor_tracking", "rated_sensor")}  # fmt: skip
-    return [
+    """The development split, where every decision is made: the twin of every test scenario of the rated
+    benchmark (``full``: every tilt), named ``dev_`` + its name, with the same distribution on development
+    seeds (disjoint from training's and the test split's; a fixed scenario's twin differs in its noise and
+    drift seeds only), ``episodes`` episodes per randomized split; then :data:`DEVELOPMENT_EXTRAS`."""
+    twins = rated_scenarios("development", episodes, TILT_ANGLES, DEVELOPMENT_PREFIX)
+    extras = [
         Scenario(name, group, rated_env_kwargs(d), split_seeds("development", d, episodes), split="development")
-        for d, (name, group) in named.items()
+        for d, (name, group) in DEVELOPMENT_EXTRAS.items()
     ]
+    return twins + extras
 
 
 def default_scenarios(episodes: int = 10, quick: bool = False) -> list[Scenario]:

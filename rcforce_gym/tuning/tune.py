@@ -24,9 +24,11 @@ package has no such folder, and there --out is required.
 
 The rated tuning (a second mode) tunes every analytic and classic baseline and the adaptive anchor on the
 development split of the rated benchmark (:func:`rcforce_gym.protocol.scenarios.development_scenarios`:
-seeds 500 000 on, never the test split's), each over its grid (its declaration's: :data:`rcforce_gym.policies.baselines.RATED_GRIDS`) with today's gains as one
-more point, by the mean headline ``rms_error_after_contact_N`` over every development episode (a terminated
-episode scored to its nominal end), ties broken by fewer terminations:
+seeds 500 000 on, never the test split's: the twin of every test scenario and a few more), each over its grid
+(its declaration's: :data:`rcforce_gym.policies.baselines.RATED_GRIDS`) with today's gains as one more point.
+A point with any terminated development episode is infeasible; the choice is the feasible point with the lowest
+mean headline ``rms_error_after_contact_N`` over every development episode (where none is feasible, the command
+says so and the grid is to be widened; the least bad point is kept, flagged ``feasible: false``):
 
     python -m rcforce_gym.tuning --rated [--policy NAME]
 
@@ -136,7 +138,8 @@ def default_grid_path(policy: str) -> Path | None:
 # ---------------------------------------------------------------------------------------------------------------
 # The rated tuning: the development split of the rated benchmark
 
-#: development episodes per scenario of a point's score (6 scenarios: 36 episodes a point)
+#: development episodes per randomized scenario of a point's score (6 of them, and 12 fixed scenarios of one
+#: episode each: 48 episodes a point)
 RATED_EPISODES = 6
 #: the best points re-scored on this many episodes per scenario, to see whether more episodes change the choice
 RATED_CHECK_EPISODES, RATED_CHECK_TOP = 12, 3
@@ -198,10 +201,17 @@ def rate_points(policy: str, points: list[dict[str, float]], episodes: int = RAT
     return [score_episodes(by_point[s.name], scenarios) for s in specs]
 
 
+def feasible(score: dict[str, Any]) -> bool:
+    """A point is feasible when none of its development episodes terminated (a terminated episode's headline is
+    finite, scored to its nominal end: without this rule a point that ends episodes could still be chosen)."""
+    return score["terminations"] == 0
+
+
 def rated_order(scores: list[dict[str, Any]]) -> list[int]:
-    """The points' indices, best first: the lowest mean headline, ties broken by fewer terminations, then by the
-    grid's order."""
-    return sorted(range(len(scores)), key=lambda i: (scores[i][HEADLINE], scores[i]["terminations"]))
+    """The points' indices, best first: the feasible points by their mean headline, then the infeasible ones by
+    their mean headline, ties broken by fewer terminations, then by the grid's order."""
+    return sorted(range(len(scores)), key=lambda i: (not feasible(scores[i]), scores[i][HEADLINE],
+                                                     scores[i]["terminations"]))  # fmt: skip
 
 
 def rated_csv_rows(policy: str, points: list[dict[str, float]], scores: list[dict[str, Any]], default: int | None):
@@ -252,6 +262,8 @@ def tune_rated(policy: str, episodes: int = RATED_EPISODES, check_episodes: int 
     entry = {
         **rated_entry(policy, points[best]),
         "point": best,
+        "feasible": feasible(scores[best]),
+        "feasible_points": sum(feasible(s) for s in scores),
         "score": _summary(scores[best]),
         "default_score": _summary(scores[default]),
         "episode_headlines": scores[best]["episode_headlines"],
@@ -274,6 +286,7 @@ def tune_rated(policy: str, episodes: int = RATED_EPISODES, check_episodes: int 
             "episodes_per_scenario": check_episodes,
             "points": [{"point": i, HEADLINE: s[HEADLINE], "terminations": s["terminations"]}
                        for i, s in zip(top, again)],
+            "feasible": feasible(again[0]),
             "same_choice": top[check_order[0]] == best,
             "wall_s": round(time.perf_counter() - began, 1),
         }  # fmt: skip
@@ -283,8 +296,10 @@ def tune_rated(policy: str, episodes: int = RATED_EPISODES, check_episodes: int 
 
 #: the objective as tuned.json states it
 OBJECTIVE_TEXT = (
-    f"mean {HEADLINE} over every development episode (a terminated episode scored to its nominal end, each "
-    "step it did not run counting its target); ties broken by fewer terminations, then by the grid's order"
+    f"the lowest mean {HEADLINE} over every development episode among the feasible points (none of their "
+    "development episodes terminated); where no point is feasible, the lowest mean headline (a terminated "
+    "episode scored to its nominal end, each step it did not run counting its target), ties broken by fewer "
+    "terminations, then by the grid's order"
 )
 
 
@@ -370,7 +385,9 @@ def _main_rated(ap: argparse.ArgumentParser, args: argparse.Namespace) -> None:
             f"{policy}: {entry['params']} {entry['interface']}: {s[HEADLINE]:.3f} N, {s['terminations']}/"
             f"{s['episodes']} terminated, peak {s['peak_joint_speed_rad_s']:.2f} rad/s, at the torque limit "
             f"{100 * s['torque_at_limit_fraction']:.2f} % (today's gains {d[HEADLINE]:.3f} N, {d['terminations']} "
-            f"terminated); {b['points']} points x {b['episodes_per_point']} episodes in {b['wall_s']:.0f} s"
+            f"terminated); {entry['feasible_points']} of {b['points']} points feasible (no terminated episode)"
+            + ("" if entry["feasible"] else ": NO FEASIBLE POINT, widen the grid (policies.baselines.RATED_GRIDS)")
+            + f"; {b['points']} points x {b['episodes_per_point']} episodes in {b['wall_s']:.0f} s"
             + (f"; the choice holds on {entry['check']['episodes_per_scenario']} episodes per scenario: "
                f"{entry['check']['same_choice']}" if "check" in entry else "")
         )  # fmt: skip
