@@ -51,14 +51,14 @@ ORACLE_GRID = (
 )
 #: the grid on the rated arm, whose drives make every law of the ideal arm's grid pass the rated speed: placements
 #: at the box's floor (ωf 30 rad/s) on the episode's true wall, and the stable-poles law tuned on the development
-#: split (agents/tuning_grids/rated/tuned.json: (−0.9, 1, 0) in the box up to 32 K̂e) on the nominal one; fixed
+#: split (agents/tuning_grids/rated/tuned.json: (−1, 1, −0.3) in the box up to 8 K̂e) on the nominal one; fixed
 #: from the development split's tuning before any test episode ran; the pick, by the headline alone, is never
 #: above the tuned law's
 RATED_ORACLE_GRID = (
     (True, 2.0, (-1.0, 1.0, 0.0)),
     (True, 2.0, (-1.0, 0.5, 0.0)),
     (True, 2.0, (-1.0, 1.0, 0.3)),
-    (False, 32.0, (-0.9, 1.0, 0.0)),
+    (False, 8.0, (-1.0, 1.0, -0.3)),
 )
 _LOOP = ("control_period", "sensor_delay", "filter_alpha")
 _PRIOR = -(2**40)  # the schedule's key before the wall is identified
