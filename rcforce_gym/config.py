@@ -8,6 +8,7 @@ and the SB3 adapter all build their core from one.
 
 from __future__ import annotations
 
+import functools
 import math
 import re
 from dataclasses import dataclass, field, fields
@@ -18,9 +19,17 @@ import numpy as np
 from . import actions, control
 from .actuator import ACTUATORS, MAX_FRICTION_STEP_GAIN, friction_step_gain
 from .arguments import ARGUMENTS, canonical_key, check_names, names_in, resolve
-from .episode import EPISODE_PARAMETERS, PLANT_PARAMETERS, check_combination, check_start, parse_randomize, worst_case
+from .episode import (
+    EPISODE_PARAMETERS,
+    PLANT_PARAMETERS,
+    check_combination,
+    check_start,
+    check_start_in_front,
+    parse_randomize,
+    worst_case,
+)
 from .reward import RewardWeights
-from .tasks import TASKS, Task
+from .tasks import START_POSITION, TASKS, Task
 
 #: Longest physics step (s): the physics runs in substeps when the control period is longer.
 MAX_PHYSICS_TIMESTEP = 0.001
@@ -138,16 +147,23 @@ def rescaled_frame_skip(frame_skip: int, trained_frequency: float, control_frequ
     return max(1, round(frame_skip * float(control_frequency) / float(trained_frequency)))
 
 
+@functools.lru_cache(maxsize=256)
+def _smallest_inertia(link_mass_scale: float, tool_mass: float) -> float:
+    """The smallest eigenvalue (kg m²) of the arm's joint-space inertia over the elbow's range, links scaled by
+    ``link_mass_scale`` and a tool of ``tool_mass`` kg at the tip (the closed-form model): a reset's check reads it."""
+    from .arm_model import arm_dynamics, lumped_links
+
+    q = np.column_stack([np.zeros(73), np.linspace(-np.pi, np.pi, 73)])
+    mass, _ = arm_dynamics(q, np.zeros_like(q), lumped_links(link_mass_scale, tool_mass))
+    return float(np.min(np.linalg.eigvalsh(mass)))
+
+
 def check_friction_step(actuator: str, control_frequency: float, tool_mass: float, friction_scale: float,
                         viscous_friction: float, link_mass_scale: float, where: str = "") -> None:  # fmt: skip
     """ValueError, naming the arguments, where the rated actuator's friction held over a control period could
     reverse a joint (:func:`rcforce_gym.actuator.friction_step_gain` above its bound) on the lightest arm
     ``link_mass_scale`` gives (the closed-form model over the elbow's range)."""
-    from .arm_model import arm_dynamics, lumped_links
-
-    q = np.column_stack([np.zeros(73), np.linspace(-np.pi, np.pi, 73)])
-    mass, _ = arm_dynamics(q, np.zeros_like(q), lumped_links(link_mass_scale, tool_mass))
-    smallest = float(np.min(np.linalg.eigvalsh(mass)))
+    smallest = _smallest_inertia(float(link_mass_scale), float(tool_mass))
     gain = friction_step_gain(ACTUATORS[actuator], 1.0 / control_frequency, friction_scale, viscous_friction, smallest)
     if gain > MAX_FRICTION_STEP_GAIN:
         pre = f"{where}: " if where else ""
@@ -158,6 +174,40 @@ def check_friction_step(actuator: str, control_frequency: float, tool_mass: floa
             f"{MAX_FRICTION_STEP_GAIN:g}: it would reverse the joint): raise control_frequency, lower friction_scale "
             "or viscous_friction, or raise link_mass_scale"
         )
+
+
+def check_draws(a: dict[str, Any], fixed: dict[str, Any], ranges: dict[str, Any], where: str = "",
+                start=None) -> None:  # fmt: skip
+    """The checks that only hold for several per-episode parameters together, on the worst case of ``ranges`` about
+    ``fixed`` (:func:`rcforce_gym.episode.parse_randomize`'s; ``a``: the configuration's arguments), so that every
+    reset they draw passes: the constructor's, a reset's own options and a vector env's ``env_options`` (``where``
+    names them) run the same.  ``start``: a start position (m) that replaces the drawn one, or None."""
+    force_limit, contact_threshold = a["force_limit"], a["contact_threshold"]
+    check_combination(worst_case(fixed, ranges), force_limit, contact_threshold, where=where)
+    if "force_target" in ranges:
+        low = dict(fixed, force_target=ranges["force_target"][0])
+        check_combination(low, force_limit, contact_threshold, where=f"{where} (lowest force_target)".lstrip())
+    if a["actuator"] is None:  # the plant's draws and a tool need the rated arm, whose servo keeps the nominal
+        off = [k for k, nominal in PLANT_PARAMETERS.items() if fixed[k] != nominal or k in ranges]
+        off = (["tool_mass"] if a["tool_mass"] > 0.0 else []) + off
+        if off:
+            raise ValueError(
+                f"{where + ': ' if where else ''}{off} model the rated arm's plant: they need a rated actuator "
+                f"(actuator= one of {list(ACTUATORS)}); the ideal actuator's servo reads the plant itself"
+            )
+    else:  # the worst corner of the friction and the links, fixed or drawn
+        top = {k: ranges[k][1] if k in ranges else fixed[k] for k in ("friction_scale", "viscous_friction")}
+        lightest = ranges["link_mass_scale"][0] if "link_mass_scale" in ranges else fixed["link_mass_scale"]
+        check_friction_step(a["actuator"], a["control_frequency"], a["tool_mass"], top["friction_scale"],
+                            top["viscous_friction"], lightest, where=where)  # fmt: skip
+    wall_low = ranges["wall_position"][0] if "wall_position" in ranges else fixed["wall_position"]
+    angle = fixed["wall_normal_angle"]
+    angles = ranges.get("wall_normal_angle", (angle, angle))
+    if start is None:  # the drawn start: the square about the tip's start position
+        check_start(wall_low, ranges.get("start_offset", 0.0), where=where)
+        check_start_in_front(START_POSITION, ranges.get("start_offset", 0.0), wall_low, angles, where=where)
+    else:
+        check_start_in_front(start, 0.0, wall_low, angles, where=where)
 
 
 def make_config(**kwargs: Any) -> EnvConfig:
@@ -183,29 +233,9 @@ def make_config(**kwargs: Any) -> EnvConfig:
     fixed = {key: a[key] for key in EPISODE_PARAMETERS}
     if fixed["stiffness_estimate"] is None:
         fixed["stiffness_estimate"] = fixed["wall_stiffness"]
-    force_limit, contact_threshold = a["force_limit"], a["contact_threshold"]
-    check_combination(fixed, force_limit, contact_threshold)
+    check_combination(fixed, a["force_limit"], a["contact_threshold"])
     ranges = parse_randomize(a["randomize"])
-    if ranges:
-        check_combination(worst_case(fixed, ranges), force_limit, contact_threshold, where="randomize")
-        if "force_target" in ranges:
-            low = dict(fixed, force_target=ranges["force_target"][0])
-            check_combination(low, force_limit, contact_threshold, where="randomize (lowest force_target)")
-    if a["actuator"] is None:  # the plant's draws and a tool need the rated arm, whose servo keeps the nominal
-        off = [k for k, nominal in PLANT_PARAMETERS.items() if fixed[k] != nominal or k in ranges]
-        off = (["tool_mass"] if a["tool_mass"] > 0.0 else []) + off
-        if off:
-            raise ValueError(
-                f"{off} model the rated arm's plant: they need a rated actuator (actuator= one of "
-                f"{list(ACTUATORS)}); the ideal actuator's servo reads the plant itself"
-            )
-    if a["actuator"] is not None:  # the worst corner of the friction and the links, fixed or drawn
-        top = {k: ranges[k][1] if k in ranges else fixed[k] for k in ("friction_scale", "viscous_friction")}
-        lightest = ranges["link_mass_scale"][0] if "link_mass_scale" in ranges else fixed["link_mass_scale"]
-        check_friction_step(a["actuator"], a["control_frequency"], a["tool_mass"], top["friction_scale"],
-                            top["viscous_friction"], lightest, where="randomize" if ranges else "")  # fmt: skip
-    wall_low = ranges["wall_position"][0] if "wall_position" in ranges else fixed["wall_position"]
-    check_start(wall_low, ranges.get("start_offset", 0.0), where="randomize" if ranges else "")
+    check_draws(a, fixed, ranges, where="randomize" if ranges else "")
     period = 1.0 / a["control_frequency"]
     weights = RewardWeights(
         force_error=a["reward_force_error"],

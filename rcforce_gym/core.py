@@ -44,7 +44,7 @@ from .kernels import begin, controller, end, observer
 from .kinematics import inverse_kinematics
 from .observation import HISTORY_ENTRIES, observation_names
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
-from .reset_options import EPISODE_KEYS, check_env_options, episode_values, refuse_unknown
+from .reset_options import EPISODE_KEYS, EpisodePlan, env_plans, episode_plan, episode_values, refuse_unknown
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
 
 #: Control steps of sensor noise drawn at once per env.
@@ -66,6 +66,20 @@ def split_records(rows: np.ndarray) -> dict[str, np.ndarray]:
         else:
             out[key] = rows[..., cols].copy()
     return out
+
+
+def _real_torques(torques, n: int) -> np.ndarray:
+    """``torques`` as a float64 (n, 2) array of finite joint torques (N m), or ValueError saying what was given."""
+    try:  # numpy would take a complex array with a warning (dropping its imaginary part), and no ragged nesting
+        kind = np.asarray(torques).dtype.kind
+    except ValueError:
+        kind = "O"
+    if kind not in "biuf":
+        raise ValueError(f"torques must be real numbers (N m), a finite ({n}, 2) array; got {torques!r}")
+    torques = np.asarray(torques, dtype=np.float64)
+    if torques.shape != (n, 2) or not np.isfinite(torques).all():
+        raise ValueError(f"torques must be real numbers (N m), a finite ({n}, 2) array; got shape {torques.shape}")
+    return torques
 
 
 @dataclass
@@ -115,7 +129,7 @@ class ContactForceCore:
     ):
         self.config = c = config
         self.num_envs = n = int(num_envs)
-        self.env_options = check_env_options(env_options, self.num_envs)
+        self.env_options, self._env_plans = env_plans(c, env_options, self.num_envs)
         self.physics = ArmWallPhysics(n, c.physics_timestep, c.integrator, nthread)
         self.period = c.control_period
         #: the rated actuator (rcforce_gym.actuator.ACTUATORS), or None: ideal
@@ -318,7 +332,19 @@ class ContactForceCore:
             )
 
     # --- reset ------------------------------------------------------------------------------------
-    def reset(self, ids=None, seeds=None, options: dict[str, Any] | None = None) -> None:
+    def check_reset(self, ids=None, options: dict[str, Any] | None = None) -> list[EpisodePlan]:
+        """The plans of a reset of envs ``ids`` (None = all) with ``options`` (see :meth:`reset`), every check of it
+        done (ValueError naming the option) and nothing changed: a face checks a reset before it seeds."""
+        ids = np.arange(self.num_envs) if ids is None else np.asarray(ids, dtype=np.int64)
+        if not options:
+            return [self._env_plans[i] for i in ids]
+        options = dict(options)
+        refuse_unknown(options, "reset options")
+        return [episode_plan(self.config, self.env_options[i], options, int(i), self.num_envs, "reset options")
+                for i in ids]  # fmt: skip
+
+    def reset(self, ids=None, seeds=None, options: dict[str, Any] | None = None,
+              plans: list[EpisodePlan] | None = None) -> None:  # fmt: skip
         """Start new episodes in envs ``ids`` (None = all); the results are in ``now``.
 
         Args:
@@ -329,33 +355,29 @@ class ContactForceCore:
                 :data:`rcforce_gym.episode.EPISODE_PARAMETERS`, plus ``start_position`` and
                 ``randomize``, which replaces the configuration's randomization for those envs), a
                 scalar for every env or a sequence with one value per env of the whole batch.
-                Validated like the constructor's arguments; nothing changes if one is invalid.
+                Validated like the constructor's arguments, and on the worst case of what they can draw;
+                nothing changes if one is invalid.
+            plans: :meth:`check_reset`'s plans of these ``ids`` and ``options``, where the caller checked them.
         """
         n = self.num_envs
         ids = np.arange(n) if ids is None else np.asarray(ids, dtype=np.int64)
-        options = dict(options or {})
-        refuse_unknown(options, "reset options")
-        # draw on new or saved generators, so that an invalid option leaves every env as it was
+        if plans is None:
+            plans = self.check_reset(ids, options)
+        # draw on new or saved generators, so that a failure leaves every env as it was
         rngs = list(self.rngs)
         for j, i in enumerate(ids):
             seed = None if seeds is None else seeds[j]
             if seed is not None or rngs[i] is None:
                 rngs[i] = seeding.np_random(seed)[0]
         states = {int(i): rngs[i].bit_generator.state for i in ids}
-        old_rngs, self.rngs = self.rngs, rngs
         try:
-            values, starts = zip(
-                *(
-                    episode_values(self.config, self.rngs[i], self.env_options[i], options, int(i), self.num_envs)
-                    for i in ids
-                )
-            )
+            values, starts = zip(*(episode_values(self.config, rngs[i], plan) for i, plan in zip(ids, plans)))
             qpos = inverse_kinematics(np.array(starts))
         except ValueError:
             for i, state in states.items():
                 rngs[i].bit_generator.state = state
-            self.rngs = old_rngs
             raise
+        self.rngs = rngs
         p = self.params
         for key in EPISODE_KEYS:
             p[key][ids] = [np.inf if (key in _OFF_IS_INF and v[key] is None) else v[key] for v in values]
@@ -365,8 +387,13 @@ class ContactForceCore:
         self.physics.set_walls(ids, point, p["wall_normal_angle"][ids], p["wall_stiffness"][ids])
         self.physics.set_state(ids, qpos, np.zeros((len(ids), 2)))
         e = self.ep
-        if self.rating is not None:  # the drives held the arm at rest: the nominal gravity torques
-            e["motor"][ids] = arm_dynamics(qpos, np.zeros_like(qpos), self.nominal_arm)[1]
+        step = np.zeros(n, dtype=STEP_DTYPE)
+        if self.rating is not None:
+            # the drives held the arm at rest: the nominal gravity torques, as far as their limits reach
+            held = arm_dynamics(qpos, np.zeros_like(qpos), self.nominal_arm)[1]
+            limit = e["joint_limit"][ids]
+            e["motor"][ids] = np.minimum(np.maximum(held, -limit), limit)
+            step["torque"][ids] = e["motor"][ids]  # the reset's record: the torque applied at rest
         e["step_count"][ids] = 0
         e["tare"][ids] = 0.0
         e["tare_count"][ids] = 0
@@ -378,7 +405,6 @@ class ContactForceCore:
         self.sensor.noise_pos[ids] = NOISE_BLOCK  # a fresh block at the first noisy reading
         self.needs_reset[ids] = False
         # the first reading: the sensor settles on it
-        step = np.zeros(n, dtype=STEP_DTYPE)
         step["active"][ids] = True
         step["ok"][ids] = True
         self._refill_noise(step["active"])
@@ -425,11 +451,9 @@ class ContactForceCore:
         """
         c, n = self.config, self.num_envs
         if torques is not None:  # checked before anything moves
-            torques = np.asarray(torques, dtype=np.float64)
+            torques = _real_torques(torques, n)
             if not (self.dispatch.action_sets_torque and not self.dispatch.servo_runs):
                 raise ValueError("torques needs action_mode='torque' with torque_base='none' (raw joint torques)")
-            if torques.shape != (n, 2) or not np.isfinite(torques).all():
-                raise ValueError(f"torques must be finite, shape ({n}, 2) N m; got shape {torques.shape}")
         stepping = self._all if skip is None else ~np.asarray(skip, dtype=bool)
         step = np.zeros(n, dtype=STEP_DTYPE)
         g = c.position_gains

@@ -237,9 +237,10 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
 
     # --- gymnasium API -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        plans = self.core.check_reset(options=options)  # a refused reset changes nothing, the generator neither
         super().reset(seed=seed)
         self.core.rngs[0] = self.np_random  # the core draws from the env's own generator
-        self.core.reset(options=options)
+        self.core.reset(options=options, plans=plans)
         self._ended = False
         p = self.core.params
         self._episode_info = {"wall_position": float(p["wall_position"][0]),

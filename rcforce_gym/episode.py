@@ -17,7 +17,8 @@ from typing import Any
 import numpy as np
 from gymnasium.utils import seeding
 
-from .tasks import START_POSITION
+from .physics import WALL_PIVOT_HEIGHT
+from .tasks import START_POSITION, wall_axes
 from .validators import Choice, Spec
 
 #: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
@@ -223,3 +224,57 @@ def check_start(wall_low: float, start_offset: float, where: str = "") -> None:
             f"{pre}the lowest wall_position ({wall_low:g} m) must exceed {MIN_WALL_POSITION} m + start_offset "
             f"({start_offset:g} m): the tip must start in front of the wall"
         )
+
+
+#: How far (m) in front of every wall a start must lie for the check below: rounding of a draw inside the square
+#: cannot cross the plane
+_FRONT_MARGIN = 1e-9
+
+
+def _wall_side(corner, wall_low: float, angle: float) -> float:
+    """n(θ)·(corner − (x0, h)), m: how far ``corner`` lies behind the wall at ``wall_low`` turned by ``angle`` (< 0: in
+    front), with the normal the reset's (:func:`rcforce_gym.tasks.wall_axes`)."""
+    n = wall_axes(angle)[0]
+    return float(n[0] * (corner[0] - wall_low) + n[1] * (corner[1] - WALL_PIVOT_HEIGHT))
+
+
+def _largest_offset(center, wall_low: float, angles) -> float:
+    """The largest start square (half-width, m) about ``center`` in front of every wall from ``wall_low`` turned within
+    ``angles``: (cos θ (x0 − cx) + sin θ (h − cy)) / (cos θ + |sin θ|), monotone on each side of θ = 0."""
+    lo, hi = angles
+    candidates = [lo, hi] + ([0.0] if lo < 0.0 < hi else [])
+    return min((math.cos(t) * (wall_low - center[0]) + math.sin(t) * (WALL_PIVOT_HEIGHT - center[1]))
+               / (math.cos(t) + abs(math.sin(t))) for t in candidates)  # fmt: skip
+
+
+def check_start_in_front(center, start_offset: float, wall_low: float, angles, where: str = "") -> None:
+    """Every start a reset can draw, the square of half-width ``start_offset`` (m) about ``center`` (m), must lie in
+    front of every wall it can meet: positions from ``wall_low`` (m) on, normals turned within ``angles`` (a (low,
+    high) pair, rad).  n(θ)·(s − (x0, h)) is largest at the square's corner along n and at the lowest x0 (n_x > 0),
+    and over θ a sinusoid, largest at an end of the range or at its crest: those are the worst cases checked."""
+    lo, hi = angles
+    worst, at = -math.inf, None
+    for sx in (-1.0, 1.0):
+        for sy in (-1.0, 1.0):
+            corner = (center[0] + sx * start_offset, center[1] + sy * start_offset)
+            crest = math.atan2(corner[1] - WALL_PIVOT_HEIGHT, corner[0] - wall_low)
+            for angle in (lo, hi) + ((crest,) if lo < crest < hi else ()):
+                side = _wall_side(corner, wall_low, angle)
+                if side > worst:
+                    worst, at = side, (corner, angle)
+    if worst < -_FRONT_MARGIN:
+        return
+    pre = f"{where}: " if where else ""
+    (cx, cy), angle = at
+    wall = f"the wall at wall_position {wall_low:g} m turned by wall_normal_angle {angle:g} rad"
+    if start_offset == 0.0:
+        raise ValueError(f"{pre}the start ({cx:.4g}, {cy:.4g}) m must lie in front of {wall} (it lies {worst:.4g} m "
+                         "behind it): move the start or the wall, or turn the wall less")  # fmt: skip
+    largest = _largest_offset(center, wall_low, angles)
+    valid = (f"start_offset must be below {math.floor(largest * 1e4) / 1e4:g} m for these walls" if largest > 0.0
+             else "no start_offset keeps it in front")  # fmt: skip
+    raise ValueError(
+        f"{pre}the start square of start_offset {start_offset:g} m about ({center[0]:g}, {center[1]:g}) m must lie in "
+        f"front of {wall} (its corner ({cx:.4g}, {cy:.4g}) m lies {worst:.4g} m behind it): {valid}, or move the wall "
+        "further or turn it less"
+    )

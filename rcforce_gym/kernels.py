@@ -223,14 +223,14 @@ def _tare(e, s0, s1):
     """The reading (s0, s1) less the tare, the sensor's offset, which it updates until contact: the
     running mean of the readings that read no load.  A reading more than the episode's band (NOISE_BAND
     times the configured noise figure) above the offset so far, along the normal, is the start of the
-    load the contact threshold lets through, and is left out."""
+    load the contact threshold lets through, and is left out.  The tared reading stays within the sensor's range."""
     excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
     if not e.force_phase and (e.tare_count == 0 or excess <= e.tare_band):
         e.tare_count += 1
         w = 1.0 / e.tare_count
         e.tare[0] += w * (s0 - e.tare[0])
         e.tare[1] += w * (s1 - e.tare[1])
-    return s0 - e.tare[0], s1 - e.tare[1]
+    return sensor.saturate(s0 - e.tare[0]), sensor.saturate(s1 - e.tare[1])
 
 
 @stage

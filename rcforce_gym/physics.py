@@ -206,6 +206,8 @@ class ArmWallPhysics:
         n = self.num_sims
         self.wall_point = np.tile([1.2, WALL_PIVOT_HEIGHT], (n, 1))
         self.wall_normal = np.tile([1.0, 0.0], (n, 1))
+        #: each wall's normal angle (rad) as it was set: a copy turns its wall by it, not by arctan2 of the normal
+        self.wall_angle = np.zeros(n)
         self.wall_stiffness = np.full(n, 150.0)
         self.set_walls(None, self.wall_point, np.zeros(n), self.wall_stiffness)
 
@@ -249,7 +251,8 @@ class ArmWallPhysics:
 
     # --- pickling: the batch is a C++ object; its state rows and per-simulation fields travel ----
     def __getstate__(self):
-        keep = ("num_sims", "timestep", "integrator", "nthread", "wall_point", "wall_normal", "wall_stiffness")
+        keep = ("num_sims", "timestep", "integrator", "nthread", "wall_point", "wall_normal", "wall_angle",
+                "wall_stiffness")  # fmt: skip
         state = {k: getattr(self, k) for k in keep}
         state["rows"] = self.batch.state.copy()
         state["links"] = None if self._body_fields is None else self.link_inertia()
@@ -259,8 +262,9 @@ class ArmWallPhysics:
         rows, links = state.pop("rows"), state.pop("links", None)
         self.__dict__.update(state)
         self._build()
-        angles = np.arctan2(self.wall_normal[:, 1], self.wall_normal[:, 0])
-        self.set_walls(None, self.wall_point, angles, self.wall_stiffness)
+        if "wall_angle" not in state:  # a pickle of before the angle was kept: its normal's angle, to an ulp
+            self.wall_angle = np.arctan2(self.wall_normal[:, 1], self.wall_normal[:, 0])
+        self.set_walls(None, self.wall_point, self.wall_angle.copy(), self.wall_stiffness)
         if links is not None:
             self.set_links(None, links)
         self.batch.state[:] = rows
@@ -293,6 +297,7 @@ class ArmWallPhysics:
         self._geom_quat[sel, self._wall_geom] = quat
         self.wall_point[sel] = point
         self.wall_normal[sel] = normal
+        self.wall_angle[sel] = angle
         self.wall_stiffness[sel] = stiffness
 
     def set_links(self, ids, links: LinkInertia) -> None:

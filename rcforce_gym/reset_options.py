@@ -1,26 +1,27 @@
 """The core's reset options: which keys a ``reset(options=...)`` or an env's ``env_options`` may carry, each checked
 as the constructor's argument, one value for every env or one per env, and an env's episode parameters from the
-config's fixed values, its draw and the overrides (checked together: the wall in front of the start, the rated
-arm's plant parameters only with an actuator)."""
+config's fixed values, its draw and the overrides, checked together on the worst case of what they can draw before
+anything is drawn (:class:`EpisodePlan`): the wall in front of every start, the rated arm's plant parameters only
+with an actuator, friction that cannot reverse a joint)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from .actuator import ACTUATORS
 from .arguments import canonical_key
-from .config import EnvConfig, check_friction_step
+from .config import EnvConfig, check_draws
 from .episode import (
     EPISODE_PARAMETERS,
     PAIRED_PARAMETERS,
-    PLANT_PARAMETERS,
     Randomization,
     check_combination,
     episode_draw,
     parse_randomize,
 )
+from .kinematics import inverse_kinematics
 from .physics import WALL_PIVOT_HEIGHT
 from .tasks import wall_axes
 from .validators import Spec
@@ -68,48 +69,72 @@ def for_env(key: str, value: Any, i: int, n: int) -> Any:
     return value[i]
 
 
-def check_env_options(env_options, num_envs: int) -> list[dict[str, Any]]:
-    """Per-env options (one dict per env, applied at every reset of that env), checked now: a list of ``num_envs``
-    dicts (``env_options`` None: empty ones)."""
+@dataclass(frozen=True)
+class EpisodePlan:
+    """What an env's resets draw and override, checked: ``ranges`` the draw's (parsed ``randomize``, the overridden
+    keys still drawn, so that the generator advances as without them), ``overrides`` the checked per-episode values
+    that replace the drawn ones, ``start`` a start position (m) that replaces the drawn one, or None; ``where``
+    names their source in a message."""
+
+    ranges: dict[str, Any]
+    overrides: dict[str, Any]
+    start: np.ndarray | None = None
+    where: str = ""
+
+
+def episode_plan(config: EnvConfig, env_options: dict[str, Any], options: dict[str, Any], i: int, n: int,
+                 where: str) -> EpisodePlan:  # fmt: skip
+    """Env i's (of n) plan for its next reset from its ``env_options`` and the reset's ``options``: every value
+    checked as the constructor's argument, and every check of several parameters together
+    (:func:`rcforce_gym.config.check_draws`) run on the worst case of what it can draw, before anything is drawn:
+    a plan that passes never makes a reset that raises.  Without options: the configuration's (checked at make)."""
+    merged = {**env_options, **{k: for_env(k, v, i, n) for k, v in options.items()}}
+    if not merged:
+        return EpisodePlan(config.ranges, {})
+    randomize = merged.pop("randomize", None)
+    ranges = config.ranges if randomize is None else ranges_of(check_option(f"{where}['randomize']", "randomize",
+                                                                            randomize))  # fmt: skip
+    overrides = {key: check_option(f"{where}[{key!r}]", key, v) for key, v in merged.items()}
+    start = overrides.pop("start_position", None)
+    if start is not None:
+        start = np.asarray(start, dtype=float)
+        try:
+            inverse_kinematics(start)
+        except ValueError as error:
+            raise ValueError(f"{where}['start_position']: {error}") from None
+    # what the episode can take: the overrides fixed, the rest of the ranges drawn
+    drawn = {k: v for k, v in ranges.items() if k not in overrides and not (k == "start_offset" and start is not None)}
+    check_draws(config.arguments, {**config.fixed, **overrides}, drawn, where=where, start=start)
+    return EpisodePlan(ranges, overrides, start, where)
+
+
+def env_plans(config: EnvConfig, env_options, num_envs: int) -> tuple[list[dict[str, Any]], list[EpisodePlan]]:
+    """Per-env options (one dict per env, applied at every reset of that env), checked now as a reset's (every
+    draw they allow included): a list of ``num_envs`` dicts (``env_options`` None: empty ones), and each env's
+    plan for a reset without options."""
     if env_options is None:
-        return [{} for _ in range(num_envs)]
+        env_options = [{} for _ in range(num_envs)]
     env_options = [dict(o or {}) for o in env_options]
     if len(env_options) != num_envs:
         raise ValueError(f"env_options must hold one dict per env ({num_envs}), got {len(env_options)}")
     for i, opts in enumerate(env_options):
         refuse_unknown(opts, f"env_options[{i}]")
-        for key, value in opts.items():
-            check_option(f"env_options[{i}][{key!r}]", key, value)
-    return env_options
+    plans = [episode_plan(config, opts, {}, i, num_envs, f"env_options[{i}]") for i, opts in enumerate(env_options)]
+    return env_options, plans
 
 
-def episode_values(config: EnvConfig, rng: np.random.Generator, env_options: dict[str, Any], options: dict[str, Any],
-                   i: int, n: int) -> tuple[dict[str, Any], np.ndarray]:  # fmt: skip
-    """Env i's (of n) parameters for a new episode and its start (m): fixed, drawn from ``rng`` (the config's
-    ``randomize``, or the env's own ``randomize`` option), overridden (its ``env_options``, then this reset's
-    ``options``)."""
+def episode_values(config: EnvConfig, rng: np.random.Generator, plan: EpisodePlan) -> tuple[dict[str, Any], np.ndarray]:
+    """An env's parameters for a new episode and its start (m): fixed, drawn from ``rng`` (the plan's ranges),
+    overridden (the plan's values).  The plan was checked on the worst case of its draws; the checks of the drawn
+    values here restate that (and name the plan's source)."""
     c = config
-    merged = {**env_options, **{k: for_env(k, v, i, n) for k, v in options.items()}}
-    randomize = merged.pop("randomize", None)
-    ranges = c.ranges if randomize is None else ranges_of(check_option("options['randomize']", "randomize", randomize))
-    values, start = episode_draw(rng, ranges, c.fixed)
-    for key, v in merged.items():
-        checked = check_option(f"options[{key!r}]", key, v)
-        if key == "start_position":
-            start = np.asarray(checked, dtype=float)
-        else:
-            values[key] = checked
-    where = "reset options" if merged else ""
-    check_combination(values, c.force_limit, c.contact_threshold, where=where)
-    if c.actuator is not None and {"friction_scale", "viscous_friction", "link_mass_scale"} & set(merged):
-        check_friction_step(c.actuator, c.control_frequency, c.tool_mass, values["friction_scale"],
-                            values["viscous_friction"], values["link_mass_scale"], where=where)  # fmt: skip
-    if c.actuator is None:
-        off = [k for k, nominal in PLANT_PARAMETERS.items() if values[k] != nominal]
-        if off:
-            raise ValueError(f"{where or 'reset'}: {off} model the rated arm's plant and need actuator= one of "
-                             f"{list(ACTUATORS)}")  # fmt: skip
+    values, start = episode_draw(rng, plan.ranges, c.fixed)
+    values.update(plan.overrides)
+    if plan.start is not None:
+        start = plan.start
+    check_combination(values, c.force_limit, c.contact_threshold, where=plan.where)
     normal = wall_axes(values["wall_normal_angle"])[0]
     if normal @ (start - (values["wall_position"], WALL_PIVOT_HEIGHT)) >= 0.0:
-        raise ValueError(f"{where or 'reset'}: the start {tuple(np.round(start, 4))} m must lie in front of the wall")
+        raise ValueError(f"{plan.where or 'reset'}: the start ({float(start[0]):.4g}, {float(start[1]):.4g}) m must "
+                         "lie in front of the wall")  # fmt: skip
     return values, start

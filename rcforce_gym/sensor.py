@@ -11,7 +11,10 @@ the true force f (N, 2) the tip exerts on the wall and reports
 over each control period T (α = 1 when the filter is off).  The order follows a real F/T sensor:
 the strain gauges carry the offset and the noise and saturate at the range, the sensor's
 electronics filter, and the reading reaches the controller after the bus delay.  At reset the
-filter and the delay line hold the first reading, so the sensor starts settled.
+filter and the delay line hold the first reading, so the sensor starts settled.  The controller's
+pipeline may then tare the reading (``tare_force``): it subtracts the offset it estimated, and what it
+reports stays within the range too (:func:`saturate`): a saturated reading less a negative offset
+would otherwise read more than any reading the gauges can give.
 
 The state lives in :class:`SensorState`; :func:`sense_at` advances one sensor (the environment's
 core calls it per env), :func:`sensor_step` N of them.
@@ -69,6 +72,14 @@ class SensorState:
 
 
 @jit
+def saturate(value):
+    """``value`` (N) within the sensor's range, ±:data:`SENSOR_RANGE`: the gauges' raw reading, and what the
+    pipeline reports after it tares a reading (a saturated reading less the offset reads the range: the gauges
+    only say the load is at least that)."""
+    return min(max(value, -SENSOR_RANGE), SENSOR_RANGE)
+
+
+@jit
 def _raw_at(i, f0, f1, bias0, bias1, noise_std, noise_block, noise_pos):
     """Env i's raw reading (N, 2 values): true force + bias + noise, saturated; its noise advances."""
     raw0, raw1 = f0 + bias0, f1 + bias1
@@ -76,7 +87,7 @@ def _raw_at(i, f0, f1, bias0, bias1, noise_std, noise_block, noise_pos):
         raw0 += noise_std * noise_block[i, noise_pos[i], 0]
         raw1 += noise_std * noise_block[i, noise_pos[i], 1]
         noise_pos[i] += 1
-    return min(max(raw0, -SENSOR_RANGE), SENSOR_RANGE), min(max(raw1, -SENSOR_RANGE), SENSOR_RANGE)
+    return saturate(raw0), saturate(raw1)
 
 
 @jit

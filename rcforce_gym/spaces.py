@@ -71,12 +71,16 @@ def validate_actions(action, shape: tuple[int, ...], mode: str, env_axis: bool =
     """
     if type(action) is np.ndarray and action.dtype.kind in "biuf" and action.shape == shape:  # the common case
         a = action.astype(np.float64)
-        # one sum: a NaN or an inf makes it non-finite (Python's for one env's few entries: 6× numpy's)
-        if math.isfinite(sum(a.tolist()) if a.ndim == 1 else a.sum()):
+        # one env's few entries: one Python sum (a NaN or an inf makes it non-finite; 6× numpy's); a batch: isfinite,
+        # as fast as numpy's sum, which warns of an overflow on huge finite values
+        if math.isfinite(sum(a.tolist())) if a.ndim == 1 else np.isfinite(a).all():
             return a
     if isinstance(action, np.ma.MaskedArray):
         raise ValueError(f"action must be a plain numeric array, not a masked array: {action!r}")
-    kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"
+    try:  # a ragged nesting is no array (numpy refuses it in its own words)
+        kind = np.asarray(action).dtype.kind if not isinstance(action, (str, bytes)) and action is not None else "U"
+    except ValueError:
+        kind = "O"
     if kind not in "biuf":
         raise ValueError(f"action must be a real numeric array of shape {shape}, got {action!r}")
     try:

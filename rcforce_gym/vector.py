@@ -87,7 +87,6 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
         self._started = False
 
     def reset(self, *, seed=None, options: dict[str, Any] | None = None):
-        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
@@ -100,7 +99,9 @@ class ContactForceVectorEnv(GymnasiumFace, VectorEnv):
                 )
             ids = np.flatnonzero(mask)
         seeds = seeds_for(seed, self.num_envs)
-        self.core.reset(ids, None if seeds is None else [seeds[i] for i in ids], options)
+        plans = self.core.check_reset(ids, options)  # everything checked before anything changes
+        super().reset(seed=seed if isinstance(seed, (int, np.integer)) else None)
+        self.core.reset(ids, None if seeds is None else [seeds[i] for i in ids], options, plans)
         self._autoreset[ids] = False
         self._started = True
         return self.core.observation(), self._infos(None)
