@@ -102,7 +102,8 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ``observe_history`` appends the past control steps' f, x and ẋ: the same sources.  The sensor
     pipeline: the reading (the wall force, with a rated arm's tool the tool's weight and inertia, the
     offset ``force_bias + force_drift t``, white noise, saturation), low-pass, delay; with a tool, less
-    the nominal tool's load from the measured motion; with ``tare_force``, less the tare.
+    the nominal tool's load from the measured motion; with ``tare_force``, less the tare (the tared reading
+    stays within the sensor's range: a saturated reading less a negative offset reads the range).
 
     The force, ef and ∫ef come from the force sensor model (bias, noise, saturation at ±1e4 N,
     low-pass, delay: see ``rcforce_gym.sensor``); the reward and the metrics use the true force.
@@ -144,7 +145,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ``force_target``, ``force_noise_std``, ``force_bias``, ``force_drift``, ``sensor_delay``,
     ``force_filter_hz``, the rated arm's ``payload``, ``link_mass_scale``, ``friction_scale``,
     ``viscous_friction`` and ``torque_constant_scale``, ``start_position``), validated like the
-    constructor's arguments.
+    constructor's arguments and on the worst case of what they can draw (every start in front of every
+    wall, friction that cannot reverse a joint, ...), so that a reset either is refused at once or never
+    fails; a refused reset changes nothing, the env's generator neither.
 
     ## The rated arm
 
@@ -163,7 +166,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ## Info
 
     Every step: ``time`` (s), ``force`` (sensed) and ``force_true`` (N, 2-vectors), ``force_desired``
-    (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
+    (N), ``position`` and ``position_desired`` (m), ``torque`` (N m; at a reset the torque the drives
+    hold the arm with: a rated arm's nominal gravity torques within its limits, an ideal actuator's 0),
+    ``contact``, ``contact_time``
     (s or None), ``clipped``, ``joint_velocity`` (rad/s), ``sim_unstable``, ``unsafe_force``,
     ``unsafe_speed``, the episode's ``wall_position``, ``wall_stiffness``, ``wall_normal``,
     ``force_target``, ``episode_duration`` (s), ``force_profile`` (the task's force sinusoid: ratio, Hz) and per-joint ``torque_limit`` (N m; absent for ideal

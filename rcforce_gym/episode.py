@@ -19,7 +19,7 @@ from gymnasium.utils import seeding
 
 from .physics import WALL_PIVOT_HEIGHT
 from .tasks import START_POSITION, wall_axes
-from .validators import Choice, Spec
+from .validators import Choice, Spec, shown
 
 #: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
 MIN_WALL_POSITION = 1.02
@@ -124,7 +124,7 @@ def parse_randomize(randomize: Any) -> dict[str, Any]:
         lo = scalar.check(f"randomize[{key!r}] low", value[0])
         hi = scalar.check(f"randomize[{key!r}] high", value[1])
         if lo > hi:
-            raise ValueError(f"randomize[{key!r}] must have low <= high, got {tuple(value)!r}")
+            raise ValueError(f"randomize[{key!r}] must have low <= high, got {shown(tuple(value))}")
         ranges[key] = (lo, hi)
     return ranges
 
@@ -232,8 +232,8 @@ _FRONT_MARGIN = 1e-9
 
 
 def _wall_side(corner, wall_low: float, angle: float) -> float:
-    """n(θ)·(corner − (x0, h)), m: how far ``corner`` lies behind the wall at ``wall_low`` turned by ``angle`` (< 0: in
-    front), with the normal the reset's (:func:`rcforce_gym.tasks.wall_axes`)."""
+    """n(θ)·(corner − (x0, h)), m: how far ``corner`` lies behind the wall at ``wall_low`` turned by ``angle``
+    (< 0: in front), with the normal the reset's (:func:`rcforce_gym.tasks.wall_axes`)."""
     n = wall_axes(angle)[0]
     return float(n[0] * (corner[0] - wall_low) + n[1] * (corner[1] - WALL_PIVOT_HEIGHT))
 

@@ -16,6 +16,15 @@ from typing import Any
 import numpy as np
 
 
+def shown(value: Any) -> str:
+    """``value`` as an error message shows it: its repr, numpy scalars (alone or in a tuple or list) as the plain
+    Python numbers they hold (``-1.0``, not ``np.float64(-1.0)``)."""
+    plain = lambda v: v.item() if isinstance(v, np.generic) else v
+    if isinstance(value, (tuple, list)):
+        return repr(type(value)(plain(v) for v in value))
+    return repr(plain(value))
+
+
 def real_number(name: str, value: Any) -> float:
     """``value`` as a float if it is a real number (not a bool, a string or an array), else ValueError."""
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
@@ -60,7 +69,7 @@ class Spec:
             return None
         if self.size:
             if isinstance(value, (str, bytes)) or not hasattr(value, "__len__") or len(value) != self.size:
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+                raise ValueError(f"{name} must be {self.describe()}, got {shown(value)}")
             return tuple(self._check_scalar(f"{name}[{i}]", v) for i, v in enumerate(value))
         return self._check_scalar(name, value)
 
@@ -73,18 +82,18 @@ class Spec:
             return self.scalar()._check_scalar(name, value)
         if self.integer:
             if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+                raise ValueError(f"{name} must be {self.describe()}, got {shown(value)}")
             v = int(value)
         else:
             try:
                 v = real_number(name, value)
             except ValueError:
-                raise ValueError(f"{name} must be {self.describe()}, got {value!r}") from None
+                raise ValueError(f"{name} must be {self.describe()}, got {shown(value)}") from None
         ok = (v > self.low if self.low_open else v >= self.low) and (
             v < self.high if self.high_open else v <= self.high
         )
         if not ok or (np.isnan(v)) or (np.isinf(v) and not (v == self.high and not self.high_open)):
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+            raise ValueError(f"{name} must be {self.describe()}, got {shown(value)}")
         return v
 
 
@@ -103,7 +112,7 @@ class Choice:
         if value is None and self.optional:
             return None
         if not isinstance(value, str) or value not in self.options:
-            raise ValueError(f"{name} must be {self.describe()}, got {value!r}")
+            raise ValueError(f"{name} must be {self.describe()}, got {shown(value)}")
         return value
 
 

@@ -221,3 +221,11 @@ def test_huge_finite_actions_are_clipped_without_a_numpy_warning():
         warnings.simplefilter("error")
         info = venv.step(np.full((2, 2), 1e308))[4]
     assert info["clipped"].all()
+
+
+def test_a_refused_value_is_shown_as_the_plain_number_it_holds():
+    env = gym.make("ContactForceRated-v0")
+    with pytest.raises(ValueError, match=r"got -1\.0$"):
+        env.reset(seed=0, options={"payload": np.float64(-1.0)})
+    with pytest.raises(ValueError, match=r"got \(0\.2, 0\.1\)$"):
+        gym.make("ContactForceRated-v0", randomize={"payload": (np.float64(0.2), np.float64(0.1))})
