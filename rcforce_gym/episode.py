@@ -18,7 +18,7 @@ import numpy as np
 from gymnasium.utils import seeding
 
 from .physics import WALL_PIVOT_HEIGHT
-from .tasks import START_POSITION, wall_axes
+from .tasks import START_POSITION
 from .validators import Choice, Spec, shown
 
 #: The wall must lie beyond the start (x = 1 m) and within this reach (m) at the contact height.
@@ -233,9 +233,8 @@ _FRONT_MARGIN = 1e-9
 
 def _wall_side(corner, wall_low: float, angle: float) -> float:
     """n(θ)·(corner − (x0, h)), m: how far ``corner`` lies behind the wall at ``wall_low`` turned by ``angle``
-    (< 0: in front), with the normal the reset's (:func:`rcforce_gym.tasks.wall_axes`)."""
-    n = wall_axes(angle)[0]
-    return float(n[0] * (corner[0] - wall_low) + n[1] * (corner[1] - WALL_PIVOT_HEIGHT))
+    (< 0: in front; the normal as :func:`rcforce_gym.tasks.wall_axes` turns it, to an ulp: the check's margin)."""
+    return math.cos(angle) * (corner[0] - wall_low) + math.sin(angle) * (corner[1] - WALL_PIVOT_HEIGHT)
 
 
 def _largest_offset(center, wall_low: float, angles) -> float:

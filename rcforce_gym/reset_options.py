@@ -92,8 +92,7 @@ def episode_plan(config: EnvConfig, env_options: dict[str, Any], options: dict[s
     if not merged:
         return EpisodePlan(config.ranges, {})
     randomize = merged.pop("randomize", None)
-    ranges = config.ranges if randomize is None else ranges_of(check_option(f"{where}['randomize']", "randomize",
-                                                                            randomize))  # fmt: skip
+    ranges = config.ranges if randomize is None else ranges_of(randomize)  # parsed (and checked) once per value
     overrides = {key: check_option(f"{where}[{key!r}]", key, v) for key, v in merged.items()}
     start = overrides.pop("start_position", None)
     if start is not None:
