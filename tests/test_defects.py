@@ -121,12 +121,18 @@ def test_an_accepted_tilted_wall_never_refuses_a_reset():
     assert "np." not in str(refused.value)
 
 
-def test_the_vector_envs_autoreset_of_an_accepted_tilted_wall_keeps_stepping():
-    venv = ContactForceVectorEnv(2, **gym.spec("ContactForceRated-v0").kwargs, **TILTED,
-                                 randomize={"start_offset": 0.12}, frame_skip=50)  # fmt: skip
+def test_the_batched_faces_refuse_the_square_at_make_and_autoreset_an_accepted_one_for_good():
+    rated = gym.spec("ContactForceRated-v0").kwargs
+    for face in (ContactForceVectorEnv, ContactForceSB3VecEnv):  # their autoresets would retry a failing draw
+        with pytest.raises(ValueError, match="start_offset"):
+            face(2, **rated, **TILTED, randomize={"start_offset": 0.2})
+    venv = ContactForceVectorEnv(2, **rated, **TILTED, randomize={"start_offset": 0.12}, frame_skip=50)
+    sb3 = ContactForceSB3VecEnv(2, **rated, **TILTED, randomize={"start_offset": 0.12}, frame_skip=50)
     venv.reset(seed=0)
+    sb3.reset()
     for _ in range(200):  # five episodes each
         venv.step(np.zeros((2, 2)))
+        sb3.step(np.zeros((2, 2)))
 
 
 # --- 5. a refused reset changes nothing -------------------------------------------------------------
