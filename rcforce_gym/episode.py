@@ -268,7 +268,7 @@ def check_start_in_front(center, start_offset: float, wall_low: float, angles, w
     wall = f"the wall at wall_position {wall_low:g} m turned by wall_normal_angle {angle:g} rad"
     if start_offset == 0.0:
         raise ValueError(f"{pre}the start ({cx:.4g}, {cy:.4g}) m must lie in front of {wall} (it lies {worst:.4g} m "
-                         "behind it): move the start or the wall, or turn the wall less")  # fmt: skip
+                         "behind it): move the wall further, turn it less or start elsewhere")  # fmt: skip
     largest = _largest_offset(center, wall_low, angles)
     valid = (f"start_offset must be below {math.floor(largest * 1e4) / 1e4:g} m for these walls" if largest > 0.0
              else "no start_offset keeps it in front")  # fmt: skip
