@@ -12,14 +12,27 @@ numba invalidates a cached kernel when its own source file changes, not when a h
 from another module does; :func:`invalidate_stale_cache` therefore drops the package's cache
 whenever any of its source files has changed since it was written.  ``fastmath`` stays off, so
 results are IEEE-exact and reproducible bit for bit.
+
+A process that compiles (a fresh install, a source change, a cache numba cannot read) says so once on
+stderr (:data:`NOTICE`), so that the first step's wait is not taken for a hang; a cache hit compiles
+nothing and prints nothing (numba fires its compile event only on a miss).
 """
 
 from __future__ import annotations
 
 import hashlib
+import sys
 from pathlib import Path
 
 from numba import njit, typeof
+from numba.core import event
+
+#: the line a process that compiles the package's kernels prints once, on stderr (the time: a cold
+#: ``python -m rcforce_gym.compile`` plus the evaluation's own kernels on this project's 2-core machines)
+NOTICE = (
+    "rcforce_gym: compiling the numba kernels (once per install or source change, ~10-40 s; "
+    "python -m rcforce_gym.compile does it ahead) ..."
+)
 
 _PACKAGE = Path(__file__).resolve().parent
 _STAMP = "numba-kernels.stamp"
@@ -34,14 +47,15 @@ def source_stamp() -> str:
     return digest.hexdigest()
 
 
-def invalidate_stale_cache() -> None:
-    """Delete the package's cached kernels if its sources changed since they were compiled."""
+def invalidate_stale_cache() -> bool:
+    """Delete the package's cached kernels if its sources changed since they were compiled (or no stamp says
+    when they were); whether it did."""
     cache = _PACKAGE / "__pycache__"
     stamp = source_stamp()
     stamp_file = cache / _STAMP
     try:
         if stamp_file.read_text() == stamp:
-            return
+            return False
     except OSError:
         pass
     try:
@@ -51,10 +65,37 @@ def invalidate_stale_cache() -> None:
         cache.mkdir(exist_ok=True)
         stamp_file.write_text(stamp)
     except OSError:  # a read-only install: numba caches elsewhere, and an upgrade rewrites every file
+        return False
+    return True
+
+
+class CompileNotice(event.Listener):
+    """Prints :data:`NOTICE` once per process, at the first compilation of one of the package's functions
+    (numba's ``numba:compile`` event: a cache miss), or at once through :meth:`tell`.  A forked worker inherits
+    whether its parent told already."""
+
+    def __init__(self):
+        self.told = False
+
+    def tell(self) -> None:
+        if not self.told:
+            self.told = True
+            print(NOTICE, file=sys.stderr, flush=True)
+
+    def on_start(self, ev) -> None:
+        if not self.told and getattr(getattr(ev.data["dispatcher"], "py_func", None), "__module__", "").startswith(
+            "rcforce_gym"
+        ):
+            self.tell()
+
+    def on_end(self, ev) -> None:
         pass
 
 
-invalidate_stale_cache()
+NOTICER = CompileNotice()
+event.register("numba:compile", NOTICER)
+if invalidate_stale_cache():  # a fresh install or changed sources: every kernel compiles at its first call
+    NOTICER.tell()
 
 _OPTIONS = dict(cache=True, nogil=True, fastmath=False, error_model="numpy")
 #: decorator of every kernel and helper: compiled on first call, cached, GIL released

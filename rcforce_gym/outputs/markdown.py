@@ -7,7 +7,7 @@ from typing import Any
 
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import BASE_LAW_ROW, BEST_CLASSICAL, PAIRED_BASELINES
-from rcforce_gym.outputs.text import claim_figures, format_number, learned_interfaces
+from rcforce_gym.outputs.text import also_named, claim_figures, format_number, learned_interfaces, shared_laws
 from rcforce_gym.policies.baselines import CEILING
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
@@ -35,6 +35,29 @@ PAPER_TERMINATION_TEXT = ("✗k/n: k of n episodes terminated (an unsafe force o
 TERMINATION_TEXT = ("✗k/n: k of n episodes terminated (an unsafe force, a joint past the rated speed, or an unstable "
                     "simulation); the headline scores each to its nominal end, every step it did not run counting "
                     "its target force, the other metrics on the record up to its end")  # fmt: skip
+#: the table at a glance (the README's): its scenario columns, (header, scenario, what it is), those that ran
+GLANCE_SCENARIOS = (
+    ("regulation", "rated_regulation", "the paper's regulation (20 N on its 150 N/m wall) on the rated arm"),
+    ("tracking", "rated_tracking", "its tracking (20 + 5 sin(2π t) N, the tip sliding along the wall)"),
+    ("walls", "rated_randomized", "held-out walls, targets and starts from the training ranges"),
+    ("out of range", "rated_randomized_ood", "walls stiffer and farther than those (600–900 N/m)"),
+    ("hardware", "rated_hardware", "held-out walls with the sensor, the arm's masses and the drives drawn too"),
+    (
+        "500 Hz, reg.",
+        "rated_sensor_regulation",
+        "regulation through a 500 Hz sensor loop (delay, filter, noise, drift)",
+    ),
+    ("500 Hz, track.", "rated_sensor_tracking", "tracking through it"),
+    ("tilted, reg.", "rated_tilted_regulation_+0.4", "regulation on a wall tilted +0.4 rad"),
+    ("tilted, track.", "rated_tilted_tracking_+0.4", "tracking on it"),
+)
+#: its effort columns, on the drawn hardware's episodes: (header, metric, scale, what it is)
+GLANCE_EFFORT = (
+    ("peak τ (N m)", "peak_torque_Nm", 1.0, "the largest motor torque commanded (the drives' rating: 87 N m)"),
+    ("peak q̇ (rad/s)", "peak_joint_speed_rad_s", 1.0, "the fastest joint (rated: 2.62 rad/s)"),
+    ("limited (%)", "clipped_fraction", 100.0, "the control steps a drive's torque or rate limit cut"),
+)
+GLANCE_EFFORT_SCENARIO = "rated_hardware"
 
 
 def markdown_report(doc: dict[str, Any]) -> str:
@@ -64,6 +87,9 @@ def markdown_report(doc: dict[str, Any]) -> str:
                 f"interval] · median over episodes; {TERMINATION_TEXT}; ⊘k/n: in k of n episodes no force was ever "
                 "sensed, and each counts its target force as its error."
             ),
+            "",
+            *_glance_section(rated),
+            "The whole table: each cell the mean over seeds [95 % bootstrap interval] · the median over episodes.",
             "",
             *_metric_table(rated, HEADLINE, 1.0, "no contact"),
             "",
@@ -105,6 +131,74 @@ def markdown_report(doc: dict[str, Any]) -> str:
         ]
     lines += _claims_table(doc["paper_claims"])
     return "\n".join(lines) + "\n"
+
+
+def _glance_cell(c: dict[str, Any] | None, metric: str, scale: float, best: float | None = None) -> str:
+    """A configuration's mean ``metric`` (times ``scale``, 3 digits; bold where it is ``best``) with, for the
+    headline, its terminated episodes (✗k/n); "–" where it did not run the scenario."""
+    mean = None if c is None else c["metrics"][metric]["mean"]
+    if mean is None:
+        return "–"
+    text = format_number(scale * mean, 3)
+    ended = round((c["metrics"]["terminated"]["mean"] or 0.0) * c["n_episodes"]) if metric == HEADLINE else 0
+    return (f"**{text}**" if mean == best else text) + (f" ✗{ended}/{c['n_episodes']}" if ended else "")
+
+
+def _glance_values(c: dict[str, Any], metric: str, scale: float) -> tuple:
+    """What :func:`shared_laws` compares of a cell: its mean and its terminated fraction."""
+    m = c["metrics"]
+    return (None if m[metric]["mean"] is None else scale * m[metric]["mean"], m["terminated"]["mean"])
+
+
+def _glance_section(confs: list[dict[str, Any]]) -> list[str]:
+    """The table at a glance (the README's): one row per distinct configuration (a base law whose numbers are an
+    earlier configuration's on every cell of the table named beside it, :func:`shared_laws`), its mean headline
+    on each scenario of :data:`GLANCE_SCENARIOS` that ran (the lowest of each bold) and its effort on the drawn
+    hardware; then what each column and term is.  None where none of those scenarios ran."""
+    cells = {(c["configuration"], c["scenario"]): c for c in confs}
+    ran = {s for _, s in cells}
+    columns = [(h, s, what) for h, s, what in GLANCE_SCENARIOS if s in ran]
+    if not columns:
+        return []
+    effort = [e for e in GLANCE_EFFORT if GLANCE_EFFORT_SCENARIO in ran]
+    shown = [(s, HEADLINE, 1.0) for _, s, _ in columns] + [(GLANCE_EFFORT_SCENARIO, m, k) for _, m, k, _ in effort]
+    names = list(dict.fromkeys(c["configuration"] for c in confs))
+    values = {n: {(s, m): _glance_values(cells[n, s], m, k) for s, m, k in shown if (n, s) in cells} for n in names}
+    shared = shared_laws(values, {c["configuration"]: c.get("kind", "") for c in confs})
+    also = also_named(shared)
+    rows = [n for n in names if n not in shared]
+    best = {}
+    for _, s, _ in columns:
+        means = [cells[n, s]["metrics"][HEADLINE]["mean"] for n in rows if (n, s) in cells]
+        best[s] = min((m for m in means if m is not None), default=None)
+    out = [
+        "| configuration | " + " | ".join([h for h, _, _ in columns] + [h for h, *_ in effort]) + " |",
+        "|---" + "|---:" * (len(columns) + len(effort)) + "|",
+    ]
+    for n in rows:
+        label = f"`{n}`" + (" (= " + ", ".join(f"`{a}`" for a in also[n]) + ")" if n in also else "")
+        row = [_glance_cell(cells.get((n, s)), HEADLINE, 1.0, best[s]) for _, s, _ in columns]
+        row += [_glance_cell(cells.get((n, GLANCE_EFFORT_SCENARIO)), m, k) for _, m, k, _ in effort]
+        out.append(f"| {label} | " + " | ".join(row) + " |")
+    legend = "; ".join(f"{h}: `{s}`, {what}" for h, s, what in columns)
+    if effort:
+        legend += f"; on `{GLANCE_EFFORT_SCENARIO}`, " + "; ".join(f"{h}: {what}" for h, _, _, what in effort)
+    return [
+        (
+            "At a glance: the headline (N), a learned configuration's the mean over its seeds; bold: the lowest of "
+            "its column; ✗k/n: k of n episodes terminated, each scored as if it had run to its end with the whole "
+            "target force as its error from where it stopped."
+        ),
+        "",
+        *out,
+        "",
+        (
+            f"Columns: {legend}.  `CONFIGURATION_base`: the law a learned correction corrects, run with a zero "
+            "correction; where its numbers are an earlier configuration's in every cell of this table, it is named "
+            "beside that configuration instead of in a row of its own (the same law through another interface)."
+        ),
+        "",
+    ]
 
 
 def _phase_section(confs: list[dict[str, Any]]) -> list[str]:
@@ -149,8 +243,10 @@ def _provenance(config: dict[str, Any]) -> list[str]:
     head = ["python"] if config["command"][0].endswith(".py") else []
     command = " ".join([*head, *config["command"]])
     versions = ", ".join(f"{k} {v}" for k, v in config.get("versions", {}).items())
+    # no link: this file lies in a run's folder (results/, anywhere), the docs beside the sources
     provenance = (f"Written by `{command}` at commit {config.get('git_commit') or 'unknown'} ({versions}); "
-                  "the command regenerates every table.  How the benchmark runs: [benchmark.md](benchmark.md).")  # fmt: skip
+                  "the command regenerates every table.  How the benchmark runs: docs/benchmark.md in the "
+                  "repository.")  # fmt: skip
     return ["# Results", "", provenance, ""]
 
 

@@ -1,12 +1,19 @@
-"""The shared pieces of the tables a run writes and prints: numbers to a fixed precision, the paper's claims'
-figures, and what each learned configuration's action sets."""
+"""The shared pieces of the tables and figures a run writes and prints: numbers to a fixed precision, the paper's
+claims' figures, what each learned configuration's action sets, and which base laws are a configuration shown already."""
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from typing import Any
 
 from rcforce_gym.config import make_config
-from rcforce_gym.policies.registry import configuration_of
+from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
+
+#: how close (relative) a base law's every value must come to an earlier configuration's for the tables and figures
+#: to show the two as one: the same law reached through another interface rounds otherwise, some 1e-8 relative (the
+#: tuned stable-poles law as a torque correction's base); two laws that differ differ by far more
+SAME_LAW_RTOL = 1e-6
 
 
 def learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
@@ -34,3 +41,40 @@ def claim_figures(c: dict[str, Any]) -> tuple[str, str]:
 def format_number(v: float | None, digits: int = 4) -> str:
     """``v`` to ``digits`` significant digits for a table, "–" for None."""
     return "–" if v is None else f"{v:.{digits}g}"
+
+
+def _same_values(a: Mapping[Any, tuple], b: Mapping[Any, tuple]) -> bool:
+    """Whether every key of ``a`` is in ``b`` with values within :data:`SAME_LAW_RTOL` (None only beside None)."""
+    if not a or not set(a) <= set(b):
+        return False
+    for key, values in a.items():
+        for x, y in zip(values, b[key], strict=True):
+            if (x is None) != (y is None) or (x is not None and not math.isclose(x, y, rel_tol=SAME_LAW_RTOL)):
+                return False
+    return True
+
+
+def shared_laws(values: Mapping[str, Mapping[Any, tuple]], kinds: Mapping[str, str]) -> dict[str, str]:
+    """Each learned correction's base law (a ``reference`` row named ``{configuration}_base``) whose values equal an
+    earlier configuration's on every key it has (:func:`_same_values`), with that configuration: the same law reached
+    through another interface (a tuned baseline under a zero correction, position control under a zero torque), which
+    a table or figure shows once, named beside it.  ``values``: per configuration, in the run's order, its values per
+    key (a scenario, or a scenario and seed); ``kinds``: each configuration's kind."""
+    names = list(values)
+    out: dict[str, str] = {}
+    for i, name in enumerate(names):
+        if kinds.get(name) != "reference" or not name.endswith(BASE_SUFFIX):
+            continue
+        for other in names[:i]:
+            if other not in out and _same_values(values[name], values[other]):
+                out[name] = other
+                break
+    return out
+
+
+def also_named(shared: Mapping[str, str]) -> dict[str, list[str]]:
+    """:func:`shared_laws` turned round: each configuration shown with the base laws it stands for."""
+    out: dict[str, list[str]] = {}
+    for alias, name in shared.items():
+        out.setdefault(name, []).append(alias)
+    return out
