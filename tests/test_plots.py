@@ -8,92 +8,24 @@ import json
 import matplotlib.pyplot as plt
 import numpy as np
 import pytest
-from matplotlib.text import Text
+from plot_helpers import (
+    BASELINES,
+    DT,
+    FD,
+    RESPONSES,
+    assert_laid_out_inside,
+    configuration_lines,
+    figure_legends,
+    legend_labels,
+    lines_by_gid,
+    randomized_rows,
+    rows_for,
+    step_record,
+)
 
 from rcforce_gym.outputs import plots
 from rcforce_gym.policies import registry
 from rcforce_gym.policies.registry import UndeclaredPolicy
-
-# the learned configurations of these tests' rows, declared as loading their agents would
-for _config in ("ppo_x", "ppo_y"):
-    registry.declare_learned(_config)
-
-FD = 20.0  # N, the synthetic target
-DT = 0.002  # s, the synthetic records' sample period
-BASELINES = ("position_only", "parallel", "reaction_compensation", "stable_poles", "impedance")
-#: (contact time (s), time constant of the force's rise (s)) per synthetic policy
-RESPONSES = {
-    "position_only": (0.14, 0.2),
-    "parallel": (0.14, 0.05),
-    "reaction_compensation": (0.13, 0.005),
-    "stable_poles": (0.15, 0.004),
-    "impedance": (0.14, 0.003),
-    "ppo_x_s0": (0.10, 0.004),
-    "ppo_x_s1": (0.12, 0.008),
-    "ppo_x_s2": (0.11, 0.006),
-}
-
-
-def step_record(policy, task="regulation", end=0.6, terminated_at=None):
-    """A first-order rise to the target from the policy's contact time (fd = 20 N, or a tracking's sine
-    from contact), the tip moving right until contact; cut and terminated at ``terminated_at`` (s)."""
-    tc, tau = RESPONSES[policy]
-    t = np.arange(0.0, end + 0.5 * DT, DT)
-    if terminated_at is not None:
-        t = t[t <= terminated_at + 1e-9]
-    contact = t >= tc - 1e-9
-    since = np.where(contact, t - tc, 0.0)
-    fd = FD + (5.0 * np.sin(2 * np.pi * since) if task == "tracking" else 0.0)
-    desired = np.where(contact, fd, 0.0)
-    force = np.where(contact, desired * (1.0 - np.exp(-since / tau)), 0.0)
-    x = 1.0 + 0.2 * np.minimum(t, tc) / tc + 0.001 * since
-    position = np.column_stack([x, 1.0 - 0.1 * t])
-    return {
-        "time": t,
-        "force": force,
-        "force_desired": desired,
-        "contact": contact,
-        "position": position,
-        "position_desired": np.tile([1.5, 0.9], (t.size, 1)),
-        "terminated": terminated_at is not None,
-    }
-
-
-def rows_for(scenario, group, task, terminated=(), end=0.6):
-    """One row per synthetic policy; ``terminated`` the policies cut at 0.3 s, or a mapping policy -> its end (s)."""
-    ends = terminated if isinstance(terminated, dict) else dict.fromkeys(terminated, 0.3)
-    return [
-        {
-            "policy": p,
-            "scenario": scenario,
-            "group": group,
-            "seed": 0,
-            "terminated": float(p in ends),
-            "record": step_record(p, task, end=end, terminated_at=ends.get(p)),
-        }
-        for p in RESPONSES
-    ]
-
-
-def randomized_rows(group, episodes=3):
-    """Per policy ``episodes`` rows with an RMS error that grows with the response's time constant (the
-    learned seeds apart), one None (no contact) and one terminated episode."""
-    rows = []
-    for p, (_, tau) in RESPONSES.items():
-        for e in range(episodes):
-            value = 100.0 * tau * (1.0 + 0.1 * e)
-            rows.append(
-                {
-                    "policy": p,
-                    "scenario": group,
-                    "group": group,
-                    "seed": 1000 + e,
-                    "rms_force_error_N": None if (p == "parallel" and e == 0) else value,
-                    "peak_force_N": FD + 10 * tau,
-                    "terminated": float(p == "impedance" and e == 1),
-                }
-            )
-    return rows
 
 
 @pytest.fixture(autouse=True)
@@ -179,57 +111,6 @@ def run_dirs(tmp_path_factory):
     return dirs
 
 
-def drawn_tick_labels_off_view(fig):
-    """The tick labels of ticks outside their axis' view (matplotlib keeps them, undrawn, at stale places)."""
-    off = set()
-    for ax in fig.axes:
-        for axis in (ax.xaxis, ax.yaxis):
-            low, high = sorted(axis.get_view_interval())
-            for tick in [*axis.get_major_ticks(), *axis.get_minor_ticks()]:
-                if not low - 1e-9 * (abs(low) + 1) <= tick.get_loc() <= high + 1e-9 * (abs(high) + 1):
-                    off.update({id(tick.label1), id(tick.label2)})
-    return off
-
-
-def assert_laid_out_inside(fig, name):
-    """After the layout the save uses: every legend, and every drawn text, within the image (a pixel's
-    tolerance); a figure legend outside every axes (covering no curve)."""
-    fig.canvas.draw()  # runs the constrained layout, as savefig does
-    renderer = fig.canvas.get_renderer()
-    box = fig.bbox
-
-    def inside(extent):
-        return (
-            extent.x0 >= box.x0 - 1 and extent.y0 >= box.y0 - 1 and extent.x1 <= box.x1 + 1 and extent.y1 <= box.y1 + 1
-        )
-
-    legends = [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]
-    for legend in legends:
-        assert inside(legend.get_window_extent(renderer)), f"{name}: a legend leaves the image"
-    for legend in fig.legends:
-        extent = legend.get_window_extent(renderer)
-        for ax in fig.axes:
-            if ax.get_visible():
-                assert not extent.overlaps(ax.bbox), f"{name}: the figure legend covers {ax.get_title()!r}"
-    off = drawn_tick_labels_off_view(fig)
-    texts = [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip() and id(t) not in off]
-    for text in texts:
-        assert inside(text.get_window_extent(renderer)), f"{name}: {text.get_text()!r} leaves the image"
-    for legend in fig.legends:  # nor over a title, label or tick label
-        extent, own = legend.get_window_extent(renderer), {id(t) for t in legend.findobj(Text)}
-        for text in texts:
-            if id(text) not in own:
-                assert not extent.overlaps(text.get_window_extent(renderer)), f"{name}: legend over {text.get_text()!r}"
-    tight = fig.get_tightbbox(renderer)  # inches: every drawn artist
-    assert tight.x0 >= -0.01 and tight.y0 >= -0.01, name
-    assert tight.x1 <= fig.bbox_inches.x1 + 0.01 and tight.y1 <= fig.bbox_inches.y1 + 0.01, name
-    return renderer
-
-
-def configuration_lines(ax):
-    return sorted(line.get_gid() for line in ax.lines if line.get_gid())
-
-
 @pytest.mark.parametrize("scenario", ["regulation", "tracking", "rated_regulation"])
 def test_force_figure_draws_one_line_per_configuration_inside_the_image(rows, scenario):
     fig = plots.force_figure(rows, scenario)
@@ -274,21 +155,23 @@ def test_policies_select_configurations_and_the_readme_takes_a_handful(rows):
     assert plots.readme_policies(rows, "regulation", learned=0) == list(BASELINES)
 
 
-def test_randomized_figure_is_a_sorted_dot_plot_per_present_group(rows):
+def test_randomized_figure_is_a_dot_plot_sorted_by_the_mean_with_the_terminated_marked(rows):
     fig = plots.randomized_figure(rows)
     renderer = assert_laid_out_inside(fig, "randomized")
     assert len(fig.axes) == 2  # rated_randomized and rated_hardware; rated_randomized_ood did not run
     assert "rated_randomized," in fig.axes[0].get_title() and "rated_hardware," in fig.axes[1].get_title()
+    assert "✗k/n: k of its n episodes terminated" in fig.get_suptitle()
     for ax in fig.axes:
-        labels = [t.get_text().split("  (")[0] for t in ax.get_yticklabels()]
-        # the best at the top: the fewest terminated episodes first (impedance ended 1 of 3), then τ sorted,
+        labels = [t.get_text().split("  ")[0] for t in ax.get_yticklabels()]
+        # the lowest mean at the top, whatever terminated (impedance ended 1 of 3 and still ranks first): τ sorted,
         # the learned configuration by its seeds' mean
         taus = {p: t for p, (_, t) in RESPONSES.items() if p in BASELINES}
         taus["ppo_x"] = np.mean([RESPONSES[f"ppo_x_s{k}"][1] for k in range(3)])
-        assert labels == sorted(taus, key=lambda p: (p == "impedance", taus[p]))
+        assert labels == sorted(taus, key=lambda p: taus[p]) and labels[0] == "impedance"
         assert ax.get_ylim()[0] > ax.get_ylim()[1]  # inverted: the first label at the top
         assert all(t.get_rotation() == 0 for t in ax.get_yticklabels())
-        assert "(1 of 3 terminated)" in next(t.get_text() for t in ax.get_yticklabels() if "impedance" in t.get_text())
+        marked = {t.get_text().split("  ")[0]: t.get_text() for t in ax.get_yticklabels()}
+        assert marked["impedance"] == "impedance  ✗1/3" and "✗" not in marked["stable_poles"]
         # one large marker per configuration, three rings for the three seeds
         big = [line for line in ax.lines if line.get_markersize() > 8]
         rings = [line for line in ax.lines if line.get_marker() == "o" and line.get_markerfacecolor() == "none"]
@@ -316,13 +199,16 @@ def test_every_other_figure_is_laid_out_inside_the_image(rows, run_dirs, name):
         "training": lambda: plots.training_figure(run_dirs),
     }[name]()
     assert_laid_out_inside(fig, name)
-    if name.startswith("tilted"):  # a path and a force panel per task that ran
-        assert len(fig.axes) == (2 if name == "tilted_one_task" else 4)
-    for legend in [*fig.legends, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]:
-        labels = [t.get_text() for t in legend.get_texts()]
-        assert legend in fig.legends or len(labels) <= plots.LEGEND_INSIDE_MAX, f"{name}: a long legend inside"
-        if name.startswith(("paths", "tilted")):  # one entry per configuration, not per seed
-            assert sum(lab.startswith("ppo_x") for lab in labels) == 1
+    if name.startswith("tilted"):  # a path and a force panel per task that ran, for the baselines and the learned
+        assert len(fig.axes) == 2 * (2 if name == "tilted_one_task" else 4)
+    outside = figure_legends(fig)
+    labels = []
+    for legend in [*outside, *(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)]:
+        texts = [t.get_text() for t in legend.get_texts()]
+        assert legend in outside or len(texts) <= plots.LEGEND_INSIDE_MAX, f"{name}: a long legend inside"
+        labels += texts
+    if name.startswith(("paths", "tilted")):  # one entry per configuration, not per seed
+        assert sum(lab.startswith("ppo_x") for lab in labels) == 1
 
 
 def test_plot_all_writes_every_force_figure_and_the_rest(rows, run_dirs, tmp_path, monkeypatch):
@@ -348,22 +234,16 @@ def test_a_baseline_is_drawn_in_its_declared_style_and_an_undeclared_name_raises
     order = ["reaction_compensation", "ppo_y_s0", "ppo_x_s0", "ppo_x_s1", "ppo_x_base"]
     assert plots.is_baseline("reaction_compensation") and not plots.is_baseline("ppo_x_s0")
     assert plots.style_of("reaction_compensation", order) == registry.declared("reaction_compensation").style
-    # the learned configurations' colours in their sorted order: ppo_x, ppo_x_base (its base law), ppo_y
+    # the learned configurations' colours in their sorted order: ppo_x, ppo_y; a base law its configuration's, dotted
     assert plots.style_of("ppo_x_s1", order)["color"] == plots.LEARNED_COLORS[0]
     assert plots.style_of("ppo_x_base", order) == dict(
-        color=plots.LEARNED_COLORS[1], ls="-", lw=1.6, label="ppo_x_base"
+        color=plots.LEARNED_COLORS[0], ls=":", lw=1.5, label="ppo_x_base"
     )
-    assert plots.style_of("ppo_y_s0", order)["color"] == plots.LEARNED_COLORS[2]
+    assert plots.style_of("ppo_y_s0", order)["color"] == plots.LEARNED_COLORS[1]
+    # a configuration keeps its colour whether or not a figure has the base laws (the paired figure has none)
+    assert plots.style_of("ppo_y_s0", ["ppo_y_s0", "ppo_x_s0"]) == plots.style_of("ppo_y_s0", order)
     with pytest.raises(UndeclaredPolicy, match="unstyled_law"):
         plots.style_of("unstyled_law", [*order, "unstyled_law"])
-
-
-def legend_labels(fig):
-    return [t.get_text() for t in fig.legends[0].get_texts()]
-
-
-def lines_by_gid(ax, gid):
-    return [line for line in ax.lines if line.get_gid() == gid]
 
 
 def test_the_median_is_drawn_while_at_least_half_the_seeds_run():
@@ -433,9 +313,13 @@ def test_tilted_figure_has_one_line_and_one_legend_entry_per_configuration():
     rows = tilted_rows({"ppo_x_s2": 0.3}, {"parallel": 0.4})
     fig = plots.tilted_figure(rows)
     assert_laid_out_inside(fig, "rated_tilted")
-    configs = sorted(["parallel", "reaction_compensation", "stable_poles", "impedance", "ppo_x"])  # no position only
-    for ax in fig.axes:
-        assert configuration_lines(ax) == configs  # no line per seed
+    # small multiples: a block of the baselines, one of the learned, each a path and a force panel per task
+    blocks = [sorted(["parallel", "reaction_compensation", "stable_poles", "impedance"]), ["ppo_x"]]  # no position only
+    assert [sub._suptitle.get_text() for sub in fig.subfigs] == ["the baselines", "the learned configurations"]
+    for sub, configs in zip(fig.subfigs, blocks, strict=True):
+        assert len(sub.axes) == 4
+        for ax in sub.axes:
+            assert configuration_lines(ax) == configs  # no line per seed
     labels = legend_labels(fig)
     for config, label in (("ppo_x", "ppo_x"), ("parallel", "parallel (dashed)")):
         assert sum(lab.startswith(label) for lab in labels) == 1, labels
@@ -444,7 +328,7 @@ def test_tilted_figure_has_one_line_and_one_legend_entry_per_configuration():
     assert "reaction compensation (solid)" in labels  # nothing terminated: no note
     assert not any("ran on" in lab for lab in labels)
     # the force panel's median is the seeds' median, their band drawn
-    force = fig.axes[2]  # regulation's force (row-major: paths, then forces)
+    force = fig.subfigs[1].axes[1]  # the learned block's regulation force (per task: path, then force)
     assert "regulation" in force.get_title() and "force" in force.get_title()
     (median,) = lines_by_gid(force, "ppo_x")
     t, f = np.asarray(median.get_xdata()), np.asarray(median.get_ydata())
@@ -459,11 +343,31 @@ def test_tilted_figure_has_one_line_and_one_legend_entry_per_configuration():
     assert "tared" not in registry.declared("adaptive_poles").style["label"]
 
 
+def test_tilted_figure_draws_at_most_eight_configurations_a_panel():
+    """Every declared baseline and nine learned configurations: a block of at most eight configurations each (the
+    learned in two)."""
+    responses = {p: (0.14, 0.004) for p in registry.names("classical") + registry.names("privileged")}
+    learned = [f"ppo_many{k}" for k in range(9)]
+    for config in learned:
+        registry.declare_learned(config)
+    responses.update({f"{c}_s0": (0.12, 0.005) for c in learned})
+    rows = [r for task in ("regulation", "tracking")
+            for r in rows_for(f"rated_tilted_{task}_+0.4", "rated_tilted", task, responses=responses)]  # fmt: skip
+    fig = plots.tilted_figure(rows)
+    assert_laid_out_inside(fig, "rated_tilted, 18 configurations")
+    baselines = len(responses) - len(learned) - 1  # position only is off the force axis
+    assert len(fig.subfigs) == -(-baselines // plots.TILTED_MAX_SERIES) + 2
+    for ax in fig.axes:
+        assert 1 <= len(configuration_lines(ax)) <= plots.TILTED_MAX_SERIES
+    drawn = {c for ax in fig.axes for c in configuration_lines(ax)}
+    assert drawn == (set(responses) - {"position_only"} - {f"{c}_s0" for c in learned}) | set(learned)
+
+
 def test_tilted_figure_draws_a_survivor_thin_in_path_and_force():
     rows = tilted_rows({"ppo_x_s0": 0.2, "ppo_x_s1": 0.25}, {"ppo_x_s0": 0.2, "ppo_x_s1": 0.25})
     fig = plots.tilted_figure(rows)
     assert_laid_out_inside(fig, "rated_tilted, two seeds ended")
-    for ax in fig.axes:
+    for ax in fig.subfigs[1].axes:  # the learned block
         (median,) = lines_by_gid(ax, "ppo_x")
         (thin,) = lines_by_gid(ax, "ppo_x_s2")
         assert np.isfinite(median.get_ydata()).sum() == round(0.25 / DT) + 1  # samples 0 … 0.25 s

@@ -14,6 +14,8 @@ from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
 #: to show the two as one: the same law reached through another interface rounds otherwise, some 1e-8 relative (the
 #: tuned stable-poles law as a torque correction's base); two laws that differ differ by far more
 SAME_LAW_RTOL = 1e-6
+#: ... or absolute, for a value near zero (a steady-state error of 1e-12 N beside −3e-12 N), in its own unit
+SAME_LAW_ATOL = 1e-9
 
 
 def learned_policies(config: dict[str, Any]) -> list[dict[str, Any]]:
@@ -44,14 +46,18 @@ def format_number(v: float | None, digits: int = 4) -> str:
 
 
 def _same_values(a: Mapping[Any, tuple], b: Mapping[Any, tuple]) -> bool:
-    """Whether every key of ``a`` is in ``b`` with values within :data:`SAME_LAW_RTOL` (None only beside None)."""
+    """Whether every key of ``a`` is in ``b`` with values within :data:`SAME_LAW_RTOL` or :data:`SAME_LAW_ATOL`
+    (None only beside None), and some value was a number (nothing is equal on nothing)."""
     if not a or not set(a) <= set(b):
         return False
+    compared = False
     for key, values in a.items():
         for x, y in zip(values, b[key], strict=True):
-            if (x is None) != (y is None) or (x is not None and not math.isclose(x, y, rel_tol=SAME_LAW_RTOL)):
+            close = x is not None and math.isclose(x, y, rel_tol=SAME_LAW_RTOL, abs_tol=SAME_LAW_ATOL)
+            if (x is None) != (y is None) or (x is not None and not close):
                 return False
-    return True
+            compared |= x is not None
+    return compared
 
 
 def shared_laws(values: Mapping[str, Mapping[Any, tuple]], kinds: Mapping[str, str]) -> dict[str, str]:

@@ -33,7 +33,8 @@ ORACLE = "hindsight_best"
 CEILING = "ceiling"
 
 
-#: line style per baseline; learned agents get solid lines in other colours
+#: line style per baseline; learned agents get solid lines in other colours (rcforce_gym.outputs.plots.common:
+#: none of them within 0.2, RGB distance, of another, tests/test_plots.py)
 STYLES = {
     "position_only": dict(color="0.55", ls=":", lw=1.5, label="position only"),
     "parallel": dict(color="tab:blue", ls="--", lw=1.8, label="parallel (dashed)"),
@@ -41,7 +42,7 @@ STYLES = {
     "stable_poles": dict(color="darkred", ls=":", lw=1.6, label="stable poles (RC's law, fixed poles)"),
     "impedance": dict(color="tab:olive", ls="-.", lw=1.4, label="impedance"),
     "admittance": dict(color="tab:pink", ls="-.", lw=1.4, label="admittance"),
-    "hybrid": dict(color="tab:gray", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
+    "hybrid": dict(color="tab:cyan", ls="--", lw=1.4, label="hybrid (told the normal is x)"),
     "adaptive_poles": dict(color="navy", ls="--", lw=1.4, label="adaptive poles (wall identified online)"),
     "hindsight_best": dict(color="black", ls=":", lw=1.2, label="hindsight-best law (told the wall, picked after)"),
 }

@@ -8,7 +8,8 @@ entries sits outside the axes.
 
 By family: :mod:`.common` (styles, legends, saving, a configuration's median over its seeds), :mod:`.force`
 (the force figure of a scenario), :mod:`.paper` (paths, the paper's force figures, sensitivity), :mod:`.rated`
-(randomized, tilted, paired, gap) and :mod:`.training` (the training curves); :func:`plot_all` draws them all.
+(randomized, tilted), :mod:`.comparisons` (paired, gap) and :mod:`.training` (the training curves);
+:func:`plot_all` draws them all.
 """
 
 from __future__ import annotations
@@ -23,8 +24,18 @@ from rcforce_gym.outputs.plots.common import (
     LEGEND_INSIDE_MAX,
     THIN_LINE,
     is_baseline,
+    marker_of,
     median_quorum,
     style_of,
+)
+from rcforce_gym.outputs.plots.comparisons import (
+    GAP_SCENARIOS,
+    OFF_SCALE_NOTE,
+    PAIRED_SCENARIOS,
+    gap_figure,
+    paired_figure,
+    plot_gap,
+    plot_paired,
 )
 from rcforce_gym.outputs.plots.force import (
     FORCE_TITLES,
@@ -44,16 +55,11 @@ from rcforce_gym.outputs.plots.paper import (
     sensitivity_figure,
 )
 from rcforce_gym.outputs.plots.rated import (
-    GAP_SCENARIOS,
     GROUP_TITLES,
-    PAIRED_SCENARIOS,
     RANDOMIZED_GROUPS,
     TILTED_GROUPS,
-    gap_figure,
+    TILTED_MAX_SERIES,
     metric_label,
-    paired_figure,
-    plot_gap,
-    plot_paired,
     plot_randomized,
     plot_tilted,
     randomized_figure,
@@ -68,16 +74,19 @@ __all__ = [
     "GROUP_TITLES",
     "LEARNED_COLORS",
     "LEGEND_INSIDE_MAX",
+    "OFF_SCALE_NOTE",
     "PAIRED_SCENARIOS",
     "RANDOMIZED_GROUPS",
     "README_BASELINES",
     "README_LEARNED",
     "THIN_LINE",
     "TILTED_GROUPS",
+    "TILTED_MAX_SERIES",
     "ZOOM_WINDOW_S",
     "force_figure",
     "gap_figure",
     "is_baseline",
+    "marker_of",
     "median_quorum",
     "metric_label",
     "paired_figure",

@@ -20,12 +20,25 @@ import numpy as np
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
+from rcforce_gym.measurement.metrics import METRIC_NAMES
+from rcforce_gym.outputs.text import also_named, shared_laws
 from rcforce_gym.policies import registry
-from rcforce_gym.policies.registry import configuration_of
+from rcforce_gym.policies.registry import BASE_SUFFIX, configuration_of
 
 #: the colours of the learned configurations, by their sorted order among a run's (a baseline's style is its
-#: declaration's: rcforce_gym.policies.baselines)
-LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "tab:cyan", "goldenrod", "crimson")
+#: declaration's: rcforce_gym.policies.baselines); none within 0.2 (RGB distance) of another or of a baseline's
+LEARNED_COLORS = ("tab:green", "tab:purple", "tab:orange", "tab:brown", "magenta", "teal", "darkgoldenrod")
+#: a learned configuration's line style and dot marker, by how many times its index went round LEARNED_COLORS (so
+#: that an eighth configuration differs from the first in style where it shares its colour)
+LEARNED_LINES = ("-", "--", "-.")
+LEARNED_MARKERS = ("o", "s", "^")
+#: a learned correction's base law (``{configuration}_base``): its configuration's colour, dotted (sparser, then
+#: dash-dotted, as its configuration's style goes round), a diamond dot (then a down triangle, a plus)
+BASE_LAW_LINES = (":", (0, (1, 4)), (0, (3, 2, 1, 2, 1, 2)))
+BASE_LAW_MARKERS = ("D", "v", "P")
+BASE_LAW_LW = 1.5
+#: a reference row that is no base law (the ceiling: drawn in no figure, styled all the same)
+REFERENCE_STYLE = dict(color="0.2", ls="-", lw=1.0)
 #: a legend with more entries than this goes outside the axes
 LEGEND_INSIDE_MAX = 6
 #: the dpi of the saved PNGs
@@ -47,20 +60,86 @@ def is_baseline(policy: str) -> bool:
 
 
 def learned_configurations(policies) -> list[str]:
-    """The sorted configurations of the policies that are not baselines."""
-    return sorted({configuration_of(p) for p in policies if not is_baseline(p)})
+    """The sorted learned configurations of the policies, a base law's (``{configuration}_base``) among them: the
+    order their colours follow, the same in every figure of a run."""
+    configs = set()
+    for p in policies:
+        if is_baseline(p):
+            continue
+        kind = registry.kind_of(p)
+        if kind == "learned":
+            configs.add(configuration_of(p))
+        elif p.endswith(BASE_SUFFIX):
+            configs.add(p[: -len(BASE_SUFFIX)])
+    return sorted(configs)
+
+
+def _learned_index(config: str, order: Sequence[str]) -> int:
+    """``config``'s place among the learned configurations of ``order`` (past them where it is not one)."""
+    configs = learned_configurations(order)
+    return configs.index(config) if config in configs else len(configs)
 
 
 def style_of(policy: str, order: Sequence[str]) -> dict[str, Any]:
-    """A baseline's own style; learned agents one colour per configuration (its seeds share it), in
-    the sorted order of the configurations in ``order`` (every policy of the run, so that a
-    configuration keeps its colour in every figure)."""
+    """A baseline's own style; learned agents one colour per configuration (its seeds share it), in the sorted order
+    of the configurations in ``order`` (every policy of the run, so that a configuration keeps its colour in every
+    figure), solid (dashed, then dash-dotted, once the colours went round); a learned correction's base law its
+    configuration's colour, dotted.  No two names of ``order`` get the same colour and line style."""
     if is_baseline(policy):
         return dict(registry.declared(policy).style)
-    configs = learned_configurations(order)
-    config = configuration_of(policy)
-    index = configs.index(config) if config in configs else len(configs)
-    return dict(color=LEARNED_COLORS[index % len(LEARNED_COLORS)], ls="-", lw=1.6, label=policy)
+    kind = registry.kind_of(policy)
+    if kind == "reference" and not policy.endswith(BASE_SUFFIX):
+        return dict(REFERENCE_STYLE, label=policy)
+    base = kind == "reference"
+    index = _learned_index(policy[: -len(BASE_SUFFIX)] if base else configuration_of(policy), order)
+    lines, lw = (BASE_LAW_LINES, BASE_LAW_LW) if base else (LEARNED_LINES, 1.6)
+    ls = lines[index // len(LEARNED_COLORS) % len(lines)]
+    return dict(color=LEARNED_COLORS[index % len(LEARNED_COLORS)], ls=ls, lw=lw, label=policy)
+
+
+def marker_of(policy: str, order: Sequence[str]) -> str:
+    """The dot a dot plot draws ``policy`` with: a circle; a base law's a diamond; past LEARNED_COLORS' first round a
+    square, then a triangle (a base law's a down triangle, then a plus).  With :func:`style_of`'s colour, unique in
+    ``order``."""
+    if is_baseline(policy):
+        return "o"
+    if registry.kind_of(policy) == "reference" and not policy.endswith(BASE_SUFFIX):
+        return "o"
+    base = registry.kind_of(policy) == "reference"
+    index = _learned_index(policy[: -len(BASE_SUFFIX)] if base else configuration_of(policy), order)
+    markers = BASE_LAW_MARKERS if base else LEARNED_MARKERS
+    return markers[index // len(LEARNED_COLORS) % len(markers)]
+
+
+def shared_laws_of(rows) -> dict[str, str]:
+    """The base laws whose every row of ``rows`` (every metric, episode by episode) an earlier configuration's
+    equals (:func:`rcforce_gym.outputs.text.shared_laws`), with that configuration: a figure draws the two once,
+    named together (:func:`also_label`)."""
+    values: dict[str, dict[Any, tuple]] = {}
+    kinds: dict[str, str] = {}
+    for r in rows:
+        config = configuration_of(r["policy"])
+        kinds.setdefault(config, registry.kind_of(r["policy"]))
+        key = (r["scenario"], r.get("seed"), r["policy"] if kinds[config] == "learned" else None)
+        values.setdefault(config, {})[key] = tuple(_number(r.get(m)) for m in METRIC_NAMES)
+    return shared_laws(values, kinds)
+
+
+def _number(value) -> float | None:
+    """A row's metric as a number, None where it has none (undefined, or not a number: NaN)."""
+    return None if value is None or not np.isfinite(value) else float(value)
+
+
+def also_label(label: str, config: str, also: dict[str, list[str]]) -> str:
+    """``label`` with the base laws ``config`` stands for (:func:`shared_laws_of`, turned round) named after it."""
+    return f"{label} (= {', '.join(also[config])})" if also.get(config) else label
+
+
+def drop_shared(configs: dict[str, Any], rows) -> tuple[dict[str, Any], dict[str, list[str]]]:
+    """``configs`` (configuration -> what a figure draws of it) without the base laws another of them stands for
+    (:func:`shared_laws_of` over ``rows``), and each remaining configuration's base laws, for its label."""
+    shared = {a: c for a, c in shared_laws_of(rows).items() if a in configs and c in configs}
+    return {c: v for c, v in configs.items() if c not in shared}, also_named(shared)
 
 
 def policy_order(rows) -> list[str]:

@@ -17,7 +17,9 @@ from rcforce_gym.measurement.statistics import TERMINATED_RMS
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import (
     BAND_NOTE,
+    also_label,
     draw_configuration,
+    drop_shared,
     episode_rows,
     is_baseline,
     legend_below,
@@ -29,6 +31,7 @@ from rcforce_gym.outputs.plots.common import (
     terminated_note,
     tidy,
 )
+from rcforce_gym.policies import registry
 from rcforce_gym.policies.registry import configuration_of
 
 #: the baselines of the README's force figures (``readme_policies``), beside at most README_LEARNED learned
@@ -51,17 +54,21 @@ FORCE_AXIS_CAP = 3.0
 FORCE_PANELS_HEIGHT = 4.2
 #: the target fd's line (under the curves that reach it)
 TARGET_KW = dict(color="k", lw=1.0, alpha=0.8, zorder=1.5)
+#: the zoomed panel's line at 0 ms, each record's first contact sample (labelled on the panel)
+CONTACT_KW = dict(color="saddlebrown", lw=1.0, alpha=0.6)
+CONTACT_LABEL = "first contact"
 
 
 def readme_policies(rows, scenario: str, learned: int = README_LEARNED, metric: str = HEADLINE) -> list[str]:
     """The configurations of the README's force figure of ``scenario``: the README_BASELINES that ran and
     the ``learned`` learned configurations with the lowest mean ``metric`` over their seeds there (a
-    terminated episode counts as TERMINATED_RMS, as in the training curves)."""
+    terminated episode counts as TERMINATED_RMS, as in the training curves; a base law is no learned
+    configuration)."""
     episode = episode_rows(rows, scenario)
     ran = {configuration_of(r["policy"]) for r in episode}
     scores: dict[str, list[float]] = {}
     for r in episode:
-        if is_baseline(r["policy"]):
+        if is_baseline(r["policy"]) or registry.kind_of(r["policy"]) != "learned":
             continue
         value = TERMINATED_RMS if r.get("terminated") else r.get(metric)
         scores.setdefault(configuration_of(r["policy"]), []).append(np.inf if value is None else float(value))
@@ -127,9 +134,10 @@ def _mark_force_ends(whole, zoom, ended, color) -> None:
             zoom.plot(1e3 * (rec["time"][-1] - rec["time"][k]), rec["force"][-1], "x", color=color, ms=9, mew=2.2)
 
 
-def _draw_force_configuration(whole, zoom, grids, config: str, members, order, scenario: str):
+def _draw_force_configuration(whole, zoom, grids, config: str, members, order, scenario: str, also=None):
     """One configuration's force in both panels (``grids``: the whole episode's and the zoom's, s); returns its
-    legend entries (handles, labels) and the values drawn in each panel (the thin lines too)."""
+    legend entries (handles, labels; the base laws it stands for, ``also``, named in its label) and the values
+    drawn in each panel (the thin lines too)."""
     whole_grid, zoom_grid = grids
     policy = members[0]["policy"]
     line_kw = median_line_kw(policy, config, order)
@@ -150,7 +158,7 @@ def _draw_force_configuration(whole, zoom, grids, config: str, members, order, s
             ran_on = len(thin)
         drawn[key].append(stack.ravel())
     _mark_force_ends(whole, zoom, ended, line_kw["color"])
-    label = median_label(policy, config, n, order)
+    label = also_label(median_label(policy, config, n, order), config, also or {})
     label += terminated_note(len(ended), n) + (", no contact" if lost == n else "")
     handles, labels = median_entries(line_kw, label, config, n, {scenario: ran_on})
     return handles, labels, drawn
@@ -190,7 +198,9 @@ def _finish_force_axes(whole, zoom, drawn: dict[str, list[np.ndarray]], target_m
                    ha="right", va="top", fontsize=8, color="0.35")  # fmt: skip
     if drawn["zoom"]:
         zoom.set_ylim(*_force_ylim(drawn["zoom"], target_max, None)[0])
-    zoom.axvline(0.0, color="saddlebrown", lw=1.0, alpha=0.6)
+    zoom.axvline(0.0, **CONTACT_KW)
+    zoom.text(1.0, 0.5, CONTACT_LABEL, transform=zoom.get_xaxis_transform(), rotation=90, ha="left", va="center",
+              fontsize=8, color=CONTACT_KW["color"])  # fmt: skip
     whole.set(xlim=(0.0, span), xlabel="time (s)", ylabel="normal force f (N)", title="Whole episode")
     zoom.set(xlim=(1e3 * ZOOM_WINDOW_S[0], 1e3 * ZOOM_WINDOW_S[1]), xlabel="time after first contact (ms)",
              ylabel="normal force f (N)", title=f"The first {1e3 * ZOOM_WINDOW_S[1]:.0f} ms after contact")  # fmt: skip
@@ -204,7 +214,8 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
     its seeds, a band from their min to their max, drawn while at least :func:`~.common.median_quorum` of them
     run, then each seed that runs on a thin line of its colour; a baseline its own line), over the whole episode
     and, beside it, over the first 100 ms after contact (each record's time from its own first contact
-    sample, so every impact lines up at 0 ms), the target fd in black.
+    sample, so every impact lines up at 0 ms, its first contact marked), the target fd in black.  A base law
+    whose every row an earlier configuration's equals is drawn once, as that one, named in its label.
 
     Args:
         rows: the runner's rows; those of ``scenario`` with a ``record`` (time (s), force (N),
@@ -217,7 +228,7 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
     Returns:
         The figure, or None when ``scenario`` has no records (or none of ``policies``).
     """
-    configs = _configurations(rows, scenario, policies)
+    configs, also = drop_shared(_configurations(rows, scenario, policies), episode_rows(rows, scenario))
     if not configs:
         return None
     order = policy_order(rows)
@@ -230,7 +241,7 @@ def force_figure(rows, scenario: str, policies: Sequence[str] | None = None, tit
     grids = (np.arange(0.0, span + 0.5 * dt, dt), np.arange(ZOOM_WINDOW_S[0], ZOOM_WINDOW_S[1] + 0.5 * dt, dt))
     handles, labels, drawn = [], [], {"whole": [], "zoom": []}
     for config, members in configs.items():
-        entries, names, values = _draw_force_configuration(whole, zoom, grids, config, members, order, scenario)
+        entries, names, values = _draw_force_configuration(whole, zoom, grids, config, members, order, scenario, also)
         handles += entries
         labels += names
         for key in drawn:

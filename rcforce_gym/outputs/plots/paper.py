@@ -14,12 +14,14 @@ import numpy as np
 from rcforce_gym.outputs.plots import common  # common.save by its module: one patch of it reaches every figure
 from rcforce_gym.outputs.plots.common import (
     LEGEND_INSIDE_MAX,
+    also_label,
     labelled_once,
     mark_end,
     outside_legend,
     policy_order,
     records_of,
     seed_counts,
+    shared_laws_of,
     style_of,
     terminated_over_tasks,
     tidy,
@@ -30,11 +32,16 @@ from rcforce_gym.policies.registry import configuration_of
 
 def paths_figure(rows, wall_position: float = 1.2):
     """Figs. 2 and 4: the tip's path in the plane, regulation and tracking (a configuration's seeds share
-    a colour and one legend entry)."""
+    a colour and one legend entry; a base law whose every row an earlier configuration's equals is drawn as
+    that one, named in its entry)."""
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.8), sharey=True, layout="constrained")
     order = policy_order(rows)
     handles: dict[str, Any] = {}
-    scenarios = {s: records_of(rows, s) for s in ("regulation", "tracking")}
+    recorded = [r for r in rows if r["scenario"] in ("regulation", "tracking") and "record" in r]
+    shared = shared_laws_of(recorded)
+    also = {c: [a for a, of in shared.items() if of == c] for c in set(shared.values())}
+    scenarios = {s: {p: rec for p, rec in records_of(rows, s).items() if configuration_of(p) not in shared}
+                 for s in ("regulation", "tracking")}  # fmt: skip
     # a configuration's entry counts its terminated episodes over both panels (one entry, whatever each ended)
     counts = {c: max(k.get(c, 0) for k in map(seed_counts, scenarios.values())) for c in map(configuration_of, order)}
     episodes = seed_counts(p for recs in scenarios.values() for p in recs)
@@ -46,8 +53,9 @@ def paths_figure(rows, wall_position: float = 1.2):
             st = labelled_once(policy, order, counts, seen)
             config = configuration_of(policy)
             if st["label"] is not None:
+                st["label"] = also_label(st["label"], config, also)
                 st["label"] += terminated_over_tasks(ended.get(config, 0), episodes[config], tasks[config])
-            (line,) = ax.plot(rec["position"][:, 0], rec["position"][:, 1], **st)
+            (line,) = ax.plot(rec["position"][:, 0], rec["position"][:, 1], gid=config, **st)
             mark_end(ax, rec, rec["position"][:, 0], rec["position"][:, 1], st["color"])
             if st["label"] is not None:
                 handles.setdefault(st["label"], line)
