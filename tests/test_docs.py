@@ -38,11 +38,66 @@ def test_the_readme_is_short_and_names_every_preset_and_both_commands():
     assert 'pip install -e ".[test]"' in ci and "python -m pytest" in ci and "ruff check" in ci
 
 
-def test_every_link_of_the_docs_points_inside_the_repository():
-    for page in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
-        for target in re.findall(r"\]\(([^)#]+)(?:#[^)]*)?\)", page.read_text()):
-            if not target.startswith("http"):
-                assert (page.parent / target).exists(), f"{page.name} links to {target}, which is not in the repository"
+#: a Markdown link or image, ``[text](target)`` or ``![alt](target)``: its target
+_LINK = re.compile(r"\]\(([^)\s]+)\)")
+
+
+def _anchor(heading: str) -> str:
+    """GitHub's anchor of a heading: lower case, the punctuation but hyphens dropped, each space a hyphen."""
+    return re.sub(r"[^\w\- ]", "", heading.strip().lower()).replace(" ", "-")
+
+
+def unresolved_links(page: Path, text: str | None = None) -> list[str]:
+    """The relative links of the Markdown ``page`` (its ``text``, where given) whose file is missing, or whose
+    ``#anchor`` names no heading of the file it points to; a web address is not followed."""
+    text = page.read_text() if text is None else text
+    out = []
+    for target in _LINK.findall(text):
+        if re.match(r"[a-z]+:", target):  # http:, https:, mailto:
+            continue
+        path, _, anchor = target.partition("#")
+        file = page if not path else page.parent / path
+        if not file.exists():
+            out.append(f"{page.name} links to {target}: there is no {path}")
+        elif anchor and file.suffix == ".md":
+            headings = {_anchor(h) for h in re.findall(r"^#+ (.+)$", file.read_text(), flags=re.MULTILINE)}
+            if anchor not in headings:
+                out.append(f"{page.name} links to {target}: {path or page.name} has no heading #{anchor}")
+    return out
+
+
+def test_every_link_of_the_docs_resolves_inside_the_repository():
+    """README.md, docs/*.md and every other Markdown file of the repository: each relative link's file exists, and
+    its #anchor is a heading of that file."""
+    pages = [p for p in _tracked("*.md", untracked=True) if p.exists()]
+    assert ROOT / "README.md" in pages and ROOT / "docs" / "results.md" in pages
+    problems = [problem for page in pages for problem in unresolved_links(page)]
+    assert not problems, "\n".join(problems)
+
+
+def test_a_link_checker_that_finds_what_is_broken(tmp_path):
+    """The checker itself: a missing file, a missing heading and a good link of each kind."""
+    (tmp_path / "other.md").write_text("# The first step\n\ntext\n")
+    page = tmp_path / "page.md"
+    page.write_text("## Here\n[a](other.md) [b](other.md#the-first-step) [c](#here) ![d](other.md) "
+                    "[e](https://example.org/x) [f](gone.md) [g](other.md#nowhere) [h](#nor-here)\n")  # fmt: skip
+    assert [p.split(": ")[1] for p in unresolved_links(page)] == [
+        "there is no gone.md", "other.md has no heading #nowhere", "page.md has no heading #nor-here"]  # fmt: skip
+
+
+def test_every_link_of_a_runs_written_outputs_resolves_in_its_folder(tmp_path):
+    """A small run of the evaluation (two baselines, the smoke run's scenarios, no figures): every relative link of
+    the Markdown it writes (summary.md) resolves from the run's folder, wherever that folder is."""
+    from rcforce_gym.evaluation import cli
+
+    out = tmp_path / "anywhere" / "run"
+    assert cli.main(["--quick", "--policies", "position_only", "reaction_compensation", "--out", str(out),
+                     "--no-plots"]) == 0  # fmt: skip
+    written = sorted(out.glob("*.md"))
+    assert [p.name for p in written] == ["summary.md"]
+    for page in written:
+        assert not unresolved_links(page), unresolved_links(page)
+        assert "docs/benchmark.md" in page.read_text()  # named, for a reader with the repository
 
 
 def test_no_file_cites_design_notes_outside_the_repository_or_an_issue_number():
