@@ -66,6 +66,34 @@ def unresolved_links(page: Path, text: str | None = None) -> list[str]:
     return out
 
 
+#: a duration a page quotes ("44 s", "38.7–42.8 s", "about 3 min"; not "5 ms", not "2.62 rad/s")
+_DURATION = re.compile(r"(?<![\w.])(\d[\d,]*(?:\.\d+)?(?:–\d[\d,]*(?:\.\d+)?)? (?:s|min))\b")
+#: the README's durations that are settings, not measurements: rcforce-train's time budget
+_SETTINGS = {"600 s"}
+
+
+def speed_table() -> list[dict[str, str]]:
+    """docs/speed.md's table "What a user waits for", one dict per row (its header's names)."""
+    text = (ROOT / "docs" / "speed.md").read_text()
+    section = text.split("## What a user waits for", 1)[1].split("\n## ", 1)[0]
+    lines = [line for line in section.splitlines() if line.startswith("|")]
+    header = [cell.strip() for cell in lines[0].strip("|").split("|")]
+    return [dict(zip(header, (cell.strip() for cell in line.strip("|").split("|")), strict=True)) for line in lines[2:]]
+
+
+def test_every_time_the_readme_quotes_is_a_row_of_the_measured_speed_table():
+    """The README quotes a time only where docs/speed.md's table has it (one measurement, with when and on which
+    tree), and links to that table."""
+    rows = speed_table()
+    assert rows and all(row["measured"] and row["wall"] for row in rows)
+    walls = {duration for row in rows for duration in _DURATION.findall(row["wall"])}
+    text = (ROOT / "README.md").read_text()
+    quoted = set(_DURATION.findall(text)) - _SETTINGS
+    assert quoted and quoted <= walls, f"quoted in README.md, not in docs/speed.md's table: {sorted(quoted - walls)}"
+    assert "docs/speed.md#what-a-user-waits-for" in text
+    assert any("README's code block" in row["what"] for row in rows)
+
+
 def test_every_link_of_the_docs_resolves_inside_the_repository():
     """README.md, docs/*.md and every other Markdown file of the repository: each relative link's file exists, and
     its #anchor is a heading of that file."""
