@@ -3,7 +3,8 @@
 numba compiles the kernels at their first call and caches them beside the sources
 (:mod:`rcforce_gym._jit`); on a fresh install that first call takes several seconds.  This command
 steps every registered preset once, as a single env and as a vector env, so that every later first
-step loads them from the cache instead.  The README's setup commands run it.
+step loads them from the cache instead.  The README's setup commands run it; where nobody did, the first use
+compiles and says so once on stderr (:data:`rcforce_gym._jit.NOTICE`).
 """
 
 from __future__ import annotations

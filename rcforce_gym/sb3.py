@@ -1,8 +1,12 @@
 """ContactForce-v0 as a stable-baselines3 ``VecEnv``: N arms on one batched core.
 
     from rcforce_gym.sb3 import ContactForceSB3VecEnv
+    torch.set_num_threads(1)  # the cores are MuJoCo's batch's
     venv = VecNormalize(VecMonitor(ContactForceSB3VecEnv(64, action_mode="gains", randomize=True)))
-    PPO("MlpPolicy", venv).learn(100_000)
+    PPO("MlpPolicy", venv, n_steps=128, batch_size=1024, n_epochs=5).learn(100_000, progress_bar=True)
+
+(the README's example: seconds, where SB3's defaults, 2,048 steps a rollout per env and 10 epochs in batches of
+64, take minutes for as many steps).
 
 SB3's conventions, not Gymnasium's: ``reset()`` returns only the observations; ``step`` resets an
 env whose episode ends in the same call and returns the new episode's first observation, with the

@@ -11,7 +11,7 @@ from rich.table import Table
 
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.outputs.markdown import PHASE_SCENARIOS
-from rcforce_gym.outputs.text import claim_figures, format_number, learned_interfaces
+from rcforce_gym.outputs.text import also_named, claim_figures, format_number, learned_interfaces, shared_laws
 from rcforce_gym.policies.baselines import CEILING
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
@@ -39,20 +39,31 @@ def _headline_cell(c: dict[str, Any] | None) -> str:
 
 
 def headline_table(doc: dict[str, Any]) -> Table | None:
-    """One row per configuration, one column per rated scenario (:func:`_columns`): its mean headline over seeds
-    (None where no rated scenario ran)."""
+    """One row per distinct configuration (a base law whose every cell an earlier configuration's equals named under
+    it, :func:`~rcforce_gym.outputs.text.shared_laws`), one column per rated scenario (:func:`_columns`): its mean
+    headline over seeds (None where no rated scenario ran)."""
     confs = [c for c in doc["configurations"] if c["configuration"] != CEILING]
     columns = _columns(confs)
     if not columns:
         return None
     cells = {(c["configuration"], c["scenario"]): c for c in confs}
+    names = list(dict.fromkeys(c["configuration"] for c in confs if c["scenario"] in columns))
+    values = {n: {s: _values(cells[n, s]) for s in columns if (n, s) in cells} for n in names}
+    shared = shared_laws(values, {c["configuration"]: c.get("kind", "") for c in confs})
+    also = also_named(shared)
     table = Table(title="Headline (N): RMS force error after contact, mean over seeds; ✗k/n: k of n terminated")
     table.add_column("configuration", no_wrap=True)
     for scenario in columns:
         table.add_column(SHORT.get(scenario, scenario), justify="right")
-    for name in dict.fromkeys(c["configuration"] for c in confs if c["scenario"] in columns):
-        table.add_row(name, *(_headline_cell(cells.get((name, s))) for s in columns))
+    for name in (n for n in names if n not in shared):
+        label = "\n".join([name, *(f" = {a}" for a in also.get(name, []))])  # a base law it stands for, a line each
+        table.add_row(label, *(_headline_cell(cells.get((name, s))) for s in columns))
     return table
+
+
+def _values(c: dict[str, Any]) -> tuple:
+    """What :func:`~rcforce_gym.outputs.text.shared_laws` compares of a cell: its headline and its terminations."""
+    return (c["metrics"][HEADLINE]["mean"], c["metrics"]["terminated"]["mean"])
 
 
 def claims_table(claims: list[dict[str, Any]]) -> Table | None:

@@ -199,8 +199,8 @@ def _finish_force_axes(whole, zoom, drawn: dict[str, list[np.ndarray]], target_m
     if drawn["zoom"]:
         zoom.set_ylim(*_force_ylim(drawn["zoom"], target_max, None)[0])
     zoom.axvline(0.0, **CONTACT_KW)
-    zoom.text(1.0, 0.5, CONTACT_LABEL, transform=zoom.get_xaxis_transform(), rotation=90, ha="left", va="center",
-              fontsize=8, color=CONTACT_KW["color"])  # fmt: skip
+    zoom.text(1.0, 0.97, CONTACT_LABEL, transform=zoom.get_xaxis_transform(), rotation=90, ha="left", va="top",
+              fontsize=8, color=CONTACT_KW["color"], bbox=dict(fc="white", ec="none", alpha=0.8, pad=0.5))  # fmt: skip
     whole.set(xlim=(0.0, span), xlabel="time (s)", ylabel="normal force f (N)", title="Whole episode")
     zoom.set(xlim=(1e3 * ZOOM_WINDOW_S[0], 1e3 * ZOOM_WINDOW_S[1]), xlabel="time after first contact (ms)",
              ylabel="normal force f (N)", title=f"The first {1e3 * ZOOM_WINDOW_S[1]:.0f} ms after contact")  # fmt: skip
