@@ -94,6 +94,19 @@ def test_every_time_the_readme_quotes_is_a_row_of_the_measured_speed_table():
     assert any("README's code block" in row["what"] for row in rows)
 
 
+def test_the_readme_headline_table_is_the_one_the_run_wrote():
+    """The README's headline table is summary.md's table at a glance (docs/results.md is a --full run's summary.md),
+    verbatim: regenerate results.md, then copy that section; its configurations are named as in the full tables."""
+    results = (ROOT / "docs" / "results.md").read_text()
+    glance = results[results.index("At a glance:") : results.index("The whole table:")].strip()
+    assert glance in (ROOT / "README.md").read_text()
+    full = next(line for line in results.splitlines() if line.startswith("| scenario |"))
+    names = {cell.strip() for cell in full.split("|")[2:-1]}
+    rows = [line for line in glance.splitlines() if line.startswith("| `")]
+    shown = [name for row in rows for name in re.findall(r"`(\w+)`", row.split("|")[1])]
+    assert sorted(shown) == sorted(names)  # each configuration once, a base law beside the one it equals
+
+
 def test_every_link_of_the_docs_resolves_inside_the_repository():
     """README.md, docs/*.md and every other Markdown file of the repository: each relative link's file exists, and
     its #anchor is a heading of that file."""

@@ -185,7 +185,7 @@ def _glance_section(confs: list[dict[str, Any]]) -> list[str]:
         legend += f"; on `{GLANCE_EFFORT_SCENARIO}`, " + "; ".join(f"{h}: {what}" for h, _, _, what in effort)
     return [
         (
-            "At a glance: the headline, the RMS force error from the contact sample to the episode's end (N; for a "
+            "At a glance: the headline, the RMS force error after contact to the episode's end (N; for a "
             "learned configuration the mean over its seeds); bold: the lowest of its column; ✗k/n: k of n episodes "
             "terminated (an unsafe force, a joint past the rated speed, an unstable simulation), each scored as if it "
             "had run to its end, with the whole target force as its error from where it stopped."
