@@ -19,7 +19,12 @@ from rcforce_gym.measurement.metrics import (
     record_from_infos,
     settling_time,
 )
-from rcforce_gym.measurement.statistics import aggregate, bootstrap_interval, paired_relative_difference
+from rcforce_gym.measurement.statistics import (
+    aggregate,
+    bootstrap_interval,
+    paired_relative_difference,
+    terminated_cells,
+)
 from rcforce_gym.policies.specs import PolicySpec
 from rcforce_gym.protocol.scenarios import Scenario
 
@@ -499,3 +504,18 @@ def test_a_slower_sensor_never_scores_better_on_the_same_torques():
         # the same float computation on the same forces and touch: equal to the last bit
         assert all(h == headlines[0] for h in headlines), (task, headlines)
         assert all(later < earlier for earlier, later in zip(paper[::2], paper[2::2])), (task, paper)
+
+
+def test_each_classical_cross_is_judged_by_the_ceiling_on_its_episode():
+    """stable_poles ends 3 of 4 episodes: one the ceiling finishes (feasible), one it ends too (infeasible), one it
+    does not cover; hybrid ends none (no cell); a learned agent's and the paper's crosses are not the baselines'."""
+
+    def row(policy, seed, terminated, group="rated_hardware"):
+        return {"policy": policy, "scenario": group, "group": group, "seed": seed, "terminated": float(terminated)}
+
+    rows = [row("stable_poles", s, t) for s, t in ((0, 1), (1, 1), (2, 1), (3, 0))]
+    rows += [row("hybrid", s, 0) for s in range(4)] + [row("ceiling", 0, 0), row("ceiling", 1, 1), row("ceiling", 3, 0)]
+    rows += [row("position_only", 0, 1, group="regulation")]
+    cells = terminated_cells(rows, groups_left_out=("regulation",))
+    assert cells == [{"policy": "stable_poles", "scenario": "rated_hardware", "terminated": 3, "episodes": 4,
+                      "feasible": 1, "infeasible": 1, "not covered": 1}]  # fmt: skip

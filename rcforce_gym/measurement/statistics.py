@@ -349,3 +349,29 @@ def validation_score(rows: list[dict[str, Any]]) -> dict[str, float]:
         "terminated": float(np.mean([r["terminated"] for r in rows])),
         "episode_return": float(np.mean([r["episode_return"] for r in rows])),
     }
+
+
+def terminated_cells(rows: list[dict[str, Any]], groups_left_out: Sequence[str] = ()) -> list[dict[str, Any]]:
+    """Every (classical baseline, scenario) cell with a terminated episode, outside ``groups_left_out`` (the
+    paper's), and for each such episode what the ``ceiling`` says of it: ``feasible`` (the ceiling's sequence
+    finishes that episode: a torque sequence within the drives' limits exists, so the ✗ is the law's or its
+    tuning's), ``infeasible`` (the ceiling ends it too: no sequence found finishes) or ``not covered`` (the
+    ceiling does not cover the episode).  One dict per cell: policy, scenario, terminated, episodes, and the
+    counts of each verdict."""
+    ceiling = {(r["scenario"], r["seed"]): r for r in rows if r["policy"] == CEILING}
+    cells: dict[tuple[str, str], dict[str, Any]] = {}
+    for r in rows:
+        if r["group"] in groups_left_out or r["policy"] == CEILING or registry.kind_of(r["policy"]) != "classical":
+            continue
+        cell = cells.setdefault((r["policy"], r["scenario"]), {
+            "policy": r["policy"], "scenario": r["scenario"], "terminated": 0, "episodes": 0,
+            "feasible": 0, "infeasible": 0, "not covered": 0,
+        })  # fmt: skip
+        cell["episodes"] += 1
+        if not r["terminated"]:
+            continue
+        cell["terminated"] += 1
+        bound = ceiling.get((r["scenario"], r["seed"]))
+        verdict = "not covered" if bound is None else ("infeasible" if bound["terminated"] else "feasible")
+        cell[verdict] += 1
+    return [c for c in cells.values() if c["terminated"]]

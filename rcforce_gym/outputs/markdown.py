@@ -95,6 +95,7 @@ def markdown_report(doc: dict[str, Any]) -> str:
             "",
             *_phase_section(rated),
             *_ceiling_section(doc.get("ceiling_headroom", []), doc.get("config", {}).get("ceiling")),
+            *_terminated_section(doc.get("terminated_cells", [])),
             *_gap_section(doc.get("gap_closed", [])),
             "Effort beside the error: peak joint torque (N m), max |τ_i| over the episode, the same statistics.",
             "",
@@ -338,6 +339,27 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
             f" | {e['improved']}/{e['episodes']} ({e.get('improved_1pct', 0)} by ≥ 1 %) | "
             f"{'–' if share is None else format_number(share, 3)} |"
         )
+    return [*out, ""]
+
+
+def _terminated_section(cells: list[dict[str, Any]]) -> list[str]:
+    """Each classical baseline's ✗ cell on the rated scenarios, its terminated episodes judged by the ceiling."""
+    if not cells:
+        return ["No classical baseline ended an episode early on a rated scenario.", ""]
+    out = [
+        (
+            "The classical baselines' ✗ cells on the rated scenarios, each terminated episode judged by the "
+            "`ceiling` on the same episode: feasible where the ceiling's torque sequence (within the drives' "
+            "limits) finishes it, so that the ✗ is the law's or its tuning's, not the arm's; infeasible where the "
+            "ceiling ends it too; not covered where the ceiling does not cover that episode."
+        ),
+        "",
+        "| policy | scenario | terminated | feasible | infeasible | not covered |",
+        "|---|---|---|---|---|---|",
+    ]
+    for c in cells:
+        out.append(f"| `{c['policy']}` | {c['scenario']} | {c['terminated']}/{c['episodes']} | {c['feasible']} | "
+                   f"{c['infeasible']} | {c['not covered']} |")  # fmt: skip
     return [*out, ""]
 
 

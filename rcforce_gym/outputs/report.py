@@ -20,6 +20,7 @@ from rcforce_gym.measurement.statistics import (
     configurations,
     gap_closed,
     paired_comparisons,
+    terminated_cells,
 )
 from rcforce_gym.outputs.markdown import markdown_report
 from rcforce_gym.outputs.text import learned_policies
@@ -54,6 +55,7 @@ def summary(rows: list[dict[str, Any]], config: dict[str, Any]) -> dict[str, Any
         "paired_comparisons": paired_comparisons(rated, learned, metric=HEADLINE),
         "gap_closed": gap_closed(rated, learned, metric=HEADLINE),
         "ceiling_headroom": headroom(rated),
+        "terminated_cells": terminated_cells(episodes, PAPER_GROUPS),
         "paper_claims": paper_claims(rows),
     }
 
