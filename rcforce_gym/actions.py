@@ -61,6 +61,11 @@ MARGIN_PS = np.geomspace(POLE_RANGES[2][0], POLE_RANGES[2][1], 5)
 MARGIN_SAFETY = 0.95
 _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
+#: ``rated_authority``: the fraction of a drive's rated speed that a joint may reach while the drive, at its torque
+#: rate limit, takes back the torque the action adds (the margin below 1 is for the plant the servo does not know)
+AUTHORITY_SPEED = 0.85
+#: bisection steps of the authority's fraction (its resolution is 2⁻¹⁰)
+AUTHORITY_STEPS = 10
 ACTION_MODES = ("residual", "torque", "gains")
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
 #: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
@@ -150,6 +155,70 @@ def mappings_table(code: str = "``") -> str:
         f"{symbolic(MARGIN_MEANING).replace(code + 'gains_stiffness_margin' + code, 'm')} |"
     )
     return "\n".join(rows)
+
+
+@jit
+def _faster(a, b):
+    """Whichever of two speeds is larger in magnitude."""
+    return a if abs(a) >= abs(b) else b
+
+
+@jit
+def _speed_excess_at(g, qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated):
+    """How far (rad/s, > 0: past it) a joint would run beyond ``AUTHORITY_SPEED`` of its rated speed if the action
+    kept the fraction ``g`` of its torques for one period and the drives then returned to the servo's own
+    (:func:`rated_authority_at`; each argument a pair, one value per joint, ``inertia`` the three of M)."""
+    impulse = np.empty(2)
+    horizon = period
+    for k in range(2):
+        command = base[k] + g * added[k]
+        # the motor torque after this period: within the rate limit of the last and within the torque limit
+        after = min(max(min(max(command, motor[k] - rate_step), motor[k] + rate_step), -limit[k]), limit[k])
+        excess = after - base[k]
+        # one period at it, then a ramp back to the servo's torque at the rate limit (rate_step per period)
+        ramp = 0.5 * abs(excess) / rate_step
+        impulse[k] = excess * period * (1.0 + ramp)
+        horizon = max(horizon, period * (1.0 + 2.0 * ramp))
+    m00, m01, m11 = inertia
+    det = m00 * m11 - m01 * m01
+    dq0, dq1 = (m11 * impulse[0] - m01 * impulse[1]) / det, (m00 * impulse[1] - m01 * impulse[0]) / det
+    # over that time the servo's own torque accelerates the joints as it does now, where that ends faster (a joint
+    # it slows is taken to keep its speed)
+    q0 = _faster(qdot[0], qdot[0] + base_acc[0] * horizon) + dq0
+    q1 = _faster(qdot[1], qdot[1] + base_acc[1] * horizon) + dq1
+    return max(abs(q0) - AUTHORITY_SPEED * rated[0], abs(q1) - AUTHORITY_SPEED * rated[1])
+
+
+@jit
+def rated_authority_at(qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated):
+    """The fraction g (0–1) of its command that an action keeps on rated drives (``rated_authority``).
+
+    The action adds the joint torques ``added`` (N m, a pair) to the servo's own, ``base``, which accelerates
+    the joints by ``base_acc`` (rad/s²): the command is ``base + g added``.  The drive moves its motor torque
+    (``motor``, N m, the last period's) towards a command by at most ``rate_step`` N m per control period
+    (``period``, s), within ±``limit`` N m.  g is the largest value ≤ 1 for which, after one period at the
+    command and a ramp back to the servo's own torque at the rate limit (over which the servo's acceleration
+    holds), the joints (at ``qdot`` rad/s, of inertia ``inertia`` = (m00, m01, m11) kg m², the servo's
+    nominal arm) stay within ``AUTHORITY_SPEED`` of their rated speeds (``rated``, rad/s): the speed an
+    action can add is what the drive can take back in time.  Where even g = 0 would not (the drive's torque
+    already committed), g is 0 or 1, whichever ends nearer.  Ideal drives (inf rate step and rated speed)
+    keep all of it.  Resolution 2⁻``AUTHORITY_STEPS`` (bisection: the excess is taken to grow with g past the
+    first g that exceeds).
+    """
+    args = (qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated)
+    full = _speed_excess_at(1.0, *args)
+    if full <= 0.0:
+        return 1.0
+    if _speed_excess_at(0.0, *args) > 0.0:  # already committed: the servo's own
+        return 0.0
+    low, high = 0.0, 1.0
+    for _ in range(AUTHORITY_STEPS):
+        mid = 0.5 * (low + high)
+        if _speed_excess_at(mid, *args) <= 0.0:
+            low = mid
+        else:
+            high = mid
+    return low
 
 
 @jit

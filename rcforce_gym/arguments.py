@@ -104,6 +104,9 @@ ARGUMENTS: dict[str, Argument] = {
                  "'poles' law, or raw torques"),
         Argument("torque_scale", "interface", 50.0, Spec("N m", 0.0, 1.0e5, low_open=True),
                  "torque mode with the 'servo' or 'poles' base: the correction of an action of 1"),
+        Argument("rated_authority", "interface", False, Flag(),
+                 "fit the action's authority to a rated drive: the force law's v and the torque correction shrink "
+                 "as a joint nears its rated speed, raw torques span the drive's torque rating (Action Space)"),
         Argument("stiffness_estimate", "interface", None, _episode("stiffness_estimate", optional=True),
                  "K̂e of the environment's force laws (gains mode, RC and poles bases); None: wall_stiffness"),
         Argument("frame_skip", "interface", 1, Spec("control steps", 1, 100, integer=True),

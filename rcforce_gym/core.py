@@ -158,7 +158,8 @@ class ContactForceCore:
     def _bind_kernel_arguments(self) -> None:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
-        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._arm)
+        self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._arm,
+                              self.period)
         self._observe_args = (
             p.sensordata,
             p.sensor_addresses,

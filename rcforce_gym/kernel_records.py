@@ -147,6 +147,8 @@ class Dispatch(NamedTuple):
     episode_base_law: bool
     #: a rated actuator: the servo's nominal model, the actuator stage, the rated speed, the tool's load
     rated: bool
+    #: ``rated_authority`` with the servo: v and the torque correction shrink near the rated speed
+    governed: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -169,4 +171,5 @@ def dispatch(config: EnvConfig) -> Dispatch:
         servo_runs=not (torque and option == "none"),
         episode_base_law=base_law,
         rated=config.actuator is not None,
+        governed=config.rated_authority and not (torque and option == "none"),
     )

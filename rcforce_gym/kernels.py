@@ -111,7 +111,8 @@ def end(step, termination_penalty, needs_reset):
 
 
 @jit
-def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, arm):
+def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, arm,
+               period):
     """Before MuJoCo's step: each active env's force law, servo and torque limit (switched by ``d``).
 
     v is the residual's command; or, where the law runs, the reaction-compensation law of the
@@ -126,7 +127,8 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
     c1, I1, m2, c2, I2 and g of :func:`rcforce_gym.arm_model.arm_dynamics_at`), not the plant's, and the
     actuator stage (:mod:`rcforce_gym.actuator`) limits the torque and its rate per joint and writes the
     torque the joints apply (``step.applied``: the drive's torque constant, friction); else the joints
-    apply ``step.torque``.
+    apply ``step.torque``.  With ``d.governed`` (``rated_authority``) v and a torque correction keep the
+    fraction :func:`_rated_authority` of themselves (``period``: the control period, s).
     """
     active = 0
     for i in range(now.shape[0]):
@@ -170,6 +172,7 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
+        authority = 1.0
         if d.servo_runs:
             u0, u1 = control.commanded_acceleration_at(
                 x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
@@ -185,9 +188,19 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
             t0, t1 = control.servo_at(
                 m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
             )
+            if d.governed:  # rated_authority: the action keeps what the drive can take back in time
+                authority = _rated_authority(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, ka, period)
+                if authority < 1.0:
+                    r.v_law[0], r.v_law[1] = authority * r.v_law[0], authority * r.v_law[1]
+                    u0, u1 = control.commanded_acceleration_at(
+                        x.position, x.velocity, x.xd, x.xd_dot, x.xd_ddot, r.v_law, ka, kv, kp
+                    )
+                    t0, t1 = control.servo_at(
+                        m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
+                    )
         if d.action_sets_torque:
-            t0 += r.torque_command[0]
-            t1 += r.torque_command[1]
+            t0 += authority * r.torque_command[0]
+            t1 += authority * r.torque_command[1]
         r.ok = abs(t0) < np.inf and abs(t1) < np.inf
         if d.rated and r.ok:
             m0 = actuator.motor_torque_at(t0, e.motor[0], e.joint_limit[0], e.rate_step)
@@ -208,6 +221,27 @@ def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mas
                 r.torque[0] = r.torque[1] = 0.0
             r.applied[0], r.applied[1] = r.torque[0], r.torque[1]
     return active
+
+
+@stage
+def _rated_authority(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, ka, period):
+    """The fraction of v (``r.v_law``) and of the torque correction (``r.torque_command``) that the action keeps
+    on rated drives (:func:`rcforce_gym.actions.rated_authority_at`), at the observed joint speeds: the torques
+    it adds are the servo's share of v (M J⁻¹ Ka⁻¹ v, the servo's own inverse) and the correction, on the
+    servo's own torques (t0, t1, N m, the servo's with v, less v's share), whose acceleration is
+    M⁻¹ (τ − b − Jᵀ f) on the servo's model (bias b0, b1 N m, the sensed force)."""
+    tv0, tv1 = control.servo_at(m00, m01, m11, 0.0, 0.0, j00, j01, j10, j11, 0.0, 0.0, r.v_law[0] / ka,
+                                r.v_law[1] / ka, 0.0, 0.0)  # fmt: skip
+    s0, s1 = t0 - tv0, t1 - tv1
+    h0 = s0 - b0 - (j00 * x.sensed[0] + j10 * x.sensed[1])
+    h1 = s1 - b1 - (j01 * x.sensed[0] + j11 * x.sensed[1])
+    det = m00 * m11 - m01 * m01
+    o = x.obs
+    return actions.rated_authority_at((float(o[OBS_Q_DOT]), float(o[OBS_Q_DOT + 1])), (m00, m01, m11),
+                                      ((m11 * h0 - m01 * h1) / det, (m00 * h1 - m01 * h0) / det), (s0, s1),
+                                      (tv0 + r.torque_command[0], tv1 + r.torque_command[1]),
+                                      (e.motor[0], e.motor[1]), (e.joint_limit[0], e.joint_limit[1]), e.rate_step,
+                                      period, (e.rated_speed[0], e.rated_speed[1]))  # fmt: skip
 
 
 @stage
