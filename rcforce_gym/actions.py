@@ -64,6 +64,10 @@ _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(M
 #: ``rated_authority``: the fraction of a drive's rated speed that a joint may reach while the drive, at its torque
 #: rate limit, takes back the torque the action adds (the margin below 1 is for the plant the servo does not know)
 AUTHORITY_SPEED = 0.85
+#: ``rated_authority``: the fraction of a drive's rated speed up to which the action keeps its authority; it shrinks
+#: linearly to none at ``AUTHORITY_SPEED`` (what the arm's momentum, which no torque of this period sets, may still
+#: add)
+AUTHORITY_FULL = 0.6
 #: bisection steps of the authority's fraction (its resolution is 2⁻¹⁰)
 AUTHORITY_STEPS = 10
 ACTION_MODES = ("residual", "torque", "gains")
@@ -88,7 +92,7 @@ class ActionMapping:
         role: whether the action tunes, corrects or replaces the force law.
         command: what is commanded, with its unit.
         meaning: the mapping; ``{name}`` marks an argument's value (its name in the docs, its value
-            with its unit in a configuration's summary; ``{torque_max}`` is ``torque_limit`` or 100 N m).
+            with its unit in a configuration's summary; ``{torque_max}`` is ``EnvConfig.torque_action_max``).
     """
 
     mode: str
@@ -127,8 +131,18 @@ ACTION_MAPPINGS = (
 MARGIN_MEANING = (
     "ωf bounded so that the law is stable on the episode's own loop on walls up to {gains_stiffness_margin} K̂e"
 )
+#: what ``rated_authority`` adds to the mapping of every mode with the servo (raw torques take only its range)
+AUTHORITY_MEANING = (
+    "on a rated drive the action keeps the fraction g ∈ [0, 1] of what it adds, v (the law's and its correction) "
+    f"or the torque correction: g is 1 up to {AUTHORITY_FULL:g} of the rated speed on both joints, 0 from "
+    f"{AUTHORITY_SPEED:g} of it, linear between, and at most what keeps every joint under {AUTHORITY_SPEED:g} of it "
+    "while the drive, at its torque rate limit, takes that torque back (rated_authority_at); ideal drives keep all "
+    "of it"
+)
 #: how the docs name the placeholders that are not arguments
-PLACEHOLDER_NAMES = {"torque_max": "τ_max (torque_limit, or 100 N m without one)"}
+PLACEHOLDER_NAMES = {
+    "torque_max": "τ_max (torque_limit, or 100 N m without one; with rated_authority, a rated drive's torque rating)"
+}
 
 
 def mapping(mode: str, option: str) -> ActionMapping:
@@ -154,6 +168,7 @@ def mappings_table(code: str = "``") -> str:
         f"| {code}gains{code}, {code}poles{code} bases | {code}gains_stiffness_margin=m{code} | – | – | "
         f"{symbolic(MARGIN_MEANING).replace(code + 'gains_stiffness_margin' + code, 'm')} |"
     )
+    rows.append(f"| every mode with the servo | {code}rated_authority=True{code} | – | – | {AUTHORITY_MEANING} |")
     return "\n".join(rows)
 
 
@@ -164,26 +179,31 @@ def _faster(a, b):
 
 
 @jit
+def _ramp_at(g, base, added, motor, limit, rate_step, period):
+    """One joint (:func:`rated_authority_at`): the impulse (N m s) of the torque the action adds beyond the servo's
+    own if it keeps the fraction ``g`` of it for one period and the drive then takes it back at its rate limit,
+    and the time (s) that takes."""
+    command = base + g * added
+    # the motor torque after this period: within the rate limit of the last and within the torque limit
+    after = min(max(min(max(command, motor - rate_step), motor + rate_step), -limit), limit)
+    excess = after - base
+    ramp = 0.5 * abs(excess) / rate_step  # the ramp back lasts 2 ramp periods (rate_step N m per period)
+    return excess * period * (1.0 + ramp), period * (1.0 + 2.0 * ramp)
+
+
+@jit
 def _speed_excess_at(g, qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated):
     """How far (rad/s, > 0: past it) a joint would run beyond ``AUTHORITY_SPEED`` of its rated speed if the action
     kept the fraction ``g`` of its torques for one period and the drives then returned to the servo's own
-    (:func:`rated_authority_at`; each argument a pair, one value per joint, ``inertia`` the three of M)."""
-    impulse = np.empty(2)
-    horizon = period
-    for k in range(2):
-        command = base[k] + g * added[k]
-        # the motor torque after this period: within the rate limit of the last and within the torque limit
-        after = min(max(min(max(command, motor[k] - rate_step), motor[k] + rate_step), -limit[k]), limit[k])
-        excess = after - base[k]
-        # one period at it, then a ramp back to the servo's torque at the rate limit (rate_step per period)
-        ramp = 0.5 * abs(excess) / rate_step
-        impulse[k] = excess * period * (1.0 + ramp)
-        horizon = max(horizon, period * (1.0 + 2.0 * ramp))
+    (:func:`rated_authority_at`'s arguments: pairs, one value per joint, ``inertia`` the three of M)."""
+    p0, t0 = _ramp_at(g, base[0], added[0], motor[0], limit[0], rate_step, period)
+    p1, t1 = _ramp_at(g, base[1], added[1], motor[1], limit[1], rate_step, period)
     m00, m01, m11 = inertia
     det = m00 * m11 - m01 * m01
-    dq0, dq1 = (m11 * impulse[0] - m01 * impulse[1]) / det, (m00 * impulse[1] - m01 * impulse[0]) / det
-    # over that time the servo's own torque accelerates the joints as it does now, where that ends faster (a joint
-    # it slows is taken to keep its speed)
+    dq0, dq1 = (m11 * p0 - m01 * p1) / det, (m00 * p1 - m01 * p0) / det
+    # meanwhile the servo's own torque accelerates the joints as it does now, where that ends faster (a joint it
+    # slows is taken to keep its speed)
+    horizon = max(t0, t1)
     q0 = _faster(qdot[0], qdot[0] + base_acc[0] * horizon) + dq0
     q1 = _faster(qdot[1], qdot[1] + base_acc[1] * horizon) + dq1
     return max(abs(q0) - AUTHORITY_SPEED * rated[0], abs(q1) - AUTHORITY_SPEED * rated[1])
@@ -194,24 +214,31 @@ def rated_authority_at(qdot, inertia, base_acc, base, added, motor, limit, rate_
     """The fraction g (0–1) of its command that an action keeps on rated drives (``rated_authority``).
 
     The action adds the joint torques ``added`` (N m, a pair) to the servo's own, ``base``, which accelerates
-    the joints by ``base_acc`` (rad/s²): the command is ``base + g added``.  The drive moves its motor torque
-    (``motor``, N m, the last period's) towards a command by at most ``rate_step`` N m per control period
-    (``period``, s), within ±``limit`` N m.  g is the largest value ≤ 1 for which, after one period at the
-    command and a ramp back to the servo's own torque at the rate limit (over which the servo's acceleration
-    holds), the joints (at ``qdot`` rad/s, of inertia ``inertia`` = (m00, m01, m11) kg m², the servo's
-    nominal arm) stay within ``AUTHORITY_SPEED`` of their rated speeds (``rated``, rad/s): the speed an
-    action can add is what the drive can take back in time.  Where even g = 0 would not (the drive's torque
-    already committed), g is 0 or 1, whichever ends nearer.  Ideal drives (inf rate step and rated speed)
-    keep all of it.  Resolution 2⁻``AUTHORITY_STEPS`` (bisection: the excess is taken to grow with g past the
-    first g that exceeds).
+    the joints by ``base_acc`` (rad/s²): the command is ``base + g added``.  g is the largest value within two
+    bounds:
+
+    - the speed: 1 up to ``AUTHORITY_FULL`` of the rated speed (``rated``, rad/s) on both joints (at ``qdot``
+      rad/s), 0 from ``AUTHORITY_SPEED`` of it on either, linear between;
+    - the drive, which moves its motor torque (``motor``, N m, the last period's) towards a command by at most
+      ``rate_step`` N m per control period (``period``, s), within ±``limit`` N m: after one period at the
+      command and a ramp back to the servo's own torque at that rate (meanwhile the servo's own acceleration
+      holds where it speeds a joint up), every joint stays within ``AUTHORITY_SPEED`` of its rated speed, on
+      the servo's nominal inertia ``inertia`` = (m00, m01, m11) kg m²: an action adds no more speed than the
+      drive can take back in time.
+
+    The second by bisection (``AUTHORITY_STEPS`` halvings of the first); where even g = 0 breaks it (the
+    drive's torque already committed), g is 0: the servo's own.  Ideal drives (inf rate step and rated
+    speed) keep all of it.
     """
+    ratio = max(abs(qdot[0]) / rated[0], abs(qdot[1]) / rated[1])
+    window = min(max((AUTHORITY_SPEED - ratio) / (AUTHORITY_SPEED - AUTHORITY_FULL), 0.0), 1.0)
     args = (qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated)
-    full = _speed_excess_at(1.0, *args)
+    full = _speed_excess_at(window, *args)
     if full <= 0.0:
-        return 1.0
+        return window
     if _speed_excess_at(0.0, *args) > 0.0:  # already committed: the servo's own
         return 0.0
-    low, high = 0.0, 1.0
+    low, high = 0.0, window
     for _ in range(AUTHORITY_STEPS):
         mid = 0.5 * (low + high)
         if _speed_excess_at(mid, *args) <= 0.0:

@@ -82,6 +82,16 @@ class EnvConfig:
         return self.arguments[actions.MODE_OPTION[self.action_mode]]
 
     @property
+    def torque_action_max(self) -> float:
+        """τ_max, N m: the raw joint torque of a torque action of 1 (``torque_base="none"``): ``torque_limit``, or
+        100 N m without one (v0's); with ``rated_authority`` on a rated actuator, its torque rating (the smaller
+        joint's), or ``torque_limit`` where that is lower, so that no part of the range always clips."""
+        if self.rated_authority and self.actuator is not None:
+            rating = min(ACTUATORS[self.actuator].torque_limit)
+            return rating if self.torque_limit is None else min(rating, self.torque_limit)
+        return self.torque_limit if self.torque_limit is not None else actions.TORQUE_ACTION_MAX
+
+    @property
     def uses_margin(self) -> bool:
         """Whether a poles law of this configuration is bounded by ``gains_stiffness_margin``."""
         poles = self.mode_option == "poles"
@@ -94,6 +104,9 @@ class EnvConfig:
         text = self._fill(m.meaning)
         if self.uses_margin:
             text += "; " + self._fill(actions.MARGIN_MEANING)
+        raw = self.action_mode == "torque" and self.torque_base == "none"
+        if self.rated_authority and self.actuator is not None and not raw:
+            text += "; " + actions.AUTHORITY_MEANING.split(": g is")[0]
         period = 1000.0 * self.frame_skip * self.control_period
         return f"{self.action_mode} mode, {m.role}: {text}; one action per {period:g} ms"
 
@@ -103,7 +116,7 @@ class EnvConfig:
         def value(match: re.Match) -> str:
             name = match[1]
             if name == "torque_max":
-                return f"{self.torque_limit or actions.TORQUE_ACTION_MAX:g} N·m"
+                return f"{self.torque_action_max:g} N·m"
             v = self.arguments[name]
             if isinstance(v, tuple):
                 return str(list(v))

@@ -123,7 +123,7 @@ class ContactForceCore:
         #: the arm the servo knows (the MJCF's links and the configured tool), as the kernels take it
         self.nominal_arm = lumped_links(1.0, c.tool_mass)
         self._arm = np.array([*self.nominal_arm, GRAVITY])
-        self.torque_max = c.torque_limit if c.torque_limit is not None else actions.TORQUE_ACTION_MAX
+        self.torque_max = c.torque_action_max
         #: N m of a torque action of 1: the correction's scale on the servo, or the raw range
         self.torque_action_scale = self.torque_max if c.torque_base == "none" else c.torque_scale
         self.dispatch = dispatch(c)
@@ -159,7 +159,7 @@ class ContactForceCore:
         """The kernels' other arguments: live MuJoCo arrays, the sensor state and constants."""
         c, p, g, s = self.config, self.physics, self.config.position_gains, self.sensor
         self._control_args = (p.sparse_mass, p.mass_index, p.bias, *p.link_lengths, g.ka, g.kv, g.kp, self._arm,
-                              self.period)
+                              self.period)  # fmt: skip
         self._observe_args = (
             p.sensordata,
             p.sensor_addresses,

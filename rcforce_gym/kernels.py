@@ -111,8 +111,9 @@ def end(step, termination_penalty, needs_reset):
 
 
 @jit
-def controller(d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, arm,
-               period):
+def controller(
+    d, residual_scale, contact_scale, now, ep, step, sparse_mass, mass_index, bias, l1, l2, ka, kv, kp, arm, period
+):
     """Before MuJoCo's step: each active env's force law, servo and torque limit (switched by ``d``).
 
     v is the residual's command; or, where the law runs, the reaction-compensation law of the

@@ -62,6 +62,17 @@ _ADAPTIVE = {"action_mode": "gains", "gains_parametrization": "paper", "gains_in
              "observe_loop": True, "tare_force": True}  # fmt: skip
 #: the poles base of the shipped corrections: the box's fastest corner (ζ 1.2, p 1.5 1/s)
 _FASTEST_CORNER = (1.0, 1.0, -0.3)
+#: the v1 learner presets: the action's authority fitted to a rated arm's drives (``rated_authority``)
+_RATED_AUTHORITY = {"rated_authority": True}
+#: the v1 poles bases: the stable-poles law tuned on the rated arm (agents/tuning_grids/rated/tuned.json: ωf
+#: near the box's 30 rad/s floor, ζ 1.2, p 3 1/s, in the box up to 32 K̂e), which its drives hold; the fastest
+#: corner drives them into a limit cycle at their rate limit
+_RATED_BASE = {"poles_base_action": (-0.9, 1.0, 0.0), "gains_stiffness_margin": 32.0}
+#: the v1 gains boxes: stable up to 32 K̂e, as the rated arm's tuned stable-poles law and ppo_gains's recipe are
+#: (the 8 K̂e box's faster laws drive the rated drives into a limit cycle at their rate limit on walls stiffer than
+#: K̂e: 6 and 10 of 20 random episodes on the rated arm's randomized walls survived on the gains and stable-gains ids)
+_RATED_BOX = {"gains_stiffness_margin": 32.0}
+_RATED_NOTE = "; v1: the action's authority what the rated drives can take back before their rated speed"
 
 PRESETS: dict[str, Preset] = {
     p.id: p
@@ -127,6 +138,27 @@ PRESETS: dict[str, Preset] = {
                {"action_mode": "torque", "frame_skip": 10}),
     )
 }  # fmt: skip
+#: the learner presets' v1: each v0's arguments with these over them: ``rated_authority``, and the poles bases on
+#: the rated arm's tuned law (on ideal drives the others act as their v0 does).  ``ContactForce-v0`` itself is the
+#: environment, whose every argument keeps v0 (``rated_authority`` off); its defaults with the v1 map on the rated
+#: arm are ``ContactForceRated-v1``
+V1_CHANGES = {
+    "ContactForceRated-v0": _RATED_AUTHORITY,
+    "ContactForceStableGains-v0": {**_RATED_AUTHORITY, **_RATED_BOX},
+    "ContactForceGains-v0": {**_RATED_AUTHORITY, **_RATED_BOX},
+    "ContactForceResidualPoles-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
+    "ContactForceTorquePoles-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
+    "ContactForceResidual-v0": _RATED_AUTHORITY,
+    "ContactForceMemory-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
+    "ContactForceOracle-v0": _RATED_AUTHORITY,
+    "ContactForceTorque-v0": _RATED_AUTHORITY,
+}
+_BASE_NOTE = ", its poles base the rated arm's tuned stable-poles law ((−0.9, 1, 0) in the box up to 32 K̂e)"
+for _old_id, _change in V1_CHANGES.items():
+    _old = PRESETS[_old_id]
+    _note = _RATED_NOTE + (_BASE_NOTE if "poles_base_action" in _change else "")
+    _new = Preset(_old_id.replace("-v0", "-v1"), _old.name, _old.summary + _note, {**_old.kwargs, **_change})
+    PRESETS[_new.id] = _new
 DEFAULT_ID = "ContactForce-v0"
 PAPER_ID = "ContactForcePaper-v0"
 STABLE_GAINS_ID = "ContactForceStableGains-v0"
