@@ -37,6 +37,8 @@ PRIOR_MARGIN, IDENTIFIED_MARGIN = 8.0, 2.0
 FIT_FORCE, MIN_SAMPLES, MIN_DEPTH_SPAN = 1.0, 20, 5.0e-4
 #: the estimated stiffness is scheduled on a log grid of this ratio (a gain change per 10 %)
 SCHEDULE_RATIO = 1.1
+#: the valid ranges of an explicit identified placement (``identified_wf`` rad/s, ``identified_zeta``; 0: none)
+IDENTIFIED_WF_RANGE, IDENTIFIED_ZETA_RANGE = (1.0, 1000.0), (0.1, 10.0)
 #: the oracle's laws, each (told, margin, action): a poles action (a0 → ωf within the episode's
 #: stable box, a1 → ζ, a2 → p) on K̂e = the episode's true wall (told) in the box stable on its
 #: loop up to 2 K̂e, or on the nominal wall in StablePoles' box (up to 8 K̂e: on clean walls the
@@ -68,9 +70,10 @@ _PAST = 64  # control steps of the tip's past positions kept for the fit's lag
 class AdaptivePoles(Policy):
     """Certainty-equivalence pole placement on the identified wall, on a tared sensor (the adaptive anchor).
 
-    Acts through ``ContactForceAdaptive-v0``: the gains mode's raw gains (``gains_parametrization
-    ="paper"``, a bumpless integral, so that a change of gains makes no jump), the loop observed,
-    the sensor tared by the env.  Per env, from contact on: the least-squares slope of the sensed
+    Acts through ``ContactForceAdaptive-v1``: the gains mode's raw gains (``gains_parametrization
+    ="rated"``: on a rated arm on ranges its drives hold, on ideal drives the paper's, as v0's "paper";
+    a bumpless integral, so that a change of gains makes no jump), the loop observed, the sensor tared
+    by the env.  The gains it places are clipped to the interface's ranges.  Per env, from contact on: the least-squares slope of the sensed
     normal force against the tip's x over the samples above ``FIT_FORCE`` is K̃e; once the fit has
     ``MIN_SAMPLES`` samples over ``MIN_DEPTH_SPAN``, the gains are the poles action ``action``
     placed on K̃e (rounded to the ``SCHEDULE_RATIO`` grid) in the box stable on the episode's loop
@@ -80,12 +83,20 @@ class AdaptivePoles(Policy):
     The env's law damps with kfv (ḟd − K̂e ẋ) on its own K̂e (the nominal wall): the policy scales
     kfv so that the damping kfv K̂e is the placement's (ḟd's weight moves with it; regulation's ḟd is 0).
 
+    On a rated arm the box's slowest laws (ωf ≥ 30 rad/s, ζ ≤ 1.2) are still too stiff or too lightly
+    damped on a soft identified wall for an arm that arrives near its rated speed: ``identified_wf`` and
+    ``identified_zeta`` place the identified law at that ωf and ζ instead (with the action's p), outside
+    the box (a slow, overdamped loop, which the box's stability check does not cover).
+
     Args:
-        env: made with ``gymnasium.make("ContactForceAdaptive-v0")`` (or its vector/SB3 face).
+        env: made with ``gymnasium.make("ContactForceAdaptive-v1")`` (or its vector/SB3 face; v0 too, and any
+            interface of raw gains, the loop observed, the sensor tared: the anchored recipe's).
         action: the poles action placed on the estimate (default: the box's fastest corner).
         prior_margin: the box's stiffness margin before the wall is identified (1–100, default ``PRIOR_MARGIN``).
         identified_margin: the box's stiffness margin once it is: walls from K̃e to this multiple of it (1–100,
             default ``IDENTIFIED_MARGIN``).
+        identified_wf, identified_zeta: the identified law's ωf (rad/s, ``IDENTIFIED_WF_RANGE``) and ζ
+            (``IDENTIFIED_ZETA_RANGE``), both or neither; 0 (default): the action's in the identified box.
     """
 
     name = "adaptive_poles"
@@ -93,10 +104,11 @@ class AdaptivePoles(Policy):
     env_id = ADAPTIVE_ID
 
     def __init__(self, env, action=FASTEST_STABLE_POLES, prior_margin=PRIOR_MARGIN,
-                 identified_margin=IDENTIFIED_MARGIN):  # fmt: skip
+                 identified_margin=IDENTIFIED_MARGIN, identified_wf=0.0, identified_zeta=0.0):  # fmt: skip
         # an env (any face) or its validated arguments (a learned agent built on this law has no env)
         c = env if isinstance(env, EnvConfig) else getattr(env, "unwrapped", env).config
-        if not (c.action_mode == "gains" and c.gains_parametrization == "paper" and c.observe_loop and c.tare_force):
+        raw = c.gains_parametrization in ("paper", "rated")
+        if not (c.action_mode == "gains" and raw and c.observe_loop and c.tare_force):
             raise ValueError(
                 f"AdaptivePoles sets raw gains on a tared sensor with the loop observed: make the env with "
                 f"gymnasium.make({ADAPTIVE_ID!r})"
@@ -112,7 +124,11 @@ class AdaptivePoles(Policy):
                 raise ValueError(f"AdaptivePoles: {label} must be a number in [1, 100], got {m!r}")
             margins.append(value)
         self.prior_margin, self.identified_margin = margins
+        self.placement = _placement(identified_wf, identified_zeta)
+        if self.placement is not None:  # the action's p, in the box's range
+            self.placement += (float(actions.pole_parameters(self.action)[2]),)
         self.gains = c.position_gains
+        self._ranges = c.gain_ranges  # the raw gains' ranges of this interface on this arm
         self.env_stiffness = float(c.fixed["stiffness_estimate"] or NOMINAL_STIFFNESS)
         names = observation_names(c.observe_loop, c.observe_history)
         self._loop = [names.index(n) for n in _LOOP]
@@ -144,12 +160,30 @@ class AdaptivePoles(Policy):
         if key not in self._cache:
             g: PositionGains = self.gains
             top = margin_table(stiffness, margin, period, delay, alpha, g)
-            kfp, kfv, kfi = actions.action_to_pole_gains(self.action, stiffness, g.ka, g.kv, g.kp, top)
-            kfv *= stiffness / self.env_stiffness  # the damping kfv K̂e ẋ is the placement's
-            low, high = (np.array(b) for b in zip(*actions.GAIN_RANGES))
-            raw = np.clip([kfp, kfv, kfi], low, high)
-            self._cache[key] = np.clip(actions.gains_to_action(raw), -1.0, 1.0).astype(np.float32)
+            gains = actions.action_to_pole_gains(self.action, stiffness, g.ka, g.kv, g.kp, top)
+            self._cache[key] = self._raw_action(gains, stiffness)
         return self._cache[key]
+
+    def identified_action(self, stiffness: float, loop) -> np.ndarray:
+        """The raw gains action (3,) once the wall is identified as ``stiffness`` (N/m): the explicit placement
+        (``identified_wf``, ``identified_zeta``, the action's p) on it, or the action in the identified box."""
+        if self.placement is None:
+            return self.gains_action(stiffness, self.identified_margin, loop)
+        key = (stiffness, self.placement)
+        if key not in self._cache:
+            g: PositionGains = self.gains
+            gains = actions.poles_to_gains(*self.placement, stiffness, g.ka, g.kv, g.kp)
+            self._cache[key] = self._raw_action(gains, stiffness)
+        return self._cache[key]
+
+    def _raw_action(self, gains, stiffness: float) -> np.ndarray:
+        """The raw gains action of (kfp, kfv, kfi) placed on ``stiffness`` (N/m): kfv scaled to the env's K̂e (the
+        damping kfv K̂e ẋ is the placement's), every gain clipped to the interface's ranges."""
+        kfp, kfv, kfi = gains
+        kfv *= stiffness / self.env_stiffness
+        low, high = (np.array(b) for b in zip(*self._ranges))
+        raw = np.clip([kfp, kfv, kfi], low, high)
+        return np.clip(actions.gains_to_action(raw, self._ranges), -1.0, 1.0).astype(np.float32)
 
     def _samples(self, o: np.ndarray, start: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The sensed forces (n, m) of the m control steps since the last decision, each beside the tip's x as
@@ -215,10 +249,24 @@ class AdaptivePoles(Policy):
             if key[i] == _PRIOR:
                 self._out[i] = self.gains_action(NOMINAL_STIFFNESS, self.prior_margin, loop)
             else:
-                self._out[i] = self.gains_action(float(SCHEDULE_RATIO ** key[i]), self.identified_margin, loop)
+                self._out[i] = self.identified_action(float(SCHEDULE_RATIO ** key[i]), loop)
         self._key = key
         out = self._out.copy()
         return (out[0] if single else out), state
+
+
+def _placement(wf, zeta) -> tuple[float, float] | None:
+    """(ωf, ζ) of an explicit identified placement, None for (0, 0), or ValueError naming the argument."""
+    values = []
+    for label, v, (low, high) in (("identified_wf", wf, IDENTIFIED_WF_RANGE),
+                                  ("identified_zeta", zeta, IDENTIFIED_ZETA_RANGE)):  # fmt: skip
+        x = float(v) if np.ndim(v) == 0 and isinstance(v, (int, float, np.number)) else math.nan
+        if not (x == 0.0 or low <= x <= high):  # NaN fails too
+            raise ValueError(f"AdaptivePoles: {label} must be 0 (none) or a number in [{low:g}, {high:g}], got {v!r}")
+        values.append(x)
+    if (values[0] == 0.0) != (values[1] == 0.0):
+        raise ValueError(f"AdaptivePoles: give identified_wf and identified_zeta both or neither, got {wf!r}, {zeta!r}")
+    return None if values[0] == 0.0 else (values[0], values[1])
 
 
 class OracleLaw(StablePoles):

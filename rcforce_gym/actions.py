@@ -47,8 +47,14 @@ TORQUE_ACTION_MAX = 100.0
 #: log-uniform, so action 0 is the paper's (1000, 5, 6000).
 GAIN_RANGES = ((100.0, 1.0e4), (0.5, 50.0), (600.0, 6.0e4))
 
+#: Gains mode's ``gains_parametrization="rated"`` ranges on a rated drive (kfp (1), kfv (s), kfi (1/s)), log-uniform:
+#: the laws a rated arm's drives hold, which the paper's ranges miss (its tuned RC: kfp 5.6, kfv 0.32, kfi 46; the
+#: adaptive anchor's placements from ωf 30 rad/s on walls of 50–2000 N/m); on ideal drives ``GAIN_RANGES``
+RATED_GAIN_RANGES = ((0.5, 1.0e3), (0.05, 5.0), (1.0, 1.0e4))
+
 _RESIDUAL_K = float(np.arcsinh(RESIDUAL_V_MAX / RESIDUAL_V_SOFT))
 _LOG_GAIN_LOW, _LOG_GAIN_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(GAIN_RANGES)).T)
+_LOG_RATED_LOW, _LOG_RATED_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(RATED_GAIN_RANGES)).T)
 ACTION_DIMS = {"residual": 2, "torque": 2, "gains": 3}
 #: Gains mode, poles parametrization: ranges of ωf (rad/s), ζ (1) and p (1/s), each log-uniform.
 POLE_RANGES = ((30.0, 500.0), (0.5, 1.2), (0.3, 30.0))
@@ -63,7 +69,7 @@ _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
 #: ``rated_authority``: the fraction of a drive's rated speed that a joint may reach while the drive, at its torque
 #: rate limit, takes back the torque the action adds (the margin below 1 is for the plant the servo does not know)
-AUTHORITY_SPEED = 0.85
+AUTHORITY_SPEED = 0.8
 #: ``rated_authority``: the fraction of a drive's rated speed up to which the action keeps its authority; it shrinks
 #: linearly to none at ``AUTHORITY_SPEED`` (what the arm's momentum, which no torque of this period sets, may still
 #: add)
@@ -75,7 +81,7 @@ RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
 #: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
 POLES_BASE_ACTION = (0.7, 1.0, -0.3)
 TORQUE_BASES = ("servo", "none", "poles")
-GAINS_PARAMETRIZATIONS = ("poles", "paper")
+GAINS_PARAMETRIZATIONS = ("poles", "paper", "rated")
 #: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
 GAINS_INTEGRALS = ("paper", "bumpless")
 #: the argument that picks a mode's mapping
@@ -120,6 +126,9 @@ ACTION_MAPPINGS = (
     ActionMapping("gains", "paper", "tunes the force law", "kfp (1), kfv (s), kfi (1/s)",
                   "RC's gains kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is "
                   "the paper's (1000, 5, 6000)"),
+    ActionMapping("gains", "rated", "tunes the force law", "kfp (1), kfv (s), kfi (1/s)",
+                  "RC's gains kfp, kfv, kfi log-uniform: on a rated drive on [0.5, 1e3] × [0.05, 5] × [1, 1e4], the laws "
+                  "its drives hold; on ideal drives as \"paper\""),
     ActionMapping("torque", "servo", "replaces the force law from scratch", "joint torques (N m)",
                   "τ = τ_servo(v = 0) + {torque_scale} · a, on position control's torques"),
     ActionMapping("torque", "poles", "corrects the servo torques of a fixed stable law", "joint torques (N m)",
@@ -297,29 +306,52 @@ def gain_at(k, action):
 
 
 @jit
-def _gains(actions):
+def rated_gain_at(k, action):
+    """Gain k (0: kfp, 1: kfv, 2: kfi) of a gains action component, log-uniform on ``RATED_GAIN_RANGES[k]``."""
+    return math.exp(_LOG_RATED_LOW[k] + (action + 1.0) * 0.5 * (_LOG_RATED_HIGH[k] - _LOG_RATED_LOW[k]))
+
+
+@jit
+def _gains(actions, rated):
     out = np.empty(actions.shape)
     for i in range(actions.shape[0]):
         for k in range(3):
-            out[i, k] = gain_at(k, actions[i, k])
+            out[i, k] = rated_gain_at(k, actions[i, k]) if rated else gain_at(k, actions[i, k])
     return out
 
 
-def action_to_gains(action) -> np.ndarray:
-    """Gains action (…, 3) → (kfp, kfv, kfi), log-uniform on ``GAIN_RANGES``."""
+def _rated_ranges(ranges) -> bool:
+    """Whether ``ranges`` are ``RATED_GAIN_RANGES`` (else they must be ``GAIN_RANGES``)."""
+    if ranges == RATED_GAIN_RANGES:
+        return True
+    if ranges != GAIN_RANGES:
+        raise ValueError(f"ranges must be GAIN_RANGES {GAIN_RANGES} or RATED_GAIN_RANGES {RATED_GAIN_RANGES}, "
+                         f"got {ranges!r}")  # fmt: skip
+    return False
+
+
+def action_to_gains(action, ranges=GAIN_RANGES) -> np.ndarray:
+    """Gains action (…, 3) → (kfp, kfv, kfi), log-uniform on ``ranges`` (``GAIN_RANGES`` or ``RATED_GAIN_RANGES``)."""
     a = np.asarray(action, dtype=float)
-    return _gains(np.ascontiguousarray(a.reshape(-1, 3))).reshape(a.shape)
+    return _gains(np.ascontiguousarray(a.reshape(-1, 3)), _rated_ranges(ranges)).reshape(a.shape)
 
 
-def gains_to_action(gains) -> np.ndarray:
+def gains_to_action(gains, ranges=GAIN_RANGES) -> np.ndarray:
     """Inverse of :func:`action_to_gains`; gains must be positive."""
-    return 2.0 * (np.log(np.asarray(gains, dtype=float)) - _LOG_GAIN_LOW) / (_LOG_GAIN_HIGH - _LOG_GAIN_LOW) - 1.0
+    low, high = (_LOG_RATED_LOW, _LOG_RATED_HIGH) if _rated_ranges(ranges) else (_LOG_GAIN_LOW, _LOG_GAIN_HIGH)
+    return 2.0 * (np.log(np.asarray(gains, dtype=float)) - low) / (high - low) - 1.0
 
 
 @jit
 def _pole_at(k, a):
     """Pole parameter k of action component a, log-uniform on ``POLE_RANGES[k]``."""
     return math.exp(_LOG_POLE_LOW[k] + (a + 1.0) * 0.5 * (_LOG_POLE_HIGH[k] - _LOG_POLE_LOW[k]))
+
+
+def pole_parameters(action) -> tuple[float, float, float]:
+    """(ωf rad/s, ζ, p 1/s) of a poles action (3,) in the box without a margin (``POLE_RANGES``, log-uniform)."""
+    a = np.asarray(action, dtype=float)
+    return tuple(float(_pole_at(k, a[k])) for k in range(3))
 
 
 @jit

@@ -92,6 +92,13 @@ class EnvConfig:
         return self.torque_limit if self.torque_limit is not None else actions.TORQUE_ACTION_MAX
 
     @property
+    def gain_ranges(self) -> tuple:
+        """The raw gains' ranges of the gains mode's "paper" and "rated" parametrizations: ``RATED_GAIN_RANGES`` for
+        "rated" on a rated actuator, else ``GAIN_RANGES`` (``rcforce_gym.actions``)."""
+        rated = self.gains_parametrization == "rated" and self.actuator is not None
+        return actions.RATED_GAIN_RANGES if rated else actions.GAIN_RANGES
+
+    @property
     def uses_margin(self) -> bool:
         """Whether a poles law of this configuration is bounded by ``gains_stiffness_margin``."""
         poles = self.mode_option == "poles"

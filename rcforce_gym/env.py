@@ -51,7 +51,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ## Action Space
 
     ``Box(-1, 1, float32)`` in every mode.  The defaults are made for learners: a uniformly random
-    action explores without ending the episode on the nominal wall.  The paper's exact semantics
+    action explores without ending the episode on the nominal wall of the ideal arm; on a rated arm
+    only with ``rated_authority``, which fits the action's authority to its drives (the v1 presets:
+    the table under the registered ids says what a random policy does on each).  The paper's exact semantics
     stay available (``residual_base="none"``, ``gains_parametrization="paper"``,
     ``torque_base="none"``), and the analytic policies use them.
 
@@ -199,18 +201,36 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
 
     ## Version History
 
-    Every registered id, ``ContactForce-v0`` and each preset of ``rcforce_gym.presets``, is at v0.  From
-    now on a preset whose dynamics, reward or observation change gets a new version, so that a result
-    or an agent always names the environment it was made on: its old id goes to
-    ``rcforce_gym.presets.RETIRED``, and ``gymnasium.make`` of it raises ``gymnasium.error.DeprecatedEnv``
-    naming the successor.  A new preset, or a new argument whose default keeps the behaviour, needs no
-    new version.
+    ``ContactForce-v0`` and each preset of ``rcforce_gym.presets`` started at v0.  A preset whose dynamics,
+    action map, reward or observation change gets a new version, so that a result or an agent always names
+    the environment it was made on: its old id goes to ``rcforce_gym.presets.RETIRED``, and
+    ``gymnasium.make`` of it raises ``gymnasium.error.DeprecatedEnv`` naming the successor, or, where shipped
+    agents and the evaluation act through it, stays registered beside it (Gymnasium then warns that it is out
+    of date).  A new preset, or a new argument whose default keeps the behaviour, needs no new version.
 
     * v0: initial version: the paper's two-link arm against a compliant wall on MuJoCo, the regulation
       and tracking tasks, the residual, gains and torque action modes, the observation and the dense
       reward above, and the presets of the registered ids.  Later arguments whose defaults keep v0's
       behaviour: the rated arm (``actuator``, ``tool_mass``, the plant's draws), the sensor's
       ``force_drift`` and ``force_noise_rating``; a new id: ``ContactForceRated-v0``.
+    * v1 of the learner presets (``ContactForceRated-v1``, ``ContactForceStableGains-v1``,
+      ``ContactForceGains-v1``, ``ContactForceResidualPoles-v1``, ``ContactForceTorquePoles-v1``,
+      ``ContactForceResidual-v1``, ``ContactForceMemory-v1``, ``ContactForceOracle-v1``,
+      ``ContactForceTorque-v1``), beside their v0: on the rated arm a uniformly random action ended every
+      episode of each v0 at the rated speed (0 of 20, after a median 0.09–0.48 s), and survives on each v1
+      (20 of 20).  The action's authority fits the rated drives (``rated_authority=True``): v and a torque
+      correction keep what the drive can take back before the rated speed, and raw torques span the drive's
+      rating (87 N m, not 100 N m, whose top 13 % always clipped); the gains boxes are stable up to 32 K̂e, not
+      8 (the rated arm's tuned box: the faster laws of the 8 K̂e box meet the drives' rate limit on stiffer
+      walls); the poles bases are the stable-poles law tuned on the rated arm, (−0.9, 1, 0) in the box up to
+      32 K̂e, not the box's fastest corner (which the drives' rate limit turns into a limit cycle).  On ideal
+      drives ``ContactForceResidual-v1``, ``ContactForceTorque-v1`` and ``ContactForceOracle-v1`` act as their
+      v0, bit for bit.  ``ContactForce-v0`` itself keeps v0 (``rated_authority`` is off by default): its
+      defaults with the v1 map on the rated arm are ``ContactForceRated-v1``.
+    * ``ContactForceAdaptive-v1``: the adaptive anchor's interface, its raw gains on a rated arm on the ranges
+      its drives hold (``gains_parametrization="rated"``: kfp 0.5–1e3, kfv 0.05–5 s, kfi 1–1e4 1/s); v0's
+      are the paper's, whose floors (kfp 100, kfv 0.5 s, kfi 600 1/s) ended every development episode of the
+      anchor at the rated speed.  On ideal drives it acts as v0, bit for bit.
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)

@@ -73,7 +73,8 @@ class PhysicalActions:
     @property
     def torque_action_max(self) -> float:
         """τ (N m) of a torque action of 1: the correction's scale (``torque_base`` "servo" or "poles"),
-        or the raw range ``torque_limit`` or 100 N m (``torque_base="none"``)."""
+        or the raw range (``torque_base="none"``: ``EnvConfig.torque_action_max``, ``torque_limit`` or 100 N m;
+        with ``rated_authority`` a rated drive's rating)."""
         return self.core.torque_action_scale
 
     def action_to_v(self, action) -> np.ndarray:
@@ -100,19 +101,19 @@ class PhysicalActions:
 
     def action_to_gains(self, action) -> np.ndarray:
         """Gains action (…, 3) → (kfp, kfv, kfi): placed poles on the estimated wall ("poles"), or
-        log-uniform on ``GAIN_RANGES`` ("paper").  With ``gains_stiffness_margin`` the ωf range is
-        the current episode's (env 0's in a vector env)."""
+        log-uniform on ``GAIN_RANGES`` ("paper"; "rated" on a rated drive: ``RATED_GAIN_RANGES``).  With
+        ``gains_stiffness_margin`` the ωf range is the current episode's (env 0's in a vector env)."""
         if self.config.gains_parametrization == "poles":
             g = self.position_gains
             return actions.action_to_pole_gains(action, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.action_to_gains(action)
+        return actions.action_to_gains(action, self.config.gain_ranges)
 
     def gains_to_action(self, gains) -> np.ndarray:
         """Inverse of :meth:`action_to_gains` for one gain triple; gains must be positive."""
         if self.config.gains_parametrization == "poles":
             g = self.position_gains
             return actions.pole_gains_to_action(gains, self.stiffness_estimate, g.ka, g.kv, g.kp, self._wf_top())
-        return actions.gains_to_action(gains)
+        return actions.gains_to_action(gains, self.config.gain_ranges)
 
     def _wf_top(self):
         """The ``gains_stiffness_margin`` table of env 0's episode, or None without a margin."""

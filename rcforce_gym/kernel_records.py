@@ -149,6 +149,8 @@ class Dispatch(NamedTuple):
     rated: bool
     #: ``rated_authority`` with the servo: v and the torque correction shrink near the rated speed
     governed: bool
+    #: gains mode, ``gains_parametrization="rated"`` on a rated drive: the gains on ``RATED_GAIN_RANGES``
+    rated_gains: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -172,4 +174,5 @@ def dispatch(config: EnvConfig) -> Dispatch:
         episode_base_law=base_law,
         rated=config.actuator is not None,
         governed=config.rated_authority and not (torque and option == "none"),
+        rated_gains=gains and option == "rated" and config.actuator is not None,
     )

@@ -83,6 +83,9 @@ def begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_sca
                 e.gains[0], e.gains[1], e.gains[2] = actions.pole_gains_at(
                     a[0], a[1], a[2], e.stiffness_estimate, ka, kv, kp
                 )
+            elif d.rated_gains:
+                for k in range(3):
+                    e.gains[k] = actions.rated_gain_at(k, a[k])
             else:
                 for k in range(3):
                     e.gains[k] = actions.gain_at(k, a[k])

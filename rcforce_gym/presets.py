@@ -11,6 +11,10 @@ A preset is ``ContactForce-v0`` with some of its arguments set (Gymnasium's conv
 - ``ContactForceRated-v0``: the defaults on the rated arm that every scenario but the paper's runs on.
 - One id per shipped recipe (``ContactForceGains-v0`` ...): the interface and training reward of
   a configuration in ``agents/trained``; its hyperparameters are ``agents/hyperparams/ppo_<name>.yml``.
+- The learner presets' v1 (:data:`V1_CHANGES`), beside their v0: the same interfaces with the action's authority
+  fitted to the rated arm's drives (``rated_authority``), so that a random action explores there too
+  (:mod:`rcforce_gym.random_policy`); ``ContactForceAdaptive-v1``: the anchor's raw gains on the rated arm's
+  ranges.  A v1 shares its v0's name (and hyperparameter file); :func:`by_name` gives the v0.
 
 Ids are versioned as Gymnasium's are (the env's docstring keeps the Version History): a preset
 whose dynamics, reward or observation change gets a new version, and its old id goes to
@@ -138,31 +142,39 @@ PRESETS: dict[str, Preset] = {
                {"action_mode": "torque", "frame_skip": 10}),
     )
 }  # fmt: skip
-#: the learner presets' v1: each v0's arguments with these over them: ``rated_authority``, and the poles bases on
-#: the rated arm's tuned law (on ideal drives the others act as their v0 does).  ``ContactForce-v0`` itself is the
-#: environment, whose every argument keeps v0 (``rated_authority`` off); its defaults with the v1 map on the rated
-#: arm are ``ContactForceRated-v1``
-V1_CHANGES = {
-    "ContactForceRated-v0": _RATED_AUTHORITY,
-    "ContactForceStableGains-v0": {**_RATED_AUTHORITY, **_RATED_BOX},
-    "ContactForceGains-v0": {**_RATED_AUTHORITY, **_RATED_BOX},
-    "ContactForceResidualPoles-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
-    "ContactForceTorquePoles-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
-    "ContactForceResidual-v0": _RATED_AUTHORITY,
-    "ContactForceMemory-v0": {**_RATED_AUTHORITY, **_RATED_BASE},
-    "ContactForceOracle-v0": _RATED_AUTHORITY,
-    "ContactForceTorque-v0": _RATED_AUTHORITY,
-}
+_BOX_NOTE = ", its box stable up to 32 K̂e (the rated arm's tuned stable-poles box), not 8"
 _BASE_NOTE = ", its poles base the rated arm's tuned stable-poles law ((−0.9, 1, 0) in the box up to 32 K̂e)"
-for _old_id, _change in V1_CHANGES.items():
+#: the learner presets' v1: each v0's arguments with ``rated_authority``, the gains boxes and the poles bases
+#: the rated arm's (on ideal drives the residual, torque and oracle ids act as their v0).  ``ContactForce-v0`` is
+#: the environment itself, whose every argument keeps v0 (``rated_authority`` off by default): its defaults with
+#: the v1 map on the rated arm are ``ContactForceRated-v1``
+V1_CHANGES = {
+    "ContactForceRated-v0": (_RATED_AUTHORITY, ""),
+    "ContactForceStableGains-v0": ({**_RATED_AUTHORITY, **_RATED_BOX}, _BOX_NOTE),
+    "ContactForceGains-v0": ({**_RATED_AUTHORITY, **_RATED_BOX}, _BOX_NOTE),
+    "ContactForceResidualPoles-v0": ({**_RATED_AUTHORITY, **_RATED_BASE}, _BASE_NOTE),
+    "ContactForceTorquePoles-v0": ({**_RATED_AUTHORITY, **_RATED_BASE}, _BASE_NOTE),
+    "ContactForceResidual-v0": (_RATED_AUTHORITY, ""),
+    "ContactForceMemory-v0": ({**_RATED_AUTHORITY, **_RATED_BASE}, _BASE_NOTE),
+    "ContactForceOracle-v0": (_RATED_AUTHORITY, ""),
+    "ContactForceTorque-v0": (_RATED_AUTHORITY, ""),
+}
+for _old_id, (_change, _note) in V1_CHANGES.items():
     _old = PRESETS[_old_id]
-    _note = _RATED_NOTE + (_BASE_NOTE if "poles_base_action" in _change else "")
-    _new = Preset(_old_id.replace("-v0", "-v1"), _old.name, _old.summary + _note, {**_old.kwargs, **_change})
-    PRESETS[_new.id] = _new
+    _new_id = _old_id.replace("-v0", "-v1")
+    PRESETS[_new_id] = Preset(_new_id, _old.name, _old.summary + _RATED_NOTE + _note, {**_old.kwargs, **_change})
+PRESETS["ContactForceAdaptive-v1"] = Preset(
+    "ContactForceAdaptive-v1", "adaptive",
+    "the adaptive anchor's interface (adaptive_poles acts here): v0's, its raw gains on a rated arm on the ranges its "
+    "drives hold (kfp 0.5–1e3, kfv 0.05–5 s, kfi 1–1e4 1/s; v0's floors, kfp 100, kfv 0.5 s, kfi 600 1/s, are far above "
+    "them), on ideal drives v0's",
+    {**_ADAPTIVE, "gains_parametrization": "rated"},
+)  # fmt: skip
 DEFAULT_ID = "ContactForce-v0"
 PAPER_ID = "ContactForcePaper-v0"
 STABLE_GAINS_ID = "ContactForceStableGains-v0"
-ADAPTIVE_ID = "ContactForceAdaptive-v0"
+#: the adaptive anchor's interface (its v0, the paper's ranges on every arm, keeps its behaviour)
+ADAPTIVE_ID = "ContactForceAdaptive-v1"
 ORACLE_ID = "ContactForceOracle-v0"
 
 for _preset in PRESETS.values():  # every preset is valid ContactForce-v0 arguments
@@ -172,7 +184,8 @@ for _preset in PRESETS.values():  # every preset is valid ContactForce-v0 argume
 
 
 #: Retired ids, each with the registered id that replaces it: ``gymnasium.make`` of a retired id raises
-#: ``DeprecatedEnv`` naming its successor (none is retired yet: every id is at its first version).
+#: ``DeprecatedEnv`` naming its successor (none is retired yet: the v0 beside each v1 stays, for the shipped
+#: agents and the evaluation, which act through it).
 RETIRED: dict[str, str] = {}
 
 

@@ -104,7 +104,7 @@ def test_a_retired_id_makes_nothing_and_names_its_successor(monkeypatch):
             gym.make_vec(old, num_envs=2, vectorization_mode="vector_entry_point")
     finally:
         registry.pop(old, None)
-    for table in ({"ContactForceGains-v0": "ContactForce-v0"}, {old: "ContactForceGains-v1"}):
+    for table in ({"ContactForceGains-v0": "ContactForce-v0"}, {old: "ContactForceGains-v9"}):
         monkeypatch.setattr(presets, "RETIRED", table)
         with pytest.raises(ValueError, match="RETIRED"):
             presets.register_ids()

@@ -67,8 +67,12 @@ RATED_GRIDS: dict[str, tuple[dict[str, tuple[float, ...]], ...]] = {
     "admittance": ({"ma": _log(-2.5, -0.5, 6), "ba": _log(0.5, 1.5, 6)},),
     "hybrid": ({"kf": _log(0.625, 1.125, 3), "ki": (0.3, 3.0), "kd": (50.0, 70.0, 100.0, 140.0)},),
     "adaptive_poles": (
-        {"a0": (-1.0, 0.0, 1.0), "a1": (1.0,), "a2": (-1.0, -0.3, 0.3), "prior_margin": (8.0, 16.0),
-         "identified_margin": (2.0, 4.0)},
+        # the action in the identified box (identified_wf = identified_zeta = 0), at and just above its floor
+        {"a0": (-1.0, -0.75), "a1": (1.0,), "a2": (-0.3, 0.0), "prior_margin": (8.0, 32.0),
+         "identified_margin": (2.0,), "identified_wf": (0.0,), "identified_zeta": (0.0,)},
+        # an explicit identified placement below the box's floor and past its damping, with the action's p
+        {"a0": (-1.0,), "a1": (1.0,), "a2": (-0.3, 0.0, 0.3), "prior_margin": (8.0,), "identified_margin": (2.0,),
+         "identified_wf": (15.0, 20.0, 30.0), "identified_zeta": (1.5, 2.5, 4.0)},
     ),
 }  # fmt: skip
 #: why each grid is where it is (tuned.json keeps it beside the grid).  A pilot of wider grids on 2 episodes per
@@ -91,9 +95,12 @@ RATED_GRID_REASONS = {
     "hybrid": "a first grid (kf 1.3-7.5, ki 0.1-10 1/s, kd 25-70 N s/m, around the pilot's kf 3.2, kd 40) had its "
     "best at its corner kf 7.5, kd 70 (within 0.003 N of each other over ki: the force PI's integral is slow "
     "beside kf Ke): this one goes on past it, kf 4.2-13, kd 50-140 N s/m, ki 0.3 and 3 1/s",
-    "adaptive_poles": "the anchor's interface sets raw gains clipped to the gains mode's ranges (kfp >= 100, "
-    "kfv >= 0.5, kfi >= 600: GAIN_RANGES), far above what the rated arm tolerates (kfp ~ 3, kfi ~ 30): the pilot "
-    "ended every episode whatever the action; the grid spans the action's wf and p and both margins to show it",
+    "adaptive_poles": "on ContactForceAdaptive-v1, whose raw gains cover the rated arm's (v0's floors, kfp 100, kfv "
+    "0.5, kfi 600, ended every development episode whatever the action): a pilot's best in the box was its floor "
+    "(a0 -1..-0.75, zeta 1.2, p 1.5-3 1/s), which still ended 2-5 of 36 episodes at the rated speed, on soft walls "
+    "(50-57 N/m) met near the rated speed, where the identified law at wf >= 30 rad/s and zeta <= 1.2 pushes too "
+    "hard or damps too little; an explicit identified placement (wf 20 rad/s, zeta 2.5) finished all 36: so the "
+    "box's floor, and placements of wf 15-30 rad/s, zeta 1.5-4 past it",
 }
 #: today's gains of each policy, one more point of its grid (the CSV's ``default`` column marks it)
 DEFAULT_POINTS: dict[str, dict[str, float]] = {
@@ -105,7 +112,8 @@ DEFAULT_POINTS: dict[str, dict[str, float]] = {
     "admittance": {"ma": classic.ADMITTANCE_MA, "ba": classic.ADMITTANCE_BA},
     "hybrid": {"kf": classic.HYBRID_KF, "ki": classic.HYBRID_KI, "kd": classic.HYBRID_KD},
     "adaptive_poles": {"a0": FASTEST_STABLE_POLES[0], "a1": FASTEST_STABLE_POLES[1], "a2": FASTEST_STABLE_POLES[2],
-                       "prior_margin": adaptive.PRIOR_MARGIN, "identified_margin": adaptive.IDENTIFIED_MARGIN},
+                       "prior_margin": adaptive.PRIOR_MARGIN, "identified_margin": adaptive.IDENTIFIED_MARGIN,
+                       "identified_wf": 0.0, "identified_zeta": 0.0},
     "position_only": {},
 }  # fmt: skip
 
