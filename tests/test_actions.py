@@ -290,3 +290,94 @@ def test_action_summary_says_what_an_action_sets_with_its_scale_and_period():
     combos += [{"action_mode": "torque", "torque_base": b} for b in actions.TORQUE_BASES]
     lines = [make_config(**kwargs).action_summary() for kwargs in combos]
     assert len(set(lines)) == len(combos)
+
+
+# --- rated_authority: the action's authority on a rated drive ------------------------------------------------------
+_ARM = (0.0005, 0.0, 0.0005)  # a light arm (kg m², M diagonal) on which the drive's rate limit binds
+_DRIVE = {"motor": (0.0, 0.0), "limit": (87.0, 87.0), "rate_step": 1.0, "period": 1e-3, "rated": (2.62, 2.62)}
+
+
+def _authority(qdot, added, base_acc=(0.0, 0.0), inertia=_ARM, **drive):
+    d = {**_DRIVE, **drive}
+    return actions.rated_authority_at(tuple(qdot), inertia, tuple(base_acc), (0.0, 0.0), tuple(added), d["motor"],
+                                      d["limit"], d["rate_step"], d["period"], d["rated"])  # fmt: skip
+
+
+def test_rated_authority_keeps_what_the_drive_can_take_back_before_the_rated_speed():
+    """The stated model: from rest, a torque τ kept as g τ moves the motor by e = min(g τ, τ̇max T) in a period and
+    takes e T (1 + e / (2 τ̇max T)) / I of speed to ramp back; g is the largest that keeps that under
+    AUTHORITY_SPEED of the rated speed (to the bisection's 2⁻¹⁰ of the window)."""
+    limit = actions.AUTHORITY_SPEED * 2.62
+    assert _authority((0.0, 0.0), (0.1, -0.1)) == 1.0  # a small torque: all of it
+    tau = 10.0
+    g = _authority((0.0, 0.0), (tau, 0.0))
+    e = -1.0 + np.sqrt(1.0 + 2.0 * limit * _ARM[0] / 1e-3)  # e (1 + e / 2) T / I = limit, τ̇max T = 1 N m
+    assert e < 1.0 and abs(g - e / tau) <= 2.0**-10 and g <= e / tau
+    # on a joint near the rated speed: the window, 1 up to AUTHORITY_FULL of it, 0 from AUTHORITY_SPEED
+    full, none = actions.AUTHORITY_FULL * 2.62, actions.AUTHORITY_SPEED * 2.62
+    assert _authority((full, 0.0), (1e-6, 0.0)) == 1.0 and _authority((0.0, -none), (0.0, 0.0)) == 0.0
+    halfway = 0.5 * (full + none)
+    assert _authority((halfway, 0.0), (-1e-6, 0.0)) == pytest.approx(0.5)  # slowing the joint: the window only
+    # a torque the drive has already committed (the motor far from the servo's): the servo's own, g = 0
+    assert _authority((2.0, 0.0), (1e-6, 0.0), motor=(80.0, 0.0)) == 0.0
+    # the servo's own acceleration counts where it speeds a joint up
+    assert _authority((1.0, 0.0), (1.0, 0.0), base_acc=(2000.0, 0.0)) < _authority((1.0, 0.0), (1.0, 0.0))
+    # ideal drives keep all of it, whatever the torque and the speed
+    ideal = {"limit": (np.inf, np.inf), "rate_step": np.inf, "rated": (np.inf, np.inf)}
+    assert _authority((50.0, -50.0), (1e6, -1e6), base_acc=(1e4, 1e4), **ideal) == 1.0
+
+
+def test_rated_authority_on_ideal_drives_replays_the_map_without_it_bit_for_bit():
+    """rated_authority changes nothing on ideal drives (the v1 residual, torque and oracle ids act as their v0):
+    every observation, reward and torque of random-action episodes, in each mode it governs."""
+    for kwargs in ({"frame_skip": 5}, {"action_mode": "torque", "frame_skip": 10},
+                   {"action_mode": "gains", "gains_stiffness_margin": 2.0, "tare_force": True}):  # fmt: skip
+        runs = []
+        for on in (False, True):
+            env = gym.make("ContactForce-v0", rated_authority=on, **kwargs)
+            env.action_space.seed(1)
+            obs, _ = env.reset(seed=1)
+            steps, done = [obs], False
+            while not done:  # the whole episode: the approach and the contact
+                obs, r, te, tr, info = env.step(env.action_space.sample())
+                steps += [obs, np.array([r]), info["torque"]]
+                done = te or tr
+            runs.append(np.concatenate(steps))
+        assert np.array_equal(runs[0], runs[1]), kwargs
+
+
+def test_rated_authority_sets_the_raw_torque_range_to_the_drives_rating():
+    """Raw torques span the rated drive's 87 N m with rated_authority (v0's 100 N m clips its top 13 % always),
+    torque_limit where it is lower; without the argument, or on ideal drives, v0's range."""
+    from rcforce_gym.actuator import RATED_ARM
+    from rcforce_gym.config import make_config
+
+    raw = {"action_mode": "torque", "torque_base": "none", **RATED_ARM}
+    assert make_config(**raw).torque_action_max == 100.0
+    assert make_config(**raw, rated_authority=True).torque_action_max == 87.0
+    assert make_config(**raw, rated_authority=True, torque_limit=60.0).torque_action_max == 60.0
+    assert make_config(action_mode="torque", torque_base="none", rated_authority=True).torque_action_max == 100.0
+    env = gym.make("ContactForce-v0", **raw, rated_authority=True).unwrapped
+    assert env.torque_action_max == 87.0 and env.action_to_torque(np.array([1.0, -0.5])).tolist() == [87.0, -43.5]
+    assert "τ = 87 N·m · a" in env.config.action_summary()
+
+
+def test_the_rated_gains_parametrization_spans_the_rated_arms_gains():
+    """gains_parametrization="rated": on a rated drive the raw gains are log-uniform on RATED_GAIN_RANGES (the
+    env's law runs the public map's gains, the same arithmetic), which hold the rated arm's tuned RC gains; on
+    ideal drives the paper's ranges, as "paper" maps them."""
+    from rcforce_gym.actuator import RATED_ARM
+
+    lo, hi = np.array(actions.RATED_GAIN_RANGES).T
+    tuned = np.array([5.62, 0.316, 46.4])  # the rated arm's tuned RC (agents/tuning_grids/rated/tuned.json)
+    assert np.all((lo < tuned) & (tuned < hi)) and np.all(tuned < np.array(actions.GAIN_RANGES)[:, 0])
+    np.testing.assert_allclose(actions.gains_to_action(lo, actions.RATED_GAIN_RANGES), -1.0, atol=1e-12)
+    a = np.array([0.3, -0.7, 0.9], dtype=np.float32)
+    for arm, ranges in (({}, actions.GAIN_RANGES), (RATED_ARM, actions.RATED_GAIN_RANGES)):
+        env = gym.make("ContactForce-v0", action_mode="gains", gains_parametrization="rated", **arm)
+        env.reset(seed=0)
+        gains = env.step(a)[4]["gains"]
+        assert np.array_equal(gains, actions.action_to_gains(a.astype(float), ranges))
+        assert np.array_equal(gains, env.unwrapped.action_to_gains(a.astype(float)))
+    with pytest.raises(ValueError, match="ranges must be GAIN_RANGES"):
+        actions.action_to_gains(a, ((1.0, 2.0),) * 3)
