@@ -145,8 +145,9 @@ AUTHORITY_MEANING = (
     "on a rated drive the action keeps the fraction g ∈ [0, 1] of what it adds, v (the law's and its correction) "
     f"or the torque correction: g is 1 up to {AUTHORITY_FULL:g} of the rated speed on both joints, 0 from "
     f"{AUTHORITY_SPEED:g} of it, linear between, and at most what keeps every joint under {AUTHORITY_SPEED:g} of it "
-    "while the drive, at its torque rate limit, takes that torque back (rated_authority_at); ideal drives keep all "
-    "of it"
+    "while the drive, at its torque rate limit, takes that torque back (rated_authority_at), from the observed joint "
+    'speeds and the drive\'s last torque (info["torque"]); part of the map, not a clip (info["clipped"] flags '
+    "the drive's limits and actions outside [−1, 1] as before); ideal drives keep all of it"
 )
 #: how the docs name the placeholders that are not arguments
 PLACEHOLDER_NAMES = {
