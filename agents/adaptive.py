@@ -73,7 +73,8 @@ class AdaptivePoles(Policy):
     Acts through ``ContactForceAdaptive-v1``: the gains mode's raw gains (``gains_parametrization
     ="rated"``: on a rated arm on ranges its drives hold, on ideal drives the paper's, as v0's "paper";
     a bumpless integral, so that a change of gains makes no jump), the loop observed, the sensor tared
-    by the env.  The gains it places are clipped to the interface's ranges.  Per env, from contact on: the least-squares slope of the sensed
+    by the env; the gains it places are clipped to the interface's ranges.  Per env, from contact on:
+    the least-squares slope of the sensed
     normal force against the tip's x over the samples above ``FIT_FORCE`` is K̃e; once the fit has
     ``MIN_SAMPLES`` samples over ``MIN_DEPTH_SPAN``, the gains are the poles action ``action``
     placed on K̃e (rounded to the ``SCHEDULE_RATIO`` grid) in the box stable on the episode's loop
