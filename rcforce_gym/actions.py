@@ -47,8 +47,14 @@ TORQUE_ACTION_MAX = 100.0
 #: log-uniform, so action 0 is the paper's (1000, 5, 6000).
 GAIN_RANGES = ((100.0, 1.0e4), (0.5, 50.0), (600.0, 6.0e4))
 
+#: Gains mode's ``gains_parametrization="rated"`` ranges on a rated drive (kfp (1), kfv (s), kfi (1/s)), log-uniform:
+#: the laws a rated arm's drives hold, which the paper's ranges miss (its tuned RC: kfp 5.6, kfv 0.32, kfi 46; the
+#: adaptive anchor's placements from ωf 30 rad/s on walls of 50–2000 N/m); on ideal drives ``GAIN_RANGES``
+RATED_GAIN_RANGES = ((0.5, 1.0e3), (0.05, 5.0), (1.0, 1.0e4))
+
 _RESIDUAL_K = float(np.arcsinh(RESIDUAL_V_MAX / RESIDUAL_V_SOFT))
 _LOG_GAIN_LOW, _LOG_GAIN_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(GAIN_RANGES)).T)
+_LOG_RATED_LOW, _LOG_RATED_HIGH = (np.ascontiguousarray(v) for v in np.log(np.array(RATED_GAIN_RANGES)).T)
 ACTION_DIMS = {"residual": 2, "torque": 2, "gains": 3}
 #: Gains mode, poles parametrization: ranges of ωf (rad/s), ζ (1) and p (1/s), each log-uniform.
 POLE_RANGES = ((30.0, 500.0), (0.5, 1.2), (0.3, 30.0))
@@ -61,12 +67,21 @@ MARGIN_PS = np.geomspace(POLE_RANGES[2][0], POLE_RANGES[2][1], 5)
 MARGIN_SAFETY = 0.95
 _LOG_MARGIN_ZETA0 = math.log(POLE_RANGES[1][0])
 _LOG_MARGIN_ZETA_STEP = math.log(POLE_RANGES[1][1] / POLE_RANGES[1][0]) / (len(MARGIN_ZETAS) - 1)
+#: ``rated_authority``: the fraction of a drive's rated speed that a joint may reach while the drive, at its torque
+#: rate limit, takes back the torque the action adds (the margin below 1 is for the plant the servo does not know)
+AUTHORITY_SPEED = 0.8
+#: ``rated_authority``: the fraction of a drive's rated speed up to which the action keeps its authority; it shrinks
+#: linearly to none at ``AUTHORITY_SPEED`` (what the arm's momentum, which no torque of this period sets, may still
+#: add)
+AUTHORITY_FULL = 0.6
+#: bisection steps of the authority's fraction (its resolution is 2⁻¹⁰)
+AUTHORITY_STEPS = 10
 ACTION_MODES = ("residual", "torque", "gains")
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
 #: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
 POLES_BASE_ACTION = (0.7, 1.0, -0.3)
 TORQUE_BASES = ("servo", "none", "poles")
-GAINS_PARAMETRIZATIONS = ("poles", "paper")
+GAINS_PARAMETRIZATIONS = ("poles", "paper", "rated")
 #: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
 GAINS_INTEGRALS = ("paper", "bumpless")
 #: the argument that picks a mode's mapping
@@ -83,7 +98,7 @@ class ActionMapping:
         role: whether the action tunes, corrects or replaces the force law.
         command: what is commanded, with its unit.
         meaning: the mapping; ``{name}`` marks an argument's value (its name in the docs, its value
-            with its unit in a configuration's summary; ``{torque_max}`` is ``torque_limit`` or 100 N m).
+            with its unit in a configuration's summary; ``{torque_max}`` is ``EnvConfig.torque_action_max``).
     """
 
     mode: str
@@ -111,6 +126,9 @@ ACTION_MAPPINGS = (
     ActionMapping("gains", "paper", "tunes the force law", "kfp (1), kfv (s), kfi (1/s)",
                   "RC's gains kfp, kfv, kfi log-uniform on [100, 1e4] × [0.5, 50] × [600, 6e4]; a = 0 is "
                   "the paper's (1000, 5, 6000)"),
+    ActionMapping("gains", "rated", "tunes the force law", "kfp (1), kfv (s), kfi (1/s)",
+                  "RC's gains kfp, kfv, kfi log-uniform: on a rated drive on [0.5, 1e3] × [0.05, 5] × [1, 1e4], the laws "
+                  "its drives hold; on ideal drives as \"paper\""),
     ActionMapping("torque", "servo", "replaces the force law from scratch", "joint torques (N m)",
                   "τ = τ_servo(v = 0) + {torque_scale} · a, on position control's torques"),
     ActionMapping("torque", "poles", "corrects the servo torques of a fixed stable law", "joint torques (N m)",
@@ -122,8 +140,19 @@ ACTION_MAPPINGS = (
 MARGIN_MEANING = (
     "ωf bounded so that the law is stable on the episode's own loop on walls up to {gains_stiffness_margin} K̂e"
 )
+#: what ``rated_authority`` adds to the mapping of every mode with the servo (raw torques take only its range)
+AUTHORITY_MEANING = (
+    "on a rated drive the action keeps the fraction g ∈ [0, 1] of what it adds, v (the law's and its correction) "
+    f"or the torque correction: g is 1 up to {AUTHORITY_FULL:g} of the rated speed on both joints, 0 from "
+    f"{AUTHORITY_SPEED:g} of it, linear between, and at most what keeps every joint under {AUTHORITY_SPEED:g} of it "
+    "while the drive, at its torque rate limit, takes that torque back (rated_authority_at), from the observed joint "
+    'speeds and the drive\'s last torque (info["torque"]); part of the map, not a clip (info["clipped"] flags '
+    "the drive's limits and actions outside [−1, 1] as before); ideal drives keep all of it"
+)
 #: how the docs name the placeholders that are not arguments
-PLACEHOLDER_NAMES = {"torque_max": "τ_max (torque_limit, or 100 N m without one)"}
+PLACEHOLDER_NAMES = {
+    "torque_max": "τ_max (torque_limit, or 100 N m without one; with rated_authority, a rated drive's torque rating)"
+}
 
 
 def mapping(mode: str, option: str) -> ActionMapping:
@@ -149,7 +178,84 @@ def mappings_table(code: str = "``") -> str:
         f"| {code}gains{code}, {code}poles{code} bases | {code}gains_stiffness_margin=m{code} | – | – | "
         f"{symbolic(MARGIN_MEANING).replace(code + 'gains_stiffness_margin' + code, 'm')} |"
     )
+    rows.append(f"| every mode with the servo | {code}rated_authority=True{code} | – | – | {AUTHORITY_MEANING} |")
     return "\n".join(rows)
+
+
+@jit
+def _faster(a, b):
+    """Whichever of two speeds is larger in magnitude."""
+    return a if abs(a) >= abs(b) else b
+
+
+@jit
+def _ramp_at(g, base, added, motor, limit, rate_step, period):
+    """One joint (:func:`rated_authority_at`): the impulse (N m s) of the torque the action adds beyond the servo's
+    own if it keeps the fraction ``g`` of it for one period and the drive then takes it back at its rate limit,
+    and the time (s) that takes."""
+    command = base + g * added
+    # the motor torque after this period: within the rate limit of the last and within the torque limit
+    after = min(max(min(max(command, motor - rate_step), motor + rate_step), -limit), limit)
+    excess = after - base
+    ramp = 0.5 * abs(excess) / rate_step  # the ramp back lasts 2 ramp periods (rate_step N m per period)
+    return excess * period * (1.0 + ramp), period * (1.0 + 2.0 * ramp)
+
+
+@jit
+def _speed_excess_at(g, qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated):
+    """How far (rad/s, > 0: past it) a joint would run beyond ``AUTHORITY_SPEED`` of its rated speed if the action
+    kept the fraction ``g`` of its torques for one period and the drives then returned to the servo's own
+    (:func:`rated_authority_at`'s arguments: pairs, one value per joint, ``inertia`` the three of M)."""
+    p0, t0 = _ramp_at(g, base[0], added[0], motor[0], limit[0], rate_step, period)
+    p1, t1 = _ramp_at(g, base[1], added[1], motor[1], limit[1], rate_step, period)
+    m00, m01, m11 = inertia
+    det = m00 * m11 - m01 * m01
+    dq0, dq1 = (m11 * p0 - m01 * p1) / det, (m00 * p1 - m01 * p0) / det
+    # meanwhile the servo's own torque accelerates the joints as it does now, where that ends faster (a joint it
+    # slows is taken to keep its speed)
+    horizon = max(t0, t1)
+    q0 = _faster(qdot[0], qdot[0] + base_acc[0] * horizon) + dq0
+    q1 = _faster(qdot[1], qdot[1] + base_acc[1] * horizon) + dq1
+    return max(abs(q0) - AUTHORITY_SPEED * rated[0], abs(q1) - AUTHORITY_SPEED * rated[1])
+
+
+@jit
+def rated_authority_at(qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated):
+    """The fraction g (0–1) of its command that an action keeps on rated drives (``rated_authority``).
+
+    The action adds the joint torques ``added`` (N m, a pair) to the servo's own, ``base``, which accelerates
+    the joints by ``base_acc`` (rad/s²): the command is ``base + g added``.  g is the largest value within two
+    bounds:
+
+    - the speed: 1 up to ``AUTHORITY_FULL`` of the rated speed (``rated``, rad/s) on both joints (at ``qdot``
+      rad/s), 0 from ``AUTHORITY_SPEED`` of it on either, linear between;
+    - the drive, which moves its motor torque (``motor``, N m, the last period's) towards a command by at most
+      ``rate_step`` N m per control period (``period``, s), within ±``limit`` N m: after one period at the
+      command and a ramp back to the servo's own torque at that rate (meanwhile the servo's own acceleration
+      holds where it speeds a joint up), every joint stays within ``AUTHORITY_SPEED`` of its rated speed, on
+      the servo's nominal inertia ``inertia`` = (m00, m01, m11) kg m²: an action adds no more speed than the
+      drive can take back in time.
+
+    The second by bisection (``AUTHORITY_STEPS`` halvings of the first); where even g = 0 breaks it (the
+    drive's torque already committed), g is 0: the servo's own.  Ideal drives (inf rate step and rated
+    speed) keep all of it.
+    """
+    ratio = max(abs(qdot[0]) / rated[0], abs(qdot[1]) / rated[1])
+    window = min(max((AUTHORITY_SPEED - ratio) / (AUTHORITY_SPEED - AUTHORITY_FULL), 0.0), 1.0)
+    args = (qdot, inertia, base_acc, base, added, motor, limit, rate_step, period, rated)
+    full = _speed_excess_at(window, *args)
+    if full <= 0.0:
+        return window
+    if _speed_excess_at(0.0, *args) > 0.0:  # already committed: the servo's own
+        return 0.0
+    low, high = 0.0, window
+    for _ in range(AUTHORITY_STEPS):
+        mid = 0.5 * (low + high)
+        if _speed_excess_at(mid, *args) <= 0.0:
+            low = mid
+        else:
+            high = mid
+    return low
 
 
 @jit
@@ -201,29 +307,52 @@ def gain_at(k, action):
 
 
 @jit
-def _gains(actions):
+def rated_gain_at(k, action):
+    """Gain k (0: kfp, 1: kfv, 2: kfi) of a gains action component, log-uniform on ``RATED_GAIN_RANGES[k]``."""
+    return math.exp(_LOG_RATED_LOW[k] + (action + 1.0) * 0.5 * (_LOG_RATED_HIGH[k] - _LOG_RATED_LOW[k]))
+
+
+@jit
+def _gains(actions, rated):
     out = np.empty(actions.shape)
     for i in range(actions.shape[0]):
         for k in range(3):
-            out[i, k] = gain_at(k, actions[i, k])
+            out[i, k] = rated_gain_at(k, actions[i, k]) if rated else gain_at(k, actions[i, k])
     return out
 
 
-def action_to_gains(action) -> np.ndarray:
-    """Gains action (…, 3) → (kfp, kfv, kfi), log-uniform on ``GAIN_RANGES``."""
+def _rated_ranges(ranges) -> bool:
+    """Whether ``ranges`` are ``RATED_GAIN_RANGES`` (else they must be ``GAIN_RANGES``)."""
+    if ranges == RATED_GAIN_RANGES:
+        return True
+    if ranges != GAIN_RANGES:
+        raise ValueError(f"ranges must be GAIN_RANGES {GAIN_RANGES} or RATED_GAIN_RANGES {RATED_GAIN_RANGES}, "
+                         f"got {ranges!r}")  # fmt: skip
+    return False
+
+
+def action_to_gains(action, ranges=GAIN_RANGES) -> np.ndarray:
+    """Gains action (…, 3) → (kfp, kfv, kfi), log-uniform on ``ranges`` (``GAIN_RANGES`` or ``RATED_GAIN_RANGES``)."""
     a = np.asarray(action, dtype=float)
-    return _gains(np.ascontiguousarray(a.reshape(-1, 3))).reshape(a.shape)
+    return _gains(np.ascontiguousarray(a.reshape(-1, 3)), _rated_ranges(ranges)).reshape(a.shape)
 
 
-def gains_to_action(gains) -> np.ndarray:
+def gains_to_action(gains, ranges=GAIN_RANGES) -> np.ndarray:
     """Inverse of :func:`action_to_gains`; gains must be positive."""
-    return 2.0 * (np.log(np.asarray(gains, dtype=float)) - _LOG_GAIN_LOW) / (_LOG_GAIN_HIGH - _LOG_GAIN_LOW) - 1.0
+    low, high = (_LOG_RATED_LOW, _LOG_RATED_HIGH) if _rated_ranges(ranges) else (_LOG_GAIN_LOW, _LOG_GAIN_HIGH)
+    return 2.0 * (np.log(np.asarray(gains, dtype=float)) - low) / (high - low) - 1.0
 
 
 @jit
 def _pole_at(k, a):
     """Pole parameter k of action component a, log-uniform on ``POLE_RANGES[k]``."""
     return math.exp(_LOG_POLE_LOW[k] + (a + 1.0) * 0.5 * (_LOG_POLE_HIGH[k] - _LOG_POLE_LOW[k]))
+
+
+def pole_parameters(action) -> tuple[float, float, float]:
+    """(ωf rad/s, ζ, p 1/s) of a poles action (3,) in the box without a margin (``POLE_RANGES``, log-uniform)."""
+    a = np.asarray(action, dtype=float)
+    return tuple(float(_pole_at(k, a[k])) for k in range(3))
 
 
 @jit
