@@ -67,13 +67,13 @@ def test_the_entry_builds_a_valid_policy_of_its_kind(policy):
 @pytest.mark.parametrize("policy", POLICIES)
 def test_the_chosen_point_is_the_best_row_of_its_grid(policy):
     """Best = the feasible point (no terminated development episode) with the lowest mean headline (then the
-    grid's order); where none is feasible the entry says so; the CSV holds every point of the code's grid and
+    grid's order); where none is feasible the one with the fewest terminations, and the entry says so; the CSV holds every point of the code's grid and
     today's gains, every cell a number, none NaN; the entry counts the feasible points."""
     rows = _rows(policy)
     values = [{k: float(v) for k, v in r.items()} for r in rows]
     assert all(not math.isnan(v) for r in values for v in r.values())
     entry = TUNED["policies"][policy]
-    best = min(values, key=lambda r: (r["terminations"] > 0, r[tuning.HEADLINE], r["terminations"], r["point"]))
+    best = min(values, key=lambda r: (r["terminations"], r[tuning.HEADLINE], r["point"]))
     assert best is values[0] and int(best["point"]) == entry["point"]
     assert entry["feasible_points"] == sum(r["terminations"] == 0 for r in values)
     assert entry["feasible"] == (best["terminations"] == 0) == (entry["feasible_points"] > 0)
@@ -161,9 +161,9 @@ def test_the_score_of_a_point_counts_what_the_brief_names():
     assert s["per_scenario"] == {"a": 2.0, "b": 5.0}
     scores = [{tuning.HEADLINE: 2.0, "terminations": 3}, {tuning.HEADLINE: 2.0, "terminations": 1},
               {tuning.HEADLINE: 1.5, "terminations": 9}]  # fmt: skip
-    assert tuning.rated_order(scores) == [2, 1, 0]  # none feasible: the lowest headline first
+    assert tuning.rated_order(scores) == [1, 0, 2]  # none feasible: the fewest terminations first
     scores.append({tuning.HEADLINE: 4.0, "terminations": 0})
-    assert tuning.rated_order(scores) == [3, 2, 1, 0]  # the feasible one first, whatever its headline
+    assert tuning.rated_order(scores) == [3, 1, 0, 2]  # the feasible one first, whatever its headline
 
 
 def test_the_adaptive_anchors_margins_are_arguments_and_checked():

@@ -28,7 +28,8 @@ seeds 500 000 on, never the test split's: the twin of every test scenario and a 
 (its declaration's: :data:`rcforce_gym.policies.baselines.RATED_GRIDS`) with today's gains as one more point.
 A point with any terminated development episode is infeasible; the choice is the feasible point with the lowest
 mean headline ``rms_error_after_contact_N`` over every development episode (where none is feasible, the command
-says so and the grid is to be widened; the least bad point is kept, flagged ``feasible: false``):
+says so and the grid is to be widened; the point with the fewest terminations is kept, flagged ``feasible:
+false``):
 
     python -m rcforce_gym.tuning --rated [--policy NAME]
 
@@ -209,9 +210,8 @@ def feasible(score: dict[str, Any]) -> bool:
 
 def rated_order(scores: list[dict[str, Any]]) -> list[int]:
     """The points' indices, best first: the feasible points by their mean headline, then the infeasible ones by
-    their mean headline, ties broken by fewer terminations, then by the grid's order."""
-    return sorted(range(len(scores)), key=lambda i: (not feasible(scores[i]), scores[i][HEADLINE],
-                                                     scores[i]["terminations"]))  # fmt: skip
+    their terminations (fewest first), then by their mean headline, then by the grid's order."""
+    return sorted(range(len(scores)), key=lambda i: (scores[i]["terminations"], scores[i][HEADLINE]))
 
 
 def rated_csv_rows(policy: str, points: list[dict[str, float]], scores: list[dict[str, Any]], default: int | None):
@@ -297,9 +297,9 @@ def tune_rated(policy: str, episodes: int = RATED_EPISODES, check_episodes: int 
 #: the objective as tuned.json states it
 OBJECTIVE_TEXT = (
     f"the lowest mean {HEADLINE} over every development episode among the feasible points (none of their "
-    "development episodes terminated); where no point is feasible, the lowest mean headline (a terminated "
-    "episode scored to its nominal end, each step it did not run counting its target), ties broken by fewer "
-    "terminations, then by the grid's order"
+    "development episodes terminated); where no point is feasible, the fewest terminated episodes, then the "
+    "lowest mean headline (a terminated episode scored to its nominal end, each step it did not run counting its "
+    "target), then the grid's order"
 )
 
 
