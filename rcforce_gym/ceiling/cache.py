@@ -25,9 +25,18 @@ if TYPE_CHECKING:
 TORQUES_FILE = "torques.npz"
 #: where the cache lives: agents/ceiling (data files beside the shipped agents)
 CACHE = Path(rcforce_gym.agents.__file__).parent / "ceiling"
-#: the optimizer's figures a ceiling row carries beside them
-CEILING_KEYS = ("warm_start", "warm_start_headline_N", "best_policy", "best_policy_headline_N", "improved",
-                "iterations", "rollouts")  # fmt: skip
+#: the policy name of the told law's closed-loop rows (told.csv): the ceiling's told family run as a causal
+#: controller told the episode, its parameters the episode's CMA-ES best; a reference, as the ceiling
+TOLD = "told_closed_loop"
+#: what each stage found, as a ceiling row carries it beside the evaluation's keys: the start the local
+#: refinement took and its headline, the best evaluated policy and its headline, the told law's search, its
+#: closed-loop refinement, each local refinement stage's best so far (N; empty: the stage did not run), whether
+#: the ceiling is below every policy, and what it took (refinement stages, open-loop replays, closed-loop runs)
+CEILING_KEYS = ("warm_start", "warm_start_headline_N", "best_policy", "best_policy_headline_N", "told_headline_N",
+                "told_refined_headline_N", "impact_headline_N", "hold_headline_N", "impact_again_headline_N",
+                "improved", "iterations", "rollouts", "told_runs")  # fmt: skip
+#: the prefix of the told law's parameters' columns in told.csv (beside the evaluation's keys)
+TOLD_PREFIX = "told_"
 #: the evaluated policies' metrics policies.csv keeps beside their headline (and its replay's)
 POLICY_METRICS = ("terminated", "impact_rms_force_error_N", "hold_rms_force_error_N", "impact_share_pct",
                   "lost_share_pct", "contact_time_s")  # fmt: skip
@@ -43,7 +52,7 @@ def _parse(key: str, value: str) -> Any:
         return value
     if value == "":
         return None
-    if key in ("seed", "iterations", "rollouts"):
+    if key in ("seed", "iterations", "rollouts", "told_runs"):
         return int(value)
     return float(value)
 
@@ -68,6 +77,15 @@ def ceiling_rows(scenarios: Iterable[Scenario], path: str | Path | None = None) 
     same = {s.name: written.get(s.name) == kwargs_text(s.env_kwargs) for s in scenarios}
     return [cached[(s.name, int(seed))] for s in scenarios for seed in s.seeds
             if (s.name, int(seed)) in cached and same[s.name]]  # fmt: skip
+
+
+def told_rows(scenarios: Iterable[Scenario], path: str | Path | None = None) -> list[dict[str, Any]]:
+    """The cached told-law rows (``agents/ceiling/told.csv``, or ``path``; policy :data:`TOLD`, kind "reference":
+    the ceiling's told family run closed loop, causal, told the episode, its parameters the episode's CMA-ES
+    best) of the episodes of ``scenarios`` the cache covers, as :func:`ceiling_rows` matches them: what knowing
+    the episode buys a feedback controller.  Each row has the evaluation's keys and the law's parameters."""
+    path = Path(path) if path is not None else CACHE / "told.csv"
+    return ceiling_rows(scenarios, path)
 
 
 def kwargs_text(env_kwargs: dict[str, Any]) -> str:
@@ -131,15 +149,18 @@ def _percent(part: float, whole: float) -> float | None:
 
 # --- the files the command writes --------------------------------------------------------------------
 def write_cache(out: Path, results: Sequence[EpisodeCeiling], provenance: dict[str, Any]) -> None:
-    """ceiling.csv, policies.csv and ceiling.json under ``out`` (no NaN: a missing value is an empty cell,
-    or null)."""
+    """ceiling.csv, policies.csv, told.csv, ceiling.json and torques.npz under ``out`` (no NaN: a missing value
+    is an empty cell, or null)."""
     out.mkdir(parents=True, exist_ok=True)
     rows = [r.row for r in results]
     _write_csv(out / "ceiling.csv", [*ROW_KEYS, *CEILING_KEYS], rows)
     policy_keys = ("policy", "scenario", "group", "seed", HEADLINE, "replayed_" + HEADLINE, *POLICY_METRICS)
     _write_csv(out / "policies.csv", policy_keys, [p for r in results for p in r.policies])
+    told_keys = [k for k in (results[0].told if results else {}) if k.startswith(TOLD_PREFIX)]
+    _write_csv(out / "told.csv", [*ROW_KEYS, *told_keys], [r.told for r in results])
     (out / "ceiling.json").write_text(json.dumps(provenance, indent=2, allow_nan=False) + "\n")
-    # each episode's best sequence (control steps × 2, N m): anyone can replay it and find its headline
+    # each episode's best sequence, its realized motor torques (control steps × 2, N m, within the drives' limits):
+    # anyone can replay it and find its headline
     np.savez_compressed(out / TORQUES_FILE, **{f"{r.row['scenario']}/{r.row['seed']}": r.torques for r in results})
 
 

@@ -13,8 +13,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from rcforce_gym.ceiling import search
-from rcforce_gym.ceiling.bound import evaluated_specs, policy_runs, run_ceiling
+from rcforce_gym.ceiling import search, told
+from rcforce_gym.ceiling.bound import Budgets, evaluated_specs, policy_runs, run_ceiling
 from rcforce_gym.ceiling.cache import CACHE, headroom, kwargs_text, write_cache
 from rcforce_gym.ceiling.episodes import RANDOMIZED_EPISODES, covered_scenarios, episodes_of
 from rcforce_gym.measurement.metrics import HEADLINE
@@ -59,16 +59,22 @@ def _parser() -> argparse.ArgumentParser:
         help="episodes of each randomized split (their first seeds; default %(default)s)",
     )
     parser.add_argument(
+        "--told-budget",
+        type=int,
+        default=told.BUDGET,
+        help="closed-loop runs of the told law's CMA-ES search per episode (default %(default)s)",
+    )
+    parser.add_argument(
+        "--closed-budget",
+        type=int,
+        default=told.REFINE_BUDGET,
+        help="closed-loop runs of its closed-loop refinement per episode (0: none; default %(default)s)",
+    )
+    parser.add_argument(
         "--budget",
         type=int,
         default=search.BUDGET,
-        help="replays of the episode per optimized warm start (default %(default)s)",
-    )
-    parser.add_argument(
-        "--starts",
-        type=int,
-        default=search.STARTS,
-        help="warm starts optimized per episode, the best first (default %(default)s)",
+        help="whole-episode open-loop replays of the local refinement per episode (0: none; default %(default)s)",
     )
     parser.add_argument("--workers", type=int, default=2, help="processes (default %(default)s)")
     parser.add_argument("--scenarios", nargs="*", default=None, help="only these scenarios (default: all covered)")
@@ -92,7 +98,8 @@ def _provenance(argv, args, specs, scenarios, results, table, deviation, seconds
     """ceiling.json: what ran, on what, with which optimizer settings, and what it found and took."""
     return {
         "what": "the benchmark's ceiling: per covered test-split episode, the lowest headline among every evaluated "
-        "policy's replayed torque sequence and the optimizer's candidates (rcforce_gym.ceiling.search)",
+        "policy's replayed torque sequence, the told law's (rcforce_gym.ceiling.told) and the local refinement's "
+        "(rcforce_gym.ceiling.search); its realized motor torques in torques.npz",
         "metric": HEADLINE,
         "git_commit": git_commit(),
         "packages": package_versions(),
@@ -104,22 +111,43 @@ def _provenance(argv, args, specs, scenarios, results, table, deviation, seconds
             "python": platform.python_version(),
         },
         "command": " ".join(["python -m rcforce_gym.ceiling", *(argv if argv is not None else sys.argv[1:])]),
+        "budgets": {
+            "told_runs_per_episode": args.told_budget,
+            "closed_loop_runs_per_episode": args.closed_budget,
+            "replays_per_episode": args.budget,
+            "note": "closed-loop runs mostly of the episode's first told.PREFIX_AFTER_CONTACT s after contact; "
+            "replays whole episodes; beside them one replay of every evaluated policy's torques",
+        },
+        "told_law": {
+            "method": "CMA-ES (cma, seeded) on an approach-and-brake law told the episode (the wall, the true "
+            "state, the plant's inverse dynamics, its friction), closed loop through the actuator stage",
+            "parameters": [dict(zip(("name", "low", "high", "log", "unit"), p)) for p in told.PARAMETERS],
+            "start": told.START,
+            "sigma0": told.SIGMA0,
+            "population": told.POPULATION,
+            "restarts": told.RESTARTS,
+            "seed": told.SEED,
+            "prefix_after_contact_s": told.PREFIX_AFTER_CONTACT,
+            "finalists": told.FINALISTS,
+            "refine_offsets_s": list(told.REFINE_OFFSETS),
+            "refine_sigma_m_s": told.REFINE_SIGMA,
+            "refine_population": told.REFINE_POPULATION,
+        },
         "optimizer": {
-            "method": "Levenberg-Marquardt on a piecewise-linear correction of the warm start's torques, central "
-            "finite-difference Jacobians of the contact-aligned force-error residuals, batched copies of the episode",
-            "budget_replays_per_start": args.budget,
+            "method": "Levenberg-Marquardt on a piecewise-linear correction of the best start's realized torques, "
+            "central finite-difference Jacobians of the per-step force errors, batched copies of the episode, every "
+            "step judged by the benchmark's headline",
+            "stages": [list(stage) for stage in search.STAGES],
             "broyden_steps": search.BROYDEN_STEPS,
-            "starts": args.starts,
             "impact_knot_offsets_s": list(search.IMPACT_OFFSETS),
             "hold_knots": search.HOLD_KNOTS,
             "hold_start_s": search.HOLD_START,
             "hold_ramp_s": search.HOLD_RAMP,
-            "impact_share": search.IMPACT_SHARE,
             "fd_step_Nm": search.FD_STEP,
             "dampings": list(search.DAMPINGS),
             "stretches": list(search.STRETCHES),
-            "random_draws": "none: the optimizer is deterministic (one run, one result)",
         },
+        "told_parameters": {f"{r.row['scenario']}/{r.row['seed']}": r.told_parameters for r in results},
         "policies": [s.name for s in specs],
         "episodes": {s.name: [int(x) for x in s.seeds] for s in scenarios},
         # what each covered scenario was: ceiling_rows ignores a scenario whose arguments have changed since
@@ -138,17 +166,20 @@ def _provenance(argv, args, specs, scenarios, results, table, deviation, seconds
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
-    for name in ("budget", "starts", "workers"):
-        if getattr(args, name) < (1 if name == "workers" else 0):
-            parser.error(f"--{name} must be >= {1 if name == 'workers' else 0}")
+    if args.workers < 1:
+        parser.error("--workers must be >= 1")
+    try:
+        budgets = Budgets(args.told_budget, args.closed_budget, args.budget).check()
+    except ValueError as err:
+        parser.error(str(err).replace("budgets.told", "--told-budget").replace("budgets.closed", "--closed-budget")
+                     .replace("budgets.replays", "--budget"))  # fmt: skip
     began = time.perf_counter()
     load_before = [round(x, 2) for x in os.getloadavg()]
     scenarios = _selected(parser, args)
     specs = evaluated_specs()
     rows = policy_runs(specs, scenarios, workers=args.workers, progress=not args.no_progress)
     policies_seconds = time.perf_counter() - began
-    results = run_ceiling(episodes_of(scenarios), rows, starts=args.starts, budget=args.budget, workers=args.workers,
-                          progress=not args.no_progress)  # fmt: skip
+    results = run_ceiling(episodes_of(scenarios), rows, budgets, workers=args.workers, progress=not args.no_progress)
     table = headroom([*(r for res in results for r in res.policies), *(res.row for res in results)])
     deviation = max(abs(p["replayed_" + HEADLINE] - p[HEADLINE]) for res in results for p in res.policies
                     if p[HEADLINE] is not None and p["replayed_" + HEADLINE] is not None)  # fmt: skip

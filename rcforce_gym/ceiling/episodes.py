@@ -1,5 +1,6 @@
-"""The episodes the ceiling covers: the test split's rated scenarios of the headline benchmark, and how a replay
-runs them (their arguments whole, with raw joint torques at every control step)."""
+"""The episodes the ceiling covers: every test-split scenario of the rated benchmark (the ``full`` content but the
+paper's: each fixed scenario, every tilt of the tilted wall, and the first episodes of each randomized split), and
+how a replay runs them (their arguments whole, with raw joint torques at every control step)."""
 
 from __future__ import annotations
 
@@ -34,11 +35,11 @@ class Episode:
 
 
 def covered_scenarios(episodes: int = RANDOMIZED_EPISODES) -> list[Scenario]:
-    """The test split's rated scenarios of the headline benchmark, each randomized split with its first
-    ``episodes`` seeds."""
+    """The test split's scenarios of the ``full`` benchmark (the rated ones: the paper's are its own split), each
+    randomized split with its first ``episodes`` seeds."""
     if not 1 <= int(episodes) <= 25_000:
         raise ValueError(f"episodes must be in [1, 25000], got {episodes!r}")
-    return [s for s in benchmark_scenarios("headline", int(episodes)) if s.split == "test"]
+    return [s for s in benchmark_scenarios("full", int(episodes)) if s.split == "test"]
 
 
 def episodes_of(scenarios: Iterable[Scenario]) -> list[Episode]:

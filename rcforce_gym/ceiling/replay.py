@@ -10,7 +10,10 @@ to that.
 
 from __future__ import annotations
 
+import math
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
@@ -19,7 +22,7 @@ from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore
 from rcforce_gym.faces import build_core
 from rcforce_gym.kernel_records import RECORD_COLUMNS
-from rcforce_gym.measurement.metrics import episode_metrics
+from rcforce_gym.measurement.metrics import HEADLINE, episode_metrics
 from rcforce_gym.running.recording import EpisodeFacts, Recorder
 from rcforce_gym.running.stepping import step_to_end
 
@@ -74,31 +77,51 @@ class EpisodeReplay:
         return core
 
     def run(self, torques: np.ndarray) -> Rollouts:
-        """Replay ``torques`` (K, T', 2) N m, one joint-torque pair per control step (a sequence shorter than the
-        episode holds its last pair); an episode that ends earlier ignores the rest."""
+        """Replay ``torques`` (K, T', 2) N m open loop, one joint-torque command pair per control step (a sequence
+        shorter than the episode holds its last pair); an episode that ends earlier ignores the rest."""
         torques = np.asarray(torques, dtype=np.float64)
         if torques.ndim != 3 or torques.shape[2] != 2 or torques.shape[1] < 1:
             raise ValueError(f"torques must have shape (K, T, 2) with T >= 1, got {torques.shape}")
         if not np.isfinite(torques).all():
             raise ValueError("torques must be finite")
-        parts = [self._run(torques[i : i + self.max_batch]) for i in range(0, len(torques), self.max_batch)]
-        if len(parts) == 1:
-            return parts[0]
-        return Rollouts(*(np.concatenate([getattr(p, f) for p in parts]) for f in Rollouts.__dataclass_fields__))
+        parts = []
+        for i in range(0, len(torques), self.max_batch):
+            # (T, K, 2): one contiguous row of torques per control step
+            chunk = torques[i : i + self.max_batch, : self.steps]
+            per_step = np.ascontiguousarray(chunk.transpose(1, 0, 2))
+            last = len(per_step) - 1
+            parts.append(self._run(len(chunk), lambda t, core, rows=per_step, last=last: rows[min(t, last)]))
+        return _joined(parts)
 
-    def _run(self, torques: np.ndarray) -> Rollouts:
-        k, steps = len(torques), self.steps
+    def run_law(self, make_law: Callable[[np.ndarray], Law], params: np.ndarray, steps: int | None = None) -> Rollouts:
+        """Run a closed-loop law on K copies of the episode, one per row of ``params`` (K, P): ``make_law`` turns
+        a batch's rows into a :class:`Law` (told the episode: it reads the core's true state each control
+        step).  Its commands go through the actuator stage as any policy's.  With ``steps``, only the first
+        ``steps`` control steps run (a prefix: :meth:`prefix_headlines` scores it)."""
+        params = np.atleast_2d(np.asarray(params, dtype=float))
+        steps = self.steps if steps is None else int(steps)
+        if not 1 <= steps <= self.steps:
+            raise ValueError(f"steps must be in [1, {self.steps}], got {steps}")
+        parts = []
+        for i in range(0, len(params), self.max_batch):
+            law = make_law(params[i : i + self.max_batch])
+            k = len(params[i : i + self.max_batch])
+            parts.append(self._run(k, lambda t, core, law=law: law(core, t), law.start, steps))
+        return _joined(parts)
+
+    def _run(self, k: int, torque_at: Callable[[int, ContactForceCore], np.ndarray],
+             start: Callable[[ContactForceCore], None] | None = None, steps: int | None = None) -> Rollouts:  # fmt: skip
         core = self._core(k)
-        # (T, K, 2): one contiguous row of torques per control step
-        per_step = np.ascontiguousarray(torques[:, : min(torques.shape[1], steps)].transpose(1, 0, 2))
+        if start is not None:
+            start(core)
         # one row per control step after the reset's: a step writes at most at row ``steps``
-        recorder = Recorder(core.records, steps + 1)
+        recorder = Recorder(core.records, self.steps + 1)
         action = np.zeros((k, 2))  # ignored: the torques replace the action's
 
         def decide(t: int, obs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            return action, per_step[min(t, len(per_step) - 1)]
+            return action, torque_at(t, core)
 
-        ends = step_to_end(core, steps, decide, recorder)
+        ends = step_to_end(core, self.steps if steps is None else steps, decide, recorder)
         return Rollouts(recorder.data, recorder.length, ends.terminated, ends.returns)
 
     def record(self, rollouts: Rollouts, k: int) -> dict[str, np.ndarray]:
@@ -110,46 +133,94 @@ class EpisodeReplay:
         """Replay ``k``'s metrics: the benchmark's own (:func:`episode_metrics`)."""
         return episode_metrics(self.record(rollouts, k))
 
-    def scores(self, rollouts: Rollouts, aligned: bool = False) -> tuple[np.ndarray, np.ndarray]:
-        """Every replay's headline (K,) N, as :func:`episode_metrics` scores it (to rounding), and its residual
-        vector (K, T): the force error fd − f of each control step after the contact sample, the target force
-        for each step a terminated replay did not run, 0 before contact, so that the headline is
-        sqrt(Σ r² / (the steps counted)).  An episode that never senses contact scores its target."""
+    def headlines(self, rollouts: Rollouts) -> np.ndarray:
+        """Every replay's headline (K,) N, the benchmark's own (:func:`episode_metrics`' :data:`HEADLINE`; inf
+        where it is undefined)."""
+        out = np.empty(len(rollouts.length))
+        for k in range(len(out)):
+            value = self.metrics(rollouts, k)[HEADLINE]
+            out[k] = math.inf if value is None else value
+        return out
+
+    def prefix_headlines(self, rollouts: Rollouts) -> np.ndarray:
+        """Every replay's headline (K,) N as if the steps it did not run (a prefix of the episode, or what a
+        terminated one lost) had been run at zero force error: the benchmark's headline
+        (:func:`episode_metrics`) of its record padded to the episode's length with f = fd.  Exact for a replay
+        that ran to its end or terminated (the metric counts the lost steps), a lower bound on the rest: a
+        search's cheap score of a prefix whose later hold is steady."""
+        out = np.empty(len(rollouts.length))
+        for k in range(len(out)):
+            record = self.record(rollouts, k)
+            n = len(record["time"])
+            if not record["terminated"] and n < self.steps + 1:
+                record = _padded(record, self.steps + 1, self.period)
+            value = episode_metrics(record)[HEADLINE]
+            out[k] = math.inf if value is None else value
+        return out
+
+    def residuals(self, rollouts: Rollouts) -> np.ndarray:
+        """Every replay's force error along the normal at each control step (K, T) N, fd − f: the
+        least-squares residuals the refinement lowers (:func:`rcforce_gym.ceiling.search.optimize`).  Both
+        forces are 0 until the tip touches the wall and the sensor senses it, so the sum of squares is the
+        headline's before its count; a step a terminated replay did not run counts the target force (the
+        force is lost, as the benchmark counts it).  Each step it takes is judged by :meth:`headlines`."""
         d, length = rollouts.data, rollouts.length
-        k, rows = d.shape[0], d.shape[1]
-        index = np.arange(rows)
-        ran = index[None, :] < length[:, None]
-        f = d[..., _F["force_true"]] @ self.normal
-        fd = d[..., _F["force_desired"]] @ self.normal
-        contact = (d[..., _F["contact"].start] > 0.5) & ran
-        touched = contact.any(axis=1)
-        c = np.where(touched, contact.argmax(axis=1), rows)
-        later = (index[None, :] > c[:, None]) & ran
-        residual = np.where(later, fd - f, 0.0)
-        t_last = d[np.arange(k), length - 1, 0]
-        missing = np.where(rollouts.terminated & touched,
-                           np.maximum(0, np.round((self.steps * self.period - t_last) / self.period)), 0)  # fmt: skip
-        lost = (index[None, :] >= length[:, None]) & (index[None, :] < length[:, None] + missing[:, None])
-        residual = np.where(lost, self.force_target, residual)
-        count = later.sum(axis=1) + missing
-        headline = np.sqrt(np.sum(residual**2, axis=1) / np.maximum(count, 1))
-        untouched = ~touched | (count == 0)
-        headline = np.where(untouched, self.force_target, headline)
-        residual[untouched] = self.force_target
-        if aligned:  # entry j: the (j + 1)-th step after the contact sample (zeros past the end)
-            shifted = np.zeros_like(residual)
-            for i in np.flatnonzero(~untouched):
-                shifted[i, : rows - 1 - c[i]] = residual[i, c[i] + 1 :]
-            shifted[untouched] = self.force_target
-            return headline, shifted[:, :-1]
-        return headline, residual[:, 1:]
+        f = d[:, 1:, _F["force_true"]] @ self.normal
+        fd = d[:, 1:, _F["force_desired"]] @ self.normal
+        ran = np.arange(self.steps)[None, :] < (length[:, None] - 1)
+        return np.where(ran, fd - f, self.force_target)
+
+    @property
+    def force_columns(self) -> slice:
+        """The record's true force columns (x, y), N."""
+        return _F["force_true"]
+
+    @property
+    def torque_columns(self) -> slice:
+        """The record's motor torque columns: the actuator stage's output, N m."""
+        return _F["torque"]
+
+    def realized(self, rollouts: Rollouts, k: int) -> np.ndarray:
+        """Replay ``k``'s realized motor torques (T, 2) N m (after the actuator's clamps; held at the last
+        pair past a terminated end): a sequence whose replay is the same episode."""
+        return full_length(rollouts.data[k, 1 : int(rollouts.length[k]), _F["torque"]], self.steps)
 
 
-def contact_time_of(replay: EpisodeReplay, torques: np.ndarray) -> float | None:
-    """When ``torques``' replay first senses contact (s), or None."""
+class Law(Protocol):
+    """A closed-loop law on a replay's core: ``start`` at the reset, then before each control step (its index)
+    the joint torque commands (K, 2) N m from the core's state."""
+
+    def start(self, core: ContactForceCore) -> None: ...
+
+    def __call__(self, core: ContactForceCore, step: int) -> np.ndarray: ...
+
+
+def _padded(record: dict, rows: int, period: float) -> dict:
+    """``record`` (its per-step arrays) held at its last row up to ``rows`` rows, its time going on by ``period``
+    and its force equal to the desired force: a record of the steps not run at zero force error."""
+    n = len(record["time"])
+    out = dict(record)
+    for key, value in record.items():
+        if key not in ("wall_normal", "torque_limit") and isinstance(value, np.ndarray) and len(value) == n:
+            out[key] = np.concatenate([value, np.repeat(value[-1:], rows - n, axis=0)])
+    out["time"] = np.concatenate([record["time"], record["time"][-1] + period * np.arange(1, rows - n + 1)])
+    out["force"] = out["force"].copy()
+    out["force"][n:] = out["force_desired"][n:]
+    return out
+
+
+def _joined(parts: list[Rollouts]) -> Rollouts:
+    if len(parts) == 1:
+        return parts[0]
+    return Rollouts(*(np.concatenate([getattr(p, f) for p in parts]) for f in Rollouts.__dataclass_fields__))
+
+
+def contact_step_of(replay: EpisodeReplay, torques: np.ndarray) -> int | None:
+    """The control step at which ``torques``' replay first touches the wall (the true force along the normal
+    above 0), or None."""
     run = replay.run(full_length(np.asarray(torques, dtype=np.float64), replay.steps)[None])
-    contact = run.data[0, : run.length[0], _F["contact"].start] > 0.5
-    return float(np.argmax(contact)) * replay.period if contact.any() else None
+    touch = run.data[0, 1 : run.length[0], _F["force_true"]] @ replay.normal > 0.0
+    return int(np.argmax(touch)) if touch.any() else None
 
 
 def full_length(torques: np.ndarray, steps: int) -> np.ndarray:
