@@ -33,8 +33,7 @@ TOLD = "told_closed_loop"
 #: closed-loop refinement, each local refinement stage's best so far (N; empty: the stage did not run), whether
 #: the ceiling is below every policy, and what it took (refinement stages, open-loop replays, closed-loop runs)
 CEILING_KEYS = ("warm_start", "warm_start_headline_N", "best_policy", "best_policy_headline_N", "told_headline_N",
-                "told_refined_headline_N", "impact_headline_N", "hold_headline_N", "impact_again_headline_N",
-                "improved", "iterations", "rollouts", "told_runs")  # fmt: skip
+                "told_refined_headline_N", "impact_headline_N", "hold_headline_N", "improved", "iterations", "rollouts", "told_runs")  # fmt: skip
 #: the prefix of the told law's parameters' columns in told.csv (beside the evaluation's keys)
 TOLD_PREFIX = "told_"
 #: the evaluated policies' metrics policies.csv keeps beside their headline (and its replay's)

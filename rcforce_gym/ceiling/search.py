@@ -7,8 +7,7 @@ on a piecewise-linear correction of the warm start's realized motor torques, in 
   first step is moved to a free step between it and the first knot inside (:func:`knot_steps`: no knot twice,
   so an early contact keeps every knot);
 - ``hold``: :data:`HOLD_KNOTS` knots evenly from :data:`HOLD_START` after the (new) contact to the end, the
-  correction ramping in over :data:`HOLD_RAMP` before the first, the approach left as it is;
-- ``impact_again``: the impact's knots once more, about the contact the hold's result has.
+  correction ramping in over :data:`HOLD_RAMP` before the first, the approach left as it is.
 
 The least-squares residuals are the per-step force errors (:meth:`~rcforce_gym.ceiling.replay.EpisodeReplay.residuals`),
 the Jacobian by central differences of copies of the episode stepped as one batch; every trial is judged by the
@@ -28,15 +27,15 @@ from rcforce_gym.ceiling.replay import EpisodeReplay, contact_step_of, full_leng
 #: the impact stage's knots (s, relative to the warm start's contact): dense around it
 IMPACT_OFFSETS = (-0.2, -0.15, -0.11, -0.08, -0.06, -0.045, -0.035, -0.025, -0.018, -0.012, -0.006, 0.0, 0.006,
                   0.012, 0.02, 0.03, 0.042, 0.056, 0.072, 0.09, 0.11, 0.14, 0.2, 0.3)  # fmt: skip
-#: the hold's knots: this many, evenly from HOLD_START after the contact to the episode's end, the correction
-#: ramping in over HOLD_RAMP before the first
-HOLD_KNOTS = 40
+#: the hold's knots: this many, evenly from HOLD_START after the contact to the episode's end (90 ms apart in a
+#: 2 s episode), the correction ramping in over HOLD_RAMP before the first
+HOLD_KNOTS = 20
 HOLD_START = 0.14
 HOLD_RAMP = 0.03
 #: the stages in order and the share of the refinement's budget each takes
-STAGES = (("impact", 0.45), ("hold", 0.3), ("impact_again", 0.25))
+STAGES = (("impact", 0.6), ("hold", 0.4))
 #: the refinement's default budget: whole-episode replays per episode
-BUDGET = 600
+BUDGET = 0
 #: finite-difference step of a knot's torque (N m): far above the simulation's rounding (1e-12 N m), small
 #: against the rate limit's 1 N m per millisecond
 FD_STEP = 0.05
@@ -50,8 +49,9 @@ BROYDEN_STEPS = 3
 
 def knot_steps(steps: int, times: Sequence[float], period: float) -> list[int]:
     """Control steps (within 1 … ``steps`` − 1, each once) for knots at ``times`` (s): each rounded to its step;
-    those before step 1 are spread over the free steps below the first knot inside, those past the end over
-    the free steps above the last, so that an early (or late) contact keeps as many knots as it can."""
+    those before step 1 are spread evenly over the free steps below the first knot inside, those past the end
+    over the free steps above the last, so that an early (or late) contact keeps its knots (as many as there are
+    free steps)."""
     if steps < 2:
         raise ValueError(f"steps must be >= 2, got {steps}")
     wanted = [round(t / period) for t in times]
@@ -60,10 +60,9 @@ def knot_steps(steps: int, times: Sequence[float], period: float) -> list[int]:
     above = sum(k > steps - 1 for k in wanted)
     first = inside[0] if inside else steps
     last = inside[-1] if inside else 0
-    low = np.unique(np.round(np.linspace(1, first - 1, below)).astype(int)) if below and first > 1 else []
-    high = (
-        np.unique(np.round(np.linspace(last + 1, steps - 1, above)).astype(int)) if above and last < steps - 1 else []
-    )
+    # evenly over the free steps, the first (last) knot inside left out: no two knots on one step
+    low = np.round(np.linspace(1, first, below + 1)[:-1]).astype(int) if below and first > 1 else []
+    high = np.round(np.linspace(last, steps - 1, above + 1)[1:]).astype(int) if above and last < steps - 1 else []
     return sorted({*inside, *(int(k) for k in low), *(int(k) for k in high)})
 
 

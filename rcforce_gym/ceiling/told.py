@@ -49,19 +49,21 @@ PARAMETERS = (
 NAMES = tuple(p[0] for p in PARAMETERS)
 #: where CMA-ES starts (in the parameters' units): a brisk approach, a firm brake
 START = {"v_approach": 2.0, "a_brake": 20.0, "k_lin": 40.0, "k_v": 80.0, "lead": 0.01, "tangent_offset": 0.0,
-         "speed_share": 0.9, "k_t": 40.0}  # fmt: skip
+         "speed_share": 0.8, "k_t": 40.0}  # fmt: skip
 #: CMA-ES's initial step on the unit cube the parameters are mapped to, its population, and its seed
 SIGMA0 = 0.25
 POPULATION = 8
 #: the told search's budget (closed-loop runs per episode) and the closed-loop refinement's
 BUDGET = 2400
-REFINE_BUDGET = 800
+REFINE_BUDGET = 600
 #: the search's runs: the impact's share of the episode (s after the start's contact), and how many of the
 #: best it met run whole
 PREFIX_AFTER_CONTACT = 0.5
+#: where the start never touches the wall: when a search's runs are taken to touch it (s)
+CONTACT_GUESS = 0.2
 FINALISTS = 8
-#: searches one after another per episode (the best of all kept: CMA-ES alone ends in a local optimum now
-#: and then)
+#: independent searches per episode, stepped together (the best of all kept: one CMA-ES alone ends in a local
+#: optimum now and then)
 RESTARTS = 2
 #: the closed-loop refinement's knots (s, about the told law's own contact), CMA-ES's first step on them (m/s)
 #: and its population
@@ -239,27 +241,37 @@ def run_told(replay: EpisodeReplay, params: np.ndarray, steps: int | None = None
 def search_told(replay: EpisodeReplay, budget: int, seed: int = SEED, population: int = POPULATION,
                 restarts: int = RESTARTS) -> ToldResult:  # fmt: skip
     """CMA-ES on the told law's parameters (the unit cube, :func:`to_parameters`) from :data:`START`, at most
-    ``budget`` closed-loop runs of the episode; ``restarts`` searches one after another (seeds ``seed``,
-    ``seed`` + 1, ...), each with an equal share; seeded, so one run gives one result.
+    ``budget`` closed-loop runs of the episode; ``restarts`` independent searches (seeds ``seed``, ``seed`` + 1,
+    ...) step together, one batch of the episode's copies per generation; seeded, so one run gives one result.
 
-    A search scores a run of the episode's first :data:`PREFIX_AFTER_CONTACT` s after the start's contact
-    (the impact, where the headline's error is; :meth:`EpisodeReplay.prefix_headlines`: the rest counted at
-    zero error, a run that terminates scored exactly); the :data:`FINALISTS` best of each run the whole
-    episode and the lowest benchmark headline among them all is the result."""
-    if int(budget) < restarts * (population + FINALISTS) + 1:
-        raise ValueError(f"budget must be at least {restarts * (population + FINALISTS) + 1}, got {budget}")
+    A search scores a run of the episode's first :data:`PREFIX_AFTER_CONTACT` s after the start's contact (or
+    after :data:`CONTACT_GUESS` where the start never touches): the impact, where the headline's error is
+    (:meth:`EpisodeReplay.prefix_headlines`: the rest counted at zero error, a run that terminates scored
+    exactly); the :data:`FINALISTS` best of each search run the whole episode, and the lowest benchmark
+    headline among them all is the result."""
+    least = restarts * (population + FINALISTS) + 1
+    if int(budget) < least:
+        raise ValueError(f"budget must be at least {least} (restarts x (population + finalists) + 1), got {budget}")
     x0 = to_unit(np.array([[START[n] for n in NAMES]]))[0]
-    first = run_told(replay, to_parameters(x0))
-    touch = contact_step_of_run(replay, first)
-    prefix = replay.steps if touch is None else min(replay.steps, touch + round(PREFIX_AFTER_CONTACT / replay.period))
-    runs, history, finalists = 1, [], [x0]
-    share = (int(budget) - 1) // restarts
-    for j in range(restarts):
-        best, used, trace = _cma(replay, x0, share - FINALISTS, int(seed) + j, population, prefix)
-        finalists.extend(best)
-        runs += used
-        history.extend(trace)
-    params = to_parameters(np.array(finalists))
+    prefix = _prefix(replay, contact_step_of_run(replay, run_told(replay, to_parameters(x0))))
+    options = {"bounds": [0.0, 1.0], "popsize": population, "verbose": -9, "tolfun": 1e-7, "tolx": 1e-6}
+    searches = [cma.CMAEvolutionStrategy(x0, SIGMA0, {**options, "seed": int(seed) + j}) for j in range(restarts)]
+    seen: list[list[tuple[float, np.ndarray]]] = [[] for _ in searches]
+    runs, history, left = 1, [], int(budget) - 1 - restarts * FINALISTS
+    while True:
+        live = [j for j, es in enumerate(searches) if not es.stop()]
+        if not live or runs - 1 + population * len(live) > left:
+            break
+        asked = {j: searches[j].ask() for j in live}
+        xs = np.array([x for j in live for x in asked[j]])
+        heads = replay.prefix_headlines(run_told(replay, to_parameters(xs), steps=prefix))
+        runs += len(xs)
+        for n, j in enumerate(live):
+            mine = heads[n * population : (n + 1) * population]
+            searches[j].tell(asked[j], [float(h) for h in mine])
+            seen[j] = sorted([*seen[j], *zip(mine.tolist(), asked[j])], key=lambda e: e[0])[:FINALISTS]
+        history.append(min(e[0][0] for e in seen if e))
+    params = to_parameters(np.array([x0, *(np.asarray(x) for best in seen for _, x in best)]))
     full = run_told(replay, params)
     runs += len(params)
     heads = replay.headlines(full)
@@ -267,22 +279,11 @@ def search_told(replay: EpisodeReplay, budget: int, seed: int = SEED, population
     return ToldResult(params[k], float(heads[k]), replay.realized(full, k), replay.metrics(full, k), runs, history)
 
 
-def _cma(replay: EpisodeReplay, x0: np.ndarray, budget: int, seed: int, population: int,
-         prefix: int) -> tuple[list[np.ndarray], int, list[float]]:  # fmt: skip
-    """One CMA-ES search on the prefix's score: its :data:`FINALISTS` best points, its runs and its best score
-    after each generation."""
-    es = cma.CMAEvolutionStrategy(x0, SIGMA0, {"bounds": [0.0, 1.0], "popsize": population, "seed": seed,
-                                               "verbose": -9, "tolfun": 1e-7, "tolx": 1e-6})  # fmt: skip
-    seen: list[tuple[float, np.ndarray]] = []
-    runs, history = 0, []
-    while runs + population <= budget and not es.stop():
-        xs = np.array(es.ask())
-        heads = replay.prefix_headlines(run_told(replay, to_parameters(xs), steps=prefix))
-        runs += len(xs)
-        es.tell(list(xs), [float(h) for h in heads])
-        seen = sorted([*seen, *zip(heads.tolist(), xs)], key=lambda e: e[0])[:FINALISTS]
-        history.append(seen[0][0])
-    return [x for _, x in seen], runs, history
+def _prefix(replay: EpisodeReplay, touch: int | None) -> int:
+    """The control steps a search's run takes: :data:`PREFIX_AFTER_CONTACT` s past the contact step ``touch`` (past
+    :data:`CONTACT_GUESS` without one), at most the episode."""
+    touch = round(CONTACT_GUESS / replay.period) if touch is None else touch
+    return min(replay.steps, touch + round(PREFIX_AFTER_CONTACT / replay.period))
 
 
 def contact_step_of_run(replay: EpisodeReplay, run: Rollouts, k: int = 0) -> int | None:
@@ -303,7 +304,7 @@ def refine_told(replay: EpisodeReplay, told: ToldResult, budget: int, seed: int 
     knots = knot_steps(replay.steps, [c * replay.period + o for o in REFINE_OFFSETS], replay.period)
     basis = knot_basis(replay.steps, knots)
     m = basis.shape[1]
-    prefix = min(replay.steps, c + round(PREFIX_AFTER_CONTACT / replay.period))
+    prefix = _prefix(replay, touch)
 
     def law(rows: np.ndarray) -> ToldLaw:
         offsets = np.einsum("tm,kmj->ktj", basis, rows.reshape(len(rows), m, 2))
