@@ -102,7 +102,8 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ``observe_history`` appends the past control steps' f, x and ẋ: the same sources.  The sensor
     pipeline: the reading (the wall force, with a rated arm's tool the tool's weight and inertia, the
     offset ``force_bias + force_drift t``, white noise, saturation), low-pass, delay; with a tool, less
-    the nominal tool's load from the measured motion; with ``tare_force``, less the tare.
+    the nominal tool's load from the measured motion; with ``tare_force``, less the tare (the tared reading
+    stays within the sensor's range: a saturated reading less a negative offset reads the range).
 
     The force, ef and ∫ef come from the force sensor model (bias, noise, saturation at ±1e4 N,
     low-pass, delay: see ``rcforce_gym.sensor``); the reward and the metrics use the true force.
@@ -144,7 +145,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ``force_target``, ``force_noise_std``, ``force_bias``, ``force_drift``, ``sensor_delay``,
     ``force_filter_hz``, the rated arm's ``payload``, ``link_mass_scale``, ``friction_scale``,
     ``viscous_friction`` and ``torque_constant_scale``, ``start_position``), validated like the
-    constructor's arguments.
+    constructor's arguments and on the worst case of what they can draw (every start in front of every
+    wall, friction that cannot reverse a joint, ...), so that a reset either is refused at once or never
+    fails; a refused reset changes nothing, the env's generator neither.
 
     ## The rated arm
 
@@ -163,10 +166,12 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ## Info
 
     Every step: ``time`` (s), ``force`` (sensed) and ``force_true`` (N, 2-vectors), ``force_desired``
-    (N), ``position`` and ``position_desired`` (m), ``torque`` (N m), ``contact``, ``contact_time``
+    (N), ``position`` and ``position_desired`` (m), ``torque`` (N m; at a reset the torque the drives
+    hold the arm with: a rated arm's nominal gravity torques within its limits, an ideal actuator's 0),
+    ``contact``, ``contact_time``
     (s or None), ``clipped``, ``joint_velocity`` (rad/s), ``sim_unstable``, ``unsafe_force``,
     ``unsafe_speed``, the episode's ``wall_position``, ``wall_stiffness``, ``wall_normal``,
-    ``force_target``, ``episode_duration`` (s) and per-joint ``torque_limit`` (N m; absent for ideal
+    ``force_target``, ``episode_duration`` (s), ``force_profile`` (the task's force sinusoid: ratio, Hz) and per-joint ``torque_limit`` (N m; absent for ideal
     actuators), ``gains``
     (gains mode), and
     ``reward_<term>`` for each reward term (they sum to the reward).  With ``frame_skip > 1``,
@@ -237,15 +242,18 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
 
     # --- gymnasium API -----------------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        plans = self.core.check_reset(options=options)  # a refused reset changes nothing, the generator neither
         super().reset(seed=seed)
         self.core.rngs[0] = self.np_random  # the core draws from the env's own generator
-        self.core.reset(options=options)
+        self.core.reset(options=options, plans=plans)
         self._ended = False
         p = self.core.params
         self._episode_info = {"wall_position": float(p["wall_position"][0]),
                               "wall_stiffness": float(p["wall_stiffness"][0]),
                               "force_target": float(p["force_target"][0]),
-                              "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period)}  # fmt: skip
+                              "episode_duration": float(self.core.ep["episode_steps"][0] * self.core.period),
+                              # the force profile (ratio, frequency Hz) the headline scores from the touch on
+                              "force_profile": tuple(float(x) for x in self.core.ep["task"][0, 2:4])}  # fmt: skip
         limit = self.core.ep["joint_limit"][0]
         if has_torque_limit(limit):  # per-joint torque limits (N m); ideal actuators have none
             self._episode_info["torque_limit"] = tuple(limit.tolist())

@@ -22,7 +22,7 @@ from rcforce_gym.config import make_config
 from rcforce_gym.core import ContactForceCore
 from rcforce_gym.faces import build_core
 from rcforce_gym.kernel_records import RECORD_COLUMNS
-from rcforce_gym.measurement.metrics import HEADLINE, episode_metrics
+from rcforce_gym.measurement.metrics import HEADLINE, episode_metrics, scored_reference, touch_index
 from rcforce_gym.running.recording import EpisodeFacts, Recorder
 from rcforce_gym.running.stepping import step_to_end
 
@@ -159,16 +159,25 @@ class EpisodeReplay:
         return out
 
     def residuals(self, rollouts: Rollouts) -> np.ndarray:
-        """Every replay's force error along the normal at each control step (K, T) N, fd − f: the
-        least-squares residuals the refinement lowers (:func:`rcforce_gym.ceiling.search.optimize`).  Both
-        forces are 0 until the tip touches the wall and the sensor senses it, so the sum of squares is the
-        headline's before its count; a step a terminated replay did not run counts the target force (the
-        force is lost, as the benchmark counts it).  Each step it takes is judged by :meth:`headlines`."""
-        d, length = rollouts.data, rollouts.length
-        f = d[:, 1:, _F["force_true"]] @ self.normal
-        fd = d[:, 1:, _F["force_desired"]] @ self.normal
-        ran = np.arange(self.steps)[None, :] < (length[:, None] - 1)
-        return np.where(ran, fd - f, self.force_target)
+        """Every replay's force error along the normal at each control step (K, T) N: the least-squares residuals
+        the refinement lowers (:func:`rcforce_gym.ceiling.search.optimize`).  After the touch sample
+        (:func:`rcforce_gym.measurement.metrics.touch_index`) the headline's own reference less the true force
+        (:func:`~rcforce_gym.measurement.metrics.scored_reference`), 0 up to it; a step a terminated replay did
+        not run counts the target force (the force is lost, as the benchmark counts it); a replay that never
+        touches the wall, the target at every step.  The sum of squares is the headline's before its count
+        (which moves with the touch): each step the refinement takes is judged by :meth:`headlines`."""
+        out = np.full((len(rollouts.length), self.steps), self.force_target)
+        for k in range(len(out)):
+            r = self.record(rollouts, k)
+            touch = touch_index(r["force"])
+            if touch is None:
+                continue
+            sensed = np.flatnonzero(r["contact"])
+            scored = scored_reference(r["time"], r["force_desired"], touch, int(sensed[0]) if sensed.size else None,
+                                      self.force_target, r["force_profile"])  # fmt: skip
+            error = np.where(np.arange(len(scored)) > touch, scored - r["force"], 0.0)
+            out[k, : len(error) - 1] = error[1:]  # row 0 is the reset's
+        return out
 
     @property
     def force_columns(self) -> slice:
@@ -216,11 +225,10 @@ def _joined(parts: list[Rollouts]) -> Rollouts:
 
 
 def contact_step_of(replay: EpisodeReplay, torques: np.ndarray) -> int | None:
-    """The control step at which ``torques``' replay first touches the wall (the true force along the normal
-    above 0), or None."""
+    """The control step (0: the first) at which ``torques``' replay first touches the wall (the benchmark's touch:
+    :func:`rcforce_gym.measurement.metrics.touch_index`), or None."""
     run = replay.run(full_length(np.asarray(torques, dtype=np.float64), replay.steps)[None])
-    touch = run.data[0, 1 : run.length[0], _F["force_true"]] @ replay.normal > 0.0
-    return int(np.argmax(touch)) if touch.any() else None
+    return touch_index(run.data[0, 1 : run.length[0], _F["force_true"]] @ replay.normal)
 
 
 def full_length(torques: np.ndarray, steps: int) -> np.ndarray:

@@ -34,6 +34,7 @@ from rcforce_gym._jit import jit
 from rcforce_gym.ceiling.replay import EpisodeReplay, Rollouts
 from rcforce_gym.ceiling.search import knot_basis, knot_steps
 from rcforce_gym.core import ContactForceCore
+from rcforce_gym.measurement.metrics import touch_index
 
 #: the law's parameters: name, low, high, whether searched on a log scale, and the unit
 PARAMETERS = (
@@ -97,14 +98,15 @@ def to_unit(params: np.ndarray) -> np.ndarray:
 
 @jit
 def told_torques(theta, u_ref, sensordata, adr, sparse_mass, mass_index, bias, l1, l2, wall_point, normal, stiffness,
-                 force_target, fd_normal, fd_dot, force_phase, task, coulomb, coulomb_velocity, viscous,
-                 torque_constant, rated_speed, offset, out):  # fmt: skip
+                 force_target, time, touch, task, coulomb, coulomb_velocity, viscous, torque_constant, rated_speed,
+                 offset, out):  # fmt: skip
     """The told law's motor torque commands ``out`` (K, 2), N m, for K copies of an episode, each with its own
     parameters ``theta`` (K, P: :data:`PARAMETERS`' order), tangential place ``u_ref`` (K,) m and offsets of
     its desired normal and tangential speeds at this step ``offset`` (K, 2) m/s, from the
     plant's true state (MuJoCo's sensor rows, sparse inertia and bias rows, link lengths l1, l2 m), the wall
-    (a point, its unit normal, its stiffness N/m), the target force N and the references the env computed
-    (fd N, ḟd N/s, whether contact has been sensed, the task's parameters) and the drives (friction N m,
+    (a point, its unit normal, its stiffness N/m), the target force N, the control time s, the time the tip
+    touched the wall (K,) s (< 0 before; set here at the touch: the true force's first step above 0) and the
+    task's parameters (its force profile the headline scores from the touch on), and the drives (friction N m,
     rad/s, N m s/rad, the torque constant's fraction, the rated speed rad/s)."""
     for i in range(out.shape[0]):
         v_app, a_brake, k_lin, k_v = theta[i, 0], theta[i, 1], theta[i, 2], theta[i, 3]
@@ -116,12 +118,14 @@ def told_torques(theta, u_ref, sensordata, adr, sparse_mass, mass_index, bias, l
         s, sd = dx * n0 + dy * n1, vx * n0 + vy * n1
         u, ud = dx * t0 + dy * t1, vx * t0 + vy * t1
         ke = stiffness[i]
-        fd, fd_rate, fd_accel = force_target[i], 0.0, 0.0
-        if force_phase[i]:  # the profile the env references: ft (1 + r sin(wf (t - tc)))
-            wf = 2.0 * math.pi * task[i, 3]
-            fd = fd_normal[i]
-            fd_rate = fd_dot[i, 0] * n0 + fd_dot[i, 1] * n1
-            fd_accel = -wf * wf * (fd - force_target[i])
+        if touch[i] < 0.0 and f0 * n0 + f1 * n1 > 0.0:  # the touch: the headline's clock starts
+            touch[i] = time[i]
+        ft, fd, fd_rate, fd_accel = force_target[i], force_target[i], 0.0, 0.0
+        if touch[i] >= 0.0:  # the profile the headline scores: ft (1 + r sin(wf (t - t_touch)))
+            wf, phase = 2.0 * math.pi * task[i, 3], 2.0 * math.pi * task[i, 3] * (time[i] - touch[i])
+            fd = ft * (1.0 + task[i, 2] * math.sin(phase))
+            fd_rate = ft * task[i, 2] * wf * math.cos(phase)
+            fd_accel = -wf * wf * (fd - ft)
         s_star, sd_star = fd / ke, fd_rate / ke
         e = s_star - (s + lead * (sd - sd_star))
         v_n = sd_star + math.copysign(min(v_app, math.sqrt(2.0 * a_brake * abs(e)), k_lin * abs(e)), e)
@@ -200,21 +204,24 @@ class ToldLaw:
         self._u_ref = np.ascontiguousarray(np.einsum("kj,kj->k", tip - p.wall_point, core.tangent) + self.params[:, 5])
         self._out = np.zeros((core.num_envs, 2))
         self._none = np.zeros((core.num_envs, 2))
+        self._touch = np.full(core.num_envs, -1.0)
+        # the episode's constants, as the kernel takes them
+        e = core.ep
+        self._episode = tuple(np.ascontiguousarray(a, dtype=float) for a in (
+            core.params["force_target"], e["task"], e["coulomb"], e["coulomb_velocity"], e["viscous"],
+            e["torque_constant"], e["rated_speed"]))  # fmt: skip
 
     def __call__(self, core: ContactForceCore, step: int) -> np.ndarray:
         """The motor torque commands (K, 2) N m at the core's current state, before control step ``step``."""
-        p, e, now = core.physics, core.ep, core.now
+        p = core.physics
         offset = self._none
         if self.offsets is not None and step < self.offsets.shape[1]:
             offset = np.ascontiguousarray(self.offsets[:, step])
+        target, task, coulomb, coulomb_velocity, viscous, torque_constant, rated_speed = self._episode
         told_torques(self.params, self._u_ref, p.sensordata, p.sensor_addresses, p.sparse_mass, p.mass_index, p.bias,
-                     *p.link_lengths, p.wall_point, p.wall_normal, p.wall_stiffness,
-                     np.ascontiguousarray(core.params["force_target"]), np.ascontiguousarray(now["fd_normal"]),
-                     np.ascontiguousarray(now["fd_dot"]), np.ascontiguousarray(e["force_phase"]),
-                     np.ascontiguousarray(e["task"]), np.ascontiguousarray(e["coulomb"]),
-                     np.ascontiguousarray(e["coulomb_velocity"]), np.ascontiguousarray(e["viscous"]),
-                     np.ascontiguousarray(e["torque_constant"]), np.ascontiguousarray(e["rated_speed"]), offset,
-                     self._out)  # fmt: skip
+                     *p.link_lengths, p.wall_point, p.wall_normal, p.wall_stiffness, target,
+                     np.ascontiguousarray(core.now["time"]), self._touch, task, coulomb, coulomb_velocity, viscous,
+                     torque_constant, rated_speed, offset, self._out)  # fmt: skip
         return self._out
 
 
@@ -287,10 +294,9 @@ def _prefix(replay: EpisodeReplay, touch: int | None) -> int:
 
 
 def contact_step_of_run(replay: EpisodeReplay, run: Rollouts, k: int = 0) -> int | None:
-    """The control step at which run ``k`` first touches the wall (true force along the normal above 0), or
-    None."""
-    touch = run.data[k, 1 : run.length[k], replay.force_columns] @ replay.normal > 0.0
-    return int(np.argmax(touch)) if touch.any() else None
+    """The control step (0: the first) at which run ``k`` first touches the wall (the benchmark's touch:
+    :func:`rcforce_gym.measurement.metrics.touch_index`), or None."""
+    return touch_index(run.data[k, 1 : run.length[k], replay.force_columns] @ replay.normal)
 
 
 def refine_told(replay: EpisodeReplay, told: ToldResult, budget: int, seed: int = SEED) -> ToldResult:
