@@ -1,6 +1,6 @@
-"""One episode's ceiling and every covered one's: the evaluated policies' realized torques (the warm starts),
-their replays, the optimizer on the best of them, and the lowest headline of all, scored by the benchmark's
-metrics on its own replay."""
+"""One episode's ceiling and every covered one's: the evaluated policies' realized torques replayed, the told law's
+search and closed-loop refinement (:mod:`.told`), the open-loop refinement of the best start (:mod:`.search`), and
+the lowest headline of all, scored by the benchmark's metrics on its own replay."""
 
 from __future__ import annotations
 

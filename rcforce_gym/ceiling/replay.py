@@ -206,15 +206,22 @@ class Law(Protocol):
 
 def _padded(record: dict, rows: int, period: float) -> dict:
     """``record`` (its per-step arrays) held at its last row up to ``rows`` rows, its time going on by ``period``
-    and its force equal to the desired force: a record of the steps not run at zero force error."""
+    and, after its last row, its force the headline's own reference there
+    (:func:`rcforce_gym.measurement.metrics.scored_reference`): a record of the steps not run at zero error."""
     n = len(record["time"])
     out = dict(record)
     for key, value in record.items():
-        if key not in ("wall_normal", "torque_limit") and isinstance(value, np.ndarray) and len(value) == n:
+        if key not in ("wall_normal", "torque_limit", "force_profile") and isinstance(value, np.ndarray) \
+                and len(value) == n:  # fmt: skip
             out[key] = np.concatenate([value, np.repeat(value[-1:], rows - n, axis=0)])
     out["time"] = np.concatenate([record["time"], record["time"][-1] + period * np.arange(1, rows - n + 1)])
-    out["force"] = out["force"].copy()
-    out["force"][n:] = out["force_desired"][n:]
+    touch = touch_index(record["force"])
+    if touch is not None:
+        sensed = np.flatnonzero(record["contact"])
+        scored = scored_reference(out["time"], out["force_desired"], touch, int(sensed[0]) if sensed.size else None,
+                                  float(record["force_target"]), record.get("force_profile"))  # fmt: skip
+        out["force"] = out["force"].copy()
+        out["force"][n:] = scored[n:]
     return out
 
 

@@ -318,7 +318,7 @@ def refine_told(replay: EpisodeReplay, told: ToldResult, budget: int, seed: int 
 
     es = cma.CMAEvolutionStrategy(np.zeros(2 * m), REFINE_SIGMA, {"popsize": REFINE_POPULATION, "seed": int(seed),
                                                                  "verbose": -9})  # fmt: skip
-    seen: list[tuple[float, np.ndarray]] = [(told.headline, np.zeros(2 * m))]
+    seen: list[tuple[float, np.ndarray]] = []
     runs, history = 1, []
     while runs + REFINE_POPULATION + FINALISTS <= budget and not es.stop():
         xs = np.array(es.ask())
@@ -327,7 +327,7 @@ def refine_told(replay: EpisodeReplay, told: ToldResult, budget: int, seed: int 
         es.tell(list(xs), [float(h) for h in heads])
         seen = sorted([*seen, *zip(heads.tolist(), xs)], key=lambda e: e[0])[:FINALISTS]
         history.append(seen[0][0])
-    rows = np.array([x for _, x in seen])
+    rows = np.array([np.zeros(2 * m), *(x for _, x in seen)])  # the unrefined law among the finalists
     full = replay.run_law(law, rows)
     heads = replay.headlines(full)
     k = int(np.argmin(heads))
