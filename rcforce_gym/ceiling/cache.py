@@ -87,6 +87,16 @@ def told_rows(scenarios: Iterable[Scenario], path: str | Path | None = None) -> 
     return ceiling_rows(scenarios, path)
 
 
+def told_reference(rows: Iterable[dict[str, Any]], metric: str = HEADLINE) -> list[dict[str, Any]]:
+    """Per scenario group of the told rows (:func:`told_rows`): how many episodes, the mean ``metric`` (N) and how
+    many terminated."""
+    groups: dict[str, list[dict[str, Any]]] = {}
+    for r in rows:
+        groups.setdefault(r["group"], []).append(r)
+    return [{"group": g, "episodes": len(rs), "mean_N": float(np.mean([r[metric] for r in rs])),
+             "terminated": int(sum(bool(r["terminated"]) for r in rs))} for g, rs in groups.items()]  # fmt: skip
+
+
 def kwargs_text(env_kwargs: dict[str, Any]) -> str:
     """A scenario's arguments as the cache records them (sorted JSON)."""
     return json.dumps(env_kwargs, sort_keys=True, default=str)

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import rcforce_gym.agents
 import rcforce_gym.evaluation
-from rcforce_gym.ceiling.cache import CACHE, CEILING, ceiling_rows
+from rcforce_gym.ceiling.cache import CACHE, CEILING, ceiling_rows, told_reference, told_rows
 from rcforce_gym.folders import publish, writable
 from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.outputs.console import print_summary
@@ -242,6 +242,8 @@ def main(argv=None) -> int:
     # the ceiling from its cache (python -m rcforce_gym.ceiling), one row per covered episode
     rows += ceiling_rows(scenarios) if _chooser(args)(CEILING) else []
     config = _config(args, argv, specs, scenarios, workers, rows)
+    if config["ceiling"]:  # the told family run closed loop: what knowing the episode buys a feedback controller
+        config["ceiling"]["told_closed_loop"] = told_reference(told_rows(scenarios))
     if config["ceiling"] and not config["ceiling"]["bounds_every_policy"]:
         print(f"warning: the cached ceiling is above a policy of this run on {config['ceiling']['violations']} "
               "episodes (a policy changed since it was computed): rerun python -m rcforce_gym.ceiling",

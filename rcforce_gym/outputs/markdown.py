@@ -339,6 +339,15 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
             f" | {e['improved']}/{e['episodes']} ({e.get('improved_1pct', 0)} by ≥ 1 %) | "
             f"{'–' if share is None else format_number(share, 3)} |"
         )
+    told = (provenance or {}).get("told_closed_loop") or []
+    if told:
+        cells = "; ".join(f"{t['group']} {format_number(t['mean_N'], 3)} N ({t['episodes']} episodes"
+                          + (f", ✗{t['terminated']}" if t["terminated"] else "") + ")" for t in told)  # fmt: skip
+        out += ["", (
+            "The ceiling's told family run closed loop (`told_closed_loop`, a causal controller told the episode: "
+            "the wall, the true state, the drawn arm; its parameters the episode's CMA-ES best), on the same "
+            f"episodes: what knowing the episode buys a feedback controller: {cells}."
+        )]  # fmt: skip
     return [*out, ""]
 
 
