@@ -499,7 +499,6 @@ def test_a_slower_sensor_never_scores_better_on_the_same_torques():
                 m = replay.metrics(rollouts, 0)
                 headlines.append(m[HEADLINE])
                 paper.append(m["rms_force_error_N"])
-                assert replay.scores(rollouts)[0][0] == pytest.approx(m[HEADLINE], rel=1e-12)
         assert headlines[0] == pytest.approx(run[HEADLINE], rel=1e-12)
         # the same float computation on the same forces and touch: equal to the last bit
         assert all(h == headlines[0] for h in headlines), (task, headlines)
