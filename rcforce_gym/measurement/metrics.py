@@ -291,7 +291,7 @@ def episode_metrics(record: dict[str, np.ndarray]) -> dict[str, float | None]:
       unstable, else 0.0.
     - whole — rms_error_after_contact_N: RMS of fd − f over the samples after the touch sample (N; the
       rated benchmark's headline: at the touch sample the force is about 0 against the target, the same
-      error for every policy), fd the :func:`scored_reference` (the target until the contact is sensed): so
+      error for every policy), fd the :func:`scored_reference` (the task's profile from the touch on): so
       a slower sensor never scores better on the same force.  A terminated episode with a known
       ``duration`` is scored to its nominal end, each control step it did not run counting its target
       force.  Never touching the wall: the target force; None after a touch at the last sample only.
