@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -9,6 +10,7 @@ from rcforce_gym.measurement.metrics import HEADLINE
 from rcforce_gym.measurement.statistics import BASE_LAW_ROW, BEST_CLASSICAL, PAIRED_BASELINES
 from rcforce_gym.outputs.text import also_named, claim_figures, format_number, learned_interfaces, shared_laws
 from rcforce_gym.policies.baselines import CEILING
+from rcforce_gym.policies.specs import TUNED_GAINS
 from rcforce_gym.protocol.scenarios import PAPER_GROUPS
 
 #: the phase table's columns: (header, metric, scale)
@@ -351,6 +353,13 @@ def _ceiling_section(entries: list[dict[str, Any]], provenance: dict[str, Any] |
     return [*out, ""]
 
 
+def _infeasible_grids() -> str:
+    """The tuned baselines whose rated grid had no feasible point, as a phrase."""
+    entries = json.loads(TUNED_GAINS.read_text()).get("policies", {}) if TUNED_GAINS.exists() else {}
+    names = [f"`{name}`" for name, entry in entries.items() if entry.get("feasible") is False]
+    return ", ".join(names) or "none"
+
+
 def _terminated_section(cells: list[dict[str, Any]]) -> list[str]:
     """Each classical baseline's ✗ cell on the rated scenarios, its terminated episodes judged by the ceiling."""
     if not cells:
@@ -360,7 +369,9 @@ def _terminated_section(cells: list[dict[str, Any]]) -> list[str]:
             "The classical baselines' ✗ cells on the rated scenarios, each terminated episode judged by the "
             "`ceiling` on the same episode: feasible where the ceiling's torque sequence (within the drives' "
             "limits) finishes it, so that the ✗ is the law's or its tuning's, not the arm's; infeasible where the "
-            "ceiling ends it too; not covered where the ceiling does not cover that episode."
+            "ceiling ends it too; not covered where the ceiling does not cover that episode.  A feasible ✗ of a law "
+            f"whose rated tuning found no feasible point (tuned.json's `feasible: false`: {_infeasible_grids()}) "
+            "is its interface's limit, not the arm's: docs/policies.md gives each reason."
         ),
         "",
         "| policy | scenario | terminated | feasible | infeasible | not covered |",
