@@ -131,7 +131,7 @@ class AdaptivePoles(Policy):
         self.gains = c.position_gains
         self._ranges = c.gain_ranges  # the raw gains' ranges of this interface on this arm
         self.env_stiffness = float(c.fixed["stiffness_estimate"] or NOMINAL_STIFFNESS)
-        names = observation_names(c.observe_loop, c.observe_history)
+        names = observation_names(c.observe_loop, c.observe_history, c.observe_drive, c.n_actions)
         self._loop = [names.index(n) for n in _LOOP]
         # with a history, the fit reads every control step of a frame skip from it
         self._history, self._steps, self._rate = c.observe_history, c.frame_skip, c.control_frequency

@@ -282,7 +282,7 @@ def check_interface(architecture: Architecture, env_id: str, env_kwargs: dict[st
         config = make_config(**kwargs)
     except (TypeError, ValueError) as err:
         raise ValueError(f"{where}: its env arguments are not valid for {env_id}: {err}") from None
-    n_obs = len(observation_names(config.observe_loop, config.observe_history))
+    n_obs = len(observation_names(config.observe_loop, config.observe_history, config.observe_drive, config.n_actions))
     if architecture.obs_dim != n_obs * frame_stack or architecture.act_dim != config.n_actions:
         raise ValueError(
             f"{where}: the actor takes {architecture.obs_dim} inputs and gives {architecture.act_dim} actions, but "

@@ -87,7 +87,7 @@ def observation_names_of(agent: LearnedPolicy) -> list[str] | None:
         config = make_config(**kwargs)
     except (TypeError, ValueError):
         return None
-    names = list(observation_names(config.observe_loop, config.observe_history))
+    names = list(observation_names(config.observe_loop, config.observe_history, config.observe_drive, config.n_actions))
     return names if len(names) * agent.frame_stack == agent.actor.architecture.obs_dim else None
 
 

@@ -80,7 +80,12 @@ ACTION_MODES = ("residual", "torque", "gains")
 RESIDUAL_BASES = ("position", "reaction_compensation", "none", "poles")
 #: the gains action of the "poles" base (residual and torque modes): ζ 1.2, ωf at 0.85 of its log range, p 1.5 1/s
 POLES_BASE_ACTION = (0.7, 1.0, -0.3)
-TORQUE_BASES = ("servo", "none", "poles")
+TORQUE_BASES = ("servo", "none", "poles", "hybrid", "impedance")
+#: the classic laws a torque correction may run on (``torque_base``), every control period: their gains (hybrid: kf (1),
+#: ki (1/s), kd (N s/m); impedance: Md (kg), Bd (N s/m), Kd (N/m)) by default those tuned on the rated benchmark's
+#: development split (agents/tuning_grids/rated/tuned.json, tests/test_law_bases.py holds them equal), so that a zero
+#: action is that baseline's row bit for bit
+BASE_LAW_GAINS = {"hybrid": (7.498942093324558, 0.3, 70.0), "impedance": (0.31622776601683794, 21.544346900318843, 30.0)}
 GAINS_PARAMETRIZATIONS = ("poles", "paper", "rated")
 #: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
 GAINS_INTEGRALS = ("paper", "bumpless")
@@ -133,6 +138,14 @@ ACTION_MAPPINGS = (
                   "τ = τ_servo(v = 0) + {torque_scale} · a, on position control's torques"),
     ActionMapping("torque", "poles", "corrects the servo torques of a fixed stable law", "joint torques (N m)",
                   "τ = τ_servo(v_law) + {torque_scale} · a, v_law the law of the gains action {poles_base_action}"),
+    ActionMapping("torque", "hybrid", "corrects the servo torques of the tuned hybrid law", "joint torques (N m)",
+                  "τ = τ_servo(v_hybrid) + {torque_scale} · a, v_hybrid the hybrid baseline's v (its gains "
+                  "{base_law_gains}: kf, ki 1/s, kd N s/m; the normal told +x) every control period, as that baseline "
+                  "sends it through the paper's full-range v; a = 0 is that baseline"),
+    ActionMapping("torque", "impedance", "corrects the servo torques of the tuned impedance law", "joint torques (N m)",
+                  "τ = τ_servo(v_impedance) + {torque_scale} · a, v_impedance the impedance baseline's v (its gains "
+                  "{base_law_gains}: Md kg, Bd N s/m, Kd N/m) every control period, as that baseline sends it; a = 0 "
+                  "is that baseline"),
     ActionMapping("torque", "none", "sets raw joint torques", "joint torques (N m)",
                   "τ = {torque_max} · a"),
 )  # fmt: skip

@@ -22,6 +22,7 @@ from .actuator import ACTUATORS
 from .episode import EPISODE_PARAMETERS, MAX_FORCE_TARGET, Randomization
 from .observation import MAX_HISTORY
 from .physics import INTEGRATORS
+from .reward import REWARD_MODES
 from .validators import Choice, Flag, Mapping, Spec, Text
 
 #: The groups, in the order the docs list them, with what each holds.
@@ -101,7 +102,10 @@ ARGUMENTS: dict[str, Argument] = {
                  "on walls from K̂e to m K̂e; None: 500 rad/s, stable on K̂e at 1 kHz"),
         Argument("torque_base", "interface", "servo", Choice(actions.TORQUE_BASES),
                  "torque mode: a correction of the position servo's torques, of the servo driven by the "
-                 "'poles' law, or raw torques"),
+                 "'poles' law, by the tuned hybrid or impedance law, or raw torques"),
+        Argument("base_law_gains", "interface", None, Spec("", 0.0, 1.0e6, size=3, optional=True),
+                 "torque_base 'hybrid' (kf 1, ki 1/s, kd N s/m) or 'impedance' (Md kg, Bd N s/m, Kd N/m): the base law's "
+                 "gains; None: those tuned on the rated benchmark's development split (actions.BASE_LAW_GAINS)"),
         Argument("torque_scale", "interface", 50.0, Spec("N m", 0.0, 1.0e5, low_open=True),
                  "torque mode with the 'servo' or 'poles' base: the correction of an action of 1"),
         Argument("rated_authority", "interface", False, Flag(),
@@ -119,6 +123,10 @@ ARGUMENTS: dict[str, Argument] = {
         Argument("observe_history", "interface", 0, Spec("control steps", 0, MAX_HISTORY, integer=True),
                  "append the sensed force, tip position and tip velocity of each of the last k control steps "
                  "to the observation (memory, kept in the core); 0: none"),
+        Argument("observe_drive", "interface", False, Flag(),
+                 "append what the controller knows of its own loop's state: the drives' torque commands, the last "
+                 "action, the sensed force's rate, the time since contact and the wall's stiffness identified online "
+                 "(Observation Space)"),
         Argument("tare_force", "interface", False, Flag(),
                  "the controller tares its force sensor: until contact it averages the readings that read no "
                  "load (the offset; a reading more than NOISE_BAND times the noise figure above it is left out) and subtracts "
@@ -186,6 +194,14 @@ ARGUMENTS: dict[str, Argument] = {
                  "c: the error above which the quadratic force error stops growing"),
         Argument("reward_force_error_before_contact", "reward", False, Flag(),
                  "the quadratic force error before contact too, against the target force"),
+        Argument("reward_mode", "reward", "kernels", Choice(REWARD_MODES),
+                 "'kernels': the saturating kernels (and the optional quadratic term); 'headline': −(e_f / 2 N)², e_f "
+                 "the headline's error from the touch on, capped, and the headline's lost steps at a termination"),
+        Argument("reward_headline_cap", "reward", 40.0, Spec("N", 0.0, 1000.0, low_open=True),
+                 "reward_mode 'headline': the force error above which its square stops growing"),
+        Argument("end_after_contact", "reward", None, Spec("s", 0.0, 100.0, low_open=True, optional=True),
+                 "training only: the episode ends (truncated) this long after the touch, so that a run meets many "
+                 "impacts; None: the task's length (what the evaluation runs)"),
         # --- rendering -----------------------------------------------------------------------
         Argument("render_mode", "render", None, Choice(RENDER_MODES, optional=True),
                  "None, 'rgb_array', 'depth_array' or 'human' (the single env)"),
@@ -217,7 +233,7 @@ SCENARIO_ARGUMENTS = names_in(*SCENARIO_GROUPS)
 PER_ENV_OPTIONS = ("task", "torque_limit", "wall_normal_angle", "randomize")
 #: arguments that shape only what the observation holds (entries added to it): a policy that does not read its
 #: observation runs the same episodes whatever they are (tests/test_evaluate.py holds the shipped pairs to it)
-OBSERVATION_ONLY = ("observe_history", "observe_loop")
+OBSERVATION_ONLY = ("observe_history", "observe_loop", "observe_drive")
 
 
 def per_env_split(kwargs: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:

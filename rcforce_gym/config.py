@@ -101,6 +101,22 @@ class EnvConfig:
         return self.torque_limit if self.torque_limit is not None else actions.TORQUE_ACTION_MAX
 
     @property
+    def law_base_gains(self) -> tuple[float, float, float] | None:
+        """The gains of a hybrid or impedance torque base (``base_law_gains``, or the tuned ones:
+        :data:`rcforce_gym.actions.BASE_LAW_GAINS`), or None for another interface."""
+        if self.action_mode != "torque" or self.torque_base not in actions.BASE_LAW_GAINS:
+            return None
+        given = self.base_law_gains
+        return tuple(float(g) for g in (given if given is not None else actions.BASE_LAW_GAINS[self.torque_base]))
+
+    @property
+    def end_after_contact_steps(self) -> int:
+        """Control steps from the touch to the end of a training episode (``end_after_contact``), −1: none."""
+        if self.end_after_contact is None:
+            return -1
+        return max(1, round(self.end_after_contact * self.control_frequency))
+
+    @property
     def gain_ranges(self) -> tuple:
         """The raw gains' ranges of the gains mode's "paper" and "rated" parametrizations: ``RATED_GAIN_RANGES`` for
         "rated" on a rated actuator, else ``GAIN_RANGES`` (``rcforce_gym.actions``)."""
@@ -133,6 +149,8 @@ class EnvConfig:
             name = match[1]
             if name == "torque_max":
                 return f"{self.torque_action_max:g} N·m"
+            if name == "base_law_gains":
+                return str([float(f"{g:.4g}") for g in self.law_base_gains])
             v = self.arguments[name]
             if isinstance(v, tuple):
                 return str(list(v))
@@ -245,6 +263,18 @@ def make_config(**kwargs: Any) -> EnvConfig:
                 f"{name}='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
                 f"got {a['gains_parametrization']!r}"
             )
+    if a["base_law_gains"] is not None and not (a["action_mode"] == "torque" and a["torque_base"] in actions.BASE_LAW_GAINS):
+        raise ValueError(
+            f"base_law_gains sets the gains of torque_base 'hybrid' or 'impedance' (action_mode='torque'), got "
+            f"action_mode={a['action_mode']!r}, torque_base={a['torque_base']!r}"
+        )
+    if a["base_law_gains"] is not None and a["torque_base"] == "impedance" and min(a["base_law_gains"]) <= 0.0:
+        raise ValueError(f"base_law_gains of the impedance law (Md kg, Bd N s/m, Kd N/m) must be > 0, got "
+                         f"{list(a['base_law_gains'])}")  # fmt: skip
+    if a["rated_authority"] and a["action_mode"] == "torque" and a["torque_base"] in actions.BASE_LAW_GAINS:
+        raise ValueError(f"rated_authority scales the force law's v with the correction: torque_base="
+                         f"{a['torque_base']!r} runs its baseline's law as it is (a zero action is that baseline); "
+                         "bound the correction with torque_scale instead")  # fmt: skip
     if a["gains_stiffness_margin"] is not None and a["gains_parametrization"] != "poles":
         raise ValueError(
             "gains_stiffness_margin bounds the poles box: it needs gains_parametrization='poles', "
@@ -261,6 +291,8 @@ def make_config(**kwargs: Any) -> EnvConfig:
         force_error=a["reward_force_error"],
         force_error_cap=(a["reward_force_error_cap"] / RewardWeights.force_scale) ** 2,
         force_error_before_contact=a["reward_force_error_before_contact"],
+        headline=a["reward_mode"] == "headline",
+        headline_cap=a["reward_headline_cap"],
     )
     return EnvConfig(
         arguments=a,

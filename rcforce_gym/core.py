@@ -42,7 +42,7 @@ from .episode import (
 from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
 from .kernels import begin, controller, end, observer
 from .kinematics import inverse_kinematics
-from .observation import HISTORY_ENTRIES, observation_names
+from .observation import DRIVE_STIFFNESS_BOUND, DRIVE_TORQUE_BOUND, HISTORY_ENTRIES, observation_names
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
 from .reset_options import EPISODE_KEYS, EpisodePlan, env_plans, episode_plan, episode_values, refuse_unknown
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
@@ -164,6 +164,7 @@ class ContactForceCore:
         self.records = np.zeros((n, RECORD_WIDTH))
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
+        self.ep["end_after_touch"] = c.end_after_contact_steps
         #: (N, k, 6) each env's last k control steps' sensed force and tip state, newest first (HISTORY_ENTRIES)
         self.history = np.zeros((n, c.observe_history, len(HISTORY_ENTRIES)))
         self._refresh_derived(np.arange(n))
@@ -195,7 +196,9 @@ class ContactForceCore:
                                 self.ep, example, *self._control_args)  # fmt: skip
         self._observer = bind(observer, False, self.now, self.records, self.ep, example, self._all,
                               *self._observe_args, *self._observe_constants)  # fmt: skip
-        self._end = bind(end, example, c.reward_weights.termination, self.needs_reset)
+        #: reward_mode "headline": the force term sums the frame skip's control steps (divided by the frame skip)
+        self._force_steps = c.frame_skip if c.reward_weights.headline else 0
+        self._end = bind(end, example, c.reward_weights.termination, self.needs_reset, self._force_steps)
 
     #: attributes rebuilt after unpickling: the batch's live arrays and compiled entry points
     _UNPICKLED = ("_control_args", "_observe_args", "_observe_constants", "_all", "_begin", "_controller", "_observer",
@@ -247,19 +250,26 @@ class ContactForceCore:
         """Name of every observation entry: ``OBSERVATION_NAMES``, then with ``observe_loop`` the loop's,
         then with ``observe_history`` the history's (:func:`history_names`)."""
         c = self.config
-        return observation_names(c.observe_loop, c.observe_history)
+        return observation_names(c.observe_loop, c.observe_history, c.observe_drive, c.n_actions)
 
     def observation(self) -> np.ndarray:
         """(N, n_obs) float32, a fresh copy: each env's latest observation (with ``observe_loop``, the
-        loop's entries appended, then with ``observe_history`` the history, newest first)."""
+        loop's entries appended, then with ``observe_history`` the history, newest first, then with
+        ``observe_drive`` the drive's entries, :data:`rcforce_gym.observation.DRIVE_OBSERVATION_NAMES`)."""
         c = self.config
-        if not (c.observe_loop or c.observe_history):
+        if not (c.observe_loop or c.observe_history or c.observe_drive):
             return self.now["obs"].copy()
         parts = [self.now["obs"]]
         if c.observe_loop:  # the loop's entries, from the episode's own parameters
             parts.append(np.column_stack((np.full(len(self.ep), self.period), self.ep["delay"], self.ep["alpha"])))
         if c.observe_history:
             parts.append(self.history.reshape(self.num_envs, -1))
+        if c.observe_drive:
+            now, ep = self.now, self.ep
+            since = np.where(ep["force_phase"], now["time"] - ep["contact_time"], 0.0)
+            parts += [np.clip(now["torque"], -DRIVE_TORQUE_BOUND, DRIVE_TORQUE_BOUND), ep["last_action"][:, : c.n_actions],
+                      now["force_rate"], since[:, None],
+                      np.clip(now["identified"], 0.0, DRIVE_STIFFNESS_BOUND)[:, None]]  # fmt: skip
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
     # --- per-episode parameters ------------------------------------------------------------------
@@ -403,6 +413,8 @@ class ContactForceCore:
         e["gains"][ids] = _PAPER_GAINS
         if self.dispatch.episode_base_law:
             self._set_base_gains(ids)
+        if self.config.law_base_gains is not None:  # a hybrid or impedance base: its gains, fixed
+            e["gains"][ids] = self.config.law_base_gains
         self.sensor.noise_pos[ids] = NOISE_BLOCK  # a fresh block at the first noisy reading
         self.needs_reset[ids] = False
         # the first reading: the sensor settles on it
@@ -479,6 +491,6 @@ class ContactForceCore:
                 on_control_step(self.records)
             if not running:
                 break
-        self._end(step, c.reward_weights.termination, self.needs_reset)
+        self._end(step, c.reward_weights.termination, self.needs_reset, self._force_steps)
         return StepResult(self.observation(), step["reward"], step["terminated"], step["truncated"], step["unstable"],
                           step["unsafe"], step["overspeed"], step["reward_terms"], substeps, step["count"])  # fmt: skip

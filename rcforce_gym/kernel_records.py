@@ -38,8 +38,12 @@ NOW_DTYPE = np.dtype(
         ("time", "f8"),
         ("torque", "f8", 2),
         ("clipped", "?"),
+        ("force_rate", "f8", 2),  # the sensed force's rate over the last control period, N/s
+        ("identified", "f8"),  # the wall's stiffness identified online (N/m; the estimate K̂e until it is ready)
     ]
 )
+#: tip x positions kept per env for the online identifier's lag (control steps)
+FIT_PAST = 16
 #: One record per env of the episode's derived parameters and progress.
 EPISODE_DTYPE = np.dtype(
     [
@@ -78,6 +82,15 @@ EPISODE_DTYPE = np.dtype(
         ("viscous", "f8", 2),
         ("motor", "f8", 2),
         ("tool_mass", "f8"),
+        # the touch (the first step with a physical contact force) and the training episode's end after it
+        ("touched", "?"),
+        ("touch_step", "i8"),  # its control step (−1 before it)
+        ("end_after_touch", "i8"),  # control steps from the touch to a training episode's end; −1: none
+        ("last_action", "f8", 3),  # the last action, clipped to [−1, 1]
+        # the online identifier: n, Σx, Σf, Σx², Σxf of the fit's samples, their x span, the tip's past x
+        ("fit", "f8", 5),
+        ("fit_span", "f8", 2),
+        ("x_past", "f8", FIT_PAST),
     ]
 )
 #: One record per env of a step's commands and bookkeeping (the kernels' scratch).
@@ -151,6 +164,10 @@ class Dispatch(NamedTuple):
     governed: bool
     #: gains mode, ``gains_parametrization="rated"`` on a rated drive: the gains on ``RATED_GAIN_RANGES``
     rated_gains: bool
+    #: torque base "hybrid": the hybrid baseline's v (gains in ``ep.gains``) drives the servo every control period
+    hybrid_base: bool
+    #: torque base "impedance": the impedance baseline's v drives it
+    impedance_base: bool
 
 
 def dispatch(config: EnvConfig) -> Dispatch:
@@ -175,4 +192,6 @@ def dispatch(config: EnvConfig) -> Dispatch:
         rated=config.actuator is not None,
         governed=config.rated_authority and not (torque and option == "none"),
         rated_gains=gains and option == "rated" and config.actuator is not None,
+        hybrid_base=torque and option == "hybrid",
+        impedance_base=torque and option == "impedance",
     )

@@ -14,9 +14,11 @@ env that has stopped keeps its last observation.  The kernels read named switche
 from __future__ import annotations
 
 import numpy as np
+from numpy import float64 as f64
 
-from . import actions, actuator, arm_model, control, kinematics, physics, reward, sensor, tasks
+from . import actions, actuator, arm_model, control, identification, kinematics, law_bases, physics, reward, sensor, tasks
 from ._jit import jit, stage
+from .kernel_records import FIT_PAST
 from .observation import (
     OBS_CONTACT,
     OBS_EF,
@@ -65,6 +67,8 @@ def begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_sca
                 clipped = True
                 a[k] = min(max(a[k], -1.0), 1.0)
         r.clipped_action = clipped
+        for k in range(action.shape[1]):  # what the drive observation reports as the last action
+            ep[i].last_action[k] = a[k]
         if d.action_sets_v:
             for k in range(2):
                 if d.v_full_range:
@@ -96,10 +100,12 @@ def begin(step, stepping, needs_reset, action, d, ep, residual_scale, torque_sca
 
 
 @jit
-def end(step, termination_penalty, needs_reset):
+def end(step, termination_penalty, needs_reset, force_steps):
     """The step's results per env, into ``step``: terminated (unstable, unsafe or past the rated speed), truncated (and not
     terminated), the reward terms (the mean of each term over the control steps executed, and the
-    termination penalty) and the reward, their sum."""
+    termination penalty; with ``force_steps`` > 0, ``reward_mode="headline"``, the force term's sum over the
+    frame skip's ``force_steps`` steps, so that the episode's return sums every control step's alike) and the
+    reward, their sum."""
     for i in range(step.shape[0]):
         r = step[i]
         r.terminated = r.unstable or r.unsafe or r.overspeed
@@ -107,6 +113,8 @@ def end(step, termination_penalty, needs_reset):
         count = max(r.count, 1)
         for j in range(3):
             r.reward_terms[j] = r.terms[j] / count
+        if force_steps > 0:
+            r.reward_terms[0] = r.terms[0] / force_steps
         r.reward_terms[3] = -termination_penalty if r.terminated else 0.0
         r.reward = r.reward_terms[0] + r.reward_terms[1] + r.reward_terms[2] + r.reward_terms[3]
         if r.terminated or r.truncated:
@@ -141,6 +149,7 @@ def controller(
             continue
         active += 1
         x, e = now[i], ep[i]
+        base_clipped = False
         if d.law_runs:
             # the reaction-compensation law, from the observation the agent receives (float32)
             o = x.obs
@@ -173,6 +182,8 @@ def controller(
                 r.v_law[0], r.v_law[1] = v0 + s0 * r.v[0], v1 + s1 * r.v[1]
             else:
                 r.v_law[0], r.v_law[1] = v0, v1
+        elif d.hybrid_base or d.impedance_base:  # a classic baseline's law, as it sends v, every control period
+            base_clipped = _classic_base(x, e, r, d.hybrid_base, ka, kv, kp)
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
@@ -209,7 +220,7 @@ def controller(
         if d.rated and r.ok:
             m0 = actuator.motor_torque_at(t0, e.motor[0], e.joint_limit[0], e.rate_step)
             m1 = actuator.motor_torque_at(t1, e.motor[1], e.joint_limit[1], e.rate_step)
-            r.clipped = r.clipped_action or m0 != t0 or m1 != t1
+            r.clipped = r.clipped_action or base_clipped or m0 != t0 or m1 != t1
             e.motor[0], e.motor[1] = m0, m1
             r.torque[0], r.torque[1] = m0, m1
             for k in range(2):
@@ -218,13 +229,38 @@ def controller(
                 )
         else:
             limit = e.torque_limit
-            r.clipped = r.clipped_action or abs(t0) > limit or abs(t1) > limit
+            r.clipped = r.clipped_action or base_clipped or abs(t0) > limit or abs(t1) > limit
             if r.ok:
                 r.torque[0], r.torque[1] = min(max(t0, -limit), limit), min(max(t1, -limit), limit)
             else:
                 r.torque[0] = r.torque[1] = 0.0
             r.applied[0], r.applied[1] = r.torque[0], r.torque[1]
     return active
+
+
+@stage
+def _classic_base(x, e, r, hybrid, ka, kv, kp):
+    """The hybrid (``hybrid``) or impedance baseline's v (N) into ``r.v_law``, from the observation the agent receives
+    (float32, as the baseline reads it) and the law's gains (``e.gains``), sent through the paper's full-range
+    interface as the baseline sends it (:mod:`rcforce_gym.law_bases`); returns whether that action clipped."""
+    o = x.obs  # float32: each entry widened first (numba's float() of a float32 stays a float32)
+    ep0, ep1 = f64(o[OBS_X_DES]) - f64(o[OBS_X]), f64(o[OBS_X_DES + 1]) - f64(o[OBS_X + 1])
+    ed0 = f64(o[OBS_X_DOT_DES]) - f64(o[OBS_X_DOT])
+    ed1 = f64(o[OBS_X_DOT_DES + 1]) - f64(o[OBS_X_DOT + 1])
+    fd0, fd1 = f64(o[OBS_F_DES]), f64(o[OBS_F_DES + 1])
+    ef0, ef1 = f64(o[OBS_EF]), f64(o[OBS_EF + 1])
+    if hybrid:  # the normal it is told: the nominal wall's +x (the baseline's default)
+        v0, v1 = law_bases.hybrid_v_at(ep0, ep1, ed0, ed1, f64(o[OBS_X_DDOT_DES]), f64(o[OBS_X_DDOT_DES + 1]),
+                                       f64(o[OBS_X_DOT]), f64(o[OBS_X_DOT + 1]), ef0, ef1, f64(o[OBS_INT_EF]),
+                                       f64(o[OBS_INT_EF + 1]), fd0, fd1, e.gains[0], e.gains[1], e.gains[2], 1.0,
+                                       0.0, ka, kv, kp)  # fmt: skip
+    else:
+        v0, v1 = law_bases.impedance_v_at(ep0, ep1, ed0, ed1, ef0, ef1, fd0, fd1, e.gains[0], e.gains[1], e.gains[2],
+                                          ka, kv, kp)  # fmt: skip
+    s0, c0 = law_bases.sent_v_at(v0)
+    s1, c1 = law_bases.sent_v_at(v1)
+    r.v_law[0], r.v_law[1] = s0, s1
+    return c0 or c1
 
 
 @stage
@@ -332,10 +368,55 @@ def _write_record(row, x, t):
 
 
 @stage
-def _score(r, x, e, f0, f1, px, py, weights, force_limit):
+def _track(resetting, x, e, px, normal_force, fx):
+    """The touch (the first control step with a true normal force ``normal_force`` > 0 N, the headline's
+    :func:`rcforce_gym.measurement.metrics.touch_index`) and the online identifier (:mod:`.identification`: the
+    sensed ``fx`` N against the tip's x ``px`` m one sensor lag earlier) into ``e`` and ``x.identified``; a reset
+    starts both afresh."""
+    if resetting:
+        e.touched, e.touch_step = False, -1
+        for k in range(5):
+            e.fit[k] = 0.0
+        e.fit_span[0], e.fit_span[1] = np.inf, -np.inf
+        for j in range(FIT_PAST):
+            e.x_past[j] = px
+        for k in range(3):
+            e.last_action[k] = 0.0
+        x.identified = e.stiffness_estimate
+        return
+    if not e.touched and normal_force > 0.0:
+        e.touched, e.touch_step = True, e.step_count
+    e.x_past[e.step_count % FIT_PAST] = px
+    lag = identification.fit_lag(float(e.delay), e.alpha, FIT_PAST - 1)
+    identification.identify_at(e.fit, e.fit_span, fx, e.x_past[(e.step_count - lag) % FIT_PAST])
+    x.identified = identification.identified_at(e.fit, e.fit_span, e.stiffness_estimate)
+
+
+@stage
+def _headline_lost(r, e, terminated, weights):
+    """``reward_mode="headline"``: what the headline scores that the episode will not run, into ``r.terms[0]``: a
+    termination after the touch, each step to the episode's end at its target (the headline counts each so); an
+    episode that ends before touching, the target over the scored length (``end_after_contact``, else the task's)."""
+    scored = e.end_after_touch if e.end_after_touch >= 0 else e.episode_steps
+    if e.touched and terminated:
+        end = e.episode_steps if e.end_after_touch < 0 else min(e.episode_steps, e.touch_step + e.end_after_touch)
+        steps = max(end - e.step_count, 0)
+    else:
+        steps = scored
+    r.terms[0] += reward.headline_lost_at(e.force_target, float(steps), weights)
+
+
+@stage
+def _score(r, x, e, f0, f1, px, py, weights, force_limit, period):
     """The control step's reward terms, added to ``r.terms``, and ``r.unsafe``: both from the true force
-    (f0, f1), N, in the wall's frame, and the tangential error of the tip (px, py), m."""
+    (f0, f1), N, in the wall's frame, and the tangential error of the tip (px, py), m.  With
+    ``reward_mode="headline"`` the force term is the headline's error on each step after the touch, against the
+    task's force profile started there (period: the control period, s)."""
     normal_force = f0 * e.normal[0] + f1 * e.normal[1]
+    if weights[10] > 0.0 and e.touched and e.step_count > e.touch_step:
+        tau = (e.step_count - e.touch_step) * period
+        reference = e.force_target * (1.0 + e.task[2] * np.sin(2.0 * np.pi * e.task[3] * tau))
+        r.terms[0] += reward.headline_error_at(reference, normal_force, weights)
     goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
     e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
     terms = reward.reward_terms_at(
@@ -406,6 +487,8 @@ def observer(
         if not resetting and not (r.ok and physics_ok[i] and abs(qd1) < MAX_JOINT_RATE and abs(qd2) < MAX_JOINT_RATE):
             r.unstable = True  # this env keeps its last (finite) record
             r.active = False
+            if weights[10] > 0.0:
+                _headline_lost(r, e, True, weights)
             continue
         lags = history.shape[1]
         if lags > 0 and not resetting:  # the previous step's measurement moves into the history
@@ -458,10 +541,14 @@ def observer(
             e.step_count += 1
         if tare:
             s0, s1 = _tare(e, s0, s1)
+        # the sensed force's rate over the period (0 at a reset)
+        x.force_rate[0] = 0.0 if resetting else (s0 - x.sensed[0]) / period
+        x.force_rate[1] = 0.0 if resetting else (s1 - x.sensed[1]) / period
         x.sensed[0], x.sensed[1] = s0, s1
         t = e.step_count * period
         x.time = t
         first_contact = _detect_contact(x, e, t)
+        _track(resetting, x, e, px, f0 * e.normal[0] + f1 * e.normal[1], s0)
         x.fd_normal = tasks.references_at(
             t,
             e.contact_time,
@@ -483,10 +570,14 @@ def observer(
         if resetting:
             _fill_history(history, i, s0, s1, px, py, vx, vy)
             continue
-        _score(r, x, e, f0, f1, px, py, weights, force_limit)
+        _score(r, x, e, f0, f1, px, py, weights, force_limit, period)
         if rated and (abs(qd1) > e.rated_speed[0] or abs(qd2) > e.rated_speed[1]):
             r.overspeed = True  # past the drive's rated speed: the arm's safety stop ends the episode
-        r.truncated = e.step_count >= e.episode_steps
+        r.truncated = e.step_count >= e.episode_steps or (
+            e.touched and e.end_after_touch >= 0 and e.step_count - e.touch_step >= e.end_after_touch
+        )
+        if weights[10] > 0.0 and (r.unsafe or r.overspeed or (r.truncated and not e.touched)):
+            _headline_lost(r, e, r.unsafe or r.overspeed, weights)
         r.active = not (r.unsafe or r.overspeed or r.truncated or (decide_at_contact and first_contact))
         any_active = any_active or r.active
     return any_active

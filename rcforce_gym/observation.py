@@ -67,6 +67,32 @@ def history_names(steps: int) -> tuple[str, ...]:
     return tuple(f"{name}_lag{j}" for j in range(1, steps + 1) for name in HISTORY_ENTRIES)
 
 
-def observation_names(observe_loop: bool = False, observe_history: int = 0) -> tuple[str, ...]:
-    """Every observation entry's name: ``OBSERVATION_NAMES``, the loop's, the history's."""
-    return OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ()) + history_names(observe_history)
+#: With ``observe_drive=True``, entries appended to the observation (after the loop's and the history's): the state of
+#: the controller's own loop that one observation does not show, each known on hardware (docs/reference.md's
+#: Observation Space gives each one's source).  The last action has one entry per action dimension.
+DRIVE_OBSERVATION_NAMES = (
+    "tau_1", "tau_2",        # the drives' torque commands of the last control period (after their limits), N m
+    "last_action",           # the last action, clipped to [−1, 1] (one entry per dimension: last_action_0 …)
+    "f_dot_x", "f_dot_y",    # the sensed force's rate over the last control period, N/s
+    "time_since_contact",    # since the sensed contact, s (0 before it)
+    "stiffness_identified",  # the wall's stiffness fitted online (rcforce_gym.identification), N/m; K̂e until ready
+)  # fmt: skip
+
+
+#: the drive observation's torque commands (N m) and identified stiffness (N/m) are clipped to ± these
+DRIVE_TORQUE_BOUND, DRIVE_STIFFNESS_BOUND = 1.0e6, 1.0e6
+
+
+def drive_names(n_actions: int) -> tuple[str, ...]:
+    """Names of the drive observation's entries for an action of ``n_actions`` dimensions."""
+    out: list[str] = []
+    for name in DRIVE_OBSERVATION_NAMES:
+        out += [f"last_action_{k}" for k in range(n_actions)] if name == "last_action" else [name]
+    return tuple(out)
+
+
+def observation_names(observe_loop: bool = False, observe_history: int = 0, observe_drive: bool = False,
+                      n_actions: int = 2) -> tuple[str, ...]:  # fmt: skip
+    """Every observation entry's name: ``OBSERVATION_NAMES``, the loop's, the history's, the drive's."""
+    return (OBSERVATION_NAMES + (LOOP_OBSERVATION_NAMES if observe_loop else ()) + history_names(observe_history)
+            + (drive_names(n_actions) if observe_drive else ()))  # fmt: skip

@@ -28,6 +28,20 @@
   little and sustained large torque costs up to 0.1.
 
 Each control step's reward lies in [−0.4 − w (c / 2 N)², 0.9] ([−0.4, 0.9] by default).
+
+``reward_mode="headline"`` (a training reward that pays what the benchmark scores) replaces r_force by
+
+    r_force = −min(e_h, c_h)² / (2 N)²
+
+on every control step after the touch (the first with a physical contact force, as the headline's
+:func:`rcforce_gym.measurement.metrics.touch_index`), e_h = f_ref − f_n the true normal force against the task's
+force profile started at the touch (:func:`rcforce_gym.measurement.metrics.scored_reference`), c_h =
+``reward_headline_cap``: summed over an episode it is −Σ e_h² / (2 N)², the headline's squared error (N² per
+step) up to the cap (tests/test_reward_headline.py).  Before the touch it is 0, and an episode that ends
+without scoring what the headline scores pays it on its last step: a termination every step it did not run at
+its target (the headline counts each so), an episode that ends untouched the target over the task's length
+after the touch (the headline scores it at its target): staying off the wall does not earn.  r_position and
+r_torque stay.
 """
 
 from __future__ import annotations
@@ -39,6 +53,8 @@ import numpy as np
 from ._jit import jit
 
 REWARD_TERMS = ("force", "position", "torque", "termination")
+#: ``reward_mode``: the saturating kernels (v0's), or the headline's squared error
+REWARD_MODES = ("kernels", "headline")
 
 
 @dataclass(frozen=True)
@@ -56,10 +72,12 @@ class RewardWeights:
     force_error: float = 0.0  #: weight of the quadratic force error after contact (off by default)
     force_error_cap: float = 25.0  #: its cap on (e_f / force_scale)²: (10 N / 2 N)²
     force_error_before_contact: bool = False  #: the quadratic term before contact too (σ = 1 throughout)
+    headline: bool = False  #: r_force the headline's squared error from the touch (``reward_mode="headline"``)
+    headline_cap: float = 40.0  #: N: the error above which its square stops growing
 
     def as_array(self) -> np.ndarray:
         """(force, force_scale, position, position_scale, position_range, torque, torque_scale, force_error,
-        force_error_cap, force_error_before_contact as 0/1), for kernels."""
+        force_error_cap, force_error_before_contact as 0/1, headline as 0/1, headline_cap), for kernels."""
         return np.array(
             [
                 self.force,
@@ -72,6 +90,8 @@ class RewardWeights:
                 self.force_error,
                 self.force_error_cap,
                 float(self.force_error_before_contact),
+                float(self.headline),
+                self.headline_cap,
             ]
         )
 
@@ -89,12 +109,31 @@ def reward_terms_at(normal_force, goal_force, force_target, tangential_error, ta
         force_phase: contact has been sensed (σ of the quadratic force error).
         w: the weights and scales, :meth:`RewardWeights.as_array`.
     """
+    e_t = tangential_error / w[3]
+    r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
+    u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])
+    r_torque = -w[5] * u / (1.0 + u)
+    if w[10] > 0.0:  # the headline's error: the kernel's caller scores it from the touch (headline_error_at)
+        return 0.0, r_position, r_torque
     err = goal_force - normal_force
     e_f, e_wide = err / w[1], err / force_target
     r_force = 0.5 * w[0] * (1.0 / (1.0 + e_f * e_f) + 1.0 / (1.0 + e_wide * e_wide))
     if force_phase or w[9] > 0.0:
         r_force -= w[7] * min(e_f * e_f, w[8])
-    e_t = tangential_error / w[3]
-    r_position = w[2] * (1.0 / (1.0 + e_t * e_t) - min(abs(tangential_error) / w[4], 1.0))
-    u = (tau0 * tau0 + tau1 * tau1) / (w[6] * w[6])
-    return r_force, r_position, -w[5] * u / (1.0 + u)
+    return r_force, r_position, r_torque
+
+
+@jit
+def headline_error_at(reference, normal_force, w):
+    """``reward_mode="headline"``: one control step's r_force after the touch, −min(|e|, c_h)² / (2 N)², e =
+    ``reference`` − ``normal_force`` (N), ``w`` :meth:`RewardWeights.as_array`."""
+    e = min(abs(reference - normal_force), w[11]) / w[1]
+    return -e * e
+
+
+@jit
+def headline_lost_at(force_target, steps, w):
+    """``reward_mode="headline"``: what ``steps`` control steps the headline scores at the target force (N) cost,
+    −steps min(target, c_h)² / (2 N)² (a termination's steps not run, an untouched episode's scored length)."""
+    e = min(force_target, w[11]) / w[1]
+    return -steps * e * e

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .observation import observation_names
+from .observation import DRIVE_STIFFNESS_BOUND, DRIVE_TORQUE_BOUND, observation_names
 from .sensor import SENSOR_RANGE
 
 
@@ -43,20 +43,31 @@ OBSERVATION_BOUNDS = _bounds(
     (("control_period",), (1.0e-4, 0.1)),
     (("sensor_delay",), (0.0, 100.0)),
     (("filter_alpha",), (0.0, 1.0)),
+    # observe_drive: the core clips the torque commands and the identified stiffness to these; the last action is
+    # clipped to [−1, 1]; the sensed force's rate is at most twice the sensor's range over the shortest period
+    # (0.1 ms); an episode lasts less than 100 s
+    (("tau_1", "tau_2"), (-DRIVE_TORQUE_BOUND, DRIVE_TORQUE_BOUND)),
+    (("last_action",), (-1.0, 1.0)),
+    (("f_dot_x", "f_dot_y"), (-2.0e4 * SENSOR_RANGE, 2.0e4 * SENSOR_RANGE)),
+    (("time_since_contact",), (0.0, 100.0)),
+    (("stiffness_identified",), (0.0, DRIVE_STIFFNESS_BOUND)),
 )
 
 
 def _bound(name: str) -> tuple[float, float]:
     """An entry's bounds; a history entry (``f_x_lag3``) has its quantity's."""
     base = name.rsplit("_lag", 1)[0] if "_lag" in name else name
+    base = "last_action" if base.startswith("last_action_") else base
     return OBSERVATION_BOUNDS[base]
 
 
-def observation_space(observe_loop: bool = False, observe_history: int = 0) -> spaces.Box:
+def observation_space(observe_loop: bool = False, observe_history: int = 0, observe_drive: bool = False,
+                      n_actions: int = 2) -> spaces.Box:  # fmt: skip
     """The single env's observation space: finite physical bounds, each one a guarantee; with
     ``observe_loop`` the loop's entries (``LOOP_OBSERVATION_NAMES``) follow, then with
-    ``observe_history`` k the last k control steps' ``HISTORY_ENTRIES``."""
-    names = observation_names(observe_loop, observe_history)
+    ``observe_history`` k the last k control steps' ``HISTORY_ENTRIES``, then with ``observe_drive`` the
+    drive's entries (``DRIVE_OBSERVATION_NAMES``, the last action's ``n_actions``)."""
+    names = observation_names(observe_loop, observe_history, observe_drive, n_actions)
     low = np.array([_bound(n)[0] for n in names], dtype=np.float32)
     high = np.array([_bound(n)[1] for n in names], dtype=np.float32)
     return spaces.Box(low, high, dtype=np.float32)

@@ -1,0 +1,55 @@
+"""The wall's stiffness identified online, as a real controller can: the adaptive anchor's least-squares fit
+(:class:`rcforce_gym.agents.adaptive.AdaptivePoles`) run per control step in the kernels, for the drive
+observation (``observe_drive``).
+
+The fit is the slope of the sensed force f_x (N, tared) against the tip's x (m) as it was one sensor lag
+earlier (the pure delay plus the filter's group delay (1 − α)/α control steps, both configuration: the loop is
+the controller's own), over the samples with f_x ≥ ``FIT_FORCE``; it is ready after ``MIN_SAMPLES`` of them
+spanning ``MIN_DEPTH_SPAN`` with a positive slope, and until then the estimate is the configured K̂e
+(``stiffness_estimate``).  Nothing of it is the episode's hidden draw: the signals are the sensor's and the
+joint encoders'.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ._jit import jit
+
+#: the anchor's fit: from this sensed force (N), after this many samples (control steps), over this depth span (m)
+FIT_FORCE, MIN_SAMPLES, MIN_DEPTH_SPAN = 1.0, 20, 5.0e-4
+
+
+@jit
+def fit_lag(delay, alpha, most):
+    """The fit's lag (control steps, at most ``most``): the sensor's delay plus its filter's group delay."""
+    a = max(alpha, 1e-3)
+    return min(max(int(math.floor(delay + (1.0 - a) / a + 0.5)), 0), most)
+
+
+@jit
+def identify_at(fit, span, f, x):
+    """Add the sample (x m, f N) to the sums ``fit`` (n, Σx, Σf, Σx², Σxf) and the x ``span`` (min, max) where
+    f ≥ ``FIT_FORCE``."""
+    if f < FIT_FORCE:
+        return
+    fit[0] += 1.0
+    fit[1] += x
+    fit[2] += f
+    fit[3] += x * x
+    fit[4] += x * f
+    span[0] = min(span[0], x)
+    span[1] = max(span[1], x)
+
+
+@jit
+def identified_at(fit, span, prior):
+    """The fitted stiffness (N/m), or ``prior`` (N/m) where the fit is not ready."""
+    n, sx, sf, sxx, sxf = fit[0], fit[1], fit[2], fit[3], fit[4]
+    if n < MIN_SAMPLES or span[1] - span[0] < MIN_DEPTH_SPAN:
+        return prior
+    den = n * sxx - sx * sx
+    if not den > 0.0:
+        return prior
+    slope = (n * sxf - sx * sf) / den
+    return slope if slope > 0.0 else prior

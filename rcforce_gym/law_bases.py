@@ -1,0 +1,62 @@
+"""The classic force laws a torque correction runs on (``torque_base="hybrid"``, ``"impedance"``), as pure
+per-env functions of one observation, compiled for the kernels.
+
+Each is the v (N) of eq. 7 that its baseline (:class:`rcforce_gym.agents.classic.Hybrid`,
+:class:`rcforce_gym.agents.classic.Impedance`) computes from the same float32 observation, with the same
+floating-point operations in the same order, and then sends through the paper's full-range interface
+(``residual_base="none"``: the action ``v_to_action(v)``, clipped to [−1, 1], mapped back by ``action_to_v``):
+:func:`sent_v_at` does that round trip, so that the correction's zero action is the baseline's row bit for bit
+(tests/test_law_bases.py).  Units: forces N, positions m, velocities m/s, accelerations m/s², the position gains
+Ka (kg), Kv (N s/m), Kp (N/m) of docs/design.md §2.
+"""
+
+from __future__ import annotations
+
+import math
+
+from . import actions
+from ._jit import jit
+
+
+@jit
+def hybrid_v_at(ep0, ep1, ep_dot0, ep_dot1, xdd0, xdd1, xdot0, xdot1, ef0, ef1, int0, int1, fd0, fd1, kf, ki, kd,
+                n0, n1, ka, kv, kp):  # fmt: skip
+    """Hybrid position/force control's v (Raibert & Craig, as the baseline): along the told normal (n0, n1) a force
+    PI with damping, ẍ = (kf ef + ki ∫ef − kd ẋ)/Ka, in place of the position law's acceleration ẍd + (Kv ėp +
+    Kp ep)/Ka, once the task asks for a force (fd ≠ 0); before, 0 (position control).  ep = xd − x (m), its rate
+    (m/s), ẍd (m/s²), ẋ (m/s), ef = fd − f (N), ∫ef (N s), fd (N); kf (1), ki (1/s), kd (N s/m)."""
+    if not math.sqrt(fd0 * fd0 + fd1 * fd1) > 0.0:
+        return 0.0, 0.0
+    fa0 = (kf * ef0 + ki * int0 - kd * xdot0) / ka
+    fa1 = (kf * ef1 + ki * int1 - kd * xdot1) / ka
+    pa0 = xdd0 + (kv * ep_dot0 + kp * ep0) / ka
+    pa1 = xdd1 + (kv * ep_dot1 + kp * ep1) / ka
+    w0, w1 = ka * (fa0 - pa0), ka * (fa1 - pa1)
+    # w S, S = n nᵀ (the baseline's matrix product; exact for the told normal +x, whatever the summation order)
+    s00, s01, s11 = n0 * n0, n0 * n1, n1 * n1
+    return w0 * s00 + w1 * s01, w0 * s01 + w1 * s11
+
+
+@jit
+def impedance_v_at(ep0, ep1, ep_dot0, ep_dot1, ef0, ef1, fd0, fd1, md, bd, kd, ka, kv, kp):
+    """Impedance control's v with force tracking (Hogan; Seraji & Colbaugh, as the baseline): the target impedance
+    Md ëp + Bd ėp + K ep = −(fd − f), K = Kd (I − n nᵀ), n = fd/‖fd‖, once the task asks for a force; before, 0.
+    md (kg), bd (N s/m), kd (N/m); the other arguments as :func:`hybrid_v_at`'s."""
+    norm = math.sqrt(fd0 * fd0 + fd1 * fd1)
+    if not norm > 0.0:
+        return 0.0, 0.0
+    n0, n1 = fd0 / norm, fd1 / norm
+    along = n0 * ep0 + n1 * ep1
+    k0, k1 = kd * (ep0 - n0 * along), kd * (ep1 - n1 * along)
+    ta0 = -(ef0 + bd * ep_dot0 + k0) / md
+    ta1 = -(ef1 + bd * ep_dot1 + k1) / md
+    return -ka * ta0 - kv * ep_dot0 - kp * ep0, -ka * ta1 - kv * ep_dot1 - kp * ep1
+
+
+@jit
+def sent_v_at(v):
+    """v (N) as the paper's full-range interface delivers it (the baselines' action map and back), and whether the
+    action clipped (|v| above 3e4 N)."""
+    a = actions.v_to_action_at(v)
+    clipped = a > 1.0 or a < -1.0
+    return actions.action_to_v_at(min(max(a, -1.0), 1.0)), clipped
