@@ -85,7 +85,10 @@ TORQUE_BASES = ("servo", "none", "poles", "hybrid", "impedance")
 #: ki (1/s), kd (N s/m); impedance: Md (kg), Bd (N s/m), Kd (N/m)) by default those tuned on the rated benchmark's
 #: development split (agents/tuning_grids/rated/tuned.json, tests/test_law_bases.py holds them equal), so that a zero
 #: action is that baseline's row bit for bit
-BASE_LAW_GAINS = {"hybrid": (7.498942093324558, 0.3, 70.0), "impedance": (0.31622776601683794, 21.544346900318843, 30.0)}
+BASE_LAW_GAINS = {
+    "hybrid": (7.498942093324558, 0.3, 70.0),
+    "impedance": (0.31622776601683794, 21.544346900318843, 30.0),
+}
 GAINS_PARAMETRIZATIONS = ("poles", "paper", "rated")
 #: gains mode's integral term: "paper" kfi ∫ef with the latest kfi; "bumpless" ∫ kfi ef dt
 GAINS_INTEGRALS = ("paper", "bumpless")

@@ -263,7 +263,9 @@ def make_config(**kwargs: Any) -> EnvConfig:
                 f"{name}='poles' takes its law from the poles box: it needs gains_parametrization='poles', "
                 f"got {a['gains_parametrization']!r}"
             )
-    if a["base_law_gains"] is not None and not (a["action_mode"] == "torque" and a["torque_base"] in actions.BASE_LAW_GAINS):
+    if a["base_law_gains"] is not None and not (
+        a["action_mode"] == "torque" and a["torque_base"] in actions.BASE_LAW_GAINS
+    ):
         raise ValueError(
             f"base_law_gains sets the gains of torque_base 'hybrid' or 'impedance' (action_mode='torque'), got "
             f"action_mode={a['action_mode']!r}, torque_base={a['torque_base']!r}"

@@ -96,6 +96,11 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     | 25 | control_period (``observe_loop=True`` only) | s | configuration |
     | 26 | sensor_delay (``observe_loop=True`` only) | control steps | configuration (the bus) |
     | 27 | filter_alpha = 1 − exp(−2π ``force_filter_hz`` T), 1 without a filter (``observe_loop=True`` only) | – | configuration (the filter setting) |
+    | then | tau_1, tau_2: the drives' torque commands of the last control period, after their limits (``observe_drive=True`` only, after the loop's and the history's entries) | N m | the drive's own command (what the controller sent, as the drive's rate and torque limits passed it: both are the drive's datasheet values) |
+    | then | last_action_0 … last_action_{n−1}: the last action, clipped to [−1, 1] (``observe_drive=True``) | – | the controller's own output |
+    | then | f_dot_x, f_dot_y: the sensed force's change over the last control period, over the period (``observe_drive=True``) | N/s | the F/T sensor's last two readings |
+    | then | time_since_contact: since the sensed contact, 0 before (``observe_drive=True``) | s | the controller's clock and its contact detection |
+    | then | stiffness_identified: the wall's stiffness fitted online, the configured K̂e until the fit is ready (``observe_drive=True``) | N/m | the adaptive anchor's least-squares fit (``rcforce_gym.identification``) of the sensed f_x against the tip's x one sensor lag earlier (the delay and the filter's group delay: configuration), from 1 N on, ready after 20 samples over 0.5 mm |
 
     No entry reads a per-episode hidden draw (the wall, the offset, its drift, the noise, the payload,
     the link masses, the friction, the torque constant) other than through the plant's response and the
@@ -133,6 +138,16 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
       reference.
     - r_torque = −0.1 u / (1 + u), u = (‖τ‖ / 200 N m)²: bounded, so a brief impact transient costs
       little and sustained large torque costs up to 0.1.
+
+    ``reward_mode="headline"`` (the classic corrections' presets, ``ContactForceTorqueHybrid-v0`` and
+    ``ContactForceTorqueImpedance-v0``) replaces r_force by the benchmark's own score: −min(|e_h|, c_h)² / (2 N)² on
+    every control step after the touch (the first with a true contact force, the headline's clock), e_h the true
+    normal force's error against the task's force profile started at the touch, c_h = ``reward_headline_cap`` (40 N);
+    0 before the touch; a termination costs each step the headline would still score at its target, an episode that
+    ends untouched the target over the scored length. Its force term is the **sum** over the step's control steps
+    over ``frame_skip`` (not their mean), so that an episode's summed force term × ``frame_skip`` × (2 N)² is minus the
+    headline's squared error summed over its scored steps (tests/test_reward_headline.py). ``end_after_contact``
+    (training only, never set by the evaluation) ends an episode that long after its touch.
 
     The reward of a ``step`` is the **mean** over the control steps it executed, so its range
     does not depend on ``frame_skip``; on the step that ends the episode for an unsafe
@@ -236,6 +251,10 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
       its drives hold (``gains_parametrization="rated"``: kfp 0.5–1e3, kfv 0.05–5 s, kfi 1–1e4 1/s); v0's
       are the paper's, whose floors (kfp 100, kfv 0.5 s, kfi 600 1/s) ended every development episode of the
       anchor at the rated speed.  On ideal drives it acts as v0, bit for bit.
+    * New ids (v0), new arguments whose defaults keep every id's behaviour: ``ContactForceTorqueHybrid-v0`` and
+      ``ContactForceTorqueImpedance-v0`` (``torque_base="hybrid"`` / ``"impedance"``: a ±8 N m correction of the
+      tuned classic law, which runs in the kernel as its baseline does; ``observe_drive``; ``reward_mode=
+      "headline"``); ``end_after_contact`` (training only).
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "depth_array"], "render_fps": 1000}  # noqa: RUF012 (Gymnasium's convention)

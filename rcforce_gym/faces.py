@@ -35,7 +35,9 @@ def build_core(config, num_envs: int = 1, nthread: int | None = None,
 def single_spaces(config) -> tuple[spaces.Box, spaces.Box]:
     """One env's observation space and action space (``Box(-1, 1)`` of the mode's width)."""
     action_space = spaces.Box(-1.0, 1.0, shape=(config.n_actions,), dtype=np.float32)
-    return observation_space(config.observe_loop, config.observe_history, config.observe_drive, config.n_actions), action_space
+    return observation_space(
+        config.observe_loop, config.observe_history, config.observe_drive, config.n_actions
+    ), action_space
 
 
 def step_seconds(config) -> float:

@@ -14,8 +14,12 @@ from __future__ import annotations
 
 import math
 
-from ._jit import jit
+import numpy as np
 
+from ._jit import jit, stage
+
+#: tip x positions kept per env for the fit's lag (control steps; the episode record's ``x_past``)
+FIT_PAST = 16
 #: the anchor's fit: from this sensed force (N), after this many samples (control steps), over this depth span (m)
 FIT_FORCE, MIN_SAMPLES, MIN_DEPTH_SPAN = 1.0, 20, 5.0e-4
 
@@ -24,7 +28,7 @@ FIT_FORCE, MIN_SAMPLES, MIN_DEPTH_SPAN = 1.0, 20, 5.0e-4
 def fit_lag(delay, alpha, most):
     """The fit's lag (control steps, at most ``most``): the sensor's delay plus its filter's group delay."""
     a = max(alpha, 1e-3)
-    return min(max(int(math.floor(delay + (1.0 - a) / a + 0.5)), 0), most)
+    return min(max(math.floor(delay + (1.0 - a) / a + 0.5), 0), most)
 
 
 @jit
@@ -53,3 +57,28 @@ def identified_at(fit, span, prior):
         return prior
     slope = (n * sxf - sx * sf) / den
     return slope if slope > 0.0 else prior
+
+
+@stage
+def track_at(resetting, x, e, px, normal_force, fx):
+    """The touch (the first control step with a true normal force ``normal_force`` > 0 N, the headline's
+    :func:`rcforce_gym.measurement.metrics.touch_index`) and the online identifier (:mod:`.identification`: the
+    sensed ``fx`` N against the tip's x ``px`` m one sensor lag earlier) into ``e`` and ``x.identified``; a reset
+    starts both afresh."""
+    if resetting:
+        e.touched, e.touch_step = False, -1
+        for k in range(5):
+            e.fit[k] = 0.0
+        e.fit_span[0], e.fit_span[1] = np.inf, -np.inf
+        for j in range(FIT_PAST):
+            e.x_past[j] = px
+        for k in range(3):
+            e.last_action[k] = 0.0
+        x.identified = e.stiffness_estimate
+        return
+    if not e.touched and normal_force > 0.0:
+        e.touched, e.touch_step = True, e.step_count
+    e.x_past[e.step_count % FIT_PAST] = px
+    lag = fit_lag(float(e.delay), e.alpha, FIT_PAST - 1)
+    identify_at(e.fit, e.fit_span, fx, e.x_past[(e.step_count - lag) % FIT_PAST])
+    x.identified = identified_at(e.fit, e.fit_span, e.stiffness_estimate)

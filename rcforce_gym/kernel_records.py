@@ -13,7 +13,9 @@ from typing import NamedTuple
 import numpy as np
 
 from . import actions
+from ._jit import stage
 from .config import EnvConfig
+from .identification import FIT_PAST
 from .observation import OBSERVATION_NAMES
 
 #: One record per env of what the last control step measured and computed (SI units).
@@ -42,8 +44,6 @@ NOW_DTYPE = np.dtype(
         ("identified", "f8"),  # the wall's stiffness identified online (N/m; the estimate K̂e until it is ready)
     ]
 )
-#: tip x positions kept per env for the online identifier's lag (control steps)
-FIT_PAST = 16
 #: One record per env of the episode's derived parameters and progress.
 EPISODE_DTYPE = np.dtype(
     [
@@ -195,3 +195,15 @@ def dispatch(config: EnvConfig) -> Dispatch:
         hybrid_base=torque and option == "hybrid",
         impedance_base=torque and option == "impedance",
     )
+
+
+@stage
+def write_record_at(row, x, t):
+    """The control step's flat record row (RECORD_COLUMNS' layout) from ``x`` at time t (s)."""
+    row[0] = t
+    for k in range(2):
+        row[1 + k], row[3 + k], row[5 + k] = x.sensed[k], x.wall_force[k], x.fd[k]
+        row[7 + k], row[9 + k], row[11 + k] = x.position[k], x.xd[k], x.torque[k]
+    row[13] = 1.0 if x.contact else 0.0
+    row[14] = 1.0 if x.clipped else 0.0
+    row[15], row[16] = x.qdot[0], x.qdot[1]

@@ -14,11 +14,22 @@ env that has stopped keeps its last observation.  The kernels read named switche
 from __future__ import annotations
 
 import numpy as np
-from numpy import float64 as f64
 
-from . import actions, actuator, arm_model, control, identification, kinematics, law_bases, physics, reward, sensor, tasks
+from . import (
+    actions,
+    actuator,
+    arm_model,
+    control,
+    identification,
+    kernel_records,
+    kinematics,
+    law_bases,
+    physics,
+    reward,
+    sensor,
+    tasks,
+)
 from ._jit import jit, stage
-from .kernel_records import FIT_PAST
 from .observation import (
     OBS_CONTACT,
     OBS_EF,
@@ -183,7 +194,7 @@ def controller(
             else:
                 r.v_law[0], r.v_law[1] = v0, v1
         elif d.hybrid_base or d.impedance_base:  # a classic baseline's law, as it sends v, every control period
-            base_clipped = _classic_base(x, e, r, d.hybrid_base, ka, kv, kp)
+            base_clipped = law_bases.classic_base_at(x, e, r, d.hybrid_base, ka, kv, kp)
         else:
             r.v_law[0], r.v_law[1] = r.v[0], r.v[1]  # the residual's v, or 0 in torque mode
         t0 = t1 = 0.0
@@ -239,31 +250,6 @@ def controller(
 
 
 @stage
-def _classic_base(x, e, r, hybrid, ka, kv, kp):
-    """The hybrid (``hybrid``) or impedance baseline's v (N) into ``r.v_law``, from the observation the agent receives
-    (float32, as the baseline reads it) and the law's gains (``e.gains``), sent through the paper's full-range
-    interface as the baseline sends it (:mod:`rcforce_gym.law_bases`); returns whether that action clipped."""
-    o = x.obs  # float32: each entry widened first (numba's float() of a float32 stays a float32)
-    ep0, ep1 = f64(o[OBS_X_DES]) - f64(o[OBS_X]), f64(o[OBS_X_DES + 1]) - f64(o[OBS_X + 1])
-    ed0 = f64(o[OBS_X_DOT_DES]) - f64(o[OBS_X_DOT])
-    ed1 = f64(o[OBS_X_DOT_DES + 1]) - f64(o[OBS_X_DOT + 1])
-    fd0, fd1 = f64(o[OBS_F_DES]), f64(o[OBS_F_DES + 1])
-    ef0, ef1 = f64(o[OBS_EF]), f64(o[OBS_EF + 1])
-    if hybrid:  # the normal it is told: the nominal wall's +x (the baseline's default)
-        v0, v1 = law_bases.hybrid_v_at(ep0, ep1, ed0, ed1, f64(o[OBS_X_DDOT_DES]), f64(o[OBS_X_DDOT_DES + 1]),
-                                       f64(o[OBS_X_DOT]), f64(o[OBS_X_DOT + 1]), ef0, ef1, f64(o[OBS_INT_EF]),
-                                       f64(o[OBS_INT_EF + 1]), fd0, fd1, e.gains[0], e.gains[1], e.gains[2], 1.0,
-                                       0.0, ka, kv, kp)  # fmt: skip
-    else:
-        v0, v1 = law_bases.impedance_v_at(ep0, ep1, ed0, ed1, ef0, ef1, fd0, fd1, e.gains[0], e.gains[1], e.gains[2],
-                                          ka, kv, kp)  # fmt: skip
-    s0, c0 = law_bases.sent_v_at(v0)
-    s1, c1 = law_bases.sent_v_at(v1)
-    r.v_law[0], r.v_law[1] = s0, s1
-    return c0 or c1
-
-
-@stage
 def _rated_authority(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, ka, period):
     """The fraction of v (``r.v_law``) and of the torque correction (``r.torque_command``) that the action keeps
     on rated drives (:func:`rcforce_gym.actions.rated_authority_at`), at the observed joint speeds: the torques
@@ -293,21 +279,6 @@ def _fill_history(history, i, s0, s1, px, py, vx, vy):
 
 
 @stage
-def _tare(e, s0, s1):
-    """The reading (s0, s1) less the tare, the sensor's offset, which it updates until contact: the
-    running mean of the readings that read no load.  A reading more than the episode's band (NOISE_BAND
-    times the configured noise figure) above the offset so far, along the normal, is the start of the
-    load the contact threshold lets through, and is left out.  The tared reading stays within the sensor's range."""
-    excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
-    if not e.force_phase and (e.tare_count == 0 or excess <= e.tare_band):
-        e.tare_count += 1
-        w = 1.0 / e.tare_count
-        e.tare[0] += w * (s0 - e.tare[0])
-        e.tare[1] += w * (s1 - e.tare[1])
-    return sensor.saturate(s0 - e.tare[0]), sensor.saturate(s1 - e.tare[1])
-
-
-@stage
 def _tool_load(i, r, e, q1, q2, qd1, qd2, f0, f1, sparse_mass, mass_index, bias, l1, l2, gravity):
     """The tool's load on the sensor (N, 2 values) at the sample: its weight and the force that
     accelerates it, m (a − g), with a the tip's acceleration at this instant under the torque the
@@ -321,19 +292,6 @@ def _tool_load(i, r, e, q1, q2, qd1, qd2, f0, f1, sparse_mass, mass_index, bias,
     qdd0, qdd1 = (m11 * h0 - m01 * h1) / det, (m00 * h1 - m01 * h0) / det
     a0, a1 = j00 * qdd0 + j01 * qdd1 + jd0, j10 * qdd0 + j11 * qdd1 + jd1
     return e.tool_mass * a0, e.tool_mass * (a1 + gravity)
-
-
-@stage
-def _detect_contact(x, e, t):
-    """Contact from the sensed force (``x.sensed``) at time t (s): ``x.contact`` while the force along
-    the normal exceeds the episode's contact level; the first contact starts the force phase.  Returns
-    whether this is the first contact."""
-    x.contact = x.sensed[0] * e.normal[0] + x.sensed[1] * e.normal[1] > e.contact_level
-    first_contact = x.contact and not e.force_phase
-    if first_contact:
-        e.force_phase = True
-        e.contact_time = t
-    return first_contact
 
 
 @stage
@@ -353,57 +311,6 @@ def _write_observation(resetting, x, e, period):
         o[OBS_F + k], o[OBS_F_DES + k], o[OBS_F_DOT_DES + k] = x.sensed[k], x.fd[k], x.fd_dot[k]
         o[OBS_EF + k], o[OBS_INT_EF + k] = ef, x.integral[k]
     o[OBS_CONTACT] = 1.0 if x.contact else 0.0
-
-
-@stage
-def _write_record(row, x, t):
-    """The control step's flat record row (RECORD_COLUMNS' layout) from ``x`` at time t (s)."""
-    row[0] = t
-    for k in range(2):
-        row[1 + k], row[3 + k], row[5 + k] = x.sensed[k], x.wall_force[k], x.fd[k]
-        row[7 + k], row[9 + k], row[11 + k] = x.position[k], x.xd[k], x.torque[k]
-    row[13] = 1.0 if x.contact else 0.0
-    row[14] = 1.0 if x.clipped else 0.0
-    row[15], row[16] = x.qdot[0], x.qdot[1]
-
-
-@stage
-def _track(resetting, x, e, px, normal_force, fx):
-    """The touch (the first control step with a true normal force ``normal_force`` > 0 N, the headline's
-    :func:`rcforce_gym.measurement.metrics.touch_index`) and the online identifier (:mod:`.identification`: the
-    sensed ``fx`` N against the tip's x ``px`` m one sensor lag earlier) into ``e`` and ``x.identified``; a reset
-    starts both afresh."""
-    if resetting:
-        e.touched, e.touch_step = False, -1
-        for k in range(5):
-            e.fit[k] = 0.0
-        e.fit_span[0], e.fit_span[1] = np.inf, -np.inf
-        for j in range(FIT_PAST):
-            e.x_past[j] = px
-        for k in range(3):
-            e.last_action[k] = 0.0
-        x.identified = e.stiffness_estimate
-        return
-    if not e.touched and normal_force > 0.0:
-        e.touched, e.touch_step = True, e.step_count
-    e.x_past[e.step_count % FIT_PAST] = px
-    lag = identification.fit_lag(float(e.delay), e.alpha, FIT_PAST - 1)
-    identification.identify_at(e.fit, e.fit_span, fx, e.x_past[(e.step_count - lag) % FIT_PAST])
-    x.identified = identification.identified_at(e.fit, e.fit_span, e.stiffness_estimate)
-
-
-@stage
-def _headline_lost(r, e, terminated, weights):
-    """``reward_mode="headline"``: what the headline scores that the episode will not run, into ``r.terms[0]``: a
-    termination after the touch, each step to the episode's end at its target (the headline counts each so); an
-    episode that ends before touching, the target over the scored length (``end_after_contact``, else the task's)."""
-    scored = e.end_after_touch if e.end_after_touch >= 0 else e.episode_steps
-    if e.touched and terminated:
-        end = e.episode_steps if e.end_after_touch < 0 else min(e.episode_steps, e.touch_step + e.end_after_touch)
-        steps = max(end - e.step_count, 0)
-    else:
-        steps = scored
-    r.terms[0] += reward.headline_lost_at(e.force_target, float(steps), weights)
 
 
 @stage
@@ -488,7 +395,7 @@ def observer(
             r.unstable = True  # this env keeps its last (finite) record
             r.active = False
             if weights[10] > 0.0:
-                _headline_lost(r, e, True, weights)
+                reward.headline_lost(r, e, True, weights)
             continue
         lags = history.shape[1]
         if lags > 0 and not resetting:  # the previous step's measurement moves into the history
@@ -540,15 +447,15 @@ def observer(
             )
             e.step_count += 1
         if tare:
-            s0, s1 = _tare(e, s0, s1)
+            s0, s1 = sensor.tare_at(e, s0, s1)
         # the sensed force's rate over the period (0 at a reset)
         x.force_rate[0] = 0.0 if resetting else (s0 - x.sensed[0]) / period
         x.force_rate[1] = 0.0 if resetting else (s1 - x.sensed[1]) / period
         x.sensed[0], x.sensed[1] = s0, s1
         t = e.step_count * period
         x.time = t
-        first_contact = _detect_contact(x, e, t)
-        _track(resetting, x, e, px, f0 * e.normal[0] + f1 * e.normal[1], s0)
+        first_contact = sensor.detect_contact_at(x, e, t)
+        identification.track_at(resetting, x, e, px, f0 * e.normal[0] + f1 * e.normal[1], s0)
         x.fd_normal = tasks.references_at(
             t,
             e.contact_time,
@@ -566,7 +473,7 @@ def observer(
         )
         _write_observation(resetting, x, e, period)
         x.torque[0], x.torque[1], x.clipped = r.torque[0], r.torque[1], r.clipped
-        _write_record(records[i], x, t)
+        kernel_records.write_record_at(records[i], x, t)
         if resetting:
             _fill_history(history, i, s0, s1, px, py, vx, vy)
             continue
@@ -577,7 +484,7 @@ def observer(
             e.touched and e.end_after_touch >= 0 and e.step_count - e.touch_step >= e.end_after_touch
         )
         if weights[10] > 0.0 and (r.unsafe or r.overspeed or (r.truncated and not e.touched)):
-            _headline_lost(r, e, r.unsafe or r.overspeed, weights)
+            reward.headline_lost(r, e, r.unsafe or r.overspeed, weights)
         r.active = not (r.unsafe or r.overspeed or r.truncated or (decide_at_contact and first_contact))
         any_active = any_active or r.active
     return any_active

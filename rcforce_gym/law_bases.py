@@ -14,8 +14,20 @@ from __future__ import annotations
 
 import math
 
+from numpy import float64 as f64
+
 from . import actions
-from ._jit import jit
+from ._jit import jit, stage
+from .observation import (
+    OBS_EF,
+    OBS_F_DES,
+    OBS_INT_EF,
+    OBS_X,
+    OBS_X_DDOT_DES,
+    OBS_X_DES,
+    OBS_X_DOT,
+    OBS_X_DOT_DES,
+)
 
 
 @jit
@@ -60,3 +72,28 @@ def sent_v_at(v):
     a = actions.v_to_action_at(v)
     clipped = a > 1.0 or a < -1.0
     return actions.action_to_v_at(min(max(a, -1.0), 1.0)), clipped
+
+
+@stage
+def classic_base_at(x, e, r, hybrid, ka, kv, kp):
+    """The hybrid (``hybrid``) or impedance baseline's v (N) into ``r.v_law``, from the observation the agent receives
+    (float32, as the baseline reads it) and the law's gains (``e.gains``), sent through the paper's full-range
+    interface as the baseline sends it (:mod:`rcforce_gym.law_bases`); returns whether that action clipped."""
+    o = x.obs  # float32: each entry widened first (numba's float() of a float32 stays a float32)
+    ep0, ep1 = f64(o[OBS_X_DES]) - f64(o[OBS_X]), f64(o[OBS_X_DES + 1]) - f64(o[OBS_X + 1])
+    ed0 = f64(o[OBS_X_DOT_DES]) - f64(o[OBS_X_DOT])
+    ed1 = f64(o[OBS_X_DOT_DES + 1]) - f64(o[OBS_X_DOT + 1])
+    fd0, fd1 = f64(o[OBS_F_DES]), f64(o[OBS_F_DES + 1])
+    ef0, ef1 = f64(o[OBS_EF]), f64(o[OBS_EF + 1])
+    if hybrid:  # the normal it is told: the nominal wall's +x (the baseline's default)
+        v0, v1 = hybrid_v_at(ep0, ep1, ed0, ed1, f64(o[OBS_X_DDOT_DES]), f64(o[OBS_X_DDOT_DES + 1]),
+                                       f64(o[OBS_X_DOT]), f64(o[OBS_X_DOT + 1]), ef0, ef1, f64(o[OBS_INT_EF]),
+                                       f64(o[OBS_INT_EF + 1]), fd0, fd1, e.gains[0], e.gains[1], e.gains[2], 1.0,
+                                       0.0, ka, kv, kp)  # fmt: skip
+    else:
+        v0, v1 = impedance_v_at(ep0, ep1, ed0, ed1, ef0, ef1, fd0, fd1, e.gains[0], e.gains[1], e.gains[2],
+                                          ka, kv, kp)  # fmt: skip
+    s0, c0 = sent_v_at(v0)
+    s1, c1 = sent_v_at(v1)
+    r.v_law[0], r.v_law[1] = s0, s1
+    return c0 or c1

@@ -9,6 +9,8 @@ A preset is ``ContactForce-v0`` with some of its arguments set (Gymnasium's conv
 - ``ContactForcePaper-v0``: the paper's interface, where the analytic and classic baselines act.
 - ``ContactForceStableGains-v0``: the stable gains box, where ``stable_poles`` acts.
 - ``ContactForceRated-v0``: the defaults on the rated arm that every scenario but the paper's runs on.
+- ``ContactForceTorqueHybrid-v0``, ``ContactForceTorqueImpedance-v0``: a torque correction on the tuned hybrid or
+  impedance law, run in the kernel as its baseline runs it (a zero action is that baseline's row).
 - One id per shipped recipe (``ContactForceGains-v0`` ...): the interface and training reward of
   a configuration in ``agents/trained``; its hyperparameters are ``agents/hyperparams/ppo_<name>.yml``.
 - The learner presets' v1 (:data:`V1_CHANGES`), beside their v0: the same interfaces with the action's authority
@@ -76,6 +78,10 @@ _RATED_BASE = {"poles_base_action": (-0.9, 1.0, 0.0), "gains_stiffness_margin": 
 #: (the 8 K̂e box's faster laws drive the rated drives into a limit cycle at their rate limit on walls stiffer than
 #: K̂e: 6 and 10 of 20 random episodes on the rated arm's randomized walls survived on the gains and stable-gains ids)
 _RATED_BOX = {"gains_stiffness_margin": 32.0}
+#: the classic laws' corrections: a small torque authority on the law as its baseline runs it, a decision every 5 ms and
+#: at the impact, the loop and the drive's state observed, the headline's squared error as the training reward
+_CLASSIC_CORRECTION = {"torque_scale": 8.0, "frame_skip": 5, "decide_at_contact": True, "observe_loop": True,
+                       "observe_drive": True, "reward_mode": "headline"}  # fmt: skip
 _RATED_NOTE = "; v1: the action's authority what the rated drives can take back before their rated speed"
 
 PRESETS: dict[str, Preset] = {
@@ -140,6 +146,16 @@ PRESETS: dict[str, Preset] = {
         Preset("ContactForceTorque-v0", "torque",
                "the from-scratch torque correction (ppo_torque): ±50 N·m on position control's torques, every 10 ms",
                {"action_mode": "torque", "frame_skip": 10}),
+        Preset("ContactForceTorqueHybrid-v0", "torque_hybrid",
+               "the hybrid correction (ppo_torque_hybrid trains here): ±8 N·m on the servo driven by the tuned hybrid "
+               "law, which runs every control period as its baseline does (a zero action is its row), every 5 ms, a "
+               "decision at the impact, the loop and the drive observed; trains on the headline's squared error",
+               {"action_mode": "torque", "torque_base": "hybrid", **_CLASSIC_CORRECTION}),
+        Preset("ContactForceTorqueImpedance-v0", "torque_impedance",
+               "the impedance correction: ±8 N·m on the servo driven by the tuned impedance law (a zero action is its "
+               "row), every 5 ms, a decision at the impact, the loop and the drive observed; trains on the "
+               "headline's squared error",
+               {"action_mode": "torque", "torque_base": "impedance", **_CLASSIC_CORRECTION}),
     )
 }  # fmt: skip
 _BOX_NOTE = ", its box stable up to 32 K̂e (the rated arm's tuned stable-poles box), not 8"

@@ -69,6 +69,8 @@ MEASURED: dict[str, tuple[int, float | None, int, float | None]] = {
     "ContactForceOracle-v1": (20, None, 20, None),
     "ContactForceTorque-v1": (20, None, 20, None),
     "ContactForceAdaptive-v1": (0, 0.145, 0, 0.199),
+    "ContactForceTorqueHybrid-v0": (20, None, 20, None),
+    "ContactForceTorqueImpedance-v0": (20, None, 20, None),
 }
 
 

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, stage
 
 REWARD_TERMS = ("force", "position", "torque", "termination")
 #: ``reward_mode``: the saturating kernels (v0's), or the headline's squared error
@@ -137,3 +137,17 @@ def headline_lost_at(force_target, steps, w):
     −steps min(target, c_h)² / (2 N)² (a termination's steps not run, an untouched episode's scored length)."""
     e = min(force_target, w[11]) / w[1]
     return -steps * e * e
+
+
+@stage
+def headline_lost(r, e, terminated, weights):
+    """``reward_mode="headline"``: what the headline scores that the episode will not run, into ``r.terms[0]``: a
+    termination after the touch, each step to the episode's end at its target (the headline counts each so); an
+    episode that ends before touching, the target over the scored length (``end_after_contact``, else the task's)."""
+    scored = e.end_after_touch if e.end_after_touch >= 0 else e.episode_steps
+    if e.touched and terminated:
+        end = e.episode_steps if e.end_after_touch < 0 else min(e.episode_steps, e.touch_step + e.end_after_touch)
+        steps = max(end - e.step_count, 0)
+    else:
+        steps = scored
+    r.terms[0] += headline_lost_at(e.force_target, float(steps), weights)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._jit import jit
+from ._jit import jit, stage
 
 #: Range (N) of the force sensor per axis; readings saturate there, as a real F/T sensor's do.
 SENSOR_RANGE = 1.0e4
@@ -153,3 +153,31 @@ def sensor_step(true_force, bias, noise_std, noise_block, noise_pos, alpha, filt
             new_head,
         )
     return sensed, new_head
+
+
+@stage
+def tare_at(e, s0, s1):
+    """The reading (s0, s1) less the tare, the sensor's offset, which it updates until contact: the
+    running mean of the readings that read no load.  A reading more than the episode's band (NOISE_BAND
+    times the configured noise figure) above the offset so far, along the normal, is the start of the
+    load the contact threshold lets through, and is left out.  The tared reading stays within the sensor's range."""
+    excess = (s0 - e.tare[0]) * e.normal[0] + (s1 - e.tare[1]) * e.normal[1]
+    if not e.force_phase and (e.tare_count == 0 or excess <= e.tare_band):
+        e.tare_count += 1
+        w = 1.0 / e.tare_count
+        e.tare[0] += w * (s0 - e.tare[0])
+        e.tare[1] += w * (s1 - e.tare[1])
+    return saturate(s0 - e.tare[0]), saturate(s1 - e.tare[1])
+
+
+@stage
+def detect_contact_at(x, e, t):
+    """Contact from the sensed force (``x.sensed``) at time t (s): ``x.contact`` while the force along
+    the normal exceeds the episode's contact level; the first contact starts the force phase.  Returns
+    whether this is the first contact."""
+    x.contact = x.sensed[0] * e.normal[0] + x.sensed[1] * e.normal[1] > e.contact_level
+    first_contact = x.contact and not e.force_phase
+    if first_contact:
+        e.force_phase = True
+        e.contact_time = t
+    return first_contact

@@ -83,6 +83,17 @@ CONDITIONS["rated"] = [
     ("rated_sensor_tracking", 0.1, {"task": "tracking", "randomize": RATED_SENSOR_RANDOMIZATION, **_RATED_SENSOR}),
     ("rated_hardware", 0.3, rated_env_kwargs("hardware")),
 ]
+#: "rated_tilted": "rated" with tilted walls (the normal drawn within ±0.45 rad, past the test split's ±0.4; both tasks,
+#: the randomized walls) taking a fifth of the envs from the clean walls, so that a correction meets the walls whose
+#: normal its law is not told (hybrid's selection is the nominal +x)
+_TILTS = {"randomize": {**DEFAULT_RANDOMIZATION, "wall_normal_angle": (-0.45, 0.45)}}
+CONDITIONS["rated_tilted"] = [
+    (name, share - 0.1 if name in ("rated_regulation", "rated_tracking") else share, kw)
+    for name, share, kw in CONDITIONS["rated"]
+] + [
+    ("rated_tilted_regulation", 0.1, {**rated_env_kwargs("randomized"), **_TILTS}),
+    ("rated_tilted_tracking", 0.1, {**rated_env_kwargs("randomized_tracking"), **_TILTS}),
+]
 #: validation seeds: the development split's (training seeds env i with seed + i, each generator running on
 #: across episodes, below it; the benchmark's test split is from 1 000 000 on)
 VALIDATION_SEED = DEVELOPMENT_SEED
