@@ -134,7 +134,10 @@ def shared_config(base: TrainConfig) -> dict[str, Any]:
 def join_study(storage, study_name: str, base: TrainConfig):
     """The study ``study_name`` on ``storage`` (created if missing, ``load_if_exists``), minimizing the score;
     ValueError if it was started with another configuration (another preset, budget or fixed hyperparameter)."""
-    study = optuna.create_study(storage=storage, study_name=study_name, direction="minimize", load_if_exists=True)
+    # constant_liar: the other workers' running trials count as the worst so far, so a worker suggests away from them
+    sampler = optuna.samplers.TPESampler(constant_liar=True)
+    study = optuna.create_study(storage=storage, study_name=study_name, direction="minimize", load_if_exists=True,
+                                sampler=sampler)  # fmt: skip
     if study.direction != optuna.study.StudyDirection.MINIMIZE:
         raise ValueError(f"study {study_name!r} maximizes; a sweep's score (N) is minimized: choose another name")
     mine = shared_config(base)
@@ -235,8 +238,10 @@ def main(argv=None) -> int:
     except (ValueError, OSError) as err:
         ap.error(f"--storage: {err}")
     if args.best:
-        study = optuna.load_study(storage=storage, study_name=args.study_name)
-        print(best_yaml(study), end="")
+        try:
+            print(best_yaml(optuna.load_study(storage=storage, study_name=args.study_name)), end="")
+        except (KeyError, ValueError) as err:  # no such study; a study without a complete trial
+            ap.error(f"--best: study {args.study_name!r} on {args.storage}: {err}")
         return 0
     base = _config(ap, args)
     try:
