@@ -87,13 +87,20 @@ def actor_of(model) -> tuple[MlpActor, str]:
     return MlpActor(architecture, weights, f"{algo} actor"), algo
 
 
-def normalizer_of(vecnormalize) -> ObservationNormalizer | None:
-    """The observation statistics of a ``VecNormalize`` (copies), or None without one or without ``norm_obs``."""
+def normalizer_of(vecnormalize, columns: int | None = None) -> ObservationNormalizer | None:
+    """The observation statistics of a ``VecNormalize`` (copies), or None without one or without ``norm_obs``;
+    with ``columns``, those of the first ``columns`` entries only (a privileged critic's actor's)."""
     if vecnormalize is None or not vecnormalize.norm_obs:
         return None
-    rms = vecnormalize.obs_rms
-    return ObservationNormalizer(np.array(rms.mean, dtype=np.float64), np.array(rms.var, dtype=np.float64),
+    rms, cut = vecnormalize.obs_rms, slice(None) if columns is None else slice(0, int(columns))
+    return ObservationNormalizer(np.array(rms.mean[cut], dtype=np.float64), np.array(rms.var[cut], dtype=np.float64),
                                  float(rms.count), float(vecnormalize.clip_obs), float(vecnormalize.epsilon))  # fmt: skip
+
+
+def actor_columns(model) -> int | None:
+    """The observation entries (per frame) the model's actor reads, where its critic reads more (a privileged
+    critic, :class:`rcforce_gym.training.privileged.PrivilegedActorCriticPolicy`'s ``n_actor``); else None."""
+    return getattr(model.policy, "n_actor", None)
 
 
 def policy_of(model, vecnormalize, env_kwargs: dict[str, Any], name: str, frame_stack: int = 1,
@@ -101,7 +108,8 @@ def policy_of(model, vecnormalize, env_kwargs: dict[str, Any], name: str, frame_
     """A live model as a data-only policy (numpy inference): a snapshot of its weights and statistics
     (and the analytic law it corrects, ``base``: (name, scale))."""
     actor, algo = actor_of(model)
-    return LearnedPolicy(actor, normalizer_of(vecnormalize), env_kwargs, name, frame_stack, env_id, algo, base)
+    normalizer = normalizer_of(vecnormalize, actor_columns(model))  # the privileged columns are the critic's only
+    return LearnedPolicy(actor, normalizer, env_kwargs, name, frame_stack, env_id, algo, base)
 
 
 def build_model(algo: str, architecture: Architecture, env_id: str, env_kwargs: dict[str, Any], frame_stack: int):
@@ -149,7 +157,8 @@ def policy_from_zip(path: Path, name: str, env_kwargs: dict[str, Any], trust_pic
     for candidate in ("vecnormalize.pkl", "best_vecnormalize.pkl"):
         if (path.parent / candidate).exists():
             with open(path.parent / candidate, "rb") as fh:
-                policy.normalizer = normalizer_of(pickle.load(fh))  # trusted by the caller, as the zip is
+                stats = pickle.load(fh)  # trusted by the caller, as the zip is
+            policy.normalizer = normalizer_of(stats, actor_columns(model))
             break
     return policy
 

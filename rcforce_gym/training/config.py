@@ -183,7 +183,8 @@ class RunSpec:
         validation_episodes: validation episodes per condition.
         final_eval_episodes: episodes of the final comparison with the baselines (0: none).
         interface: the env arguments the agent acts in (the interface group of ``env_kwargs``; agent.json's).
-        policy: SB3's policy class name.
+        policy: SB3's policy class name, or the class (a privileged critic's,
+            :class:`rcforce_gym.training.privileged.PrivilegedActorCriticPolicy`).
         algo_kwargs: the algorithm's own arguments among the hyperparameters.
         action_noise_std: the std of the Gaussian action noise (``noise_type: normal``), or None.
         normalize: train behind ``VecNormalize``.
@@ -199,6 +200,8 @@ class RunSpec:
         force: replace a finished run of the same name.
         progress_bar: show SB3's progress bar.
         command: the command line, recorded in agent.json.
+        privileged_critic: the critic is told the episode's draws (the training env appends them,
+            :class:`rcforce_gym.training.privileged.PrivilegedVecEnv`); the actor is not.
     """
 
     name: str
@@ -215,7 +218,7 @@ class RunSpec:
     validation_episodes: int
     final_eval_episodes: int
     interface: dict[str, Any]
-    policy: str
+    policy: str | type
     algo_kwargs: dict[str, Any]
     action_noise_std: float | None
     normalize: bool
@@ -230,6 +233,7 @@ class RunSpec:
     force: bool
     progress_bar: bool
     command: str | None
+    privileged_critic: bool = False
 
     @property
     def env_id(self) -> str:
@@ -314,6 +318,11 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         raise ValueError(f"timesteps {timesteps} <= learning_starts {starts}: {cfg.algo} would take no gradient "
                          "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
     name, run = _run_folder(cfg, env, scope)
+    policy, algo_kwargs = hp.get("policy", "MlpPolicy"), {k: v for k, v in hp.items() if k not in NON_ALGO_KEYS}
+    if hp.get("privileged_critic"):
+        from .privileged import privileged_policy  # torch and SB3: only for such a run
+
+        policy, algo_kwargs = privileged_policy(cfg.algo, algo_kwargs, make_config(**conditions[0].make_kwargs))
     return RunSpec(
         name=name,
         algo=cfg.algo,
@@ -329,8 +338,8 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         validation_episodes=cfg.validation_episodes,
         final_eval_episodes=cfg.final_eval_episodes,
         interface={k: v for k, v in env_kwargs.items() if k in INTERFACE_ARGUMENTS},  # how the agent acts
-        policy=hp.get("policy", "MlpPolicy"),
-        algo_kwargs={k: v for k, v in hp.items() if k not in NON_ALGO_KEYS},
+        policy=policy,
+        algo_kwargs=algo_kwargs,
         action_noise_std=float(hp.get("noise_std", 0.1)) if hp.get("noise_type") else None,
         normalize=bool(hp.get("normalize", True)),
         gamma=float(hp.get("gamma", 0.99)),
@@ -344,6 +353,7 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         force=cfg.force,
         progress_bar=cfg.progress_bar,
         command=cfg.command,
+        privileged_critic=bool(hp.get("privileged_critic", False)),
     )
 
 

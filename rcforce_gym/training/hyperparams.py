@@ -29,6 +29,7 @@ NON_ALGO_KEYS = (
     "conditions",
     "base_policy",
     "base_scale",
+    "privileged_critic",
 )
 #: the YAML block of train.py's own options, which rl_zoo3 (it reads the env id's block) ignores
 TRAIN_PY_BLOCK = "train_py"
@@ -123,6 +124,7 @@ HYPERPARAMETERS: dict[str, tuple] = {
     "initial_action": (lambda v: True, "checked against the action space"),
     "base_policy": (lambda v: v in BASE_POLICIES, f"one of {sorted(BASE_POLICIES)}"),
     "base_scale": _real(0.0, 1.0),
+    "privileged_critic": (lambda v: isinstance(v, bool), "true or false (PPO's critic told the episode's draws)"),
 }
 #: the algorithms' own arguments among them (the rest are train.py's or rl_zoo3's)
 ALGORITHM_ARGUMENTS = {

@@ -59,6 +59,7 @@ from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
 from .config import VALIDATION_SEED, RunSpec, check_free
 from .hyperparams import check_initial_action
+from .privileged import PrivilegedVecEnv
 
 
 def set_initial_action(model, action) -> None:
@@ -114,6 +115,8 @@ def make_training_env(spec: RunSpec, training: bool = True):
     venv.seed(spec.seed)
     if spec.base is not None:  # the law reads the raw observation: inside the monitor and the normalization
         venv = CorrectedLawVecEnv(venv, base_law(spec.base[0], spec.env_kwargs), spec.base[1])
+    if spec.privileged_critic:  # the critic's columns: after the law (which reads the env's own), inside the monitor
+        venv = PrivilegedVecEnv(venv)
     venv = VecMonitor(venv)
     if spec.normalize:
         venv = VecNormalize(venv, norm_obs=True, norm_reward=training, training=training, gamma=spec.gamma)
