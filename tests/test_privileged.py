@@ -1,5 +1,6 @@
 """The privileged critic (rcforce_gym.training.privileged): the critic is told the episode's draws, the actor is not."""
 
+import dataclasses
 import json
 
 import numpy as np
@@ -72,7 +73,8 @@ def test_the_actor_is_blind_to_the_privileged_columns_and_the_critic_is_not(fram
 def test_the_privileged_columns_after_an_auto_reset_are_the_new_episodes():
     """An env whose episode ends returns its next episode's first observation: its privileged columns are that
     episode's draws (replayed from the env's seed), the terminal observation's the ended episode's."""
-    venv = PrivilegedVecEnv(MixtureVecEnv([_venv(1, 3, NOISELESS), _venv(2, 4, NOISELESS)]))  # a mixture: env i from its part's core
+    # a mixture: env i's columns from its part's core
+    venv = PrivilegedVecEnv(MixtureVecEnv([_venv(1, 3, NOISELESS), _venv(2, 4, NOISELESS)]))
     obs = venv.reset()
     n = venv.n_actor
     stiffness = PRIVILEGED_NAMES.index("wall_stiffness")
@@ -130,9 +132,13 @@ def test_a_privileged_run_ships_an_actor_that_acts_on_the_evaluations_envs(tmp_p
         expected, _ = model.predict(told, deterministic=True)
         assert np.abs(actions - expected).max() < 1e-6
         obs, _, _, _ = env.step(actions)
-    onnx_export = pytest.importorskip("rcforce_gym.agents.onnx_export")
-    pytest.importorskip("onnx")
-    assert onnx_export.export_onnx(agent, tmp_path / "agent.onnx").exists()
+    ort = pytest.importorskip("onnxruntime")
+    from rcforce_gym.agents.onnx_export import export_onnx
+
+    path = export_onnx(agent, tmp_path / "agent.onnx")  # the actor alone, on the env's own observation
+    session = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    got = session.run(["action"], {"observation": obs.astype(np.float32)})[0]
+    assert np.abs(got - agent.predict(obs)[0]).max() < 1e-5  # test_onnx's tolerance for the same actor
 
 
 def test_the_snapshot_cuts_the_live_statistics_to_the_actors_columns():
@@ -155,8 +161,8 @@ def test_the_snapshot_cuts_the_live_statistics_to_the_actors_columns():
 
 def test_a_privileged_critic_is_refused_where_it_does_not_apply(tmp_path):
     with pytest.raises(ValueError, match="privileged_critic .* needs PPO"):
-        resolve(TrainConfig(algo="sac", env_id="ContactForceTorque-v0", out=str(tmp_path),
-                            overrides={"privileged_critic": True}))
+        sac = TrainConfig(algo="sac", env_id="ContactForceTorque-v0", out=str(tmp_path))
+        resolve(dataclasses.replace(sac, overrides={"privileged_critic": True}))
     with pytest.raises(ValueError, match="privileged_critic must be true or false"):
         resolve(TrainConfig(env_id=ENV_ID, out=str(tmp_path), overrides={"privileged_critic": "yes"}))
     with pytest.raises(ValueError, match="n_actor"):
