@@ -141,22 +141,30 @@ def test_a_privileged_run_ships_an_actor_that_acts_on_the_evaluations_envs(tmp_p
     assert np.abs(got - agent.predict(obs)[0]).max() < 1e-5  # test_onnx's tolerance for the same actor
 
 
-def test_the_snapshot_cuts_the_live_statistics_to_the_actors_columns():
-    """policy_of on a live model behind VecNormalize keeps the first n_actor entries of its statistics, so the
-    snapshot on the env's own observation acts as the model on the normalized privileged one."""
+@pytest.mark.parametrize("frames", [1, 3])
+def test_the_snapshot_cuts_the_live_statistics_to_the_actors_columns(frames):
+    """policy_of on a live model behind VecNormalize (and VecFrameStack) keeps the first n_actor entries of its
+    statistics, so the snapshot on the env's own observations (its stack rebuilt from them) acts as the model on
+    the normalized, stacked privileged ones (within 1e-6: torch's and numpy's float32 products)."""
     venv = PrivilegedVecEnv(_venv())
-    norm = VecNormalize(VecMonitor(venv))
-    model = PPO(PrivilegedActorCriticPolicy, norm, policy_kwargs={"n_actor": venv.n_actor, "net_arch": [8]},
-                n_steps=8, batch_size=8, seed=0, device="cpu")  # fmt: skip
-    norm.reset()
+    n, norm = venv.n_actor, VecNormalize(VecMonitor(venv))
+    env = VecFrameStack(norm, frames) if frames > 1 else norm
+    model = PPO(PrivilegedActorCriticPolicy, env, policy_kwargs={"n_actor": n, "net_arch": [8]}, n_steps=8,
+                batch_size=8, seed=0, device="cpu")  # fmt: skip
+    env.reset()
+    rng = np.random.default_rng(1)
     for _ in range(30):  # statistics of their own
-        norm.step(np.random.default_rng(1).uniform(-1, 1, (4, 2)))
-    policy = sb3_models.policy_of(model, norm, preset(ENV_ID).kwargs, "snapshot", env_id=ENV_ID)
-    np.testing.assert_array_equal(policy.normalizer.mean, norm.obs_rms.mean[: venv.n_actor])
-    np.testing.assert_array_equal(policy.normalizer.var, norm.obs_rms.var[: venv.n_actor])
-    raw = norm.get_original_obs()
-    expected, _ = model.predict(norm.normalize_obs(raw), deterministic=True)
-    assert np.abs(policy.predict(raw[:, : venv.n_actor])[0] - expected).max() < 1e-6
+        env.step(rng.uniform(-1, 1, (4, 2)))
+    norm.training = False
+    policy = sb3_models.policy_of(model, norm, preset(ENV_ID).kwargs, "snapshot", frames, ENV_ID)
+    np.testing.assert_array_equal(policy.normalizer.mean, norm.obs_rms.mean[:n])
+    np.testing.assert_array_equal(policy.normalizer.var, norm.obs_rms.var[:n])
+    stacked, state, start = env.reset(), None, np.ones(4, dtype=bool)
+    for _ in range(10):
+        expected, _ = model.predict(stacked, deterministic=True)
+        actions, state = policy.predict(norm.get_original_obs()[:, :n], state, episode_start=start)
+        assert np.abs(actions - expected).max() < 1e-6
+        stacked, _, start, _ = env.step(expected)
 
 
 def test_a_privileged_critic_is_refused_where_it_does_not_apply(tmp_path):
