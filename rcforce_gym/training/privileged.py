@@ -26,7 +26,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from rcforce_gym.config import EnvConfig
 from rcforce_gym.core import ContactForceCore
-from rcforce_gym.observation import observation_names
+from rcforce_gym.faces import single_spaces
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
 #: the torque limit (N m) that reads 1 (the torque-limited conditions' 100 N m); an unlimited joint reads 0
@@ -223,7 +223,7 @@ def privileged_policy(algo: str, algo_kwargs: dict[str, Any], config: EnvConfig)
     :class:`PrivilegedActorCriticPolicy` on ``config``'s observation (the actor's columns), the arguments a copy."""
     if algo != "ppo":
         raise ValueError(f"privileged_critic (a hyperparameter) needs PPO's actor-critic, not {algo}")
-    n_actor = len(observation_names(config.observe_loop, config.observe_history))
+    n_actor = int(single_spaces(config)[0].shape[0])  # the env's own observation, whatever it observes
     kwargs = copy.deepcopy(algo_kwargs)
     kwargs["policy_kwargs"] = {**kwargs.get("policy_kwargs", {}), "n_actor": n_actor,
                                "n_privileged": len(PRIVILEGED_NAMES)}  # fmt: skip
