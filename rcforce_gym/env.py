@@ -99,7 +99,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     | then | tau_1, tau_2: the drives' torque commands of the last control period, after their limits (``observe_drive=True`` only, after the loop's and the history's entries) | N m | the drive's own command (what the controller sent, as the drive's rate and torque limits passed it: both are the drive's datasheet values) |
     | then | last_action_0 … last_action_{n−1}: the last action, clipped to [−1, 1] (``observe_drive=True``) | – | the controller's own output |
     | then | f_dot_x, f_dot_y: the sensed force's change over the last control period, over the period (``observe_drive=True``) | N/s | the F/T sensor's last two readings |
-    | then | time_since_contact: since the sensed contact, 0 before (``observe_drive=True``) | s | the controller's clock and its contact detection |
+    | then | time_since_contact: since the sensed contact, 0 before, held at 0.25 s (``TIME_SINCE_CONTACT_CAP``: the hold beyond looks alike) (``observe_drive=True``) | s | the controller's clock and its contact detection |
     | then | stiffness_identified: the wall's stiffness fitted online, the configured K̂e until the fit is ready (``observe_drive=True``) | N/m | the adaptive anchor's least-squares fit (``rcforce_gym.identification``) of the sensed f_x against the tip's x one sensor lag earlier (the delay and the filter's group delay: configuration), from 1 N on, ready after 20 samples over 0.5 mm |
 
     No entry reads a per-episode hidden draw (the wall, the offset, its drift, the noise, the payload,

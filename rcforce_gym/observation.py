@@ -74,11 +74,15 @@ DRIVE_OBSERVATION_NAMES = (
     "tau_1", "tau_2",        # the drives' torque commands of the last control period (after their limits), N m
     "last_action",           # the last action, clipped to [−1, 1] (one entry per dimension: last_action_0 …)
     "f_dot_x", "f_dot_y",    # the sensed force's rate over the last control period, N/s
-    "time_since_contact",    # since the sensed contact, s (0 before it)
+    "time_since_contact",    # since the sensed contact, s (0 before it), held at TIME_SINCE_CONTACT_CAP
     "stiffness_identified",  # the wall's stiffness fitted online (rcforce_gym.identification), N/m; K̂e until ready
 )  # fmt: skip
 
 
+#: s: the drive observation's time since contact stops there (the impact's 100 ms and the settling after it): the hold
+#: beyond looks alike, so a policy trained on episodes that end soon after the touch (``end_after_contact``) meets no
+#: time it has not seen
+TIME_SINCE_CONTACT_CAP = 0.25
 #: the drive observation's torque commands (N m) and identified stiffness (N/m) are clipped to ± these
 DRIVE_TORQUE_BOUND, DRIVE_STIFFNESS_BOUND = 1.0e6, 1.0e6
 

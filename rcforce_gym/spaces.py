@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-from .observation import DRIVE_STIFFNESS_BOUND, DRIVE_TORQUE_BOUND, observation_names
+from .observation import DRIVE_STIFFNESS_BOUND, DRIVE_TORQUE_BOUND, TIME_SINCE_CONTACT_CAP, observation_names
 from .sensor import SENSOR_RANGE
 
 
@@ -45,11 +45,11 @@ OBSERVATION_BOUNDS = _bounds(
     (("filter_alpha",), (0.0, 1.0)),
     # observe_drive: the core clips the torque commands and the identified stiffness to these; the last action is
     # clipped to [−1, 1]; the sensed force's rate is at most twice the sensor's range over the shortest period
-    # (0.1 ms); an episode lasts less than 100 s
+    # (0.1 ms); the time since contact is held at its cap
     (("tau_1", "tau_2"), (-DRIVE_TORQUE_BOUND, DRIVE_TORQUE_BOUND)),
     (("last_action",), (-1.0, 1.0)),
     (("f_dot_x", "f_dot_y"), (-2.0e4 * SENSOR_RANGE, 2.0e4 * SENSOR_RANGE)),
-    (("time_since_contact",), (0.0, 100.0)),
+    (("time_since_contact",), (0.0, TIME_SINCE_CONTACT_CAP)),
     (("stiffness_identified",), (0.0, DRIVE_STIFFNESS_BOUND)),
 )
 

@@ -6,7 +6,7 @@
 default: &defaults
   policy: MlpPolicy
   n_timesteps: 20000000
-  # many short episodes: each ends 0.4 s after its touch (end_after_contact, training only), so that a run meets
+  # many short episodes: each ends 0.5 s after its touch (end_after_contact, training only), so that a run meets
   # about 4× the impacts of full-length episodes; 64 envs × 64 steps a rollout
   n_envs: 64
   n_steps: 64
@@ -19,7 +19,7 @@ default: &defaults
   ent_coef: 0.0
   normalize: true
   policy_kwargs: {net_arch: [64, 64], log_std_init: -1.5}
-  env_kwargs: {end_after_contact: 0.4}
+  env_kwargs: {end_after_contact: 0.5}
 ContactForceTorqueImpedance-v0:
   <<: *defaults
 # It trains on the rated benchmark's conditions and tilted walls (training seeds, "rated_tilted"): the rated arm, both tasks, the sensor loop, the
