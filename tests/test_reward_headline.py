@@ -60,7 +60,9 @@ def test_end_after_contact_ends_training_episodes_only():
     assert short_steps < full_steps / 2
     assert short > full  # fewer (negative) terms
     scenario = Scenario("check", "check", {"task": "regulation", **RATED_ARM}, (0,))
-    spec = PolicySpec("zero", BASE_LAW, {"env_id": ENV_ID, "env_kwargs": {**preset(ENV_ID).interface()},
+    # a training run's env arguments, as its validation hands them to the runner: the reward's never reach the episode
+    spec = PolicySpec("zero", BASE_LAW, {"env_id": ENV_ID, "env_kwargs": {**preset(ENV_ID).kwargs,
+                                                                          "end_after_contact": 0.5},
                                          "mode": "torque", "of": "ppo_torque_hybrid"})  # fmt: skip
     kwargs = env_kwargs_for(spec, scenario)
     assert "end_after_contact" not in kwargs and "reward_mode" not in kwargs

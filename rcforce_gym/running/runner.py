@@ -15,7 +15,14 @@ from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 from rcforce_gym.agents.analytic import NOMINAL_STIFFNESS
-from rcforce_gym.arguments import ARGUMENTS, OBSERVATION_ONLY, SCENARIO_ARGUMENTS, canonical_key, per_env_split
+from rcforce_gym.arguments import (
+    ARGUMENTS,
+    OBSERVATION_ONLY,
+    SCENARIO_ARGUMENTS,
+    canonical_key,
+    names_in,
+    per_env_split,
+)
 from rcforce_gym.config import config_of, rescaled_frame_skip
 from rcforce_gym.measurement.metrics import HEADLINE, ROW_KEYS
 from rcforce_gym.physics import default_threads
@@ -29,6 +36,10 @@ from rcforce_gym.protocol.scenarios import (
 )
 from rcforce_gym.reset_options import ranges_of
 from rcforce_gym.running.rollout import BUDGET, BatchMember, Budget, evaluate_batch
+
+#: the reward group's arguments (with ``end_after_contact``, training only): a learned spec's env arguments never
+#: carry them into an evaluated episode
+REWARD_ARGUMENTS = names_in("reward")
 
 
 def _stiffness_estimate(scenario: Scenario) -> float:
@@ -49,8 +60,10 @@ def env_kwargs_for(spec: PolicySpec, scenario: Scenario) -> dict[str, Any]:
         kwargs.update(spec.interface)
         kwargs.update(pipeline)
         return kwargs
-    # the scenario's arguments win; the rest of the agent's env arguments are its interface
-    interface = {k: v for k, v in spec.params["env_kwargs"].items() if k not in SCENARIO_ARGUMENTS or k not in kwargs}
+    # the scenario's arguments win; the rest of the agent's env arguments are its interface (the reward's, and a
+    # training-only episode end, are the training run's, never the evaluation's: every policy meets the same episodes)
+    interface = {k: v for k, v in spec.params["env_kwargs"].items()
+                 if k not in REWARD_ARGUMENTS and (k not in SCENARIO_ARGUMENTS or k not in kwargs)}  # fmt: skip
     default_rate = ARGUMENTS["control_frequency"].default
     trained_rate = float(interface.pop("control_frequency", default_rate))
     if "frame_skip" in interface:
