@@ -65,6 +65,25 @@ def impedance_v_at(ep0, ep1, ep_dot0, ep_dot1, ef0, ef1, fd0, fd1, md, bd, kd, k
     return -ka * ta0 - kv * ep_dot0 - kp * ep0, -ka * ta1 - kv * ep_dot1 - kp * ep1
 
 
+#: the fraction of a joint's rated speed above which a classic law's correction may only slow that joint: the tuned
+#: laws already approach within 1 % of the rated speed (hybrid: 2.59 of 2.62 rad/s on the development split), where
+#: any torque that speeds a joint would end the episode at the arm's safety stop
+CORRECTION_SPEED = 0.9
+
+
+@jit
+def correction_at(torque, qdot, rated_speed, force_phase):
+    """The torque correction (N m) one joint applies on a classic law's servo torques: none before the sensed contact
+    (``force_phase``; before it a causal policy knows nothing of the wall that the law's tuned approach does not
+    use), and none that would speed the joint (``qdot`` rad/s) above ``CORRECTION_SPEED`` of its ``rated_speed``
+    (rad/s; an ideal drive's is infinite)."""
+    if not force_phase:
+        return 0.0
+    if torque * qdot > 0.0 and abs(qdot) > CORRECTION_SPEED * rated_speed:
+        return 0.0
+    return torque
+
+
 @jit
 def sent_v_at(v):
     """v (N) as the paper's full-range interface delivers it (the baselines' action map and back), and whether the
