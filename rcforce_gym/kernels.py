@@ -224,10 +224,13 @@ def controller(
                     t0, t1 = control.servo_at(
                         m00, m01, m11, b0, b1, j00, j01, j10, j11, jd0, jd1, u0, u1, x.sensed[0], x.sensed[1]
                     )
-        if d.hybrid_base or d.impedance_base:  # the correction: from the sensed contact on, never speeding a fast joint
-            t0 += law_bases.correction_at(r.torque_command[0], x.qdot[0], e.rated_speed[0], e.force_phase)
-            t1 += law_bases.correction_at(r.torque_command[1], x.qdot[1], e.rated_speed[1], e.force_phase)
-        elif d.action_sets_torque:
+            if d.hybrid_base or d.impedance_base:  # the correction: from the sensed contact on, within the rated speed
+                g = law_bases.correction_authority_at(
+                    x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, period
+                )
+                t0 += g * r.torque_command[0]
+                t1 += g * r.torque_command[1]
+        if d.action_sets_torque and not (d.hybrid_base or d.impedance_base):
             t0 += authority * r.torque_command[0]
             t1 += authority * r.torque_command[1]
         r.ok = abs(t0) < np.inf and abs(t1) < np.inf
