@@ -1,5 +1,6 @@
 """train.py's machinery on tiny budgets: every algorithm trains, saves, reloads, reproduces."""
 
+import csv
 import dataclasses
 import json
 import math
@@ -220,8 +221,11 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
     # the sensor conditions run at 500 Hz: the agent's 5 ms decision period is round(2.5) = 2 control steps
     skips = {c.name: c.make_kwargs["frame_skip"] for c in spec.conditions}
     assert skips["rated_regulation"] == 5 and skips["rated_sensor_tracking"] == 2
-    assert [s.name for s in spec.validation_scenarios] == [c.name for c in spec.conditions]
-    assert spec.validation_scenarios[1].seeds == tuple(range(501_000, 501_004))  # condition k: 500 000 + 1000 k on
+    # the rated conditions validate on the development split; per condition on request
+    assert spec.validation == "development" and len(spec.validation_scenarios) == 18
+    per = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3, validation="conditions"))
+    assert [s.name for s in per.validation_scenarios] == [c.name for c in per.conditions]
+    assert per.validation_scenarios[1].seeds == tuple(range(501_000, 501_004))  # condition k: 500 000 + 1000 k on
     assert check_run(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3)) == spec.record()
     anchored = resolve(TrainConfig(env_id="ContactForceAnchored-v0", out=str(tmp_path)))
     assert anchored.base == ("adaptive_poles", 0.15) and anchored.conditions[-1].name == "randomized_hardware"
@@ -537,3 +541,53 @@ def test_the_stability_box_is_computed_once_per_loop_not_per_reset(monkeypatch):
     monkeypatch.setattr(control, "fastest_stable_wf", lambda *a, **k: calls.append(a) or real(*a, **k))
     core.reset(seeds=[2, 3])
     assert calls == [] and np.array_equal(core.ep["wf_top"][0], uncached)
+
+
+def _poisoned(monkeypatch, which):
+    """Validation k (from 1) in ``which`` scores 0.01 N on every episode, its first one terminated: the lowest
+    score of the run, with a terminated episode."""
+    import rcforce_gym.training.run as run_module
+
+    calls = []
+    real = run_module.run_benchmark
+
+    def fake(specs, scenarios, **kw):
+        rows = real(specs, scenarios, **kw)
+        calls.append(len(rows))
+        if len(calls) in which:
+            rows = [dict(r, rms_error_after_contact_N=0.01, terminated=i == 0) for i, r in enumerate(rows)]
+        return rows
+
+    monkeypatch.setattr(run_module, "run_benchmark", fake)
+
+
+def _selection_run(tmp_path):
+    cfg = TrainConfig(algo="ppo", env_id="ContactForceGains-v0", conditions="task", timesteps=150, seed=0, n_envs=6,
+                      out=str(tmp_path), overrides=TINY["ppo"], eval_freq=60, validation_episodes=1,
+                      final_eval_episodes=0, progress_bar=False)  # fmt: skip
+    run = train(resolve(cfg))
+    with open(run / "curve.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    return run, json.loads((run / "agent.json").read_text()), rows
+
+
+def test_a_checkpoint_with_a_terminated_validation_episode_is_never_shipped(tmp_path, monkeypatch):
+    """The second validation is the run's lowest score, with a terminated episode: the pick is another one;
+    curve.csv keeps each validation's score, terminations, episodes and seconds."""
+    _poisoned(monkeypatch, which={2})
+    _, meta, rows = _selection_run(tmp_path)
+    assert len(rows) >= 3 and float(rows[1]["score"]) == 0.01 and rows[1]["terminations"] == "1"
+    assert all(r["episodes"] == "1" and float(r["validation_seconds"]) > 0 for r in rows)
+    assert meta["feasible_checkpoint"] and meta["validation"]["timesteps"] != int(rows[1]["timesteps"])
+    assert meta["validation"]["terminations"] == 0 and meta["validations"] == len(rows)
+    assert 0 < meta["validation_share"] < 1 and meta["validation_seconds"] > 0
+
+
+def test_a_run_without_a_feasible_checkpoint_ships_its_final_weights_flagged(tmp_path, monkeypatch):
+    _poisoned(monkeypatch, which=set(range(1, 1000)))
+    with pytest.warns(UserWarning, match="no feasible checkpoint"):
+        run, meta, rows = _selection_run(tmp_path)
+    assert not meta["feasible_checkpoint"] and "final weights" in meta["no_feasible_checkpoint"]
+    assert "failed" not in meta and meta["validation"]["timesteps"] == int(rows[-1]["timesteps"])
+    best, final = load_file(str(run / "policy.safetensors")), load_file(str(run / "final_policy.safetensors"))
+    assert best.keys() == final.keys() and all(np.array_equal(best[k], final[k]) for k in best)

@@ -110,8 +110,32 @@ def _parser() -> argparse.ArgumentParser:
         metavar="CONDITION:KEY=VALUE",
         help="override environment arguments of one training condition (e.g. sensor_tracking:reward_force_error=0)",
     )
-    ap.add_argument("--eval-freq", type=int, default=50_000, help="env steps between validations (default: 50000)")
-    ap.add_argument("--validation-episodes", type=int, default=4, help="validation episodes per condition (default: 4)")
+    ap.add_argument(
+        "--eval-seconds",
+        type=float,
+        default=60.0,
+        help="seconds of training between validations, the validations' own left out (default: 60)",
+    )
+    ap.add_argument(
+        "--eval-freq",
+        type=int,
+        default=None,
+        help="env steps between validations instead of --eval-seconds (the checkpoints a rerun replays)",
+    )
+    ap.add_argument(
+        "--validation",
+        choices=("development", "conditions"),
+        default=None,
+        help="development: every development scenario of the rated benchmark; conditions: each training condition "
+        "on validation seeds (default: development with --conditions rated, else conditions)",
+    )
+    ap.add_argument(
+        "--validation-episodes",
+        type=int,
+        default=None,
+        help="validation episodes: in all with development (default 100, at least 18), per condition with "
+        "conditions (default 4)",
+    )
     ap.add_argument(
         "--final-eval-episodes",
         type=int,
@@ -157,6 +181,8 @@ def main(argv=None):
         env_overrides=_pairs(ap, "--env-kwargs", args.env_kwargs),
         condition_overrides=_condition_pairs(ap, args.condition_env_kwargs),
         eval_freq=args.eval_freq,
+        eval_seconds=args.eval_seconds,
+        validation=args.validation,
         validation_episodes=args.validation_episodes,
         final_eval_episodes=args.final_eval_episodes,
         progress_bar=not args.no_progress,

@@ -38,6 +38,7 @@ from rcforce_gym.protocol.scenarios import Scenario
 from rcforce_gym.protocol.splits import DEVELOPMENT_SEED
 
 from .hyperparams import NON_ALGO_KEYS, check_hyperparams, initial_action, load_hyperparams
+from .selection import DEVELOPMENT_VALIDATION_EPISODES, VALIDATIONS, development_validation
 
 #: training conditions: (name, share of the envs, env arguments); the walls, targets, starts and noise
 #: of ``randomize=True`` (the evaluation holds out its own seeds)
@@ -113,8 +114,13 @@ class TrainConfig:
             over that condition's own, the env_overrides and the YAML's ``train_py:
             condition_env_kwargs`` (e.g. ``{"sensor_regulation": {"reward_force_error": 0.0}}``:
             a reward term on the other conditions only).
-        eval_freq: env steps between validations (all envs together).
-        validation_episodes: validation episodes per condition.
+        eval_freq: env steps between validations (all envs together); None: every ``eval_seconds``.
+        eval_seconds: seconds of training between validations (validations excluded), with ``eval_freq`` None.
+        validation: "development" (every development scenario of the rated benchmark,
+            :func:`rcforce_gym.training.selection.development_validation`) or "conditions" (each training
+            condition on validation seeds); None: "development" with the rated conditions, else "conditions".
+        validation_episodes: validation episodes: in all (development, default 100) or per condition
+            (conditions, default 4); None: the default.
         final_eval_episodes: episodes of the final comparison with the baselines.
         progress_bar: show SB3's progress bar.
         command: the command line, recorded in agent.json.
@@ -135,8 +141,10 @@ class TrainConfig:
     overrides: dict[str, Any] = field(default_factory=dict)
     env_overrides: dict[str, Any] = field(default_factory=dict)
     condition_overrides: dict[str, dict[str, Any]] = field(default_factory=dict)
-    eval_freq: int = 50_000
-    validation_episodes: int = 4
+    eval_freq: int | None = None
+    eval_seconds: float = 60.0
+    validation: str | None = None
+    validation_episodes: int | None = None
     final_eval_episodes: int = 10
     progress_bar: bool = True
     command: str | None = None
@@ -179,8 +187,10 @@ class RunSpec:
         conditions: the training conditions.
         hyperparams: the resolved hyperparameters (config.yml's: the YAML's, the overrides, without the
             budget, the env count, the conditions and their env arguments).
-        eval_freq: env steps between validations.
-        validation_episodes: validation episodes per condition.
+        eval_freq: env steps between validations, or None: every ``eval_seconds``.
+        eval_seconds: seconds of training between validations (with ``eval_freq`` None).
+        validation: "development" or "conditions" (:data:`rcforce_gym.training.selection.VALIDATIONS`).
+        validation_episodes: validation episodes, in all (development) or per condition (conditions).
         final_eval_episodes: episodes of the final comparison with the baselines (0: none).
         interface: the env arguments the agent acts in (the interface group of ``env_kwargs``; agent.json's).
         policy: SB3's policy class name.
@@ -191,7 +201,7 @@ class RunSpec:
         frame_stack: observations the actor sees at once (1: none).
         base: None, or (name, scale) of the analytic law the agent corrects.
         initial_action: PPO's initial deterministic action (in [−1, 1]ⁿ), or None.
-        validation_scenarios: the conditions as benchmark scenarios on validation seeds.
+        validation_scenarios: the scenarios each checkpoint is scored on, on development seeds.
         cores: the training env's batched cores: (their env arguments, one dict of reset options per env),
             the ``n_envs`` envs shared out by the conditions' shares (:func:`training_cores`).
         out: the parent folder of the run folder.
@@ -211,7 +221,9 @@ class RunSpec:
     env_kwargs: dict[str, Any]
     conditions: tuple[Condition, ...]
     hyperparams: dict[str, Any]
-    eval_freq: int
+    eval_freq: int | None
+    eval_seconds: float
+    validation: str
     validation_episodes: int
     final_eval_episodes: int
     interface: dict[str, Any]
@@ -251,6 +263,8 @@ class RunSpec:
                 "conditions": [{"name": c.name, "share": c.share, "env_kwargs": c.env_kwargs} for c in self.conditions],
                 "hyperparams": self.hyperparams,
                 "eval_freq": self.eval_freq,
+                "eval_seconds": None if self.eval_freq is not None else self.eval_seconds,
+                "validation": self.validation,
                 "validation_episodes": self.validation_episodes,
                 "final_eval_episodes": self.final_eval_episodes,
             }
@@ -314,6 +328,7 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         raise ValueError(f"timesteps {timesteps} <= learning_starts {starts}: {cfg.algo} would take no gradient "
                          "step; lower it with --hyperparams learning_starts=N")  # fmt: skip
     name, run = _run_folder(cfg, env, scope)
+    validation, episodes, scenarios = _validation(cfg, scope, conditions)
     return RunSpec(
         name=name,
         algo=cfg.algo,
@@ -326,7 +341,9 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         conditions=conditions,
         hyperparams=hp,
         eval_freq=cfg.eval_freq,
-        validation_episodes=cfg.validation_episodes,
+        eval_seconds=float(cfg.eval_seconds),
+        validation=validation,
+        validation_episodes=episodes,
         final_eval_episodes=cfg.final_eval_episodes,
         interface={k: v for k, v in env_kwargs.items() if k in INTERFACE_ARGUMENTS},  # how the agent acts
         policy=hp.get("policy", "MlpPolicy"),
@@ -337,7 +354,7 @@ def resolve(cfg: TrainConfig) -> RunSpec:
         frame_stack=frame_stack,
         base=check_base((hp["base_policy"], hp.get("base_scale", 1.0))) if hp.get("base_policy") else None,
         initial_action=initial,
-        validation_scenarios=_validation_scenarios(conditions, cfg.validation_episodes),
+        validation_scenarios=scenarios,
         cores=training_cores(conditions, n_envs),
         out=Path(cfg.out),
         run=run,
@@ -396,6 +413,11 @@ def _check_request(cfg: TrainConfig) -> None:
     if cfg.time_budget is not None and not (isinstance(cfg.time_budget, (int, float)) and math.isfinite(cfg.time_budget)
                                             and cfg.time_budget > 0):  # fmt: skip
         raise ValueError(f"time budget must be a finite number of seconds > 0 (or none), got {cfg.time_budget!r}")
+    if cfg.eval_freq is not None and (isinstance(cfg.eval_freq, bool) or not isinstance(cfg.eval_freq, int)
+                                      or cfg.eval_freq < 1):  # fmt: skip
+        raise ValueError(f"eval_freq must be an integer >= 1 env steps (or none), got {cfg.eval_freq!r}")
+    if not (isinstance(cfg.eval_seconds, (int, float)) and math.isfinite(cfg.eval_seconds) and cfg.eval_seconds > 0):
+        raise ValueError(f"eval_seconds must be a finite number of seconds > 0, got {cfg.eval_seconds!r}")
     for key in cfg.env_overrides:
         if key in CONDITION_ARGUMENTS:
             raise ValueError(f"--env-kwargs {key}: every training condition sets its own {key}; use "
@@ -439,6 +461,22 @@ def _conditions(cfg: TrainConfig, scope: str, env_kwargs: dict[str, Any],
         own = {**kw, **per_condition.get(name, {})}
         out.append(Condition(name, share, own, part_kwargs(env_kwargs, own)))
     return tuple(out)
+
+
+def _validation(cfg: TrainConfig, scope: str, conditions: tuple[Condition, ...]) -> tuple[str, int, tuple]:
+    """The run's validation: its kind (the rated conditions' default "development"), its episodes (in all, or per
+    condition) and its scenarios."""
+    kind = cfg.validation if cfg.validation is not None else ("development" if scope == "rated" else "conditions")
+    if kind not in VALIDATIONS:
+        raise ValueError(f"validation must be one of {VALIDATIONS}, got {kind!r}")
+    if kind == "development":
+        episodes = DEVELOPMENT_VALIDATION_EPISODES if cfg.validation_episodes is None else cfg.validation_episodes
+        scenarios = development_validation(episodes)
+        return kind, sum(len(s.seeds) for s in scenarios), scenarios
+    episodes = 4 if cfg.validation_episodes is None else cfg.validation_episodes
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or not 1 <= episodes <= 1000:
+        raise ValueError(f"validation_episodes per condition must be an integer in [1, 1000], got {episodes!r}")
+    return kind, episodes, _validation_scenarios(conditions, episodes)
 
 
 def _validation_scenarios(conditions: tuple[Condition, ...], episodes: int) -> tuple[Scenario, ...]:

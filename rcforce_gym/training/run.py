@@ -5,11 +5,13 @@
 derives none of it again.  The agent trains on every condition the evaluation uses at once: the
 training env is a :class:`~rcforce_gym.sb3.MixtureVecEnv` of batched cores, one per condition of
 :data:`rcforce_gym.training.config.CONDITIONS` (both tasks on randomized walls, a 100 N m torque limit,
-a realistic 500 Hz sensor loop), each with its share of the ``n_envs`` envs.  Every ``eval_freq`` env
-steps the agent is scored with the benchmark's own metrics on validation seeds of the same conditions
-(:func:`rcforce_gym.running.runner.run_benchmark`, :class:`Validation`); the curve goes to
-``curve.csv`` and the best checkpoint (lowest mean RMS force error, a terminated episode counted as
-``TERMINATED_RMS``) is the one a run folder ships.
+a realistic 500 Hz sensor loop), each with its share of the ``n_envs`` envs.  Every ``eval_seconds`` of
+training (or ``eval_freq`` env steps) the agent is scored with the benchmark's own metrics on the run's
+validation scenarios (:func:`rcforce_gym.running.runner.run_benchmark`, :class:`Validation`; with the rated
+conditions every development scenario of the rated benchmark, :mod:`rcforce_gym.training.selection`); the
+curve goes to ``curve.csv`` and the checkpoint with the lowest mean headline among the validations without a
+terminated episode is the one a run folder ships (none such: the final weights, agent.json's
+``no_feasible_checkpoint``).
 
 A run folder holds: ``config.yml`` (the resolved configuration, :meth:`RunSpec.record`),
 ``agent.json`` (the agent in the data format of :mod:`rcforce_gym.agents.learned` with its provenance:
@@ -57,8 +59,9 @@ from rcforce_gym.provenance import git_commit, package_versions
 from rcforce_gym.running.runner import run_benchmark
 from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 
-from .config import VALIDATION_SEED, RunSpec, check_free
+from .config import RunSpec, check_free
 from .hyperparams import check_initial_action
+from .selection import best_checkpoint
 
 
 def set_initial_action(model, action) -> None:
@@ -149,9 +152,20 @@ def snapshot(model, spec: RunSpec) -> LearnedPolicy:
                      spec.base)  # fmt: skip
 
 
+def candidate_spec(policy: LearnedPolicy) -> PolicySpec:
+    """A live snapshot as the benchmark runs a saved agent (:func:`rcforce_gym.policies.specs.learned_spec`'s
+    params: its mode, name, id and its own env arguments, its interface, which the runner joins to each
+    scenario's as it joins a shipped agent's)."""
+    params = {"policy": policy, "mode": policy.action_mode, "name": policy.name, "env_id": policy.env_id,
+              "env_kwargs": policy.env_kwargs()}  # fmt: skip
+    return PolicySpec("candidate", "object", params)
+
+
 class Validation(BaseCallback):
-    """Every ``eval_freq`` env steps: the benchmark's metrics on the run's validation scenarios, the row
-    appended to ``curve.csv``; the best score's policy kept (``best``) and its SB3 zip saved.
+    """Every ``eval_freq`` env steps (or, with ``eval_freq`` None, every ``eval_seconds`` of training, the
+    validations' own time left out): the benchmark's metrics on the run's validation scenarios, the row appended
+    to ``curve.csv``; the checkpoint :func:`~rcforce_gym.training.selection.best_checkpoint` picks among the
+    rows (the lowest score among those without a terminated episode) kept (``best``) and its SB3 zip saved.
 
     With a time budget it also ends training early enough that the final validation ends within the
     budget (train_seconds counts everything from ``start``, before the first env step): it reserves
@@ -169,9 +183,11 @@ class Validation(BaseCallback):
         self.spec, self.work, self.start = spec, work, start
         self.rows: list[dict[str, Any]] = []
         self.first: dict[str, Any] = {}  # the first validation's row: the initial network's
-        self.best: dict[str, Any] = {"score": math.inf, "policy": None}
+        self.best: dict[str, Any] = {"score": math.inf, "policy": None}  # policy None: no feasible checkpoint yet
         self.last = -math.inf
+        self.last_end = -math.inf  # time.time() at the end of the latest validation
         self.seconds = 0.0  # the latest validation's duration
+        self.total_seconds = 0.0  # every validation's, s
         self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
         self.previous = None
 
@@ -185,7 +201,10 @@ class Validation(BaseCallback):
         self.previous = now
         if budget is not None and now - self.start + self._reserve() >= budget:
             return False
-        due = self.num_timesteps - self.last >= self.spec.eval_freq
+        if self.spec.eval_freq is not None:
+            due = self.num_timesteps - self.last >= self.spec.eval_freq
+        else:
+            due = now - self.last_end >= self.spec.eval_seconds
         if due and (budget is None or now - self.start + self.seconds + self._reserve() < budget):
             self.validate()
             self.previous = time.time()
@@ -196,19 +215,21 @@ class Validation(BaseCallback):
         self.last = self.num_timesteps
         began = time.time()
         policy = snapshot(self.model, self.spec)
-        candidate = PolicySpec("candidate", "object", {"policy": policy, "env_id": self.spec.env_id,
-                                                       "env_kwargs": self.spec.env_kwargs,
-                                                       "mode": policy.action_mode})  # fmt: skip
-        score = validation_score(run_benchmark([candidate], list(self.spec.validation_scenarios), progress=False))
-        self.seconds = time.time() - began
-        row = {"timesteps": self.num_timesteps, "seconds": round(time.time() - self.start, 1), **score}
+        episodes = run_benchmark([candidate_spec(policy)], list(self.spec.validation_scenarios), progress=False)
+        score = validation_score(episodes)
+        self.last_end = time.time()
+        self.seconds = self.last_end - began
+        self.total_seconds += self.seconds
+        row = {"timesteps": self.num_timesteps, "seconds": round(self.last_end - self.start, 1), **score,
+               "terminations": int(sum(bool(r["terminated"]) for r in episodes)), "episodes": len(episodes),
+               "validation_seconds": round(self.seconds, 2)}  # fmt: skip
         self.rows.append(row)
         self.first = self.rows[0]  # the initial network's (the first validation runs before any update)
         with open(self.work / "curve.csv", "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=list(row))
             writer.writeheader()
             writer.writerows(self.rows)
-        if score["score"] < self.best["score"]:
+        if best_checkpoint(self.rows) == len(self.rows) - 1:  # this one is the pick so far
             self.best.update(row, policy=policy)
             self.model.save(self.work / SB3_FILE)  # the same weights as an SB3 zip, for SB3 users
         return policy
@@ -240,11 +261,35 @@ def _new_model(spec: RunSpec, venv, work: Path):
 
 #: agent.json's ``failed`` of a run whose best validation is its initial network: never shipped as a trained agent
 FAILED_SEED = "its best validation score is its initial network's: a failed seed, not a trained agent"
+#: agent.json's ``no_feasible_checkpoint`` of a run every validation of which had a terminated episode
+NO_FEASIBLE = "every validation had a terminated episode: no feasible checkpoint; policy is the final weights"
+#: the validation row's fields agent.json records
+_ROW = ("timesteps", "score", "terminated", "terminations", "episodes", "episode_return")
 
 
-def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float, first: dict[str, Any]) -> dict[str, Any]:
-    """agent.json's fields beside the agent: the command, commit, samples, time, the validation (and the
-    initial network's, ``failed`` where it is the best) and versions."""
+def _validation_fields(validation: Validation, wall: float) -> dict[str, Any]:
+    """agent.json's account of the checkpoint: the shipped one's validation (the final one's where no validation
+    was feasible, flagged), the initial network's (``failed`` where it is the pick), the validations' time."""
+    best, first, last = validation.best, validation.first, validation.rows[-1]
+    feasible = best["policy"] is not None
+    shipped = best if feasible else last
+    return {
+        "validation": {k: shipped.get(k) for k in _ROW},
+        # the initial network's validation: a run whose best is it learned nothing (a failed seed)
+        "initial_validation": {k: first.get(k) for k in ("timesteps", "score", "terminated", "terminations")},
+        "feasible_checkpoint": feasible,
+        **({} if feasible else {"no_feasible_checkpoint": NO_FEASIBLE}),
+        **({"failed": FAILED_SEED} if feasible and best.get("timesteps") == first.get("timesteps") else {}),
+        "validations": len(validation.rows),
+        "validation_seconds": round(validation.total_seconds, 1),
+        "validation_share": round(validation.total_seconds / wall, 4) if wall > 0 else None,
+    }
+
+
+def _provenance(spec: RunSpec, model, validation: Validation, wall: float) -> dict[str, Any]:
+    """agent.json's fields beside the agent: the command, commit, samples, time, the validation
+    (:func:`_validation_fields`) and versions."""
+    scenarios = spec.validation_scenarios
     return {
         "name": spec.name,
         "seed": spec.seed,
@@ -256,12 +301,11 @@ def _provenance(spec: RunSpec, model, best: dict[str, Any], wall: float, first: 
         "control_steps": int(model.num_timesteps) * int(spec.env_kwargs.get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
         "shipped_model": f"policy: the lowest validation score (the mean headline error, RMS after the contact "
-        f"sample; an episode without it counted as {TERMINATED_RMS:g} N) on the development split's seeds "
-        f"({VALIDATION_SEED} on), at {best.get('timesteps')} samples; final_policy: the last weights",
-        "validation": {k: best.get(k) for k in ("timesteps", "score", "terminated", "episode_return")},
-        # the initial network's validation: a run whose best is it learned nothing (a failed seed)
-        "initial_validation": {k: first.get(k) for k in ("timesteps", "score", "terminated")},
-        **({"failed": FAILED_SEED} if best.get("timesteps") == first.get("timesteps") else {}),
+        f"sample; an episode without it counted as {TERMINATED_RMS:g} N) among the validations without a "
+        f"terminated episode, on {sum(len(s.seeds) for s in scenarios)} development episodes ({spec.validation}: "
+        f"{len(scenarios)} scenarios), at {validation.best.get('timesteps')} samples (none: the final weights); "
+        "final_policy: the last weights",
+        **_validation_fields(validation, wall),
         # the analytic laws on the same validation episodes, with the same code: the reference lines
         # of the training-curve figure (computed after the clock stopped)
         "validation_baselines": baseline_validation(spec.validation_scenarios),
@@ -288,8 +332,12 @@ def train(spec: RunSpec) -> Path:
     final = validation.validate()  # a last validation of the final weights
     wall = time.time() - validation.start
     model.save(work / FINAL_SB3_FILE)
-    provenance = _provenance(spec, model, validation.best, wall, validation.first)
-    save_agent(work, validation.best["policy"], provenance, final=final)
+    provenance = _provenance(spec, model, validation, wall)
+    if validation.best["policy"] is None:  # no feasible checkpoint: the final weights ship, flagged
+        model.save(work / SB3_FILE)
+        warnings.warn(f"{spec.name}: {NO_FEASIBLE}", stacklevel=2)
+    shipped = final if validation.best["policy"] is None else validation.best["policy"]
+    save_agent(work, shipped, provenance, final=final)
     if "failed" in provenance:
         warnings.warn(f"{spec.name}: {FAILED_SEED}", stacklevel=2)
     venv.close()
