@@ -591,3 +591,21 @@ def test_a_run_without_a_feasible_checkpoint_ships_its_final_weights_flagged(tmp
     assert "failed" not in meta and meta["validation"]["timesteps"] == int(rows[-1]["timesteps"])
     best, final = load_file(str(run / "policy.safetensors")), load_file(str(run / "final_policy.safetensors"))
     assert best.keys() == final.keys() and all(np.array_equal(best[k], final[k]) for k in best)
+
+
+def test_training_without_the_distribution_checks_learns_the_same_weights_bit_for_bit(tmp_path, monkeypatch):
+    """train() turns torch.distributions' argument checks off (training_torch: a speed-up of the update and the
+    rollouts' forward passes, issue 39); PPO's numbers are those of a run with them on, bit for bit."""
+    import functools
+
+    import torch
+
+    import rcforce_gym.training.run as run_module
+
+    validate = torch.distributions.Distribution._validate_args
+    fast = load_file(str(_tiny("ppo", tmp_path, name="fast") / "final_policy.safetensors"))
+    assert torch.distributions.Distribution._validate_args == validate  # restored after the run
+    checked = functools.partial(run_module.training_torch, validate_distributions=True)
+    monkeypatch.setattr(run_module, "training_torch", checked)
+    slow = load_file(str(_tiny("ppo", tmp_path, name="checked") / "final_policy.safetensors"))
+    assert fast.keys() == slow.keys() and all(np.array_equal(fast[k], slow[k]) for k in fast)

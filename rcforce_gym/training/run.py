@@ -25,6 +25,7 @@ the analytic baselines, paired with RC and ``stable_poles``).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import csv
 import json
@@ -62,6 +63,26 @@ from rcforce_gym.sb3 import ContactForceSB3VecEnv, MixtureVecEnv
 from .config import RunSpec, check_free
 from .hyperparams import check_initial_action
 from .selection import best_checkpoint
+
+#: torch's threads in training (the cores are MuJoCo's batch's)
+TRAINING_THREADS = 1
+
+
+@contextlib.contextmanager
+def training_torch(threads: int = TRAINING_THREADS, validate_distributions: bool = False):
+    """torch as training runs it, restored after: ``threads`` threads, and the argument checks of
+    ``torch.distributions`` off (each of SB3's Gaussian policy heads checks its mean and std at every forward pass
+    and log-probability: 8 % of PPO's update and 17 % of a rollout's forward pass on the 64 × 64 recipes).  The
+    numbers are the same bit for bit: the checks compute nothing, they raise on a NaN mean or std, and a
+    diverged network's NaN action is still refused by the env's own check (:func:`rcforce_gym.spaces.validate_actions`)."""
+    threads_before, validate_before = torch.get_num_threads(), torch.distributions.Distribution._validate_args
+    torch.set_num_threads(threads)
+    torch.distributions.Distribution.set_default_validate_args(validate_distributions)
+    try:
+        yield
+    finally:
+        torch.set_num_threads(threads_before)
+        torch.distributions.Distribution.set_default_validate_args(validate_before)
 
 
 def set_initial_action(model, action) -> None:
@@ -323,12 +344,12 @@ def train(spec: RunSpec) -> Path:
         raise TypeError(f"train() takes a RunSpec: train(resolve(TrainConfig(...))), got {type(spec).__name__}")
     work = _start_folder(spec)
     # one seeding block: python, numpy, torch and the envs all derive from the run's seed
-    torch.set_num_threads(1)
     set_random_seed(spec.seed)
     venv = make_training_env(spec, training=True)
     validation = Validation(spec, work, start=time.time())
-    model = _new_model(spec, venv, work)
-    model.learn(total_timesteps=spec.timesteps, callback=validation, progress_bar=spec.progress_bar)
+    with training_torch():
+        model = _new_model(spec, venv, work)
+        model.learn(total_timesteps=spec.timesteps, callback=validation, progress_bar=spec.progress_bar)
     final = validation.validate()  # a last validation of the final weights
     wall = time.time() - validation.start
     model.save(work / FINAL_SB3_FILE)
