@@ -137,7 +137,7 @@ def main(argv=None) -> dict:
     ap.add_argument("--torch-threads", type=int, default=TRAINING_THREADS, help="torch's threads (default: train's)")
     ap.add_argument("--progress-bar", action="store_true", help="train with SB3's progress bar (train.py's default)")
     ap.add_argument("--as-before", action="store_true",
-                    help="torch.distributions' argument checks on, as training ran before issue 39")  # fmt: skip
+                    help="torch.distributions' argument checks on, as training ran before train.py turned them off")  # fmt: skip
     ap.add_argument("--check", action="store_true", help=f"exit 1 where the ratio is below {TARGET_RATIO}")
     args = ap.parse_args(argv)
     overrides = {k: yaml.safe_load(v) for k, v in (item.split("=", 1) for item in args.hyperparams)}

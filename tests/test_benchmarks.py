@@ -50,3 +50,14 @@ def test_evaluation_speed_times_the_quick_run_beside_reacher_and_mujoco(monkeypa
     line = next(line for line in printed.splitlines() if line.startswith("quick"))
     assert "target ≤ 8 s" in line and "x Reacher-v5" in line and "x MuJoCo's batch rate" in line
     assert "every target met" in printed or "missed: quick" in printed
+
+
+@pytest.mark.slow  # 15 s: two rate measurements, one slice of raw stepping and of PPO
+def test_training_speed_prints_the_raw_and_training_rates_their_ratio_and_where_the_time_goes(monkeypatch, capsys):
+    _run("training_speed.py", ["--slices", "1", "--rollouts", "1", "--hyperparams", "n_envs=8", "n_steps=32",
+                               "batch_size=64"], monkeypatch)  # fmt: skip
+    printed = capsys.readouterr().out
+    assert "Reacher-v5" in printed and "MuJoCo batch stepping" in printed and "raw vector env" in printed
+    assert "x the raw env (target ≥ 0.6)" in printed
+    for part in ("env step", "policy forward", "rollout, other", "update (train())", "other"):
+        assert f"  {part} " in printed, part

@@ -595,7 +595,7 @@ def test_a_run_without_a_feasible_checkpoint_ships_its_final_weights_flagged(tmp
 
 def test_training_without_the_distribution_checks_learns_the_same_weights_bit_for_bit(tmp_path, monkeypatch):
     """train() turns torch.distributions' argument checks off (training_torch: a speed-up of the update and the
-    rollouts' forward passes, issue 39); PPO's numbers are those of a run with them on, bit for bit."""
+    rollouts' forward passes); PPO's numbers are those of a run with them on, bit for bit."""
     import functools
 
     import torch
