@@ -190,7 +190,7 @@ class Validation(BaseCallback):
 
     With a time budget it also ends training early enough that the final validation ends within the
     budget (train_seconds counts everything from ``start``, before the first env step): it reserves
-    1.2 × the latest validation's duration plus the longest gap between two env steps (an algorithm's
+    1.2 × the longest validation's duration plus the longest gap between two env steps (an algorithm's
     update), and skips a checkpoint validation that would eat into the reserve.
 
     Args:
@@ -208,12 +208,13 @@ class Validation(BaseCallback):
         self.last = -math.inf
         self.last_end = -math.inf  # time.time() at the end of the latest validation
         self.seconds = 0.0  # the latest validation's duration
+        self.longest = 0.0  # the longest validation's (a busy machine's can double the latest's)
         self.total_seconds = 0.0  # every validation's, s
         self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
         self.previous = None
 
     def _reserve(self) -> float:
-        return 1.2 * self.seconds + self.longest_gap
+        return 1.2 * self.longest + self.longest_gap
 
     def _on_step(self) -> bool:
         now, budget = time.time(), self.spec.time_budget_s
@@ -241,6 +242,7 @@ class Validation(BaseCallback):
         self.last_end = time.time()
         self.seconds = self.last_end - began
         self.total_seconds += self.seconds
+        self.longest = max(self.longest, self.seconds)
         row = {"timesteps": self.num_timesteps, "seconds": round(self.last_end - self.start, 1), **score,
                "terminations": int(sum(bool(r["terminated"]) for r in episodes)), "episodes": len(episodes),
                "validation_seconds": round(self.seconds, 2)}  # fmt: skip
