@@ -42,13 +42,7 @@ from .episode import (
 from .kernel_records import EPISODE_DTYPE, NOW_DTYPE, RECORD_COLUMNS, RECORD_WIDTH, STEP_DTYPE, dispatch
 from .kernels import begin, controller, end, observer
 from .kinematics import inverse_kinematics
-from .observation import (
-    DRIVE_STIFFNESS_BOUND,
-    DRIVE_TORQUE_BOUND,
-    HISTORY_ENTRIES,
-    TIME_SINCE_CONTACT_CAP,
-    observation_names,
-)
+from .observation import HISTORY_ENTRIES, drive_columns, observation_names
 from .physics import WALL_PIVOT_HEIGHT, ArmWallPhysics
 from .reset_options import EPISODE_KEYS, EpisodePlan, env_plans, episode_plan, episode_values, refuse_unknown
 from .tasks import START_POSITION, TASKS, reference_target, wall_axes
@@ -271,13 +265,7 @@ class ContactForceCore:
         if c.observe_history:
             parts.append(self.history.reshape(self.num_envs, -1))
         if c.observe_drive:
-            now, ep = self.now, self.ep
-            since = np.minimum(
-                np.where(ep["force_phase"], now["time"] - ep["contact_time"], 0.0), TIME_SINCE_CONTACT_CAP
-            )
-            parts += [np.clip(now["torque"], -DRIVE_TORQUE_BOUND, DRIVE_TORQUE_BOUND), ep["last_action"][:, : c.n_actions],
-                      now["force_rate"], since[:, None],
-                      np.clip(now["identified"], 0.0, DRIVE_STIFFNESS_BOUND)[:, None]]  # fmt: skip
+            parts += drive_columns(self.now, self.ep, c.n_actions)
         return np.concatenate(parts, axis=1, dtype=np.float32)
 
     # --- per-episode parameters ------------------------------------------------------------------

@@ -75,13 +75,10 @@ CORRECTION_SPEED = 0.97
 @stage
 def correction_authority_at(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, period):
     """The fraction g (0–1) of the torque correction (``r.torque_command``, N m) that a classic law's servo torques
-    (t0, t1, N m) take: 0 before the sensed contact (before it a causal policy knows nothing of the wall that the
-    law's tuned approach does not use), else the largest g ≤ 1 under which no joint's speed one control period
+    (t0, t1, N m) take: the largest g ≤ 1 under which no joint's speed one control period
     (``period``, s) on, predicted on the servo's model (its inertia m.., bias b0, b1 N m, Jacobian j.., the sensed
     force), passes ``CORRECTION_SPEED`` of its rated speed, or where the law itself passes it, its speed under the
     law alone: the correction may always slow a joint, never speed one beyond that."""
-    if not e.force_phase:
-        return 0.0
     det = m00 * m11 - m01 * m01
     h0 = t0 - b0 - (j00 * x.sensed[0] + j10 * x.sensed[1])
     h1 = t1 - b1 - (j01 * x.sensed[0] + j11 * x.sensed[1])

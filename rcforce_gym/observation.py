@@ -8,6 +8,8 @@ The base observation (:data:`OBSERVATION_NAMES`) is written by the observer kern
 
 from __future__ import annotations
 
+import numpy as np
+
 OBSERVATION_NAMES = (
     "q1", "q2",                      # joint angles, rad
     "q1_dot", "q2_dot",              # joint rates, rad/s
@@ -93,6 +95,14 @@ def drive_names(n_actions: int) -> tuple[str, ...]:
     for name in DRIVE_OBSERVATION_NAMES:
         out += [f"last_action_{k}" for k in range(n_actions)] if name == "last_action" else [name]
     return tuple(out)
+
+
+def drive_columns(now, ep, n_actions: int) -> list:
+    """The drive observation's columns (``DRIVE_OBSERVATION_NAMES``) of a core's ``now`` and ``ep`` records, each
+    within its bound: the torque commands and the identified stiffness clipped, the time since contact held."""
+    since = np.minimum(np.where(ep["force_phase"], now["time"] - ep["contact_time"], 0.0), TIME_SINCE_CONTACT_CAP)
+    return [np.clip(now["torque"], -DRIVE_TORQUE_BOUND, DRIVE_TORQUE_BOUND), ep["last_action"][:, :n_actions],
+            now["force_rate"], since[:, None], np.clip(now["identified"], 0.0, DRIVE_STIFFNESS_BOUND)[:, None]]  # fmt: skip
 
 
 def observation_names(observe_loop: bool = False, observe_history: int = 0, observe_drive: bool = False,

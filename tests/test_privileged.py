@@ -111,7 +111,7 @@ def test_a_privileged_run_ships_an_actor_that_acts_on_the_evaluations_envs(tmp_p
     cfg = TrainConfig(algo="ppo", env_id=ENV_ID, timesteps=2000, seed=0, n_envs=6, out=str(tmp_path),
                       overrides={"n_steps": 64, "batch_size": 64, "n_epochs": 1, "privileged_critic": True,
                                  "policy_kwargs": {"net_arch": [16, 16]}},
-                      eval_freq=10**6, validation_episodes=1, final_eval_episodes=0, progress_bar=False)  # fmt: skip
+                      eval_freq=10**6, validation="conditions", validation_episodes=1, final_eval_episodes=0, progress_bar=False)  # fmt: skip
     spec = resolve(cfg)
     assert spec.privileged_critic and spec.policy is PrivilegedActorCriticPolicy
     run = train(spec)
