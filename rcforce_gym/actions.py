@@ -144,9 +144,9 @@ ACTION_MAPPINGS = (
     ActionMapping("torque", "hybrid", "corrects the servo torques of the tuned hybrid law", "joint torques (N m)",
                   "τ = τ_servo(v_hybrid) + {torque_scale} · a, v_hybrid the hybrid baseline's v (its gains "
                   "{base_law_gains}: kf, ki 1/s, kd N s/m; the normal told +x) every control period, as that baseline "
-                  "sends it through the paper's full-range v; the correction acts from the sensed contact on, as far as it "
-                  "keeps each joint's predicted speed within 0.97 of its rated speed (or the law's own, past it); a = 0 "
-                  "is that baseline"),
+                  "sends it through the paper's full-range v; the correction acts from the sensed contact on, as far as its "
+                  "impulse (with the drive's ramp back) keeps each joint's predicted speed within 0.97 of its rated "
+                  "speed (or the law's own, past it); a = 0 is that baseline"),
     ActionMapping("torque", "impedance", "corrects the servo torques of the tuned impedance law", "joint torques (N m)",
                   "τ = τ_servo(v_impedance) + {torque_scale} · a, v_impedance the impedance baseline's v (its gains "
                   "{base_law_gains}: Md kg, Bd N s/m, Kd N/m) every control period, as that baseline sends it; the "

@@ -67,30 +67,37 @@ def impedance_v_at(ep0, ep1, ep_dot0, ep_dot1, ef0, ef1, fd0, fd1, md, bd, kd, k
 
 #: the fraction of a joint's rated speed that a classic law's correction may not push a joint past (nor further past,
 #: where the law itself goes): the tuned laws approach within 1 % of the rated speed (hybrid: 2.59 of 2.62 rad/s on
-#: the development split), where a torque that speeds a joint would end the episode at the arm's safety stop; the
-#: margin covers the drive's ramp back at its rate limit (8 N m at 1000 N m/s: 8 ms, about 0.03 rad/s)
+#: the development split), where a torque that speeds a joint ends the episode at the arm's safety stop; the margin is
+#: for the plant the servo's model does not know (a payload, the links' masses, friction)
 CORRECTION_SPEED = 0.97
 
 
 @stage
 def correction_authority_at(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, t0, t1, period):
     """The fraction g (0–1) of the torque correction (``r.torque_command``, N m) that a classic law's servo torques
-    (t0, t1, N m) take: the largest g ≤ 1 under which no joint's speed one control period
-    (``period``, s) on, predicted on the servo's model (its inertia m.., bias b0, b1 N m, Jacobian j.., the sensed
-    force), passes ``CORRECTION_SPEED`` of its rated speed, or where the law itself passes it, its speed under the
-    law alone: the correction may always slow a joint, never speed one beyond that."""
+    (t0, t1, N m) take: 0 before the sensed contact (``e.force_phase``: on the approach, where the tuned law already
+    runs within 1 % of the rated speed, a causal correction knows nothing of the wall the law does not), else the
+    largest g ≤ 1 under which no joint's speed, predicted on the servo's model (inertia m.., bias b0, b1 N m,
+    Jacobian j.., the sensed force) one control period (``period``, s) on with the correction's impulse as the
+    rate-limited drive applies it and takes it back (``e.rate_step`` N m a period, as ``rated_authority``'s ramp),
+    passes ``CORRECTION_SPEED`` of its rated speed, or, where the law alone passes it, the law's own: the correction
+    may always slow a joint, never speed one beyond that."""
+    if not e.force_phase:
+        return 0.0
     det = m00 * m11 - m01 * m01
     h0 = t0 - b0 - (j00 * x.sensed[0] + j10 * x.sensed[1])
     h1 = t1 - b1 - (j01 * x.sensed[0] + j11 * x.sensed[1])
-    c0, c1 = r.torque_command[0], r.torque_command[1]
+    # the correction's impulse per joint (N m s): one period at it, then the drive's ramp back at its rate limit
+    p0 = r.torque_command[0] * period * (1.0 + 0.5 * abs(r.torque_command[0]) / e.rate_step)
+    p1 = r.torque_command[1] * period * (1.0 + 0.5 * abs(r.torque_command[1]) / e.rate_step)
     g = 1.0
     for k in range(2):
         if k == 0:
             base = x.qdot[0] + period * (m11 * h0 - m01 * h1) / det
-            step = period * (m11 * c0 - m01 * c1) / det
+            step = (m11 * p0 - m01 * p1) / det
         else:
             base = x.qdot[1] + period * (m00 * h1 - m01 * h0) / det
-            step = period * (m00 * c1 - m01 * c0) / det
+            step = (m00 * p1 - m01 * p0) / det
         bound = max(CORRECTION_SPEED * e.rated_speed[k], abs(base))
         if step > 0.0:
             g = min(g, (bound - base) / step)
