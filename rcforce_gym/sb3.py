@@ -89,6 +89,7 @@ class ContactForceSB3VecEnv(VecEnv):
                 infos[i]["sim_unstable"] = bool(result.sim_unstable[i])
                 infos[i]["unsafe_force"] = bool(result.unsafe_force[i])
                 infos[i]["unsafe_speed"] = bool(result.unsafe_speed[i])
+                infos[i]["touched"] = bool(self.core.ep["touched"][i])  # the episode met the wall: one impact
             self.core.reset(done_ids)  # each env's generator continues
             obs[done_ids] = self.core.observation()[done_ids]
         return obs, result.reward.astype(np.float32), dones, infos

@@ -81,6 +81,7 @@ def test_each_algorithm_trains_saves_and_reloads(algo, tmp_path, ppo_run):
     meta = json.loads((run / "agent.json").read_text())
     assert meta["seed"] == 0 and meta["algo"] == algo and "torch" in meta["versions"]
     assert meta["samples"] >= 150 and meta["train_seconds"] > 0 and meta["git_commit"]
+    assert 0 <= meta["impacts"] <= meta["episodes"]  # the ended training episodes, and those that met the wall
     # PPO's run: every evaluation condition, one env each; the others: one task
     assert len(meta["conditions"]) == (6 if algo == "ppo" else 1)
     config = (run / "config.yml").read_text()
@@ -609,3 +610,15 @@ def test_training_without_the_distribution_checks_learns_the_same_weights_bit_fo
     monkeypatch.setattr(run_module, "training_torch", checked)
     slow = load_file(str(_tiny("ppo", tmp_path, name="checked") / "final_policy.safetensors"))
     assert fast.keys() == slow.keys() and all(np.array_equal(fast[k], slow[k]) for k in fast)
+
+
+def test_the_run_counts_its_episodes_and_impacts():
+    """Each ended training episode counts once, an impact where the env says it touched the wall."""
+    from rcforce_gym.training.run import Validation
+
+    counter = Validation.__new__(Validation)
+    counter.episodes = counter.impacts = 0
+    counter.locals = {"dones": np.array([True, False, True, True]),
+                      "infos": [{"touched": True}, {"touched": True}, {"touched": False}, {}]}  # fmt: skip
+    counter._count()
+    assert (counter.episodes, counter.impacts) == (3, 1)

@@ -215,11 +215,20 @@ class Validation(BaseCallback):
         self.total_seconds = 0.0  # every validation's, s
         self.longest_gap = 0.0  # the longest time between two env steps, validations excluded
         self.previous = None
+        self.episodes = self.impacts = 0  # training episodes ended, and those that met the wall
+
+    def _count(self) -> None:
+        """The training episodes that ended at this step, and their impacts (those that touched the wall)."""
+        for done, info in zip(self.locals.get("dones", ()), self.locals.get("infos", ())):
+            if done:
+                self.episodes += 1
+                self.impacts += int(bool(info.get("touched", False)))
 
     def _reserve(self) -> float:
         return 1.2 * self.longest + self.longest_gap
 
     def _on_step(self) -> bool:
+        self._count()
         now, budget = time.time(), self.spec.time_budget_s
         if self.previous is not None:
             self.longest_gap = max(self.longest_gap, now - self.previous)
@@ -326,6 +335,9 @@ def _provenance(spec: RunSpec, model, validation: Validation, wall: float) -> di
         # env steps × frame_skip: with decide_at_contact an upper bound (each episode's contact step is shorter)
         "control_steps": int(model.num_timesteps) * int(spec.env_kwargs.get("frame_skip", 1)),
         "train_seconds": round(wall, 1),
+        # the training episodes that ended, and the impacts among them (each episode that touched the wall)
+        "episodes": validation.episodes,
+        "impacts": validation.impacts,
         "shipped_model": f"policy: the lowest validation score (the mean headline error, RMS after the contact "
         f"sample; an episode without it counted as {TERMINATED_RMS:g} N) among the validations without a "
         f"terminated episode, on {sum(len(s.seeds) for s in scenarios)} development episodes ({spec.validation}: "
