@@ -27,5 +27,10 @@ ContactForceTorquePoles-v0:
 # against the tuned law.
 # It trains on the rated benchmark's conditions (on training seeds): the rated arm, both tasks, the sensor
 # loop, the randomized hardware.
+# v1 (the shipped agents since issue 39): the preset's own arguments (rated_authority, the rated box and base) and the
+# rated conditions with tilted walls (train_py's conditions), so that the checkpoints, picked on every development
+# scenario with none terminated, have met the walls whose normal no law is told
+ContactForceTorquePoles-v1:
+  <<: *defaults
 train_py:
-  conditions: rated
+  conditions: rated_tilted
