@@ -199,6 +199,9 @@ ARGUMENTS: dict[str, Argument] = {
                  "the headline's error from the touch on, capped, and the headline's lost steps at a termination"),
         Argument("reward_headline_cap", "reward", 40.0, Spec("N", 0.0, 1000.0, low_open=True),
                  "reward_mode 'headline': the force error above which its square stops growing"),
+        Argument("reward_headline_approach", "reward", 0.1, Spec("", 0.0, 10.0),
+                 "reward_mode 'headline': ρ, each control step before the touch costs ρ of the target's squared error "
+                 "(so that a discounted return does not pay for a late touch)"),
         Argument("end_after_contact", "reward", None, Spec("s", 0.0, 100.0, low_open=True, optional=True),
                  "training only: the episode ends (truncated) this long after the touch, so that a run meets many "
                  "impacts; None: the task's length (what the evaluation runs)"),

@@ -295,6 +295,7 @@ def make_config(**kwargs: Any) -> EnvConfig:
         force_error_before_contact=a["reward_force_error_before_contact"],
         headline=a["reward_mode"] == "headline",
         headline_cap=a["reward_headline_cap"],
+        headline_approach=a["reward_headline_approach"],
     )
     return EnvConfig(
         arguments=a,

@@ -330,6 +330,8 @@ def _score(r, x, e, f0, f1, px, py, weights, force_limit, period):
         tau = (e.step_count - e.touch_step) * period
         reference = e.force_target * (1.0 + e.task[2] * np.sin(2.0 * np.pi * e.task[3] * tau))
         r.terms[0] += reward.headline_error_at(reference, normal_force, weights)
+    elif weights[10] > 0.0 and not e.touched:  # before the touch each step costs ρ of the target's (see reward)
+        r.terms[0] += reward.headline_lost_at(e.force_target, weights[12], weights)
     goal = x.fd_normal if e.force_phase else e.force_target  # before contact: the target
     e_t = (x.xd[0] - px) * e.tangent[0] + (x.xd[1] - py) * e.tangent[1]
     terms = reward.reward_terms_at(

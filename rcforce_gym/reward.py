@@ -37,8 +37,11 @@ on every control step after the touch (the first with a physical contact force, 
 :func:`rcforce_gym.measurement.metrics.touch_index`), e_h = f_ref − f_n the true normal force against the task's
 force profile started at the touch (:func:`rcforce_gym.measurement.metrics.scored_reference`), c_h =
 ``reward_headline_cap``: summed over an episode it is −Σ e_h² / (2 N)², the headline's squared error (N² per
-step) up to the cap (tests/test_reward_headline.py).  Before the touch it is 0, and an episode that ends
-without scoring what the headline scores pays it on its last step: a termination every step it did not run at
+step) up to the cap (tests/test_reward_headline.py).  Before the touch each control step costs ρ
+(``reward_headline_approach``, 0.1) of the target's, −ρ min(target, c_h)² / (2 N)²: without it a discounted return
+pays for delaying the touch, which moves every later cost further off (ablation D of docs/training.md learned to
+touch the nominal wall at 0.84 s, not 0.15 s).  An episode that ends without scoring what the headline scores pays
+it on its last step: a termination every step it did not run at
 its target (the headline counts each so), an episode that ends untouched the target over the task's length
 after the touch (the headline scores it at its target): staying off the wall does not earn.  r_position and
 r_torque stay.
@@ -74,10 +77,12 @@ class RewardWeights:
     force_error_before_contact: bool = False  #: the quadratic term before contact too (σ = 1 throughout)
     headline: bool = False  #: r_force the headline's squared error from the touch (``reward_mode="headline"``)
     headline_cap: float = 40.0  #: N: the error above which its square stops growing
+    headline_approach: float = 0.1  #: ρ: the share of the target's squared error each step before the touch costs
 
     def as_array(self) -> np.ndarray:
         """(force, force_scale, position, position_scale, position_range, torque, torque_scale, force_error,
-        force_error_cap, force_error_before_contact as 0/1, headline as 0/1, headline_cap), for kernels."""
+        force_error_cap, force_error_before_contact as 0/1, headline as 0/1, headline_cap, headline_approach), for
+        kernels."""
         return np.array(
             [
                 self.force,
@@ -92,6 +97,7 @@ class RewardWeights:
                 float(self.force_error_before_contact),
                 float(self.headline),
                 self.headline_cap,
+                self.headline_approach,
             ]
         )
 

@@ -20,23 +20,25 @@ ENV_ID = "ContactForceTorqueHybrid-v0"
 SCALE = RewardWeights.force_scale  # N: the term is −(e / 2 N)²
 
 
-def _force_return(task: str, seed: int, **kwargs) -> tuple[float, int]:
-    """The episode's summed force term at a zero action and its number of decisions."""
+def _force_return(task: str, seed: int, **kwargs) -> tuple[float, int, float]:
+    """The episode's summed force term at a zero action, its number of decisions and its target force (N)."""
     env = gym.make(ENV_ID, task=task, randomize=True, **RATED_ARM, **kwargs)
-    env.reset(seed=seed)
+    _, info = env.reset(seed=seed)
+    target = float(info["force_target"])
     total, steps = 0.0, 0
     while True:
         _, _, terminated, truncated, info = env.step(np.zeros(2))
         total += info["reward_force"]
         steps += 1
         if terminated or truncated:
-            return total, steps
+            return total, steps, target
 
 
 @pytest.mark.parametrize("task", ["regulation", "tracking"])
 def test_force_term_sums_to_the_headline_squared_error(task):
     """Σ over the episode's decisions of the force term × frame skip × (2 N)² = −(scored steps) × headline², the
-    headline computed by the evaluation's metrics on the same episode (the physics does not read the reward).
+    headline computed by the evaluation's metrics on the same episode (the physics does not read the reward), less the
+    approach's ρ target² on each step before the touch (with ρ = 0 the force term is the headline's alone).
     The tolerance is float summation's (1e-9 relative over ~2,000 terms); the errors stay below the 40 N cap."""
     seed = 123
     scenario = Scenario("check", "check", {"task": task, "randomize": True, **RATED_ARM}, (seed,))
@@ -47,16 +49,20 @@ def test_force_term_sums_to_the_headline_squared_error(task):
     touch = touch_index(record["force"])
     scored = len(record["time"]) - 1 - touch  # the steps after the touch
     assert row["terminated"] == 0.0 and scored > 500
-    total, _ = _force_return(task, seed)
     frame_skip = preset(ENV_ID).kwargs["frame_skip"]
-    assert total * frame_skip * SCALE**2 == pytest.approx(-scored * row["rms_error_after_contact_N"] ** 2, rel=1e-9)
+    headline_squared = scored * row["rms_error_after_contact_N"] ** 2
+    alone, _, _ = _force_return(task, seed, reward_headline_approach=0.0)
+    assert alone * frame_skip * SCALE**2 == pytest.approx(-headline_squared, rel=1e-9)
+    total, _, target = _force_return(task, seed)  # the default ρ = 0.1 on each step before the touch (1 … touch − 1)
+    approach = 0.1 * (touch - 1) * target**2
+    assert total * frame_skip * SCALE**2 == pytest.approx(-headline_squared - approach, rel=1e-9)
 
 
 def test_end_after_contact_ends_training_episodes_only():
     """A training episode ends (truncated) end_after_contact after its touch: its decisions are fewer, its force term
     the same sum up to there; the evaluation's env arguments never carry it (nor the reward mode)."""
-    full, full_steps = _force_return("regulation", 7)
-    short, short_steps = _force_return("regulation", 7, end_after_contact=0.3)
+    full, full_steps, _ = _force_return("regulation", 7)
+    short, short_steps, _ = _force_return("regulation", 7, end_after_contact=0.3)
     assert short_steps < full_steps / 2
     assert short > full  # fewer (negative) terms
     scenario = Scenario("check", "check", {"task": "regulation", **RATED_ARM}, (0,))
