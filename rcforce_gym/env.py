@@ -144,10 +144,11 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     every control step after the touch (the first with a true contact force, the headline's clock), e_h the true
     normal force's error against the task's force profile started at the touch, c_h = ``reward_headline_cap`` (40 N);
     before the touch each step costs ``reward_headline_approach`` ρ = 0.1 of the target's squared error (a discounted
-    return would otherwise pay for touching late); a termination costs each step the headline would still score at its target, an episode that
-    ends untouched the target over the scored length. Its force term is the **sum** over the step's control steps
-    over ``frame_skip`` (not their mean), so that an episode's summed force term × ``frame_skip`` × (2 N)² is minus the
-    headline's squared error summed over its scored steps (tests/test_reward_headline.py). ``end_after_contact``
+    return would otherwise pay for touching late); a termination costs each step the headline would still score at
+    its target, an episode that ends untouched the target over the scored length. Its force term is the **sum** over
+    the step's control steps over ``frame_skip`` (not their mean), so that an episode's summed force term ×
+    ``frame_skip`` × (2 N)² is minus the headline's squared error summed over its scored steps, less ρ target² per
+    step before the touch (tests/test_reward_headline.py). ``end_after_contact``
     (training only, never set by the evaluation) ends an episode that long after its touch.
 
     The reward of a ``step`` is the **mean** over the control steps it executed, so its range
