@@ -29,6 +29,7 @@ ContactForceGains-v0:
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceGains-v1:
   <<: *defaults
+# Reward: the preset's (reward_mode "kernels" with the quadratic force-error term, w 2, cap 20 N).
 train_py:
   initial_action: [-0.9, 1.0, 0.0]
   conditions: rated_tilted

@@ -28,5 +28,6 @@ ContactForceMemory-v0:
 # against the tuned law.
 # The memory recipe trains on the rated benchmark's conditions (on training seeds): the loop, the wall, the
 # drift and the arm are what its history has to tell apart.
+# Reward: the env's default dense reward (reward_mode "kernels").
 train_py:
   conditions: rated

@@ -27,5 +27,6 @@ ContactForceTorque-v0:
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceTorque-v1:
   <<: *defaults
+# Reward: the env's default dense reward (reward_mode "kernels").
 train_py:
   conditions: rated_tilted

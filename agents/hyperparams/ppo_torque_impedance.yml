@@ -24,6 +24,6 @@ ContactForceTorqueImpedance-v0:
   <<: *defaults
 # It trains on the rated benchmark's conditions and tilted walls (training seeds, "rated_tilted"): the rated arm, both tasks, the sensor loop, the
 # randomized hardware; the training reward is the headline's squared error from the touch (the preset's
-# reward_mode "headline", cap 40 N), so the return is the score's own.
+# reward_mode "headline", cap 40 N, the approach costing 0.1 of the target's per step), so the return is the score's own.
 train_py:
   conditions: rated_tilted

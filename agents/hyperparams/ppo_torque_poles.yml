@@ -32,5 +32,8 @@ ContactForceTorquePoles-v0:
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceTorquePoles-v1:
   <<: *defaults
+# Reward: the env's default dense reward (reward_mode "kernels": the saturating force kernels, no quadratic term);
+# the headline's squared error (reward_mode "headline") matched it on the development split, not better
+# (docs/training.md, issue 39's ablation: D2 1.902 against A 1.877 N).
 train_py:
   conditions: rated_tilted
