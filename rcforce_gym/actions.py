@@ -146,11 +146,12 @@ ACTION_MAPPINGS = (
                   "{base_law_gains}: kf, ki 1/s, kd N s/m; the normal told +x) every control period, as that baseline "
                   "sends it through the paper's full-range v; the correction acts from the sensed contact on, as far as its "
                   "impulse (with the drive's ramp back) keeps each joint's predicted speed within 0.97 of its rated "
-                  "speed (or the law's own, past it); a = 0 is that baseline"),
+                  "speed (or the law's own, past it; ideal drives: no speed bound); a = 0 is that baseline's row on the "
+                  "rated scenarios (on the paper's, the baseline runs its paper-split gains)"),
     ActionMapping("torque", "impedance", "corrects the servo torques of the tuned impedance law", "joint torques (N m)",
                   "τ = τ_servo(v_impedance) + {torque_scale} · a, v_impedance the impedance baseline's v (its gains "
                   "{base_law_gains}: Md kg, Bd N s/m, Kd N/m) every control period, as that baseline sends it; the "
-                  "correction as the hybrid's; a = 0 is that baseline"),
+                  "correction as the hybrid's; a = 0 is that baseline's row on the rated scenarios"),
     ActionMapping("torque", "none", "sets raw joint torques", "joint torques (N m)",
                   "τ = {torque_max} · a"),
 )  # fmt: skip

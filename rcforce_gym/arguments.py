@@ -107,7 +107,7 @@ ARGUMENTS: dict[str, Argument] = {
                  "torque_base 'hybrid' (kf 1, ki 1/s, kd N s/m) or 'impedance' (Md kg, Bd N s/m, Kd N/m): the base law's "
                  "gains; None: those tuned on the rated benchmark's development split (actions.BASE_LAW_GAINS)"),
         Argument("torque_scale", "interface", 50.0, Spec("N m", 0.0, 1.0e5, low_open=True),
-                 "torque mode with the 'servo' or 'poles' base: the correction of an action of 1"),
+                 "torque mode with the 'servo', 'poles', 'hybrid' or 'impedance' base: the correction of an action of 1"),
         Argument("rated_authority", "interface", False, Flag(),
                  "fit the action's authority to a rated drive: the force law's v and the torque correction shrink "
                  "as a joint nears its rated speed, raw torques span the drive's torque rating (Action Space)"),

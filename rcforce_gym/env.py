@@ -100,7 +100,7 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     | then | last_action_0 … last_action_{n−1}: the last action, clipped to [−1, 1] (``observe_drive=True``) | – | the controller's own output |
     | then | f_dot_x, f_dot_y: the sensed force's change over the last control period, over the period (``observe_drive=True``) | N/s | the F/T sensor's last two readings |
     | then | time_since_contact: since the sensed contact, 0 before, held at 0.25 s (``TIME_SINCE_CONTACT_CAP``: the hold beyond looks alike) (``observe_drive=True``) | s | the controller's clock and its contact detection |
-    | then | stiffness_identified: the wall's stiffness fitted online, the configured K̂e until the fit is ready (``observe_drive=True``) | N/m | the adaptive anchor's least-squares fit (``rcforce_gym.identification``) of the sensed f_x against the tip's x one sensor lag earlier (the delay and the filter's group delay: configuration), from 1 N on, ready after 20 samples over 0.5 mm |
+    | then | stiffness_identified: the wall's stiffness fitted online, the configured K̂e until the fit is ready (``observe_drive=True``) | N/m | the adaptive anchor's least-squares fit (its lag capped at 15 steps) (``rcforce_gym.identification``) of the sensed f_x against the tip's x one sensor lag earlier (the delay and the filter's group delay: configuration), from 1 N on, ready after 20 samples over 0.5 mm |
 
     No entry reads a per-episode hidden draw (the wall, the offset, its drift, the noise, the payload,
     the link masses, the friction, the torque constant) other than through the plant's response and the
@@ -123,7 +123,9 @@ class ContactForceEnv(GymnasiumFace, gym.Env):
     ## Rewards
 
     Per control step, r = r_force + r_position + r_torque (``rcforce_gym.reward``), in [−0.4, 0.9]
-    by default ([−0.4 − w (c / 2 N)², 0.9] with the quadratic term below):
+    by default ([−0.4 − w (c / 2 N)², 0.9] with the quadratic term below; with ``reward_mode="headline"`` r_force
+    reaches −(c_h / 2 N)² = −400 a control step, and a termination's lost steps add up to −(steps left) ×
+    min(target, c_h)² / (2 N)² / ``frame_skip`` on its last step):
 
     - r_force = 0.3 / (1 + (e_f / 2 N)²) + 0.3 / (1 + (e_f / f_target)²) − w min(e_f², c²) σ / (2 N)²,
       e_f = f_goal − f_n with the true normal force; f_goal is fd after contact and the target

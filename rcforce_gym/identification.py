@@ -1,6 +1,9 @@
 """The wall's stiffness identified online, as a real controller can: the adaptive anchor's least-squares fit
 (:class:`rcforce_gym.agents.adaptive.AdaptivePoles`) run per control step in the kernels, for the drive
-observation (``observe_drive``).
+observation (``observe_drive``).  The same fit but for three details: the lag rounds half up (the anchor's
+``np.rint`` half to even) and stops at ``FIT_PAST`` − 1 = 15 control steps (the anchor's at 63), and the readings
+are float64 (the anchor's the float32 observation): on every scenario here (delay ≤ 2 steps, filter ≥ 100 Hz, a
+lag of at most 3 steps) the two agree.
 
 The fit is the slope of the sensed force f_x (N, tared) against the tip's x (m) as it was one sensor lag
 earlier (the pure delay plus the filter's group delay (1 − α)/α control steps, both configuration: the loop is

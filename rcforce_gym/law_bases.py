@@ -37,8 +37,7 @@ def hybrid_v_at(ep0, ep1, ep_dot0, ep_dot1, xdd0, xdd1, xdot0, xdot1, ef0, ef1, 
     PI with damping, ẍ = (kf ef + ki ∫ef − kd ẋ)/Ka, in place of the position law's acceleration ẍd + (Kv ėp +
     Kp ep)/Ka, once the task asks for a force (fd ≠ 0); before, 0 (position control).  ep = xd − x (m), its rate
     (m/s), ẍd (m/s²), ẋ (m/s), ef = fd − f (N), ∫ef (N s), fd (N); kf (1), ki (1/s), kd (N s/m)."""
-    if not math.sqrt(fd0 * fd0 + fd1 * fd1) > 0.0:
-        return 0.0, 0.0
+    phase = math.sqrt(fd0 * fd0 + fd1 * fd1) > 0.0
     fa0 = (kf * ef0 + ki * int0 - kd * xdot0) / ka
     fa1 = (kf * ef1 + ki * int1 - kd * xdot1) / ka
     pa0 = xdd0 + (kv * ep_dot0 + kp * ep0) / ka
@@ -46,7 +45,10 @@ def hybrid_v_at(ep0, ep1, ep_dot0, ep_dot1, xdd0, xdd1, xdot0, xdot1, ef0, ef1, 
     w0, w1 = ka * (fa0 - pa0), ka * (fa1 - pa1)
     # w S, S = n nᵀ (the baseline's matrix product; exact for the told normal +x, whatever the summation order)
     s00, s01, s11 = n0 * n0, n0 * n1, n1 * n1
-    return w0 * s00 + w1 * s01, w0 * s01 + w1 * s11
+    v0, v1 = 0.0 + w0 * s00 + w1 * s01, 0.0 + w0 * s01 + w1 * s11  # a sum from +0, as a matrix product's
+    if not phase:  # the baseline's False × v: a zero with v's sign
+        return 0.0 * v0, 0.0 * v1
+    return v0, v1
 
 
 @jit
@@ -55,14 +57,16 @@ def impedance_v_at(ep0, ep1, ep_dot0, ep_dot1, ef0, ef1, fd0, fd1, md, bd, kd, k
     Md ëp + Bd ėp + K ep = −(fd − f), K = Kd (I − n nᵀ), n = fd/‖fd‖, once the task asks for a force; before, 0.
     md (kg), bd (N s/m), kd (N/m); the other arguments as :func:`hybrid_v_at`'s."""
     norm = math.sqrt(fd0 * fd0 + fd1 * fd1)
-    if not norm > 0.0:
-        return 0.0, 0.0
-    n0, n1 = fd0 / norm, fd1 / norm
+    phase = norm > 0.0
+    n0, n1 = (fd0 / norm, fd1 / norm) if phase else (0.0, 0.0)  # the baseline's n: 0 where ‖fd‖ is
     along = n0 * ep0 + n1 * ep1
     k0, k1 = kd * (ep0 - n0 * along), kd * (ep1 - n1 * along)
     ta0 = -(ef0 + bd * ep_dot0 + k0) / md
     ta1 = -(ef1 + bd * ep_dot1 + k1) / md
-    return -ka * ta0 - kv * ep_dot0 - kp * ep0, -ka * ta1 - kv * ep_dot1 - kp * ep1
+    v0, v1 = -ka * ta0 - kv * ep_dot0 - kp * ep0, -ka * ta1 - kv * ep_dot1 - kp * ep1
+    if not phase:  # the baseline's (‖fd‖ > 0) × v
+        return 0.0 * v0, 0.0 * v1
+    return v0, v1
 
 
 #: the fraction of a joint's rated speed that a classic law's correction may not push a joint past (nor further past,
@@ -108,9 +112,11 @@ def correction_authority_at(x, e, r, m00, m01, m11, b0, b1, j00, j01, j10, j11, 
 
 @jit
 def sent_v_at(v):
-    """v (N) as the paper's full-range interface delivers it (the baselines' action map and back), and whether the
-    action clipped (|v| above 3e4 N)."""
+    """v (N) as the paper's full-range interface delivers it (the baselines' action map and back, a NaN as 0), and
+    whether the action clipped (|v| above 3e4 N)."""
     a = actions.v_to_action_at(v)
+    if math.isnan(a):  # a NaN v: the baselines send 0 (AnalyticPolicy.predict's nan_to_num)
+        a = 0.0
     clipped = a > 1.0 or a < -1.0
     return actions.action_to_v_at(min(max(a, -1.0), 1.0)), clipped
 

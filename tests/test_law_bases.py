@@ -15,7 +15,7 @@ from rcforce_gym import actions
 from rcforce_gym.actuator import RATED_ARM
 from rcforce_gym.agents import Hybrid, Impedance
 from rcforce_gym.config import make_config
-from rcforce_gym.law_bases import hybrid_v_at, impedance_v_at
+from rcforce_gym.law_bases import hybrid_v_at, impedance_v_at, sent_v_at
 from rcforce_gym.observation import OBS_INDEX
 from rcforce_gym.policies.specs import BASE_LAW, TUNED_GAINS, PolicySpec
 from rcforce_gym.presets import preset
@@ -37,7 +37,7 @@ def test_zero_action_is_the_baseline_bit_for_bit(law):
     """Through the evaluation's runner, the preset's zero action (its base-law row) and the tuned baseline give the
     same metrics to the last bit on development episodes of every kind the split holds: the nominal wall, a tilted
     tracking (the normal the hybrid law is not told), the sensor loop at 500 Hz (its frame skip rescaled) and the
-    randomized hardware."""
+    randomized hardware; the step-by-step records too where the runner keeps them (the rated and tilted groups)."""
     wanted = {"dev_rated_regulation", "dev_rated_tilted_tracking_+0.2", "dev_rated_sensor_tracking",
               "dev_rated_hardware"}  # fmt: skip
     scenarios = [s for s in development_scenarios(2) if s.name in wanted]
@@ -54,7 +54,7 @@ def test_zero_action_is_the_baseline_bit_for_bit(law):
         a, b = pair[law], pair[law + "_zero"]
         for key, value in a.items():
             if key in ("policy", "env_id", "episode_return"):
-                continue  # the name, the interface and the reward differ (the preset trains on the headline's)
+                continue  # the name and the interface differ, and so the return (a decision per 5 ms against 1 ms)
             if isinstance(value, dict):  # the episode's record, step by step
                 assert value.keys() == b[key].keys()
                 for name, series in value.items():
@@ -84,8 +84,24 @@ def test_law_functions_replay_the_baselines():
         h = hybrid_v_at(*ep, *ed, x["x_ddot_des"], x["y_ddot_des"], x["x_dot"], x["y_dot"], *ef, x["int_ef_x"],
                         x["int_ef_y"], *fd, 7.5, 0.3, 70.0, 1.0, 0.0, g.ka, g.kv, g.kp)  # fmt: skip
         m = impedance_v_at(*ep, *ed, *ef, *fd, 0.3, 21.5, 30.0, g.ka, g.kv, g.kp)
-        assert tuple(hybrid.v(o[None])[0]) == h
-        assert tuple(impedance.v(o[None])[0]) == m
+        assert tuple(hybrid.v(o[None])[0]) == h  # (a zero's sign through the baseline's S product is its BLAS's)
+        assert tuple(impedance.v(o[None])[0]) == m and tuple(np.signbit(impedance.v(o[None])[0])) == tuple(
+            np.signbit(m)
+        )
+    # before the force phase (fd = 0) both send a zero with the law's sign, which the full-range map keeps
+    o = _random_observation(rng)
+    o[[OBS_INDEX["f_des_x"], OBS_INDEX["f_des_y"]]] = 0.0
+    assert not np.any(hybrid.v(o[None])[0]) and not np.any(impedance.v(o[None])[0])
+
+
+def test_sent_v_is_the_paper_interfaces():
+    """v as the baselines send it: through the full-range map and back, clipped (and flagged) above 3e4 N, a NaN
+    sent as 0 (the baselines' nan_to_num), an infinity as the range's end."""
+    assert sent_v_at(5.0e4)[1] and sent_v_at(-5.0e4)[1] and not sent_v_at(2.0e4)[1]
+    assert sent_v_at(5.0e4)[0] == pytest.approx(actions.RESIDUAL_V_MAX) and sent_v_at(np.inf)[0] == sent_v_at(5.0e4)[0]
+    assert sent_v_at(np.nan) == (0.0, False)
+    v = 123.456
+    assert sent_v_at(v)[0] == actions.action_to_v(actions.v_to_action(v))  # the baselines' own round trip
 
 
 def test_refusals():

@@ -24,7 +24,7 @@ ContactForceGains-v0:
 # PPO starts at the stable-poles law tuned on the rated benchmark's development split ((-0.9, 1, 0) in the box
 # stable up to 32 K̂e: agents/tuning_grids/rated/tuned.json) and trains on the rated benchmark's conditions
 # (on training seeds); the preset's quadratic force-error term stays on every condition.
-# v1 (the shipped agents since issue 39): the preset's own arguments (rated_authority, the rated box and base) and the
+# v1 (the shipped agents, retrained on the v1 interface): the preset's own arguments (rated_authority, the rated box and base) and the
 # rated conditions with tilted walls (train_py's conditions), so that the checkpoints, picked on every development
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceGains-v1:

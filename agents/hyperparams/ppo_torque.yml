@@ -22,7 +22,7 @@ ContactForceTorque-v0:
   <<: *defaults
 # From scratch: joint torques added to the servo's position control, no force law.  It trains on the rated
 # benchmark's conditions (on training seeds).
-# v1 (the shipped agents since issue 39): the preset's own arguments (rated_authority, the rated box and base) and the
+# v1 (the shipped agents, retrained on the v1 interface): the preset's own arguments (rated_authority, the rated box and base) and the
 # rated conditions with tilted walls (train_py's conditions), so that the checkpoints, picked on every development
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceTorque-v1:

@@ -27,13 +27,13 @@ ContactForceTorquePoles-v0:
 # against the tuned law.
 # It trains on the rated benchmark's conditions (on training seeds): the rated arm, both tasks, the sensor
 # loop, the randomized hardware.
-# v1 (the shipped agents since issue 39): the preset's own arguments (rated_authority, the rated box and base) and the
+# v1 (the shipped agents, retrained on the v1 interface): the preset's own arguments (rated_authority, the rated box and base) and the
 # rated conditions with tilted walls (train_py's conditions), so that the checkpoints, picked on every development
 # scenario with none terminated, have met the walls whose normal no law is told
 ContactForceTorquePoles-v1:
   <<: *defaults
 # Reward: the env's default dense reward (reward_mode "kernels": the saturating force kernels, no quadratic term);
 # the headline's squared error (reward_mode "headline") matched it on the development split, not better
-# (docs/training.md, issue 39's ablation: D2 1.902 against A 1.877 N).
+# (docs/training.md, "Learning against the tuned laws": D2 1.902 against A 1.877 N).
 train_py:
   conditions: rated_tilted
