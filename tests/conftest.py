@@ -7,12 +7,10 @@ import pytest
 # headless rendering must be chosen before mujoco is imported
 os.environ.setdefault("MUJOCO_GL", "egl")
 
-#: the agents the repository ships in agents/trained: three seeds of each of the four configurations
-SHIPPED_AGENTS = tuple(
-    f"{configuration}_s{seed}"
-    for configuration in ("ppo_gains", "ppo_memory", "ppo_torque", "ppo_torque_poles")
-    for seed in range(3)
-)
+#: the agents the repository ships in agents/trained: three seeds of each of the four configurations (ppo_gains'
+#: seed 2 learned nothing, a failed seed reported in agents/trained/README.md and never shipped: its seed 3 ships)
+SEEDS = {"ppo_gains": (0, 1, 3), "ppo_memory": (0, 1, 2), "ppo_torque": (0, 1, 2), "ppo_torque_poles": (0, 1, 2)}
+SHIPPED_AGENTS = tuple(f"{configuration}_s{seed}" for configuration, seeds in SEEDS.items() for seed in seeds)
 
 
 def shipped_agents() -> dict[str, Path]:

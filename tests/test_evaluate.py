@@ -158,9 +158,9 @@ def _sharing_fixture():
 
 def test_the_runs_shared_are_equal_run_apart_and_the_rest_are_not_shared():
     """Run apart (share=False), the pairs the runner shares give the same run on every episode, bit for bit: the
-    two poles corrections' base laws (one torque law; ppo_memory's observation history changes no zero action) and
-    the hindsight-best grid's untold law beside the stable-poles law (one poles action, in one env); ppo_torque's base
-    law is not position_only (another interface's reward: its return differs), and neither is shared."""
+    hindsight-best grid's untold law beside the stable-poles law (one poles action, in one env); the two poles
+    corrections' base laws are not shared (the v1 one governs its law on rated drives: the same runs on the paper's
+    ideal arm only), ppo_torque's base law is not position_only (another interface's reward: its return differs)."""
     specs, scenarios = _sharing_fixture()
     rows, _ = _rows_by_episode(specs, scenarios, share=False)
 
@@ -169,14 +169,17 @@ def test_the_runs_shared_are_equal_run_apart_and_the_rest_are_not_shared():
                 if repr(r[k]) != repr(rows[b, s, seed][k])}  # fmt: skip
 
     rated = [s.name for s in scenarios if s.split != "paper"]
-    assert differing("ppo_torque_poles_base", "ppo_memory_base") == set()
+    paper = [s.name for s in scenarios if s.split == "paper"]
+    # the v1 correction's base law (rated_authority) is the v0 memory agents' on ideal drives, not on rated ones
+    assert differing("ppo_torque_poles_base", "ppo_memory_base", paper) == set()
+    assert {"rms_error_after_contact_N"} <= differing("ppo_torque_poles_base", "ppo_memory_base", rated)
     assert differing("stable_poles", "grid_law") == set()  # the paper's untold law is stable_poles' own too
     assert differing("position_only", "ppo_torque_base", rated) == {"episode_return"}
     assert {"rms_error_after_contact_N"} <= differing("stable_poles", "ppo_torque_poles_base", rated)
     jobs = jobs_for([s for spec in specs for s in spec.expand()], scenarios)
     _, same_as = _batches(jobs, (), share=True)
     shared = {(jobs[j][0].name, jobs[s][0].name) for j, s in same_as.items()}
-    assert shared == {("ppo_memory_base", "ppo_torque_poles_base"), ("grid_law", "stable_poles")}
+    assert shared == {("grid_law", "stable_poles")}
 
 
 def test_a_shared_run_gives_every_row_as_separate_runs_do():
@@ -386,7 +389,7 @@ def test_policies_takes_a_configuration_name_for_all_its_seeds(tmp_path, capsys)
     args = ["--policies", "ppo_gains", "reaction_compensation", "--scenarios", "regulation", "--no-plots"]
     assert evaluate.main([*args, "--out", str(out)]) == 0
     policies = {e["policy"] for e in json.loads((out / "metrics.json").read_text())["episodes"]}
-    assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s2", "reaction_compensation"}
+    assert policies == {"ppo_gains_s0", "ppo_gains_s1", "ppo_gains_s3", "reaction_compensation"}
     capsys.readouterr()
     with pytest.raises(SystemExit) as exit_:
         evaluate.main(["--policies", "ppo_gain", *args[3:], "--out", str(tmp_path / "bad")])

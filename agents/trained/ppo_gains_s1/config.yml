@@ -4,7 +4,7 @@ seed: 1
 timesteps: 10000000
 time_budget_s: 600.0
 n_envs: 32
-env_id: ContactForceGains-v0
+env_id: ContactForceGains-v1
 env_kwargs:
   action_mode: gains
   frame_skip: 5
@@ -15,9 +15,10 @@ env_kwargs:
   gains_integral: bumpless
   reward_force_error: 2.0
   reward_force_error_cap: 20.0
+  rated_authority: true
 conditions:
 - name: rated_regulation
-  share: 0.25
+  share: 0.15
   env_kwargs:
     task: regulation
     randomize:
@@ -39,7 +40,7 @@ conditions:
     force_noise_rating: 0.05
     tare_force: true
 - name: rated_tracking
-  share: 0.25
+  share: 0.15
   env_kwargs:
     task: tracking
     randomize:
@@ -179,6 +180,56 @@ conditions:
     tool_mass: 0.1
     force_noise_rating: 0.05
     tare_force: true
+- name: rated_tilted_regulation
+  share: 0.1
+  env_kwargs:
+    task: regulation
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+      wall_normal_angle:
+      - -0.45
+      - 0.45
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
+- name: rated_tilted_tracking
+  share: 0.1
+  env_kwargs:
+    task: tracking
+    randomize:
+      wall_position:
+      - 1.1
+      - 1.25
+      wall_stiffness:
+      - 50.0
+      - 600.0
+      force_target:
+      - 10.0
+      - 20.0
+      force_noise_std:
+      - 0.0
+      - 0.05
+      start_offset: 0.05
+      wall_normal_angle:
+      - -0.45
+      - 0.45
+    actuator: franka_research_3
+    tool_mass: 0.1
+    force_noise_rating: 0.05
+    tare_force: true
 hyperparams:
   policy: MlpPolicy
   n_steps: 128
@@ -199,6 +250,8 @@ hyperparams:
   - -0.9
   - 1.0
   - 0.0
-eval_freq: 100000
-validation_episodes: 4
+eval_freq: null
+eval_seconds: 60.0
+validation: development
+validation_episodes: 102
 final_eval_episodes: 0
