@@ -142,10 +142,10 @@ def _force_error_weights(spec):
     }
 
 
-def test_the_gains_yaml_trains_on_the_rated_conditions_from_the_tuned_law(tmp_path):
+def test_the_gains_yaml_trains_on_the_rated_conditions_with_tilts_from_the_tuned_law(tmp_path):
     spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path)))
     # the preset's quadratic force-error term on every rated condition, each on the rated arm
-    assert _force_error_weights(spec) == {c: 2.0 for c, _, _ in CONDITIONS["rated"]}
+    assert _force_error_weights(spec) == {c: 2.0 for c, _, _ in CONDITIONS["rated_tilted"]}
     assert all(c.make_kwargs["actuator"] == RATED_ARM["actuator"] for c in spec.conditions)
     # the shipped recipe's box and start: stable up to 32 K̂e, PPO from the stable-poles law tuned on the
     # development split (agents/tuning_grids/rated/tuned.json)
@@ -215,7 +215,7 @@ def test_a_run_is_resolved_once_into_a_frozen_spec_that_train_executes(tmp_path)
     """resolve() derives every part of the run (the YAML's train_py options among them); config.yml's
     record is the spec's; train() takes nothing else."""
     spec = resolve(TrainConfig(env_id="ContactForceGains-v0", out=str(tmp_path), seed=3))
-    assert spec.run == tmp_path / "ppo_gains_rated_s3" and spec.frame_stack == 1 and spec.base is None
+    assert spec.run == tmp_path / "ppo_gains_rated_tilted_s3" and spec.frame_stack == 1 and spec.base is None
     assert spec.initial_action == (-0.9, 1.0, 0.0) and spec.normalize and spec.policy == "MlpPolicy"
     assert "initial_action" not in spec.algo_kwargs and spec.algo_kwargs["n_steps"] == 128
     assert spec.interface["frame_skip"] == 5 and "reward_force_error" not in spec.interface
@@ -296,12 +296,12 @@ def test_a_yaml_with_an_unknown_key_or_a_wrong_type_exits_2(tmp_path, capsys, mo
 
 
 def test_an_existing_run_or_an_unusable_out_is_refused_before_anything_is_written(tmp_path, capsys):
-    (tmp_path / "ppo_gains_rated_s0").mkdir()
-    (tmp_path / "ppo_gains_rated_s0" / "agent.json").write_text("{}")
+    (tmp_path / "ppo_gains_rated_tilted_s0").mkdir()
+    (tmp_path / "ppo_gains_rated_tilted_s0" / "agent.json").write_text("{}")
     with pytest.raises(SystemExit) as exit_:
         train_script.main(["--out", str(tmp_path), "--no-progress"])
     assert exit_.value.code == 2 and "is never overwritten" in capsys.readouterr().err
-    assert sorted(p.name for p in tmp_path.rglob("*")) == ["agent.json", "ppo_gains_rated_s0"]
+    assert sorted(p.name for p in tmp_path.rglob("*")) == ["agent.json", "ppo_gains_rated_tilted_s0"]
     (tmp_path / "a_file").write_text("")
     for out, message in ((tmp_path / "a_file", "is not a folder"), (Path("/proc/x"), "is not writable")):
         with pytest.raises(SystemExit) as exit_:
