@@ -165,6 +165,7 @@ class ContactForceCore:
         self.ep = np.zeros(n, dtype=EPISODE_DTYPE)
         self.ep["gains"] = _PAPER_GAINS
         self.ep["end_after_touch"] = c.end_after_contact_steps
+        self.ep["identify"] = c.observe_drive
         #: (N, k, 6) each env's last k control steps' sensed force and tip state, newest first (HISTORY_ENTRIES)
         self.history = np.zeros((n, c.observe_history, len(HISTORY_ENTRIES)))
         self._refresh_derived(np.arange(n))

@@ -66,8 +66,8 @@ def identified_at(fit, span, prior):
 def track_at(resetting, x, e, px, normal_force, fx):
     """The touch (the first control step with a true normal force ``normal_force`` > 0 N, the headline's
     :func:`rcforce_gym.measurement.metrics.touch_index`) and the online identifier (:mod:`.identification`: the
-    sensed ``fx`` N against the tip's x ``px`` m one sensor lag earlier) into ``e`` and ``x.identified``; a reset
-    starts both afresh."""
+    sensed ``fx`` N against the tip's x ``px`` m one sensor lag earlier, where ``e.identify``: ``observe_drive``) into
+    ``e`` and ``x.identified``; a reset starts both afresh."""
     if resetting:
         e.touched, e.touch_step = False, -1
         for k in range(5):
@@ -81,6 +81,8 @@ def track_at(resetting, x, e, px, normal_force, fx):
         return
     if not e.touched and normal_force > 0.0:
         e.touched, e.touch_step = True, e.step_count
+    if not e.identify:  # only the drive observation reads the fit: no work on the step's hot path without it
+        return
     e.x_past[e.step_count % FIT_PAST] = px
     lag = fit_lag(float(e.delay), e.alpha, FIT_PAST - 1)
     identify_at(e.fit, e.fit_span, fx, e.x_past[(e.step_count - lag) % FIT_PAST])

@@ -87,6 +87,7 @@ EPISODE_DTYPE = np.dtype(
         ("touch_step", "i8"),  # its control step (−1 before it)
         ("end_after_touch", "i8"),  # control steps from the touch to a training episode's end; −1: none
         ("last_action", "f8", 3),  # the last action, clipped to [−1, 1]
+        ("identify", "?"),  # run the online identifier (observe_drive)
         # the online identifier: n, Σx, Σf, Σx², Σxf of the fit's samples, their x span, the tip's past x
         ("fit", "f8", 5),
         ("fit_span", "f8", 2),
